@@ -1,0 +1,1 @@
+"""Subcommands of the ``voxmocap`` command line, one module each (see ``voxmocap.cli``)."""
