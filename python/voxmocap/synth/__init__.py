@@ -1,0 +1,1 @@
+"""The synthetic studio (issue 4): subjects, motions, cameras, rendering, ground truth."""
