@@ -116,8 +116,10 @@ std::vector<Primitive> parse_primitives(const Eigen::Ref<const PrimitiveArray>& 
       if (p.p1.minCoeff() <= 0.0) throw std::invalid_argument(msg.str() + "semi-axes must be > 0");
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) p.R_world_local(r, c) = rows(i, 9 + 3 * r + c);
-      const double err = (p.R_world_local.transpose() * p.R_world_local -
-                          Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+      const double err =
+          (p.R_world_local.transpose() * p.R_world_local - Eigen::Matrix3d::Identity())
+              .cwiseAbs()
+              .maxCoeff();
       if (err > 1e-6) throw std::invalid_argument(msg.str() + "R is not a rotation");
     } else if (kind == 1.0) {
       p.kind = PrimitiveKind::RoundCone;
@@ -162,8 +164,8 @@ void StudioRenderer::add_camera(int width, int height, const Eigen::Matrix3d& R_
   if (width <= 0 || height <= 0) throw std::invalid_argument("camera size must be positive");
   if (normalized.rows() != static_cast<Eigen::Index>(width) * height) {
     std::ostringstream msg;
-    msg << "normalized: expected " << static_cast<long>(width) * height << " rows (width*height), got "
-        << normalized.rows();
+    msg << "normalized: expected " << static_cast<long>(width) * height
+        << " rows (width*height), got " << normalized.rows();
     throw std::invalid_argument(msg.str());
   }
   if (!normalized.allFinite()) throw std::invalid_argument("normalized: non-finite ray");
@@ -178,7 +180,8 @@ void StudioRenderer::add_camera(int width, int height, const Eigen::Matrix3d& R_
   for (Eigen::Index i = 0; i < normalized.rows(); ++i) {
     const Eigen::Vector3d d =
         (R_world_cam * Eigen::Vector3d(normalized(i, 0), normalized(i, 1), 1.0)).normalized();
-    for (int k = 0; k < 3; ++k) cam.dir_world[static_cast<size_t>(3 * i + k)] = static_cast<float>(d[k]);
+    for (int k = 0; k < 3; ++k)
+      cam.dir_world[static_cast<size_t>(3 * i + k)] = static_cast<float>(d[k]);
   }
   cam.tiles_x = (width + kTile - 1) / kTile;
   cam.tiles_y = (height + kTile - 1) / kTile;
@@ -190,12 +193,14 @@ void StudioRenderer::add_camera(int width, int height, const Eigen::Matrix3d& R_
       for (int v = ty * kTile; v < std::min(height, (ty + 1) * kTile); ++v) {
         for (int u = tx * kTile; u < std::min(width, (tx + 1) * kTile); ++u) {
           const Eigen::Index i = static_cast<Eigen::Index>(v) * width + u;
-          const float x = static_cast<float>(normalized(i, 0)), y = static_cast<float>(normalized(i, 1));
+          const float x = static_cast<float>(normalized(i, 0)),
+                      y = static_cast<float>(normalized(i, 1));
           b[0] = std::min(b[0], x), b[1] = std::max(b[1], x);
           b[2] = std::min(b[2], y), b[3] = std::max(b[3], y);
         }
       }
-      std::copy(b, b + 4, cam.tile_bounds.begin() + 4 * (static_cast<size_t>(ty) * cam.tiles_x + tx));
+      std::copy(b, b + 4,
+                cam.tile_bounds.begin() + 4 * (static_cast<size_t>(ty) * cam.tiles_x + tx));
     }
   }
   cameras_.push_back(std::move(cam));
@@ -274,7 +279,8 @@ void StudioRenderer::render_masks(const std::vector<Primitive>& prims,
     const int ty = static_cast<int>(t / static_cast<size_t>(cam.tiles_x));
     const std::uint64_t mask = tile_masks_[static_cast<size_t>(g)];
     std::uint8_t* out = masks[static_cast<size_t>(c)];
-    const int u1 = std::min(cam.width, (tx + 1) * kTile), v1 = std::min(cam.height, (ty + 1) * kTile);
+    const int u1 = std::min(cam.width, (tx + 1) * kTile),
+              v1 = std::min(cam.height, (ty + 1) * kTile);
     for (int v = ty * kTile; v < v1; ++v) {
       for (int u = tx * kTile; u < u1; ++u) {
         const size_t i = static_cast<size_t>(v) * cam.width + u;
@@ -285,7 +291,8 @@ void StudioRenderer::render_masks(const std::vector<Primitive>& prims,
           double s;
           for (std::uint64_t m = mask; m && !hit; m &= m - 1) {
             const int k = __builtin_ctzll(m);
-            if (intersect(prims[static_cast<size_t>(k)], cam.center_world, d, 0.0, &s, nullptr)) hit = 255;
+            if (intersect(prims[static_cast<size_t>(k)], cam.center_world, d, 0.0, &s, nullptr))
+              hit = 255;
           }
         }
         out[i] = hit;
@@ -316,7 +323,8 @@ void StudioRenderer::render_hits(const std::vector<Primitive>& prims,
     std::int16_t* out_id = ids[static_cast<size_t>(c)];
     float* out_depth = depth[static_cast<size_t>(c)];
     float* out_n = normals[static_cast<size_t>(c)];
-    const int u1 = std::min(cam.width, (tx + 1) * kTile), v1 = std::min(cam.height, (ty + 1) * kTile);
+    const int u1 = std::min(cam.width, (tx + 1) * kTile),
+              v1 = std::min(cam.height, (ty + 1) * kTile);
     for (int v = ty * kTile; v < v1; ++v) {
       for (int u = tx * kTile; u < u1; ++u) {
         const size_t i = static_cast<size_t>(v) * cam.width + u;
@@ -353,8 +361,8 @@ void occlusion(const std::vector<Primitive>& prims, const Eigen::Ref<const RowMa
   Eigen::Vector3d all_lo = Eigen::Vector3d::Constant(kInf), all_hi = -all_lo;
   for (int k = 0; k < P; ++k) {
     Eigen::Vector3d lo, hi;
-    frame_bounds(prims[static_cast<size_t>(k)], Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(),
-                 &lo, &hi);
+    frame_bounds(prims[static_cast<size_t>(k)], Eigen::Matrix3d::Identity(),
+                 Eigen::Vector3d::Zero(), &lo, &hi);
     centre[static_cast<size_t>(k)] = 0.5 * (lo + hi);
     radius[static_cast<size_t>(k)] = 0.5 * (hi - lo).norm();
     all_lo = all_lo.cwiseMin(lo);
@@ -378,7 +386,8 @@ void occlusion(const std::vector<Primitive>& prims, const Eigen::Ref<const RowMa
       d /= len;
       if (!misses_sphere(o, d, len, all_c, all_r)) {
         for (int k = 0; k < P && !hit; ++k) {
-          if (misses_sphere(o, d, len, centre[static_cast<size_t>(k)], radius[static_cast<size_t>(k)]))
+          if (misses_sphere(o, d, len, centre[static_cast<size_t>(k)],
+                            radius[static_cast<size_t>(k)]))
             continue;
           double s;
           if (intersect(prims[static_cast<size_t>(k)], o, d, 1e-6, &s, nullptr) && s < len) hit = 1;

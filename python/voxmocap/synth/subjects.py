@@ -355,12 +355,12 @@ class Surface:
     material: tuple
 
 
-def _ellipsoid(center, radii, R=np.eye(3)):
+def _ellipsoid(center, radii, R=None):
     row = np.zeros(PRIMITIVE_COLS)
     row[0] = 0
     row[1:4] = center
     row[4:7] = radii
-    row[9:18] = np.asarray(R, float).reshape(9)
+    row[9:18] = (np.eye(3) if R is None else np.asarray(R, float)).reshape(9)
     return row
 
 
@@ -405,14 +405,16 @@ def body_surface(spec: SubjectSpec, skeleton: Skeleton | None = None) -> Surface
             [0, 0, hz + 0.42 * lt],
             [0.5 * s.waist_depth + shirt_pad, 0.5 * s.waist_width + shirt_pad, 0.24 * lt],
         ),
-        "abdomen", "shirt",
+        "abdomen",
+        "shirt",
     )
     add(
         _ellipsoid(
             [6, 0, hz + 0.74 * lt],
             [0.5 * s.chest_depth + shirt_pad, 0.5 * s.chest_width + shirt_pad, 0.24 * lt],
         ),
-        "chest", "shirt",
+        "chest",
+        "shirt",
     )
     sh_l, sh_r = piv["upper_arm_l"], piv["upper_arm_r"]
     add(
