@@ -52,7 +52,9 @@ class SubjectSpec:
 
     Heights of the body's levels follow from the segment lengths: floor, ankle
     (``ankle_height``), knee (+ ``shin_length``), hip joint (+ ``thigh_length``), neck base
-    (+ ``torso_length``) and vertex (+ ``head_height``, which includes the neck).
+    (+ ``torso_length``) and vertex (+ ``head_height``, which includes the neck). The
+    shoulder and hip joints sit where the tracker's model puts them for the subject's torso
+    (Sec. 5.2), see :func:`reference_skeleton`.
     """
 
     name: str
@@ -63,8 +65,6 @@ class SubjectSpec:
     torso_length: float  # hip-joint level to the base of the neck (C7)
     head_height: float  # neck base to vertex
     shoulder_half_width: float  # body midline to the shoulder joint
-    shoulder_drop: float  # neck base down to the shoulder joints
-    hip_half_width: float  # midline to the hip joint
     chest_width: float
     chest_depth: float
     waist_width: float
@@ -106,7 +106,7 @@ _ADULT_MALE = SubjectSpec(
     name="adult_male",
     description="adult man, 1816 mm (Andrew, Sec. 8)",
     ankle_height=78, shin_length=432, thigh_length=452, torso_length=566, head_height=288,
-    shoulder_half_width=182, shoulder_drop=52, hip_half_width=92,
+    shoulder_half_width=182,
     chest_width=330, chest_depth=235, waist_width=290, waist_depth=205,
     pelvis_width=345, pelvis_depth=225, neck_radius=58, head_width=155, head_depth=198,
     upper_arm_length=330, upper_arm_radius=52, elbow_radius=38, forearm_length=270,
@@ -122,7 +122,7 @@ PRESETS: dict[str, SubjectSpec] = {
         name="child",
         description="nine-year-old girl, 1295 mm (Aditi, Sec. 8)",
         ankle_height=55, shin_length=300, thigh_length=305, torso_length=395, head_height=240,
-        shoulder_half_width=128, shoulder_drop=38, hip_half_width=68,
+        shoulder_half_width=128,
         chest_width=225, chest_depth=160, waist_width=205, waist_depth=150,
         pelvis_width=240, pelvis_depth=165, neck_radius=40, head_width=140, head_depth=178,
         upper_arm_length=232, upper_arm_radius=36, elbow_radius=26, forearm_length=190,
@@ -136,7 +136,7 @@ PRESETS: dict[str, SubjectSpec] = {
         name="small_female",
         description="small adult woman, 1619 mm (Natalie, Sec. 8)",
         ankle_height=68, shin_length=380, thigh_length=396, torso_length=510, head_height=265,
-        shoulder_half_width=155, shoulder_drop=45, hip_half_width=90,
+        shoulder_half_width=155,
         chest_width=285, chest_depth=225, waist_width=245, waist_depth=180,
         pelvis_width=340, pelvis_depth=220, neck_radius=47, head_width=145, head_depth=186,
         upper_arm_length=292, upper_arm_radius=45, elbow_radius=33, forearm_length=232,
@@ -150,7 +150,7 @@ PRESETS: dict[str, SubjectSpec] = {
         name="adult_female",
         description="adult woman, 1651 mm (Ivana, Sec. 8), loose clothing",
         ankle_height=70, shin_length=392, thigh_length=410, torso_length=508, head_height=271,
-        shoulder_half_width=160, shoulder_drop=46, hip_half_width=94,
+        shoulder_half_width=160,
         chest_width=290, chest_depth=230, waist_width=250, waist_depth=185,
         pelvis_width=350, pelvis_depth=225, neck_radius=48, head_width=147, head_depth=188,
         upper_arm_length=300, upper_arm_radius=46, elbow_radius=34, forearm_length=238,
@@ -166,7 +166,7 @@ PRESETS: dict[str, SubjectSpec] = {
         name="tall_male",
         description="tall, slim man, 1879 mm (Brett, Sec. 8)",
         ankle_height=82, shin_length=462, thigh_length=478, torso_length=567, head_height=290,
-        shoulder_half_width=188, shoulder_drop=54, hip_half_width=94,
+        shoulder_half_width=188,
         chest_width=320, chest_depth=225, waist_width=275, waist_depth=195,
         pelvis_width=340, pelvis_depth=220, neck_radius=56, head_width=152, head_depth=200,
         upper_arm_length=350, upper_arm_radius=50, elbow_radius=37, forearm_length=288,
@@ -219,9 +219,11 @@ def tracker_dimensions(spec: SubjectSpec) -> dict:
     calf_len = s.shin_length + s.ankle_height - _TIP_INSET
     lower_arm_len = s.forearm_length + s.hand_length - _TIP_INSET
     dims = {
+        # The model places the shoulders at the torso's half width (Sec. 5.2), so the width
+        # that puts them on the subject's shoulder joints is the true one in its terms.
         "torso": {
             "length": s.torso_length,
-            "width": float(np.mean([s.chest_width, s.waist_width, s.pelvis_width])),
+            "width": 2.0 * s.shoulder_half_width,
             "depth": float(np.mean([s.chest_depth, s.waist_depth, s.pelvis_depth])),
         },
         "head": {"length": s.head_height, "radius": 0.25 * (s.head_width + s.head_depth)},
@@ -251,6 +253,10 @@ def tracker_dimensions(spec: SubjectSpec) -> dict:
 
 
 # --- Reference skeleton (body frame, reference configuration) --------------------------------
+
+# Joint placement coefficients of the tracker's model (voxmocap.body, Sec. 5.2); a test checks
+# that they agree with BodyModel.joint_positions().
+D_S, D_SZ, D_H = 1.0, 0.9, 0.5
 
 
 @dataclass(frozen=True)
@@ -282,13 +288,16 @@ POINT_NAMES = (
 def reference_skeleton(spec: SubjectSpec, dims: dict | None = None) -> Skeleton:
     """Segment pivots and measurement points of ``spec`` in the reference configuration.
 
-    The torso centroid (origin) is half way between the hip-joint level and the neck base,
-    as for the tracker's torso ellipsoid (Sec. 5.2: the hip at [0, d_H λ1, -λ2]).
+    The joints are placed by the tracker model's rules for the subject's true dimensions
+    (Sec. 5.2; ``voxmocap.body``): torso centroid at the origin, neck at [0, 0, λ2], shoulders
+    at [0, ±d_S λ1, d_Sz λ2], hips at [0, ±d_H λ1, -λ2] (λ = half the torso's depth, width,
+    length), so that motions written in the tracker's state pose this skeleton exactly.
     """
     s = spec
     d = dims or tracker_dimensions(spec)
-    hz = -0.5 * s.torso_length  # hip joint level
-    nz = 0.5 * s.torso_length  # neck base
+    lam = 0.5 * np.array([d["torso"]["depth"], d["torso"]["width"], d["torso"]["length"]])
+    hz = -lam[2]  # hip joint level
+    nz = lam[2]  # neck base
     piv = {
         "pelvis": np.array([0.0, 0.0, hz]),
         "abdomen": np.array([0.0, 0.0, hz + 0.3 * s.torso_length]),
@@ -297,11 +306,11 @@ def reference_skeleton(spec: SubjectSpec, dims: dict | None = None) -> Skeleton:
         "head": np.array([0.0, 0.0, nz + 0.3 * s.head_height]),
     }
     for side, sg in (("l", 1.0), ("r", -1.0)):
-        sh = np.array([0.0, sg * s.shoulder_half_width, nz - s.shoulder_drop])
+        sh = np.array([0.0, sg * D_S * lam[1], D_SZ * lam[2]])
         piv[f"upper_arm_{side}"] = sh
         piv[f"lower_arm_{side}"] = sh + [0, sg * s.upper_arm_length, 0]
         piv[f"hand_{side}"] = sh + [0, sg * (s.upper_arm_length + s.forearm_length), 0]
-        hip = np.array([0.0, sg * s.hip_half_width, hz])
+        hip = np.array([0.0, sg * D_H * lam[1], hz])
         piv[f"thigh_{side}"] = hip
         piv[f"calf_{side}"] = hip + [0, 0, -s.thigh_length]
         piv[f"foot_{side}"] = hip + [0, 0, -s.thigh_length - s.shin_length]
