@@ -5,12 +5,20 @@ Voxel Data", IJCV 2003. Units are millimetres and radians; the world frame is z 
 """
 
 from . import _core
-from ._core import get_num_threads, set_num_threads
+
+# Cameras and carving (issue 2)
+from ._core import Camera, get_num_threads, set_num_threads
+from .camera import CalibrationError, load_calibration, save_calibration
 
 __version__ = _core.__version__
 
 __all__ = [
     "__version__",
+    # Cameras and carving (issue 2)
+    "Camera",
+    "CalibrationError",
+    "load_calibration",
+    "save_calibration",
     "get_num_threads",
     "set_num_threads",
 ]
