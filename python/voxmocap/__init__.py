@@ -9,7 +9,11 @@ from ._core import get_num_threads, set_num_threads
 
 __version__ = _core.__version__
 
+# Body model and filter (issue 3)
+from .body import BodyModel  # noqa: E402
+
 __all__ = [
+    "BodyModel",
     "__version__",
     "get_num_threads",
     "set_num_threads",
