@@ -12,7 +12,11 @@ from .camera import CalibrationError, load_calibration, save_calibration
 
 __version__ = _core.__version__
 
+# Body model and filter (issue 3)
+from .body import BodyModel  # noqa: E402
+
 __all__ = [
+    "BodyModel",
     "__version__",
     # Cameras and carving (issue 2)
     "Camera",
