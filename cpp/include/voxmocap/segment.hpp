@@ -1,0 +1,125 @@
+// Background subtraction with shadow and highlight detection after Horprasert, Harwood and
+// Davis, "A statistical approach for real-time robust background subtraction and shadow
+// detection" (ICCV Frame-Rate Workshop 1999), the segmentation used by Mikić et al. (Sec. 4).
+//
+// Colour frames are row-major 8-bit images with the three channels interleaved, viewed as an
+// ImageU8 of rows = height and cols = 3 * width (a C-ordered (H, W, 3) numpy array). Channel
+// order does not matter: every formula is symmetric in the channels (BGR from OpenCV is fine).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "voxmocap/types.hpp"
+
+namespace voxmocap {
+
+// Pixel classes of Horprasert et al. (Sec. 4 of their paper), as stored in a class image.
+enum class PixelClass : std::uint8_t { Background = 0, Foreground = 1, Shadow = 2, Highlight = 3 };
+
+// Lower bounds that keep the per-pixel normalisation finite (Horprasert's handling of pixels
+// whose background hardly varies, e.g. saturated or very dark ones).
+struct BackgroundFitOptions {
+  float sigma_min = 2.0f;     // grey levels: floor of the per-channel standard deviation s_i
+  float a_min = 0.005f;       // floor of a_i, the RMS brightness distortion (alpha - 1)
+  float b_min = 0.05f;        // floor of b_i, the RMS chromaticity distortion (in units of s)
+  float alpha_range = 64.0f;  // histogram of normalised alpha covers [-range, range]
+  float cd_range = 64.0f;     // histogram of normalised CD covers [0, range]
+  int bins = 16384;           // bins of each histogram
+};
+
+// Decision thresholds on the normalised distortions (Horprasert Sec. 4.2).
+//   F if CD^ > tau_cd or alpha^ < tau_alpha_lo,
+//     or alpha^ < tau_alpha2 and alpha < alpha_min (too dark for a shadow: dark clothing),
+//     or alpha^ > tau_alpha1 and alpha > alpha_max (too bright for a highlight)
+//   B else if tau_alpha2 < alpha^ < tau_alpha1
+//   S else if alpha^ < 0
+//   H otherwise
+struct Thresholds {
+  float tau_cd = 10.0f;
+  float tau_alpha1 = 8.0f;      // > 0: brighter than this (normalised) is highlight
+  float tau_alpha2 = -8.0f;     // < 0: darker than this (normalised) is shadow
+  float tau_alpha_lo = -1e30f;  // normalised; the paper's guard against dark foreground
+  float alpha_min = 0.4f;       // raw brightness ratio; same guard, in physical units
+  float alpha_max = 1e30f;      // raw brightness ratio; brighter than this is foreground
+};
+
+// The constant part of the model: per-pixel statistics learned from background frames, with
+// the per-pixel terms of alpha and CD precomputed so that a frame costs one pass.
+class BackgroundStats {
+ public:
+  BackgroundStats() = default;
+  // Storage for rows x cols pixels, filled by set_pixel (fit_background and the constructor
+  // below do this).
+  BackgroundStats(int rows, int cols);
+  // From stored statistics, each (rows, 3*cols) row-major interleaved like a frame, except a
+  // and b which are (rows, cols). Throws std::invalid_argument on size mismatch or values
+  // that are not finite and positive where they must be.
+  BackgroundStats(const Eigen::Ref<const RowMatrixXf>& mean,
+                  const Eigen::Ref<const RowMatrixXf>& sigma,
+                  const Eigen::Ref<const RowMatrixXf>& a, const Eigen::Ref<const RowMatrixXf>& b);
+
+  int rows() const { return rows_; }
+  int cols() const { return cols_; }
+  // (rows, 3*cols) and (rows, cols) copies of the statistics.
+  RowMatrixXf mean() const;
+  RowMatrixXf sigma() const;
+  RowMatrixXf a() const;
+  RowMatrixXf b() const;
+
+  // Per-pixel record read by the per-frame kernels (12 floats, one cache-friendly block).
+  struct Pixel {
+    float u[3];     // mu_c / s_c
+    float w[3];     // 1 / s_c
+    float inv_den;  // 1 / sum_c (mu_c / s_c)^2 (0 when the background is black)
+    float inv_a;    // 1 / a_i
+    float inv_b;    // 1 / b_i
+    float mean[3];  // mu_c (kept for saving and for the raw-brightness guards)
+  };
+  const std::vector<Pixel>& pixels() const { return px_; }
+  // Set pixel i (row-major index) from its mean mu, spread s (already floored) and RMS
+  // distortions a, b.
+  void set_pixel(std::size_t i, const float mu[3], const float s[3], float a, float b);
+
+ private:
+  int rows_ = 0, cols_ = 0;
+  std::vector<Pixel> px_;
+};
+
+// Result of fitting: statistics plus the histograms of the normalised distortions over the
+// training frames, from which thresholds are chosen for a detection rate.
+struct BackgroundFit {
+  BackgroundStats stats;
+  std::vector<std::int64_t> alpha_hist;  // bins over [-alpha_range, alpha_range]
+  std::vector<std::int64_t> cd_hist;     // bins over [0, cd_range]
+  float alpha_range = 0.0f, cd_range = 0.0f;
+};
+
+// Fit from n_frames background frames stacked vertically: frames has n_frames*rows rows and
+// 3*cols columns. Two passes (Horprasert Sec. 4.1): mean and spread per channel, then the RMS
+// of the brightness and chromaticity distortions per pixel, then the histograms.
+BackgroundFit fit_background(const Eigen::Ref<const ImageU8>& frames, int n_frames,
+                             const BackgroundFitOptions& options = {});
+
+// Thresholds such that a share `detection_rate` of the training samples lies inside the
+// background region: CD^ below tau_cd, alpha^ between tau_alpha2 and tau_alpha1 (two-sided,
+// equal tails). Other fields keep their values from `base`.
+Thresholds thresholds_for_rate(const BackgroundFit& fit, double detection_rate,
+                               const Thresholds& base = {});
+
+// Normalised distortions alpha^ = (alpha - 1) / a_i and CD^ = CD / b_i of every pixel
+// (Horprasert Eqs. 3-6), written into (rows, cols) arrays.
+void normalized_distortions(const BackgroundStats& stats, const Eigen::Ref<const ImageU8>& frame,
+                            Eigen::Ref<RowMatrixXf> alpha_hat, Eigen::Ref<RowMatrixXf> cd_hat);
+
+// Class of every pixel (PixelClass values) into a (rows, cols) image.
+void classify(const BackgroundStats& stats, const Thresholds& thresholds,
+              const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> classes);
+
+// Foreground mask: `on` where the class is Foreground, 0 elsewhere.
+void foreground_mask(const BackgroundStats& stats, const Thresholds& thresholds,
+                     const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
+                     std::uint8_t on = 255);
+
+}  // namespace voxmocap

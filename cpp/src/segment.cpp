@@ -1,0 +1,360 @@
+// Horprasert et al. 1999 background subtraction (see segment.hpp), the segmentation step of
+// Mikić et al. Sec. 4.
+#include "voxmocap/segment.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace voxmocap {
+
+namespace {
+
+using Pixel = BackgroundStats::Pixel;
+
+// Brightness distortion alpha (Horprasert Eq. 3: the scale of the background colour closest
+// to I, each channel weighted by 1/s^2) and the squared chromaticity distortion CD^2 (Eq. 4:
+// distance of I from that scaled colour, in units of s).
+inline void distortion(const Pixel& p, const std::uint8_t* I, float& alpha, float& cd2) {
+  const float x0 = static_cast<float>(I[0]) * p.w[0];
+  const float x1 = static_cast<float>(I[1]) * p.w[1];
+  const float x2 = static_cast<float>(I[2]) * p.w[2];
+  // A black background has no brightness to scale (inv_den = 0): any change is chromatic.
+  alpha = p.inv_den > 0.0f ? (x0 * p.u[0] + x1 * p.u[1] + x2 * p.u[2]) * p.inv_den : 1.0f;
+  const float d0 = x0 - alpha * p.u[0], d1 = x1 - alpha * p.u[1], d2 = x2 - alpha * p.u[2];
+  cd2 = d0 * d0 + d1 * d1 + d2 * d2;
+}
+
+inline std::uint8_t classify_pixel(const Pixel& p, const Thresholds& t, const std::uint8_t* I) {
+  float alpha, cd2;
+  distortion(p, I, alpha, cd2);
+  const float alpha_hat = (alpha - 1.0f) * p.inv_a;  // Eq. 5
+  const float cd_hat = std::sqrt(cd2) * p.inv_b;     // Eq. 6
+  // Sec. 4.2 decision rule; the alpha_min / alpha_max guards keep dark (bright) clothing,
+  // whose colour may match the background's chromaticity, from being called shadow (highlight).
+  if (cd_hat > t.tau_cd || alpha_hat < t.tau_alpha_lo)
+    return static_cast<std::uint8_t>(PixelClass::Foreground);
+  if (alpha_hat < t.tau_alpha2 && alpha < t.alpha_min)
+    return static_cast<std::uint8_t>(PixelClass::Foreground);
+  if (alpha_hat > t.tau_alpha1 && alpha > t.alpha_max)
+    return static_cast<std::uint8_t>(PixelClass::Foreground);
+  if (alpha_hat > t.tau_alpha2 && alpha_hat < t.tau_alpha1)
+    return static_cast<std::uint8_t>(PixelClass::Background);
+  if (alpha_hat < 0.0f) return static_cast<std::uint8_t>(PixelClass::Shadow);
+  return static_cast<std::uint8_t>(PixelClass::Highlight);
+}
+
+void require(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument(what);
+}
+
+std::string shape_str(Eigen::Index r, Eigen::Index c) {
+  std::ostringstream s;
+  s << "(" << r << ", " << c << ")";
+  return s.str();
+}
+
+void check_frame(const BackgroundStats& stats, const Eigen::Ref<const ImageU8>& frame) {
+  require(stats.rows() > 0, "background model is empty (fit it first)");
+  require(frame.rows() == stats.rows() && frame.cols() == 3 * stats.cols(),
+          "frame: expected shape (" + std::to_string(stats.rows()) + ", " +
+              std::to_string(stats.cols()) + ", 3) like the background, got (" +
+              std::to_string(frame.rows()) + ", " + std::to_string(frame.cols() / 3) + ", 3)");
+}
+
+template <typename Out>
+void check_out(const BackgroundStats& stats, const Out& out, const char* what) {
+  require(out.rows() == stats.rows() && out.cols() == stats.cols(),
+          std::string(what) + ": expected shape " + shape_str(stats.rows(), stats.cols()) +
+              ", got " + shape_str(out.rows(), out.cols()));
+}
+
+}  // namespace
+
+BackgroundStats::BackgroundStats(int rows, int cols)
+    : rows_(rows),
+      cols_(cols),
+      px_(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)) {
+  require(rows > 0 && cols > 0, "background size must be positive, got " + shape_str(rows, cols));
+}
+
+void BackgroundStats::set_pixel(std::size_t i, const float mu[3], const float s[3], float a,
+                                float b) {
+  Pixel& p = px_[i];
+  float den = 0.0f;
+  for (int c = 0; c < 3; ++c) {
+    p.mean[c] = mu[c];
+    p.w[c] = 1.0f / s[c];
+    p.u[c] = mu[c] / s[c];
+    den += p.u[c] * p.u[c];
+  }
+  p.inv_den = den > 1e-12f ? 1.0f / den : 0.0f;
+  p.inv_a = 1.0f / a;
+  p.inv_b = 1.0f / b;
+}
+
+BackgroundStats::BackgroundStats(const Eigen::Ref<const RowMatrixXf>& mean,
+                                 const Eigen::Ref<const RowMatrixXf>& sigma,
+                                 const Eigen::Ref<const RowMatrixXf>& a,
+                                 const Eigen::Ref<const RowMatrixXf>& b) {
+  const Eigen::Index rows = a.rows(), cols = a.cols();
+  require(rows > 0 && cols > 0,
+          "a: expected a non-empty (H, W) array, got " + shape_str(rows, cols));
+  require(b.rows() == rows && b.cols() == cols, "b: expected shape " + shape_str(rows, cols) +
+                                                    " like a, got " +
+                                                    shape_str(b.rows(), b.cols()));
+  require(mean.rows() == rows && mean.cols() == 3 * cols, "mean: expected shape " +
+                                                              shape_str(rows, 3 * cols) + ", got " +
+                                                              shape_str(mean.rows(), mean.cols()));
+  require(sigma.rows() == rows && sigma.cols() == 3 * cols,
+          "sigma: expected shape " + shape_str(rows, 3 * cols) + ", got " +
+              shape_str(sigma.rows(), sigma.cols()));
+  require(mean.allFinite() && (mean.array() >= 0.0f).all(), "mean: expected finite values >= 0");
+  require(sigma.allFinite() && (sigma.array() > 0.0f).all(), "sigma: expected finite values > 0");
+  require(a.allFinite() && (a.array() > 0.0f).all(), "a: expected finite values > 0");
+  require(b.allFinite() && (b.array() > 0.0f).all(), "b: expected finite values > 0");
+  *this = BackgroundStats(static_cast<int>(rows), static_cast<int>(cols));
+  for (Eigen::Index r = 0; r < rows; ++r) {
+    for (Eigen::Index c = 0; c < cols; ++c) {
+      const float mu[3] = {mean(r, 3 * c), mean(r, 3 * c + 1), mean(r, 3 * c + 2)};
+      const float s[3] = {sigma(r, 3 * c), sigma(r, 3 * c + 1), sigma(r, 3 * c + 2)};
+      set_pixel(static_cast<std::size_t>(r * cols + c), mu, s, a(r, c), b(r, c));
+    }
+  }
+}
+
+RowMatrixXf BackgroundStats::mean() const {
+  RowMatrixXf m(rows_, 3 * cols_);
+  for (int r = 0; r < rows_; ++r)
+    for (int c = 0; c < cols_; ++c)
+      for (int k = 0; k < 3; ++k)
+        m(r, 3 * c + k) = px_[static_cast<std::size_t>(r) * cols_ + c].mean[k];
+  return m;
+}
+
+RowMatrixXf BackgroundStats::sigma() const {
+  RowMatrixXf m(rows_, 3 * cols_);
+  for (int r = 0; r < rows_; ++r)
+    for (int c = 0; c < cols_; ++c)
+      for (int k = 0; k < 3; ++k)
+        m(r, 3 * c + k) = 1.0f / px_[static_cast<std::size_t>(r) * cols_ + c].w[k];
+  return m;
+}
+
+RowMatrixXf BackgroundStats::a() const {
+  RowMatrixXf m(rows_, cols_);
+  for (int r = 0; r < rows_; ++r)
+    for (int c = 0; c < cols_; ++c)
+      m(r, c) = 1.0f / px_[static_cast<std::size_t>(r) * cols_ + c].inv_a;
+  return m;
+}
+
+RowMatrixXf BackgroundStats::b() const {
+  RowMatrixXf m(rows_, cols_);
+  for (int r = 0; r < rows_; ++r)
+    for (int c = 0; c < cols_; ++c)
+      m(r, c) = 1.0f / px_[static_cast<std::size_t>(r) * cols_ + c].inv_b;
+  return m;
+}
+
+BackgroundFit fit_background(const Eigen::Ref<const ImageU8>& frames, int n_frames,
+                             const BackgroundFitOptions& o) {
+  require(n_frames >= 2, "background: need at least 2 frames to estimate the spread, got " +
+                             std::to_string(n_frames));
+  require(frames.rows() % n_frames == 0 && frames.cols() % 3 == 0 && frames.rows() > 0,
+          "background frames: expected n_frames*H rows and 3*W columns, got " +
+              shape_str(frames.rows(), frames.cols()) + " for " + std::to_string(n_frames) +
+              " frames");
+  require(o.sigma_min > 0.0f && o.a_min > 0.0f && o.b_min > 0.0f,
+          "background fit: sigma_min, a_min and b_min must be > 0");
+  require(o.bins >= 16 && o.alpha_range > 0.0f && o.cd_range > 0.0f,
+          "background fit: need bins >= 16 and positive histogram ranges");
+  const int rows = static_cast<int>(frames.rows() / n_frames);
+  const int cols = static_cast<int>(frames.cols() / 3);
+  const std::size_t n_px = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
+
+  BackgroundFit fit;
+  fit.stats = BackgroundStats(rows, cols);
+  fit.alpha_range = o.alpha_range;
+  fit.cd_range = o.cd_range;
+  BackgroundStats& stats = fit.stats;
+
+  // Pass 1 (Horprasert Sec. 4.1): mean E_i and spread s_i per channel, floored at sigma_min
+  // (a pixel that never changes, e.g. saturated, would otherwise get s = 0).
+  // Pass 2: a_i, b_i = RMS over the frames of (alpha - 1) and CD, with the statistics of pass 1.
+  // Rows are independent; each thread walks its rows frame by frame, reading contiguous spans.
+  std::vector<double> acc(n_px * 6, 0.0);
+  const double inv_n = 1.0 / n_frames;
+#pragma omp parallel for schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    double* row_acc = acc.data() + static_cast<std::size_t>(r) * cols * 6;
+    for (int k = 0; k < n_frames; ++k) {
+      const std::uint8_t* I =
+          frames.data() + (static_cast<Eigen::Index>(k) * rows + r) * frames.outerStride();
+      for (int c = 0; c < cols; ++c)
+        for (int ch = 0; ch < 3; ++ch) {
+          const double v = I[3 * c + ch];
+          row_acc[6 * c + ch] += v;
+          row_acc[6 * c + 3 + ch] += v * v;
+        }
+    }
+    for (int c = 0; c < cols; ++c) {
+      float mu[3], s[3];
+      for (int ch = 0; ch < 3; ++ch) {
+        const double m = row_acc[6 * c + ch] * inv_n;
+        const double var = std::max(0.0, row_acc[6 * c + 3 + ch] * inv_n - m * m);
+        mu[ch] = static_cast<float>(m);
+        s[ch] = std::max(o.sigma_min, static_cast<float>(std::sqrt(var)));
+      }
+      // Provisional a = b = 1; pass 2 below needs only u, w, inv_den.
+      stats.set_pixel(static_cast<std::size_t>(r) * cols + c, mu, s, 1.0f, 1.0f);
+    }
+    double* sum2 = row_acc;  // reuse: [0] sum (alpha-1)^2, [1] sum CD^2
+    for (int c = 0; c < cols; ++c) sum2[2 * c] = sum2[2 * c + 1] = 0.0;
+    const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
+    for (int k = 0; k < n_frames; ++k) {
+      const std::uint8_t* I =
+          frames.data() + (static_cast<Eigen::Index>(k) * rows + r) * frames.outerStride();
+      for (int c = 0; c < cols; ++c) {
+        float alpha, cd2;
+        distortion(P[c], I + 3 * c, alpha, cd2);
+        sum2[2 * c] += static_cast<double>(alpha - 1.0f) * (alpha - 1.0f);
+        sum2[2 * c + 1] += cd2;
+      }
+    }
+    for (int c = 0; c < cols; ++c) {
+      const Pixel& p = P[c];
+      const float mu[3] = {p.mean[0], p.mean[1], p.mean[2]};
+      const float s[3] = {1.0f / p.w[0], 1.0f / p.w[1], 1.0f / p.w[2]};
+      const float a = std::max(o.a_min, static_cast<float>(std::sqrt(sum2[2 * c] * inv_n)));
+      const float b = std::max(o.b_min, static_cast<float>(std::sqrt(sum2[2 * c + 1] * inv_n)));
+      stats.set_pixel(static_cast<std::size_t>(r) * cols + c, mu, s, a, b);
+    }
+  }
+
+  // Pass 3 (Sec. 4.2): histograms of the normalised distortions over all training samples,
+  // one pair per thread (allocated here, outside the loop), merged afterwards.
+  const int n_threads = omp_get_max_threads();
+  const std::size_t bins = static_cast<std::size_t>(o.bins);
+  std::vector<std::int64_t> hist(static_cast<std::size_t>(n_threads) * bins * 2, 0);
+  const float alpha_scale = static_cast<float>(bins) / (2.0f * o.alpha_range);
+  const float cd_scale = static_cast<float>(bins) / o.cd_range;
+  const float last = static_cast<float>(bins - 1);
+#pragma omp parallel num_threads(n_threads)
+  {
+    std::int64_t* h_alpha = hist.data() + static_cast<std::size_t>(omp_get_thread_num()) * bins * 2;
+    std::int64_t* h_cd = h_alpha + bins;
+#pragma omp for schedule(static)
+    for (int r = 0; r < rows; ++r) {
+      const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
+      for (int k = 0; k < n_frames; ++k) {
+        const std::uint8_t* I =
+            frames.data() + (static_cast<Eigen::Index>(k) * rows + r) * frames.outerStride();
+        for (int c = 0; c < cols; ++c) {
+          float alpha, cd2;
+          distortion(P[c], I + 3 * c, alpha, cd2);
+          const float ba = ((alpha - 1.0f) * P[c].inv_a + o.alpha_range) * alpha_scale;
+          const float bc = std::sqrt(cd2) * P[c].inv_b * cd_scale;
+          ++h_alpha[static_cast<std::size_t>(std::clamp(ba, 0.0f, last))];
+          ++h_cd[static_cast<std::size_t>(std::clamp(bc, 0.0f, last))];
+        }
+      }
+    }
+  }
+  fit.alpha_hist.assign(bins, 0);
+  fit.cd_hist.assign(bins, 0);
+  for (int t = 0; t < n_threads; ++t)
+    for (std::size_t i = 0; i < bins; ++i) {
+      fit.alpha_hist[i] += hist[(static_cast<std::size_t>(t) * 2) * bins + i];
+      fit.cd_hist[i] += hist[(static_cast<std::size_t>(t) * 2 + 1) * bins + i];
+    }
+  return fit;
+}
+
+namespace {
+// Smallest bin index whose cumulative count reaches `share` of the total.
+std::size_t quantile_bin(const std::vector<std::int64_t>& h, double share) {
+  std::int64_t total = 0;
+  for (auto v : h) total += v;
+  const double target = share * static_cast<double>(total);
+  std::int64_t cum = 0;
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    cum += h[i];
+    if (static_cast<double>(cum) >= target) return i;
+  }
+  return h.size() - 1;
+}
+}  // namespace
+
+Thresholds thresholds_for_rate(const BackgroundFit& fit, double r, const Thresholds& base) {
+  require(r > 0.0 && r < 1.0,
+          "detection_rate: expected a value in (0, 1), got " + std::to_string(r));
+  require(!fit.alpha_hist.empty() && !fit.cd_hist.empty(), "background fit has no histograms");
+  Thresholds t = base;
+  const double na = static_cast<double>(fit.alpha_hist.size()),
+               nc = static_cast<double>(fit.cd_hist.size());
+  const double wa = 2.0 * fit.alpha_range / na, wc = fit.cd_range / nc;
+  // Upper thresholds at the upper edge of their bin, the lower one at the lower edge, so the
+  // chosen interval contains at least the share r of the training samples.
+  t.tau_cd = static_cast<float>((quantile_bin(fit.cd_hist, r) + 1) * wc);
+  const double tail = 0.5 * (1.0 - r);
+  t.tau_alpha2 = static_cast<float>(-fit.alpha_range + quantile_bin(fit.alpha_hist, tail) * wa);
+  t.tau_alpha1 =
+      static_cast<float>(-fit.alpha_range + (quantile_bin(fit.alpha_hist, 1.0 - tail) + 1) * wa);
+  return t;
+}
+
+void normalized_distortions(const BackgroundStats& stats, const Eigen::Ref<const ImageU8>& frame,
+                            Eigen::Ref<RowMatrixXf> alpha_hat, Eigen::Ref<RowMatrixXf> cd_hat) {
+  check_frame(stats, frame);
+  check_out(stats, alpha_hat, "alpha_hat");
+  check_out(stats, cd_hat, "cd_hat");
+  const int rows = stats.rows(), cols = stats.cols();
+#pragma omp parallel for schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
+    const std::uint8_t* I = frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride();
+    for (int c = 0; c < cols; ++c) {
+      float alpha, cd2;
+      distortion(P[c], I + 3 * c, alpha, cd2);
+      alpha_hat(r, c) = (alpha - 1.0f) * P[c].inv_a;
+      cd_hat(r, c) = std::sqrt(cd2) * P[c].inv_b;
+    }
+  }
+}
+
+void classify(const BackgroundStats& stats, const Thresholds& t,
+              const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> classes) {
+  check_frame(stats, frame);
+  check_out(stats, classes, "classes");
+  const int rows = stats.rows(), cols = stats.cols();
+#pragma omp parallel for schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
+    const std::uint8_t* I = frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride();
+    std::uint8_t* out = classes.data() + static_cast<Eigen::Index>(r) * classes.outerStride();
+    for (int c = 0; c < cols; ++c) out[c] = classify_pixel(P[c], t, I + 3 * c);
+  }
+}
+
+void foreground_mask(const BackgroundStats& stats, const Thresholds& t,
+                     const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
+                     std::uint8_t on) {
+  check_frame(stats, frame);
+  check_out(stats, mask, "mask");
+  const int rows = stats.rows(), cols = stats.cols();
+  constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
+#pragma omp parallel for schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
+    const std::uint8_t* I = frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride();
+    std::uint8_t* out = mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride();
+    for (int c = 0; c < cols; ++c) out[c] = classify_pixel(P[c], t, I + 3 * c) == F ? on : 0;
+  }
+}
+
+}  // namespace voxmocap

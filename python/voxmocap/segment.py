@@ -1,0 +1,372 @@
+"""Silhouettes from colour frames: Horprasert background subtraction and mask clean-up.
+
+The paper segments each camera image with Horprasert, Harwood and Davis (1999), "which
+eliminates shadows and highlights and produces good quality silhouettes" (Mikić et al.,
+Sec. 4). That method models every pixel of the empty scene by its mean colour ``E_i`` and
+per-channel spread ``s_i`` and measures a new colour ``I`` by two distortions:
+
+* brightness distortion ``alpha_i``: the scale of ``E_i`` closest to ``I`` (1 = unchanged,
+  < 1 darker, > 1 brighter), and
+* chromaticity distortion ``CD_i``: the distance of ``I`` from ``alpha_i E_i``, in units of
+  ``s_i``.
+
+Both are normalised per pixel by their RMS over the background frames (``a_i``, ``b_i``), so
+one set of thresholds serves every pixel; thresholds come from a target detection rate on the
+histograms of the normalised values over the training frames. A pixel is *foreground* when its
+colour changed (``CD^ > tau_cd``) or it is too dark to be a shadow; otherwise *background*
+when its brightness is within ``(tau_alpha2, tau_alpha1)``, *shadow* when darker, *highlight*
+when brighter. The per-pixel kernels are in the C++ core (``cpp/src/segment.cpp``).
+
+The raw foreground is then cleaned up with OpenCV (:class:`Cleanup`): opening removes speckle,
+closing bridges small gaps, connected components smaller than ``min_area`` are dropped and
+holes smaller than ``max_hole_area`` are filled.
+
+Frames are ``(H, W, 3) uint8`` arrays in any channel order (OpenCV's BGR is fine: the
+distortions are symmetric in the channels).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from . import _core
+
+BACKGROUND = 0
+FOREGROUND = 1
+SHADOW = 2
+HIGHLIGHT = 3
+CLASS_NAMES = ("background", "foreground", "shadow", "highlight")
+
+# Colours (BGR) of the four classes in debug images.
+CLASS_COLOURS = np.array([[0, 0, 0], [255, 255, 255], [160, 60, 0], [0, 200, 255]], dtype=np.uint8)
+
+DEFAULT_DETECTION_RATE = 0.9999
+
+
+@dataclasses.dataclass(frozen=True)
+class Cleanup:
+    """Morphological clean-up of a raw foreground mask (all sizes in pixels).
+
+    Applied in this order: opening (erode then dilate) with an elliptic kernel of radius
+    ``open_radius`` removes isolated false positives; closing with radius ``close_radius``
+    joins parts split by a thin false negative; 8-connected blobs smaller than ``min_area``
+    are removed (``keep_largest`` > 0 keeps only that many largest blobs); enclosed background
+    regions (4-connected, not touching the image border) smaller than ``max_hole_area`` are
+    filled (``None``: fill every hole; 0: fill none). The hole limit matters: the gap between
+    an arm held against the hip and the torso is a genuine hole that a full fill would close.
+    A radius of 0 skips that step.
+    """
+
+    open_radius: int = 1
+    close_radius: int = 1
+    min_area: int = 100
+    keep_largest: int = 0
+    max_hole_area: int | None = 500
+
+    def __post_init__(self) -> None:
+        for name in ("open_radius", "close_radius", "min_area", "keep_largest"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"Cleanup.{name}: expected >= 0, got {getattr(self, name)}")
+        if self.max_hole_area is not None and self.max_hole_area < 0:
+            raise ValueError(
+                f"Cleanup.max_hole_area: expected >= 0 or None, got {self.max_hole_area}"
+            )
+
+    @classmethod
+    def from_dict(cls, values: dict | None) -> Cleanup:
+        """Build from a configuration table; unknown keys raise ``ValueError``."""
+        values = dict(values or {})
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"cleanup: unknown option(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+    def apply(self, mask: np.ndarray) -> np.ndarray:
+        """Clean a mask.
+
+        Parameters
+        ----------
+        mask : (H, W) uint8, nonzero = person
+
+        Returns
+        -------
+        (H, W) uint8, 255 = person, 0 elsewhere (a new array).
+        """
+        mask = _check_mask(mask)
+        out = np.where(mask > 0, np.uint8(255), np.uint8(0))
+        if self.open_radius > 0:
+            out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(self.open_radius))
+        if self.close_radius > 0:
+            out = cv2.morphologyEx(out, cv2.MORPH_CLOSE, _disk(self.close_radius))
+        if self.min_area > 0 or self.keep_largest > 0:
+            out = _remove_small_blobs(out, self.min_area, self.keep_largest)
+        if self.max_hole_area is None or self.max_hole_area > 0:
+            out = _fill_holes(out, self.max_hole_area)
+        return out
+
+
+def _check_mask(mask: np.ndarray) -> np.ndarray:
+    mask = np.asarray(mask)
+    if mask.ndim != 2 or mask.size == 0:
+        raise ValueError(f"mask: expected a non-empty (H, W) array, got shape {mask.shape}")
+    return mask
+
+
+def _disk(radius: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+
+
+def _remove_small_blobs(mask: np.ndarray, min_area: int, keep_largest: int) -> np.ndarray:
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    keep = areas >= min_area
+    if keep_largest > 0 and keep.sum() > keep_largest:
+        order = np.argsort(-areas)
+        keep[order[keep_largest:]] = False
+    lut = np.zeros(n, np.uint8)
+    lut[1:][keep] = 255
+    return lut[labels]
+
+
+def _fill_holes(mask: np.ndarray, max_area: int | None) -> np.ndarray:
+    # Holes are 4-connected background components that do not touch the border (the dual
+    # connectivity of the 8-connected foreground).
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(
+        np.where(mask > 0, np.uint8(0), np.uint8(255)), connectivity=4
+    )
+    h, w = mask.shape
+    x, y = stats[1:, cv2.CC_STAT_LEFT], stats[1:, cv2.CC_STAT_TOP]
+    bw, bh = stats[1:, cv2.CC_STAT_WIDTH], stats[1:, cv2.CC_STAT_HEIGHT]
+    inner = (x > 0) & (y > 0) & (x + bw < w) & (y + bh < h)
+    if max_area is not None:
+        inner &= stats[1:, cv2.CC_STAT_AREA] <= max_area
+    if not inner.any():
+        return mask
+    lut = np.zeros(n, bool)
+    lut[1:] = inner
+    out = mask.copy()
+    out[lut[labels]] = 255
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class FitOptions:
+    """Floors of the per-pixel statistics (Horprasert's handling of pixels that hardly vary).
+
+    ``sigma_min`` (grey levels) bounds the per-channel spread from below: saturated or very
+    dark pixels otherwise get ``s = 0`` and infinite distortions. ``a_min`` and ``b_min``
+    bound the RMS distortions ``a_i`` (brightness ratio) and ``b_i`` (units of ``s``) likewise.
+    """
+
+    sigma_min: float = 2.0
+    a_min: float = 0.005
+    b_min: float = 0.05
+
+
+class BackgroundModel:
+    """Per-pixel model of the empty scene and the Horprasert decision thresholds.
+
+    Build one with :meth:`fit` (from background frames) or :meth:`load` (from :meth:`save`).
+
+    Attributes
+    ----------
+    thresholds : voxmocap._core.Thresholds
+        ``tau_cd``, ``tau_alpha1``, ``tau_alpha2``, ``tau_alpha_lo`` (normalised units) and
+        ``alpha_min``, ``alpha_max`` (raw brightness ratios); editable.
+    detection_rate : float or None
+        The rate the thresholds were chosen for (None when set by hand or loaded without one).
+    """
+
+    def __init__(
+        self,
+        stats: _core.BackgroundStats,
+        thresholds: _core.Thresholds,
+        *,
+        fit: _core.BackgroundFit | None = None,
+        detection_rate: float | None = None,
+    ) -> None:
+        self._stats = stats
+        self._fit = fit
+        self.thresholds = thresholds
+        self.detection_rate = detection_rate
+
+    @classmethod
+    def fit(
+        cls,
+        frames: Iterable[np.ndarray] | np.ndarray,
+        detection_rate: float = DEFAULT_DETECTION_RATE,
+        *,
+        alpha_min: float = 0.4,
+        alpha_max: float = float("inf"),
+        tau_alpha_lo: float = float("-inf"),
+        options: FitOptions | None = None,
+    ) -> BackgroundModel:
+        """Learn the empty scene from background frames.
+
+        Parameters
+        ----------
+        frames : sequence of (H, W, 3) uint8, or (K, H, W, 3) uint8; K >= 2
+            Frames of the empty scene from one fixed camera (more is better: 30 or more).
+        detection_rate : float in (0, 1)
+            Share of the training samples that the thresholds must classify as background
+            (Horprasert's ``r``); ``tau_cd``, ``tau_alpha1`` and ``tau_alpha2`` follow from it.
+        alpha_min : float
+            A darkening below this brightness ratio is foreground, not shadow (dark clothing
+            in front of a similarly coloured background); real shadows keep 40-90 % of the light.
+        alpha_max : float
+            A brightening above this ratio is foreground, not highlight (default: never).
+        tau_alpha_lo : float
+            Horprasert's lower bound on the normalised brightness distortion (default off).
+        options : FitOptions, optional
+            Floors of the per-pixel statistics.
+        """
+        stack = _stack_frames(frames)
+        o = options or FitOptions()
+        fit = _core.fit_background(stack, sigma_min=o.sigma_min, a_min=o.a_min, b_min=o.b_min)
+        base = _core.Thresholds(
+            tau_alpha_lo=_finite(tau_alpha_lo), alpha_min=alpha_min, alpha_max=_finite(alpha_max)
+        )
+        model = cls(fit.stats, base, fit=fit)
+        model.set_detection_rate(detection_rate)
+        return model
+
+    def set_detection_rate(self, detection_rate: float) -> None:
+        """Choose ``tau_cd``, ``tau_alpha1``, ``tau_alpha2`` for a detection rate in (0, 1).
+
+        Needs the training histograms, i.e. a model built by :meth:`fit` or saved by one.
+        """
+        if self._fit is None:
+            raise ValueError("set_detection_rate: this model has no training histograms")
+        if not 0.0 < detection_rate < 1.0:
+            raise ValueError(f"detection_rate: expected a value in (0, 1), got {detection_rate}")
+        self.thresholds = self._fit.thresholds(detection_rate, self.thresholds)
+        self.detection_rate = float(detection_rate)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W) of the frames this model accepts."""
+        return tuple(self._stats.shape)
+
+    @property
+    def mean(self) -> np.ndarray:
+        """(H, W, 3) float32 mean background colour ``E_i``."""
+        return self._stats.mean
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """(H, W, 3) float32 per-channel spread ``s_i`` (floored)."""
+        return self._stats.sigma
+
+    def classify(self, frame: np.ndarray) -> np.ndarray:
+        """(H, W) uint8 classes of a frame: 0 background, 1 foreground, 2 shadow, 3 highlight."""
+        return _core.classify_frame(self._stats, self.thresholds, frame)
+
+    def foreground(self, frame: np.ndarray) -> np.ndarray:
+        """(H, W) uint8 raw foreground mask (255 = foreground), before clean-up."""
+        return _core.foreground_mask(self._stats, self.thresholds, frame)
+
+    def distortions(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised brightness and chromaticity distortions, each (H, W) float32."""
+        return _core.normalized_distortions(self._stats, frame)
+
+    def save(self, path: str | Path) -> None:
+        """Write the model (statistics, thresholds, histograms) to an ``.npz`` file."""
+        t = self.thresholds
+        data = {
+            "mean": self._stats.mean,
+            "sigma": self._stats.sigma,
+            "a": self._stats.a,
+            "b": self._stats.b,
+            "thresholds": np.array(
+                [t.tau_cd, t.tau_alpha1, t.tau_alpha2, t.tau_alpha_lo, t.alpha_min, t.alpha_max],
+                np.float64,
+            ),
+            "detection_rate": np.float64(
+                np.nan if self.detection_rate is None else self.detection_rate
+            ),
+        }
+        if self._fit is not None:
+            data["alpha_hist"] = self._fit.alpha_hist
+            data["cd_hist"] = self._fit.cd_hist
+            data["ranges"] = np.array([self._fit.alpha_range, self._fit.cd_range])
+        np.savez_compressed(path, **data)
+
+    @classmethod
+    def load(cls, path: str | Path) -> BackgroundModel:
+        """Read a model written by :meth:`save`."""
+        try:
+            with np.load(path) as z:
+                stats = _core.BackgroundStats(z["mean"], z["sigma"], z["a"], z["b"])
+                t = [float(v) for v in z["thresholds"]]
+                rate = float(z["detection_rate"])
+        except KeyError as exc:
+            raise ValueError(f"{path}: not a background model file (missing {exc})") from None
+        thresholds = _core.Thresholds(*t)
+        return cls(stats, thresholds, detection_rate=None if np.isnan(rate) else rate)
+
+
+def _finite(v: float) -> float:
+    # The core stores float32 thresholds; +-inf are written as +-1e30 (same behaviour).
+    return float(np.clip(v, -1e30, 1e30))
+
+
+def _stack_frames(frames) -> np.ndarray:
+    if isinstance(frames, np.ndarray):
+        stack = frames
+    else:
+        frames = list(frames)
+        if not frames:
+            raise ValueError("frames: need at least 2 background frames, got 0")
+        shapes = {np.shape(f) for f in frames}
+        if len(shapes) > 1:
+            raise ValueError(
+                f"frames: all background frames must have one shape, got {sorted(shapes)}"
+            )
+        stack = np.stack([np.asarray(f) for f in frames])
+    if stack.dtype != np.uint8:
+        raise ValueError(f"frames: expected dtype uint8, got {stack.dtype}")
+    if stack.ndim != 4 or stack.shape[-1] != 3:
+        raise ValueError(
+            f"frames: expected (K, H, W, 3) or K frames of (H, W, 3), got {stack.shape}"
+        )
+    return stack
+
+
+DEFAULT_CLEANUP = Cleanup()
+
+
+def segment(
+    frame: np.ndarray, model: BackgroundModel, cleanup: Cleanup | None = DEFAULT_CLEANUP
+) -> np.ndarray:
+    """Silhouette of one frame.
+
+    Parameters
+    ----------
+    frame : (H, W, 3) uint8
+    model : BackgroundModel
+        Fitted to the same camera.
+    cleanup : Cleanup or None
+        Clean-up of the raw foreground (None: the raw Horprasert foreground).
+
+    Returns
+    -------
+    (H, W) uint8 mask, 255 = person, 0 elsewhere.
+    """
+    raw = model.foreground(frame)
+    return raw if cleanup is None else cleanup.apply(raw)
+
+
+def class_image(classes: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 BGR debug picture of a class image (see ``CLASS_COLOURS``)."""
+    classes = np.asarray(classes)
+    if classes.ndim != 2 or classes.dtype != np.uint8 or classes.max(initial=0) > 3:
+        raise ValueError(
+            f"classes: expected (H, W) uint8 in 0..3, got {classes.shape} {classes.dtype}"
+        )
+    return CLASS_COLOURS[classes]
