@@ -1,0 +1,175 @@
+"""The Sec. 7.2 body-length network against an independently built joint Gaussian."""
+
+import numpy as np
+import pytest
+
+from voxmocap.bayes import (
+    LENGTH_PARTS,
+    BodyLengthNetwork,
+    BodyLengthParams,
+    LinearGaussianNetwork,
+)
+
+# Independent construction: each node written out by hand as mean + L @ e with the 14 noise
+# terms e ~ N(0, diag(s^2)) of Table 3, in this order.
+NOISE = ["T", "Th", "C", "UA", "LA", "Thm", "Thm0", "Cm", "Cm0", "UAm", "UAm0", "LAm", "LAm0", "H"]
+SIG = np.array([300, 100, 100, 100, 100, 200, 100, 200, 100, 200, 100, 200, 100, 100], float)
+
+
+def _hand_joint():
+    """Joint mean and covariance of Fig. 13 from hand-expanded linear expressions."""
+    e = {k: np.eye(len(NOISE))[i] for i, k in enumerate(NOISE)}
+    T = (500.0, e["T"])
+    Th = (0.9 * 500, 0.9 * e["T"] + e["Th"])
+    C = (1.0 * 500, 1.0 * e["T"] + e["C"])
+    UA = (0.55 * 500, 0.55 * e["T"] + e["UA"])
+    LA = (0.75 * 500, 0.75 * e["T"] + e["LA"])
+    nodes = {"Torso": T, "Thigh": Th, "Calf": C, "UpperArm": UA, "LowerArm": LA}
+    for latent, m, p in [("Thigh", "Thm", "Thm0"), ("Calf", "Cm", "Cm0"),
+                         ("UpperArm", "UAm", "UAm0"), ("LowerArm", "LAm", "LAm0")]:  # fmt: skip
+        mu, row = nodes[latent]
+        nodes[m] = (mu, row + e[m])
+        nodes[p] = (mu, row + e[p])
+    nodes["Height"] = (T[0] + Th[0] + C[0], T[1] + Th[1] + C[1] + e["H"])
+    names = list(nodes)
+    mean = np.array([nodes[n][0] for n in names])
+    L = np.array([nodes[n][1] for n in names])
+    return names, mean, L @ np.diag(SIG**2) @ L.T
+
+
+def _information_posterior(names, mean, cov, evidence):
+    """Posterior of the hidden nodes via the precision matrix (a different route)."""
+    Lam = np.linalg.inv(cov)
+    o = [names.index(k) for k in evidence]
+    h = [i for i in range(len(names)) if i not in o]
+    x_o = np.array(list(evidence.values()), float)
+    Lhh = Lam[np.ix_(h, h)]
+    post_cov = np.linalg.inv(Lhh)
+    post_mean = mean[h] - post_cov @ Lam[np.ix_(h, o)] @ (x_o - mean[o])
+    return [names[i] for i in h], post_mean, post_cov
+
+
+def test_joint_matches_hand_built_gaussian():
+    bn = BodyLengthNetwork()
+    names, mean, cov = _hand_joint()
+    mu, sigma = bn.network.joint()
+    order = [bn.network.names.index(n) for n in names]
+    np.testing.assert_allclose(mu[order], mean, rtol=1e-12)
+    np.testing.assert_allclose(sigma[np.ix_(order, order)], cov, rtol=1e-10, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "evidence",
+    [
+        {"Thm": 380.0, "Cm": 520.0, "UAm": 250.0, "LAm": 330.0, "Height": 1450.0},
+        {"Thm": 300.0, "Height": 1200.0, "Thm0": 350.0, "Cm0": 410.0},
+        {"Height": 1600.0},
+        {"Thm": 400.0, "Cm": 400.0, "UAm": 300.0, "LAm": 300.0, "Thm0": 420.0, "Cm0": 430.0,
+         "UAm0": 280.0, "LAm0": 260.0, "Height": 1500.0},
+    ],
+)  # fmt: skip
+def test_posterior_matches_precision_form(evidence):
+    net = BodyLengthNetwork().network
+    names, mean, cov = _hand_joint()
+    ref_names, ref_mean, ref_cov = _information_posterior(names, mean, cov, evidence)
+    got_names, got_mean, got_cov = net.posterior(evidence)
+    order = [got_names.index(n) for n in ref_names]
+    np.testing.assert_allclose(got_mean[order], ref_mean, rtol=1e-9, atol=1e-7)
+    np.testing.assert_allclose(got_cov[np.ix_(order, order)], ref_cov, rtol=1e-8, atol=1e-6)
+
+
+def test_posterior_moves_toward_evidence_and_height_couples_parts():
+    net = BodyLengthNetwork().network
+    names, mean, _ = net.posterior({"Height": 1800.0})
+    # Prior mean of Torso + Thigh + Calf is 1450; a taller person lengthens all three.
+    for node, prior in (("Torso", 500), ("Thigh", 450), ("Calf", 500)):
+        assert mean[names.index(node)] > prior
+    total = sum(mean[names.index(n)] for n in ("Torso", "Thigh", "Calf"))
+    assert 1450 < total < 1800
+
+
+def test_generic_network_small_example():
+    # X ~ N(1, 2^2), Y | X ~ N(3 + 2X, 1): E[X | Y=9] by hand = 1 + 8/17 * (9 - 5).
+    net = LinearGaussianNetwork()
+    net.add_node("X", sigma=2.0, alpha=1.0)
+    net.add_node("Y", ["X"], [2.0], sigma=1.0, alpha=3.0)
+    names, mean, cov = net.posterior({"Y": 9.0})
+    assert names == ("X",)
+    assert mean[0] == pytest.approx(1 + 8 / 17 * 4)
+    assert cov[0, 0] == pytest.approx(4 - 64 / 17)
+
+
+def test_network_rejects_bad_input():
+    net = LinearGaussianNetwork()
+    net.add_node("X", sigma=1.0)
+    with pytest.raises(ValueError, match="first"):
+        net.add_node("Y", ["Z"], [1.0])
+    with pytest.raises(ValueError, match="weights"):
+        net.add_node("Y", ["X"], [1.0, 2.0])
+    with pytest.raises(ValueError, match="sigma"):
+        net.add_node("Y", ["X"], [1.0], sigma=0.0)
+    with pytest.raises(ValueError, match="unknown"):
+        net.posterior({"Q": 1.0})
+    bn = BodyLengthNetwork()
+    with pytest.raises(ValueError, match="unknown parts"):
+        bn.update({"forearm": 10.0})
+    with pytest.raises(ValueError, match="height"):
+        bn.set_height(-5.0)
+    with pytest.raises(ValueError, match="proportions"):
+        BodyLengthParams(proportions={"thigh": 0.9})
+
+
+def test_refinement_converges_within_five_frames():
+    # Noisy measurements of a fixed person, as labeling would give them frame by frame.
+    rng = np.random.default_rng(3)
+    truth = {"thigh": 430.0, "calf": 440.0, "upper_arm": 300.0, "lower_arm": 270.0}
+    bn = BodyLengthNetwork()
+    bn.set_height(1420.0)
+    frames = 0
+    while not bn.converged and frames < 20:
+        z = {k: (v + rng.normal(0, 5), v + rng.normal(0, 5)) for k, v in truth.items()}
+        est = bn.update(z)
+        frames += 1
+    assert bn.converged
+    assert frames <= 5
+    assert est.change < 3.0
+    assert set(est.lengths) == set(LENGTH_PARTS)
+    # The first step cannot be "converged": there is nothing to compare with.
+    assert not bn.history[0].converged and bn.history[0].change == float("inf")
+
+
+def test_past_nodes_damp_frame_to_frame_changes():
+    # Observing a past node at its own posterior mean leaves the estimate where it is (the
+    # fixed point of the refinement); a new, different measurement then moves the estimate
+    # less than it would without the past nodes: they carry the earlier frames' evidence.
+    z1 = {"thigh": 520.0, "calf": 380.0, "upper_arm": 320.0, "lower_arm": 250.0}
+    z2 = {"thigh": 400.0, "calf": 380.0, "upper_arm": 320.0, "lower_arm": 250.0}
+    bn = BodyLengthNetwork()
+    bn.set_height(1450.0)
+    first = bn.update(z1).lengths["thigh"]
+    again = bn.update(z1)
+    assert again.lengths["thigh"] == pytest.approx(first, abs=1e-9)
+    assert again.converged
+    with_memory = bn.update(z2).lengths["thigh"]
+    fresh = BodyLengthNetwork()
+    fresh.set_height(1450.0)
+    without_memory = fresh.update(z2).lengths["thigh"]
+    assert without_memory < with_memory < first
+
+
+def test_height_rule_when_not_standing():
+    bn = BodyLengthNetwork()
+    # Sitting: the measured height is far below the measured torso + thigh + calf.
+    assert bn.set_height(900.0, measured_sum=1400.0) == 1400.0
+    assert bn.set_height(1380.0, measured_sum=1400.0) == 1380.0  # within the slack
+    custom = BodyLengthNetwork(BodyLengthParams(height_slack=10.0))
+    assert custom.set_height(1380.0, measured_sum=1400.0) == 1400.0
+
+
+def test_missing_measurements_are_left_out():
+    bn = BodyLengthNetwork()
+    bn.set_height(1450.0)
+    est = bn.update({"thigh": (np.nan, 450.0), "calf": None})
+    assert np.isfinite(list(est.lengths.values())).all()
+    names, mean, _ = bn.network.posterior({"Thm": 450.0, "Height": 1450.0})
+    assert est.lengths["thigh"] == pytest.approx(mean[names.index("Thigh")])
