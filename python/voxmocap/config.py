@@ -1,0 +1,479 @@
+"""The run configuration: a TOML file whose every key has a documented default.
+
+A user file only needs the keys it changes::
+
+    [carve]
+    voxel_size = 20.0
+
+    [tracking]
+    max_bad_frames = 5
+
+Keys are checked when the file is read: an unknown section or key, or a value of the wrong
+type, raises ``ValueError`` naming the file, the section and the key (with the closest known
+key when it looks like a typo). ``voxmocap config --defaults`` prints every key with its default
+and its documentation; that output is itself a valid configuration file.
+
+Python use::
+
+    cfg = load_config("my.toml")          # defaults with my.toml merged over them
+    cfg.carve.voxel_size                  # 20.0
+    cfg = cfg.replace(filter={"iterations": 5})
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import sys
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on 3.10 only
+    import tomli as tomllib
+
+import tomli_w
+
+__all__ = ["Config", "Key", "SCHEMA", "default_config", "defaults_toml", "load_config"]
+
+
+@dataclass(frozen=True)
+class Key:
+    """One configuration key: its default, its type and what it does.
+
+    ``kind`` is one of ``"float"``, ``"int"``, ``"bool"``, ``"str"``, ``"floats"`` (a list
+    of numbers). ``check`` returns an error message for an invalid value, or None.
+    """
+
+    name: str
+    default: Any
+    kind: str
+    doc: str
+    unit: str = ""
+    choices: tuple[str, ...] = ()
+    check: Callable[[Any], str | None] | None = None
+
+
+def _positive(value: Any) -> str | None:
+    return None if value > 0 else "must be > 0"
+
+
+def _non_negative(value: Any) -> str | None:
+    return None if value >= 0 else "must be >= 0"
+
+
+def _fraction(value: Any) -> str | None:
+    return None if 0.0 <= value <= 1.0 else "must be between 0 and 1"
+
+
+def _volume(value: list[float]) -> str | None:
+    if len(value) == 0:
+        return None
+    if len(value) != 6:
+        return f"must be empty or 6 numbers [xmin, ymin, zmin, xmax, ymax, zmax], got {len(value)}"
+    if not all(lo < hi for lo, hi in zip(value[:3], value[3:], strict=True)):
+        return "each minimum must be smaller than its maximum"
+    return None
+
+
+# Section name -> (what the section is for, its keys). The order here is the order of
+# `voxmocap config --defaults`, which follows the pipeline: segment → carve → acquire → track.
+SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
+    "segment": (
+        "Silhouette extraction from raw frames against a background model (Sec. 4).",
+        (
+            Key(
+                "cleanup",
+                True,
+                "bool",
+                "remove speckles and fill small holes in each mask (morphological open/close)",
+            ),
+            Key(
+                "shadows_as_background",
+                True,
+                "bool",
+                "pixels classified as cast shadow or highlight count as background",
+            ),
+        ),
+    ),
+    "carve": (
+        "Voxel reconstruction from the silhouettes (Sec. 4).",
+        (
+            Key(
+                "voxel_size",
+                25.0,
+                "float",
+                "edge length of a voxel (the paper uses 25 mm)",
+                unit="mm",
+                check=_positive,
+            ),
+            Key(
+                "volume",
+                [],
+                "floats",
+                "volume of interest [xmin, ymin, zmin, xmax, ymax, zmax], world frame; empty: "
+                "the sequence's sequence.toml volume, else the carving default",
+                unit="mm",
+                check=_volume,
+            ),
+        ),
+    ),
+    "filter": (
+        "The iterated extended Kalman filter that fits the body model (Sec. 6.1).",
+        (
+            Key(
+                "iterations",
+                3,
+                "int",
+                "filter iterations per frame, the measurement Jacobian recomputed in each",
+                check=_positive,
+            ),
+            Key(
+                "measurement_noise",
+                20.0,
+                "float",
+                "standard deviation of a measured point (the R matrix of Eq. 14)",
+                unit="mm",
+                check=_positive,
+            ),
+            Key(
+                "process_noise_position",
+                40.0,
+                "float",
+                "standard deviation of the torso centroid's change between frames (Q of Eq. 14)",
+                unit="mm",
+                check=_positive,
+            ),
+            Key(
+                "process_noise_angle",
+                0.2,
+                "float",
+                "standard deviation of a joint angle's change between frames (Q of Eq. 14)",
+                unit="rad",
+                check=_positive,
+            ),
+        ),
+    ),
+    "acquisition": (
+        "Model acquisition at the start of tracking and after a loss (Sec. 7).",
+        (
+            Key(
+                "convergence",
+                3.0,
+                "float",
+                "refinement of body-part lengths stops when their summed change between frames "
+                "falls below this (Sec. 7.2 and 8.1)",
+                unit="mm",
+                check=_positive,
+            ),
+            Key(
+                "max_frames",
+                10,
+                "int",
+                "refinement stops after this many frames even when it has not converged",
+                check=_positive,
+            ),
+            Key(
+                "orientation_margin",
+                0.2,
+                "float",
+                "the left/right orientation (Sec. 7.3) is decided when the two fit errors differ "
+                "by more than this fraction of the larger one; otherwise the decision waits",
+                check=_fraction,
+            ),
+        ),
+    ),
+    "tracking": (
+        "Track-loss detection and re-acquisition.",
+        (
+            Key(
+                "min_voxels",
+                60,
+                "int",
+                "a frame with fewer voxels has nobody in the volume",
+                check=_non_negative,
+            ),
+            Key(
+                "min_valid_points",
+                15,
+                "int",
+                "a frame with fewer valid measured points (of the 23 of Table 2) is a bad frame",
+                check=_non_negative,
+            ),
+            Key(
+                "max_fit_error",
+                80.0,
+                "float",
+                "mean distance between the measured points and the fitted model above which a "
+                "frame is a bad frame",
+                unit="mm",
+                check=_positive,
+            ),
+            Key(
+                "max_bad_frames",
+                3,
+                "int",
+                "this many bad frames in a row declare the track lost; the next frame re-acquires "
+                "the pose, keeping the body dimensions already learned",
+                check=_positive,
+            ),
+        ),
+    ),
+    "output": (
+        "What a run writes besides poses.csv, joints.csv, joint_angles.csv, body_model.json.",
+        (
+            Key("bvh", True, "bool", "write motion.bvh"),
+            Key(
+                "bvh_scale",
+                1.0,
+                "float",
+                "BVH length unit per millimetre (0.1 for centimetres, 0.001 for metres)",
+                check=_positive,
+            ),
+            Key("plots", True, "bool", "write plots/ (joint angles, torso path, timings)"),
+            Key("overlay", True, "bool", "write the model drawn over one camera's images"),
+            Key(
+                "overlay_camera",
+                "",
+                "str",
+                "camera for the overlay, by name; empty: the first camera",
+            ),
+            Key(
+                "overlay_format",
+                "png",
+                "str",
+                "overlay as an image sequence (png) or one video (mp4)",
+                choices=("png", "mp4"),
+            ),
+            Key(
+                "overlay_max_frames",
+                300,
+                "int",
+                "at most this many overlay frames, evenly spaced (0: every frame)",
+                check=_non_negative,
+            ),
+            Key("voxels", False, "bool", "also write voxels/<frame>.npz for every frame"),
+        ),
+    ),
+    "runtime": (
+        "Resources.",
+        (
+            Key(
+                "threads",
+                0,
+                "int",
+                "OpenMP threads for the C++ stages (0: all cores)",
+                check=_non_negative,
+            ),
+        ),
+    ),
+}
+
+
+class Section(Mapping):
+    """The keys of one section, read-only, by item (``s["iterations"]``) or attribute."""
+
+    def __init__(self, name: str, values: dict[str, Any]):
+        self._name = name
+        self._values = dict(values)
+
+    def __getattr__(self, key: str) -> Any:
+        try:
+            return self.__dict__["_values"][key]
+        except KeyError:
+            raise AttributeError(f"config section [{self._name}] has no key {key!r}") from None
+
+    def __getitem__(self, key: str) -> Any:
+        return self._values[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __repr__(self) -> str:
+        return f"Section({self._name!r}, {self._values!r})"
+
+
+class Config(Mapping):
+    """A complete, validated configuration (every key present). Immutable; see ``replace``."""
+
+    def __init__(self, values: Mapping[str, Mapping[str, Any]] | None = None, source: str = ""):
+        merged = _merge(_defaults(), values or {}, source or "configuration")
+        self._sections = {name: Section(name, keys) for name, keys in merged.items()}
+
+    def __getattr__(self, name: str) -> Section:
+        sections = self.__dict__.get("_sections", {})
+        if name in sections:
+            return sections[name]
+        raise AttributeError(f"configuration has no section [{name}]")
+
+    def __getitem__(self, name: str) -> Section:
+        return self._sections[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._sections)
+
+    def __len__(self) -> int:
+        return len(self._sections)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Config) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:  # pragma: no cover - immutable, but not meant as a dict key
+        return hash(self.to_toml())
+
+    def __repr__(self) -> str:
+        return f"Config({self.to_dict()!r})"
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain nested dict {section: {key: value}} (lists copied)."""
+        return {
+            name: {k: list(v) if isinstance(v, list) else v for k, v in section.items()}
+            for name, section in self._sections.items()
+        }
+
+    def to_toml(self) -> str:
+        """The configuration as TOML text (no comments; see ``defaults_toml`` for those)."""
+        return tomli_w.dumps(self.to_dict())
+
+    def replace(self, **sections: Mapping[str, Any]) -> Config:
+        """A copy with some keys changed: ``cfg.replace(carve={"voxel_size": 20.0})``."""
+        values = self.to_dict()
+        checked = _merge(values, sections, "replace()")
+        return Config(checked)
+
+
+def _defaults() -> dict[str, dict[str, Any]]:
+    return {
+        name: {k.name: list(k.default) if isinstance(k.default, list) else k.default for k in keys}
+        for name, (_, keys) in SCHEMA.items()
+    }
+
+
+def _suggest(name: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(name, known, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"(known: {', '.join(known)}){hint}"
+
+
+def _check_value(key: Key, value: Any, where: str) -> Any:
+    """Return the value converted to the key's type, or raise ValueError naming ``where``."""
+
+    def fail(expected: str) -> ValueError:
+        return ValueError(f"{where}: expected {expected}, got {type(value).__name__} {value!r}")
+
+    if key.kind == "bool":
+        if not isinstance(value, bool):
+            raise fail("true or false")
+    elif key.kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise fail("an integer")
+    elif key.kind == "float":
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise fail("a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise fail("a finite number")
+    elif key.kind == "str":
+        if not isinstance(value, str):
+            raise fail("a string")
+        if key.choices and value not in key.choices:
+            raise ValueError(f"{where}: expected one of {list(key.choices)}, got {value!r}")
+    elif key.kind == "floats":
+        if not isinstance(value, list | tuple) or any(
+            isinstance(v, bool) or not isinstance(v, int | float) for v in value
+        ):
+            raise fail("a list of numbers")
+        value = [float(v) for v in value]
+    else:  # pragma: no cover - a schema bug, not a user error
+        raise AssertionError(f"unknown key kind {key.kind!r}")
+    if key.check is not None:
+        problem = key.check(value)
+        if problem:
+            raise ValueError(f"{where}: {problem}, got {value!r}")
+    return value
+
+
+def _merge(
+    base: dict[str, dict[str, Any]], user: Mapping[str, Any], source: str
+) -> dict[str, dict[str, Any]]:
+    """Validate ``user`` against the schema and return ``base`` updated with it."""
+    if not isinstance(user, Mapping):
+        raise ValueError(f"{source}: expected a table of sections, got {type(user).__name__}")
+    out = {name: dict(keys) for name, keys in base.items()}
+    sections = list(SCHEMA)
+    for section, values in user.items():
+        if section not in SCHEMA:
+            raise ValueError(f"{source}: unknown section [{section}] {_suggest(section, sections)}")
+        if not isinstance(values, Mapping):
+            raise ValueError(
+                f"{source}: [{section}] must be a table of keys, got {type(values).__name__}"
+            )
+        schema_keys = {k.name: k for k in SCHEMA[section][1]}
+        for name, value in values.items():
+            if name not in schema_keys:
+                known = _suggest(name, list(schema_keys))
+                raise ValueError(f"{source}: [{section}] unknown key {name!r} {known}")
+            out[section][name] = _check_value(
+                schema_keys[name], value, f"{source}: {section}.{name}"
+            )
+    return out
+
+
+def default_config() -> Config:
+    """The configuration with every key at its default."""
+    return Config()
+
+
+def load_config(
+    path: str | Path | None = None, overrides: Mapping[str, Mapping[str, Any]] | None = None
+) -> Config:
+    """Defaults, then the TOML file at ``path`` (if given), then ``overrides`` (if given).
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` does not exist.
+    ValueError
+        The file is not valid TOML, or has an unknown section or key, or a value of the wrong
+        type or out of range; the message names the file and ``section.key``.
+    """
+    values: dict[str, dict[str, Any]] = _defaults()
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"configuration file not found: {path}")
+        try:
+            with path.open("rb") as f:
+                data = tomllib.load(f)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: not valid TOML: {exc}") from None
+        values = _merge(values, data, str(path))
+    if overrides:
+        values = _merge(values, overrides, "overrides")
+    return Config(values)
+
+
+def _toml_value(value: Any) -> str:
+    return tomli_w.dumps({"v": value}).split("=", 1)[1].strip()
+
+
+def defaults_toml() -> str:
+    """Every key with its default and its documentation, as a commented TOML file."""
+    lines = [
+        "# voxmocap configuration: every key with its default.",
+        "# A file passed with --config needs only the keys it changes.",
+    ]
+    for section, (doc, keys) in SCHEMA.items():
+        lines += ["", f"# {doc}", f"[{section}]"]
+        for key in keys:
+            unit = f" [{key.unit}]" if key.unit else ""
+            choices = f" (one of: {', '.join(key.choices)})" if key.choices else ""
+            lines.append(f"# {key.doc}{unit}{choices}")
+            lines.append(f"{key.name} = {_toml_value(key.default)}")
+    return "\n".join(lines) + "\n"
