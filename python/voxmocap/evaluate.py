@@ -1,0 +1,382 @@
+"""Evaluation of a run: the paper's precision measure and, for synthetic data, true errors.
+
+Precision (Sec. 8.2): without ground truth, a Savitzky-Golay fit of order M = 3 over a window
+of 2n + 1 = 15 frames is taken as the reference curve for each joint angle, and the precision
+is the mean absolute deviation of the tracked angle from it. The paper reports 3-4°, below 3°
+without the upper-arm twists θ7 and θ8 (undefined when the elbow is straight).
+
+With ``SEQ/groundtruth``: the error of every measurement point (MPJPE per joint, mm), the
+joint-angle error when ``groundtruth/state.csv`` exists, the body-part size error against
+``groundtruth/body.json`` and the frames lost.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from .outputs import ANGLES_CSV, BODY_JSON, JOINTS_CSV, POSES_CSV, read_csv, read_joints
+
+__all__ = [
+    "ACCEPTANCE",
+    "angle_errors",
+    "body_size_errors",
+    "evaluate_run",
+    "format_report",
+    "joint_errors",
+    "precision",
+]
+
+# The point groups and angles of the acceptance criteria (issue 7), by Table 2 / Table 1 names.
+POINT_GROUPS = {
+    "elbows": ("elbow_l", "elbow_r"),
+    "knees": ("knee_l", "knee_r"),
+    "hands": ("fingertips_l", "fingertips_r"),
+    "feet": ("foot_l", "foot_r"),
+}
+FLEXION_ANGLES = {"elbows": (9, 10), "knees": (15, 16)}  # θ9/θ10 elbows, θ15/θ16 knees
+ACCEPTANCE = {"limb_mm": 40.0, "flexion_deg": 5.0, "precision_deg": 4.0}
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) index ranges where ``mask`` is True."""
+    padded = np.concatenate([[False], mask, [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def precision(
+    angles: np.ndarray,
+    valid: np.ndarray | None = None,
+    n: int = 7,
+    order: int = 3,
+    names: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """Mean absolute deviation of each angle from its Savitzky-Golay fit (Sec. 8.2).
+
+    Parameters
+    ----------
+    angles : (N, K) float, radians or degrees (the result is in the same unit)
+        One column per angle (θ1…θ16 for a run), one row per frame, consecutive frames.
+    valid : (N,) bool, optional
+        Frames to use (tracked frames). The fit runs on each unbroken stretch of valid frames
+        at least ``2n + 1`` long; shorter stretches are left out.
+    n, order : the half-window n and the polynomial order M (the paper: n = 7, M = 3)
+    names : K column names for the result (default ``theta1``…)
+
+    Returns
+    -------
+    dict with ``per_angle`` {name: mean |θ - θ_SG|}, ``mean`` over all angles, ``mean_without``
+    {"theta7,theta8": …} (the paper's figure without the upper-arm twists when K = 16),
+    ``frames`` used, ``window`` = 2n + 1, ``order``.
+    """
+    angles = np.asarray(angles, dtype=float)
+    if angles.ndim != 2:
+        raise ValueError(f"angles: expected shape (N, K), got {angles.shape}")
+    window = 2 * n + 1
+    if order >= window:
+        raise ValueError(f"order: must be smaller than the window 2n+1 = {window}, got {order}")
+    mask = np.isfinite(angles).all(axis=1)
+    if valid is not None:
+        valid = np.asarray(valid, dtype=bool)
+        if valid.shape != (len(angles),):
+            raise ValueError(f"valid: expected shape ({len(angles)},), got {valid.shape}")
+        mask &= valid
+    names = list(names) if names is not None else [f"theta{i + 1}" for i in range(angles.shape[1])]
+    if len(names) != angles.shape[1]:
+        raise ValueError(f"names: expected {angles.shape[1]} names, got {len(names)}")
+    deviations = []
+    for start, stop in _runs(mask):
+        if stop - start < window:
+            continue
+        segment = angles[start:stop]
+        reference = savgol_filter(segment, window, order, axis=0, mode="interp")
+        deviations.append(np.abs(segment - reference))
+    if not deviations:
+        return {
+            "per_angle": {name: math.nan for name in names},
+            "mean": math.nan,
+            "mean_without": {},
+            "frames": 0,
+            "window": window,
+            "order": order,
+        }
+    dev = np.concatenate(deviations)
+    per_angle = dev.mean(axis=0)
+    result: dict[str, Any] = {
+        "per_angle": dict(zip(names, per_angle.tolist(), strict=True)),
+        "mean": float(per_angle.mean()),
+        "mean_without": {},
+        "frames": int(len(dev)),
+        "window": window,
+        "order": order,
+    }
+    if angles.shape[1] == 16:
+        keep = [i for i in range(16) if i not in (6, 7)]  # θ7, θ8: upper-arm twist
+        result["mean_without"]["theta7,theta8"] = float(per_angle[keep].mean())
+    return result
+
+
+def _match_frames(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices into a and b of the frame numbers they share."""
+    _, ia, ib = np.intersect1d(a, b, return_indices=True)
+    return ia, ib
+
+
+def joint_errors(
+    est: np.ndarray,
+    gt: np.ndarray,
+    names: Sequence[str],
+) -> dict[str, Any]:
+    """Euclidean error of each point, averaged over the frames where both are finite.
+
+    Parameters
+    ----------
+    est, gt : (N, P, 3) float, mm (frames already matched)
+    names : P point names
+
+    Returns
+    -------
+    dict with ``per_joint`` {name: mean mm}, ``max_per_joint``, ``mpjpe`` (mean over joints
+    and frames), ``groups`` {elbows/knees/hands/feet: mean mm}, ``frames``.
+    """
+    est = np.asarray(est, dtype=float)
+    gt = np.asarray(gt, dtype=float)
+    if est.shape != gt.shape or est.ndim != 3 or est.shape[2] != 3:
+        raise ValueError(f"est, gt: expected equal shapes (N, P, 3), got {est.shape}, {gt.shape}")
+    if len(names) != est.shape[1]:
+        raise ValueError(f"names: expected {est.shape[1]} names, got {len(names)}")
+    dist = np.linalg.norm(est - gt, axis=2)  # (N, P)
+    ok = np.isfinite(dist).all(axis=1)
+    dist = dist[ok]
+    if len(dist) == 0:
+        nan = dict.fromkeys(names, math.nan)
+        return {
+            "per_joint": nan,
+            "max_per_joint": dict(nan),
+            "mpjpe": math.nan,
+            "groups": {},
+            "frames": 0,
+        }
+    per = dist.mean(axis=0)
+    index = {n: i for i, n in enumerate(names)}
+    groups = {
+        g: float(np.mean([per[index[p]] for p in pts]))
+        for g, pts in POINT_GROUPS.items()
+        if all(p in index for p in pts)
+    }
+    return {
+        "per_joint": dict(zip(names, per.tolist(), strict=True)),
+        "max_per_joint": dict(zip(names, dist.max(axis=0).tolist(), strict=True)),
+        "mpjpe": float(dist.mean()),
+        "groups": groups,
+        "frames": int(len(dist)),
+    }
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def angle_errors(est: np.ndarray, gt: np.ndarray, names: Sequence[str] | None = None) -> dict:
+    """Mean absolute difference of θ1…θ16 (radians in, degrees out), wrapped to [-180°, 180°].
+
+    Parameters
+    ----------
+    est, gt : (N, 16) float, radians (frames already matched)
+    """
+    est = np.asarray(est, dtype=float)
+    gt = np.asarray(gt, dtype=float)
+    if est.shape != gt.shape or est.ndim != 2:
+        raise ValueError(f"est, gt: expected equal shapes (N, K), got {est.shape}, {gt.shape}")
+    names = list(names) if names is not None else [f"theta{i + 1}" for i in range(est.shape[1])]
+    err = np.degrees(np.abs(_wrap(est - gt)))
+    err = err[np.isfinite(err).all(axis=1)]
+    if len(err) == 0:
+        return {
+            "per_angle": dict.fromkeys(names, math.nan),
+            "mean": math.nan,
+            "flexion": {},
+            "frames": 0,
+        }
+    per = err.mean(axis=0)
+    flexion = {}
+    if est.shape[1] == 16:
+        flexion = {g: float(per[[i - 1 for i in idx]].mean()) for g, idx in FLEXION_ANGLES.items()}
+    return {
+        "per_angle": dict(zip(names, per.tolist(), strict=True)),
+        "mean": float(per.mean()),
+        "flexion": flexion,
+        "frames": int(len(err)),
+    }
+
+
+def body_size_errors(est_parts: dict, gt_parts: dict) -> dict[str, Any]:
+    """Absolute error of every body-part dimension present in both (mm).
+
+    ``est_parts`` and ``gt_parts`` are dimension dicts (part -> {"length", "radius"} or, for
+    the torso, {"length", "width", "depth"}).
+    """
+    per: dict[str, dict[str, float]] = {}
+    errors = []
+    for part, dims in gt_parts.items():
+        if part not in est_parts:
+            continue
+        for key, true in dims.items():
+            if key in est_parts[part]:
+                e = abs(float(est_parts[part][key]) - float(true))
+                per.setdefault(part, {})[key] = e
+                errors.append(e)
+    lengths = [d["length"] for d in per.values() if "length" in d]
+    return {
+        "per_part": per,
+        "mean": float(np.mean(errors)) if errors else math.nan,
+        "mean_length": float(np.mean(lengths)) if lengths else math.nan,
+    }
+
+
+def _state_angles(table) -> np.ndarray:
+    """θ1…θ16 (radians) from a state table: columns theta1..theta16 if named so, else the
+    last 16 of the 23 Eq. (15) parameters."""
+    cols = table.columns
+    named = [f"theta{i}" for i in range(1, 17)]
+    if all(c in cols for c in named):
+        return table.values[:, [cols.index(c) for c in named]]
+    if len(cols) != 23:
+        raise ValueError(f"state table: expected 23 parameters, got {len(cols)} columns")
+    return table.values[:, 7:]
+
+
+def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, Any]:
+    """Evaluate the run in ``out`` (against ``seq/groundtruth`` when it exists).
+
+    Returns a JSON-able dict: ``frames`` (counts per status, lost after acquisition),
+    ``precision`` (see :func:`precision`, degrees), and when there is ground truth
+    ``joints`` (:func:`joint_errors` on tracked frames), ``joints_all`` (every frame with a
+    pose), ``angles`` (:func:`angle_errors`), ``body`` (:func:`body_size_errors`) and
+    ``acceptance`` (each criterion with its value, threshold and whether it passes).
+    """
+    out = Path(out)
+    for name in (POSES_CSV, ANGLES_CSV, JOINTS_CSV):
+        if not (out / name).is_file():
+            raise FileNotFoundError(f"{out / name} not found: is {out} the output of a run?")
+    poses = read_csv(out / POSES_CSV)
+    status = poses.status if poses.status is not None else np.full(len(poses), "tracking")
+    tracked = status == "tracking"
+    first_tracked = int(np.argmax(tracked)) if tracked.any() else len(status)
+    report: dict[str, Any] = {
+        "out": str(out),
+        "frames": {
+            "total": int(len(poses)),
+            **{s: int(np.sum(status == s)) for s in ("acquiring", "tracking", "lost")},
+            "lost_after_acquisition": int(np.sum(status[first_tracked:] == "lost")),
+        },
+    }
+    angles_table = read_csv(out / ANGLES_CSV)
+    names = [c.removesuffix("_deg") for c in angles_table.columns]
+    if not np.array_equal(angles_table.frame, poses.frame):
+        raise ValueError(f"{out}: {ANGLES_CSV} and {POSES_CSV} have different frames")
+    report["precision"] = precision(angles_table.values, tracked, names=names)
+
+    gt_dir = Path(seq) / "groundtruth" if seq is not None else None
+    if gt_dir is None or not gt_dir.is_dir():
+        return report
+    report["groundtruth"] = str(gt_dir)
+    acceptance: dict[str, Any] = {}
+    if (gt_dir / "joints.csv").is_file():
+        est_table, est_names, est_pts = read_joints(out / JOINTS_CSV)
+        gt_table, gt_names, gt_pts = read_joints(gt_dir / "joints.csv")
+        common = [n for n in est_names if n in gt_names]
+        ie, ig = _match_frames(est_table.frame, gt_table.frame)
+        est_sel = est_pts[ie][:, [est_names.index(n) for n in common]]
+        gt_sel = gt_pts[ig][:, [gt_names.index(n) for n in common]]
+        est_status = status[np.searchsorted(poses.frame, est_table.frame[ie])]
+        report["joints"] = joint_errors(
+            est_sel[est_status == "tracking"], gt_sel[est_status == "tracking"], common
+        )
+        report["joints_all"] = joint_errors(est_sel, gt_sel, common)
+        report["frames"]["groundtruth"] = int(len(gt_table))
+        report["frames"]["without_pose"] = int(
+            len(gt_table) - np.sum(np.isfinite(est_sel).all(axis=(1, 2)))
+        )
+        for group, value in report["joints"]["groups"].items():
+            acceptance[f"{group}_mm"] = (value, ACCEPTANCE["limb_mm"])
+    if (gt_dir / "state.csv").is_file():
+        gt_state = read_csv(gt_dir / "state.csv")
+        ie, ig = _match_frames(poses.frame, gt_state.frame)
+        sel = tracked[ie]
+        est_angles = poses.values[ie][:, 7:][sel]
+        report["angles"] = angle_errors(est_angles, _state_angles(gt_state)[ig][sel], names)
+        for group, value in report["angles"]["flexion"].items():
+            acceptance[f"{group}_flexion_deg"] = (value, ACCEPTANCE["flexion_deg"])
+    if (gt_dir / "body.json").is_file() and (out / BODY_JSON).is_file():
+        gt_body = json.loads((gt_dir / "body.json").read_text())
+        est_body = json.loads((out / BODY_JSON).read_text())
+        report["body"] = body_size_errors(est_body.get("parts", {}), gt_body.get("parts", {}))
+    if math.isfinite(report["precision"]["mean"]):
+        acceptance["precision_deg"] = (report["precision"]["mean"], ACCEPTANCE["precision_deg"])
+    acceptance_out = {
+        k: {"value": v, "max": m, "pass": bool(v <= m)} for k, (v, m) in acceptance.items()
+    }
+    acceptance_out["lost_after_acquisition"] = {
+        "value": report["frames"]["lost_after_acquisition"],
+        "max": 0,
+        "pass": report["frames"]["lost_after_acquisition"] == 0,
+    }
+    report["acceptance"] = acceptance_out
+    return report
+
+
+def _f(value: float, unit: str = "") -> str:
+    return "   n/a" if value is None or not math.isfinite(value) else f"{value:6.1f}{unit}"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """A human-readable summary of :func:`evaluate_run`'s result."""
+    fr = report["frames"]
+    lines = [
+        f"frames: {fr['total']} ({fr['acquiring']} acquiring, {fr['tracking']} tracking, "
+        f"{fr['lost']} lost; {fr['lost_after_acquisition']} lost after acquisition)"
+    ]
+    p = report["precision"]
+    without = p["mean_without"].get("theta7,theta8", math.nan)
+    lines.append(
+        f"precision (Savitzky-Golay M={p['order']}, window {p['window']}, {p['frames']} frames): "
+        f"{_f(p['mean']).strip()} deg mean, {_f(without).strip()} deg without theta7/theta8"
+    )
+    if "joints" in report:
+        j = report["joints"]
+        lines.append(
+            f"joint position error (tracked frames, {j['frames']}): "
+            f"MPJPE {_f(j['mpjpe']).strip()} mm"
+        )
+        for name, value in j["per_joint"].items():
+            lines.append(f"  {name:<14} {_f(value)} mm   (max {_f(j['max_per_joint'][name])})")
+    if "angles" in report:
+        a = report["angles"]
+        lines.append(f"joint angle error: {_f(a['mean']).strip()} deg mean")
+        for name, value in a["per_angle"].items():
+            lines.append(f"  {name:<28} {_f(value)} deg")
+    if "body" in report:
+        b = report["body"]
+        lines.append(
+            f"body part size error: {_f(b['mean']).strip()} mm mean, "
+            f"lengths {_f(b['mean_length']).strip()} mm"
+        )
+        for part, dims in b["per_part"].items():
+            txt = ", ".join(f"{k} {v:.0f}" for k, v in dims.items())
+            lines.append(f"  {part:<12} {txt} mm")
+    if "acceptance" in report:
+        lines.append("acceptance:")
+        for name, a in report["acceptance"].items():
+            mark = "PASS" if a["pass"] else "FAIL"
+            value = a["value"]
+            txt = f"{value:.1f}" if isinstance(value, float) else str(value)
+            lines.append(f"  {mark}  {name:<24} {txt:>8}  (max {a['max']})")
+    return "\n".join(lines)

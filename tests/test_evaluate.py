@@ -1,0 +1,203 @@
+"""Evaluation on constructed data whose answers are known."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from voxmocap.cli import main
+from voxmocap.evaluate import (
+    angle_errors,
+    body_size_errors,
+    evaluate_run,
+    format_report,
+    joint_errors,
+    precision,
+)
+from voxmocap.outputs import RunWriter
+
+POINTS = [
+    "torso", "head", "upper_arm_l", "upper_arm_r", "thigh_l", "thigh_r", "lower_arm_l",
+    "lower_arm_r", "calf_l", "calf_r", "neck", "shoulder_l", "shoulder_r", "hip_l", "hip_r",
+    "elbow_l", "elbow_r", "fingertips_l", "fingertips_r", "knee_l", "knee_r", "foot_l", "foot_r",
+]  # fmt: skip
+ANGLES = [f"a{i}" for i in range(1, 17)]
+
+
+def _sg_by_polyfit(y, n=7, order=3):
+    """Independent Savitzky-Golay: a least-squares polynomial per window (edges: the first and
+    last full window evaluated at the edge samples, as scipy's mode='interp')."""
+    N, w = len(y), 2 * n + 1
+    out = np.empty(N)
+    k = np.arange(w)
+    for i in range(N):
+        start = min(max(i - n, 0), N - w)
+        coef = np.polyfit(k, y[start : start + w], order)
+        out[i] = np.polyval(coef, i - start)
+    return out
+
+
+def test_precision_of_a_cubic_is_zero():
+    t = np.linspace(-1, 1, 40)
+    angles = np.stack([0.3 * t**3 - t**2 + 2 * t + 1] * 16, axis=1)
+    result = precision(angles)
+    assert result["frames"] == 40 and result["window"] == 15 and result["order"] == 3
+    assert result["mean"] < 1e-9
+
+
+def test_precision_matches_an_independent_least_squares_fit():
+    rng = np.random.default_rng(3)
+    t = np.arange(60) * 0.1
+    angles = np.stack([np.sin(t * (1 + 0.1 * i)) for i in range(16)], axis=1)
+    angles += rng.normal(scale=0.05, size=angles.shape)
+    expected = np.stack(
+        [np.abs(angles[:, i] - _sg_by_polyfit(angles[:, i])).mean() for i in range(16)]
+    )
+    result = precision(angles)
+    np.testing.assert_allclose(list(result["per_angle"].values()), expected, rtol=1e-9)
+    keep = [i for i in range(16) if i not in (6, 7)]
+    assert math.isclose(result["mean_without"]["theta7,theta8"], expected[keep].mean())
+
+
+def test_precision_uses_only_long_enough_valid_stretches():
+    rng = np.random.default_rng(4)
+    angles = rng.normal(size=(50, 16))
+    valid = np.ones(50, bool)
+    valid[20] = False  # splits into 20 and 29 frames
+    valid[40] = False  # splits the second into 19 and 9: the 9 is too short
+    result = precision(angles, valid)
+    assert result["frames"] == 20 + 19
+    both = [angles[:20], angles[21:40]]
+    expected = np.concatenate(
+        [np.abs(seg - np.stack([_sg_by_polyfit(seg[:, i]) for i in range(16)], 1)) for seg in both]
+    ).mean(axis=0)
+    np.testing.assert_allclose(list(result["per_angle"].values()), expected, rtol=1e-9)
+    # nothing long enough
+    assert math.isnan(precision(angles[:14])["mean"])
+    with pytest.raises(ValueError, match="valid: expected shape"):
+        precision(angles, valid[:3])
+
+
+def test_joint_errors_known_offsets():
+    rng = np.random.default_rng(5)
+    gt = rng.normal(scale=400, size=(10, 23, 3))
+    est = gt.copy()
+    est[:, POINTS.index("elbow_l")] += [3.0, 4.0, 0.0]  # 5 mm
+    est[:, POINTS.index("knee_r")] += [0.0, 0.0, 12.0]  # 12 mm
+    est[3] = np.nan  # a frame without a pose is left out
+    result = joint_errors(est, gt, POINTS)
+    assert result["frames"] == 9
+    assert math.isclose(result["per_joint"]["elbow_l"], 5.0)
+    assert math.isclose(result["per_joint"]["knee_r"], 12.0)
+    assert result["per_joint"]["head"] == 0.0
+    assert math.isclose(result["mpjpe"], 17.0 / 23)
+    assert math.isclose(result["groups"]["elbows"], 2.5)
+    assert math.isclose(result["groups"]["knees"], 6.0)
+    with pytest.raises(ValueError, match="expected equal shapes"):
+        joint_errors(est[:, :5], gt, POINTS)
+
+
+def test_angle_errors_wrap_and_flexion():
+    gt = np.zeros((4, 16))
+    est = np.zeros((4, 16))
+    gt[:, 0] = np.pi - 0.01
+    est[:, 0] = -np.pi + 0.01  # 0.02 rad apart across the ±π cut
+    est[:, 8] = np.radians(4.0)  # θ9 left elbow
+    est[:, 14] = np.radians(-6.0)  # θ15 left knee
+    result = angle_errors(est, gt)
+    assert math.isclose(result["per_angle"]["theta1"], math.degrees(0.02), rel_tol=1e-9)
+    assert math.isclose(result["flexion"]["elbows"], 2.0)
+    assert math.isclose(result["flexion"]["knees"], 3.0)
+
+
+def test_body_size_errors():
+    gt = {
+        "torso": {"length": 600, "width": 350, "depth": 200},
+        "head": {"length": 250, "radius": 100},
+    }
+    est = {
+        "torso": {"length": 650, "width": 340, "depth": 200},
+        "head": {"length": 240, "radius": 100},
+    }
+    result = body_size_errors(est, gt)
+    assert result["per_part"]["torso"] == {"length": 50.0, "width": 10.0, "depth": 0.0}
+    assert math.isclose(result["mean_length"], 30.0)
+    assert math.isclose(result["mean"], 70.0 / 5)
+
+
+def _make_run(tmp_path, offset_mm=10.0, lost=()):
+    """A run and a sequence whose ground truth differs from it by known amounts."""
+    rng = np.random.default_rng(6)
+    n = 30
+    t = np.arange(n) * 0.1
+    gt_pts = rng.normal(scale=500, size=(n, 23, 3))
+    gt_state = np.zeros((n, 23))
+    gt_state[:, 7:] = np.sin(t)[:, None] * np.linspace(0.2, 1.0, 16)
+    seq = tmp_path / "seq"
+    (seq / "groundtruth").mkdir(parents=True)
+    header = "frame,time_s," + ",".join(f"{p}_{a}" for p in POINTS for a in "xyz")
+    rows = [f"{k},{t[k]}," + ",".join(f"{v:.6f}" for v in gt_pts[k].ravel()) for k in range(n)]
+    (seq / "groundtruth" / "joints.csv").write_text(header + "\n" + "\n".join(rows) + "\n")
+    header = "frame,time_s," + ",".join(
+        ["t0_x", "t0_y", "t0_z", "omega0_x", "omega0_y", "omega0_z"]
+        + [f"theta{i}" for i in range(17)]
+    )
+    rows = [f"{k},{t[k]}," + ",".join(f"{v:.9f}" for v in gt_state[k]) for k in range(n)]
+    (seq / "groundtruth" / "state.csv").write_text(header + "\n" + "\n".join(rows) + "\n")
+    (seq / "groundtruth" / "body.json").write_text(
+        json.dumps({"height": 1750, "parts": {"thigh_l": {"length": 450, "radius": 70}}})
+    )
+    out = tmp_path / "out"
+    est_state = gt_state.copy()
+    est_state[:, 7 + 14] += np.radians(2.0)  # θ15 left knee off by 2°
+    with RunWriter(out, POINTS, ANGLES) as w:
+        for k in range(n):
+            status = "acquiring" if k < 3 else "lost" if k in lost else "tracking"
+            pts = gt_pts[k] + [offset_mm, 0, 0]
+            if status == "lost":
+                w.write_frame(k, t[k], status, None, None)
+            else:
+                w.write_frame(k, t[k], status, est_state[k], pts)
+    (out / "body_model.json").write_text(
+        json.dumps(
+            {"format": "voxmocap.body_model", "parts": {"thigh_l": {"length": 470, "radius": 70}}}
+        )
+    )
+    return out, seq
+
+
+def test_evaluate_run_against_groundtruth(tmp_path):
+    out, seq = _make_run(tmp_path, offset_mm=10.0, lost=(20,))
+    report = evaluate_run(out, seq)
+    fr = report["frames"]
+    assert (fr["acquiring"], fr["tracking"], fr["lost"], fr["lost_after_acquisition"]) == (
+        3,
+        26,
+        1,
+        1,
+    )
+    assert report["joints"]["frames"] == 26
+    assert math.isclose(report["joints"]["mpjpe"], 10.0, rel_tol=1e-6)
+    assert math.isclose(report["angles"]["per_angle"]["theta15_a15"], 2.0, rel_tol=1e-5)
+    assert math.isclose(report["angles"]["flexion"]["knees"], 1.0, rel_tol=1e-5)
+    assert report["body"]["per_part"]["thigh_l"] == {"length": 20.0, "radius": 0.0}
+    acc = report["acceptance"]
+    assert acc["knees_mm"]["pass"] and not acc["lost_after_acquisition"]["pass"]
+    assert "MPJPE" in format_report(report)
+
+
+def test_evaluate_cli_exit_codes(tmp_path, capsys):
+    out, seq = _make_run(tmp_path, offset_mm=50.0)  # 50 mm > 40 mm acceptance
+    assert main(["evaluate", str(out), str(seq)]) == 0
+    assert "FAIL  elbows_mm" in capsys.readouterr().out
+    assert json.loads((out / "evaluation.json").read_text())["joints"]["mpjpe"] == pytest.approx(
+        50.0
+    )
+    assert main(["evaluate", str(out), str(seq), "--check"]) == 1
+    assert main(["evaluate", str(out), str(tmp_path / "nope")]) == 2
+    assert "not found" in capsys.readouterr().err
+    # a run without ground truth: precision only
+    assert main(["evaluate", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert "joints" not in report and report["precision"]["frames"] == 27
