@@ -23,9 +23,11 @@ def test_defaults_toml_is_a_valid_config_equal_to_the_defaults(tmp_path):
     path.write_text(text)
     assert load_config(path) == default_config()
     # every key is preceded by its documentation comment
+    comments = " ".join(line[2:] for line in text.splitlines() if line.startswith("# "))
     for _, keys in SCHEMA.values():
         for key in keys:
-            assert f"# {key.doc}" in text
+            assert key.doc in comments
+            assert f"\n{key.name} = " in text
 
 
 def test_user_file_merges_over_defaults(tmp_path):

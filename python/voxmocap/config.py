@@ -25,6 +25,7 @@ from __future__ import annotations
 import difflib
 import math
 import sys
+import textwrap
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,19 +84,47 @@ def _volume(value: list[float]) -> str | None:
 # `voxmocap config --defaults`, which follows the pipeline: segment → carve → acquire → track.
 SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
     "segment": (
-        "Silhouette extraction from raw frames against a background model (Sec. 4).",
+        "Silhouettes from raw frames: Horprasert background subtraction (Sec. 4), used when a "
+        "sequence has no silhouettes/ folder.",
         (
+            Key(
+                "detection_rate",
+                0.9999,
+                "float",
+                "share of the background frames' pixels the thresholds must call background "
+                "(Horprasert's r); lower: more foreground, more noise",
+                check=lambda v: None if 0.0 < v < 1.0 else "must be between 0 and 1 (exclusive)",
+            ),
+            Key(
+                "background_frames",
+                100,
+                "int",
+                "at most this many frames of background/<cam> to learn the empty scene from",
+                check=lambda v: None if v >= 2 else "must be >= 2",
+            ),
             Key(
                 "cleanup",
                 True,
                 "bool",
-                "remove speckles and fill small holes in each mask (morphological open/close)",
+                "morphological clean-up of every mask (opening, closing, small blobs removed, "
+                "small holes filled)",
             ),
             Key(
-                "shadows_as_background",
-                True,
-                "bool",
-                "pixels classified as cast shadow or highlight count as background",
+                "min_area",
+                100,
+                "int",
+                "clean-up removes foreground blobs smaller than this",
+                unit="px",
+                check=_non_negative,
+            ),
+            Key(
+                "max_hole_area",
+                500,
+                "int",
+                "clean-up fills holes up to this size (not larger: the gap between an arm and "
+                "the body is a real hole)",
+                unit="px",
+                check=_non_negative,
             ),
         ),
     ),
@@ -463,6 +492,10 @@ def _toml_value(value: Any) -> str:
     return tomli_w.dumps({"v": value}).split("=", 1)[1].strip()
 
 
+def _comment(text: str) -> list[str]:
+    return ["# " + line for line in textwrap.wrap(text, 96, break_on_hyphens=False)]
+
+
 def defaults_toml() -> str:
     """Every key with its default and its documentation, as a commented TOML file."""
     lines = [
@@ -470,10 +503,10 @@ def defaults_toml() -> str:
         "# A file passed with --config needs only the keys it changes.",
     ]
     for section, (doc, keys) in SCHEMA.items():
-        lines += ["", f"# {doc}", f"[{section}]"]
+        lines += ["", *_comment(doc), f"[{section}]"]
         for key in keys:
             unit = f" [{key.unit}]" if key.unit else ""
             choices = f" (one of: {', '.join(key.choices)})" if key.choices else ""
-            lines.append(f"# {key.doc}{unit}{choices}")
+            lines += _comment(f"{key.doc}{unit}{choices}")
             lines.append(f"{key.name} = {_toml_value(key.default)}")
     return "\n".join(lines) + "\n"
