@@ -5,12 +5,24 @@ Voxel Data", IJCV 2003. Units are millimetres and radians; the world frame is z 
 """
 
 from . import _core
-from ._core import get_num_threads, set_num_threads
+
+# Cameras and carving (issue 2)
+from ._core import Camera, get_num_threads, set_num_threads
+from .camera import CalibrationError, load_calibration, save_calibration
 
 __version__ = _core.__version__
 
+# Body model and filter (issue 3)
+from .body import BodyModel  # noqa: E402
+
 __all__ = [
+    "BodyModel",
     "__version__",
+    # Cameras and carving (issue 2)
+    "Camera",
+    "CalibrationError",
+    "load_calibration",
+    "save_calibration",
     "get_num_threads",
     "set_num_threads",
 ]
