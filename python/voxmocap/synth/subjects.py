@@ -438,8 +438,8 @@ def body_surface(spec: SubjectSpec, skeleton: Skeleton | None = None) -> Surface
     head_c = neck + [14, 0, s.head_height - 0.5 * head_len]
     add(_ellipsoid(head_c, [0.5 * s.head_depth, 0.5 * s.head_width, 0.5 * head_len]), "head",
         "skin")  # fmt: skip
-    add(_ellipsoid(head_c + [-12, 0, 0.14 * head_len],
-                   [0.5 * s.head_depth * 0.98, 0.5 * s.head_width * 1.02, 0.42 * head_len]),
+add(_ellipsoid(head_c + [-0.12 * s.head_depth, 0, 0.2 * head_len],
+                   [0.42 * s.head_depth, 0.5 * s.head_width * 1.03, 0.38 * head_len]),
         "head", "hair")  # fmt: skip
     for side, sg in (("l", 1.0), ("r", -1.0)):
         sh, el, wr = piv[f"upper_arm_{side}"], piv[f"lower_arm_{side}"], piv[f"hand_{side}"]
