@@ -438,7 +438,7 @@ def body_surface(spec: SubjectSpec, skeleton: Skeleton | None = None) -> Surface
     head_c = neck + [14, 0, s.head_height - 0.5 * head_len]
     add(_ellipsoid(head_c, [0.5 * s.head_depth, 0.5 * s.head_width, 0.5 * head_len]), "head",
         "skin")  # fmt: skip
-add(_ellipsoid(head_c + [-0.12 * s.head_depth, 0, 0.2 * head_len],
+    add(_ellipsoid(head_c + [-0.12 * s.head_depth, 0, 0.2 * head_len],
                    [0.42 * s.head_depth, 0.5 * s.head_width * 1.03, 0.38 * head_len]),
         "head", "hair")  # fmt: skip
     for side, sg in (("l", 1.0), ("r", -1.0)):
