@@ -1,10 +1,15 @@
 """Shared fixtures. Data from ../shared/data is for tests only and is never copied here."""
 
+import os
 from pathlib import Path
 
 import pytest
 
-SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+# VOXMOCAP_SHARED_DATA overrides the location (e.g. for a git worktree outside the project).
+SHARED_DATA = Path(
+    os.environ.get("VOXMOCAP_SHARED_DATA")
+    or Path(__file__).resolve().parents[1].parent / "shared" / "data"
+)
 
 
 @pytest.fixture(scope="session")

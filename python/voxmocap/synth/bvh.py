@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from .skeleton import SEGMENT_INDEX, Motion, pivots_world, rotation_between
-from .subjects import SEGMENTS, Skeleton, SubjectSpec, reference_skeleton
+from .skeleton import Motion, lowest_z, pivots_world, pose_surface, rotation_between
+from .subjects import SEGMENTS, Skeleton, SubjectSpec, body_surface, reference_skeleton
 
 
 @dataclass
@@ -433,9 +433,9 @@ def retarget(
     scale = (spec.thigh_length + spec.shin_length) / clip_leg
     root = hip_mid * scale
 
-    # Feet on the floor: per frame, the subject's lowest foot point is put at the height the
-    # clip's lowest foot joint has above the clip's floor (its 2nd percentile), so standing
-    # frames touch the floor and jumps keep their height.
+    # Feet on the floor: per frame, the subject's lowest surface point is put at the height
+    # the clip's lowest foot joint has above the clip's floor (its 2nd percentile), so
+    # standing frames touch the floor and jumps keep their height.
     foot_joints = [clip.index(table[f"foot_{s}"][0]) for s in "lr"]
     all_R, all_p = forward_kinematics(clip)
     clip_foot_z = (all_p[:, foot_joints] @ M.T)[..., 2].min(axis=1)
@@ -445,23 +445,10 @@ def retarget(
     lift = np.maximum(0.0, (foot_z - clip_floor) * scale)
     del all_R, all_p
     piv = pivots_world(sk, root, rot)
-    sole = _lowest_sole(sk, spec, rot, piv)
-    root[:, 2] += lift - sole
+    surface = body_surface(spec, sk)
+    low = np.array([lowest_z(pose_surface(surface, sk, rot[f], piv[f])) for f in range(n_out)])
+    root[:, 2] += lift - low
     if center:
         mid = 0.5 * (root[:, :2].min(axis=0) + root[:, :2].max(axis=0))
         root[:, :2] -= mid
     return Motion(times=times, root=root, rotations=rot, name=f"{name} ({conv})")
-
-
-def _lowest_sole(sk: Skeleton, spec: SubjectSpec, rot: np.ndarray, piv: np.ndarray) -> np.ndarray:
-    """(F,) lowest z of the feet's heel and toe points, world mm."""
-    zs = []
-    for side in "lr":
-        i = SEGMENT_INDEX[f"foot_{side}"]
-        an = sk.pivots[f"foot_{side}"]
-        for p in (
-            [-0.22 * spec.foot_length, 0, sk.floor_z - an[2]],
-            [0.78 * spec.foot_length, 0, sk.floor_z - an[2]],
-        ):
-            zs.append((rot[:, i] @ np.asarray(p, float) + piv[:, i])[:, 2])
-    return np.min(zs, axis=0)

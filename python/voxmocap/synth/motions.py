@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .skeleton import Motion, pose_surface
+from .skeleton import Motion, lowest_z, pose_surface
 from .subjects import SEGMENT_PART, SEGMENTS
 
 DURATIONS_S = {
@@ -184,21 +184,6 @@ def _part_deltas(model, state: np.ndarray, ref_inv: np.ndarray) -> np.ndarray:
     return model.part_poses(state) @ ref_inv
 
 
-def _lowest_z(rows: np.ndarray) -> float:
-    """Lowest world z of a set of posed primitives (mm)."""
-    cones = rows[:, 0] == 1
-    z = np.inf
-    if cones.any():
-        c = rows[cones]
-        z = min(z, float(np.min(np.minimum(c[:, 3] - c[:, 7], c[:, 6] - c[:, 8]))))
-    if (~cones).any():
-        e = rows[~cones]
-        R = e[:, 9:18].reshape(-1, 3, 3)
-        half = np.sqrt(np.sum((R[:, 2, :] * e[:, 4:7]) ** 2, axis=1))
-        z = min(z, float(np.min(e[:, 3] - half)))
-    return z
-
-
 def make_motion(name: str, subject, fps: float = 10.0, frames: int | None = None, seed: int = 0):
     """Sample procedural motion ``name`` (one of ``MOTIONS``) for ``subject`` at ``fps``.
 
@@ -247,7 +232,7 @@ def make_motion(name: str, subject, fps: float = 10.0, frames: int | None = None
         piv = np.einsum("sij,sj->si", rot, ref_piv) + D[:, :3, 3]
         # Torso height: the lowest point of the surface on the floor (plus flight).
         rows = pose_surface(subject.surface, sk, rot, piv)
-        dz = p.lift - _lowest_z(rows)
+        dz = p.lift - lowest_z(rows)
         state[2] += dz
         piv[:, 2] += dz
         states[f], rotations[f], pivots[f] = state, rot, piv

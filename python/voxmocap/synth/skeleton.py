@@ -136,3 +136,18 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return 2.0 * np.outer(axis, axis) - np.eye(3)
     vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     return np.eye(3) + vx + vx @ vx * ((1 - c) / s**2)
+
+
+def lowest_z(rows: np.ndarray) -> float:
+    """Lowest world z of a set of posed primitives (mm)."""
+    cones = rows[:, 0] == 1
+    z = np.inf
+    if cones.any():
+        c = rows[cones]
+        z = min(z, float(np.min(np.minimum(c[:, 3] - c[:, 7], c[:, 6] - c[:, 8]))))
+    if (~cones).any():
+        e = rows[~cones]
+        R = e[:, 9:18].reshape(-1, 3, 3)
+        half = np.sqrt(np.sum((R[:, 2, :] * e[:, 4:7]) ** 2, axis=1))
+        z = min(z, float(np.min(e[:, 3] - half)))
+    return z

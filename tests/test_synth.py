@@ -1,0 +1,458 @@
+"""Synthetic studio: ray caster, subjects, BVH retargeting, procedural motions, sequences."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+import voxmocap
+from voxmocap import _core
+from voxmocap.synth import (
+    MOTIONS,
+    SUBJECTS,
+    Renderer,
+    SubjectModel,
+    default_rig,
+    get_subject,
+    label_points,
+    make_motion,
+    make_sequence,
+    read_bvh,
+    retarget,
+)
+from voxmocap.synth.skeleton import SEGMENT_INDEX, motion_pivots, pose_points
+from voxmocap.synth.subjects import POINT_NAMES
+
+CLIPS = (
+    "cmu_131_01_walk_startstop.bvh",
+    "cmu_01_01_forward_jumps.bvh",
+    "cmu_60_10_salsa_dance.bvh",
+)
+
+
+def _ellipsoid(c, r, R=None):
+    row = np.zeros(_core.PRIMITIVE_COLS)
+    row[1:4], row[4:7] = c, r
+    row[9:18] = (np.eye(3) if R is None else np.asarray(R)).ravel()
+    return row
+
+
+def _cone(a, b, ra, rb):
+    row = np.zeros(_core.PRIMITIVE_COLS)
+    row[0], row[1:4], row[4:7], row[7:9] = 1, a, b, (ra, rb)
+    return row
+
+
+def _inside(rows, pts):
+    """Independent membership test: an ellipsoid by its quadric, a round cone as the union of
+    the balls interpolated between its end balls (which is its convex hull)."""
+    out = np.zeros(len(pts), bool)
+    for row in rows:
+        if row[0] == 0:
+            R = row[9:18].reshape(3, 3)
+            q = (pts - row[1:4]) @ R / row[4:7]
+            out |= np.einsum("ij,ij->i", q, q) <= 1.0
+        else:
+            s = np.linspace(0.0, 1.0, 200)[:, None]
+            c = row[1:4] + s * (row[4:7] - row[1:4])
+            r = row[7] + s[:, 0] * (row[8] - row[7])
+            d = np.linalg.norm(pts[:, None, :] - c[None], axis=2) - r[None]
+            out |= d.min(axis=1) <= 0.0
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_rig():
+    return default_rig(4, (160, 120))
+
+
+def test_ray_caster_agrees_with_membership(small_rig):
+    rng = np.random.default_rng(1)
+    Rz = cv2.Rodrigues(np.array([0.3, -0.5, 0.8]))[0]
+    rows = np.array(
+        [
+            _ellipsoid([100, -50, 900], [150, 90, 300], Rz),
+            _cone([-200, 100, 300], [150, 250, 1400], 120, 40),
+            _cone([300, -300, 1000], [-100, -350, 1100], 30, 90),
+        ]
+    )
+    renderer = Renderer(small_rig)
+    masks = renderer.masks(rows)
+    ids, depth, normals = renderer.hits(rows)
+    for cam, mask, cid, cdepth in zip(small_rig, masks, ids, depth, strict=True):
+        assert mask.dtype == np.uint8 and mask.shape == (120, 120 * 4 // 3)
+        assert ((mask > 0) == (cid >= 0)).all()
+        assert 0.005 < (mask > 0).mean() < 0.9
+        # Sample pixels: along each ray, the independent membership test must find the body
+        # exactly where the caster says it hits, and the hit point must be on the surface.
+        # Samples on the silhouette and anywhere: along each ray (through the objects' bounding
+        # sphere), the membership test must find the body exactly where the caster hits.
+        vh, uh = np.nonzero(mask)
+        k = rng.integers(0, len(uh), 12)
+        v = np.concatenate([vh[k], rng.integers(0, 120, 12)])
+        u = np.concatenate([uh[k], rng.integers(0, 160, 12)])
+        n = cam.pixels_to_normalized(np.column_stack([u, v]).astype(float))
+        d = np.column_stack([n, np.ones(len(n))]) @ np.asarray(cam.R)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        o = np.asarray(cam.center).ravel()
+        mid = np.linalg.norm(o - [0.0, 0.0, 850.0])
+        for k in range(len(u)):
+            hit = mask[v[k], u[k]] > 0
+            seen = _inside(rows, o + np.linspace(mid - 1100, mid + 1100, 700)[:, None] * d[k])
+            if seen.any() != hit:  # a grazing ray: look again with a finer step
+                fine = np.linspace(mid - 1100, mid + 1100, 11000)[:, None] * d[k]
+                assert _inside(rows, o + fine).any() == hit
+            if hit:
+                p = o + cdepth[v[k], u[k]] * d[k]
+                _, dist = _core.nearest_primitive(rows, p[None])
+                assert abs(dist[0]) < 0.5
+
+
+def test_ray_caster_bad_input(small_rig):
+    renderer = Renderer(small_rig[:1])
+    good = _cone([0, 0, 0], [0, 0, 100], 10, 20)
+    with pytest.raises(ValueError, match="primitives"):
+        renderer.masks(np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="kind"):
+        bad = good.copy()
+        bad[0] = 3
+        renderer.masks(bad[None])
+    with pytest.raises(ValueError, match="rotation"):
+        e = _ellipsoid([0, 0, 0], [1, 1, 1])
+        e[9] = 2.0
+        renderer.masks(e[None])
+    with pytest.raises(ValueError, match="contains"):
+        renderer.masks(_cone([0, 0, 0], [0, 0, 5], 10, 50)[None])
+    with pytest.raises(ValueError, match="at most"):
+        renderer.masks(np.tile(good, (65, 1)))
+    with pytest.raises(ValueError, match="non-finite"):
+        nan = good.copy()
+        nan[2] = np.nan
+        renderer.masks(nan[None])
+    # Fortran-ordered and integer-free float input is accepted and gives the same result.
+    rows = np.tile(good, (3, 1))
+    rows[:, 1] += [0, 200, -200]
+    a = renderer.masks(rows)[0]
+    b = renderer.masks(np.asfortranarray(rows))[0]
+    assert (a == b).all()
+    assert renderer.masks(np.zeros((0, _core.PRIMITIVE_COLS)))[0].max() == 0
+    core = _core.StudioRenderer()
+    with pytest.raises(ValueError, match="normalized"):
+        core.add_camera(10, 10, np.eye(3), np.zeros(3), np.zeros((99, 2)))
+
+
+def test_subjects_span_the_papers_people():
+    heights = sorted(get_subject(s).height for s in SUBJECTS)
+    assert np.allclose(heights, [1295, 1619, 1651, 1816, 1879], atol=1.0)
+    # Proportions differ, not one body scaled: leg and head fractions of the height.
+    legs = [
+        (get_subject(s).thigh_length + get_subject(s).shin_length) / get_subject(s).height
+        for s in SUBJECTS
+    ]
+    heads = [get_subject(s).head_height / get_subject(s).height for s in SUBJECTS]
+    assert np.ptp(legs) > 0.01 and np.ptp(heads) > 0.02
+    child = get_subject("child")
+    assert child.head_height / child.height == max(heads)
+
+
+@pytest.mark.parametrize("name", SUBJECTS)
+def test_skeleton_is_the_tracker_model(name):
+    subject = SubjectModel(name)
+    model = voxmocap.BodyModel(subject.dimensions)
+    assert np.allclose(model.reference_points(), subject.skeleton.points, atol=1e-9)
+    # The surface is not the tracker's primitives: several pieces per part, round cones.
+    part = subject.surface.part
+    assert (part == 0).sum() >= 4 and (part == 1).sum() >= 2
+    assert (subject.surface.rows[:, 0] == 1).sum() >= 10
+
+
+def _check_points_in_masks(cams, masks, points, need=0.0):
+    """Every point in front of a camera and inside its image is on the silhouette."""
+    for cam, mask in zip(cams, masks, strict=True):
+        uv = cam.project(points)
+        ok = np.isfinite(uv).all(axis=1)
+        ok &= (uv[:, 0] > 0) & (uv[:, 0] < cam.width - 1) & (uv[:, 1] > 0)
+        ok &= uv[:, 1] < cam.height - 1
+        px = np.rint(uv[ok]).astype(int)
+        on = mask[px[:, 1], px[:, 0]] > 0
+        bad = [POINT_NAMES[i] for i in np.flatnonzero(ok)[~on]]
+        assert not bad, f"{cam.name}: points outside the silhouette: {bad}"
+
+
+@pytest.mark.parametrize("motion", MOTIONS)
+def test_ground_truth_points_inside_every_silhouette(motion):
+    cams = default_rig()
+    renderer = Renderer(cams)
+    subject = SubjectModel("adult_female" if motion in ("walk", "reach") else "child")
+    mot = make_motion(motion, subject, fps=4.0, frames=6)
+    for f in range(mot.n_frames):
+        masks = renderer.masks(subject.primitives(mot, f))
+        _check_points_in_masks(cams, masks, mot.points[f])
+
+
+def test_procedural_motion_is_the_state():
+    subject = SubjectModel("tall_male")
+    model = voxmocap.BodyModel(subject.dimensions)
+    mot = make_motion("run", subject, fps=10.0, frames=12)
+    assert mot.states.shape == (12, 23)
+    for f in range(mot.n_frames):
+        assert model.within_limits(mot.states[f])
+        assert np.allclose(model.points(mot.states[f]), mot.points[f])
+        assert np.allclose(
+            pose_points(subject.skeleton, mot.rotations[f], mot.pivots[f]), mot.points[f]
+        )
+    # Running: the feet leave the floor sometimes, never go through it.
+    lows = [np.min(_lowest(subject.primitives(mot, f))) for f in range(mot.n_frames)]
+    assert min(lows) > -1e-6 and max(lows) > 20.0
+    # The knees bend the right way: calves behind the thighs' line (knee flexion >= 0).
+    assert (mot.states[:, 7 + 14 :] >= 0).all()
+    walk = make_motion("walk", subject, fps=10.0, frames=30)
+    low = [np.min(_lowest(subject.primitives(walk, f))) for f in range(walk.n_frames)]
+    assert np.allclose(low, 0.0, atol=1e-6)  # walking: always a foot on the floor
+    # Moves along a path around the volume's centre, forward (the torso's x axis).
+    v = np.diff(walk.states[:, :2], axis=0)
+    assert np.linalg.norm(v, axis=1).mean() > 50.0
+
+
+def _lowest(rows):
+    z = []
+    for r in rows:
+        if r[0] == 1:
+            z.append(min(r[3] - r[7], r[6] - r[8]))
+        else:
+            R = r[9:18].reshape(3, 3)
+            z.append(r[3] - np.sqrt(np.sum((R[2] * r[4:7]) ** 2)))
+    return np.array(z)
+
+
+def test_carve_contains_the_skeleton():
+    carve = getattr(voxmocap, "carve", None)
+    if carve is None:
+        pytest.skip("voxmocap.carve not available in this build")
+    cams = default_rig()
+    renderer = Renderer(cams)
+    subject = SubjectModel("adult_male")
+    mot = make_motion("jumping_jack", subject, fps=5.0, frames=3)
+    for f in range(mot.n_frames):
+        masks = renderer.masks(subject.primitives(mot, f))
+        vox = carve(masks, cams, voxel_size=25.0)
+        centers = np.asarray(vox.centers)
+        # Every skeleton point is within one voxel diagonal of a carved voxel centre.
+        d = np.linalg.norm(centers[None] - mot.points[f][:, None], axis=2).min(axis=1)
+        far = {n: round(float(x)) for n, x in zip(POINT_NAMES, d, strict=True) if x > 21.66}
+        assert not far, far
+
+
+def test_labels_match_the_parts():
+    subject = SubjectModel("adult_male")
+    mot = make_motion("squat", subject, fps=10.0, frames=2)
+    from voxmocap.synth import body_voxels
+
+    rows = subject.primitives(mot, 1)
+    centers, parts = body_voxels(rows, subject.surface.part)
+    assert len(centers) > 500 and set(np.unique(parts)) == set(range(10))
+    assert np.allclose(np.round(centers / 25.0) * 25.0, centers)
+    # The tracker's part centroids get their own part's label.
+    lab = label_points(rows, subject.surface.part, mot.points[1][:10])
+    assert (lab == np.arange(10)).all()
+
+
+# --- BVH -------------------------------------------------------------------------------------
+
+_BVH = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Chest
+  {
+    OFFSET 0 5 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 5 0
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.1
+0 10 0 0 0 0 0 0 0
+0 10 1 5 0 0 0 0 0
+0 10 2 10 0 0 0 0 0
+"""
+
+
+def test_bvh_reader_and_errors(tmp_path):
+    good = tmp_path / "good.bvh"
+    good.write_text(_BVH)
+    clip = read_bvh(good)
+    assert clip.n_frames == 3 and clip.names() == ["Hips", "Chest"]
+    assert clip.fps == pytest.approx(10.0) and clip.motion.shape == (3, 9)
+    cases = {
+        "truncated": (_BVH.rsplit("\n", 2)[0] + "\n", "truncated motion"),
+        "channels": (_BVH.replace("0 10 1 5 0 0 0 0 0", "0 10 1 5 0 0 0 0"), "frame 1 has 8"),
+        "bad channel": (
+            _BVH.replace("3 Zrotation Xrotation Yrotation", "3 Zrot X Y"),
+            "unknown ch",
+        ),
+        "unclosed": (_BVH.replace("}\nMOTION", "MOTION"), "not closed"),
+        "no motion": (_BVH.split("MOTION")[0], "no MOTION"),
+    }
+    for name, (text, msg) in cases.items():
+        p = tmp_path / f"{name}.bvh"
+        p.write_text(text)
+        with pytest.raises(ValueError, match=msg) as err:
+            read_bvh(p)
+        assert p.name in str(err.value)
+    # Parses, but the skeleton is unknown: a clear error naming the missing joints.
+    with pytest.raises(ValueError, match="unknown skeleton.*LeftArm"):
+        retarget(clip, get_subject("adult_male"))
+
+
+@pytest.mark.parametrize("clip_name", CLIPS)
+def test_bvh_clips_retarget_onto_subject_bone_lengths(shared_data, clip_name):
+    clip = read_bvh(shared_data / "bvh" / clip_name)
+    assert clip.fps == pytest.approx(120.0, rel=1e-3)
+    spec = get_subject("small_female")
+    subject = SubjectModel(spec)
+    mot = retarget(clip, spec, fps=10.0, frames=40)
+    assert mot.n_frames == 40 and np.allclose(np.diff(mot.times), 0.1)
+    pts = subject.points(mot)
+    d = subject.dimensions
+    idx = {n: i for i, n in enumerate(POINT_NAMES)}
+
+    def dist(a, b):
+        return np.linalg.norm(pts[:, idx[a]] - pts[:, idx[b]], axis=1)
+
+    for side in "lr":
+        assert np.allclose(
+            dist(f"shoulder_{side}", f"elbow_{side}"), d[f"upper_arm_{side}"]["length"]
+        )
+        assert np.allclose(dist(f"hip_{side}", f"knee_{side}"), d[f"thigh_{side}"]["length"])
+        # Lower arm and calf bend at the wrist and ankle: at most their straight length.
+        assert (
+            dist(f"elbow_{side}", f"fingertips_{side}") <= d[f"lower_arm_{side}"]["length"] + 1e-6
+        ).all()
+    # Rotations are proper and the feet are on (not through) the floor.
+    R = mot.rotations
+    assert np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-9)
+    lows = [np.min(_lowest(subject.primitives(mot, f))) for f in range(mot.n_frames)]
+    assert np.min(lows) > -1.0 and np.median(lows) < 30.0
+    # Upright: the head is above the pelvis in every frame.
+    assert (pts[:, idx["head"], 2] > pts[:, idx["torso"], 2] + 200).all()
+    # Resampling: twice the rate, twice the frames over the same time.
+    slow = retarget(clip, spec, fps=10.0, frames=40, center=False)
+    fast = retarget(clip, spec, fps=20.0, frames=80, center=False)
+    assert np.allclose(subject.points(fast)[::2], subject.points(slow), atol=1e-6)
+
+
+def test_bvh_sequence_points_inside_silhouettes(shared_data):
+    cams = default_rig()
+    renderer = Renderer(cams)
+    spec = get_subject("adult_male")
+    subject = SubjectModel(spec)
+    clip = read_bvh(shared_data / "bvh" / "cmu_60_10_salsa_dance.bvh")
+    mot = retarget(clip, spec, fps=2.0)
+    pts = subject.points(mot)
+    piv = motion_pivots(subject.skeleton, mot)
+    assert piv.shape == (mot.n_frames, len(SEGMENT_INDEX), 3)
+    for f in range(0, mot.n_frames, 2):
+        masks = renderer.masks(subject.primitives(mot, f))
+        _check_points_in_masks(cams, masks, pts[f])
+
+
+# --- Sequence folders ------------------------------------------------------------------------
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
+
+
+def test_make_sequence_layout_and_ground_truth(tmp_path):
+    out = make_sequence(
+        tmp_path / "seq", motion="reach", subject="child", cameras=3, frames=3, labels=True,
+        size=(160, 120), seed=4,
+    )  # fmt: skip
+    cams = voxmocap.load_calibration(out / "calibration.toml")
+    assert [c.name for c in cams] == ["cam0", "cam1", "cam2"]
+    truth = default_rig(3, (160, 120))
+    for a, b in zip(cams, truth, strict=True):
+        assert np.allclose(a.R, b.R, atol=1e-9) and np.allclose(a.t, b.t, atol=1e-6)
+    for c in cams:
+        files = sorted((out / "silhouettes" / c.name).glob("*.png"))
+        assert [f.name for f in files] == ["000000.png", "000001.png", "000002.png"]
+        assert cv2.imread(str(files[0]), cv2.IMREAD_UNCHANGED).shape == (120, 160)
+    with open(out / "groundtruth" / "joints.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3
+    assert list(rows[0])[:5] == ["frame", "time_s", "torso_x", "torso_y", "torso_z"]
+    body = json.loads((out / "groundtruth" / "body.json").read_text())
+    assert body["height"] == pytest.approx(1295.0)
+    model = voxmocap.BodyModel(body["parts"])
+    with open(out / "groundtruth" / "state.csv") as fh:
+        states = [[float(r[k]) for k in list(r)[2:]] for r in csv.DictReader(fh)]
+    for row, state in zip(rows, states, strict=True):
+        joints = np.array([float(row[k]) for k in list(row)[2:]]).reshape(23, 3)
+        assert np.allclose(model.points(np.array(state)), joints, atol=1e-2)
+    with open(out / "groundtruth" / "joint_angles.csv") as fh:
+        assert len(list(csv.reader(fh))) == 4
+    lab = np.load(out / "groundtruth" / "labels" / "000001.npz")
+    assert lab["centers_mm"].shape[1] == 3 and len(lab["part"]) == len(lab["centers_mm"])
+    assert lab["primitives"].shape[1] == _core.PRIMITIVE_COLS
+
+
+def test_make_sequence_is_deterministic(tmp_path):
+    kw = dict(motion="walk", cameras=2, frames=2, size=(96, 72), rgb=True, noise="strong")
+    a = _files(make_sequence(tmp_path / "a", seed=7, **kw))
+    b = _files(make_sequence(tmp_path / "b", seed=7, **kw))
+    c = _files(make_sequence(tmp_path / "c", seed=8, **kw))
+    assert a == b
+    assert a.keys() == c.keys() and a != c
+    assert "images/cam0/000001.png" in a and "background/cam1/000000.png" in a
+    assert "groundtruth/calibration_true.toml" in a
+
+
+def test_noise_and_color_frames(tmp_path):
+    clean = make_sequence(tmp_path / "clean", motion="turn", cameras=2, frames=2, size=(160, 120))
+    noisy = make_sequence(
+        tmp_path / "noisy", motion="turn", cameras=2, frames=2, size=(160, 120), noise="strong",
+        rgb=True, seed=1,
+    )  # fmt: skip
+    m0 = cv2.imread(str(clean / "silhouettes/cam0/000001.png"), 0) > 0
+    m1 = cv2.imread(str(noisy / "silhouettes/cam0/000001.png"), 0) > 0
+    if m1.any():  # not a dropped frame
+        iou = (m0 & m1).sum() / (m0 | m1).sum()
+        assert 0.3 < iou < 1.0
+    # The written calibration is a little wrong, the true one is kept.
+    wrong = voxmocap.load_calibration(noisy / "calibration.toml")
+    true = voxmocap.load_calibration(noisy / "groundtruth" / "calibration_true.toml")
+    dt = np.linalg.norm(np.asarray(wrong[0].t) - np.asarray(true[0].t))
+    assert 0.0 < dt < 100.0
+    # Colour: the subject differs from the empty room where the silhouette is; the room
+    # elsewhere is the same up to noise, flicker and the (darker) shadow.
+    img = cv2.imread(str(noisy / "images/cam0/000001.png")).astype(float)
+    bg = cv2.imread(str(noisy / "background/cam0/000000.png")).astype(float)
+    diff = np.abs(img - bg).sum(axis=2)
+    assert diff[m0].mean() > 5 * diff[~m0].mean()
+    darker = (img.sum(axis=2) < 0.8 * bg.sum(axis=2)) & ~m0
+    assert darker.any()  # a cast shadow
+
+
+def test_synth_command(tmp_path, capsys):
+    from voxmocap.cli import main
+
+    rc = main(["-q", "synth", "--motion", "squat", "--subject", "tall_male", "--cameras", "2",
+               "--frames", "2", "--size", "80", "60", "--out", str(tmp_path / "s")])  # fmt: skip
+    assert rc == 0 and (tmp_path / "s" / "groundtruth" / "joints.csv").is_file()
+    rc = main(["synth", "--motion", "moonwalk", "--out", str(tmp_path / "x")])
+    assert rc == 2 and "moonwalk" not in capsys.readouterr().out
+    rc = main(["synth", "--motion", str(tmp_path / "missing.bvh"), "--out", str(tmp_path / "x")])
+    assert rc == 2
