@@ -177,3 +177,40 @@ def test_bad_files_give_clear_errors(tmp_path):
     write_opencv_camera(tmp_path / "g.yml", cam)
     with pytest.raises(ValueError, match="unique"):
         import_cameras([tmp_path / "g.yml", tmp_path / "g.yml"])
+
+
+def test_import_to_calibration_toml_keeps_camera_projection(tmp_path):
+    """File → calibration.toml → load_calibration; Camera.project agrees with the z-down rig."""
+    from voxmocap import load_calibration
+    from voxmocap.calibration_import import import_calibration
+
+    cams = z_down_rig()
+    files = []
+    for c in cams:
+        write_opencv_camera(tmp_path / f"{c.name}.xml", c, units="m")
+        files.append(tmp_path / f"{c.name}.xml")
+    written = import_calibration(files, tmp_path / "calibration.toml", units="m", world="z-down")
+    loaded = load_calibration(tmp_path / "calibration.toml")
+    assert [c.name for c in loaded] == [c.name for c in cams]
+    rng = np.random.default_rng(4)
+    points_old = rng.uniform([-800, -800, -1900], [800, 800, 0], (300, 3))
+    points_new = points_old @ WORLD_ROTATIONS["z-down"].T
+    for old, new, back in zip(cams, written, loaded, strict=True):
+        camera_old = old.to_camera()  # the same camera in the z-down world
+        uv = camera_old.project(points_old)
+        seen = (uv >= 0).all(1) & (uv < [640, 480]).all(1)
+        assert seen.sum() > 50
+        np.testing.assert_allclose(new.project(points_new)[seen], uv[seen], atol=1e-6)
+        np.testing.assert_allclose(back.project(points_new)[seen], uv[seen], atol=1e-6)
+        np.testing.assert_allclose(back.center, new.center, atol=1e-6)
+        assert back.center[2] == pytest.approx(1800.0)  # cameras above the floor: z > 0
+        np.testing.assert_allclose(project(old, points_old)[seen], uv[seen], atol=1e-6)
+
+
+def test_rational_model_is_rejected_unless_zero():
+    cam = z_down_rig()[0]
+    cam8 = ImportedCamera(cam.name, cam.size, cam.K, np.r_[cam.dist, 0, 0, 0], cam.R, cam.t)
+    np.testing.assert_allclose(cam8.to_camera().dist, cam.dist)
+    cam8.dist[6] = 0.1
+    with pytest.raises(ValueError, match="only k1 k2 p1 p2 k3"):
+        cam8.to_camera()

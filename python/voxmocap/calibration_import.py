@@ -109,10 +109,21 @@ class ImportedCamera:
         return dataclasses.replace(self, R=self.R @ R_new_old.T)
 
     def to_camera(self):
-        """A ``voxmocap.Camera`` (OpenCV model)."""
+        """A ``voxmocap.Camera`` (OpenCV model with up to 5 coefficients k1 k2 p1 p2 k3).
+
+        Coefficients beyond k3 (the rational and thin-prism models) must be zero.
+        """
         from . import Camera
 
-        return Camera.opencv(self.name, self.size, self.K, self.dist, self.R, self.t)
+        dist = np.asarray(self.dist, np.float64)
+        if dist.size > 5:
+            if np.any(dist[5:] != 0):
+                raise ValueError(
+                    f"camera {self.name}: distortion has {dist.size} coefficients with nonzero "
+                    f"k4..: only k1 k2 p1 p2 k3 are supported (file {self.source})"
+                )
+            dist = dist[:5]
+        return Camera.opencv(self.name, self.size, self.K, dist, self.R, self.t)
 
 
 def _node_to_python(node: cv2.FileNode):
