@@ -141,6 +141,32 @@ def test_ray_caster_bad_input(small_rig):
     b = renderer.masks(np.asfortranarray(rows))[0]
     assert (a == b).all()
     assert renderer.masks(np.zeros((0, _core.PRIMITIVE_COLS)))[0].max() == 0
+    # Non-contiguous rows (every other row of a larger array) and integer dtype are converted.
+    wide = np.repeat(rows, 2, axis=0)[::2]
+    assert not wide.flags.c_contiguous
+    assert (renderer.masks(wide)[0] == a).all()
+    with pytest.raises(ValueError, match="origins"):
+        _core.occlusion(rows, np.zeros((4, 2)), np.zeros(3))
+    with pytest.raises(ValueError, match="points"):
+        _core.nearest_primitive(rows, np.zeros(3))
+
+
+def test_occlusion_and_distance():
+    ball = _ellipsoid([0, 0, 1000], [200, 200, 200])
+    rows = ball[None]
+    pts = np.array([[0, 0, 0], [50, -50, 0], [2000, 0, 0], [0, 0, 1500]], float)
+    occ = _core.occlusion(rows, pts, np.array([0.0, 0.0, 3000.0]))
+    assert occ.tolist() == [1, 1, 0, 0]  # under the ball, beside it, above it
+    idx, dist = _core.nearest_primitive(rows, np.array([[0, 0, 1000], [0, 0, 1300.0]]))
+    assert idx.tolist() == [0, 0] and dist[0] < 0 < dist[1]
+    cone = _cone([0, 0, 0], [0, 0, 1000], 100, 50)[None]
+    # Exact distances to a round cone: beside the middle, beyond the ends.
+    q = np.array([[300, 0, 500], [0, 0, -40], [0, 0, 1100], [0, 0, 500]], float)
+    _, d = _core.nearest_primitive(cone, q)
+    slope = np.arcsin(50 / 1000)  # the tangent cone's half angle
+    assert d[1] == pytest.approx(-60) and d[2] == pytest.approx(50)
+    assert d[0] == pytest.approx((300 - 75) * np.cos(slope), rel=1e-3)
+    assert d[3] < -70
     core = _core.StudioRenderer()
     with pytest.raises(ValueError, match="normalized"):
         core.add_camera(10, 10, np.eye(3), np.zeros(3), np.zeros((99, 2)))

@@ -36,6 +36,12 @@ def add_parser(subparsers) -> None:
         choices=SUBJECTS,
         help="subject preset (default: adult_male)",
     )
+    p.add_argument(
+        "--clothing",
+        choices=("tight", "loose"),
+        default=None,
+        help="clothing (default: the preset's)",
+    )
     p.add_argument("--cameras", type=int, default=6, help="number of cameras (default: 6)")
     p.add_argument(
         "--size",
@@ -86,8 +92,8 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         labels=args.labels,
         size=tuple(args.size),
+        clothing=args.clothing,
         progress=logging.getLogger().isEnabledFor(logging.INFO),
     )
-    n = len(list((out / "groundtruth").glob("joints.csv")))
-    log.info("wrote %s in %.1f s%s", out, time.perf_counter() - t, "" if n else " (no joints)")
+    log.info("wrote %s in %.1f s", out, time.perf_counter() - t)
     return 0

@@ -13,6 +13,7 @@ Poser-style names.
 
 from __future__ import annotations
 
+import logging
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,8 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from .skeleton import Motion, lowest_z, pivots_world, pose_surface, rotation_between
 from .subjects import SEGMENTS, Skeleton, SubjectSpec, body_surface, reference_skeleton
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -408,6 +411,11 @@ def retarget(
     if n_out < 1:
         raise ValueError(f"frames: must be >= 1, got {frames}")
     times = np.arange(n_out) / fps
+    if start + times[-1] > duration + 1e-9:
+        log.warning(
+            "BVH %s: %d frames at %g Hz run past the clip's %.2f s; the last pose is held",
+            name, n_out, fps, duration,
+        )  # fmt: skip
     clip_t = np.minimum(start + times, duration)
     clip_times = np.arange(clip.n_frames) * clip.frame_time
 

@@ -243,9 +243,9 @@ def make_motion(name: str, subject, fps: float = 10.0, frames: int | None = None
         rotations=rotations,
         states=states,
         pivots=pivots,
+        points=points,
         name=name,
     )
-    motion.points = points
     return motion
 
 

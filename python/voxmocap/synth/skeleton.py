@@ -35,6 +35,8 @@ class Motion:
         expressible in the tracker's model
     pivots : (F, S, 3) float64 or None, mm; when given (motions defined in the tracker's
         state) they replace the forward kinematics of ``pivots_world``
+    points : (F, 23, 3) float64 or None, mm; the measurement points when the motion
+        defines them (``BodyModel.points`` of the states)
     name : str
     """
 
@@ -43,6 +45,7 @@ class Motion:
     rotations: np.ndarray
     states: np.ndarray | None = None
     pivots: np.ndarray | None = None
+    points: np.ndarray | None = None
     name: str = ""
 
     @property

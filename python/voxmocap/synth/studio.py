@@ -34,6 +34,7 @@ from .subjects import (
     get_subject,
     reference_skeleton,
     tracker_dimensions,
+    with_clothing,
 )
 
 log = logging.getLogger(__name__)
@@ -49,8 +50,10 @@ def _frame_name(i: int) -> str:
 class SubjectModel:
     """A subject ready to pose: spec, reference skeleton, surface, tracker dimensions."""
 
-    def __init__(self, subject: str | SubjectSpec):
+    def __init__(self, subject: str | SubjectSpec, clothing: str | None = None):
         self.spec = get_subject(subject)
+        if clothing is not None:
+            self.spec = with_clothing(self.spec, clothing)
         self.dimensions = tracker_dimensions(self.spec)
         self.skeleton = reference_skeleton(self.spec, self.dimensions)
         self.surface = body_surface(self.spec, self.skeleton)
@@ -62,7 +65,7 @@ class SubjectModel:
 
     def points(self, motion: Motion) -> np.ndarray:
         """(F, 23, 3) world measurement points (mm) of every frame."""
-        if getattr(motion, "points", None) is not None:
+        if motion.points is not None:
             return motion.points
         piv = motion_pivots(self.skeleton, motion)
         return np.stack(
@@ -98,6 +101,7 @@ def make_sequence(
     seed: int = 0,
     labels: bool = False,
     size: tuple[int, int] = (640, 480),
+    clothing: str | None = None,
     progress: bool = False,
 ) -> Path:
     """Write a synthetic sequence folder with ground truth.
@@ -115,6 +119,7 @@ def make_sequence(
     seed : every random choice (noise, sensor noise, flicker, textures) follows from it
     labels : write ``groundtruth/labels/<frame>.npz`` (part of every body voxel)
     size : (width, height) of the default rig's images
+    clothing : None (the preset's), "tight" or "loose"
     progress : show a progress bar
 
     Returns
@@ -131,7 +136,7 @@ def make_sequence(
     level = get_level(noise)
     cams = default_rig(int(cameras), size) if isinstance(cameras, (int, np.integer)) else cameras
     cams = list(cams)
-    model = SubjectModel(subject)
+    model = SubjectModel(subject, clothing)
     mot = load_motion(motion, model, fps, frames, seed)
     rng = np.random.default_rng(seed)
     renderer = Renderer(cams)
