@@ -444,6 +444,13 @@ def test_make_sequence_is_deterministic(tmp_path):
     assert a.keys() == c.keys() and a != c
     assert "images/cam0/000001.png" in a and "background/cam1/000000.png" in a
     assert "groundtruth/calibration_true.toml" in a
+    # Rewriting a synthetic folder replaces it (no stale frames); other folders are refused.
+    make_sequence(tmp_path / "a", motion="walk", cameras=2, frames=1, size=(96, 72))
+    assert not (tmp_path / "a" / "silhouettes" / "cam0" / "000001.png").exists()
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match="not a synthetic sequence"):
+        make_sequence(tmp_path / "mine", cameras=2, frames=1, size=(96, 72))
 
 
 def test_noise_and_color_frames(tmp_path):

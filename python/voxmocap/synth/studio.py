@@ -108,7 +108,8 @@ def make_sequence(
 
     Parameters
     ----------
-    out : folder to write (created; existing files are overwritten)
+    out : folder to write (created; an earlier synthetic sequence there is replaced, any
+        other non-empty folder is refused)
     motion : a procedural motion name (``MOTIONS``) or the path of a BVH file
     subject : a preset name (``SUBJECTS``) or a ``SubjectSpec``
     cameras : number of cameras of the default rig, or a list of ``Camera``
@@ -142,6 +143,7 @@ def make_sequence(
     renderer = Renderer(cams)
     names = [c.name for c in cams]
 
+    _prepare_folder(out)
     gt = out / "groundtruth"
     for name in names:
         (out / "silhouettes" / name).mkdir(parents=True, exist_ok=True)
@@ -205,6 +207,29 @@ def make_sequence(
     if level is not None:
         (gt / "noise.json").write_text(json.dumps({"level": noise, "dropped": dropped}, indent=1))
     return out
+
+
+def _prepare_folder(out: Path) -> None:
+    """Make ``out`` ready: an earlier synthetic sequence there is replaced (so no stale frames
+    remain); a folder holding anything else is refused rather than overwritten."""
+    import shutil
+
+    if not out.exists():
+        out.mkdir(parents=True)
+        return
+    if not out.is_dir():
+        raise ValueError(f"out: {out} exists and is not a folder")
+    entries = list(out.iterdir())
+    if not entries:
+        return
+    toml = out / "sequence.toml"
+    if not toml.is_file() or "[synthetic]" not in toml.read_text(errors="replace"):
+        raise ValueError(
+            f"out: {out} is not empty and is not a synthetic sequence; choose another folder"
+        )
+    for sub in ("silhouettes", "images", "background", "groundtruth"):
+        if (out / sub).is_dir():
+            shutil.rmtree(out / sub)
 
 
 def body_voxels(primitives: np.ndarray, part: np.ndarray, voxel_size: float = LABEL_VOXEL_SIZE):
