@@ -216,10 +216,11 @@ void StudioRenderer::add_camera(int width, int height, const Eigen::Matrix3d& R_
 
 // Per frame: which primitives can a tile's rays hit? Bounds of each primitive in the
 // normalized image plane come from its camera-frame box (projected corners, all in front).
+// Serial on purpose: a few hundred thousand comparisons, cheaper than another parallel
+// region's barrier on a loaded machine.
 void StudioRenderer::prepare(const std::vector<Primitive>& prims) {
   const int n_cams = num_cameras();
   const int P = static_cast<int>(prims.size());
-#pragma omp parallel for schedule(static)
   for (int c = 0; c < n_cams; ++c) {
     const CameraRays& cam = cameras_[static_cast<size_t>(c)];
     double rect[kMaxPrimitives][4];
