@@ -5,10 +5,11 @@ Voxel Data", IJCV 2003. Units are millimetres and radians; the world frame is z 
 """
 
 from . import _core
+from ._core import get_num_threads, set_num_threads
 
 # Cameras and carving (issue 2)
-from ._core import Camera, get_num_threads, set_num_threads
-from .camera import CalibrationError, load_calibration, save_calibration
+from .camera import CalibrationError, Camera, load_calibration, save_calibration
+from .carving import Carver, VoxelSet, carve, load_voxels
 
 __version__ = _core.__version__
 
@@ -19,6 +20,10 @@ __all__ = [
     "CalibrationError",
     "load_calibration",
     "save_calibration",
+    "Carver",
+    "VoxelSet",
+    "carve",
+    "load_voxels",
     "get_num_threads",
     "set_num_threads",
 ]

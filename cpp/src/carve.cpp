@@ -1,0 +1,624 @@
+#include "voxmocap/carve.hpp"
+
+#include <omp.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace voxmocap {
+
+namespace {
+
+constexpr int kTile = 8;
+constexpr int kMaxCameras = 64;  // the hot loop keeps per-camera state in a 64-bit mask          //
+                                 // silhouette tiles for pruning are 8×8 pixels
+constexpr double kNear = 1e-9;   // mm; closer to the camera plane counts as behind
+constexpr double kUnbounded = 1e5;  // mm; half-size of the start box without any bound
+
+enum BlockState { kUnknown = 0, kEmpty = 1, kFull = 2 };
+
+inline bool has_zero_byte(std::uint64_t x) {
+  return ((x - 0x0101010101010101ull) & ~x & 0x8080808080808080ull) != 0;
+}
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Sum of a summed-area table over tiles [x0, x1] × [y0, y1] (inclusive).
+inline int sat_sum(const std::vector<int>& sat, int tiles_x, int x0, int y0, int x1, int y1) {
+  const int w = tiles_x + 1;
+  return sat[(y1 + 1) * w + x1 + 1] - sat[y0 * w + x1 + 1] - sat[(y1 + 1) * w + x0] +
+         sat[y0 * w + x0];
+}
+
+void build_sat(const std::vector<std::uint8_t>& v, int tx, int ty, std::vector<int>& sat) {
+  const int w = tx + 1;
+  sat.assign(static_cast<std::size_t>(w) * (ty + 1), 0);
+  for (int y = 0; y < ty; ++y)
+    for (int x = 0; x < tx; ++x)
+      sat[(y + 1) * w + x + 1] =
+          v[y * tx + x] + sat[y * w + x + 1] + sat[(y + 1) * w + x] - sat[y * w + x];
+}
+
+}  // namespace
+
+// Everything the per-sample test needs about one camera in this frame: xc = R·x + t written
+// incrementally over the grid, xc(i, j, k) = base + i·ax + j·ay + k·az.
+struct Carver::CameraFrame {
+  double base[3], ax[3], ay[3], az[3];
+  const double* off = nullptr;  // K×3 sample offsets in the camera frame
+  const NormalizedLut* lut = nullptr;
+  const std::uint8_t* mask = nullptr;
+  std::ptrdiff_t stride = 0;
+  int w = 0, h = 0;
+  const Silhouette* sil = nullptr;
+};
+
+RowMatrixX3d uniform_samples(int n0, int n1, int n2) {
+  if (n0 < 1 || n1 < 1 || n2 < 1) throw std::invalid_argument("samples: each count must be >= 1");
+  RowMatrixX3d s(static_cast<Eigen::Index>(n0) * n1 * n2, 3);
+  Eigen::Index r = 0;
+  for (int a = 0; a < n0; ++a)
+    for (int b = 0; b < n1; ++b)
+      for (int c = 0; c < n2; ++c, ++r)
+        s.row(r) << (a + 0.5) / n0 - 0.5, (b + 0.5) / n1 - 0.5, (c + 0.5) / n2 - 0.5;
+  return s;
+}
+
+Carver::Carver(std::vector<Camera> cameras, CarveOptions options)
+    : cameras_(std::move(cameras)), opt_(std::move(options)) {
+  if (cameras_.empty()) throw std::invalid_argument("cameras: need at least one camera");
+  if (cameras_.size() > static_cast<std::size_t>(kMaxCameras))
+    throw std::invalid_argument("cameras: at most " + std::to_string(kMaxCameras) + " cameras");
+  if (!(opt_.voxel_size > 0) || !std::isfinite(opt_.voxel_size))
+    throw std::invalid_argument("voxel_size must be a positive number of mm, got " +
+                                std::to_string(opt_.voxel_size));
+  if (opt_.samples.rows() == 0) opt_.samples = uniform_samples(2, 2, 2);
+  if (opt_.samples.rows() > 4096)
+    throw std::invalid_argument("samples: at most 4096 samples per voxel");
+  if (!opt_.samples.allFinite() || opt_.samples.cwiseAbs().maxCoeff() > 0.5)
+    throw std::invalid_argument(
+        "samples: offsets must lie in [-0.5, 0.5] (units of the voxel size)");
+  if (opt_.min_views < 0 || opt_.min_views > static_cast<int>(cameras_.size()))
+    throw std::invalid_argument("min_views must be between 0 and the number of cameras (" +
+                                std::to_string(cameras_.size()) + "), got " +
+                                std::to_string(opt_.min_views));
+  if (opt_.has_volume) {
+    if (!opt_.volume_min.allFinite() || !opt_.volume_max.allFinite() ||
+        !(opt_.volume_min.array() < opt_.volume_max.array()).all()) {
+      std::ostringstream s;
+      s << "volume: expected finite ((xmin, ymin, zmin), (xmax, ymax, zmax)) with min < max, got (("
+        << opt_.volume_min.transpose() << "), (" << opt_.volume_max.transpose() << "))";
+      throw std::invalid_argument(s.str());
+    }
+  } else if (!opt_.bound_from_silhouettes) {
+    throw std::invalid_argument("bound=False (carve the whole volume) needs a volume");
+  }
+  if (opt_.block < 0) throw std::invalid_argument("block must be >= 0");
+  // About 100 mm blocks, 2..8 voxels on a side.
+  if (opt_.block == 0)
+    opt_.block = std::clamp(static_cast<int>(std::lround(100.0 / opt_.voxel_size)), 2, 8);
+  sil_.resize(cameras_.size());
+  frame_.resize(cameras_.size());
+}
+
+Carver::~Carver() = default;
+
+void Carver::analyse(const MaskView& m, Silhouette& s) const {
+  const int w = m.width, h = m.height;
+  s.tiles_x = (w + kTile - 1) / kTile;
+  s.tiles_y = (h + kTile - 1) / kTile;
+  const std::size_t nt = static_cast<std::size_t>(s.tiles_x) * s.tiles_y;
+  s.any.assign(nt, 0);
+  s.full.assign(nt, 1);
+  s.count = 0;
+  s.sum_u = s.sum_v = 0;
+  s.umin = w;
+  s.umax = -1;
+  s.vmin = h;
+  s.vmax = -1;
+  for (int v = 0; v < h; ++v) {
+    const std::uint8_t* row = m.data + v * m.stride;
+    std::uint8_t* any = s.any.data() + static_cast<std::size_t>(v / kTile) * s.tiles_x;
+    std::uint8_t* full = s.full.data() + static_cast<std::size_t>(v / kTile) * s.tiles_x;
+    long row_count = 0;
+    for (int tx = 0; tx < s.tiles_x; ++tx) {
+      const int u0 = tx * kTile, n = std::min(kTile, w - u0);
+      std::uint64_t word = 0, pad = 0;
+      std::memcpy(&word, row + u0, static_cast<std::size_t>(n));
+      if (n < kTile) pad = ~0ull << (8 * n);  // little-endian: bytes beyond the image
+      if (word == 0) {
+        full[tx] = 0;
+        continue;
+      }
+      any[tx] = 1;
+      if (!has_zero_byte(word | pad)) {  // all n pixels foreground
+        row_count += n;
+        s.sum_u += n * u0 + 0.5 * n * (n - 1);
+        s.umin = std::min(s.umin, u0);
+        s.umax = std::max(s.umax, u0 + n - 1);
+        continue;
+      }
+      full[tx] = 0;
+      for (int b = 0; b < n; ++b)
+        if (row[u0 + b]) {
+          ++row_count;
+          s.sum_u += u0 + b;
+          s.umin = std::min(s.umin, u0 + b);
+          s.umax = std::max(s.umax, u0 + b);
+        }
+    }
+    if (row_count) {
+      s.count += row_count;
+      s.sum_v += static_cast<double>(row_count) * v;
+      s.vmin = std::min(s.vmin, v);
+      s.vmax = v;
+    }
+  }
+  s.empty = s.count == 0;
+  build_sat(s.any, s.tiles_x, s.tiles_y, s.any_sat);
+  build_sat(s.full, s.tiles_x, s.tiles_y, s.full_sat);
+}
+
+// Sec. 4: the bounding volume of the person from the silhouettes' bounding boxes and
+// centroids. Each bounding box is a pyramid of four planes through its camera's centre; the
+// centroid rays meet (least squares) near the person's centre, which caps the volume at
+// person_radius. The axis-aligned box of the intersection comes from enumerating the
+// vertices of the polytope (a few dozen planes, so brute force is cheap and robust).
+bool Carver::bounding_volume(std::array<long, 3>& lo, std::array<long, 3>& hi,
+                             CarveStats& st) const {
+  const double vs = opt_.voxel_size;
+  const Eigen::Vector3d anchor = opt_.has_volume ? opt_.volume_min : Eigen::Vector3d::Zero();
+  std::array<long, 3> n_full{{0, 0, 0}};
+  if (opt_.has_volume)
+    for (int d = 0; d < 3; ++d)
+      n_full[d] = std::max(
+          1L, static_cast<long>(std::ceil((opt_.volume_max[d] - opt_.volume_min[d]) / vs - 1e-9)));
+  if (!opt_.bound_from_silhouettes) {
+    for (int d = 0; d < 3; ++d) {
+      lo[d] = 0;
+      hi[d] = n_full[d] - 1;
+    }
+    st.bound_min = opt_.volume_min;
+    st.bound_max = opt_.volume_max;
+    return true;
+  }
+
+  // Centroid rays of the cameras whose silhouette is whole (does not touch the border).
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  int rays = 0;
+  const std::size_t nc = cameras_.size();
+  auto touches = [&](std::size_t c) {
+    const Silhouette& s = sil_[c];
+    return s.umin == 0 || s.vmin == 0 || s.umax == cameras_[c].width() - 1 ||
+           s.vmax == cameras_[c].height() - 1;
+  };
+  for (std::size_t c = 0; c < nc; ++c) {
+    const Silhouette& s = sil_[c];
+    if (s.empty || touches(c)) continue;
+    double xn, yn;
+    if (!cameras_[c].pixel_to_normalized(s.sum_u / s.count, s.sum_v / s.count, xn, yn)) continue;
+    const Eigen::Vector3d d =
+        (cameras_[c].R().transpose() * Eigen::Vector3d(xn, yn, 1.0)).normalized();
+    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - d * d.transpose();
+    A += P;
+    b += P * cameras_[c].center();
+    ++rays;
+  }
+  Eigen::Vector3d box_min = Eigen::Vector3d::Constant(-kUnbounded),
+                  box_max = Eigen::Vector3d::Constant(kUnbounded);
+  bool bounded = false;
+  if (opt_.has_volume) {
+    box_min = opt_.volume_min;
+    box_max = opt_.volume_max;
+    bounded = true;
+  }
+  if (rays >= 2) {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(A);
+    if (es.eigenvalues()[0] > 1e-6 * es.eigenvalues()[2]) {
+      st.centroid = A.ldlt().solve(b);
+      st.has_centroid = true;
+      if (opt_.person_radius > 0) {
+        box_min = box_min.cwiseMax((st.centroid.array() - opt_.person_radius).matrix());
+        box_max = box_max.cwiseMin((st.centroid.array() + opt_.person_radius).matrix());
+        bounded = true;
+      }
+    }
+  }
+  if (!(box_min.array() < box_max.array()).all()) return false;
+
+  auto& planes = const_cast<std::vector<Eigen::Vector4d>&>(planes_);  // workspace
+  planes.clear();
+  for (int d = 0; d < 3; ++d) {
+    Eigen::Vector4d p = Eigen::Vector4d::Zero();
+    p[d] = 1;
+    p[3] = box_max[d];
+    planes.push_back(p);
+    p[d] = -1;
+    p[3] = -box_min[d];
+    planes.push_back(p);
+  }
+  for (std::size_t c = 0; c < nc; ++c) {
+    const Silhouette& s = sil_[c];
+    const Camera& cam = cameras_[c];
+    // Empty silhouettes give no box; with the Ignore policy a box cut by the image border
+    // does not bound the person (parts outside the image are not carved by this camera).
+    if (s.empty || (opt_.outside == OutsidePolicy::Ignore && touches(c))) continue;
+    // Pixel i covers [i - 0.5, i + 0.5); one more pixel of margin for the table's error.
+    const double ul = s.umin - 1.5, uh = s.umax + 1.5, vl = s.vmin - 1.5, vh = s.vmax + 1.5;
+    double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin, ymin = xmin, ymax = -xmin;
+    bool ok = true;
+    auto add = [&](double u, double v) {
+      double x, y;
+      if (!cam.pixel_to_normalized(u, v, x, y)) {
+        ok = false;
+        return;
+      }
+      xmin = std::min(xmin, x);
+      xmax = std::max(xmax, x);
+      ymin = std::min(ymin, y);
+      ymax = std::max(ymax, y);
+    };
+    // The box's edges are curves in normalized coordinates: sample them every <= 8 px.
+    const int nu = std::max(1, static_cast<int>(std::ceil((uh - ul) / 8.0)));
+    const int nv = std::max(1, static_cast<int>(std::ceil((vh - vl) / 8.0)));
+    for (int i = 0; i <= nu; ++i) {
+      const double u = ul + (uh - ul) * i / nu;
+      add(u, vl);
+      add(u, vh);
+    }
+    for (int i = 1; i < nv; ++i) {
+      const double v = vl + (vh - vl) * i / nv;
+      add(ul, v);
+      add(uh, v);
+    }
+    if (!ok) continue;
+    // x_c / z_c <= xmax  ⇔  (R₀ - xmax R₂)·x <= -(t₀ - xmax t₂), and likewise for the others.
+    const Eigen::Matrix3d& R = cam.R();
+    const Eigen::Vector3d& t = cam.t();
+    auto add_plane = [&](int row, double bound, double sign) {
+      const Eigen::Vector3d n = sign * (R.row(row).transpose() - bound * R.row(2).transpose());
+      const double d = -sign * (t[row] - bound * t[2]);
+      const double len = n.norm();
+      planes.emplace_back(n.x() / len, n.y() / len, n.z() / len, d / len);
+    };
+    add_plane(0, xmax, 1.0);
+    add_plane(0, xmin, -1.0);
+    add_plane(1, ymax, 1.0);
+    add_plane(1, ymin, -1.0);
+  }
+
+  // Vertices of {x : n·x <= d}: every feasible intersection of three planes.
+  Eigen::Vector3d bmin = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d bmax = -bmin;
+  const std::size_t np = planes.size();
+  for (std::size_t i = 0; i < np; ++i)
+    for (std::size_t j = i + 1; j < np; ++j) {
+      const Eigen::Vector3d ni = planes[i].head<3>(), nj = planes[j].head<3>();
+      const Eigen::Vector3d nij = ni.cross(nj);
+      if (nij.squaredNorm() < 1e-18) continue;
+      for (std::size_t k = j + 1; k < np; ++k) {
+        const Eigen::Vector3d nk = planes[k].head<3>();
+        const double det = nk.dot(nij);
+        if (std::abs(det) < 1e-12) continue;
+        const Eigen::Vector3d x =
+            (planes[i][3] * nj.cross(nk) + planes[j][3] * nk.cross(ni) + planes[k][3] * nij) / det;
+        bool feasible = true;
+        for (std::size_t q = 0; q < np && feasible; ++q)
+          feasible =
+              planes[q].head<3>().dot(x) <= planes[q][3] + 1e-7 * (1.0 + std::abs(planes[q][3]));
+        if (!feasible) continue;
+        bmin = bmin.cwiseMin(x);
+        bmax = bmax.cwiseMax(x);
+      }
+    }
+  if (!(bmin.array() <= bmax.array()).all()) return false;  // no feasible vertex: empty
+  if (!bounded &&
+      ((bmax.array() > 0.99 * kUnbounded).any() || (bmin.array() < -0.99 * kUnbounded).any()))
+    throw std::invalid_argument(
+        "the silhouettes do not bound the person (a single camera, or views that do not "
+        "intersect): "
+        "pass a volume of interest");
+  st.bound_min = bmin;
+  st.bound_max = bmax;
+  for (int d = 0; d < 3; ++d) {
+    lo[d] = static_cast<long>(std::floor((bmin[d] - anchor[d]) / vs));
+    hi[d] = static_cast<long>(std::floor((bmax[d] - anchor[d]) / vs));
+    if (opt_.has_volume) {
+      lo[d] = std::max(lo[d], 0L);
+      hi[d] = std::min(hi[d], n_full[d] - 1);
+    }
+    if (lo[d] > hi[d]) return false;
+  }
+  return true;
+}
+
+CarveResult Carver::carve(const std::vector<MaskView>& masks) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::size_t nc = cameras_.size();
+  if (masks.size() != nc)
+    throw std::invalid_argument("masks: got " + std::to_string(masks.size()) + " masks for " +
+                                std::to_string(nc) + " cameras");
+  for (std::size_t c = 0; c < nc; ++c) {
+    const MaskView& m = masks[c];
+    const Camera& cam = cameras_[c];
+    if (m.width != cam.width() || m.height != cam.height()) {
+      std::ostringstream s;
+      s << "masks[" << c << "] (camera '" << cam.name() << "'): shape (" << m.height << ", "
+        << m.width << ") does not match the camera's size " << cam.width() << "x" << cam.height()
+        << " (expected (" << cam.height() << ", " << cam.width() << "))";
+      throw std::invalid_argument(s.str());
+    }
+    if (!m.data || m.stride < m.width)
+      throw std::invalid_argument("masks[" + std::to_string(c) + "]: bad memory layout");
+  }
+
+  CarveResult res;
+  CarveStats& st = res.stats;
+#pragma omp parallel for schedule(static) if (nc > 1)
+  for (long c = 0; c < static_cast<long>(nc); ++c) analyse(masks[c], sil_[c]);
+  bool all_empty = true;
+  for (const Silhouette& s : sil_) all_empty = all_empty && s.empty;
+  std::array<long, 3> lo{}, hi{};
+  if (all_empty || !bounding_volume(lo, hi, st)) {
+    st.ms_bound = ms_since(t0);
+    return res;  // empty silhouettes (or disjoint views): an empty set
+  }
+  const double vs = opt_.voxel_size;
+  const int nx = static_cast<int>(hi[0] - lo[0] + 1), ny = static_cast<int>(hi[1] - lo[1] + 1),
+            nz = static_cast<int>(hi[2] - lo[2] + 1);
+  const double n_vox = static_cast<double>(nx) * ny * nz;
+  if (n_vox > opt_.max_voxels) {
+    std::ostringstream s;
+    s << "the carving grid would have " << nx << "x" << ny << "x" << nz
+      << " voxels (more than max_voxels = " << opt_.max_voxels
+      << "): use a larger voxel_size or a smaller volume";
+    throw std::invalid_argument(s.str());
+  }
+  const Eigen::Vector3d anchor = opt_.has_volume ? opt_.volume_min : Eigen::Vector3d::Zero();
+  res.origin = anchor + vs * (Eigen::Vector3d(lo[0], lo[1], lo[2]).array() + 0.5).matrix();
+  res.shape = {{nx, ny, nz}};
+  st.candidates = static_cast<long>(n_vox);
+
+  // Per-camera constants of this frame.
+  const int K = static_cast<int>(opt_.samples.rows());
+  offsets_.resize(nc * K * 3);
+  for (std::size_t c = 0; c < nc; ++c) {
+    const Camera& cam = cameras_[c];
+    CameraFrame& f = frame_[c];
+    const Eigen::Vector3d base = cam.R() * res.origin + cam.t();
+    for (int d = 0; d < 3; ++d) {
+      f.base[d] = base[d];
+      f.ax[d] = cam.R()(d, 0) * vs;
+      f.ay[d] = cam.R()(d, 1) * vs;
+      f.az[d] = cam.R()(d, 2) * vs;
+    }
+    for (int s = 0; s < K; ++s) {
+      const Eigen::Vector3d o = cam.R() * (opt_.samples.row(s).transpose() * vs);
+      for (int d = 0; d < 3; ++d) offsets_[(c * K + s) * 3 + d] = o[d];
+    }
+    f.off = offsets_.data() + c * K * 3;
+    f.lut = &cam.lut();
+    f.mask = masks[c].data;
+    f.stride = masks[c].stride;
+    f.w = cam.width();
+    f.h = cam.height();
+    f.sil = &sil_[c];
+  }
+  st.ms_bound = ms_since(t0);
+
+  const auto t1 = std::chrono::steady_clock::now();
+  grid_.resize(static_cast<std::size_t>(n_vox));
+  const int B = opt_.block;
+  const int bx = (nx + B - 1) / B, by = (ny + B - 1) / B, bz = (nz + B - 1) / B;
+  const long n_blocks = static_cast<long>(bx) * by * bz;
+  const int need = K / 2 + 1;  // strict majority of the samples (Sec. 4)
+  const bool carve_outside = opt_.outside == OutsidePolicy::Carve;
+  const int min_views = opt_.min_views;
+  const int n_cams = static_cast<int>(nc);
+  const CameraFrame* frames = frame_.data();
+  std::uint8_t* grid = grid_.data();
+  long blocks_empty = 0, blocks_full = 0;
+
+  // Conservative state of a block in one camera: its eight corners bound its projection in
+  // normalized coordinates (perspective keeps convex hulls), the table's nodes around that
+  // rectangle bound the interpolated pixels, and the tile tables answer "any / all
+  // foreground" over the pixel rectangle.
+  auto block_state = [&](const CameraFrame& f, const double (&ic)[2], const double (&jc)[2],
+                         const double (&kc)[2]) -> int {
+    double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
+    for (double i : ic)
+      for (double j : jc)
+        for (double k : kc) {
+          const double x = f.base[0] + i * f.ax[0] + j * f.ay[0] + k * f.az[0];
+          const double y = f.base[1] + i * f.ax[1] + j * f.ay[1] + k * f.az[1];
+          const double z = f.base[2] + i * f.ax[2] + j * f.ay[2] + k * f.az[2];
+          if (!(z > kNear)) return kUnknown;
+          const double iz = 1.0 / z;
+          xmin = std::min(xmin, x * iz);
+          xmax = std::max(xmax, x * iz);
+          ymin = std::min(ymin, y * iz);
+          ymax = std::max(ymax, y * iz);
+        }
+    const NormalizedLut& L = *f.lut;
+    const int outside_state = carve_outside ? kEmpty : kUnknown;
+    // Pixel bounds of the table over the normalized rectangle: its bilinear pieces take their
+    // extremes at piece corners, i.e. the points where the rectangle's edges and the table's
+    // grid lines cross.
+    const double fx0 = (xmin - L.x0) * L.inv_h, fx1 = (xmax - L.x0) * L.inv_h;
+    const double fy0 = (ymin - L.y0) * L.inv_h, fy1 = (ymax - L.y0) * L.inv_h;
+    if (!(fx1 >= 0 && fy1 >= 0 && fx0 < L.nx - 1 && fy0 < L.ny - 1))
+      return outside_state;  // never seen
+    const long gx0 = static_cast<long>(std::floor(fx0)) + 1,
+               gx1 = static_cast<long>(std::ceil(fx1)) - 1;
+    const long gy0 = static_cast<long>(std::floor(fy0)) + 1,
+               gy1 = static_cast<long>(std::ceil(fy1)) - 1;
+    const long ncx = std::max(0L, gx1 - gx0 + 1) + 2, ncy = std::max(0L, gy1 - gy0 + 1) + 2;
+    if (ncx * ncy > 1024) return kUnknown;
+    bool partial = false;
+    double umin = 1e300, umax = -1e300, vmin = 1e300, vmax = -1e300;
+    for (long a = 0; a < ncy; ++a) {
+      const double y = a == 0 ? ymin : a == ncy - 1 ? ymax : L.y0 + (gy0 + a - 1) * L.h;
+      for (long c = 0; c < ncx; ++c) {
+        const double x = c == 0 ? xmin : c == ncx - 1 ? xmax : L.x0 + (gx0 + c - 1) * L.h;
+        double u, v;
+        if (!L.lookup(x, y, u, v)) {
+          partial = true;
+          continue;
+        }
+        umin = std::min(umin, u);
+        umax = std::max(umax, u);
+        vmin = std::min(vmin, v);
+        vmax = std::max(vmax, v);
+      }
+    }
+    if (partial && !carve_outside) return kUnknown;
+    if (umin > umax) return outside_state;
+    long iu0 = static_cast<long>(std::floor(umin + 0.5)),
+         iu1 = static_cast<long>(std::floor(umax + 0.5));
+    long iv0 = static_cast<long>(std::floor(vmin + 0.5)),
+         iv1 = static_cast<long>(std::floor(vmax + 0.5));
+    if (iu0 < 0 || iv0 < 0 || iu1 >= f.w || iv1 >= f.h) {
+      if (!carve_outside) return kUnknown;
+      partial = true;
+      iu0 = std::max(iu0, 0L);
+      iv0 = std::max(iv0, 0L);
+      iu1 = std::min(iu1, static_cast<long>(f.w) - 1);
+      iv1 = std::min(iv1, static_cast<long>(f.h) - 1);
+      if (iu0 > iu1 || iv0 > iv1) return kEmpty;
+    }
+    const Silhouette& s = *f.sil;
+    const int tx0 = static_cast<int>(iu0 / kTile), tx1 = static_cast<int>(iu1 / kTile);
+    const int ty0 = static_cast<int>(iv0 / kTile), ty1 = static_cast<int>(iv1 / kTile);
+    if (sat_sum(s.any_sat, s.tiles_x, tx0, ty0, tx1, ty1) == 0) return kEmpty;
+    if (!partial &&
+        sat_sum(s.full_sat, s.tiles_x, tx0, ty0, tx1, ty1) == (tx1 - tx0 + 1) * (ty1 - ty0 + 1))
+      return kFull;
+    return kUnknown;
+  };
+
+#pragma omp parallel reduction(+ : blocks_empty, blocks_full)
+  {
+    int hint = 0;  // the camera that rejected the last sample: test it first (coherence)
+    double centre[kMaxCameras][3];
+    // Blocks cost very different amounts (pruned vs. carved), hence dynamic scheduling.
+#pragma omp for schedule(dynamic, 8)
+    for (long b = 0; b < n_blocks; ++b) {
+      const int bi = static_cast<int>(b / (static_cast<long>(by) * bz));
+      const int bj = static_cast<int>((b / bz) % by);
+      const int bk = static_cast<int>(b % bz);
+      const int i0 = bi * B, i1 = std::min(i0 + B, nx), j0 = bj * B, j1 = std::min(j0 + B, ny),
+                k0 = bk * B, k1 = std::min(k0 + B, nz);
+      int state = kUnknown;
+      if (B > 1) {
+        const double ic[2] = {i0 - 0.5, i1 - 0.5}, jc[2] = {j0 - 0.5, j1 - 0.5},
+                     kc[2] = {k0 - 0.5, k1 - 0.5};
+        int n_full = 0;
+        for (int c = 0; c < n_cams && state != kEmpty; ++c) {
+          const int s = block_state(frames[c], ic, jc, kc);
+          if (s == kEmpty) state = kEmpty;
+          n_full += s == kFull;
+        }
+        if (state != kEmpty && n_full == n_cams && n_cams >= min_views) state = kFull;
+      }
+      if (state != kUnknown) {
+        const std::uint8_t value = state == kFull ? 1 : 0;
+        for (int i = i0; i < i1; ++i)
+          for (int j = j0; j < j1; ++j)
+            std::memset(grid + (static_cast<std::size_t>(i) * ny + j) * nz + k0, value,
+                        static_cast<std::size_t>(k1 - k0));
+        (state == kFull ? blocks_full : blocks_empty) += 1;
+        continue;
+      }
+      for (int i = i0; i < i1; ++i)
+        for (int j = j0; j < j1; ++j)
+          for (int k = k0; k < k1; ++k) {
+            // Voxel centre in each camera frame, computed when a camera is first asked.
+            std::uint64_t have = 0;
+            int inside = 0, rejected = 0;
+            for (int s = 0; s < K; ++s) {
+              bool reject = false;
+              int views = 0;
+              for (int q = 0; q < n_cams; ++q) {
+                const int c = q == 0 ? hint : (q <= hint ? q - 1 : q);
+                const CameraFrame& f = frames[c];
+                double* vc = centre[c];
+                if (!(have >> c & 1)) {
+                  for (int d = 0; d < 3; ++d)
+                    vc[d] = f.base[d] + i * f.ax[d] + j * f.ay[d] + k * f.az[d];
+                  have |= std::uint64_t{1} << c;
+                }
+                const double* o = f.off + 3 * s;
+                const double z = vc[2] + o[2];
+                int r = -1;  // -1 not seen, 0 background, 1 foreground
+                if (z > kNear) {
+                  const double iz = 1.0 / z;
+                  double u, v;
+                  if (f.lut->lookup((vc[0] + o[0]) * iz, (vc[1] + o[1]) * iz, u, v) && u >= -0.5 &&
+                      v >= -0.5) {
+                    // Pixel i covers [i - 0.5, i + 0.5): truncation is floor here (u + 0.5 >= 0).
+                    const int iu = static_cast<int>(u + 0.5), iv = static_cast<int>(v + 0.5);
+                    if (iu < f.w && iv < f.h) r = f.mask[iv * f.stride + iu] != 0;
+                  }
+                }
+                if (r == 1) {
+                  ++views;
+                } else if (r == 0 || carve_outside) {
+                  reject = true;
+                  hint = c;
+                  break;
+                }
+              }
+              if (!reject && views >= min_views)
+                ++inside;
+              else
+                ++rejected;
+              if (inside >= need || rejected > K - need) break;
+            }
+            grid[(static_cast<std::size_t>(i) * ny + j) * nz + k] = inside >= need;
+          }
+    }
+  }
+  st.blocks = n_blocks;
+  st.blocks_empty = blocks_empty;
+  st.blocks_full = blocks_full;
+  st.ms_carve = ms_since(t1);
+
+  // Occupied voxels in C order of the grid, with the surface flag (an empty 6-neighbour;
+  // outside the grid counts as empty).
+  const auto t2 = std::chrono::steady_clock::now();
+  const std::size_t n = grid_.size();
+  std::size_t m = 0;
+  for (std::size_t idx = 0; idx < n; ++idx) m += grid[idx];
+  res.indices.resize(static_cast<Eigen::Index>(m), 3);
+  res.surface.resize(m);
+  const std::ptrdiff_t sy = nz, sx = static_cast<std::ptrdiff_t>(ny) * nz;
+  std::size_t r = 0;
+  for (int i = 0; i < nx && r < m; ++i)
+    for (int j = 0; j < ny; ++j) {
+      const std::uint8_t* line = grid + i * sx + j * sy;
+      for (int k = 0; k < nz; ++k) {
+        if (!line[k]) continue;
+        res.indices(static_cast<Eigen::Index>(r), 0) = i;
+        res.indices(static_cast<Eigen::Index>(r), 1) = j;
+        res.indices(static_cast<Eigen::Index>(r), 2) = k;
+        const bool interior = i > 0 && i < nx - 1 && j > 0 && j < ny - 1 && k > 0 && k < nz - 1 &&
+                              line[k - 1] && line[k + 1] && line[k - sy] && line[k + sy] &&
+                              line[k - sx] && line[k + sx];
+        res.surface[r++] = !interior;
+      }
+    }
+  st.ms_extract = ms_since(t2);
+  return res;
+}
+
+}  // namespace voxmocap

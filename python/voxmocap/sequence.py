@@ -1,0 +1,172 @@
+"""A sequence folder (DESIGN.md): cameras, optional settings and per-camera silhouettes.
+
+```
+SEQ/
+  calibration.toml               cameras (required)
+  sequence.toml                  optional: fps, frames, volume of interest (mm), notes
+  silhouettes/<cam>/<frame>.png  8-bit masks, nonzero = person, frames numbered 000000...
+  groundtruth/                   optional
+```
+Video and image input are read by ``voxmocap.video`` (segmentation issue).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .camera import load_calibration
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["Sequence"]
+
+_FRAME = re.compile(r"^(\d+)\.png$", re.IGNORECASE)
+
+
+class Sequence:
+    """Read a sequence folder.
+
+    Attributes
+    ----------
+    path : Path
+    cameras : list of Camera
+        From ``calibration.toml``.
+    camera_names : list of str
+    frames : list of int
+        Frame numbers with a silhouette in every camera (sorted).
+    n_frames : int
+    fps : float or None
+        From ``sequence.toml`` when given.
+    volume : (2, 3) float64 mm or None
+        Volume of interest from ``sequence.toml`` (``volume = [[xmin, ymin, zmin], [xmax, ymax,
+        zmax]]`` in mm).
+    groundtruth_dir : Path or None
+
+    Raises
+    ------
+    FileNotFoundError
+        When the folder or its calibration.toml is missing.
+    ValueError
+        A malformed calibration or sequence.toml, or silhouette folders that disagree on
+        the frames (naming the camera and the frame).
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if not self.path.is_dir():
+            raise FileNotFoundError(f"sequence folder not found: {self.path}")
+        calib = self.path / "calibration.toml"
+        if not calib.is_file():
+            raise FileNotFoundError(f"{self.path}: no calibration.toml")
+        self.cameras = load_calibration(calib)
+        self.camera_names = [c.name for c in self.cameras]
+        self.settings: dict[str, Any] = {}
+        self.fps: float | None = None
+        self.volume: np.ndarray | None = None
+        settings = self.path / "sequence.toml"
+        if settings.is_file():
+            self._read_settings(settings)
+        gt = self.path / "groundtruth"
+        self.groundtruth_dir: Path | None = gt if gt.is_dir() else None
+        self.silhouettes_dir: Path | None = None
+        self.frames: list[int] = []
+        sil = self.path / "silhouettes"
+        if sil.is_dir():
+            self.silhouettes_dir = sil
+            self.frames = self._silhouette_frames(sil)
+        first, last = self.settings.get("first_frame"), self.settings.get("last_frame")
+        if first is not None or last is not None:
+            lo = -1 if first is None else int(first)
+            hi = 1 << 62 if last is None else int(last)
+            self.frames = [f for f in self.frames if lo <= f <= hi]
+
+    def _read_settings(self, path: Path) -> None:
+        try:
+            with path.open("rb") as fh:
+                self.settings = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: not valid TOML: {exc}") from None
+        fps = self.settings.get("fps")
+        if fps is not None:
+            if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0:
+                raise ValueError(f"{path}: fps: expected a positive number, got {fps!r}")
+            self.fps = float(fps)
+        vol = self.settings.get("volume", self.settings.get("volume_mm"))
+        if vol is not None:
+            try:
+                v = np.asarray(vol, dtype=np.float64)
+            except (TypeError, ValueError):
+                v = np.zeros(0)
+            if v.shape != (2, 3) or not np.all(np.isfinite(v)) or not np.all(v[0] < v[1]):
+                raise ValueError(
+                    f"{path}: volume: expected [[xmin, ymin, zmin], [xmax, ymax, zmax]] in mm "
+                    f"with min < max, got {vol!r}"
+                )
+            self.volume = v
+
+    def _silhouette_frames(self, sil: Path) -> list[int]:
+        per_camera = {}
+        for name in self.camera_names:
+            folder = sil / name
+            if not folder.is_dir():
+                raise ValueError(f"{sil}: no silhouette folder for camera '{name}'")
+            per_camera[name] = {
+                int(m.group(1)) for p in folder.iterdir() if (m := _FRAME.match(p.name))
+            }
+        union = set().union(*per_camera.values())
+        for name, frames in per_camera.items():
+            missing = sorted(union - frames)
+            if missing:
+                raise ValueError(
+                    f"{sil}: camera '{name}' has no silhouette for frame {missing[0]:06d}"
+                    + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else "")
+                )
+        return sorted(union)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.frames)
+
+    def __repr__(self) -> str:
+        return f"Sequence({str(self.path)!r}, {len(self.cameras)} cameras, {self.n_frames} frames)"
+
+    def masks(self, frame: int) -> list[np.ndarray]:
+        """Silhouettes of one frame: a (H, W) uint8 mask per camera (nonzero = person).
+
+        Raises
+        ------
+        ValueError
+            When the sequence has no silhouettes, or a file is missing, unreadable or not of
+            its camera's size (naming the camera and the frame).
+        """
+        if self.silhouettes_dir is None:
+            raise ValueError(f"{self.path}: no silhouettes/ folder")
+        out = []
+        for cam in self.cameras:
+            f = self.silhouettes_dir / cam.name / f"{int(frame):06d}.png"
+            where = f"camera '{cam.name}', frame {int(frame):06d} ({f})"
+            if not f.is_file():
+                raise ValueError(f"{where}: silhouette missing")
+            img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
+            if img is None:
+                raise ValueError(f"{where}: cannot read the image")
+            if img.ndim == 3:  # a colour mask: foreground where any channel is set
+                img = (img[..., :3].max(axis=2) > 0).astype(np.uint8) * 255
+            if img.dtype != np.uint8:
+                img = (img > 0).astype(np.uint8) * 255
+            if img.shape != (cam.height, cam.width):
+                raise ValueError(
+                    f"{where}: image is {img.shape[1]}x{img.shape[0]}, the camera is "
+                    f"{cam.width}x{cam.height}"
+                )
+            out.append(img)
+        return out
