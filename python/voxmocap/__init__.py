@@ -13,7 +13,11 @@ from .carving import Carver, VoxelSet, carve, load_voxels
 
 __version__ = _core.__version__
 
+# Body model and filter (issue 3)
+from .body import BodyModel  # noqa: E402
+
 __all__ = [
+    "BodyModel",
     "__version__",
     # Cameras and carving (issue 2)
     "Camera",
