@@ -430,6 +430,12 @@ def test_make_sequence_layout_and_ground_truth(tmp_path):
         assert np.allclose(model.points(np.array(state)), joints, atol=1e-2)
     with open(out / "groundtruth" / "joint_angles.csv") as fh:
         assert len(list(csv.reader(fh))) == 4
+    from voxmocap.sequence import Sequence
+
+    seq = Sequence(out)
+    assert seq.n_frames == 3 and seq.fps == 10.0 and seq.camera_names == ["cam0", "cam1", "cam2"]
+    assert seq.volume.shape == (2, 3) and seq.groundtruth_dir == out / "groundtruth"
+    assert all(m.shape == (120, 160) and m.max() == 255 for m in seq.masks(2))
     lab = np.load(out / "groundtruth" / "labels" / "000001.npz")
     assert lab["centers_mm"].shape[1] == 3 and len(lab["part"]) == len(lab["centers_mm"])
     assert lab["primitives"].shape[1] == _core.PRIMITIVE_COLS

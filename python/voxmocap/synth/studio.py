@@ -312,8 +312,9 @@ def _write_sequence_toml(out, mot, model, motion, fps, seed, rgb, noise) -> None
 
     doc = {
         "fps": float(fps),
-        "frames": [0, int(mot.n_frames) - 1],
-        "volume": {"min": list(VOLUME[0]), "max": list(VOLUME[1])},
+        "first_frame": 0,
+        "last_frame": int(mot.n_frames) - 1,
+        "volume": [list(VOLUME[0]), list(VOLUME[1])],  # mm, as voxmocap.sequence reads it
         "notes": (
             f"synthetic: voxmocap synth, motion {mot.name or motion}, subject "
             f"{model.spec.name} ({model.spec.height:.0f} mm), seed {seed}"
