@@ -378,17 +378,18 @@ def test_bvh_clips_retarget_onto_subject_bone_lengths(shared_data, clip_name):
     assert np.allclose(subject.points(fast)[::2], subject.points(slow), atol=1e-6)
 
 
-def test_bvh_sequence_points_inside_silhouettes(shared_data):
+@pytest.mark.parametrize("clip_name", CLIPS)
+def test_bvh_sequence_points_inside_silhouettes(shared_data, clip_name):
     cams = default_rig()
     renderer = Renderer(cams)
     spec = get_subject("adult_male")
     subject = SubjectModel(spec)
-    clip = read_bvh(shared_data / "bvh" / "cmu_60_10_salsa_dance.bvh")
-    mot = retarget(clip, spec, fps=2.0)
+    clip = read_bvh(shared_data / "bvh" / clip_name)
+    mot = retarget(clip, spec, fps=1.0)
     pts = subject.points(mot)
     piv = motion_pivots(subject.skeleton, mot)
     assert piv.shape == (mot.n_frames, len(SEGMENT_INDEX), 3)
-    for f in range(0, mot.n_frames, 2):
+    for f in range(mot.n_frames):
         masks = renderer.masks(subject.primitives(mot, f))
         _check_points_in_masks(cams, masks, pts[f])
 
