@@ -19,10 +19,13 @@ from voxmocap.synth import Renderer, SubjectModel, default_rig, make_motion, mak
 
 
 def _rate(fn, n):
-    t = time.perf_counter()
+    """Frames per second from the median frame time (robust to a busy shared machine)."""
+    times = []
     for i in range(n):
+        t = time.perf_counter()
         fn(i)
-    return n / (time.perf_counter() - t)
+        times.append(time.perf_counter() - t)
+    return 1.0 / float(np.median(times))
 
 
 def main() -> None:
