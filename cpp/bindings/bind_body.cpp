@@ -4,13 +4,17 @@
 
 #include "common.hpp"
 #include "voxmocap/body_model.hpp"
+#include "voxmocap/ekf.hpp"
 
 namespace voxmocap::bindings {
 
 namespace {
 
 using body::Data;
+using body::FilterConfig;
 using body::Model;
+using body::PoseFilter;
+using body::UpdateResult;
 
 Eigen::VectorXd as_state(const Model& model, const Eigen::Ref<const Eigen::VectorXd>& x) {
   body::check_state(model, x);
@@ -94,8 +98,9 @@ void bind_body(py::module_& m) {
       py::arg("height_mm") = 1750.0,
       "(torso_size (3,), lengths (10,), radii (10,)) in mm for a standing height in mm.");
 
-  py::class_<Model>(m, "BodyModelCore",
-                    "Twist body model (Sec. 5) over the paper's skeleton table; see voxmocap.BodyModel.")
+  py::class_<Model>(
+      m, "BodyModelCore",
+      "Twist body model (Sec. 5) over the paper's skeleton table; see voxmocap.BodyModel.")
       .def(py::init(&make_model), py::arg("torso_size"), py::arg("lengths"), py::arg("radii"),
            py::arg("orientation") = 1)
       .def_property_readonly("orientation", &Model::orientation)
@@ -120,7 +125,8 @@ void bind_body(py::module_& m) {
             }
             return py::make_tuple(axis, sign);
           },
-          "(mirror axis a*, sign s_a) per axis: the Sec. 7.3 correspondence theta'_a = s_a theta_{a*}.")
+          "(mirror axis a*, sign s_a) per axis: the Sec. 7.3 correspondence theta'_a = s_a "
+          "theta_{a*}.")
       .def(
           "points",
           [](const Model& mo, const Eigen::Ref<const Eigen::VectorXd>& x) {
@@ -156,7 +162,8 @@ void bind_body(py::module_& m) {
             const Eigen::VectorXd xs = as_state(mo, x);
             Data d(mo);
             body::forward_kinematics(mo, d, xs);
-            py::array_t<double> out({static_cast<py::ssize_t>(mo.n_parts()), py::ssize_t{4}, py::ssize_t{4}});
+            py::array_t<double> out(
+                {static_cast<py::ssize_t>(mo.n_parts()), py::ssize_t{4}, py::ssize_t{4}});
             auto o = out.mutable_unchecked<3>();
             for (int k = 0; k < mo.n_parts(); ++k) {
               const Eigen::Matrix4d T = body::part_pose(mo, d, k);
@@ -170,7 +177,8 @@ void bind_body(py::module_& m) {
           "points_on_part",
           [](const Model& mo, int k, const Eigen::Ref<const RowMatrixX3d>& local,
              const Eigen::Ref<const Eigen::VectorXd>& x) {
-            if (!local.allFinite()) throw std::invalid_argument("local_points: contains NaN or infinite values");
+            if (!local.allFinite())
+              throw std::invalid_argument("local_points: contains NaN or infinite values");
             Data d(mo);
             body::forward_kinematics(mo, d, x);
             const Eigen::Matrix4d T = body::part_pose(mo, d, k);
@@ -181,6 +189,52 @@ void bind_body(py::module_& m) {
           },
           py::arg("part_index"), py::arg("local_points"), py::arg("state"),
           py::call_guard<py::gil_scoped_release>());
+
+  py::class_<FilterConfig>(m, "FilterConfig", "Settings of the iterated EKF (ekf.hpp).")
+      .def(py::init([](const Model& mo) { return body::default_filter_config(mo); }),
+           py::arg("model"))
+      .def_readwrite("process_std", &FilterConfig::process_std)
+      .def_readwrite("measurement_std", &FilterConfig::measurement_std)
+      .def_readwrite("max_iterations", &FilterConfig::max_iterations)
+      .def_readwrite("tolerance_angle", &FilterConfig::tolerance_angle)
+      .def_readwrite("tolerance_translation", &FilterConfig::tolerance_translation)
+      .def_readwrite("gate_chi2", &FilterConfig::gate_chi2)
+      .def_readwrite("max_damping_steps", &FilterConfig::max_damping_steps);
+
+  py::class_<UpdateResult>(m, "FilterUpdate", "Outcome of one PoseFilter.update().")
+      .def_readonly("state", &UpdateResult::state)
+      .def_readonly("innovation", &UpdateResult::innovation)
+      .def_readonly("residual", &UpdateResult::residual)
+      .def_readonly("mahalanobis", &UpdateResult::mahalanobis)
+      .def_readonly("used", &UpdateResult::used)
+      .def_readonly("nis", &UpdateResult::nis)
+      .def_readonly("nis_dof", &UpdateResult::nis_dof)
+      .def_readonly("iterations", &UpdateResult::iterations)
+      .def_readonly("converged", &UpdateResult::converged)
+      .def_readonly("fit_error", &UpdateResult::fit_error)
+      .def_readonly("cost", &UpdateResult::cost);
+
+  py::class_<PoseFilter>(m, "PoseFilterCore", "Iterated EKF of Sec. 6.1; see voxmocap.PoseFilter.")
+      .def(py::init<const Model&, const FilterConfig&>(), py::arg("model"), py::arg("config"))
+      .def_property_readonly("model", &PoseFilter::model)
+      .def_property("config", &PoseFilter::config, &PoseFilter::set_config)
+      .def_property(
+          "orientation", [](const PoseFilter& f) { return f.model().orientation(); },
+          &PoseFilter::set_orientation)
+      .def("reset", &PoseFilter::reset, py::arg("state"), py::arg("P"))
+      .def("predict", &PoseFilter::predict)
+      .def(
+          "update",
+          [](PoseFilter& f, const Eigen::Ref<const RowMatrixX3d>& z,
+             const Eigen::Ref<const body::ArrayXb>& valid,
+             const Eigen::Ref<const Eigen::VectorXd>& sigma) { return f.update(z, valid, sigma); },
+          py::arg("z"), py::arg("valid"), py::arg("sigma"),
+          py::call_guard<py::gil_scoped_release>())
+      .def_property_readonly("state", [](const PoseFilter& f) { return f.state(); })
+      .def_property_readonly("rotation",
+                             [](const PoseFilter& f) { return Eigen::Matrix3d(f.rotation()); })
+      .def_property_readonly("covariance",
+                             [](const PoseFilter& f) { return Eigen::MatrixXd(f.covariance()); });
 }
 
 }  // namespace voxmocap::bindings

@@ -28,8 +28,8 @@ Eigen::Vector3d v3(double x, double y, double z) { return Eigen::Vector3d(x, y, 
 // Torso frame: x forward, y to the person's left, z up; lambda0 = (depth, width, length) / 2.
 // Joint positions (reference configuration, torso frame):
 //   neck       [0, 0, λ0z]                        top centre of the torso
-//   shoulder   [0, ±d_S λ0y, d_Sz λ0z], d_S = 1, d_Sz = 0.9   at the torso's side, just below the top
-//   hip        [0, ±d_H λ0y, -λ0z],     d_H = 0.5            (Sec. 5.2's example form)
+//   shoulder   [0, ±d_S λ0y, d_Sz λ0z], d_S = 1, d_Sz = 0.9   at the torso's side, just below the
+//   top hip        [0, ±d_H λ0y, -λ0z],     d_H = 0.5            (Sec. 5.2's example form)
 //   elbow/knee the distal end of the upper arm / thigh
 // Axes: positive angles are the anatomical flexion directions. Right-side axes are the mirror
 // images of the left ones: omega_R = (-wx, wy, -wz) (an axial vector under y -> -y), so the same
@@ -37,13 +37,13 @@ Eigen::Vector3d v3(double x, double y, double z) { return Eigen::Vector3d(x, y, 
 //   theta  name                  omega (L / R)       range (deg, orientation +1)
 //   1      neck_flexion           (0, 1, 0)           [-60, 70]   + nods the head forward
 //   2      neck_lateral           (-1, 0, 0)          [-45, 45]   + tilts the head to the left
-//   3/4    shoulder_abduction     (1,0,0)/(-1,0,0)    [-120, 150] + raises the arm; arm at the side = -90
-//   5/6    shoulder_flexion       (0,0,-1)/(0,0,1)    [-60, 135]  + swings the arm forward
-//   7/8    shoulder_rotation      (0, 1, 0)           [-90, 90]   + internal rotation of the humerus
-//   9/10   elbow_flexion          (0,0,-1)/(0,0,1)    [0, 150]    + bends the forearm forward (twist 0)
-//   11/12  hip_flexion            (0, -1, 0)          [-30, 120]  + swings the thigh forward
-//   13/14  hip_abduction          (1,0,0)/(-1,0,0)    [-30, 50]   + moves the leg outward
-//   15/16  knee_flexion           (0, 1, 0)           [0, 150]    + bends the calf backward
+//   3/4    shoulder_abduction     (1,0,0)/(-1,0,0)    [-120, 150] + raises the arm; arm at the side
+//   = -90 5/6    shoulder_flexion       (0,0,-1)/(0,0,1)    [-60, 135]  + swings the arm forward
+//   7/8    shoulder_rotation      (0, 1, 0)           [-90, 90]   + internal rotation of the
+//   humerus 9/10   elbow_flexion          (0,0,-1)/(0,0,1)    [0, 150]    + bends the forearm
+//   forward (twist 0) 11/12  hip_flexion            (0, -1, 0)          [-30, 120]  + swings the
+//   thigh forward 13/14  hip_abduction          (1,0,0)/(-1,0,0)    [-30, 50]   + moves the leg
+//   outward 15/16  knee_flexion           (0, 1, 0)           [0, 150]    + bends the calf backward
 // The shoulder is x (fixed in the torso), then z, then the arm's own y axis: its gimbal lock is
 // with the arm pointing straight forward or back (theta5 = ±90°), not at the common arm-down pose.
 // The head's rotation about its own long axis moves no measured point and is not modelled.
@@ -54,23 +54,18 @@ const SkeletonTable& mikic_skeleton() {
     const Eigen::Vector3d X = v3(1, 0, 0), Y = v3(0, 1, 0), Z = v3(0, 0, 1);
     // name, parent, proximal joint, direction, local x
     t.parts = {
-        {"torso", -1, -1, Z, X},          {"head", 0, 0, Z, X},
-        {"upper_arm_l", 0, 1, Y, X},      {"upper_arm_r", 0, 2, -Y, X},
-        {"thigh_l", 0, 3, -Z, X},         {"thigh_r", 0, 4, -Z, X},
-        {"lower_arm_l", 2, 5, Y, X},      {"lower_arm_r", 3, 6, -Y, X},
-        {"calf_l", 4, 7, -Z, X},          {"calf_r", 5, 8, -Z, X},
+        {"torso", -1, -1, Z, X},      {"head", 0, 0, Z, X},         {"upper_arm_l", 0, 1, Y, X},
+        {"upper_arm_r", 0, 2, -Y, X}, {"thigh_l", 0, 3, -Z, X},     {"thigh_r", 0, 4, -Z, X},
+        {"lower_arm_l", 2, 5, Y, X},  {"lower_arm_r", 3, 6, -Y, X}, {"calf_l", 4, 7, -Z, X},
+        {"calf_r", 5, 8, -Z, X},
     };
     const double dS = 1.0, dSz = 0.9, dH = 0.5;
     // name, parent part, coefficients on lambda0, fraction of the parent's length, mirror joint
     t.joints = {
-        {"neck", 0, v3(0, 0, 1), 0.0, 0},
-        {"shoulder_l", 0, v3(0, dS, dSz), 0.0, 2},
-        {"shoulder_r", 0, v3(0, -dS, dSz), 0.0, 1},
-        {"hip_l", 0, v3(0, dH, -1), 0.0, 4},
-        {"hip_r", 0, v3(0, -dH, -1), 0.0, 3},
-        {"elbow_l", 2, v3(0, 0, 0), 1.0, 6},
-        {"elbow_r", 3, v3(0, 0, 0), 1.0, 5},
-        {"knee_l", 4, v3(0, 0, 0), 1.0, 8},
+        {"neck", 0, v3(0, 0, 1), 0.0, 0},           {"shoulder_l", 0, v3(0, dS, dSz), 0.0, 2},
+        {"shoulder_r", 0, v3(0, -dS, dSz), 0.0, 1}, {"hip_l", 0, v3(0, dH, -1), 0.0, 4},
+        {"hip_r", 0, v3(0, -dH, -1), 0.0, 3},       {"elbow_l", 2, v3(0, 0, 0), 1.0, 6},
+        {"elbow_r", 3, v3(0, 0, 0), 1.0, 5},        {"knee_l", 4, v3(0, 0, 0), 1.0, 8},
         {"knee_r", 5, v3(0, 0, 0), 1.0, 7},
     };
     // theta_i, i = 1..16 (Table 1 numbering): name, joint, omega, lower, upper (deg), group
@@ -95,17 +90,28 @@ const SkeletonTable& mikic_skeleton() {
     using K = PointKind;
     // Table 2, p0 .. p22
     t.points = {
-        {"torso", 0, K::Centroid, -1},      {"head", 1, K::Centroid, -1},
-        {"upper_arm_l", 2, K::Centroid, -1}, {"upper_arm_r", 3, K::Centroid, -1},
-        {"thigh_l", 4, K::Centroid, -1},    {"thigh_r", 5, K::Centroid, -1},
-        {"lower_arm_l", 6, K::Centroid, -1}, {"lower_arm_r", 7, K::Centroid, -1},
-        {"calf_l", 8, K::Centroid, -1},     {"calf_r", 9, K::Centroid, -1},
-        {"neck", 0, K::Joint, 0},           {"shoulder_l", 0, K::Joint, 1},
-        {"shoulder_r", 0, K::Joint, 2},     {"hip_l", 0, K::Joint, 3},
-        {"hip_r", 0, K::Joint, 4},          {"elbow_l", 2, K::Joint, 5},
-        {"elbow_r", 3, K::Joint, 6},        {"fingertips_l", 6, K::DistalEnd, -1},
-        {"fingertips_r", 7, K::DistalEnd, -1}, {"knee_l", 4, K::Joint, 7},
-        {"knee_r", 5, K::Joint, 8},         {"foot_l", 8, K::DistalEnd, -1},
+        {"torso", 0, K::Centroid, -1},
+        {"head", 1, K::Centroid, -1},
+        {"upper_arm_l", 2, K::Centroid, -1},
+        {"upper_arm_r", 3, K::Centroid, -1},
+        {"thigh_l", 4, K::Centroid, -1},
+        {"thigh_r", 5, K::Centroid, -1},
+        {"lower_arm_l", 6, K::Centroid, -1},
+        {"lower_arm_r", 7, K::Centroid, -1},
+        {"calf_l", 8, K::Centroid, -1},
+        {"calf_r", 9, K::Centroid, -1},
+        {"neck", 0, K::Joint, 0},
+        {"shoulder_l", 0, K::Joint, 1},
+        {"shoulder_r", 0, K::Joint, 2},
+        {"hip_l", 0, K::Joint, 3},
+        {"hip_r", 0, K::Joint, 4},
+        {"elbow_l", 2, K::Joint, 5},
+        {"elbow_r", 3, K::Joint, 6},
+        {"fingertips_l", 6, K::DistalEnd, -1},
+        {"fingertips_r", 7, K::DistalEnd, -1},
+        {"knee_l", 4, K::Joint, 7},
+        {"knee_r", 5, K::Joint, 8},
+        {"foot_l", 8, K::DistalEnd, -1},
         {"foot_r", 9, K::DistalEnd, -1},
     };
     return t;
@@ -148,8 +154,8 @@ Model::Model(const SkeletonTable& table, const Dimensions& dims, int orientation
   if (np < 1 || table_.parts[0].parent != -1) fail("skeleton: part 0 must be the root (parent -1)");
   if (static_cast<int>(dims_.length.size()) != np || static_cast<int>(dims_.radius.size()) != np) {
     std::ostringstream m;
-    m << "dimensions: expected " << np << " lengths and radii, got " << dims_.length.size() << " and "
-      << dims_.radius.size();
+    m << "dimensions: expected " << np << " lengths and radii, got " << dims_.length.size()
+      << " and " << dims_.radius.size();
     fail(m.str());
   }
   for (int a = 0; a < 3; ++a)
@@ -175,9 +181,11 @@ Model::Model(const SkeletonTable& table, const Dimensions& dims, int orientation
   joint_axes_.assign(static_cast<size_t>(nj), {});
   for (int j = 0; j < nj; ++j) {
     const JointSpec& s = table_.joints[static_cast<size_t>(j)];
-    if (s.parent_part < 0 || s.parent_part >= np) fail("skeleton: joint '" + s.name + "' has no valid parent");
+    if (s.parent_part < 0 || s.parent_part >= np)
+      fail("skeleton: joint '" + s.name + "' has no valid parent");
     const PartSpec& parent = table_.parts[static_cast<size_t>(s.parent_part)];
-    if (parent.joint >= j) fail("skeleton: joint '" + s.name + "' listed before its parent's joint");
+    if (parent.joint >= j)
+      fail("skeleton: joint '" + s.name + "' listed before its parent's joint");
     joint_ref_.push_back(part_base(s.parent_part) + s.torso_coeff.cwiseProduct(lambda0) +
                          s.along_parent * dims_.length[static_cast<size_t>(s.parent_part)] *
                              parent.direction);
@@ -189,7 +197,8 @@ Model::Model(const SkeletonTable& table, const Dimensions& dims, int orientation
   for (int a = 0; a < na; ++a) {
     const AxisSpec& s = table_.axes[static_cast<size_t>(a)];
     if (s.joint < 0 || s.joint >= nj) fail("skeleton: axis '" + s.name + "' has no valid joint");
-    if (std::abs(s.omega.norm() - 1.0) > 1e-12) fail("skeleton: axis '" + s.name + "' is not a unit vector");
+    if (std::abs(s.omega.norm() - 1.0) > 1e-12)
+      fail("skeleton: axis '" + s.name + "' is not a unit vector");
     if (!(s.lower_deg <= s.upper_deg)) fail("skeleton: axis '" + s.name + "' has lower > upper");
     joint_axes_[static_cast<size_t>(s.joint)].push_back(a);
     axis_omega_.push_back(s.omega);
@@ -205,17 +214,20 @@ Model::Model(const SkeletonTable& table, const Dimensions& dims, int orientation
       fail("skeleton: joint of axis '" + s.name + "' has no consistent mirror joint");
     const auto& own = joint_axes_[static_cast<size_t>(s.joint)];
     const auto& other = joint_axes_[static_cast<size_t>(jm)];
-    if (own.size() != other.size()) fail("skeleton: mirror joints of axis '" + s.name + "' differ in axes");
+    if (own.size() != other.size())
+      fail("skeleton: mirror joints of axis '" + s.name + "' differ in axes");
     const size_t slot = static_cast<size_t>(std::find(own.begin(), own.end(), a) - own.begin());
     const int am = other[slot];
     const double sign = s.omega.dot(Rz_pi.transpose() * table_.axes[static_cast<size_t>(am)].omega);
     if (std::abs(std::abs(sign) - 1.0) > 1e-12)
-      fail("skeleton: axis '" + s.name + "' and its mirror are not related by the 180° turn about z");
+      fail("skeleton: axis '" + s.name +
+           "' and its mirror are not related by the 180° turn about z");
     mirror_axis_.push_back(am);
     mirror_sign_.push_back(sign > 0 ? 1 : -1);
   }
   for (int a = 0; a < na; ++a) {
-    const AxisSpec& src = table_.axes[static_cast<size_t>(orientation_ == 1 ? a : mirror_axis_[static_cast<size_t>(a)])];
+    const AxisSpec& src = table_.axes[static_cast<size_t>(
+        orientation_ == 1 ? a : mirror_axis_[static_cast<size_t>(a)])];
     double lo = src.lower_deg * kDeg, hi = src.upper_deg * kDeg;
     if (orientation_ == -1 && mirror_sign_[static_cast<size_t>(a)] < 0) {
       const double l = lo;
@@ -231,11 +243,13 @@ Model::Model(const SkeletonTable& table, const Dimensions& dims, int orientation
   part_ref_.assign(static_cast<size_t>(np), Eigen::Matrix4d::Identity());
   for (int k = 1; k < np; ++k) {
     const PartSpec& s = table_.parts[static_cast<size_t>(k)];
-    if (s.parent < 0 || s.parent >= k) fail("skeleton: part '" + s.name + "' must follow its parent");
-    if (s.joint < 0 || s.joint >= nj || table_.joints[static_cast<size_t>(s.joint)].parent_part != s.parent)
+    if (s.parent < 0 || s.parent >= k)
+      fail("skeleton: part '" + s.name + "' must follow its parent");
+    if (s.joint < 0 || s.joint >= nj ||
+        table_.joints[static_cast<size_t>(s.joint)].parent_part != s.parent)
       fail("skeleton: part '" + s.name + "' has a proximal joint on another parent");
-    if (std::abs(s.direction.norm() - 1.0) > 1e-12 || std::abs(s.direction.dot(s.local_x)) > 1e-12 ||
-        std::abs(s.local_x.norm() - 1.0) > 1e-12)
+    if (std::abs(s.direction.norm() - 1.0) > 1e-12 ||
+        std::abs(s.direction.dot(s.local_x)) > 1e-12 || std::abs(s.local_x.norm() - 1.0) > 1e-12)
       fail("skeleton: part '" + s.name + "' needs unit, orthogonal direction and local_x");
     auto& chain = part_chain_[static_cast<size_t>(k)];
     chain = part_chain_[static_cast<size_t>(s.parent)];
@@ -258,8 +272,10 @@ Model::Model(const SkeletonTable& table, const Dimensions& dims, int orientation
         point_ref_.push_back(part_ref_[static_cast<size_t>(s.part)].block<3, 1>(0, 3));
         break;
       case PointKind::Joint:
-        if (s.joint < 0 || s.joint >= nj || table_.joints[static_cast<size_t>(s.joint)].parent_part != s.part)
-          fail("skeleton: point '" + s.name + "' must be a joint carried by its part (the joint's parent)");
+        if (s.joint < 0 || s.joint >= nj ||
+            table_.joints[static_cast<size_t>(s.joint)].parent_part != s.part)
+          fail("skeleton: point '" + s.name +
+               "' must be a joint carried by its part (the joint's parent)");
         point_ref_.push_back(joint_ref_[static_cast<size_t>(s.joint)]);
         break;
       case PointKind::DistalEnd:
@@ -320,11 +336,13 @@ void forward_kinematics(const Model& model, Data& data, const Eigen::Matrix3d& R
   const auto& pref = model.point_reference();
   for (int i = 0; i < model.n_points(); ++i) {
     const auto part = static_cast<size_t>(model.point_part(i));
-    data.points.row(i) = (data.chain_R[part] * pref[static_cast<size_t>(i)] + data.chain_t[part]).transpose();
+    data.points.row(i) =
+        (data.chain_R[part] * pref[static_cast<size_t>(i)] + data.chain_t[part]).transpose();
   }
 }
 
-void forward_kinematics(const Model& model, Data& data, const Eigen::Ref<const Eigen::VectorXd>& x) {
+void forward_kinematics(const Model& model, Data& data,
+                        const Eigen::Ref<const Eigen::VectorXd>& x) {
   check_state(model, x);
   const Eigen::Vector3d phi = x[6] * x.segment<3>(3);  // Eq. (9): R0 = exp(theta0 omega0)
   forward_kinematics(model, data, so3::exp(phi), x.head<3>(), x.tail(model.n_axes()));
@@ -352,16 +370,16 @@ void fill_translation_and_axes(const Model& model, const Data& data, Eigen::Ref<
 void check_jacobian_shape(const Model& model, const Eigen::Ref<RowMatrixXd>& J, int cols) {
   if (J.rows() != 3 * model.n_points() || J.cols() != cols) {
     std::ostringstream m;
-    m << "jacobian: expected shape (" << 3 * model.n_points() << ", " << cols << "), got (" << J.rows()
-      << ", " << J.cols() << ")";
+    m << "jacobian: expected shape (" << 3 * model.n_points() << ", " << cols << "), got ("
+      << J.rows() << ", " << J.cols() << ")";
     fail(m.str());
   }
 }
 
 }  // namespace
 
-void jacobian_state(const Model& model, const Data& data, const Eigen::Ref<const Eigen::VectorXd>& x,
-                    Eigen::Ref<RowMatrixXd> J) {
+void jacobian_state(const Model& model, const Data& data,
+                    const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Ref<RowMatrixXd> J) {
   check_state(model, x);
   check_jacobian_shape(model, J, model.state_size());
   fill_translation_and_axes(model, data, J, 7);

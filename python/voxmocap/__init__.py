@@ -11,9 +11,11 @@ __version__ = _core.__version__
 
 # Body model and filter (issue 3)
 from .body import BodyModel  # noqa: E402
+from .pose_filter import PoseFilter  # noqa: E402
 
 __all__ = [
     "BodyModel",
+    "PoseFilter",
     "__version__",
     "get_num_threads",
     "set_num_threads",

@@ -176,11 +176,13 @@ void forward_kinematics(const Model& model, Data& data, const Eigen::Matrix3d& R
                         const Eigen::Vector3d& t0, const Eigen::Ref<const Eigen::VectorXd>& theta);
 
 // Eq. (17)-(21): d points / d x, (3 n_points) x state_size(), after forward_kinematics(x).
-void jacobian_state(const Model& model, const Data& data, const Eigen::Ref<const Eigen::VectorXd>& x,
+void jacobian_state(const Model& model, const Data& data,
+                    const Eigen::Ref<const Eigen::VectorXd>& x,
                     Eigen::Ref<RowMatrixXd> J_points_state);
 // d points / d [t0, delta phi, theta], (3 n_points) x error_state_size(), for the world-frame
 // rotation perturbation R0 <- exp(delta phi) R0 (what the filter estimates).
-void jacobian_error_state(const Model& model, const Data& data, Eigen::Ref<RowMatrixXd> J_points_error);
+void jacobian_error_state(const Model& model, const Data& data,
+                          Eigen::Ref<RowMatrixXd> J_points_error);
 
 // World pose of part k's local frame (origin at its centroid, z along its long axis).
 Eigen::Matrix4d part_pose(const Model& model, const Data& data, int k);

@@ -26,8 +26,7 @@ struct ExpCoefficients {
 inline ExpCoefficients exp_coefficients(double t) {
   if (t < 1e-2) {
     const double t2 = t * t, t4 = t2 * t2, t6 = t4 * t2;
-    return {1.0 - t2 / 6.0 + t4 / 120.0 - t6 / 5040.0,
-            0.5 - t2 / 24.0 + t4 / 720.0 - t6 / 40320.0,
+    return {1.0 - t2 / 6.0 + t4 / 120.0 - t6 / 5040.0, 0.5 - t2 / 24.0 + t4 / 720.0 - t6 / 40320.0,
             1.0 / 6.0 - t2 / 120.0 + t4 / 5040.0 - t6 / 362880.0};
   }
   const double s = std::sin(t), h = std::sin(0.5 * t);
