@@ -294,6 +294,24 @@ def test_predict_adds_process_noise_by_group(model):
     assert voxmocap.PoseFilter is PoseFilter
 
 
+def test_finite_difference_jacobian_gives_the_same_update(model):
+    rng = np.random.default_rng(18)
+    x = observable_pose(model, rng)
+    start = perturbed(model, x, rng, max_angle=15 * DEG, max_shift=80.0)
+    z = model.points(x) + rng.normal(scale=10.0, size=(23, 3))
+    results = []
+    for jac in ("analytic", "finite_difference"):
+        f = PoseFilter(model, measurement_sigma=10.0, jacobian=jac)
+        f.reset(start)
+        results.append((f.update(z), f.covariance))
+    (a, Pa), (b, Pb) = results
+    assert a.iterations == b.iterations
+    np.testing.assert_allclose(a.state, b.state, atol=1e-6)
+    np.testing.assert_allclose(Pa, Pb, rtol=1e-5, atol=1e-12)
+    with pytest.raises(ValueError, match="jacobian"):
+        PoseFilter(model, jacobian="numeric")
+
+
 def test_update_does_not_allocate():
     # The C++ benchmark executable counts heap allocations by interposing malloc (see
     # bench/bench_body.cpp, "body/alloc"); only available in a developer build.

@@ -199,7 +199,8 @@ void bind_body(py::module_& m) {
       .def_readwrite("tolerance_angle", &FilterConfig::tolerance_angle)
       .def_readwrite("tolerance_translation", &FilterConfig::tolerance_translation)
       .def_readwrite("gate_chi2", &FilterConfig::gate_chi2)
-      .def_readwrite("max_damping_steps", &FilterConfig::max_damping_steps);
+      .def_readwrite("max_damping_steps", &FilterConfig::max_damping_steps)
+      .def_readwrite("finite_difference_jacobian", &FilterConfig::finite_difference_jacobian);
 
   py::class_<UpdateResult>(m, "FilterUpdate", "Outcome of one PoseFilter.update().")
       .def_readonly("state", &UpdateResult::state)

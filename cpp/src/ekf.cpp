@@ -53,11 +53,11 @@ FilterConfig default_filter_config(const Model& model) {
 }
 
 PoseFilter::PoseFilter(const Model& model, const FilterConfig& config)
-    : model_(model), data_(model), cand_data_(model) {
+    : model_(model), data_(model), cand_data_(model), fd_data_(model) {
   const int ne = model_.error_state_size(), na = model_.n_axes(), m = 3 * model_.n_points();
   const int np = model_.n_points();
   set_config(config);
-  for (Mean* x : {&mean_, &prior_, &cand_}) {
+  for (Mean* x : {&mean_, &prior_, &cand_, &fd_}) {
     x->R.setIdentity();
     x->t.setZero();
     x->theta = Eigen::VectorXd::Zero(na);
@@ -268,6 +268,38 @@ double PoseFilter::build_normal_equations(const Eigen::Ref<const RowMatrixX3d>& 
   return cost;
 }
 
+void PoseFilter::compute_jacobian() {
+  if (!config_.finite_difference_jacobian) {
+    jacobian_error_state(model_, data_, H_);
+    return;
+  }
+  // Central differences over the error state (a baseline for the benchmark and a cross-check
+  // of the analytic Jacobian): 2 x 22 kinematics evaluations.
+  const int ne = model_.error_state_size(), np = model_.n_points();
+  constexpr double h = 1e-6;
+  for (int k = 0; k < ne; ++k) {
+    for (const double sign : {1.0, -1.0}) {
+      fd_.R = mean_.R;
+      fd_.t = mean_.t;
+      fd_.theta = mean_.theta;
+      if (k < 3)
+        fd_.t[k] += sign * h;
+      else if (k < 6)
+        fd_.R = so3::exp(sign * h * Eigen::Vector3d::Unit(k - 3)) * mean_.R;
+      else
+        fd_.theta[k - 6] += sign * h;
+      forward_kinematics(model_, fd_data_, fd_.R, fd_.t, fd_.theta);
+      const double c = sign / (2.0 * h);
+      for (int j = 0; j < np; ++j) {
+        if (sign > 0)
+          H_.block<3, 1>(3 * j, k) = c * fd_data_.points.row(j).transpose();
+        else
+          H_.block<3, 1>(3 * j, k) += c * fd_data_.points.row(j).transpose();
+      }
+    }
+  }
+}
+
 void PoseFilter::solve_step(double lambda) {
   // (A + lambda diag(A)) d = b with the active angles held fixed (their rows set to identity).
   const int na = model_.n_axes(), off = model_.error_state_size() - na;
@@ -323,7 +355,7 @@ const UpdateResult& PoseFilter::update(const Eigen::Ref<const RowMatrixX3d>& z,
   Pinv_.setIdentity();
   llt_P_.solveInPlace(Pinv_);
   forward_kinematics(model_, data_, mean_.R, mean_.t, mean_.theta);
-  jacobian_error_state(model_, data_, H_);
+  compute_jacobian();
 
   // Innovation and per-point Mahalanobis gating with S_j = H_j P H_j^T + sigma_j^2 I.
   res.nis_dof = 0;
@@ -399,7 +431,7 @@ const UpdateResult& PoseFilter::update(const Eigen::Ref<const RowMatrixX3d>& z,
     mean_.theta.swap(cand_.theta);
     std::swap(data_, cand_data_);
     ++res.iterations;
-    jacobian_error_state(model_, data_, H_);
+    compute_jacobian();
     cost = build_normal_equations(z);
     if (step_t <= config_.tolerance_translation && step_a <= config_.tolerance_angle) {
       res.converged = true;

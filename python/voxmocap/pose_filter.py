@@ -140,6 +140,8 @@ class PoseFilter:
     damping : bool
         If a Gauss-Newton (IEKF) step would raise the MAP cost, damp it Levenberg-Marquardt
         style until it does not; False: plain IEKF steps.
+    jacobian : {"analytic", "finite_difference"}
+        Eq. (17)-(21), or central differences (a slower baseline and cross-check).
     """
 
     def __init__(
@@ -151,6 +153,7 @@ class PoseFilter:
         tolerance: tuple[float, float] = (1e-5, 1e-2),
         gate: float | None = DEFAULT_GATE,
         damping: bool = True,
+        jacobian: str = "analytic",
     ):
         if not isinstance(model, BodyModel):
             raise ValueError(f"model: expected a BodyModel, got {type(model).__name__}")
@@ -167,6 +170,11 @@ class PoseFilter:
             raise ValueError(f"gate: expected a positive threshold or None, got {gate!r}")
         cfg.gate_chi2 = 0.0 if gate is None else float(gate)
         cfg.max_damping_steps = 8 if damping else 0
+        if jacobian not in ("analytic", "finite_difference"):
+            raise ValueError(
+                f"jacobian: expected 'analytic' or 'finite_difference', got {jacobian!r}"
+            )
+        cfg.finite_difference_jacobian = jacobian == "finite_difference"
         self._core = _core.PoseFilterCore(model.core, cfg)
 
     @property

@@ -42,6 +42,7 @@ struct FilterConfig {
   double gate_chi2 = 16.27;   // per-point squared Mahalanobis gate (chi2, 3 dof, 99.9%); <= 0: off
   int max_damping_steps = 8;  // Levenberg-Marquardt retries when a step raises the MAP cost;
                               // 0 = plain IEKF steps
+  bool finite_difference_jacobian = false;  // central differences instead of Eq. (17)-(21)
 };
 
 // Defaults: 20 mm per point; per frame 40 mm translation, 0.1 rad torso rotation, and per
@@ -102,6 +103,8 @@ class PoseFilter {
   double evaluate_cost(const Mean& x, Data& data, const Eigen::Ref<const RowMatrixX3d>& z);
   // At mean_ (data_ and H_ current): A_ = P^-1 (rotated) + H^T W H, b_, d_ = A^-1 b; returns c.
   double build_normal_equations(const Eigen::Ref<const RowMatrixX3d>& z);
+  // H_ at mean_ (data_ current): analytic, or central differences if configured.
+  void compute_jacobian();
   // d_ from (A + lambda diag A) d = b with the joints in active_ held at their limits.
   void solve_step(double lambda);
   void check_config(const FilterConfig& config) const;
@@ -110,12 +113,12 @@ class PoseFilter {
   FilterConfig config_;
   Eigen::VectorXd q_diag_;  // process variances
 
-  Mean mean_, prior_, cand_;
+  Mean mean_, prior_, cand_, fd_;
   Eigen::Vector3d last_axis_;  // reported as omega0 when theta0 = 0
   Eigen::MatrixXd P_;
 
   // Workspace (sized once).
-  Data data_, cand_data_;
+  Data data_, cand_data_, fd_data_;
   static constexpr int kMaxPointCols = 64;
   std::vector<int> point_cols_, point_cols_begin_;
   RowMatrixXd H_;
