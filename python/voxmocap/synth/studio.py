@@ -34,6 +34,7 @@ from .subjects import (
     get_subject,
     reference_skeleton,
     tracker_dimensions,
+    with_clothing,
 )
 
 log = logging.getLogger(__name__)
@@ -49,8 +50,10 @@ def _frame_name(i: int) -> str:
 class SubjectModel:
     """A subject ready to pose: spec, reference skeleton, surface, tracker dimensions."""
 
-    def __init__(self, subject: str | SubjectSpec):
+    def __init__(self, subject: str | SubjectSpec, clothing: str | None = None):
         self.spec = get_subject(subject)
+        if clothing is not None:
+            self.spec = with_clothing(self.spec, clothing)
         self.dimensions = tracker_dimensions(self.spec)
         self.skeleton = reference_skeleton(self.spec, self.dimensions)
         self.surface = body_surface(self.spec, self.skeleton)
@@ -62,7 +65,7 @@ class SubjectModel:
 
     def points(self, motion: Motion) -> np.ndarray:
         """(F, 23, 3) world measurement points (mm) of every frame."""
-        if getattr(motion, "points", None) is not None:
+        if motion.points is not None:
             return motion.points
         piv = motion_pivots(self.skeleton, motion)
         return np.stack(
@@ -98,13 +101,15 @@ def make_sequence(
     seed: int = 0,
     labels: bool = False,
     size: tuple[int, int] = (640, 480),
+    clothing: str | None = None,
     progress: bool = False,
 ) -> Path:
     """Write a synthetic sequence folder with ground truth.
 
     Parameters
     ----------
-    out : folder to write (created; existing files are overwritten)
+    out : folder to write (created; an earlier synthetic sequence there is replaced, any
+        other non-empty folder is refused)
     motion : a procedural motion name (``MOTIONS``) or the path of a BVH file
     subject : a preset name (``SUBJECTS``) or a ``SubjectSpec``
     cameras : number of cameras of the default rig, or a list of ``Camera``
@@ -115,6 +120,7 @@ def make_sequence(
     seed : every random choice (noise, sensor noise, flicker, textures) follows from it
     labels : write ``groundtruth/labels/<frame>.npz`` (part of every body voxel)
     size : (width, height) of the default rig's images
+    clothing : None (the preset's), "tight" or "loose"
     progress : show a progress bar
 
     Returns
@@ -131,12 +137,13 @@ def make_sequence(
     level = get_level(noise)
     cams = default_rig(int(cameras), size) if isinstance(cameras, (int, np.integer)) else cameras
     cams = list(cams)
-    model = SubjectModel(subject)
+    model = SubjectModel(subject, clothing)
     mot = load_motion(motion, model, fps, frames, seed)
     rng = np.random.default_rng(seed)
     renderer = Renderer(cams)
     names = [c.name for c in cams]
 
+    _prepare_folder(out)
     gt = out / "groundtruth"
     for name in names:
         (out / "silhouettes" / name).mkdir(parents=True, exist_ok=True)
@@ -200,6 +207,29 @@ def make_sequence(
     if level is not None:
         (gt / "noise.json").write_text(json.dumps({"level": noise, "dropped": dropped}, indent=1))
     return out
+
+
+def _prepare_folder(out: Path) -> None:
+    """Make ``out`` ready: an earlier synthetic sequence there is replaced (so no stale frames
+    remain); a folder holding anything else is refused rather than overwritten."""
+    import shutil
+
+    if not out.exists():
+        out.mkdir(parents=True)
+        return
+    if not out.is_dir():
+        raise ValueError(f"out: {out} exists and is not a folder")
+    entries = list(out.iterdir())
+    if not entries:
+        return
+    toml = out / "sequence.toml"
+    if not toml.is_file() or "[synthetic]" not in toml.read_text(errors="replace"):
+        raise ValueError(
+            f"out: {out} is not empty and is not a synthetic sequence; choose another folder"
+        )
+    for sub in ("silhouettes", "images", "background", "groundtruth"):
+        if (out / sub).is_dir():
+            shutil.rmtree(out / sub)
 
 
 def body_voxels(primitives: np.ndarray, part: np.ndarray, voxel_size: float = LABEL_VOXEL_SIZE):
@@ -282,8 +312,9 @@ def _write_sequence_toml(out, mot, model, motion, fps, seed, rgb, noise) -> None
 
     doc = {
         "fps": float(fps),
-        "frames": [0, int(mot.n_frames) - 1],
-        "volume": {"min": list(VOLUME[0]), "max": list(VOLUME[1])},
+        "first_frame": 0,
+        "last_frame": int(mot.n_frames) - 1,
+        "volume": [list(VOLUME[0]), list(VOLUME[1])],  # mm, as voxmocap.sequence reads it
         "notes": (
             f"synthetic: voxmocap synth, motion {mot.name or motion}, subject "
             f"{model.spec.name} ({model.spec.height:.0f} mm), seed {seed}"
