@@ -190,7 +190,7 @@ def test_statistics_match_numpy():
     alpha = num / den
     cd = np.sqrt((((f - alpha[..., None] * mean) / sigma) ** 2).sum(-1))
     a = np.maximum(np.sqrt(((alpha - 1) ** 2).mean(0)), 0.005)
-    b = np.maximum(np.sqrt((cd**2).mean(0)), 0.05)
+    b = np.maximum(np.sqrt((cd**2).mean(0)), 1.0)
     alpha_hat, cd_hat = model.distortions(frames[3])
     np.testing.assert_allclose(alpha_hat, (alpha[3] - 1) / a, rtol=1e-3, atol=1e-3)
     np.testing.assert_allclose(cd_hat, cd[3] / b, rtol=1e-3, atol=1e-3)

@@ -78,7 +78,8 @@ void check_out(const BackgroundStats& stats, const Out& out, const char* what) {
 BackgroundStats::BackgroundStats(int rows, int cols)
     : rows_(rows),
       cols_(cols),
-      px_(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)) {
+      px_(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)),
+      mean_(3 * px_.size()) {
   require(rows > 0 && cols > 0, "background size must be positive, got " + shape_str(rows, cols));
 }
 
@@ -87,7 +88,7 @@ void BackgroundStats::set_pixel(std::size_t i, const float mu[3], const float s[
   Pixel& p = px_[i];
   float den = 0.0f;
   for (int c = 0; c < 3; ++c) {
-    p.mean[c] = mu[c];
+    mean_[3 * i + c] = mu[c];
     p.w[c] = 1.0f / s[c];
     p.u[c] = mu[c] / s[c];
     den += p.u[c] * p.u[c];
@@ -128,12 +129,7 @@ BackgroundStats::BackgroundStats(const Eigen::Ref<const RowMatrixXf>& mean,
 }
 
 RowMatrixXf BackgroundStats::mean() const {
-  RowMatrixXf m(rows_, 3 * cols_);
-  for (int r = 0; r < rows_; ++r)
-    for (int c = 0; c < cols_; ++c)
-      for (int k = 0; k < 3; ++k)
-        m(r, 3 * c + k) = px_[static_cast<std::size_t>(r) * cols_ + c].mean[k];
-  return m;
+  return Eigen::Map<const RowMatrixXf>(mean_.data(), rows_, 3 * cols_);
 }
 
 RowMatrixXf BackgroundStats::sigma() const {
@@ -228,7 +224,7 @@ BackgroundFit fit_background(const Eigen::Ref<const ImageU8>& frames, int n_fram
     }
     for (int c = 0; c < cols; ++c) {
       const Pixel& p = P[c];
-      const float mu[3] = {p.mean[0], p.mean[1], p.mean[2]};
+      const float* mu = stats.mean_of(static_cast<std::size_t>(r) * cols + c);
       const float s[3] = {1.0f / p.w[0], 1.0f / p.w[1], 1.0f / p.w[2]};
       const float a = std::max(o.a_min, static_cast<float>(std::sqrt(sum2[2 * c] * inv_n)));
       const float b = std::max(o.b_min, static_cast<float>(std::sqrt(sum2[2 * c + 1] * inv_n)));
@@ -314,7 +310,9 @@ void normalized_distortions(const BackgroundStats& stats, const Eigen::Ref<const
   check_out(stats, alpha_hat, "alpha_hat");
   check_out(stats, cd_hat, "cd_hat");
   const int rows = stats.rows(), cols = stats.cols();
-#pragma omp parallel for schedule(static)
+  // Dynamic chunks of rows: on a shared machine a descheduled thread's rows are taken over
+  // instead of stalling the frame (measured: static was 5x slower than 1 thread under load).
+#pragma omp parallel for schedule(dynamic, 16)
   for (int r = 0; r < rows; ++r) {
     const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
     const std::uint8_t* I = frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride();
@@ -332,7 +330,9 @@ void classify(const BackgroundStats& stats, const Thresholds& t,
   check_frame(stats, frame);
   check_out(stats, classes, "classes");
   const int rows = stats.rows(), cols = stats.cols();
-#pragma omp parallel for schedule(static)
+  // Dynamic chunks of rows: on a shared machine a descheduled thread's rows are taken over
+  // instead of stalling the frame (measured: static was 5x slower than 1 thread under load).
+#pragma omp parallel for schedule(dynamic, 16)
   for (int r = 0; r < rows; ++r) {
     const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
     const std::uint8_t* I = frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride();

@@ -15,6 +15,10 @@ __version__ = _core.__version__
 # Body model and filter (issue 3)
 from .body import BodyModel  # noqa: E402
 
+# Segmentation and video input (issue 6); the segment() function stays in voxmocap.segment
+# so that the module name is not shadowed.
+from .segment import BackgroundModel, Cleanup  # noqa: E402
+
 __all__ = [
     "BodyModel",
     "__version__",
@@ -25,4 +29,7 @@ __all__ = [
     "save_calibration",
     "get_num_threads",
     "set_num_threads",
+    # Segmentation and video input (issue 6)
+    "BackgroundModel",
+    "Cleanup",
 ]

@@ -45,7 +45,7 @@ CLASS_NAMES = ("background", "foreground", "shadow", "highlight")
 # Colours (BGR) of the four classes in debug images.
 CLASS_COLOURS = np.array([[0, 0, 0], [255, 255, 255], [160, 60, 0], [0, 200, 255]], dtype=np.uint8)
 
-DEFAULT_DETECTION_RATE = 0.9999
+DEFAULT_DETECTION_RATE = 0.999
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,15 +99,21 @@ class Cleanup:
         (H, W) uint8, 255 = person, 0 elsewhere (a new array).
         """
         mask = _check_mask(mask)
-        out = np.where(mask > 0, np.uint8(255), np.uint8(0))
+        out = cv2.compare(np.ascontiguousarray(mask), 0, cv2.CMP_GT)  # 255 where nonzero
         if self.open_radius > 0:
             out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(self.open_radius))
         if self.close_radius > 0:
             out = cv2.morphologyEx(out, cv2.MORPH_CLOSE, _disk(self.close_radius))
+        # Components and holes only inside the bounding box of what is left: outside it all
+        # is background, so a background region touching the box's edge is not a hole.
+        x, y, w, h = cv2.boundingRect(out)
+        if w == 0 or h == 0:
+            return out
+        roi = out[y : y + h, x : x + w]
         if self.min_area > 0 or self.keep_largest > 0:
-            out = _remove_small_blobs(out, self.min_area, self.keep_largest)
+            _remove_small_blobs(roi, self.min_area, self.keep_largest)
         if self.max_hole_area is None or self.max_hole_area > 0:
-            out = _fill_holes(out, self.max_hole_area)
+            _fill_holes(roi, self.max_hole_area)
         return out
 
 
@@ -115,44 +121,43 @@ def _check_mask(mask: np.ndarray) -> np.ndarray:
     mask = np.asarray(mask)
     if mask.ndim != 2 or mask.size == 0:
         raise ValueError(f"mask: expected a non-empty (H, W) array, got shape {mask.shape}")
-    return mask
+    return mask.view(np.uint8) if mask.dtype == bool else mask
 
 
 def _disk(radius: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
 
 
-def _remove_small_blobs(mask: np.ndarray, min_area: int, keep_largest: int) -> np.ndarray:
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+def _remove_small_blobs(roi: np.ndarray, min_area: int, keep_largest: int) -> None:
+    """Clear (in place) 8-connected blobs below min_area, or beyond the keep_largest biggest."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA]
     keep = areas >= min_area
     if keep_largest > 0 and keep.sum() > keep_largest:
         order = np.argsort(-areas)
         keep[order[keep_largest:]] = False
+    if keep.all():
+        return
     lut = np.zeros(n, np.uint8)
     lut[1:][keep] = 255
-    return lut[labels]
+    roi[...] = lut[labels]
 
 
-def _fill_holes(mask: np.ndarray, max_area: int | None) -> np.ndarray:
-    # Holes are 4-connected background components that do not touch the border (the dual
-    # connectivity of the 8-connected foreground).
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(
-        np.where(mask > 0, np.uint8(0), np.uint8(255)), connectivity=4
-    )
-    h, w = mask.shape
+def _fill_holes(roi: np.ndarray, max_area: int | None) -> None:
+    """Fill (in place) background regions not touching the edge of roi, up to max_area."""
+    # Holes are 4-connected background components (the dual of 8-connected foreground).
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.bitwise_not(roi), connectivity=4)
+    h, w = roi.shape
     x, y = stats[1:, cv2.CC_STAT_LEFT], stats[1:, cv2.CC_STAT_TOP]
     bw, bh = stats[1:, cv2.CC_STAT_WIDTH], stats[1:, cv2.CC_STAT_HEIGHT]
     inner = (x > 0) & (y > 0) & (x + bw < w) & (y + bh < h)
     if max_area is not None:
         inner &= stats[1:, cv2.CC_STAT_AREA] <= max_area
     if not inner.any():
-        return mask
-    lut = np.zeros(n, bool)
-    lut[1:] = inner
-    out = mask.copy()
-    out[lut[labels]] = 255
-    return out
+        return
+    lut = np.zeros(n, np.uint8)
+    lut[1:][inner] = 255
+    np.maximum(roi, lut[labels], out=roi)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,11 +167,14 @@ class FitOptions:
     ``sigma_min`` (grey levels) bounds the per-channel spread from below: saturated or very
     dark pixels otherwise get ``s = 0`` and infinite distortions. ``a_min`` and ``b_min``
     bound the RMS distortions ``a_i`` (brightness ratio) and ``b_i`` (units of ``s``) likewise.
+    Gaussian sensor noise gives ``b_i`` about sqrt(2); compressed video flattens chroma and
+    gives much less, and normalising by that makes compression artefacts foreground (on the
+    studio frames JPEG-compressed at quality 80: IoU 0.76 with ``b_min=0.05``, 0.83 with 1).
     """
 
     sigma_min: float = 2.0
     a_min: float = 0.005
-    b_min: float = 0.05
+    b_min: float = 1.0
 
 
 class BackgroundModel:
@@ -216,6 +224,10 @@ class BackgroundModel:
         detection_rate : float in (0, 1)
             Share of the training samples that the thresholds must classify as background
             (Horprasert's ``r``); ``tau_cd``, ``tau_alpha1`` and ``tau_alpha2`` follow from it.
+            Lower keeps more of a foreground that resembles the background but lets more
+            noise through, which the clean-up's opening then has to remove: 0.99-0.95 suits
+            clean (lossless, low-noise) cameras, 0.9999 heavily compressed video
+            (``bench/segment_compare.py`` measures both).
         alpha_min : float
             A darkening below this brightness ratio is foreground, not shadow (dark clothing
             in front of a similarly coloured background); real shadows keep 40-90 % of the light.

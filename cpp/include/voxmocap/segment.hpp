@@ -21,9 +21,12 @@ enum class PixelClass : std::uint8_t { Background = 0, Foreground = 1, Shadow = 
 // Lower bounds that keep the per-pixel normalisation finite (Horprasert's handling of pixels
 // whose background hardly varies, e.g. saturated or very dark ones).
 struct BackgroundFitOptions {
-  float sigma_min = 2.0f;     // grey levels: floor of the per-channel standard deviation s_i
-  float a_min = 0.005f;       // floor of a_i, the RMS brightness distortion (alpha - 1)
-  float b_min = 0.05f;        // floor of b_i, the RMS chromaticity distortion (in units of s)
+  float sigma_min = 2.0f;  // grey levels: floor of the per-channel standard deviation s_i
+  float a_min = 0.005f;    // floor of a_i, the RMS brightness distortion (alpha - 1)
+  // Floor of b_i, the RMS chromaticity distortion in units of s. Gaussian sensor noise gives
+  // b ~ sqrt(2); compressed video (JPEG/MJPG flattens chroma) gives far less, and normalising
+  // by that would turn every compression artefact near the person into foreground.
+  float b_min = 1.0f;
   float alpha_range = 64.0f;  // histogram of normalised alpha covers [-range, range]
   float cd_range = 64.0f;     // histogram of normalised CD covers [0, range]
   int bins = 16384;           // bins of each histogram
@@ -68,16 +71,18 @@ class BackgroundStats {
   RowMatrixXf a() const;
   RowMatrixXf b() const;
 
-  // Per-pixel record read by the per-frame kernels (12 floats, one cache-friendly block).
+  // Per-pixel record read by the per-frame kernels: 9 floats, so that a 640x480 model is
+  // 11 MB and a frame costs one streaming pass over it (the kernels are memory-bound).
   struct Pixel {
     float u[3];     // mu_c / s_c
     float w[3];     // 1 / s_c
     float inv_den;  // 1 / sum_c (mu_c / s_c)^2 (0 when the background is black)
     float inv_a;    // 1 / a_i
     float inv_b;    // 1 / b_i
-    float mean[3];  // mu_c (kept for saving and for the raw-brightness guards)
   };
   const std::vector<Pixel>& pixels() const { return px_; }
+  // Mean colour of pixel i (3 floats).
+  const float* mean_of(std::size_t i) const { return mean_.data() + 3 * i; }
   // Set pixel i (row-major index) from its mean mu, spread s (already floored) and RMS
   // distortions a, b.
   void set_pixel(std::size_t i, const float mu[3], const float s[3], float a, float b);
@@ -85,6 +90,7 @@ class BackgroundStats {
  private:
   int rows_ = 0, cols_ = 0;
   std::vector<Pixel> px_;
+  std::vector<float> mean_;  // 3 per pixel, E_i exactly as fitted (for saving)
 };
 
 // Result of fitting: statistics plus the histograms of the normalised distortions over the
