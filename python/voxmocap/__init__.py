@@ -5,15 +5,17 @@ Voxel Data", IJCV 2003. Units are millimetres and radians; the world frame is z 
 """
 
 from . import _core
+from ._core import get_num_threads, set_num_threads
 
 # Cameras and carving (issue 2)
-from ._core import Camera, get_num_threads, set_num_threads
-from .camera import CalibrationError, load_calibration, save_calibration
+from .camera import CalibrationError, Camera, load_calibration, save_calibration
+from .carving import Carver, VoxelSet, carve, load_voxels
 
 __version__ = _core.__version__
 
 # Body model and filter (issue 3)
 from .body import BodyModel  # noqa: E402
+from .pose_filter import PoseFilter  # noqa: E402
 
 # Segmentation and video input (issue 6); the segment() function stays in voxmocap.segment
 # so that the module name is not shadowed.
@@ -21,12 +23,17 @@ from .segment import BackgroundModel, Cleanup  # noqa: E402
 
 __all__ = [
     "BodyModel",
+    "PoseFilter",
     "__version__",
     # Cameras and carving (issue 2)
     "Camera",
     "CalibrationError",
     "load_calibration",
     "save_calibration",
+    "Carver",
+    "VoxelSet",
+    "carve",
+    "load_voxels",
     "get_num_threads",
     "set_num_threads",
     # Segmentation and video input (issue 6)
