@@ -17,6 +17,10 @@ __version__ = _core.__version__
 from .body import BodyModel  # noqa: E402
 from .pose_filter import PoseFilter  # noqa: E402
 
+# Segmentation and video input (issue 6); the segment() function stays in voxmocap.segment
+# so that the module name is not shadowed.
+from .segment import BackgroundModel, Cleanup  # noqa: E402
+
 __all__ = [
     "BodyModel",
     "PoseFilter",
@@ -32,4 +36,7 @@ __all__ = [
     "load_voxels",
     "get_num_threads",
     "set_num_threads",
+    # Segmentation and video input (issue 6)
+    "BackgroundModel",
+    "Cleanup",
 ]
