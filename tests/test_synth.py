@@ -370,6 +370,10 @@ def test_bvh_clips_retarget_onto_subject_bone_lengths(shared_data, clip_name):
     assert np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-9)
     lows = [np.min(_lowest(subject.primitives(mot, f))) for f in range(mot.n_frames)]
     assert np.min(lows) > -1.0 and np.median(lows) < 30.0
+    # The torso bends with the clip's spine (the tracker's torso is rigid, the subject not).
+    rel = np.einsum("fji,fjk->fik", R[:, SEGMENT_INDEX["pelvis"]], R[:, SEGMENT_INDEX["chest"]])
+    bend = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    assert bend.max() > 3.0
     # Upright: the head is above the pelvis in every frame.
     assert (pts[:, idx["head"], 2] > pts[:, idx["torso"], 2] + 200).all()
     # Resampling: twice the rate, twice the frames over the same time.
