@@ -168,6 +168,7 @@ def test_occlusion_and_distance():
     assert d[0] == pytest.approx((300 - 75) * np.cos(slope), rel=1e-3)
     assert d[3] < -70
     core = _core.StudioRenderer()
+    assert core.render_masks(rows) == [] and core.num_cameras == 0
     with pytest.raises(ValueError, match="normalized"):
         core.add_camera(10, 10, np.eye(3), np.zeros(3), np.zeros((99, 2)))
 

@@ -268,6 +268,7 @@ void StudioRenderer::render_masks(const std::vector<Primitive>& prims,
     throw std::invalid_argument("render_masks: one output per camera expected");
   if (prims.size() > static_cast<size_t>(kMaxPrimitives))
     throw std::invalid_argument("render_masks: too many primitives");
+  if (cameras_.empty()) return;
   prepare(prims);
   const long total = static_cast<long>(tile_offsets_.back());
   // Dynamic schedule: tiles covering the subject cost far more than empty ones.
@@ -311,6 +312,7 @@ void StudioRenderer::render_hits(const std::vector<Primitive>& prims,
     throw std::invalid_argument("render_hits: one output (or null) per camera expected");
   if (prims.size() > static_cast<size_t>(kMaxPrimitives))
     throw std::invalid_argument("render_hits: too many primitives");
+  if (cameras_.empty()) return;
   prepare(prims);
   const long total = static_cast<long>(tile_offsets_.back());
 #pragma omp parallel for schedule(dynamic, 16)
