@@ -1,7 +1,260 @@
+// Bindings for voxel labeling and model acquisition (labeling.hpp). The Python side
+// (voxmocap.labeling, voxmocap.acquisition) runs the steps of Sec. 6.2 and 7.1 in order.
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <sstream>
+
 #include "common.hpp"
+#include "voxmocap/labeling.hpp"
 
 namespace voxmocap::bindings {
 
-void bind_label(py::module_& m) { (void)m; }
+namespace {
+
+using LabelRef = Eigen::Ref<const LabelVector>;
+
+py::array_t<std::int32_t> to_array(const std::vector<int>& v) {
+  py::array_t<std::int32_t> a(static_cast<py::ssize_t>(v.size()));
+  auto w = a.mutable_unchecked<1>();
+  for (size_t i = 0; i < v.size(); ++i) w(static_cast<py::ssize_t>(i)) = v[i];
+  return a;
+}
+
+}  // namespace
+
+void bind_label(py::module_& m) {
+  py::class_<Cylinder>(m, "Template",
+                       "Elliptic-cylinder body-part template anchored at its base (Sec. 6.2, Fig. 7): "
+                       "anchor (3,) mm, unit axis away from the anchor, width_axis, length, r_width, "
+                       "r_depth (mm).")
+      .def(py::init([](const Eigen::Vector3d& anchor, const Eigen::Vector3d& axis, const Eigen::Vector3d& width_axis,
+                       double length, double r_width, double r_depth) {
+             Cylinder c;
+             c.anchor = anchor;
+             c.axis = axis;
+             c.width_axis = width_axis;
+             c.length = length;
+             c.r_width = r_width;
+             c.r_depth = std::isnan(r_depth) ? r_width : r_depth;
+             return c;
+           }),
+           py::arg("anchor"), py::arg("axis"), py::arg("width_axis"), py::arg("length"), py::arg("r_width"),
+           py::arg("r_depth") = std::numeric_limits<double>::quiet_NaN())
+      .def_readwrite("anchor", &Cylinder::anchor)
+      .def_readwrite("axis", &Cylinder::axis)
+      .def_readwrite("width_axis", &Cylinder::width_axis)
+      .def_readwrite("length", &Cylinder::length)
+      .def_readwrite("r_width", &Cylinder::r_width)
+      .def_readwrite("r_depth", &Cylinder::r_depth)
+      .def_property_readonly("end", [](const Cylinder& c) -> Eigen::Vector3d { return c.anchor + c.length * c.axis; })
+      .def("contains", &Cylinder::contains, py::arg("point"))
+      .def("__repr__", [](const Cylinder& c) {
+        std::ostringstream s;
+        s << "Template(anchor=[" << c.anchor.transpose() << "], axis=[" << c.axis.transpose()
+          << "], length=" << c.length << ", r_width=" << c.r_width << ", r_depth=" << c.r_depth << ")";
+        return s.str();
+      });
+
+  py::class_<CrustResult>(m, "CrustResult")
+      .def_readonly("found", &CrustResult::found)
+      .def_readonly("center", &CrustResult::center)
+      .def_readonly("voxel", &CrustResult::voxel)
+      .def_readonly("score", &CrustResult::score)
+      .def_readonly("candidates", &CrustResult::candidates);
+  py::class_<HeadSearchParams>(m, "HeadSearchParams", "Normalised multi-size crust search parameters (mm).")
+      .def(py::init<>())
+      .def_readwrite("radii", &HeadSearchParams::radii)
+      .def_readwrite("band", &HeadSearchParams::band)
+      .def_readwrite("shell_width", &HeadSearchParams::shell_width)
+      .def_readwrite("shell_weight", &HeadSearchParams::shell_weight)
+      .def_readwrite("prefilter", &HeadSearchParams::prefilter)
+      .def_readwrite("min_depth", &HeadSearchParams::min_depth)
+      .def_readwrite("isotropy", &HeadSearchParams::isotropy);
+  py::class_<HeadSearchResult>(m, "HeadSearchResult")
+      .def_readonly("found", &HeadSearchResult::found)
+      .def_readonly("center", &HeadSearchResult::center)
+      .def_readonly("voxel", &HeadSearchResult::voxel)
+      .def_readonly("radius", &HeadSearchResult::radius)
+      .def_readonly("score", &HeadSearchResult::score)
+      .def_readonly("crust_fraction", &HeadSearchResult::crust_fraction)
+      .def_readonly("shell_fraction", &HeadSearchResult::shell_fraction)
+      .def_readonly("isotropy", &HeadSearchResult::isotropy)
+      .def_readonly("candidates", &HeadSearchResult::candidates);
+  py::class_<FitResult>(m, "FitResult")
+      .def_readonly("template", &FitResult::cylinder)
+      .def_readonly("members", &FitResult::members)
+      .def_readonly("iterations", &FitResult::iterations)
+      .def_readonly("converged", &FitResult::converged);
+  py::class_<GrowResult>(m, "GrowResult")
+      .def_readonly("template", &GrowResult::cylinder)
+      .def_readonly("members", &GrowResult::members)
+      .def_readonly("steps", &GrowResult::steps)
+      .def_readonly("hit_limit", &GrowResult::hit_limit);
+
+  py::class_<GrowParams>(m, "GrowParams", "Parameters of template growing (Sec. 7.1, Fig. 10).")
+      .def(py::init<>())
+      .def_readwrite("step", &GrowParams::step)
+      .def_readwrite("max_length", &GrowParams::max_length)
+      .def_readwrite("max_radius", &GrowParams::max_radius)
+      .def_readwrite("max_empty_fraction", &GrowParams::max_empty_fraction)
+      .def_readwrite("reorient_iterations", &GrowParams::reorient_iterations)
+      .def_readwrite("grow_length", &GrowParams::grow_length)
+      .def_readwrite("grow_width", &GrowParams::grow_width)
+      .def_readwrite("grow_depth", &GrowParams::grow_depth)
+      .def_readwrite("estimate_cross_axes", &GrowParams::estimate_cross_axes);
+
+  py::class_<OccupancyGrid>(m, "OccupancyGrid",
+                            "Dense occupancy workspace over a voxel set for labeling (Sec. 6.2, 7.1). "
+                            "indices (M,3) int32 grid indices, origin (3,) mm (centre of voxel 0,0,0), "
+                            "voxel_size mm. Per-voxel labels are (M,) int32 arrays; methods act on the "
+                            "voxels whose label equals `select`.")
+      .def(py::init([](const py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>& indices,
+                       const Eigen::Vector3d& origin, double voxel_size) {
+             if (indices.ndim() != 2 || indices.shape(1) != 3) {
+               std::ostringstream msg;
+               msg << "indices: expected shape (M, 3), got (";
+               for (py::ssize_t k = 0; k < indices.ndim(); ++k) msg << (k ? ", " : "") << indices.shape(k);
+               msg << ")";
+               throw py::value_error(msg.str());
+             }
+             Eigen::Map<const RowMatrixX3i> map(indices.data(), indices.shape(0), 3);
+             py::gil_scoped_release release;
+             return OccupancyGrid(map, origin, voxel_size);
+           }),
+           py::arg("indices"), py::arg("origin"), py::arg("voxel_size"))
+      .def_property_readonly("size", &OccupancyGrid::size)
+      .def("__len__", &OccupancyGrid::size)
+      .def_property_readonly("voxel_size", &OccupancyGrid::voxel_size)
+      .def_property_readonly("origin", &OccupancyGrid::origin)
+      .def_property_readonly("centers", &OccupancyGrid::centers, "(M,3) float64 voxel centres, mm")
+      .def_property_readonly("indices", &OccupancyGrid::indices)
+      .def_property_readonly(
+          "surface",
+          [](const OccupancyGrid& g) {
+            py::array_t<bool> a(g.size());
+            auto w = a.mutable_unchecked<1>();
+            for (int i = 0; i < g.size(); ++i) w(i) = g.surface()[static_cast<size_t>(i)] != 0;
+            return a;
+          },
+          "(M,) bool: voxel with an empty 6-neighbour")
+      .def("voxel_at", &OccupancyGrid::at_point, py::arg("point"), "Voxel id of the cell holding point (mm), or -1.")
+      .def(
+          "components",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, int connectivity) {
+            std::vector<int> sizes;
+            LabelVector comp;
+            {
+              py::gil_scoped_release release;
+              comp = connected_components(g, labels, select, connectivity, &sizes);
+            }
+            return py::make_tuple(comp, to_array(sizes));
+          },
+          py::arg("labels"), py::arg("select"), py::arg("connectivity") = 26,
+          "Connected components of the selected voxels -> (component id per voxel, -1 unselected; "
+          "sizes). Components are numbered by decreasing size.")
+      .def(
+          "find_crust_center",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, double inner_radius, double outer_radius,
+             const std::optional<Eigen::Vector3d>& center, double search_radius) {
+            const Eigen::Vector3d c = center.value_or(Eigen::Vector3d::Zero());
+            const double r = center ? search_radius : std::numeric_limits<double>::infinity();
+            py::gil_scoped_release release;
+            return find_crust_center(g, labels, select, inner_radius, outer_radius, c, r);
+          },
+          py::arg("labels"), py::arg("select"), py::arg("inner_radius"), py::arg("outer_radius"),
+          py::arg("center") = py::none(), py::arg("search_radius") = std::numeric_limits<double>::infinity(),
+          "Spherical-crust head search (Fig. 6): the selected voxel whose crust holds the most surface "
+          "voxels; with `center`, only voxels within search_radius of it are tried.")
+      .def(
+          "find_head",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, const HeadSearchParams& params,
+             const std::optional<Eigen::Vector3d>& center, double search_radius) {
+            const Eigen::Vector3d c = center.value_or(Eigen::Vector3d::Zero());
+            const double r = center ? search_radius : std::numeric_limits<double>::infinity();
+            py::gil_scoped_release release;
+            return find_head(g, labels, select, params, c, r);
+          },
+          py::arg("labels"), py::arg("select"), py::arg("params") = HeadSearchParams(), py::arg("center") = py::none(),
+          py::arg("search_radius") = std::numeric_limits<double>::infinity(),
+          "Head search with one crust per candidate radius, normalised, minus the occupied outer "
+          "shell (see labeling.hpp).")
+      .def(
+          "find_head_candidates",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, const HeadSearchParams& params, int k,
+             double min_separation, const std::optional<Eigen::Vector3d>& center, double search_radius) {
+            const Eigen::Vector3d c = center.value_or(Eigen::Vector3d::Zero());
+            const double r = center ? search_radius : std::numeric_limits<double>::infinity();
+            py::gil_scoped_release release;
+            return find_head_candidates(g, labels, select, params, c, r, k, min_separation);
+          },
+          py::arg("labels"), py::arg("select"), py::arg("params") = HeadSearchParams(), py::arg("k") = 4,
+          py::arg("min_separation") = 150.0, py::arg("center") = py::none(),
+          py::arg("search_radius") = std::numeric_limits<double>::infinity(),
+          "The k best head candidates, best first, at least min_separation mm apart.")
+      .def(
+          "touching",
+          [](const OccupancyGrid& g, const LabelRef& labels, int a, int b) {
+            std::vector<int> ids;
+            {
+              py::gil_scoped_release release;
+              ids = touching(g, labels, a, b);
+            }
+            return to_array(ids);
+          },
+          py::arg("labels"), py::arg("a"), py::arg("b") = -2,
+          "Ids of voxels labelled a with a 26-neighbour labelled b (b=-2: any other label).")
+      .def(
+          "fit_template",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& start, int max_iter,
+             double tol) { return fit_template(g, labels, select, start, max_iter, tol); },
+          py::arg("labels"), py::arg("select"), py::arg("template"), py::arg("max_iter") = 30, py::arg("tol") = 1e-3,
+          py::call_guard<py::gil_scoped_release>(),
+          "Fig. 7: keep the base at the anchor, turn the axis to the centroid of the selected voxels "
+          "inside the template until it stops moving (tol rad).")
+      .def(
+          "grow_template",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& start,
+             const GrowParams& params) { return grow_template(g, labels, select, start, params); },
+          py::arg("labels"), py::arg("select"), py::arg("template"), py::arg("params") = GrowParams(),
+          py::call_guard<py::gil_scoped_release>(),
+          "Fig. 10: grow the template in length and radii, re-oriented at every step, until a step "
+          "would add mostly empty cells.")
+      .def(
+          "cross_section_axis",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& c) {
+            return cross_section_axis(g, labels, select, c);
+          },
+          py::arg("labels"), py::arg("select"), py::arg("template"),
+          "Principal spread direction of the selected voxels inside the template, perpendicular to its axis.")
+      .def(
+          "inside",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& c) {
+            if (labels.size() != g.size()) throw py::value_error("labels: expected one entry per voxel");
+            py::array_t<bool> a(g.size());
+            auto w = a.mutable_unchecked<1>();
+            for (int i = 0; i < g.size(); ++i)
+              w(i) = labels[i] == select && c.contains(g.centers().row(i).transpose());
+            return a;
+          },
+          py::arg("labels"), py::arg("select"), py::arg("template"),
+          "(M,) bool: selected voxels whose centres lie inside the template.")
+      .def(
+          "assign_mahalanobis",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, const Eigen::Ref<const RowMatrixX3d>& centers,
+             const Eigen::Ref<const RowMatrixXd>& rotations, const Eigen::Ref<const RowMatrixX3d>& sigmas,
+             double max_d2) {
+            LabelVector out(g.size());
+            {
+              py::gil_scoped_release release;
+              assign_mahalanobis(g, labels, select, centers, rotations, sigmas, max_d2, out);
+            }
+            return out;
+          },
+          py::arg("labels"), py::arg("select"), py::arg("centers"), py::arg("rotations"), py::arg("sigmas"),
+          py::arg("max_d2") = std::numeric_limits<double>::infinity(),
+          "Nearest part by Mahalanobis distance for each selected voxel (Sec. 6.2): centers (K,3) mm, "
+          "rotations (K,9) row-major part->world, sigmas (K,3) mm along the part axes; -1 beyond max_d2.");
+}
 
 }  // namespace voxmocap::bindings

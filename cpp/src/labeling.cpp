@@ -1,0 +1,646 @@
+// Voxel geometry for labeling and model acquisition (Sec. 6.2, 7.1). See labeling.hpp.
+#include "voxmocap/labeling.hpp"
+
+#include <omp.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+namespace voxmocap {
+
+namespace {
+
+// The 26 neighbour offsets; the first 6 are the face neighbours.
+const std::array<Eigen::Vector3i, 26>& neighbour_offsets() {
+  static const std::array<Eigen::Vector3i, 26> offsets = [] {
+    std::array<Eigen::Vector3i, 26> o;
+    int n = 0;
+    for (int a = 0; a < 3; ++a)
+      for (int s : {-1, 1}) {
+        Eigen::Vector3i d = Eigen::Vector3i::Zero();
+        d[a] = s;
+        o[n++] = d;
+      }
+    for (int i = -1; i <= 1; ++i)
+      for (int j = -1; j <= 1; ++j)
+        for (int k = -1; k <= 1; ++k) {
+          int nz = (i != 0) + (j != 0) + (k != 0);
+          if (nz >= 2) o[n++] = Eigen::Vector3i(i, j, k);
+        }
+    return o;
+  }();
+  return offsets;
+}
+
+void check_labels(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels) {
+  if (labels.size() != grid.size()) {
+    std::ostringstream msg;
+    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+Eigen::Vector3d orthonormal_to(const Eigen::Vector3d& axis, const Eigen::Vector3d& hint) {
+  Eigen::Vector3d w = hint - hint.dot(axis) * axis;
+  if (w.norm() < 1e-9) {
+    // The hint is parallel to the axis: any perpendicular direction will do.
+    w = axis.unitOrthogonal();
+  }
+  return w.normalized();
+}
+
+}  // namespace
+
+bool Cylinder::contains(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3d d = p - anchor;
+  const double s = d.dot(axis);
+  if (s < 0.0 || s > length) return false;
+  const double u = d.dot(width_axis) / r_width;
+  const double v = d.dot(axis.cross(width_axis)) / r_depth;
+  return u * u + v * v <= 1.0;
+}
+
+void OccupancyGrid::assign(const Eigen::Ref<const RowMatrixX3i>& indices, const Eigen::Vector3d& origin,
+                       double voxel_size) {
+  if (!(voxel_size > 0.0) || !std::isfinite(voxel_size)) {
+    throw std::invalid_argument("voxel_size: expected a positive length in mm");
+  }
+  if (!origin.allFinite()) throw std::invalid_argument("origin: expected finite coordinates");
+  voxel_size_ = voxel_size;
+  origin_ = origin;
+  const Eigen::Index m = indices.rows();
+  indices_ = indices;
+  if (m == 0) {
+    lo_.setZero();
+    dims_.setZero();
+    cell_.clear();
+    centers_.resize(0, 3);
+    surface_.clear();
+    return;
+  }
+  const Eigen::Vector3i mn = indices.colwise().minCoeff().transpose();
+  const Eigen::Vector3i mx = indices.colwise().maxCoeff().transpose();
+  lo_ = mn.array() - 1;
+  const Eigen::Vector3i dims = (mx - mn).array() + 3;
+  const long long cells = static_cast<long long>(dims.x()) * dims.y() * dims.z();
+  if (cells > max_cells) {
+    std::ostringstream msg;
+    msg << "indices: the voxels span " << dims.x() << "x" << dims.y() << "x" << dims.z()
+        << " cells, more than the " << max_cells << " a labeling grid may hold";
+    throw std::invalid_argument(msg.str());
+  }
+  dims_ = dims;
+  cell_.assign(static_cast<size_t>(cells), -1);
+  for (Eigen::Index v = 0; v < m; ++v) {
+    const Eigen::Vector3i c = indices.row(v).transpose() - lo_;
+    int& slot = cell_[static_cast<size_t>((static_cast<long long>(c.x()) * dims_.y() + c.y()) * dims_.z() + c.z())];
+    if (slot >= 0) {
+      std::ostringstream msg;
+      msg << "indices: voxel " << v << " repeats voxel " << slot << " at (" << indices(v, 0) << ", "
+          << indices(v, 1) << ", " << indices(v, 2) << ")";
+      throw std::invalid_argument(msg.str());
+    }
+    slot = static_cast<int>(v);
+  }
+  centers_.resize(m, 3);
+  surface_.assign(static_cast<size_t>(m), 0);
+  const auto& nb = neighbour_offsets();
+  for (Eigen::Index v = 0; v < m; ++v) {
+    const Eigen::Vector3i c = indices.row(v).transpose();
+    centers_.row(v) = (origin_ + voxel_size_ * c.cast<double>()).transpose();
+    for (int n = 0; n < 6; ++n) {
+      const Eigen::Vector3i q = c + nb[static_cast<size_t>(n)];
+      if (at(q.x(), q.y(), q.z()) < 0) {
+        surface_[static_cast<size_t>(v)] = 1;
+        break;
+      }
+    }
+  }
+}
+
+int OccupancyGrid::at_point(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3d g = (p - origin_) / voxel_size_;
+  return at(static_cast<int>(std::lround(g.x())), static_cast<int>(std::lround(g.y())),
+            static_cast<int>(std::lround(g.z())));
+}
+
+LabelVector connected_components(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+                                 int connectivity, std::vector<int>* sizes) {
+  check_labels(grid, labels);
+  if (connectivity != 6 && connectivity != 26) {
+    throw std::invalid_argument("connectivity: expected 6 or 26, got " + std::to_string(connectivity));
+  }
+  const int m = grid.size();
+  const int n_nb = connectivity == 6 ? 6 : 26;
+  const auto& nb = neighbour_offsets();
+  LabelVector comp = LabelVector::Constant(m, -1);
+  std::vector<int> stack;
+  std::vector<int> raw_sizes;
+  stack.reserve(static_cast<size_t>(m));
+  for (int seed = 0; seed < m; ++seed) {
+    if (labels[seed] != select || comp[seed] >= 0) continue;
+    const int id = static_cast<int>(raw_sizes.size());
+    int count = 0;
+    comp[seed] = id;
+    stack.push_back(seed);
+    while (!stack.empty()) {
+      const int v = stack.back();
+      stack.pop_back();
+      ++count;
+      const Eigen::Vector3i c = grid.indices().row(v).transpose();
+      for (int n = 0; n < n_nb; ++n) {
+        const Eigen::Vector3i q = c + nb[static_cast<size_t>(n)];
+        const int w = grid.at(q.x(), q.y(), q.z());
+        if (w >= 0 && comp[w] < 0 && labels[w] == select) {
+          comp[w] = id;
+          stack.push_back(w);
+        }
+      }
+    }
+    raw_sizes.push_back(count);
+  }
+  // Renumber by decreasing size (stable: ties keep discovery order).
+  std::vector<int> order(raw_sizes.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return raw_sizes[static_cast<size_t>(a)] > raw_sizes[static_cast<size_t>(b)]; });
+  std::vector<int> rank(raw_sizes.size());
+  for (size_t r = 0; r < order.size(); ++r) rank[static_cast<size_t>(order[r])] = static_cast<int>(r);
+  for (int v = 0; v < m; ++v)
+    if (comp[v] >= 0) comp[v] = rank[static_cast<size_t>(comp[v])];
+  if (sizes) {
+    sizes->resize(raw_sizes.size());
+    for (size_t r = 0; r < order.size(); ++r) (*sizes)[r] = raw_sizes[static_cast<size_t>(order[r])];
+  }
+  return comp;
+}
+
+CrustResult find_crust_center(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+                              double inner_radius, double outer_radius, const Eigen::Vector3d& center,
+                              double search_radius) {
+  check_labels(grid, labels);
+  if (!(inner_radius >= 0.0) || !(outer_radius > inner_radius) || !std::isfinite(outer_radius)) {
+    std::ostringstream msg;
+    msg << "crust radii: expected 0 <= inner < outer, got inner " << inner_radius << ", outer " << outer_radius;
+    throw std::invalid_argument(msg.str());
+  }
+  const bool local = std::isfinite(search_radius);
+  if (local && !center.allFinite()) throw std::invalid_argument("center: expected finite coordinates");
+  CrustResult result;
+  const int m = grid.size();
+  if (m == 0) return result;
+
+  // Integer offsets of the crust, in voxel units (centre-to-centre distances).
+  const double vs = grid.voxel_size();
+  const double rin = inner_radius / vs, rout = outer_radius / vs;
+  const int reach = static_cast<int>(std::ceil(rout));
+  std::vector<Eigen::Vector3i> crust;
+  for (int i = -reach; i <= reach; ++i)
+    for (int j = -reach; j <= reach; ++j)
+      for (int k = -reach; k <= reach; ++k) {
+        const double r = std::sqrt(double(i * i + j * j + k * k));
+        if (r >= rin && r <= rout) crust.emplace_back(i, j, k);
+      }
+  // Candidate centres first, so the parallel loop is uniform.
+  std::vector<int> cand;
+  cand.reserve(static_cast<size_t>(m));
+  const double r2 = local ? search_radius * search_radius : 0.0;
+  for (int v = 0; v < m; ++v) {
+    if (labels[v] != select) continue;
+    if (local && (grid.centers().row(v).transpose() - center).squaredNorm() > r2) continue;
+    cand.push_back(v);
+  }
+  result.candidates = static_cast<int>(cand.size());
+  if (cand.empty()) return result;
+
+  const auto& surface = grid.surface();
+  const int nc = static_cast<int>(cand.size());
+  const int nthreads = std::max(1, omp_get_max_threads());
+  std::vector<std::pair<int, int>> best(static_cast<size_t>(nthreads), {-1, -1});  // (score, candidate)
+#pragma omp parallel num_threads(nthreads)
+  {
+    std::pair<int, int> mine{-1, -1};
+#pragma omp for schedule(static)
+    for (int c = 0; c < nc; ++c) {
+      const Eigen::Vector3i g = grid.indices().row(cand[static_cast<size_t>(c)]).transpose();
+      int score = 0;
+      for (const auto& d : crust) {
+        const int w = grid.at(g.x() + d.x(), g.y() + d.y(), g.z() + d.z());
+        score += (w >= 0 && surface[static_cast<size_t>(w)]);
+      }
+      if (score > mine.first) mine = {score, c};
+    }
+    best[static_cast<size_t>(omp_get_thread_num())] = mine;
+  }
+  std::pair<int, int> top{-1, -1};
+  for (const auto& b : best)
+    if (b.first > top.first || (b.first == top.first && b.second >= 0 && b.second < top.second)) top = b;
+  if (top.second < 0) return result;
+  result.found = true;
+  result.voxel = cand[static_cast<size_t>(top.second)];
+  result.score = top.first;
+  result.center = grid.centers().row(result.voxel).transpose();
+  return result;
+}
+
+namespace {
+
+std::vector<Eigen::Vector3i> shell_offsets(double rin_vox, double rout_vox) {
+  std::vector<Eigen::Vector3i> out;
+  const int reach = static_cast<int>(std::ceil(rout_vox));
+  for (int i = -reach; i <= reach; ++i)
+    for (int j = -reach; j <= reach; ++j)
+      for (int k = -reach; k <= reach; ++k) {
+        const double r = std::sqrt(double(i * i + j * j + k * k));
+        if (r >= rin_vox && r <= rout_vox) out.emplace_back(i, j, k);
+      }
+  return out;
+}
+
+// Surface voxels (6-neighbour outside) of a digital ball of radius r_vox that fall inside the
+// crust [rin_vox, rout_vox]: what a perfect head of that size would score.
+int ball_surface_in_crust(double r_vox, double rin_vox, double rout_vox) {
+  const int reach = static_cast<int>(std::ceil(r_vox)) + 1;
+  auto in_ball = [&](int i, int j, int k) { return double(i * i + j * j + k * k) <= r_vox * r_vox; };
+  int n = 0;
+  for (int i = -reach; i <= reach; ++i)
+    for (int j = -reach; j <= reach; ++j)
+      for (int k = -reach; k <= reach; ++k) {
+        if (!in_ball(i, j, k)) continue;
+        const bool surf = !in_ball(i + 1, j, k) || !in_ball(i - 1, j, k) || !in_ball(i, j + 1, k) ||
+                          !in_ball(i, j - 1, k) || !in_ball(i, j, k + 1) || !in_ball(i, j, k - 1);
+        const double r = std::sqrt(double(i * i + j * j + k * k));
+        n += surf && r >= rin_vox && r <= rout_vox;
+      }
+  return std::max(n, 1);
+}
+
+}  // namespace
+
+std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                                                   int select, const HeadSearchParams& params,
+                                                   const Eigen::Vector3d& center, double search_radius,
+                                                   int max_results, double min_separation) {
+  check_labels(grid, labels);
+  if (params.radii.empty()) throw std::invalid_argument("head search: expected at least one radius");
+  for (double r : params.radii)
+    if (!(r > 0.0) || !std::isfinite(r)) throw std::invalid_argument("head search: radii must be positive");
+  if (!(params.band > 0.0) || !(params.shell_width >= 0.0)) {
+    throw std::invalid_argument("head search: expected band > 0 and shell_width >= 0");
+  }
+  const bool local = std::isfinite(search_radius);
+  if (local && !center.allFinite()) throw std::invalid_argument("center: expected finite coordinates");
+  const int m = grid.size();
+  if (m == 0) return {};
+  const double vs = grid.voxel_size();
+  const int nr = static_cast<int>(params.radii.size());
+  std::vector<std::vector<Eigen::Vector3i>> crusts(static_cast<size_t>(nr)), shells(static_cast<size_t>(nr));
+  std::vector<double> expected(static_cast<size_t>(nr));
+  for (int q = 0; q < nr; ++q) {
+    const double r = params.radii[static_cast<size_t>(q)] / vs, b = params.band / vs;
+    crusts[static_cast<size_t>(q)] = shell_offsets(std::max(r - b, 0.0), r + b);
+    if (params.shell_width > 0.0) shells[static_cast<size_t>(q)] = shell_offsets(r + b + 1e-6, r + b + params.shell_width / vs);
+    expected[static_cast<size_t>(q)] = ball_surface_in_crust(r, std::max(r - b, 0.0), r + b);
+  }
+  std::vector<int> cand;
+  cand.reserve(static_cast<size_t>(m));
+  const double r2 = local ? search_radius * search_radius : 0.0;
+  const int depth = static_cast<int>(std::floor(params.min_depth / vs + 1e-9));
+  const auto& nb = neighbour_offsets();
+  for (int v = 0; v < m; ++v) {
+    if (labels[v] != select) continue;
+    if (local && (grid.centers().row(v).transpose() - center).squaredNorm() > r2) continue;
+    const Eigen::Vector3i g = grid.indices().row(v).transpose();
+    bool deep = true;
+    for (int n = 0; n < 6 && deep; ++n)
+      for (int s = 1; s <= depth && deep; ++s) {
+        const Eigen::Vector3i q = g + s * nb[static_cast<size_t>(n)];
+        deep = grid.at(q.x(), q.y(), q.z()) >= 0;
+      }
+    if (deep) cand.push_back(v);
+  }
+  if (cand.empty()) return {};
+  const int nc = static_cast<int>(cand.size());
+  const auto& surface = grid.surface();
+  // Stage 1: crust fractions for every candidate and radius.
+  std::vector<double> frac(static_cast<size_t>(nc) * static_cast<size_t>(nr));
+#pragma omp parallel for schedule(static)
+  for (int c = 0; c < nc; ++c) {
+    const Eigen::Vector3i g = grid.indices().row(cand[static_cast<size_t>(c)]).transpose();
+    for (int q = 0; q < nr; ++q) {
+      int score = 0;
+      for (const auto& d : crusts[static_cast<size_t>(q)]) {
+        const int w = grid.at(g.x() + d.x(), g.y() + d.y(), g.z() + d.z());
+        score += (w >= 0 && surface[static_cast<size_t>(w)]);
+      }
+      frac[static_cast<size_t>(c) * nr + q] = std::min(score / expected[static_cast<size_t>(q)], 1.0);
+    }
+  }
+  const double best1 = *std::max_element(frac.begin(), frac.end());
+  // Stage 2: the outer-shell and isotropy terms for the promising candidates only; each
+  // candidate keeps its best radius.
+  std::vector<HeadSearchResult> per(static_cast<size_t>(nc));
+#pragma omp parallel for schedule(dynamic, 16)
+  for (int c = 0; c < nc; ++c) {
+    HeadSearchResult& mine = per[static_cast<size_t>(c)];
+    mine.score = -std::numeric_limits<double>::infinity();
+    const Eigen::Vector3i g = grid.indices().row(cand[static_cast<size_t>(c)]).transpose();
+    for (int q = 0; q < nr; ++q) {
+      const double f = frac[static_cast<size_t>(c) * nr + q];
+      if (f < params.prefilter * best1) continue;
+      double shell = 0.0;
+      const auto& sh = shells[static_cast<size_t>(q)];
+      if (!sh.empty()) {
+        int occ = 0;
+        for (const auto& d : sh) occ += grid.at(g.x() + d.x(), g.y() + d.y(), g.z() + d.z()) >= 0;
+        shell = static_cast<double>(occ) / static_cast<double>(sh.size());
+      }
+      double iso = 1.0;
+      if (params.isotropy) {
+        Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+        int hits = 0;
+        for (const auto& d : crusts[static_cast<size_t>(q)]) {
+          const int w = grid.at(g.x() + d.x(), g.y() + d.y(), g.z() + d.z());
+          if (w < 0 || !surface[static_cast<size_t>(w)]) continue;
+          const Eigen::Vector3d u = d.cast<double>().normalized();
+          S.noalias() += u * u.transpose();
+          ++hits;
+        }
+        iso = 0.0;
+        if (hits > 0) {
+          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+          es.computeDirect(S / hits, Eigen::EigenvaluesOnly);
+          iso = std::clamp(3.0 * es.eigenvalues()(0), 0.0, 1.0);
+        }
+      }
+      const double score = f * iso - params.shell_weight * shell;
+      if (score > mine.score) {
+        mine.found = true;
+        mine.score = score;
+        mine.radius = params.radii[static_cast<size_t>(q)];
+        mine.crust_fraction = f;
+        mine.shell_fraction = shell;
+        mine.isotropy = iso;
+      }
+    }
+  }
+  // Best first, then non-maximum suppression: candidates closer than min_separation to a
+  // better one are dropped.
+  std::vector<int> order;
+  for (int c = 0; c < nc; ++c)
+    if (per[static_cast<size_t>(c)].found) order.push_back(c);
+  std::stable_sort(order.begin(), order.end(), [&](int x, int y) {
+    return per[static_cast<size_t>(x)].score > per[static_cast<size_t>(y)].score;
+  });
+  std::vector<HeadSearchResult> out;
+  const double sep2 = min_separation * min_separation;
+  for (int c : order) {
+    if (static_cast<int>(out.size()) >= max_results) break;
+    const Eigen::Vector3d p = grid.centers().row(cand[static_cast<size_t>(c)]).transpose();
+    bool far = true;
+    for (const auto& o : out) far = far && (o.center - p).squaredNorm() >= sep2;
+    if (!far) continue;
+    HeadSearchResult r = per[static_cast<size_t>(c)];
+    r.voxel = cand[static_cast<size_t>(c)];
+    r.center = p;
+    r.candidates = nc;
+    out.push_back(r);
+  }
+  return out;
+}
+
+HeadSearchResult find_head(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+                           const HeadSearchParams& params, const Eigen::Vector3d& center, double search_radius) {
+  auto all = find_head_candidates(grid, labels, select, params, center, search_radius, 1, 0.0);
+  if (all.empty()) {
+    HeadSearchResult none;
+    return none;
+  }
+  return all.front();
+}
+
+std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int a, int b) {
+  check_labels(grid, labels);
+  const auto& nb = neighbour_offsets();
+  std::vector<int> out;
+  for (int v = 0; v < grid.size(); ++v) {
+    if (labels[v] != a) continue;
+    const Eigen::Vector3i c = grid.indices().row(v).transpose();
+    for (const auto& d : nb) {
+      const int w = grid.at(c.x() + d.x(), c.y() + d.y(), c.z() + d.z());
+      if (w >= 0 && (b == -2 ? labels[w] != a : labels[w] == b)) {
+        out.push_back(v);
+        break;
+      }
+    }
+  }
+  return out;
+}
+
+namespace {
+
+// Centroid of the candidate voxels inside cyl; returns the member count.
+int template_centroid(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+                      const Cylinder& cyl, Eigen::Vector3d* centroid) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (int v = 0; v < grid.size(); ++v) {
+    if (labels[v] != select) continue;
+    const Eigen::Vector3d p = grid.centers().row(v).transpose();
+    if (cyl.contains(p)) {
+      sum += p;
+      ++n;
+    }
+  }
+  if (n > 0) *centroid = sum / n;
+  return n;
+}
+
+void check_cylinder(const Cylinder& c) {
+  if (!c.anchor.allFinite() || !c.axis.allFinite() || !c.width_axis.allFinite() || c.axis.norm() < 1e-9) {
+    throw std::invalid_argument("template: anchor and axis must be finite, axis non-zero");
+  }
+  if (!(c.length > 0.0) || !(c.r_width > 0.0) || !(c.r_depth > 0.0)) {
+    throw std::invalid_argument("template: length and radii must be > 0");
+  }
+}
+
+}  // namespace
+
+FitResult fit_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+                       const Cylinder& start, int max_iter, double tol) {
+  check_labels(grid, labels);
+  check_cylinder(start);
+  FitResult r;
+  r.cylinder = start;
+  Cylinder& c = r.cylinder;
+  c.axis.normalize();
+  c.width_axis = orthonormal_to(c.axis, c.width_axis);
+  for (int it = 0; it < max_iter; ++it) {
+    Eigen::Vector3d centroid;
+    const int n = template_centroid(grid, labels, select, c, &centroid);
+    r.members = n;
+    r.iterations = it + 1;
+    if (n == 0) return r;
+    const Eigen::Vector3d d = centroid - c.anchor;
+    if (d.norm() < 1e-6) {
+      r.converged = true;
+      return r;
+    }
+    const Eigen::Vector3d axis = d.normalized();
+    const double moved = std::acos(std::clamp(axis.dot(c.axis), -1.0, 1.0));
+    c.axis = axis;
+    c.width_axis = orthonormal_to(axis, c.width_axis);
+    if (moved < tol) {
+      r.converged = true;
+      r.members = template_centroid(grid, labels, select, c, &centroid);
+      return r;
+    }
+  }
+  return r;
+}
+
+Eigen::Vector3d cross_section_axis(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+                                   const Cylinder& cyl) {
+  check_labels(grid, labels);
+  const Eigen::Vector3d u = orthonormal_to(cyl.axis, cyl.width_axis);
+  const Eigen::Vector3d w = cyl.axis.cross(u);
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d sxx = Eigen::Matrix2d::Zero();
+  int n = 0;
+  for (int v = 0; v < grid.size(); ++v) {
+    if (labels[v] != select) continue;
+    const Eigen::Vector3d p = grid.centers().row(v).transpose();
+    if (!cyl.contains(p)) continue;
+    const Eigen::Vector3d d = p - cyl.anchor;
+    const Eigen::Vector2d q(d.dot(u), d.dot(w));
+    mean += q;
+    sxx += q * q.transpose();
+    ++n;
+  }
+  if (n < 3) return u;
+  mean /= n;
+  const Eigen::Matrix2d cov = sxx / n - mean * mean.transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
+  Eigen::Vector2d e = es.eigenvectors().col(1);  // largest eigenvalue last
+  if (e.x() < 0) e = -e;                          // keep the side of the previous width axis
+  return (e.x() * u + e.y() * w).normalized();
+}
+
+GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+                         const Cylinder& start, const GrowParams& params) {
+  check_labels(grid, labels);
+  check_cylinder(start);
+  if (!(params.step > 0.0) || !(params.max_empty_fraction >= 0.0 && params.max_empty_fraction <= 1.0)) {
+    throw std::invalid_argument("grow params: expected step > 0 and 0 <= max_empty_fraction <= 1");
+  }
+  GrowResult r;
+  Cylinder c = start;
+  c.axis.normalize();
+  c.width_axis = orthonormal_to(c.axis, c.width_axis);
+  bool active[3] = {params.grow_length, params.grow_width, params.grow_depth};
+  const double vs = grid.voxel_size();
+
+  // Fraction of the grid cells inside `bigger` but not inside `smaller` that hold no
+  // candidate voxel (the "empty voxels" of Sec. 7.1). Cells are sampled at their centres.
+  auto empty_fraction = [&](const Cylinder& smaller, const Cylinder& bigger) {
+    const Eigen::Vector3d e = bigger.anchor + bigger.length * bigger.axis;
+    const double rr = std::max(bigger.r_width, bigger.r_depth);
+    const Eigen::Vector3d lo = bigger.anchor.cwiseMin(e).array() - rr;
+    const Eigen::Vector3d hi = bigger.anchor.cwiseMax(e).array() + rr;
+    const Eigen::Vector3i glo = ((lo - grid.origin()) / vs).array().floor().cast<int>();
+    const Eigen::Vector3i ghi = ((hi - grid.origin()) / vs).array().ceil().cast<int>();
+    long added = 0, empty = 0;
+    for (int i = glo.x(); i <= ghi.x(); ++i)
+      for (int j = glo.y(); j <= ghi.y(); ++j)
+        for (int k = glo.z(); k <= ghi.z(); ++k) {
+          const Eigen::Vector3d p = grid.origin() + vs * Eigen::Vector3d(i, j, k);
+          if (!bigger.contains(p) || smaller.contains(p)) continue;
+          ++added;
+          const int w = grid.at(i, j, k);
+          empty += (w < 0 || labels[w] != select);
+        }
+    return added == 0 ? 0.0 : static_cast<double>(empty) / static_cast<double>(added);
+  };
+
+  const int max_steps = 4 * static_cast<int>(std::ceil((params.max_length + 2 * params.max_radius) / params.step));
+  while ((active[0] || active[1] || active[2]) && r.steps < max_steps) {
+    for (int dim = 0; dim < 3; ++dim) {
+      if (!active[dim]) continue;
+      Cylinder g = c;
+      double& value = dim == 0 ? g.length : dim == 1 ? g.r_width : g.r_depth;
+      const double limit = dim == 0 ? params.max_length : params.max_radius;
+      if (value + params.step > limit) {
+        active[dim] = false;
+        r.hit_limit = true;
+        continue;
+      }
+      value += params.step;
+      if (empty_fraction(c, g) > params.max_empty_fraction) {
+        active[dim] = false;
+      } else {
+        c = g;
+      }
+    }
+    // Re-orient at every growing step (Fig. 10c) so the growth follows the body part.
+    if (params.reorient_iterations > 0) {
+      c = fit_template(grid, labels, select, c, params.reorient_iterations, 1e-3).cylinder;
+    }
+    if (params.estimate_cross_axes && c.r_width != c.r_depth) {
+      c.width_axis = cross_section_axis(grid, labels, select, c);
+    }
+    ++r.steps;
+  }
+  r.cylinder = c;
+  Eigen::Vector3d centroid;
+  r.members = template_centroid(grid, labels, select, c, &centroid);
+  return r;
+}
+
+void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+                        const Eigen::Ref<const RowMatrixX3d>& centers, const Eigen::Ref<const RowMatrixXd>& rotations,
+                        const Eigen::Ref<const RowMatrixX3d>& sigmas, double max_d2, Eigen::Ref<LabelVector> out) {
+  check_labels(grid, labels);
+  const Eigen::Index k = centers.rows();
+  if (rotations.rows() != k || rotations.cols() != 9 || sigmas.rows() != k) {
+    std::ostringstream msg;
+    msg << "parts: expected centers (K,3), rotations (K,9), sigmas (K,3) with the same K; got K = " << k
+        << ", rotations (" << rotations.rows() << "," << rotations.cols() << "), sigmas (" << sigmas.rows() << ",3)";
+    throw std::invalid_argument(msg.str());
+  }
+  if (out.size() != grid.size()) throw std::invalid_argument("out: expected one entry per voxel");
+  if ((sigmas.array() <= 0.0).any()) throw std::invalid_argument("sigmas: expected positive values");
+  const int m = grid.size();
+#pragma omp parallel for schedule(static)
+  for (int v = 0; v < m; ++v) {
+    if (labels[v] != select) {
+      out[v] = -1;
+      continue;
+    }
+    const Eigen::Vector3d p = grid.centers().row(v).transpose();
+    double best = std::numeric_limits<double>::infinity();
+    int arg = -1;
+    for (Eigen::Index q = 0; q < k; ++q) {
+      const Eigen::Vector3d d = p - centers.row(q).transpose();
+      double d2 = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        // Column a of the part→world rotation is the part's local axis a in world.
+        const double l = rotations(q, a) * d.x() + rotations(q, 3 + a) * d.y() + rotations(q, 6 + a) * d.z();
+        const double s = l / sigmas(q, a);
+        d2 += s * s;
+      }
+      if (d2 < best) {
+        best = d2;
+        arg = static_cast<int>(q);
+      }
+    }
+    out[v] = best <= max_d2 ? arg : -1;
+  }
+}
+
+}  // namespace voxmocap

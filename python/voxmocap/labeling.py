@@ -1,0 +1,470 @@
+"""Voxel labeling for tracking (Sec. 6.2, Fig. 8).
+
+For every new frame the predicted model pose labels the voxels by body part, and the 23
+measurement points of Table 2 are computed from the labeled voxels:
+
+1. head: spherical-crust search near the predicted head (Fig. 6), head voxels inside the
+   larger sphere, head centre recomputed from them, neck = mean of head voxels that touch a
+   non-head voxel;
+2. torso: the person's torso template with its base at the neck, its axis through the
+   centroid of the non-head voxels, re-centred until it stops moving (Fig. 7);
+3. limbs: the predicted limbs are moved with the new torso so that the predicted shoulder and
+   hip angles are kept (the step that survives large displacements); the remaining voxels go
+   to the limbs by Mahalanobis distance from these moved parts; upper arms and thighs are
+   fitted inside their limb anchored at the shoulders and hips (Fig. 7 again), the rest of
+   each limb is the lower arm or calf;
+4. measurements: part centroids, neck, shoulders, hips, elbows, knees, fingertips, feet, each
+   with a validity flag.
+
+The geometry runs in C++ (``voxmocap._core.OccupancyGrid``); this module orders the steps.
+Units: mm, world frame z up. Part indices follow Fig. 17 (0 torso, 1 head, 2/3 upper arm L/R,
+4/5 thigh L/R, 6/7 lower arm L/R, 8/9 calf L/R); -1 is unlabeled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ._core import OccupancyGrid, Template
+
+__all__ = [
+    "LIMBS",
+    "Labels",
+    "LabelingParams",
+    "label_voxels",
+    "make_grid",
+    "measure_points",
+    "state_with_torso_pose",
+]
+
+TORSO, HEAD = 0, 1
+UNLABELED = -1
+# (name, upper part, lower part, joint point, middle point, end point) in Table 2 indices.
+LIMBS = (
+    ("arm_l", 2, 6, 11, 15, 17),
+    ("arm_r", 3, 7, 12, 16, 18),
+    ("leg_l", 4, 8, 13, 19, 21),
+    ("leg_r", 5, 9, 14, 20, 22),
+)
+NECK = 10
+N_POINTS = 23
+_PART_NAMES = (
+    "torso",
+    "head",
+    "upper_arm_l",
+    "upper_arm_r",
+    "thigh_l",
+    "thigh_r",
+    "lower_arm_l",
+    "lower_arm_r",
+    "calf_l",
+    "calf_r",
+)
+# Temporary labels for the four limbs before upper/lower are told apart.
+_LIMB_LABEL0 = 100
+
+
+@dataclass(frozen=True)
+class LabelingParams:
+    """Tunable parameters of the Sec. 6.2 labeling (mm unless noted).
+
+    head_search_radius : how far from the predicted head centre the crust centre may be.
+    crust_margin : added to the outer and taken from the inner crust radius, so that voxel
+        centres of a head of the model's size fall inside the crust (quantisation).
+    torso_max_iter, fit_tol : Fig. 7 iterations and the axis change (rad) that counts as
+        "stopped moving".
+    twist_from_voxels : re-estimate the torso's rotation about its axis from the spread of its
+        voxels (width vs depth) when that spread is clearly elongated (eigenvalue ratio above
+        twist_min_ratio) and within twist_max_change (rad) of the prediction; the prediction
+        is kept otherwise.
+    limb_sigma_scale : Mahalanobis sigma of a predicted limb part = scale * (radius, radius,
+        length / 2), across / along the part. limb_max_d2 : voxels farther than this squared
+        distance from every limb part stay unlabeled.
+    min_part_voxels : fewer voxels than this make a part (and its points) invalid.
+    """
+
+    head_search_radius: float = 350.0
+    crust_margin: float = 12.5
+    torso_max_iter: int = 30
+    limb_max_iter: int = 20
+    fit_tol: float = 1e-3
+    template_margin: float = 12.5
+    twist_from_voxels: bool = True
+    twist_min_ratio: float = 1.6
+    twist_max_change: float = np.deg2rad(60.0)
+    limb_sigma_scale: tuple[float, float] = (1.5, 1.0)
+    limb_max_d2: float = 36.0
+    min_part_voxels: int = 3
+
+
+@dataclass
+class Labels:
+    """Result of labeling one frame.
+
+    labels : (M,) int32 part index per voxel (Fig. 17 numbering), -1 unlabeled.
+    points : (23, 3) float64, mm, world: the Table 2 measurement points (NaN where invalid).
+    valid : (23,) bool.
+    counts : (10,) int, voxels per part.
+    lengths : dict part name -> measured length (mm, NaN when not measured) of the limb parts,
+        upper part from the joint to the elbow/knee, lower part from there to the end.
+    bend : dict limb name -> angle (rad) between the upper and lower part, NaN if unknown.
+    status : "ok", or why labeling could not run ("no_voxels", "no_head", "no_torso").
+    torso_rotation, torso_center : the torso pose found from the voxels (R_world_torso, t).
+    state : the predicted state with that torso pose (limbs kept at the predicted angles).
+    head_score : surface voxels inside the best crust.
+    """
+
+    labels: np.ndarray
+    points: np.ndarray
+    valid: np.ndarray
+    counts: np.ndarray
+    lengths: dict[str, float] = field(default_factory=dict)
+    bend: dict[str, float] = field(default_factory=dict)
+    status: str = "ok"
+    torso_rotation: np.ndarray | None = None
+    torso_center: np.ndarray | None = None
+    state: np.ndarray | None = None
+    head_score: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def make_grid(voxels) -> OccupancyGrid:
+    """An ``OccupancyGrid`` from a VoxelSet-like object or an (indices, origin, voxel_size) tuple."""
+    if isinstance(voxels, OccupancyGrid):
+        return voxels
+    if isinstance(voxels, tuple) and len(voxels) == 3:
+        indices, origin, voxel_size = voxels
+    else:
+        try:
+            indices, origin, voxel_size = voxels.indices, voxels.origin, voxels.voxel_size
+        except AttributeError as exc:
+            raise TypeError(
+                "voxels: expected a VoxelSet (indices, origin, voxel_size), an OccupancyGrid "
+                f"or an (indices, origin, voxel_size) tuple, got {type(voxels).__name__}"
+            ) from exc
+    indices = np.asarray(indices)
+    if indices.ndim != 2 or indices.shape[1] != 3:
+        raise ValueError(f"voxels.indices: expected shape (M, 3), got {indices.shape}")
+    if indices.size and not np.issubdtype(indices.dtype, np.integer):
+        raise ValueError(f"voxels.indices: expected integers, got {indices.dtype}")
+    origin = np.asarray(origin, dtype=float).reshape(-1)
+    if origin.shape != (3,):
+        raise ValueError(f"voxels.origin: expected shape (3,), got {origin.shape}")
+    return OccupancyGrid(np.ascontiguousarray(indices, dtype=np.int32), origin, float(voxel_size))
+
+
+def _empty_labels(m: int, status: str) -> Labels:
+    return Labels(
+        labels=np.full(m, UNLABELED, np.int32),
+        points=np.full((N_POINTS, 3), np.nan),
+        valid=np.zeros(N_POINTS, bool),
+        counts=np.zeros(10, int),
+        lengths={n: float("nan") for n in _PART_NAMES[2:]},
+        bend={limb[0]: float("nan") for limb in LIMBS},
+        status=status,
+    )
+
+
+def _head_radii(dims: dict) -> tuple[float, float]:
+    head = dims["head"]
+    a, b = 0.5 * float(head["length"]), float(head["radius"])
+    return min(a, b), max(a, b)
+
+
+def find_head(
+    grid: OccupancyGrid,
+    labels: np.ndarray,
+    inner: float,
+    outer: float,
+    center=None,
+    search_radius: float = np.inf,
+    refine: bool = True,
+):
+    """Fig. 6: crust search, head voxels, recomputed centre and neck.
+
+    Writes HEAD into ``labels`` for the head voxels. Returns (crust result, head centre (3,),
+    neck (3,) or None, head voxel ids).
+    """
+    res = grid.find_crust_center(labels, UNLABELED, inner, outer, center, search_radius)
+    if center is not None and (not res.found or res.score == 0):
+        # Nothing near the prediction: search the whole volume.
+        res = grid.find_crust_center(labels, UNLABELED, inner, outer)
+    if not res.found or res.score == 0:
+        return res, None, None, np.zeros(0, np.int64)
+    centers = grid.centers
+    c = res.center
+    ids = np.zeros(0, np.int64)
+    for _ in range(2 if refine else 1):
+        free = labels == UNLABELED
+        d2 = np.einsum("ij,ij->i", centers - c, centers - c)
+        ids = np.flatnonzero(free & (d2 <= outer * outer))
+        if ids.size == 0:
+            break
+        c = centers[ids].mean(axis=0)
+    labels[ids] = HEAD
+    touching = grid.touching(labels, HEAD, -2)
+    neck = centers[touching].mean(axis=0) if touching.size else None
+    return res, c, neck, ids
+
+
+def state_with_torso_pose(state: np.ndarray, t0: np.ndarray, R0: np.ndarray) -> np.ndarray:
+    """``state`` (23,) with the torso pose replaced (Eq. 15: t0, unit omega0, theta0)."""
+    out = np.array(state, dtype=float, copy=True)
+    rotvec = Rotation.from_matrix(R0).as_rotvec()
+    theta = float(np.linalg.norm(rotvec))
+    out[0:3] = t0
+    out[3:6] = rotvec / theta if theta > 1e-12 else (0.0, 0.0, 1.0)
+    out[6] = theta
+    return out
+
+
+def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Smallest rotation taking unit vector a onto unit vector b."""
+    v = np.cross(a, b)
+    s, c = np.linalg.norm(v), float(np.dot(a, b))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        # Opposite: turn half way round any axis perpendicular to a.
+        p = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(p) < 1e-6:
+            p = np.cross(a, [0.0, 1.0, 0.0])
+        return Rotation.from_rotvec(np.pi * p / np.linalg.norm(p)).as_matrix()
+    return Rotation.from_rotvec(v / s * np.arctan2(s, c)).as_matrix()
+
+
+def _twist_from_voxels(
+    grid, labels, R_new: np.ndarray, tmpl: Template, params: LabelingParams
+) -> np.ndarray:
+    """Turn R_new about its z axis so its y axis follows the torso's widest spread."""
+    ids = np.flatnonzero(grid.inside(labels, TORSO, tmpl))
+    if ids.size < 10:
+        return R_new
+    z = R_new[:, 2]
+    d = grid.centers[ids] - grid.centers[ids].mean(axis=0)
+    d -= np.outer(d @ z, z)
+    u, w = R_new[:, 1], R_new[:, 0]
+    q = np.stack([d @ u, d @ w], axis=1)
+    evals, evecs = np.linalg.eigh(q.T @ q / len(q))
+    if evals[0] <= 0 or evals[1] / evals[0] < params.twist_min_ratio**2:
+        return R_new
+    e = evecs[:, 1] if evecs[0, 1] >= 0 else -evecs[:, 1]  # nearer to the predicted y axis
+    angle = -np.arctan2(e[1], e[0])  # rotate y (u) onto e; w = x is the other in-plane axis
+    if abs(angle) > params.twist_max_change:
+        return R_new
+    return Rotation.from_rotvec(z * angle).as_matrix() @ R_new
+
+
+def label_voxels(voxels, model, predicted_state, params: LabelingParams | None = None) -> Labels:
+    """Label the voxels of a new frame by body part from the predicted pose (Sec. 6.2).
+
+    Parameters
+    ----------
+    voxels : VoxelSet, OccupancyGrid or (indices (M,3) int, origin (3,) mm, voxel_size mm)
+    model : BodyModel with the person's dimensions (``.dimensions``, ``.points``,
+        ``.part_poses``).
+    predicted_state : (23,) float64, the filter's prediction (Eq. 15).
+    params : LabelingParams
+
+    Returns
+    -------
+    Labels
+    """
+    params = params or LabelingParams()
+    grid = make_grid(voxels)
+    x_pred = np.asarray(predicted_state, dtype=float).reshape(-1)
+    if x_pred.shape != (23,) or not np.all(np.isfinite(x_pred)):
+        raise ValueError(f"predicted_state: expected 23 finite values, got shape {x_pred.shape}")
+    m = len(grid)
+    if m == 0:
+        return _empty_labels(0, "no_voxels")
+    dims = model.dimensions
+    vs = grid.voxel_size
+    labels = np.full(m, UNLABELED, np.int32)
+    P_pred = np.asarray(model.points(x_pred))
+    poses_pred = np.asarray(model.part_poses(x_pred))
+
+    # 1. Head (Fig. 6), searched near the predicted head centre.
+    inner, outer = _head_radii(dims)
+    res, head_c, neck, _ = find_head(
+        grid,
+        labels,
+        max(inner - params.crust_margin, 0.0),
+        outer + params.crust_margin,
+        P_pred[HEAD],
+        params.head_search_radius,
+    )
+    if head_c is None:
+        return _empty_labels(m, "no_head")
+    if neck is None:
+        # The head touches nothing: put the neck where the prediction has it relative to the head.
+        neck = head_c + (P_pred[NECK] - P_pred[HEAD])
+
+    # 2. Torso (Fig. 7): the person's torso, circular cross-section of the larger radius.
+    torso = dims["torso"]
+    L, r_w, r_d = float(torso["length"]), 0.5 * float(torso["width"]), 0.5 * float(torso["depth"])
+    rest = labels == UNLABELED
+    if not rest.any():
+        return _finish(grid, labels, model, x_pred, neck, None, None, params, "no_torso", res)
+    axis0 = grid.centers[rest].mean(axis=0) - neck
+    if np.linalg.norm(axis0) < 1e-6:
+        axis0 = P_pred[TORSO] - P_pred[NECK]
+    R_pred = poses_pred[TORSO][:3, :3]
+    start = Template(neck, _unit(axis0), R_pred[:, 1], L, max(r_w, r_d) + params.template_margin)
+    fit = grid.fit_template(labels, UNLABELED, start, params.torso_max_iter, params.fit_tol)
+    if fit.members < params.min_part_voxels:
+        return _finish(grid, labels, model, x_pred, neck, None, None, params, "no_torso", res)
+    up_new = -np.asarray(fit.template.axis)
+    up_pred = _unit(P_pred[NECK] - P_pred[TORSO])
+    # The torso frame's z need not be the neck direction exactly: align the predicted
+    # neck direction with the fitted axis, keep everything else of the predicted rotation.
+    R_new = _align(up_pred, up_new) @ R_pred
+    neck_local = R_pred.T @ (P_pred[NECK] - P_pred[TORSO])
+    elliptic = Template(
+        neck,
+        -up_new,
+        R_new[:, 1],
+        L,
+        r_w + params.template_margin,
+        r_d + params.template_margin,
+    )
+    labels[grid.inside(labels, UNLABELED, elliptic)] = TORSO
+    if params.twist_from_voxels:
+        R_new = _twist_from_voxels(grid, labels, R_new, elliptic, params)
+    t_new = neck - R_new @ neck_local
+    x_new = state_with_torso_pose(x_pred, t_new, R_new)
+
+    # 3. Limbs: predicted limbs moved with the new torso (predicted joint angles kept).
+    poses = np.asarray(model.part_poses(x_new))
+    P_new = np.asarray(model.points(x_new))
+    limb_parts = [p for limb in LIMBS for p in (limb[1], limb[2])]
+    centers = poses[limb_parts, :3, 3]
+    rotations = poses[limb_parts, :3, :3].reshape(len(limb_parts), 9)
+    s_across, s_along = params.limb_sigma_scale
+    sigmas = np.array(
+        [
+            [
+                s_across * max(float(dims[_PART_NAMES[p]]["radius"]), vs),
+                s_across * max(float(dims[_PART_NAMES[p]]["radius"]), vs),
+                s_along * 0.5 * float(dims[_PART_NAMES[p]]["length"]),
+            ]
+            for p in limb_parts
+        ]
+    )
+    nearest = grid.assign_mahalanobis(
+        labels, UNLABELED, centers, rotations, sigmas, params.limb_max_d2
+    )
+    assigned = nearest >= 0
+    labels[assigned] = _LIMB_LABEL0 + nearest[assigned] // 2
+
+    # Upper arms / thighs fitted inside their limb, anchored at the shoulder / hip.
+    for k, (_, upper, lower, joint, _, _) in enumerate(LIMBS):
+        sel = _LIMB_LABEL0 + k
+        limb_ids = labels == sel
+        if limb_ids.sum() == 0:
+            continue
+        part_dims = dims[_PART_NAMES[upper]]
+        tmpl = Template(
+            P_new[joint],
+            poses[upper][:3, 2],
+            poses[upper][:3, 0],
+            float(part_dims["length"]),
+            float(part_dims["radius"]) + params.template_margin,
+        )
+        fit_u = grid.fit_template(labels, sel, tmpl, params.limb_max_iter, params.fit_tol)
+        labels[grid.inside(labels, sel, fit_u.template)] = upper
+        labels[labels == sel] = lower
+    return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
+
+
+def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res, P_new=None):
+    pts, valid, counts, lengths, bend = measure_points(
+        grid, labels, neck, P_new, params.min_part_voxels
+    )
+    return Labels(
+        labels=labels,
+        points=pts,
+        valid=valid,
+        counts=counts,
+        lengths=lengths,
+        bend=bend,
+        status=status,
+        torso_rotation=R_new,
+        torso_center=t_new,
+        state=x_new if status == "ok" else None,
+        head_score=int(res.score),
+    )
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else np.array([0.0, 0.0, -1.0])
+
+
+def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
+    """The 23 measurement points of Table 2 from labeled voxels.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+    labels : (M,) int part labels
+    neck : (3,) mm or None
+    joints : (23, 3) or None; rows 11-14 (shoulders, hips) are taken from it when given (the
+        anchors of the limb templates); otherwise they are the centroids of the voxels where
+        the torso and each limb meet (Sec. 7.1).
+    min_voxels : parts with fewer voxels are invalid.
+
+    Returns
+    -------
+    points (23, 3), valid (23,) bool, counts (10,), lengths dict, bend dict
+    """
+    centers = grid.centers
+    counts = np.bincount(labels[labels >= 0], minlength=10)[:10] if labels.size else np.zeros(10)
+    pts = np.full((N_POINTS, 3), np.nan)
+    valid = np.zeros(N_POINTS, bool)
+    for p in range(10):
+        if counts[p] >= min_voxels:
+            pts[p] = centers[labels == p].mean(axis=0)
+            valid[p] = True
+    if neck is not None and valid[HEAD]:
+        pts[NECK], valid[NECK] = neck, True
+    lengths: dict[str, float] = {}
+    bend: dict[str, float] = {}
+    vs = grid.voxel_size
+    for name, upper, lower, joint, middle, end in LIMBS:
+        lengths[_PART_NAMES[upper]] = lengths[_PART_NAMES[lower]] = float("nan")
+        bend[name] = float("nan")
+        if joints is not None and valid[TORSO]:
+            pts[joint], valid[joint] = joints[joint], True
+        elif valid[TORSO] and valid[upper]:
+            border = grid.touching(labels, upper, TORSO)
+            border_t = grid.touching(labels, TORSO, upper)
+            ids = np.concatenate([border, border_t])
+            if ids.size:
+                pts[joint], valid[joint] = centers[ids].mean(axis=0), True
+        if not (valid[upper] and valid[lower]):
+            continue
+        border = np.concatenate([grid.touching(labels, upper, lower), grid.touching(labels, lower, upper)])
+        if border.size == 0:
+            continue
+        pts[middle], valid[middle] = centers[border].mean(axis=0), True
+        lower_c = centers[labels == lower]
+        d = np.linalg.norm(lower_c - pts[middle], axis=1)
+        far = lower_c[d >= d.max() - vs]
+        tip = far.mean(axis=0)
+        direction = _unit(tip - pts[middle])
+        pts[end], valid[end] = tip + 0.5 * vs * direction, True
+        lengths[_PART_NAMES[lower]] = float(np.linalg.norm(pts[end] - pts[middle]))
+        if valid[joint]:
+            upper_dir = pts[middle] - pts[joint]
+            lengths[_PART_NAMES[upper]] = float(np.linalg.norm(upper_dir))
+            cosang = np.dot(_unit(upper_dir), direction)
+            bend[name] = float(np.arccos(np.clip(cosang, -1.0, 1.0)))
+    return pts, valid, counts, lengths, bend
