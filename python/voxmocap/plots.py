@@ -175,7 +175,10 @@ def plot_timings(timings_ms: Mapping[str, Sequence[float]], path: str | Path) ->
         raise ValueError("timings_ms: no stages to plot")
     plt = _pyplot()
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
-    names = list(timings_ms)
+    # Stages that never ran (all NaN) are left out.
+    names = [n for n in timings_ms if np.isfinite(np.asarray(timings_ms[n], float)).any()]
+    if not names:
+        raise ValueError("timings_ms: no stage has a finite time")
     means = [float(np.nanmean(np.asarray(timings_ms[n], float))) for n in names]
     ax0.barh(names, means)
     for i, m in enumerate(means):
@@ -215,17 +218,18 @@ def make_plots(out: str | Path, seq: str | Path | None = None) -> list[Path]:
         _, gt_names, gt_pts = read_joints(gt / "joints.csv")
         if "torso" in gt_names:
             gt_torso = gt_pts[:, gt_names.index("torso")]
-    written.append(
-        plot_joint_angles(
-            angles.frame, angles.values, plots / "hip_knee_angles.png", names, gt_angles
+    if np.isfinite(angles.values).any():  # at least one frame with a pose
+        written.append(
+            plot_joint_angles(
+                angles.frame, angles.values, plots / "hip_knee_angles.png", names, gt_angles
+            )
         )
-    )
-    _, point_names, pts = read_joints(out / JOINTS_CSV)
-    written.append(
-        plot_torso_trajectory(
-            pts[:, point_names.index("torso")], plots / "torso_trajectory.png", gt_torso
+        _, point_names, pts = read_joints(out / JOINTS_CSV)
+        written.append(
+            plot_torso_trajectory(
+                pts[:, point_names.index("torso")], plots / "torso_trajectory.png", gt_torso
+            )
         )
-    )
     if (out / "timings.csv").is_file():
         t = read_csv(out / "timings.csv")
         timings = {c.removesuffix("_ms"): t.values[:, i] for i, c in enumerate(t.columns)}

@@ -1,0 +1,76 @@
+"""``voxmocap run SEQ --out OUT``: the whole pipeline on a sequence folder."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from ..cli import EXIT_FAILED, UserError
+
+log = logging.getLogger("voxmocap")
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run",
+        help="track a sequence folder: body model, poses, joints, BVH, plots",
+        description="Run the whole pipeline (segment, carve, acquire the body model, track) on "
+        "a sequence folder and write body_model.json, poses.csv, joint_angles.csv, joints.csv, "
+        "motion.bvh, plots/ and the overlay into OUT. Exit code 0: done; 1: the run failed on "
+        "its data (nobody was ever tracked); 2: bad usage or input; 130: interrupted (the "
+        "outputs hold every finished frame; --resume continues).",
+    )
+    p.add_argument(
+        "seq", metavar="SEQ", help="sequence folder (calibration.toml, silhouettes/ ...)"
+    )
+    p.add_argument("--out", required=True, metavar="OUT", help="output folder")
+    p.add_argument("--config", metavar="FILE", help="TOML configuration (see `voxmocap config`)")
+    p.add_argument("--frames", metavar="A:B", help="frame range, B exclusive (e.g. 0:100, 50:)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true", help="continue an interrupted run in OUT")
+    mode.add_argument("--overwrite", action="store_true", help="replace an earlier run in OUT")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..config import load_config
+    from ..runner import run_sequence
+
+    seq = Path(args.seq)
+    if not seq.is_dir():
+        raise UserError(f"sequence folder not found: {seq}")
+    config = load_config(args.config) if args.config else None
+    try:
+        summary = run_sequence(
+            seq,
+            args.out,
+            config,
+            frames=args.frames,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            progress=not args.quiet,
+        )
+    except FileExistsError as exc:
+        raise UserError(str(exc)) from None
+    print_summary(summary, quiet=args.quiet)
+    return 0 if summary.acquired else EXIT_FAILED
+
+
+def print_summary(summary, quiet: bool = False) -> None:
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(summary.counts.items()))
+    if not summary.acquired:
+        log.error("no frame was tracked (%s): is the person inside the volume?", counts or "0")
+    if quiet:
+        return
+    log.info(
+        "%d frames in %.1f s (%.1f frames/s): %s",
+        summary.frames,
+        summary.seconds,
+        summary.fps,
+        counts,
+    )
+    if summary.mean_timings_ms:
+        stages = ", ".join(f"{k} {v:.1f}" for k, v in summary.mean_timings_ms.items())
+        log.info("mean ms per frame: %s", stages)
+    log.info("outputs in %s", summary.out)

@@ -1,0 +1,330 @@
+"""A whole run on a sequence folder: the Tracker over every frame, the outputs written as it goes.
+
+``run_sequence`` is what ``voxmocap run`` and ``voxmocap demo`` call. Per frame it appends a row
+to ``poses.csv``, ``joint_angles.csv``, ``joints.csv`` and ``timings.csv`` and then writes the
+checkpoint ``run_state.json`` (the Tracker's state and the next frame), so that an interrupted
+run can be continued with ``resume=True``. At the end (also after an interruption or an error)
+it writes ``body_model.json`` and ``motion.bvh`` from what has been tracked, then the plots and
+the overlay.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import Config, default_config
+from .outputs import (
+    BODY_JSON,
+    BVH_FILE,
+    POSES_CSV,
+    RunWriter,
+    _CsvStream,
+    read_poses,
+    read_run_state,
+    write_body_model,
+    write_bvh,
+    write_run_state,
+)
+
+log = logging.getLogger("voxmocap")
+
+TIMINGS_CSV = "timings.csv"
+
+
+@dataclass
+class RunSummary:
+    """What a run did: frame counts by status, speed, the files written."""
+
+    out: Path
+    frames: int = 0
+    counts: dict[str, int] = field(default_factory=dict)
+    seconds: float = 0.0
+    resumed_from: int | None = None
+    interrupted: bool = False
+    files: list[Path] = field(default_factory=list)
+    mean_timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else math.nan
+
+    @property
+    def acquired(self) -> bool:
+        return self.counts.get("tracking", 0) > 0
+
+
+def parse_frames(text: str | None, n_frames: int) -> range:
+    """``"A:B"`` (B exclusive, either may be empty, negative counts from the end) → range.
+
+    Raises ValueError for text that is not of that form or a range with no frame.
+    """
+    if text is None or text == "":
+        return range(n_frames)
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise ValueError(f"--frames: expected A:B (e.g. 0:100, 50:, :-10), got {text!r}")
+    try:
+        a = int(parts[0]) if parts[0].strip() else None
+        b = int(parts[1]) if parts[1].strip() else None
+    except ValueError:
+        raise ValueError(f"--frames: A and B must be integers, got {text!r}") from None
+    r = range(n_frames)[slice(a, b)]
+    if len(r) == 0:
+        raise ValueError(f"--frames {text}: no frame selected (the sequence has {n_frames})")
+    return r
+
+
+class _Input:
+    """The frames of a sequence: its silhouettes, or else its raw frames (video/ or images/)
+    with a background model per camera fitted to background/ (Sec. 4 segmentation)."""
+
+    def __init__(self, seq: Any, config: Config):
+        self.seq = seq
+        self.reader = None
+        self.background = None
+        if seq.silhouettes_dir is not None:
+            self.kind = "silhouettes"
+            self.frames = list(seq.frames)
+            return
+        from .segment import BackgroundModel
+        from .video import MultiCameraReader, background_source, raw_sources, read_background
+
+        self.kind = "raw"
+        names = seq.camera_names
+        sizes = [(c.width, c.height) for c in seq.cameras]
+        self.reader = MultiCameraReader(raw_sources(seq.path, names), sizes=sizes)
+        self.background = []
+        for cam, size in zip(names, sizes, strict=True):
+            with background_source(seq.path, cam) as src:
+                frames = read_background(src, config.segment.background_frames, size)
+            self.background.append(BackgroundModel.fit(frames, config.segment.detection_rate))
+            log.info("camera %s: background model from %d frames", cam, len(frames))
+        self.frames = list(range(self.reader.n_frames))
+
+    def read(self, frame: int) -> list[np.ndarray]:
+        if self.reader is None:
+            return self.seq.masks(frame)
+        return self.reader.read(frame)
+
+    def close(self) -> None:
+        if self.reader is not None:
+            self.reader.close()
+
+
+def run_sequence(
+    seq_path: str | Path,
+    out: str | Path,
+    config: Config | None = None,
+    frames: str | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = True,
+    on_frame: Callable[[Any], None] | None = None,
+) -> RunSummary:
+    """Track every selected frame of the sequence in ``seq_path`` and write the outputs to
+    ``out``.
+
+    Parameters
+    ----------
+    seq_path : a sequence folder (DESIGN.md)
+    out : the output folder
+    config : the run configuration (default: all defaults)
+    frames : ``"A:B"`` frame range (default: all)
+    resume : continue the interrupted run in ``out`` (same sequence, range and configuration)
+    overwrite : replace an earlier run in ``out`` (otherwise that is an error)
+    progress : show a progress bar with frames per second
+    on_frame : called with each FrameResult (e.g. for a live view)
+
+    Raises
+    ------
+    FileExistsError
+        ``out`` holds a run and neither ``resume`` nor ``overwrite`` is set.
+    ValueError
+        Bad frame range, or ``resume`` with a checkpoint from another sequence, range or
+        configuration.
+    """
+    from .sequence import Sequence
+    from .tracker import Tracker
+
+    config = config or default_config()
+    out = Path(out)
+    seq = Sequence(seq_path)
+    checkpoint = read_run_state(out) if resume else None
+    if resume and checkpoint is None:
+        raise ValueError(f"--resume: {out} has no run_state.json to continue from")
+    if not resume and (out / POSES_CSV).exists() and not overwrite:
+        raise FileExistsError(
+            f"{out} already holds a run; use --resume to continue it or --overwrite to replace it"
+        )
+    identity = {
+        "sequence": str(Path(seq_path).resolve()),
+        "frames": None,
+        "config": config.to_dict(),
+    }
+    source = _Input(seq, config)
+    if not source.frames:
+        raise ValueError(f"{seq_path}: the sequence has no frames")
+    selected = [source.frames[i] for i in parse_frames(frames, len(source.frames))]
+    identity["frames"] = [selected[0], selected[-1], len(selected)]
+    volume = config.carve.volume or seq.volume
+    tracker = Tracker(seq.cameras, config, volume=volume, background=source.background)
+    done = 0
+    if checkpoint is not None:
+        for key, value in identity.items():
+            if checkpoint.get(key) != value:
+                raise ValueError(
+                    f"--resume: the run in {out} was made with a different {key}; "
+                    "run again without --resume (and with --overwrite)"
+                )
+        done = int(checkpoint["done"])
+        tracker.restore(checkpoint["tracker"])
+    fps = float(getattr(seq, "fps", None) or 10.0)
+    writer = RunWriter(out, resume_frames=done if resume else None)
+    timings = _CsvStream(
+        out / TIMINGS_CSV,
+        ["frame", "time_s", *(f"{s}_ms" for s in tracker.STAGES), "total_ms"],
+        done if resume else None,
+    )
+    summary = RunSummary(out=out, resumed_from=done if resume else None)
+    todo = selected[done:]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(selected), initial=done, unit="frame", desc="tracking", leave=True)
+    overlay = _Overlay(out, seq, config, tracker, selected, fps)
+    started = time.perf_counter()
+    totals: dict[str, float] = {}
+    try:
+        for k, frame in enumerate(todo, start=done):
+            images = source.read(frame)
+            result = tracker.process(images, frame=frame)
+            time_s = frame / fps
+            writer.write_frame(frame, time_s, result.status, result.state, result.joints)
+            row = [result.timings_ms.get(s, math.nan) for s in tracker.STAGES]
+            timings.write(
+                [str(frame), f"{time_s:.6f}", *(f"{v:.3f}" for v in row), f"{np.nansum(row):.3f}"]
+            )
+            for s, v in result.timings_ms.items():
+                totals[s] = totals.get(s, 0.0) + v
+            summary.counts[result.status] = summary.counts.get(result.status, 0) + 1
+            summary.frames += 1
+            write_run_state(out, {**identity, "done": k + 1, "tracker": tracker.snapshot()})
+            overlay.add(frame, images, result)
+            if on_frame is not None:
+                on_frame(result)
+            if bar is not None:
+                bar.update(1)
+                elapsed = time.perf_counter() - started
+                bar.set_postfix(status=result.status, fps=f"{summary.frames / elapsed:.1f}")
+    except KeyboardInterrupt:
+        summary.interrupted = True
+        raise
+    finally:
+        summary.seconds = time.perf_counter() - started
+        if bar is not None:
+            bar.close()
+        writer.close()
+        timings.close()
+        overlay.close()
+        source.close()
+        summary.mean_timings_ms = {s: v / max(summary.frames, 1) for s, v in totals.items()}
+        summary.files += _finish(out, tracker, config, fps, seq_path, summary.interrupted)
+    return summary
+
+
+def _finish(out: Path, tracker: Any, config: Config, fps: float, seq_path, interrupted: bool):
+    """Whole-file outputs from what has been tracked (also after an interruption)."""
+    files = []
+    if tracker.model is not None:
+        files.append(
+            write_body_model(
+                out / BODY_JSON,
+                tracker.model,
+                orientation=tracker.orientation,
+                history=tracker.acquisition_history,
+            )
+        )
+    poses = read_poses(out / POSES_CSV)
+    if config.output.bvh and tracker.model is not None and np.isfinite(poses.values).all(1).any():
+        files.append(
+            write_bvh(
+                out / BVH_FILE, tracker.model, poses.values, 1.0 / fps, config.output.bvh_scale
+            )
+        )
+    if config.output.plots and not interrupted and len(poses):
+        from .plots import make_plots
+
+        try:
+            files += make_plots(out, seq_path)
+        except Exception as exc:  # a plot must not lose the run's data files
+            log.warning("plots not written: %s", exc)
+    return files
+
+
+class _Overlay:
+    """The overlay frames of a run (evenly spaced, at most ``output.overlay_max_frames``)."""
+
+    def __init__(
+        self, out: Path, seq: Any, config: Config, tracker: Any, selected: list, fps: float
+    ):
+        self.writer = None
+        self.tracker = tracker
+        self.seq = seq
+        if not config.output.overlay:
+            return
+        from .plots import OverlayWriter
+
+        names = list(seq.camera_names)
+        name = config.output.overlay_camera or names[0]
+        if name not in names:
+            raise ValueError(f"output.overlay_camera: no camera {name!r} (cameras: {names})")
+        self.cam_index = names.index(name)
+        limit = config.output.overlay_max_frames
+        step = max(1, math.ceil(len(selected) / limit)) if limit else 1
+        self.frames = set(selected[::step])
+        fmt = config.output.overlay_format
+        path = out / "overlay" if fmt == "png" else out / "overlay.mp4"
+        self.writer = OverlayWriter(path, seq.cameras[self.cam_index], fmt, fps / step)
+
+    def add(self, frame: int, masks: list, result: Any) -> None:
+        if self.writer is None or frame not in self.frames or self.tracker.model is None:
+            return
+        image = _camera_image(self.seq, self.cam_index, frame, masks)
+        composed = self.writer.compose(
+            image,
+            self.tracker.model,
+            result.state,
+            result.voxels,
+            None if result.labels is None else result.labels.labels,
+            caption=f"frame {frame}  {result.status}",
+        )
+        self.writer.add(frame, composed)
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+
+
+def _camera_image(seq: Any, cam: int, frame: int, images: list) -> np.ndarray:
+    """The camera's colour image: the frame given to the tracker, else images/<cam>/ when the
+    sequence has it, else the silhouette in grey."""
+    import cv2
+
+    image = np.asarray(images[cam])
+    if image.ndim == 3:
+        return image
+    path = Path(seq.path) / "images" / seq.camera_names[cam] / f"{frame:06d}.png"
+    if path.is_file():
+        colour = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if colour is not None and colour.shape[:2] == image.shape:
+            return colour
+    return cv2.cvtColor(np.where(image > 0, 160, 30).astype(np.uint8), cv2.COLOR_GRAY2BGR)
