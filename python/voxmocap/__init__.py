@@ -21,6 +21,11 @@ from .pose_filter import PoseFilter  # noqa: E402
 # so that the module name is not shadowed.
 from .segment import BackgroundModel, Cleanup  # noqa: E402
 
+# isort: split
+# End to end (issue 7)
+from .config import Config, load_config  # noqa: E402
+from .tracker import FrameResult, Tracker  # noqa: E402
+
 __all__ = [
     "BodyModel",
     "PoseFilter",
@@ -39,4 +44,9 @@ __all__ = [
     # Segmentation and video input (issue 6)
     "BackgroundModel",
     "Cleanup",
+    # End to end (issue 7)
+    "Config",
+    "FrameResult",
+    "Tracker",
+    "load_config",
 ]
