@@ -37,6 +37,9 @@ from .outputs import (
 log = logging.getLogger("voxmocap")
 
 TIMINGS_CSV = "timings.csv"
+# Where the frames come from: silhouettes when the sequence has them (DESIGN.md: silhouettes
+# win), else raw frames; or forced: silhouettes, raw (video, else images), video or images.
+INPUTS = ("auto", "silhouettes", "raw", "video", "images")
 
 
 @dataclass
@@ -86,11 +89,15 @@ class _Input:
     """The frames of a sequence: its silhouettes, or else its raw frames (video/ or images/)
     with a background model per camera fitted to background/ (Sec. 4 segmentation)."""
 
-    def __init__(self, seq: Any, config: Config):
+    def __init__(self, seq: Any, config: Config, kind: str = "auto"):
+        if kind not in INPUTS:
+            raise ValueError(f"input: expected one of {INPUTS}, got {kind!r}")
         self.seq = seq
         self.reader = None
         self.background = None
-        if seq.silhouettes_dir is not None:
+        if kind == "silhouettes" and seq.silhouettes_dir is None:
+            raise ValueError(f"{seq.path}: no silhouettes/ folder")
+        if kind in ("auto", "silhouettes") and seq.silhouettes_dir is not None:
             self.kind = "silhouettes"
             self.frames = list(seq.frames)
             return
@@ -100,7 +107,8 @@ class _Input:
         self.kind = "raw"
         names = seq.camera_names
         sizes = [(c.width, c.height) for c in seq.cameras]
-        self.reader = MultiCameraReader(raw_sources(seq.path, names), sizes=sizes)
+        raw_kind = None if kind in ("auto", "raw") else kind
+        self.reader = MultiCameraReader(raw_sources(seq.path, names, raw_kind), sizes=sizes)
         self.background = []
         for cam, size in zip(names, sizes, strict=True):
             with background_source(seq.path, cam) as src:
@@ -128,6 +136,7 @@ def run_sequence(
     overwrite: bool = False,
     progress: bool = True,
     on_frame: Callable[[Any], None] | None = None,
+    input: str = "auto",
 ) -> RunSummary:
     """Track every selected frame of the sequence in ``seq_path`` and write the outputs to
     ``out``.
@@ -142,6 +151,8 @@ def run_sequence(
     overwrite : replace an earlier run in ``out`` (otherwise that is an error)
     progress : show a progress bar with frames per second
     on_frame : called with each FrameResult (e.g. for a live view)
+    input : "auto" (silhouettes if present, else raw frames), "silhouettes", "raw", "video" or
+        "images" (raw frames are segmented against background/)
 
     Raises
     ------
@@ -168,8 +179,9 @@ def run_sequence(
         "sequence": str(Path(seq_path).resolve()),
         "frames": None,
         "config": config.to_dict(),
+        "input": input,
     }
-    source = _Input(seq, config)
+    source = _Input(seq, config, input)
     if not source.frames:
         raise ValueError(f"{seq_path}: the sequence has no frames")
     selected = [source.frames[i] for i in parse_frames(frames, len(source.frames))]

@@ -27,6 +27,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="OUT", help="output folder")
     p.add_argument("--config", metavar="FILE", help="TOML configuration (see `voxmocap config`)")
     p.add_argument("--frames", metavar="A:B", help="frame range, B exclusive (e.g. 0:100, 50:)")
+    p.add_argument(
+        "--input",
+        choices=("auto", "silhouettes", "raw", "video", "images"),
+        default="auto",
+        help="frames to use: silhouettes/ when present (auto), or raw frames segmented "
+        "against background/ (raw: video/, else images/)",
+    )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true", help="continue an interrupted run in OUT")
     mode.add_argument("--overwrite", action="store_true", help="replace an earlier run in OUT")
@@ -50,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             overwrite=args.overwrite,
             progress=not args.quiet,
+            input=args.input,
         )
     except FileExistsError as exc:
         raise UserError(str(exc)) from None
