@@ -1,0 +1,88 @@
+"""The accuracy table: synthetic sequences → voxmocap run → voxmocap evaluate, one row each.
+
+Six 640x480 cameras at 10 Hz, mild silhouette noise, the studio's procedural motions and the
+shared CMU clips (../shared/data/bvh: walk, forward jumps, salsa). Prints a Markdown table of
+the acceptance measures (issue 7) and writes every run under --work.
+
+    PYTHONPATH=python python bench/accuracy.py [--frames 60] [--work /tmp/voxmocap-accuracy]
+        [--motions walk,run,...] [--rgb]
+
+``--rgb`` runs from the studio's colour frames through segmentation instead of its
+silhouettes (the second acceptance line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+SHARED_BVH = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bvh"
+CLIPS = {
+    "cmu_walk": "cmu_131_01_walk_startstop.bvh",
+    "cmu_jumps": "cmu_01_01_forward_jumps.bvh",
+    "cmu_salsa": "cmu_60_10_salsa_dance.bvh",
+}
+
+
+def _f(v: float | None, digits: int = 1) -> str:
+    return "n/a" if v is None or not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    from voxmocap.evaluate import evaluate_run
+    from voxmocap.runner import run_sequence
+    from voxmocap.synth import MOTIONS, make_sequence
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--frames", type=int, default=60)
+    parser.add_argument("--work", type=Path, default=Path("/tmp/voxmocap-accuracy"))
+    parser.add_argument("--motions", help="comma-separated subset (default: all)")
+    parser.add_argument("--rgb", action="store_true", help="from colour frames (segmentation)")
+    args = parser.parse_args(argv)
+
+    motions: dict[str, str] = {m: m for m in MOTIONS}
+    for name, file in CLIPS.items():
+        if (SHARED_BVH / file).is_file():
+            motions[name] = str(SHARED_BVH / file)
+    if args.motions:
+        wanted = args.motions.split(",")
+        unknown = set(wanted) - set(motions)
+        if unknown:
+            parser.error(f"unknown motions {sorted(unknown)}; known: {sorted(motions)}")
+        motions = {m: motions[m] for m in wanted}
+
+    header = (
+        "| sequence | frames | lost after acq. | elbows mm | knees mm | hands mm | feet mm "
+        "| MPJPE mm | elbow flex ° | knee flex ° | precision ° | lengths mm | frames/s |"
+    )
+    rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
+    for name, motion in motions.items():
+        seq = args.work / f"{name}{'_rgb' if args.rgb else ''}" / "sequence"
+        out = seq.parent / "run"
+        t0 = time.perf_counter()
+        make_sequence(seq, motion=motion, frames=args.frames, noise="mild", rgb=args.rgb)
+        t_synth = time.perf_counter() - t0
+        summary = run_sequence(
+            seq, out, overwrite=True, progress=False, input="images" if args.rgb else "auto"
+        )
+        r = evaluate_run(out, seq)
+        g = r.get("joints", {}).get("groups", {})
+        fl = r.get("angles", {}).get("flexion", {})
+        rows.append(
+            f"| {name} | {r['frames']['total']} | {r['frames']['lost_after_acquisition']} "
+            f"| {_f(g.get('elbows'))} | {_f(g.get('knees'))} | {_f(g.get('hands'))} "
+            f"| {_f(g.get('feet'))} | {_f(r.get('joints', {}).get('mpjpe'))} "
+            f"| {_f(fl.get('elbows'))} | {_f(fl.get('knees'))} "
+            f"| {_f(r['precision']['mean'])} | {_f(r.get('body', {}).get('mean_length'))} "
+            f"| {_f(summary.fps)} |"
+        )
+        print(f"{name}: synth {t_synth:.0f} s, run {summary.seconds:.0f} s", file=sys.stderr)
+    print("\n".join(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
