@@ -366,27 +366,32 @@ class Tracker:
             }
         )
 
-    def _refine(self, measured_points: np.ndarray, valid: np.ndarray, state: np.ndarray) -> None:
-        """One Sec. 7.2 refinement step: limb lengths measured from this frame's labeled
-        points go into the network; the model takes its posterior lengths."""
+    def _refine(self, labeled: Any, state: np.ndarray) -> None:
+        """One Sec. 7.2 refinement step: the limb lengths measured by this frame's labeling
+        go into the network (left and right averaged); the model takes its posterior
+        lengths."""
         from .body import POINT_NAMES, BodyModel
 
         index = {n: i for i, n in enumerate(POINT_NAMES)}
-
-        def length(a: str, b: str) -> list[float]:
-            out = []
-            for side in ("l", "r"):
-                i, j = index[f"{a}_{side}"], index[f"{b}_{side}"]
-                if valid[i] and valid[j]:
-                    out.append(float(np.linalg.norm(measured_points[i] - measured_points[j])))
-            return out or [float("nan")]
-
-        measured = {
-            "thigh": length("hip", "knee"),
-            "calf": length("knee", "foot"),
-            "upper_arm": length("shoulder", "elbow"),
-            "lower_arm": length("elbow", "fingertips"),
+        lengths = getattr(labeled, "lengths", None) or {}
+        ends = {
+            "upper_arm": ("shoulder", "elbow"),
+            "lower_arm": ("elbow", "fingertips"),
+            "thigh": ("hip", "knee"),
+            "calf": ("knee", "foot"),
         }
+
+        def measured_length(part: str, side: str) -> float:
+            value = lengths.get(f"{part}_{side}")
+            if value is not None:
+                return float(value)
+            # Without a measured length: the distance between the part's end points.
+            i, j = (index[f"{e}_{side}"] for e in ends[part])
+            if labeled.valid[i] and labeled.valid[j]:
+                return float(np.linalg.norm(labeled.points[i] - labeled.points[j]))
+            return float("nan")
+
+        measured = {p: [measured_length(p, s) for s in ("l", "r")] for p in ends}
         estimate = self._bn.update(measured)
         dims = self.model.dimensions
         dims["torso"]["length"] = estimate.lengths["torso"]
@@ -428,7 +433,7 @@ class Tracker:
         refining = self._phase == "refine"
         if refining:
             with _Timer(t, "acquire"):
-                self._refine(labeled.points, labeled.valid, update.state)
+                self._refine(labeled, update.state)
         self._accept(update, result, acquiring=refining)
         if result.status == "lost":
             self._lose()
@@ -543,7 +548,16 @@ class Tracker:
         raise _missing_stage("model acquisition (voxmocap.acquisition, Sec. 7.1)")
 
     def _label(self, voxels: Any, predicted: np.ndarray) -> Any:
-        raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)")
+        """Sec. 6.2: voxels labeled from the prediction; ``.labels`` (M,), ``.points`` (23, 3)
+        and ``.valid`` (23,)."""
+        try:
+            from .labeling import label_voxels
+        except ImportError:
+            raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)") from None
+        labels = label_voxels(voxels, self.model, predicted)
+        if not np.all(np.isfinite(labels.points[labels.valid])):
+            raise AssertionError("labeling marked a non-finite point valid")
+        return labels
 
     def _initial_state(self, found: Any, model: Any) -> np.ndarray:
         raise _missing_stage("model acquisition (voxmocap.acquisition, Sec. 7.1)")
