@@ -165,6 +165,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 choices=("ignore", "carve"),
             ),
             Key(
+                "ignore_empty_views",
+                True,
+                "bool",
+                "a camera whose silhouette is (nearly) empty while most others see someone is "
+                "left out of that frame's carving (a dropped or failed frame) instead of carving "
+                "the person away",
+            ),
+            Key(
                 "min_views",
                 1,
                 "int",

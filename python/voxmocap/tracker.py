@@ -29,6 +29,8 @@ log = logging.getLogger("voxmocap")
 __all__ = ["FrameResult", "Tracker"]
 
 STATUSES = ("acquiring", "tracking", "lost")
+# A silhouette with fewer foreground pixels than this counts as empty (a dropped view).
+EMPTY_VIEW_PIXELS = 50
 
 
 @dataclass
@@ -47,6 +49,7 @@ class FrameResult:
     fit_error : mean distance (mm) between the valid measured points and the fitted model
     n_voxels : number of voxels
     reason : why the frame is lost or bad ("" otherwise)
+    ignored_cameras : cameras left out of this frame's carving (empty silhouette)
     """
 
     frame: int
@@ -59,6 +62,7 @@ class FrameResult:
     fit_error: float = float("nan")
     n_voxels: int = 0
     reason: str = ""
+    ignored_cameras: list[str] = field(default_factory=list)
 
     @property
     def pose(self) -> np.ndarray | None:
@@ -228,10 +232,12 @@ class Tracker:
         frame = self.frame_index if frame is None else int(frame)
         self.frame_index = frame + 1
         with _Timer(timings, "carve"):
+            masks, ignored = self._drop_empty_views(masks)
             voxels = self._carver.carve(masks)
         result = FrameResult(
             frame=frame, status="lost", voxels=voxels, timings_ms=timings, n_voxels=len(voxels)
         )
+        result.ignored_cameras = [self.cameras[i].name for i in ignored]
         if len(voxels) < cfg.tracking.min_voxels:
             # Nobody (or too little of somebody) in the volume: no pose, re-acquire later.
             result.reason = f"{len(voxels)} voxels, fewer than tracking.min_voxels"
@@ -276,6 +282,23 @@ class Tracker:
                 segment(img, bg, self._cleanup)
                 for img, bg in zip(images, self.background, strict=True)
             ]
+
+    def _drop_empty_views(self, masks: list) -> tuple[list, list[int]]:
+        """A camera with an (almost) empty silhouette while most cameras see someone has
+        dropped its frame: an all-foreground mask leaves it out of the carving (the
+        intersection of the other views), instead of carving the person away."""
+        if not self.config.carve.ignore_empty_views or len(masks) < 3:
+            return masks, []
+        counts = [int(np.count_nonzero(m)) for m in masks]
+        seen = [c >= EMPTY_VIEW_PIXELS for c in counts]
+        if all(seen) or sum(seen) < max(2, (len(masks) + 1) // 2):
+            return masks, []
+        ignored = [i for i, ok in enumerate(seen) if not ok]
+        masks = list(masks)
+        for i in ignored:
+            masks[i] = np.full(np.shape(masks[i]), 255, np.uint8)
+        log.debug("ignoring the empty views of %s", [self.cameras[i].name for i in ignored])
+        return masks, ignored
 
     def _lose(self) -> None:
         """Track lost: the next frame with enough voxels acquires the pose again. The body
