@@ -168,6 +168,7 @@ def test_occlusion_and_distance():
     assert d[0] == pytest.approx((300 - 75) * np.cos(slope), rel=1e-3)
     assert d[3] < -70
     core = _core.StudioRenderer()
+    assert core.render_masks(rows) == [] and core.num_cameras == 0
     with pytest.raises(ValueError, match="normalized"):
         core.add_camera(10, 10, np.eye(3), np.zeros(3), np.zeros((99, 2)))
 
@@ -370,6 +371,10 @@ def test_bvh_clips_retarget_onto_subject_bone_lengths(shared_data, clip_name):
     assert np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-9)
     lows = [np.min(_lowest(subject.primitives(mot, f))) for f in range(mot.n_frames)]
     assert np.min(lows) > -1.0 and np.median(lows) < 30.0
+    # The torso bends with the clip's spine (the tracker's torso is rigid, the subject not).
+    rel = np.einsum("fji,fjk->fik", R[:, SEGMENT_INDEX["pelvis"]], R[:, SEGMENT_INDEX["chest"]])
+    bend = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    assert bend.max() > 3.0
     # Upright: the head is above the pelvis in every frame.
     assert (pts[:, idx["head"], 2] > pts[:, idx["torso"], 2] + 200).all()
     # Resampling: twice the rate, twice the frames over the same time.
