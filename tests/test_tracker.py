@@ -38,3 +38,33 @@ def test_a_dropped_view_does_not_carve_the_person_away(walk):
     # an empty scene is not a dropped view
     nobody = [np.zeros_like(m) for m in masks]
     assert kept._drop_empty_views(nobody)[1] == []
+
+
+def test_colour_frames_are_segmented(tmp_path):
+    from voxmocap.segment import BackgroundModel
+    from voxmocap.video import background_source, read_background
+
+    path = make_sequence(tmp_path / "rgb", motion="walk", frames=2, size=(160, 120), rgb=True)
+    seq = Sequence(path)
+    backgrounds, empty = [], []
+    for cam in seq.cameras:
+        with background_source(path, cam.name) as src:
+            frames = read_background(src, 50, (cam.width, cam.height))
+        backgrounds.append(BackgroundModel.fit(frames))
+        empty.append(frames[-1])
+    with pytest.raises(ValueError, match="expected 6 models"):
+        Tracker(seq.cameras, background=backgrounds[:2])
+    tracker = Tracker(seq.cameras, volume=seq.volume, background=backgrounds)
+    # the empty room: segmentation finds nobody, so nothing is carved and the frame is lost
+    result = tracker.process(empty)
+    assert "segment" in result.timings_ms and result.n_voxels == 0 and result.status == "lost"
+    # the person: segmentation and carving agree with carving the true silhouettes
+    import cv2
+
+    images = [cv2.imread(str(path / "images" / c.name / "000001.png")) for c in seq.cameras]
+    masks = [tracker._silhouettes(images, {})[i] for i in range(len(images))]
+    true = seq.masks(1)
+    for m, t in zip(masks, true, strict=True):
+        inter = np.count_nonzero((m > 0) & (t > 0))
+        union = np.count_nonzero((m > 0) | (t > 0))
+        assert inter / union > 0.7  # small 160x120 views: the outline pixels weigh a lot
