@@ -448,7 +448,7 @@ class Tracker:
         predicted = flt.state
         with _Timer(t, "label"):
             labeled = self._label(voxels, predicted)
-        result.labels = labeled.labels
+        result.labels = labeled
         with _Timer(t, "filter"):
             update = flt.update(labeled.points, labeled.valid)
             if self.orientation is None:
