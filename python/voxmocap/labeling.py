@@ -451,7 +451,9 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
                 pts[joint], valid[joint] = centers[ids].mean(axis=0), True
         if not (valid[upper] and valid[lower]):
             continue
-        border = np.concatenate([grid.touching(labels, upper, lower), grid.touching(labels, lower, upper)])
+        border = np.concatenate(
+            [grid.touching(labels, upper, lower), grid.touching(labels, lower, upper)]
+        )
         if border.size == 0:
             continue
         pts[middle], valid[middle] = centers[border].mean(axis=0), True

@@ -26,7 +26,7 @@ from .config import Config, default_config
 
 log = logging.getLogger("voxmocap")
 
-__all__ = ["FrameResult", "Tracker"]
+__all__ = ["FrameResult", "StageUnavailable", "Tracker"]
 
 STATUSES = ("acquiring", "tracking", "lost")
 # A silhouette with fewer foreground pixels than this counts as empty (a dropped view).
@@ -586,5 +586,9 @@ class Tracker:
         raise _missing_stage("model acquisition (voxmocap.acquisition, Sec. 7.1)")
 
 
-def _missing_stage(what: str) -> RuntimeError:
-    return RuntimeError(f"{what} is not available in this build of voxmocap")
+class StageUnavailable(RuntimeError):
+    """A pipeline stage this build of voxmocap does not have."""
+
+
+def _missing_stage(what: str) -> StageUnavailable:
+    return StageUnavailable(f"{what} is not available in this build of voxmocap")

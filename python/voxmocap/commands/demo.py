@@ -46,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from ..evaluate import evaluate_run
     from ..runner import run_sequence
     from ..synth import MOTIONS, SUBJECTS, make_sequence
+    from ..tracker import StageUnavailable
 
     if args.motion not in MOTIONS:
         raise UserError(f"--motion: expected one of {', '.join(MOTIONS)}, got {args.motion!r}")
@@ -70,7 +71,11 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     made = time.perf_counter()
-    summary = run_sequence(seq, out, overwrite=True, progress=not args.quiet)
+    try:
+        summary = run_sequence(seq, out, overwrite=True, progress=not args.quiet)
+    except StageUnavailable as exc:
+        log.error("voxmocap demo: %s", exc)
+        return EXIT_FAILED
     report = evaluate_run(out, seq)
     if not args.quiet:
         print(demo_summary(report, summary, made - started))

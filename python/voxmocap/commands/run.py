@@ -43,6 +43,7 @@ def add_parser(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..config import load_config
     from ..runner import run_sequence
+    from ..tracker import StageUnavailable
 
     seq = Path(args.seq)
     if not seq.is_dir():
@@ -61,6 +62,9 @@ def run(args: argparse.Namespace) -> int:
         )
     except FileExistsError as exc:
         raise UserError(str(exc)) from None
+    except StageUnavailable as exc:
+        log.error("voxmocap run: %s; the outputs hold the frames finished before", exc)
+        return EXIT_FAILED
     print_summary(summary, quiet=args.quiet)
     return 0 if summary.acquired else EXIT_FAILED
 
