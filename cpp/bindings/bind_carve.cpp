@@ -102,7 +102,7 @@ void bind_carve(py::module_& m) {
               py::array a = py::array::ensure(masks[c]);
               if (!a) throw py::value_error(what + ": expected a numpy array");
               if (a.dtype().kind() == 'b' && a.itemsize() == 1) a = a.attr("view")("uint8");
-              if (!a.dtype().is(py::dtype::of<std::uint8_t>()))
+              if (a.dtype().kind() != 'u' || a.itemsize() != 1)
                 throw py::value_error(what + ": expected dtype uint8 (nonzero = person), got " +
                                       std::string(py::str(a.dtype())));
               if (a.ndim() != 2)

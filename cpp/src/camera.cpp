@@ -60,14 +60,18 @@ void check_rotation(const Eigen::Matrix3d& R, const std::string& what) {
 }
 
 Camera Camera::opencv(std::string name, int width, int height, const Eigen::Matrix3d& K,
-                      const Eigen::VectorXd& dist, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-  if (width <= 0 || height <= 0) fail(name, "size must be positive, got " + std::to_string(width) + "x" + std::to_string(height));
+                      const Eigen::VectorXd& dist, const Eigen::Matrix3d& R,
+                      const Eigen::Vector3d& t) {
+  if (width <= 0 || height <= 0)
+    fail(name,
+         "size must be positive, got " + std::to_string(width) + "x" + std::to_string(height));
   if (!finite(K)) fail(name, "matrix (K) has non-finite entries");
   if (!(K(0, 0) > 0 && K(1, 1) > 0)) fail(name, "matrix (K): focal lengths fx, fy must be > 0");
   if (K(1, 0) != 0 || K(2, 0) != 0 || K(2, 1) != 0 || K(2, 2) != 1)
     fail(name, "matrix (K): expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]]");
   if (!(dist.size() == 0 || dist.size() == 4 || dist.size() == 5))
-    fail(name, "distortions: expected 4 or 5 coefficients (k1 k2 p1 p2 [k3]), got " + std::to_string(dist.size()));
+    fail(name, "distortions: expected 4 or 5 coefficients (k1 k2 p1 p2 [k3]), got " +
+                   std::to_string(dist.size()));
   if (!finite(dist)) fail(name, "distortions have non-finite entries");
   check_rotation(R, "camera '" + name + "': rotation");
   if (!t.allFinite()) fail(name, "translation has non-finite entries");
@@ -91,9 +95,11 @@ Camera Camera::opencv(std::string name, int width, int height, const Eigen::Matr
   return c;
 }
 
-Camera Camera::tsai(std::string name, int width, int height, const TsaiParams& p, const Eigen::Matrix3d& R,
-                    const Eigen::Vector3d& T) {
-  if (width <= 0 || height <= 0) fail(name, "size must be positive, got " + std::to_string(width) + "x" + std::to_string(height));
+Camera Camera::tsai(std::string name, int width, int height, const TsaiParams& p,
+                    const Eigen::Matrix3d& R, const Eigen::Vector3d& T) {
+  if (width <= 0 || height <= 0)
+    fail(name,
+         "size must be positive, got " + std::to_string(width) + "x" + std::to_string(height));
   const double vals[] = {p.f, p.kappa1, p.Cx, p.Cy, p.sx, p.dx, p.dy};
   for (double v : vals)
     if (!std::isfinite(v)) fail(name, "Tsai parameters must be finite");
@@ -210,8 +216,8 @@ bool Camera::pixel_to_normalized(double u, double v, double& xn, double& yn) con
   if (!converged || x * x + y * y >= fold_r2_) {
     // Not converged, or converged onto the folded branch that no pixel of this camera images.
     double uu, vv;
-    if (!converged && normalized_to_pixel(x, y, uu, vv) && std::abs(uu - u) < 1e-9 && std::abs(vv - v) < 1e-9 &&
-        x * x + y * y < fold_r2_) {
+    if (!converged && normalized_to_pixel(x, y, uu, vv) && std::abs(uu - u) < 1e-9 &&
+        std::abs(vv - v) < 1e-9 && x * x + y * y < fold_r2_) {
       xn = x;
       yn = y;
       return true;
@@ -248,7 +254,8 @@ void Camera::build_lut() {
     add(uhi, v);
   }
   add(uhi, vhi);
-  if (!(xmin < xmax && ymin < ymax)) fail(name_, "cannot undistort the image border (distortion too strong?)");
+  if (!(xmin < xmax && ymin < ymax))
+    fail(name_, "cannot undistort the image border (distortion too strong?)");
 
   const double f_max = std::max(K_(0, 0), K_(1, 1));
   auto node_pixel = [&](double x, double y, double& u, double& v) {
@@ -294,10 +301,33 @@ void Camera::build_lut() {
     if (err < kLutTargetPx || attempt >= 6 || n > (1u << 22)) break;
     h *= 0.5;
   }
+  // Curvature of the map from second differences of the nodes (carving's block pruning
+  // bounds the pixels of a small rectangle by its corners plus this).
+  const NormalizedLut& L = *lut;
+  auto node = [&](int ix, int iy, int k) {
+    return static_cast<double>(L.uv[2 * (static_cast<std::size_t>(iy) * L.nx + ix) + k]);
+  };
+  double cxx = 0, cyy = 0, cxy = 0;
+  for (int iy = 1; iy + 1 < L.ny; ++iy)
+    for (int ix = 1; ix + 1 < L.nx; ++ix)
+      for (int k = 0; k < 2; ++k) {
+        const double c = node(ix, iy, k);
+        const double dxx = node(ix + 1, iy, k) - 2 * c + node(ix - 1, iy, k);
+        const double dyy = node(ix, iy + 1, k) - 2 * c + node(ix, iy - 1, k);
+        const double dxy = node(ix + 1, iy + 1, k) - node(ix + 1, iy, k) - node(ix, iy + 1, k) + c;
+        if (std::isfinite(dxx)) cxx = std::max(cxx, std::abs(dxx));
+        if (std::isfinite(dyy)) cyy = std::max(cyy, std::abs(dyy));
+        if (std::isfinite(dxy)) cxy = std::max(cxy, std::abs(dxy));
+      }
+  const double h2 = lut->h * lut->h;
+  lut->curv_xx = cxx / h2;
+  lut->curv_yy = cyy / h2;
+  lut->curv_xy = cxy / h2;
   lut_ = std::move(lut);
 }
 
-void Camera::to_normalized(const Eigen::Ref<const RowMatrixX3d>& p_world, Eigen::Ref<RowMatrixX2d> xn) const {
+void Camera::to_normalized(const Eigen::Ref<const RowMatrixX3d>& p_world,
+                           Eigen::Ref<RowMatrixX2d> xn) const {
   for (Eigen::Index i = 0; i < p_world.rows(); ++i) {
     const Eigen::Vector3d pc = R_ * p_world.row(i).transpose() + t_;
     if (pc.z() > kMinDepth) {
@@ -309,7 +339,8 @@ void Camera::to_normalized(const Eigen::Ref<const RowMatrixX3d>& p_world, Eigen:
   }
 }
 
-void Camera::project(const Eigen::Ref<const RowMatrixX3d>& p_world, Eigen::Ref<RowMatrixX2d> uv) const {
+void Camera::project(const Eigen::Ref<const RowMatrixX3d>& p_world,
+                     Eigen::Ref<RowMatrixX2d> uv) const {
   to_normalized(p_world, uv);
   for (Eigen::Index i = 0; i < uv.rows(); ++i) {
     double u = kNaN, v = kNaN;
@@ -319,7 +350,8 @@ void Camera::project(const Eigen::Ref<const RowMatrixX3d>& p_world, Eigen::Ref<R
   }
 }
 
-void Camera::pixels_to_normalized(const Eigen::Ref<const RowMatrixX2d>& uv, Eigen::Ref<RowMatrixX2d> xn) const {
+void Camera::pixels_to_normalized(const Eigen::Ref<const RowMatrixX2d>& uv,
+                                  Eigen::Ref<RowMatrixX2d> xn) const {
   for (Eigen::Index i = 0; i < uv.rows(); ++i) {
     double x, y;
     pixel_to_normalized(uv(i, 0), uv(i, 1), x, y);
@@ -328,7 +360,8 @@ void Camera::pixels_to_normalized(const Eigen::Ref<const RowMatrixX2d>& uv, Eige
   }
 }
 
-void Camera::lut_pixels(const Eigen::Ref<const RowMatrixX2d>& xn, Eigen::Ref<RowMatrixX2d> uv) const {
+void Camera::lut_pixels(const Eigen::Ref<const RowMatrixX2d>& xn,
+                        Eigen::Ref<RowMatrixX2d> uv) const {
   for (Eigen::Index i = 0; i < xn.rows(); ++i) {
     double u, v;
     if (!lut_->lookup(xn(i, 0), xn(i, 1), u, v)) u = v = kNaN;

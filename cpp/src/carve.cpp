@@ -102,7 +102,8 @@ Carver::Carver(std::vector<Camera> cameras, CarveOptions options)
   } else if (!opt_.bound_from_silhouettes) {
     throw std::invalid_argument("bound=False (carve the whole volume) needs a volume");
   }
-  if (opt_.block < 0) throw std::invalid_argument("block must be >= 0");
+  if (opt_.block < 0 || opt_.block > 64)
+    throw std::invalid_argument("block must be between 0 and 64");
   // About 100 mm blocks, 2..8 voxels on a side.
   if (opt_.block == 0)
     opt_.block = std::clamp(static_cast<int>(std::lround(100.0 / opt_.voxel_size)), 2, 8);
@@ -451,38 +452,33 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
         }
     const NormalizedLut& L = *f.lut;
     const int outside_state = carve_outside ? kEmpty : kUnknown;
-    // Pixel bounds of the table over the normalized rectangle: its bilinear pieces take their
-    // extremes at piece corners, i.e. the points where the rectangle's edges and the table's
-    // grid lines cross.
     const double fx0 = (xmin - L.x0) * L.inv_h, fx1 = (xmax - L.x0) * L.inv_h;
     const double fy0 = (ymin - L.y0) * L.inv_h, fy1 = (ymax - L.y0) * L.inv_h;
     if (!(fx1 >= 0 && fy1 >= 0 && fx0 < L.nx - 1 && fy0 < L.ny - 1))
       return outside_state;  // never seen
-    const long gx0 = static_cast<long>(std::floor(fx0)) + 1,
-               gx1 = static_cast<long>(std::ceil(fx1)) - 1;
-    const long gy0 = static_cast<long>(std::floor(fy0)) + 1,
-               gy1 = static_cast<long>(std::ceil(fy1)) - 1;
-    const long ncx = std::max(0L, gx1 - gx0 + 1) + 2, ncy = std::max(0L, gy1 - gy0 + 1) + 2;
-    if (ncx * ncy > 1024) return kUnknown;
-    bool partial = false;
+    // Pixels of the rectangle: within the box of its four corners' pixels, widened by the
+    // map's curvature over the rectangle (Taylor remainder, with a factor 2 of safety), the
+    // table's interpolation error twice, and half a pixel for the samples' linearization.
     double umin = 1e300, umax = -1e300, vmin = 1e300, vmax = -1e300;
-    for (long a = 0; a < ncy; ++a) {
-      const double y = a == 0 ? ymin : a == ncy - 1 ? ymax : L.y0 + (gy0 + a - 1) * L.h;
-      for (long c = 0; c < ncx; ++c) {
-        const double x = c == 0 ? xmin : c == ncx - 1 ? xmax : L.x0 + (gx0 + c - 1) * L.h;
+    const double xs[2] = {xmin, xmax}, ys[2] = {ymin, ymax};
+    for (double y : ys)
+      for (double x : xs) {
         double u, v;
-        if (!L.lookup(x, y, u, v)) {
-          partial = true;
-          continue;
-        }
+        if (!L.lookup(x, y, u, v)) return kUnknown;  // reaches beyond the table
         umin = std::min(umin, u);
         umax = std::max(umax, u);
         vmin = std::min(vmin, v);
         vmax = std::max(vmax, v);
       }
-    }
-    if (partial && !carve_outside) return kUnknown;
-    if (umin > umax) return outside_state;
+    const double wx = xmax - xmin, wy = ymax - ymin;
+    const double margin =
+        0.25 * (L.curv_xx * wx * wx + L.curv_yy * wy * wy + 2.0 * L.curv_xy * wx * wy) +
+        2.0 * L.max_error_px + 0.5;
+    umin -= margin;
+    umax += margin;
+    vmin -= margin;
+    vmax += margin;
+    bool partial = false;
     long iu0 = static_cast<long>(std::floor(umin + 0.5)),
          iu1 = static_cast<long>(std::floor(umax + 0.5));
     long iv0 = static_cast<long>(std::floor(vmin + 0.5)),
@@ -506,86 +502,148 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
     return kUnknown;
   };
 
+  // State of a range of voxels over all cameras: empty as soon as one camera shows no
+  // foreground under it; full when every camera shows only foreground.
+  auto range_state = [&](int i0, int i1, int j0, int j1, int k0, int k1) {
+    const double ic[2] = {i0 - 0.5, i1 - 0.5}, jc[2] = {j0 - 0.5, j1 - 0.5},
+                 kc[2] = {k0 - 0.5, k1 - 0.5};
+    int n_full = 0;
+    for (int c = 0; c < n_cams; ++c) {
+      const int s = block_state(frames[c], ic, jc, kc);
+      if (s == kEmpty) return static_cast<int>(kEmpty);
+      n_full += s == kFull;
+    }
+    return n_full == n_cams && n_cams >= min_views ? static_cast<int>(kFull)
+                                                   : static_cast<int>(kUnknown);
+  };
+
+  // One voxel, Sec. 4: a strict majority of its samples must land on foreground in every
+  // camera that sees them. Per camera the voxel centre goes world → camera → normalized →
+  // pixel through the table once, with the derivative of that map; the samples (a few mm
+  // apart) then use its first-order expansion, whose error (second order in the sample
+  // offset, ~1e-3 px at 25 mm and 2 m) is far below the table's own. Near the camera or the
+  // table's edge each sample is mapped on its own.
+  struct Linear {
+    double u, v, m[6];  // pixel of the centre and d(u, v)/d(x_cam)
+    int mode;           // 0 not computed, 1 linear, 2 per sample
+  };
+  const double voxel_radius = 0.87 * vs;  // half the voxel diagonal
+  auto carve_voxel = [&](int i, int j, int k, int& hint, Linear* lin) -> std::uint8_t {
+    for (int c = 0; c < n_cams; ++c) lin[c].mode = 0;
+    int inside = 0, rejected = 0;
+    for (int s = 0; s < K; ++s) {
+      bool reject = false;
+      int views = 0;
+      for (int q = 0; q < n_cams; ++q) {
+        const int c = q == 0 ? hint : (q <= hint ? q - 1 : q);
+        const CameraFrame& f = frames[c];
+        Linear& L = lin[c];
+        const double* o = f.off + 3 * s;
+        double xc[3];
+        if (L.mode != 1) {
+          for (int d = 0; d < 3; ++d) xc[d] = f.base[d] + i * f.ax[d] + j * f.ay[d] + k * f.az[d];
+        }
+        if (L.mode == 0) {
+          L.mode = 2;
+          if (xc[2] > 4.0 * voxel_radius) {
+            const double iz = 1.0 / xc[2], xn = xc[0] * iz, yn = xc[1] * iz;
+            double g[4];
+            if (f.lut->lookup_grad(xn, yn, L.u, L.v, g)) {
+              L.m[0] = iz * g[0];
+              L.m[1] = iz * g[1];
+              L.m[2] = -iz * (g[0] * xn + g[1] * yn);
+              L.m[3] = iz * g[2];
+              L.m[4] = iz * g[3];
+              L.m[5] = -iz * (g[2] * xn + g[3] * yn);
+              L.mode = 1;
+            }
+          }
+        }
+        double u, v;
+        bool mapped;
+        if (L.mode == 1) {
+          u = L.u + L.m[0] * o[0] + L.m[1] * o[1] + L.m[2] * o[2];
+          v = L.v + L.m[3] * o[0] + L.m[4] * o[1] + L.m[5] * o[2];
+          mapped = true;
+        } else {
+          const double z = xc[2] + o[2];
+          mapped = z > kNear && f.lut->lookup((xc[0] + o[0]) / z, (xc[1] + o[1]) / z, u, v);
+        }
+        int r = -1;  // -1 not seen, 0 background, 1 foreground
+        if (mapped && u >= -0.5 && v >= -0.5) {
+          // Pixel i covers [i - 0.5, i + 0.5): truncation is floor here (u + 0.5 >= 0).
+          const int iu = static_cast<int>(u + 0.5), iv = static_cast<int>(v + 0.5);
+          if (iu < f.w && iv < f.h) r = f.mask[iv * f.stride + iu] != 0;
+        }
+        if (r == 1) {
+          ++views;
+        } else if (r == 0 || carve_outside) {
+          reject = true;
+          hint = c;
+          break;
+        }
+      }
+      if (!reject && views >= min_views)
+        ++inside;
+      else
+        ++rejected;
+      if (inside >= need) return 1;
+      if (rejected > K - need) return 0;
+    }
+    return inside >= need;
+  };
+
+  auto fill = [&](int i0, int i1, int j0, int j1, int k0, int k1, std::uint8_t value) {
+    for (int i = i0; i < i1; ++i)
+      for (int j = j0; j < j1; ++j)
+        std::memset(grid + (static_cast<std::size_t>(i) * ny + j) * nz + k0, value,
+                    static_cast<std::size_t>(k1 - k0));
+  };
+
 #pragma omp parallel reduction(+ : blocks_empty, blocks_full)
   {
     int hint = 0;  // the camera that rejected the last sample: test it first (coherence)
-    double centre[kMaxCameras][3];
+    Linear lin[kMaxCameras];
+    struct Range {
+      int i0, i1, j0, j1, k0, k1;
+    };
+    Range stack[64];  // coarse-to-fine: a block, then its octants while undecided
     // Blocks cost very different amounts (pruned vs. carved), hence dynamic scheduling.
-#pragma omp for schedule(dynamic, 8)
+#pragma omp for schedule(dynamic, 4)
     for (long b = 0; b < n_blocks; ++b) {
       const int bi = static_cast<int>(b / (static_cast<long>(by) * bz));
       const int bj = static_cast<int>((b / bz) % by);
       const int bk = static_cast<int>(b % bz);
-      const int i0 = bi * B, i1 = std::min(i0 + B, nx), j0 = bj * B, j1 = std::min(j0 + B, ny),
-                k0 = bk * B, k1 = std::min(k0 + B, nz);
-      int state = kUnknown;
-      if (B > 1) {
-        const double ic[2] = {i0 - 0.5, i1 - 0.5}, jc[2] = {j0 - 0.5, j1 - 0.5},
-                     kc[2] = {k0 - 0.5, k1 - 0.5};
-        int n_full = 0;
-        for (int c = 0; c < n_cams && state != kEmpty; ++c) {
-          const int s = block_state(frames[c], ic, jc, kc);
-          if (s == kEmpty) state = kEmpty;
-          n_full += s == kFull;
+      int top = 0;
+      stack[top++] = {bi * B, std::min(bi * B + B, nx), bj * B, std::min(bj * B + B, ny),
+                      bk * B, std::min(bk * B + B, nz)};
+      while (top > 0) {
+        const Range r = stack[--top];
+        const int ni = r.i1 - r.i0, nj = r.j1 - r.j0, nk = r.k1 - r.k0;
+        const bool leaf = ni * nj * nk == 1;
+        const int state =
+            leaf ? static_cast<int>(kUnknown) : range_state(r.i0, r.i1, r.j0, r.j1, r.k0, r.k1);
+        if (state != kUnknown) {
+          fill(r.i0, r.i1, r.j0, r.j1, r.k0, r.k1, state == kFull ? 1 : 0);
+          (state == kFull ? blocks_full : blocks_empty) += 1;
+          continue;
         }
-        if (state != kEmpty && n_full == n_cams && n_cams >= min_views) state = kFull;
+        if (std::max({ni, nj, nk}) <= 4) {  // small enough: voxel by voxel
+          for (int i = r.i0; i < r.i1; ++i)
+            for (int j = r.j0; j < r.j1; ++j)
+              for (int k = r.k0; k < r.k1; ++k)
+                grid[(static_cast<std::size_t>(i) * ny + j) * nz + k] =
+                    carve_voxel(i, j, k, hint, lin);
+          continue;
+        }
+        const int mi = r.i0 + (ni + 1) / 2, mj = r.j0 + (nj + 1) / 2, mk = r.k0 + (nk + 1) / 2;
+        const int is[3] = {r.i0, mi, r.i1}, js[3] = {r.j0, mj, r.j1}, ks[3] = {r.k0, mk, r.k1};
+        for (int a = 0; a < 2; ++a)
+          for (int bb = 0; bb < 2; ++bb)
+            for (int cc = 0; cc < 2; ++cc)
+              if (is[a] < is[a + 1] && js[bb] < js[bb + 1] && ks[cc] < ks[cc + 1])
+                stack[top++] = {is[a], is[a + 1], js[bb], js[bb + 1], ks[cc], ks[cc + 1]};
       }
-      if (state != kUnknown) {
-        const std::uint8_t value = state == kFull ? 1 : 0;
-        for (int i = i0; i < i1; ++i)
-          for (int j = j0; j < j1; ++j)
-            std::memset(grid + (static_cast<std::size_t>(i) * ny + j) * nz + k0, value,
-                        static_cast<std::size_t>(k1 - k0));
-        (state == kFull ? blocks_full : blocks_empty) += 1;
-        continue;
-      }
-      for (int i = i0; i < i1; ++i)
-        for (int j = j0; j < j1; ++j)
-          for (int k = k0; k < k1; ++k) {
-            // Voxel centre in each camera frame, computed when a camera is first asked.
-            std::uint64_t have = 0;
-            int inside = 0, rejected = 0;
-            for (int s = 0; s < K; ++s) {
-              bool reject = false;
-              int views = 0;
-              for (int q = 0; q < n_cams; ++q) {
-                const int c = q == 0 ? hint : (q <= hint ? q - 1 : q);
-                const CameraFrame& f = frames[c];
-                double* vc = centre[c];
-                if (!(have >> c & 1)) {
-                  for (int d = 0; d < 3; ++d)
-                    vc[d] = f.base[d] + i * f.ax[d] + j * f.ay[d] + k * f.az[d];
-                  have |= std::uint64_t{1} << c;
-                }
-                const double* o = f.off + 3 * s;
-                const double z = vc[2] + o[2];
-                int r = -1;  // -1 not seen, 0 background, 1 foreground
-                if (z > kNear) {
-                  const double iz = 1.0 / z;
-                  double u, v;
-                  if (f.lut->lookup((vc[0] + o[0]) * iz, (vc[1] + o[1]) * iz, u, v) && u >= -0.5 &&
-                      v >= -0.5) {
-                    // Pixel i covers [i - 0.5, i + 0.5): truncation is floor here (u + 0.5 >= 0).
-                    const int iu = static_cast<int>(u + 0.5), iv = static_cast<int>(v + 0.5);
-                    if (iu < f.w && iv < f.h) r = f.mask[iv * f.stride + iu] != 0;
-                  }
-                }
-                if (r == 1) {
-                  ++views;
-                } else if (r == 0 || carve_outside) {
-                  reject = true;
-                  hint = c;
-                  break;
-                }
-              }
-              if (!reject && views >= min_views)
-                ++inside;
-              else
-                ++rejected;
-              if (inside >= need || rejected > K - need) break;
-            }
-            grid[(static_cast<std::size_t>(i) * ny + j) * nz + k] = inside >= need;
-          }
     }
   }
   st.blocks = n_blocks;

@@ -302,6 +302,11 @@ class Carver:
     def voxel_size(self) -> float:
         return self._core.voxel_size
 
+    @property
+    def samples(self) -> np.ndarray:
+        """(K, 3) sample offsets in units of the voxel size."""
+        return self._core.samples
+
     def carve(self, masks: Sequence[np.ndarray]) -> VoxelSet:
         """Carve one frame: one (H, W) uint8 mask per camera (nonzero = person)."""
         if isinstance(masks, np.ndarray) and masks.ndim == 3:

@@ -3,7 +3,7 @@
 ```
 SEQ/
   calibration.toml               cameras (required)
-  sequence.toml                  optional: fps, frames, volume of interest (mm), notes
+  sequence.toml                  optional: fps, frames = [first, last], volume (mm), notes
   silhouettes/<cam>/<frame>.png  8-bit masks, nonzero = person, frames numbered 000000...
   groundtruth/                   optional
 ```
@@ -47,8 +47,8 @@ class Sequence:
     fps : float or None
         From ``sequence.toml`` when given.
     volume : (2, 3) float64 mm or None
-        Volume of interest from ``sequence.toml`` (``volume = [[xmin, ymin, zmin], [xmax, ymax,
-        zmax]]`` in mm).
+        Volume of interest from ``sequence.toml``: ``volume = {min = [x, y, z], max = [x, y,
+        z]}`` or ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]`` in mm.
     groundtruth_dir : Path or None
 
     Raises
@@ -102,16 +102,25 @@ class Sequence:
             self.fps = float(fps)
         vol = self.settings.get("volume", self.settings.get("volume_mm"))
         if vol is not None:
+            raw = [vol.get("min"), vol.get("max")] if isinstance(vol, dict) else vol
             try:
-                v = np.asarray(vol, dtype=np.float64)
+                v = np.asarray(raw, dtype=np.float64).reshape(2, 3)
             except (TypeError, ValueError):
-                v = np.zeros(0)
-            if v.shape != (2, 3) or not np.all(np.isfinite(v)) or not np.all(v[0] < v[1]):
+                v = np.zeros((2, 3))
+            if not np.all(np.isfinite(v)) or not np.all(v[0] < v[1]):
                 raise ValueError(
-                    f"{path}: volume: expected [[xmin, ymin, zmin], [xmax, ymax, zmax]] in mm "
-                    f"with min < max, got {vol!r}"
+                    f"{path}: volume: expected {{min = [x, y, z], max = [x, y, z]}} or "
+                    f"[[xmin, ymin, zmin], [xmax, ymax, zmax]] in mm with min < max, got {vol!r}"
                 )
             self.volume = v
+        frames = self.settings.get("frames")
+        if frames is not None:
+            ok = isinstance(frames, list) and len(frames) == 2
+            ok = ok and all(isinstance(f, int) and not isinstance(f, bool) for f in frames)
+            if not ok or frames[0] > frames[1]:
+                raise ValueError(f"{path}: frames: expected [first, last], got {frames!r}")
+            self.settings.setdefault("first_frame", frames[0])
+            self.settings.setdefault("last_frame", frames[1])
 
     def _silhouette_frames(self, sil: Path) -> list[int]:
         per_camera = {}

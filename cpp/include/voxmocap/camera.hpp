@@ -35,8 +35,11 @@ struct NormalizedLut {
   double x0 = 0, y0 = 0;  // normalized coordinates of node (0, 0)
   double h = 1, inv_h = 1;
   int nx = 0, ny = 0;
-  std::vector<float> uv;        // 2·nx·ny, row-major over (y, x): u, v pixel of each node
-  double max_error_px = 0;      // interpolation error measured at construction (cell centres, edges)
+  std::vector<float> uv;    // 2·nx·ny, row-major over (y, x): u, v pixel of each node
+  double max_error_px = 0;  // interpolation error measured at construction (cell centres, edges)
+  // Largest second derivatives of the pixel map over the table (px per normalized unit²),
+  // from second differences of the nodes: d²/dxn² and d²/dyn² (of u or v), and the mixed one.
+  double curv_xx = 0, curv_yy = 0, curv_xy = 0;
 
   // Pixel of undistorted normalized coordinates (xn, yn); false outside the table or where
   // the mapping is undefined.
@@ -54,6 +57,26 @@ struct NormalizedLut {
     v = v0 + ty * (v1 - v0);
     return u == u && v == v;  // NaN node → undefined
   }
+
+  // lookup() plus the derivatives of (u, v) with respect to (xn, yn) in the same cell,
+  // g = (du/dxn, du/dyn, dv/dxn, dv/dyn).
+  inline bool lookup_grad(double xn, double yn, double& u, double& v, double (&g)[4]) const {
+    const double fx = (xn - x0) * inv_h, fy = (yn - y0) * inv_h;
+    if (!(fx >= 0.0 && fy >= 0.0 && fx < nx - 1 && fy < ny - 1)) return false;
+    const int ix = static_cast<int>(fx), iy = static_cast<int>(fy);
+    const double tx = fx - ix, ty = fy - iy;
+    const float* p = uv.data() + 2 * (static_cast<std::size_t>(iy) * nx + ix);
+    const float* q = p + 2 * nx;
+    const double u0 = p[0] + tx * (p[2] - p[0]), u1 = q[0] + tx * (q[2] - q[0]);
+    const double v0 = p[1] + tx * (p[3] - p[1]), v1 = q[1] + tx * (q[3] - q[1]);
+    u = u0 + ty * (u1 - u0);
+    v = v0 + ty * (v1 - v0);
+    g[0] = inv_h * ((1 - ty) * (p[2] - p[0]) + ty * (q[2] - q[0]));
+    g[1] = inv_h * (u1 - u0);
+    g[2] = inv_h * ((1 - ty) * (p[3] - p[1]) + ty * (q[3] - q[1]));
+    g[3] = inv_h * (v1 - v0);
+    return u == u && v == v;
+  }
 };
 
 class Camera {
@@ -62,7 +85,8 @@ class Camera {
   // R world→camera rotation, t world→camera translation (mm). Throws std::invalid_argument
   // naming the field.
   static Camera opencv(std::string name, int width, int height, const Eigen::Matrix3d& K,
-                       const Eigen::VectorXd& dist, const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
+                       const Eigen::VectorXd& dist, const Eigen::Matrix3d& R,
+                       const Eigen::Vector3d& t);
   // Tsai model of Sec. 4 with R, T world→camera (T in mm).
   static Camera tsai(std::string name, int width, int height, const TsaiParams& p,
                      const Eigen::Matrix3d& R, const Eigen::Vector3d& T);
@@ -89,9 +113,11 @@ class Camera {
   // Tsai where κ1 < 0 has no undistorted→distorted solution).
   void project(const Eigen::Ref<const RowMatrixX3d>& p_world, Eigen::Ref<RowMatrixX2d> uv) const;
   // x_c/z_c, y_c/z_c (NaN at or behind the camera).
-  void to_normalized(const Eigen::Ref<const RowMatrixX3d>& p_world, Eigen::Ref<RowMatrixX2d> xn) const;
+  void to_normalized(const Eigen::Ref<const RowMatrixX3d>& p_world,
+                     Eigen::Ref<RowMatrixX2d> xn) const;
   // Undistorted normalized coordinates of pixels (iterative for OpenCV, closed form for Tsai).
-  void pixels_to_normalized(const Eigen::Ref<const RowMatrixX2d>& uv, Eigen::Ref<RowMatrixX2d> xn) const;
+  void pixels_to_normalized(const Eigen::Ref<const RowMatrixX2d>& uv,
+                            Eigen::Ref<RowMatrixX2d> xn) const;
   // The lookup-table path used by carving: normalized → pixel (NaN outside the table).
   void lut_pixels(const Eigen::Ref<const RowMatrixX2d>& xn, Eigen::Ref<RowMatrixX2d> uv) const;
 
