@@ -365,7 +365,11 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
 
   CarveResult res;
   CarveStats& st = res.stats;
-#pragma omp parallel for schedule(static) if (nc > 1)
+  // One pass over each mask (memory bound, ~0.05 ms per VGA mask): threads only pay off for
+  // many or large images.
+  double pixels = 0;
+  for (const MaskView& m : masks) pixels += static_cast<double>(m.width) * m.height;
+#pragma omp parallel for schedule(static) if (nc > 1 && pixels > 4e6)
   for (long c = 0; c < static_cast<long>(nc); ++c) analyse(masks[c], sil_[c]);
   bool all_empty = true;
   for (const Silhouette& s : sil_) all_empty = all_empty && s.empty;
