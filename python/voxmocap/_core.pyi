@@ -1,0 +1,578 @@
+"""
+voxmocap C++ core (Eigen, OpenMP)
+"""
+
+from __future__ import annotations
+import collections.abc
+import numpy
+import numpy.typing
+import typing
+
+__all__: list[str] = [
+    "BODY_ANGLE_GROUPS",
+    "BODY_ANGLE_NAMES",
+    "BODY_AXIS_LIMITS_DEG",
+    "BODY_AXIS_OMEGA",
+    "BODY_JOINT_NAMES",
+    "BODY_PART_NAMES",
+    "BODY_POINT_NAMES",
+    "BackgroundFit",
+    "BackgroundStats",
+    "BodyModelCore",
+    "Camera",
+    "Carver",
+    "MAX_PRIMITIVES",
+    "PRIMITIVE_COLS",
+    "PixelClass",
+    "StudioRenderer",
+    "Thresholds",
+    "body_default_dimensions",
+    "classify_frame",
+    "fit_background",
+    "foreground_mask",
+    "get_num_threads",
+    "nearest_primitive",
+    "normalized_distortions",
+    "occlusion",
+    "set_num_threads",
+    "uniform_samples",
+]
+
+class Camera:
+    """
+    A calibrated camera: x_cam = R @ x_world + t (world→camera, mm), OpenCV pixel convention.
+
+    Two models: OpenCV pinhole with (k1, k2, p1, p2, k3) distortion, and Tsai's model of
+    Mikić et al. Sec. 4. Build with Camera.opencv(...) or Camera.tsai(...). Each camera owns the
+    paper's lookup table from undistorted normalized coordinates (x_c/z_c, y_c/z_c) to pixels,
+    which does not depend on the pose: with_pose() shares it (pan/tilt cameras).
+    """
+    @staticmethod
+    def opencv(
+        name: str, size: typing.Any, K: typing.Any, dist: typing.Any, R: typing.Any, t: typing.Any
+    ) -> Camera:
+        """
+        OpenCV camera.
+
+        Parameters
+        ----------
+        name : str
+        size : (width, height) int, pixels
+        K : (3, 3) float, [[fx, s, cx], [0, fy, cy], [0, 0, 1]] in pixels
+        dist : (0,), (4,) or (5,) float, (k1, k2, p1, p2[, k3])
+        R : (3, 3) float, world→camera rotation
+        t : (3,) float, world→camera translation in mm
+        """
+    @staticmethod
+    def tsai(
+        name: str,
+        size: typing.Any,
+        f: typing.SupportsFloat | typing.SupportsIndex,
+        kappa1: typing.SupportsFloat | typing.SupportsIndex,
+        Cx: typing.SupportsFloat | typing.SupportsIndex,
+        Cy: typing.SupportsFloat | typing.SupportsIndex,
+        sx: typing.SupportsFloat | typing.SupportsIndex,
+        dx: typing.SupportsFloat | typing.SupportsIndex,
+        dy: typing.SupportsFloat | typing.SupportsIndex,
+        R: typing.Any,
+        T: typing.Any,
+    ) -> Camera:
+        """
+        Tsai camera (Sec. 4): X_u = f x_c/z_c, X_u = X_d (1 + kappa1 (X_d² + Y_d²)),
+        X_f = sx X_d / dx + Cx, Y_f = Y_d / dy + Cy.
+
+        f, dx, dy in sensor units (e.g. mm), kappa1 in 1/unit², (Cx, Cy) pixels; R (3, 3)
+        world→camera rotation, T (3,) world→camera translation in mm.
+        """
+    def __getstate__(self) -> tuple: ...
+    def __repr__(self) -> str: ...
+    def __setstate__(self, arg0: tuple) -> None: ...
+    def lut_pixels(self, normalized: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Pixels (N, 2) of normalized coordinates through the lookup table (what carving uses); NaN outside.
+        """
+    def pixels_to_normalized(self, uv: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Undistorted normalized coordinates (N, 2) of pixels (N, 2): the ray (x, y, 1) in the camera frame.
+        """
+    def project(self, points_world: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Pixels (N, 2) of world points (N, 3) mm with the exact model; NaN rows at or behind the camera.
+        """
+    def to_normalized(self, points_world: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Undistorted normalized coordinates (x_c/z_c, y_c/z_c), (N, 2); NaN behind.
+        """
+    def with_pose(self, R: typing.Any, t: typing.Any) -> Camera:
+        """
+        The same intrinsics and lookup table with a new pose (R (3,3), t (3,) mm).
+        """
+    @property
+    def K(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+        """
+        (3, 3) calibration matrix (Tsai: of the distortion-free part)
+        """
+    @property
+    def R(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+        """
+        (3, 3) world→camera rotation
+        """
+    @property
+    def center(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (3,) camera centre in the world frame, mm
+        """
+    @property
+    def dist(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (5,) OpenCV (k1, k2, p1, p2, k3); empty for Tsai cameras (see tsai_params)
+        """
+    @property
+    def height(self) -> int: ...
+    @property
+    def lut_info(self) -> dict:
+        """
+        The lookup table: normalized step, origin, (ny, nx) nodes, measured error (px), identity (shared by with_pose copies)
+        """
+    @property
+    def model(self) -> str: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def size(self) -> tuple[int, int]:
+        """
+        (width, height) in pixels
+        """
+    @property
+    def t(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        (3,) world→camera translation, mm
+        """
+    @property
+    def tsai_params(self) -> typing.Any:
+        """
+        dict f, kappa1, Cx, Cy, sx, dx, dy of a Tsai camera (None for OpenCV)
+        """
+    @property
+    def width(self) -> int: ...
+
+class Carver:
+    """
+    Voxel carving from silhouettes (Sec. 4); see voxmocap.carve().
+    """
+    def __init__(
+        self,
+        cameras: collections.abc.Sequence[Camera],
+        voxel_size: typing.SupportsFloat | typing.SupportsIndex = 25.0,
+        volume: typing.Any = None,
+        samples: typing.Any = None,
+        outside: str = "ignore",
+        min_views: typing.SupportsInt | typing.SupportsIndex = 1,
+        bound: bool = True,
+        person_radius: typing.SupportsFloat | typing.SupportsIndex = 2500.0,
+        block: typing.SupportsInt | typing.SupportsIndex = 0,
+        max_voxels: typing.SupportsFloat | typing.SupportsIndex = 400000000.0,
+    ) -> None: ...
+    def carve(self, masks: collections.abc.Sequence) -> dict:
+        """
+        Carve one frame: masks is a list of (H, W) uint8 arrays, one per camera. Returns a dict with indices (M, 3) int32, surface (M,) bool, origin (3,) mm, shape (nx, ny, nz), stats.
+        """
+    @property
+    def cameras(self) -> list[Camera]: ...
+    @property
+    def samples(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]: ...
+    @property
+    def voxel_size(self) -> float: ...
+
+class BodyModelCore:
+    """
+    Twist body model (Sec. 5) over the paper's skeleton table; see voxmocap.BodyModel.
+    """
+    def __init__(
+        self,
+        torso_size: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+        lengths: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+        radii: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+        orientation: typing.SupportsInt | typing.SupportsIndex = 1,
+    ) -> None: ...
+    def axis_points(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]: ...
+    def jacobian(
+        self, state: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]: ...
+    def jacobian_error_state(
+        self, state: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        d points / d [t0, delta phi (world rotation vector), theta], (69, 22).
+        """
+    def joint_positions(
+        self,
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]: ...
+    def mirror_axes(self) -> tuple[list[int], list[int]]:
+        """
+        (mirror axis a*, sign s_a) per axis: the Sec. 7.3 correspondence theta'_a = s_a theta_{a*}.
+        """
+    def part_chain(self, part_index: typing.SupportsInt | typing.SupportsIndex) -> list[int]: ...
+    def part_poses(
+        self, state: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]
+    ) -> numpy.typing.NDArray[numpy.float64]: ...
+    def point_reference(
+        self,
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]: ...
+    def points(
+        self, state: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]: ...
+    def points_on_part(
+        self,
+        part_index: typing.SupportsInt | typing.SupportsIndex,
+        local_points: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"
+        ],
+        state: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]: ...
+    def with_orientation(
+        self, orientation: typing.SupportsInt | typing.SupportsIndex
+    ) -> BodyModelCore: ...
+    @property
+    def error_state_size(self) -> int: ...
+    @property
+    def lower(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
+    @property
+    def n_parts(self) -> int: ...
+    @property
+    def n_points(self) -> int: ...
+    @property
+    def orientation(self) -> int: ...
+    @property
+    def state_size(self) -> int: ...
+    @property
+    def upper(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
+
+class PixelClass:
+    """
+    Horprasert pixel classes as stored in a class image.
+
+    Members:
+
+      BACKGROUND
+
+      FOREGROUND
+
+      SHADOW
+
+      HIGHLIGHT
+    """
+
+    BACKGROUND: typing.ClassVar[PixelClass]
+    FOREGROUND: typing.ClassVar[PixelClass]
+    HIGHLIGHT: typing.ClassVar[PixelClass]
+    SHADOW: typing.ClassVar[PixelClass]
+    __members__: typing.ClassVar[dict[str, PixelClass]]
+    @typing.overload
+    def __eq__(self, other: PixelClass) -> bool: ...
+    @typing.overload
+    def __eq__(self, other: typing.Any) -> bool: ...
+    def __getstate__(self) -> int: ...
+    def __hash__(self) -> int: ...
+    def __index__(self) -> int: ...
+    def __init__(self, value: typing.SupportsInt | typing.SupportsIndex) -> None: ...
+    def __int__(self) -> int: ...
+    @typing.overload
+    def __ne__(self, other: PixelClass) -> bool: ...
+    @typing.overload
+    def __ne__(self, other: typing.Any) -> bool: ...
+    def __repr__(self) -> str: ...
+    def __setstate__(self, state: typing.SupportsInt | typing.SupportsIndex) -> None: ...
+    def __str__(self) -> str: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def value(self) -> int: ...
+
+class Thresholds:
+    """
+    Decision thresholds on the normalised distortions (Horprasert et al. 1999, Sec. 4.2).
+    """
+    def __init__(
+        self,
+        tau_cd: typing.SupportsFloat | typing.SupportsIndex = 10.0,
+        tau_alpha1: typing.SupportsFloat | typing.SupportsIndex = 8.0,
+        tau_alpha2: typing.SupportsFloat | typing.SupportsIndex = -8.0,
+        tau_alpha_lo: typing.SupportsFloat | typing.SupportsIndex = -1.0000000150474662e30,
+        alpha_min: typing.SupportsFloat | typing.SupportsIndex = 0.4000000059604645,
+        alpha_max: typing.SupportsFloat | typing.SupportsIndex = 1.0000000150474662e30,
+    ) -> None: ...
+    def __repr__(self) -> str: ...
+    @property
+    def alpha_max(self) -> float: ...
+    @alpha_max.setter
+    def alpha_max(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def alpha_min(self) -> float: ...
+    @alpha_min.setter
+    def alpha_min(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def tau_alpha1(self) -> float: ...
+    @tau_alpha1.setter
+    def tau_alpha1(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def tau_alpha2(self) -> float: ...
+    @tau_alpha2.setter
+    def tau_alpha2(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def tau_alpha_lo(self) -> float: ...
+    @tau_alpha_lo.setter
+    def tau_alpha_lo(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def tau_cd(self) -> float: ...
+    @tau_cd.setter
+    def tau_cd(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+
+class BackgroundStats:
+    """
+    Per-pixel background statistics of Horprasert et al. (mean, spread, a_i, b_i).
+    """
+    def __init__(
+        self,
+        mean: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+        sigma: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+        a: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+        b: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+    ) -> None:
+        """
+        From stored statistics: mean, sigma (H, W, 3) float32 grey levels; a, b (H, W) float32.
+        """
+    @property
+    def a(self) -> numpy.typing.NDArray[numpy.float32]: ...
+    @property
+    def b(self) -> numpy.typing.NDArray[numpy.float32]: ...
+    @property
+    def mean(self) -> numpy.typing.NDArray[numpy.float32]: ...
+    @property
+    def shape(self) -> tuple[int, int]: ...
+    @property
+    def sigma(self) -> numpy.typing.NDArray[numpy.float32]: ...
+
+class BackgroundFit:
+    """
+    Statistics and distortion histograms fitted from background frames.
+    """
+    def thresholds(
+        self, detection_rate: typing.SupportsFloat | typing.SupportsIndex, base: Thresholds = ...
+    ) -> Thresholds:
+        """
+        Thresholds for which the share detection_rate of training samples is background.
+        """
+    @property
+    def alpha_hist(self) -> numpy.typing.NDArray[numpy.int64]: ...
+    @property
+    def alpha_range(self) -> float: ...
+    @property
+    def cd_hist(self) -> numpy.typing.NDArray[numpy.int64]: ...
+    @property
+    def cd_range(self) -> float: ...
+    @property
+    def stats(self) -> BackgroundStats: ...
+
+class StudioRenderer:
+    """
+    Ray caster of the synthetic studio: exact silhouettes of a union of ellipsoids and round cones in several cameras.
+    """
+    def __init__(self) -> None: ...
+    def add_camera(
+        self,
+        width: typing.SupportsInt | typing.SupportsIndex,
+        height: typing.SupportsInt | typing.SupportsIndex,
+        R: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 3]"],
+        t: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        normalized: typing.Annotated[numpy.typing.ArrayLike, numpy.float64],
+    ) -> None:
+        """
+        Add a camera: size, world->camera pose (mm) and the (width*height, 2) undistorted normalized coordinates of its pixels in row-major order.
+        """
+    def render_hits(
+        self, primitives: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]
+    ) -> tuple[list, list, list]:
+        """
+        Nearest hit per pixel in every camera: (ids, depth, normals) lists of (H, W) int16 primitive index (-1 background), (H, W) float32 distance along the ray in mm (inf background) and (H, W, 3) float32 world normals.
+        """
+    def render_masks(
+        self, primitives: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]
+    ) -> list:
+        """
+        Silhouette of the primitives ((P, PRIMITIVE_COLS) float64) in every camera: a list of (height, width) uint8 masks, 255 = subject.
+        """
+    @property
+    def num_cameras(self) -> int: ...
+
+def body_default_dimensions(
+    height_mm: typing.SupportsFloat | typing.SupportsIndex = 1750.0,
+) -> tuple[
+    typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"],
+    typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+    typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+]:
+    """
+    (torso_size (3,), lengths (10,), radii (10,)) in mm for a standing height in mm.
+    """
+
+def classify_frame(
+    stats: BackgroundStats,
+    thresholds: Thresholds,
+    frame: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+) -> numpy.typing.NDArray[numpy.uint8]:
+    """
+    (H, W) uint8 classes of an (H, W, 3) uint8 frame: 0 background, 1 foreground, 2 shadow, 3 highlight.
+    """
+
+def fit_background(
+    frames: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+    sigma_min: typing.SupportsFloat | typing.SupportsIndex = 2.0,
+    a_min: typing.SupportsFloat | typing.SupportsIndex = 0.004999999888241291,
+    b_min: typing.SupportsFloat | typing.SupportsIndex = 0.05000000074505806,
+    alpha_range: typing.SupportsFloat | typing.SupportsIndex = 64.0,
+    cd_range: typing.SupportsFloat | typing.SupportsIndex = 64.0,
+    bins: typing.SupportsInt | typing.SupportsIndex = 16384,
+) -> BackgroundFit:
+    """
+    Fit per-pixel statistics from (K, H, W, 3) uint8 background frames (K >= 2).
+    """
+
+def foreground_mask(
+    stats: BackgroundStats,
+    thresholds: Thresholds,
+    frame: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+    on: typing.SupportsInt | typing.SupportsIndex = 255,
+) -> numpy.typing.NDArray[numpy.uint8]:
+    """
+    (H, W) uint8 mask, `on` where the frame is foreground, 0 elsewhere.
+    """
+
+def get_num_threads() -> int: ...
+def nearest_primitive(
+    primitives: typing.Annotated[numpy.typing.ArrayLike, numpy.float64],
+    points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64],
+) -> tuple[numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.float64]]:
+    """
+    Per point the primitive with the smallest signed distance (index (N,) int32, distance (N,) float64 mm, < 0 inside).
+    """
+
+def normalized_distortions(
+    stats: BackgroundStats, frame: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]]
+) -> tuple[numpy.typing.NDArray[numpy.float32], numpy.typing.NDArray[numpy.float32]]:
+    """
+    Normalised brightness and chromaticity distortions (alpha^, CD^), each (H, W) float32.
+    """
+
+def occlusion(
+    primitives: typing.Annotated[numpy.typing.ArrayLike, numpy.float64],
+    origins: typing.Annotated[numpy.typing.ArrayLike, numpy.float64],
+    light_point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+) -> numpy.typing.NDArray[numpy.uint8]:
+    """
+    (N,) uint8: 1 where the segment from origins[i] (mm) to light_point is blocked.
+    """
+
+def set_num_threads(n: typing.SupportsInt | typing.SupportsIndex) -> None:
+    """
+    Threads used by the core's OpenMP kernels (n <= 0: the default).
+    """
+
+def uniform_samples(
+    n0: typing.SupportsInt | typing.SupportsIndex,
+    n1: typing.SupportsInt | typing.SupportsIndex,
+    n2: typing.SupportsInt | typing.SupportsIndex,
+) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]:
+    """
+    Sample offsets (n0·n1·n2, 3) in voxel units: centres of a uniform subdivision.
+    """
+
+BODY_ANGLE_GROUPS: list = [
+    "neck",
+    "neck",
+    "shoulder",
+    "shoulder",
+    "shoulder",
+    "shoulder",
+    "shoulder",
+    "shoulder",
+    "elbow",
+    "elbow",
+    "hip",
+    "hip",
+    "hip",
+    "hip",
+    "knee",
+    "knee",
+]
+BODY_ANGLE_NAMES: list = [
+    "neck_flexion",
+    "neck_lateral",
+    "shoulder_abduction_l",
+    "shoulder_abduction_r",
+    "shoulder_flexion_l",
+    "shoulder_flexion_r",
+    "shoulder_rotation_l",
+    "shoulder_rotation_r",
+    "elbow_flexion_l",
+    "elbow_flexion_r",
+    "hip_flexion_l",
+    "hip_flexion_r",
+    "hip_abduction_l",
+    "hip_abduction_r",
+    "knee_flexion_l",
+    "knee_flexion_r",
+]
+BODY_AXIS_LIMITS_DEG: numpy.ndarray
+BODY_AXIS_OMEGA: numpy.ndarray
+BODY_JOINT_NAMES: list = [
+    "neck",
+    "shoulder_l",
+    "shoulder_r",
+    "hip_l",
+    "hip_r",
+    "elbow_l",
+    "elbow_r",
+    "knee_l",
+    "knee_r",
+]
+BODY_PART_NAMES: list = [
+    "torso",
+    "head",
+    "upper_arm_l",
+    "upper_arm_r",
+    "thigh_l",
+    "thigh_r",
+    "lower_arm_l",
+    "lower_arm_r",
+    "calf_l",
+    "calf_r",
+]
+BODY_POINT_NAMES: list = [
+    "torso",
+    "head",
+    "upper_arm_l",
+    "upper_arm_r",
+    "thigh_l",
+    "thigh_r",
+    "lower_arm_l",
+    "lower_arm_r",
+    "calf_l",
+    "calf_r",
+    "neck",
+    "shoulder_l",
+    "shoulder_r",
+    "hip_l",
+    "hip_r",
+    "elbow_l",
+    "elbow_r",
+    "fingertips_l",
+    "fingertips_r",
+    "knee_l",
+    "knee_r",
+    "foot_l",
+    "foot_r",
+]
+MAX_PRIMITIVES: int = 64
+PRIMITIVE_COLS: int = 18
+__version__: str = "0.1.0"
