@@ -140,6 +140,14 @@ def run_case(n_cams, vs, reps, do_numpy, do_open3d, shapes):
     row["vmc_ms"], vox = median_ms(lambda: bounded.carve(masks_d), reps)
     row["vmc_voxels"] = len(vox)
     row["vmc_candidates"] = vox.stats["candidates"]
+    # CPU time of one thread: what the carve costs, whatever else runs on the machine.
+    threads = voxmocap.get_num_threads()
+    voxmocap.set_num_threads(1)
+    t0 = time.process_time()
+    for _ in range(reps):
+        bounded.carve(masks_d)
+    row["vmc_cpu_ms_1thread"] = 1000 * (time.process_time() - t0) / reps
+    voxmocap.set_num_threads(threads)
     dense = Carver(cams_d, vs, volume=ROOM, bound=False)
     row["vmc_dense_ms"], vox_dense = median_ms(lambda: dense.carve(masks_d), reps)
     keys_dense = voxmocap_keys(vox_dense, vs)
@@ -188,6 +196,7 @@ def main():
     rows = [run_case(n, vs, args.reps, dn, do3d, shapes) for n, vs, dn, do3d in cases]
     keys = [
         "cams", "voxel_mm", "dense_voxels", "vmc_candidates", "vmc_voxels", "vmc_ms",
+        "vmc_cpu_ms_1thread",
         "vmc_dense_ms", "vmc_dense_undist_ms", "bounded_equals_dense", "o3d_ms", "o3d_voxels",
         "iou_vmc_o3d", "vmc_in_o3d", "numpy_ms", "numpy_voxels", "iou_vmc_numpy",
     ]  # fmt: skip
