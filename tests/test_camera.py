@@ -352,3 +352,33 @@ def test_bad_tsai_and_missing_file(tmp_path):
     with pytest.raises(FileNotFoundError):
         load_calibration(tmp_path / "nope.toml")
     assert voxmocap.load_calibration is load_calibration
+
+
+def test_constructor_array_arguments():
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    R, t = look_at([2000, 0, 1000], [0, 0, 1000])
+    ref = Camera.opencv("a", (640, 480), K, np.zeros(5), R, t)
+    pts, _ = points_in_view(ref, 20)
+    variants = [
+        dict(K=np.asfortranarray(K), R=np.asfortranarray(R)),
+        dict(K=K.astype(np.float32).astype(np.float64), t=t.reshape(3, 1)),
+        dict(K=np.repeat(K, 2, axis=1)[:, ::2], R=np.repeat(R, 2, axis=1)[:, ::2]),  # strided
+        dict(K=K.tolist(), R=R.tolist(), t=t.tolist()),
+        dict(dist=np.zeros(4)),
+        dict(dist=np.zeros(0)),
+    ]
+    for v in variants:
+        args = dict(K=K, dist=np.zeros(5), R=R, t=t) | v
+        cam = Camera.opencv("a", (640, 480), args["K"], args["dist"], args["R"], args["t"])
+        assert np.allclose(cam.project(pts), ref.project(pts), atol=1e-9)
+    assert np.allclose(Camera.opencv("i", (640, 480), K.astype(int), [0] * 5, R, t).K, K)
+    with pytest.raises(ValueError, match=r"R: expected shape \(3, 3\), got \(3, 2\)"):
+        Camera.opencv("a", (640, 480), K, np.zeros(5), R[:, :2], t)
+    with pytest.raises(ValueError, match=r"t: expected shape \(3,\), got \(4,\)"):
+        Camera.opencv("a", (640, 480), K, np.zeros(5), R, np.zeros(4))
+    with pytest.raises(ValueError, match="numeric"):
+        Camera.opencv("a", (640, 480), np.full((3, 3), "x"), np.zeros(5), R, t)
+    with pytest.raises(ValueError, match=r"R: expected shape"):
+        ref.with_pose(np.eye(2), t)
+    with pytest.raises(ValueError, match=r"T: expected shape"):
+        Camera.tsai("a", (640, 480), 6.0, 0.0, 320, 240, 1, 0.01, 0.01, R, np.zeros(2))
