@@ -202,3 +202,54 @@ def test_info_imports_calibration(seq, tmp_path, capsys):
     cams = load_calibration(root / "calibration.toml")
     assert [c.name for c in cams] == list(CAMS)
     assert all(c.center[2] == pytest.approx(1800.0) for c in cams)
+
+
+def test_sequence_gives_raw_frames_background_and_masks(seq):
+    from voxmocap.sequence import Sequence
+    from voxmocap.video import FrameReadError
+
+    root, truth, _ = seq
+    s = Sequence(root, segmentation={"detection_rate": 0.9999, "min_area": 50})
+    assert s.input_kinds == ["video", "images", "background"]
+    assert s.raw_kind == "video" and s.n_frames == N_FRAMES and s.frames == list(range(N_FRAMES))
+    frames = s.raw_frames(2)
+    assert len(frames) == 2 and frames[0].shape == (H, W, 3) and frames[0].dtype == np.uint8
+    assert len(s.background("c1")) == 30 and len(s.background("c2", max_frames=7)) == 7
+    masks = s.masks(2)  # no silhouettes/: segmented from the video
+    assert s.segmenter().models[0].detection_rate == 0.9999
+    for cam, mask in zip(CAMS, masks, strict=True):
+        assert mask.shape == (H, W) and iou(mask, truth[cam][2]) > 0.8
+    with pytest.raises(FrameReadError, match="out of range"):
+        s.raw_frames(N_FRAMES)
+    with pytest.raises(ValueError, match="camera"):
+        s.background("c7")
+    s.close()
+    with pytest.raises(ValueError, match="unknown"):
+        Sequence(root, segmentation={"radius": 2}).masks(0)
+
+
+def test_sequence_silhouettes_win(seq):
+    from voxmocap.sequence import Sequence
+
+    root, _, _ = seq
+    for cam in CAMS:
+        (root / "silhouettes" / cam).mkdir(parents=True)
+        for i in range(3):
+            cv2.imwrite(
+                str(root / "silhouettes" / cam / f"{i:06d}.png"), np.full((H, W), i, np.uint8)
+            )
+    s = Sequence(root)
+    assert s.input_kinds == ["video", "images", "silhouettes", "background"]
+    assert s.n_frames == 3
+    assert (s.masks(1)[0] == 1).all()  # read from silhouettes/, not segmented
+    assert s.raw_frames(1)[1].shape == (H, W, 3)
+
+
+def test_sequence_without_background_cannot_segment(seq):
+    from voxmocap.sequence import Sequence
+
+    root, _, _ = seq
+    shutil.rmtree(root / "background")
+    s = Sequence(root)
+    with pytest.raises(ValueError, match="camera c1: no background"):
+        s.masks(0)

@@ -382,3 +382,70 @@ def class_image(classes: np.ndarray) -> np.ndarray:
             f"classes: expected (H, W) uint8 in 0..3, got {classes.shape} {classes.dtype}"
         )
     return CLASS_COLOURS[classes]
+
+
+# Keys of a segmentation table (the ``[segment]`` section of the run configuration).
+OPTION_KEYS = (
+    "detection_rate",
+    "background_frames",
+    "alpha_min",
+    "cleanup",
+    "open_radius",
+    "close_radius",
+    "min_area",
+    "keep_largest",
+    "max_hole_area",
+)
+
+
+class Segmenter:
+    """Raw frames of a camera set → silhouettes: one background model per camera + clean-up.
+
+    Parameters
+    ----------
+    models : list of BackgroundModel, one per camera (calibration order)
+    cleanup : Cleanup or None (raw Horprasert foreground)
+    """
+
+    def __init__(self, models, cleanup: Cleanup | None = DEFAULT_CLEANUP) -> None:
+        self.models = list(models)
+        self.cleanup = cleanup
+
+    @classmethod
+    def fit(cls, backgrounds, options: dict | None = None) -> Segmenter:
+        """Fit one model per camera.
+
+        Parameters
+        ----------
+        backgrounds : list (one per camera) of lists of (H, W, 3) uint8 empty-scene frames
+        options : dict with any of ``OPTION_KEYS`` (``cleanup`` False disables the clean-up;
+            the other clean-up keys are :class:`Cleanup` fields)
+        """
+        o = dict(options or {})
+        unknown = sorted(set(o) - set(OPTION_KEYS))
+        if unknown:
+            raise ValueError(f"segmentation options: unknown {unknown}; known: {list(OPTION_KEYS)}")
+        rate = float(o.get("detection_rate", DEFAULT_DETECTION_RATE))
+        alpha_min = float(o.get("alpha_min", 0.4))
+        cleanup = None
+        if o.get("cleanup", True):
+            fields = {f.name for f in dataclasses.fields(Cleanup)}
+            cleanup = Cleanup(**{k: v for k, v in o.items() if k in fields})
+        models = [BackgroundModel.fit(b, rate, alpha_min=alpha_min) for b in backgrounds]
+        return cls(models, cleanup)
+
+    def masks(self, frames) -> list[np.ndarray]:
+        """(H, W) uint8 silhouettes (255 = person) of one synchronized set of frames."""
+        if len(frames) != len(self.models):
+            raise ValueError(
+                f"frames: expected {len(self.models)} (one per camera), got {len(frames)}"
+            )
+        return [segment(f, m, self.cleanup) for f, m in zip(frames, self.models, strict=True)]
+
+    def classes(self, frames) -> list[np.ndarray]:
+        """(H, W) uint8 Horprasert classes of one synchronized set of frames."""
+        if len(frames) != len(self.models):
+            raise ValueError(
+                f"frames: expected {len(self.models)} (one per camera), got {len(frames)}"
+            )
+        return [m.classify(f) for f, m in zip(frames, self.models, strict=True)]

@@ -5,15 +5,20 @@ SEQ/
   calibration.toml               cameras (required)
   sequence.toml                  optional: fps, frames, volume of interest (mm), notes
   silhouettes/<cam>/<frame>.png  8-bit masks, nonzero = person, frames numbered 000000...
+  video/<cam>.<ext>              raw frames (or images/<cam>/<frame>.png), with
+  background/<cam>.<ext>         the empty scene (or background/<cam>/*.png) for segmentation
   groundtruth/                   optional
 ```
-Video and image input are read by ``voxmocap.video`` (segmentation issue).
+Silhouettes win when present; otherwise ``masks(frame)`` segments the raw frames
+(``voxmocap.segment``, Horprasert et al. 1999) with one background model per camera, fitted on
+first use. Raw frames are read by ``voxmocap.video``.
 """
 
 from __future__ import annotations
 
 import re
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +55,13 @@ class Sequence:
         Volume of interest from ``sequence.toml`` (``volume = [[xmin, ymin, zmin], [xmax, ymax,
         zmax]]`` in mm).
     groundtruth_dir : Path or None
+    input_kinds : list of str
+        Which of ``video``, ``images``, ``silhouettes``, ``background`` the folder has.
+    segmentation : dict
+        Options for segmenting raw frames (``voxmocap.segment.OPTION_KEYS``, e.g. the
+        ``[segment]`` table of the run configuration); set before the first ``masks`` call.
+    on_error : "stop" or "skip"
+        Policy of the raw-frame reader (``voxmocap.video``).
 
     Raises
     ------
@@ -60,8 +72,17 @@ class Sequence:
         the frames (naming the camera and the frame).
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(
+        self,
+        path: str | Path,
+        segmentation: Mapping[str, Any] | None = None,
+        on_error: str = "stop",
+    ):
         self.path = Path(path)
+        self.segmentation = dict(segmentation or {})
+        self.on_error = on_error
+        self._reader = None
+        self._segmenter = None
         if not self.path.is_dir():
             raise FileNotFoundError(f"sequence folder not found: {self.path}")
         calib = self.path / "calibration.toml"
@@ -83,6 +104,8 @@ class Sequence:
         if sil.is_dir():
             self.silhouettes_dir = sil
             self.frames = self._silhouette_frames(sil)
+        elif self.raw_kind is not None:
+            self.frames = list(range(self.raw_reader().n_frames))
         first, last = self.settings.get("first_frame"), self.settings.get("last_frame")
         if first is not None or last is not None:
             lo = -1 if first is None else int(first)
@@ -149,7 +172,9 @@ class Sequence:
             its camera's size (naming the camera and the frame).
         """
         if self.silhouettes_dir is None:
-            raise ValueError(f"{self.path}: no silhouettes/ folder")
+            if self.raw_kind is None:
+                raise ValueError(f"{self.path}: no silhouettes/, video/ or images/ folder")
+            return self.segmenter().masks(self.raw_frames(frame))
         out = []
         for cam in self.cameras:
             f = self.silhouettes_dir / cam.name / f"{int(frame):06d}.png"
@@ -170,3 +195,78 @@ class Sequence:
                 )
             out.append(img)
         return out
+
+    # Raw frames, background and segmentation (issue 6).
+
+    @property
+    def input_kinds(self) -> list[str]:
+        """Input folders present, in DESIGN.md order (video, images, silhouettes, background)."""
+        kinds = ("video", "images", "silhouettes", "background")
+        return [k for k in kinds if (self.path / k).is_dir()]
+
+    @property
+    def raw_kind(self) -> str | None:
+        """``"video"`` or ``"images"`` (video wins), or None without raw frames."""
+        for kind in ("video", "images"):
+            if (self.path / kind).is_dir():
+                return kind
+        return None
+
+    def raw_reader(self):
+        """The synchronized raw-frame reader (``voxmocap.video.MultiCameraReader``), opened once.
+
+        Frame sizes are checked against the calibration; ``on_error`` sets the policy.
+        """
+        if self._reader is None:
+            from .video import InputError, MultiCameraReader, raw_sources
+
+            if self.raw_kind is None:
+                raise ValueError(f"{self.path}: no video/ or images/ folder")
+            try:
+                sources = raw_sources(self.path, self.camera_names, self.raw_kind)
+            except InputError as exc:
+                raise ValueError(str(exc)) from None
+            sizes = [(c.width, c.height) for c in self.cameras]
+            self._reader = MultiCameraReader(sources, sizes=sizes, policy=self.on_error)
+        return self._reader
+
+    def raw_frames(self, frame: int) -> list[np.ndarray]:
+        """(H, W, 3) uint8 BGR frame of every camera; ``voxmocap.video.FrameReadError``
+        (a ValueError naming the camera and the frame) when one cannot be read."""
+        return self.raw_reader().read(int(frame))
+
+    def background(self, camera: str, max_frames: int | None = None) -> list[np.ndarray]:
+        """Empty-scene frames of one camera (``background/<cam>.<ext>`` or ``background/<cam>/``).
+
+        ``max_frames`` defaults to ``segmentation["background_frames"]`` or 100.
+        """
+        from .video import InputError, background_source, read_background
+
+        if camera not in self.camera_names:
+            raise ValueError(f"camera: expected one of {self.camera_names}, got {camera!r}")
+        cam = self.cameras[self.camera_names.index(camera)]
+        n = (
+            max_frames
+            if max_frames is not None
+            else self.segmentation.get("background_frames", 100)
+        )
+        try:
+            with background_source(self.path, camera) as src:
+                return read_background(src, max_frames=n, size=(cam.width, cam.height))
+        except InputError as exc:
+            raise ValueError(str(exc)) from None
+
+    def segmenter(self):
+        """The ``voxmocap.segment.Segmenter`` of this sequence, fitted on first use."""
+        if self._segmenter is None:
+            from .segment import Segmenter
+
+            backgrounds = [self.background(name) for name in self.camera_names]
+            self._segmenter = Segmenter.fit(backgrounds, self.segmentation)
+        return self._segmenter
+
+    def close(self) -> None:
+        """Close the raw-frame reader (video files)."""
+        if self._reader is not None:
+            self._reader.close()
+            self._reader = None
