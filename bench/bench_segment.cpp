@@ -1,0 +1,83 @@
+// Horprasert segmentation kernels on a 640x480 colour frame (voxmocap_bench segment).
+#include <algorithm>
+#include <cstdint>
+#include <random>
+
+#include "bench.hpp"
+#include "voxmocap/parallel.hpp"
+#include "voxmocap/segment.hpp"
+
+namespace {
+
+constexpr int kRows = 480, kCols = 640, kFrames = 30;
+
+struct Scene {
+  voxmocap::ImageU8 background_frames;  // kFrames*kRows x 3*kCols
+  voxmocap::ImageU8 frame;              // kRows x 3*kCols, a block of "person" and of shadow
+  Scene() : background_frames(kFrames * kRows, 3 * kCols), frame(kRows, 3 * kCols) {
+    std::mt19937 rng(1);
+    std::normal_distribution<float> noise(0.0f, 2.5f);
+    voxmocap::ImageU8 base(kRows, 3 * kCols);
+    std::uniform_int_distribution<int> level(30, 200);
+    for (Eigen::Index i = 0; i < base.size(); ++i)
+      base.data()[i] = static_cast<std::uint8_t>(level(rng));
+    auto noisy = [&](float v) {
+      return static_cast<std::uint8_t>(std::clamp(v + noise(rng), 0.0f, 255.0f));
+    };
+    for (int k = 0; k < kFrames; ++k)
+      for (int r = 0; r < kRows; ++r)
+        for (int c = 0; c < 3 * kCols; ++c) background_frames(k * kRows + r, c) = noisy(base(r, c));
+    for (int r = 0; r < kRows; ++r)
+      for (int c = 0; c < 3 * kCols; ++c) {
+        float v = base(r, c);
+        if (r > 100 && r < 400 && c > 3 * 250 && c < 3 * 400)
+          v = (c % 3 == 2) ? 170.0f : 40.0f;                    // person
+        if (r > 400 && c > 3 * 300 && c < 3 * 500) v *= 0.55f;  // shadow
+        frame(r, c) = noisy(v);
+      }
+  }
+};
+
+const Scene& scene() {
+  static Scene s;
+  return s;
+}
+
+}  // namespace
+
+VOXMOCAP_BENCH("segment/fit 30 frames 640x480") {
+  const auto& s = scene();
+  voxmocap::bench::report(
+      "segment/fit 30 frames 640x480",
+      voxmocap::bench::median_us([&] { voxmocap::fit_background(s.background_frames, kFrames); }, 5,
+                                 1));
+}
+
+VOXMOCAP_BENCH("segment/classify 640x480") {
+  const auto& s = scene();
+  const auto fit = voxmocap::fit_background(s.background_frames, kFrames);
+  const auto t = voxmocap::thresholds_for_rate(fit, 0.999);
+  voxmocap::ImageU8 classes(kRows, kCols);
+  for (int threads : {1, 2}) {
+    voxmocap::set_num_threads(threads);
+    const double us =
+        voxmocap::bench::median_us([&] { voxmocap::classify(fit.stats, t, s.frame, classes); });
+    voxmocap::bench::report("segment/classify 640x480, threads=" + std::to_string(threads), us);
+  }
+  voxmocap::set_num_threads(0);
+}
+
+VOXMOCAP_BENCH("segment/foreground_mask 640x480") {
+  const auto& s = scene();
+  const auto fit = voxmocap::fit_background(s.background_frames, kFrames);
+  const auto t = voxmocap::thresholds_for_rate(fit, 0.999);
+  voxmocap::ImageU8 mask(kRows, kCols);
+  for (int threads : {1, 2}) {
+    voxmocap::set_num_threads(threads);
+    const double us =
+        voxmocap::bench::median_us([&] { voxmocap::foreground_mask(fit.stats, t, s.frame, mask); });
+    voxmocap::bench::report("segment/foreground_mask 640x480, threads=" + std::to_string(threads),
+                            us);
+  }
+  voxmocap::set_num_threads(0);
+}
