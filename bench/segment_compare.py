@@ -15,7 +15,9 @@ so none can absorb the subject. Reported per method:
 * the share of shadow pixels taken as person (shadow pixels: outside the true silhouette and
   darker than 90 % of the empty scene's mean brightness);
 * milliseconds per 640x480 frame for the classification alone and with clean-up (median over
-  frames, 2 threads for the core and for OpenCV).
+  frames, 2 threads for the core and for OpenCV). OpenMP threads wait passively
+  (``OMP_WAIT_POLICY=passive`` unless set): on a shared, loaded machine spinning threads
+  starve each other.
 
 Usage::
 
@@ -25,16 +27,19 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
 
-import cv2
-import numpy as np
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")  # before the core starts OpenMP
 
-import voxmocap
-from voxmocap import load_calibration
-from voxmocap.segment import BackgroundModel, Cleanup
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+import voxmocap  # noqa: E402
+from voxmocap import load_calibration  # noqa: E402
+from voxmocap.segment import BackgroundModel, Cleanup  # noqa: E402
 
 
 def median_ms(times: list[float]) -> float:
