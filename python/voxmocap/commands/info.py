@@ -214,6 +214,12 @@ def inspect_sequence(seq: str | Path, check_frames: bool = True) -> SequenceRepo
                     problems.append(
                         f"background: camera {c}: needs at least 2 frames, has {s.frames}"
                     )
+            few = sorted({s.frames for s in streams.values() if s.frames and 2 <= s.frames < 20})
+            if few:
+                report.notes.append(
+                    f"background: only {few[0]} empty-scene frame(s) for some camera(s); 30 or "
+                    "more give steadier per-pixel statistics"
+                )
 
     kinds = report.input_kinds
     frame_kinds = [k for k in kinds if k != "background"]
@@ -236,7 +242,7 @@ def format_report(r: SequenceReport) -> str:
     if r.cameras:
         lines.append(f"cameras    {len(r.cameras)}")
         for c in r.cameras:
-            centre = ", ".join(f"{v:.0f}" for v in c.center)
+            centre = ", ".join(str(int(round(v))) for v in c.center)
             lines.append(f"  {c.name:<12} {c.width}x{c.height}  {c.model:<6}  centre ({centre}) mm")
     kinds = r.input_kinds
     lines.append(f"inputs     {', '.join(kinds) if kinds else 'none'}")
