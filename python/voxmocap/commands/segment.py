@@ -74,7 +74,8 @@ def add_parser(subparsers) -> None:
         "--detection-rate",
         type=float,
         default=None,
-        help="share of background kept (default 0.9999)",
+        help="share of the empty frames' pixels kept as background (default 0.999; "
+        "0.99-0.95 for clean cameras, 0.9999 for heavily compressed video)",
     )
     g.add_argument(
         "--background-frames",
