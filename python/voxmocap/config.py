@@ -89,7 +89,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
         (
             Key(
                 "detection_rate",
-                0.9999,
+                0.999,
                 "float",
                 "share of the background frames' pixels the thresholds must call background "
                 "(Horprasert's r); lower: more foreground, more noise",
