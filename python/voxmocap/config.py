@@ -282,18 +282,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "max_frames",
-                10,
+                15,
                 "int",
-                "refinement stops after this many frames even when it has not converged",
+                "acquisition ends after this many frames even when the lengths have not "
+                "converged or the orientation is undecided (the better fit is then kept)",
                 check=_positive,
             ),
             Key(
                 "orientation_margin",
-                0.2,
+                0.15,
                 "float",
-                "the left/right orientation (Sec. 7.3) is decided when the two fit errors differ "
-                "by more than this fraction of the larger one; otherwise the decision waits",
+                "the left/right orientation (Sec. 7.3) is decided when the two fit errors "
+                "differ by more than this fraction of the larger one and by more than "
+                "orientation_margin_mm per measured point; otherwise the decision waits",
                 check=_fraction,
+            ),
+            Key(
+                "orientation_margin_mm",
+                5.0,
+                "float",
+                "see orientation_margin",
+                unit="mm",
+                check=_non_negative,
             ),
         ),
     ),

@@ -194,17 +194,20 @@ class Tracker:
     def reset(self, forget_body: bool = False) -> None:
         """Start over at the next frame: acquire the pose again (and the body too if
         ``forget_body``, else keep the dimensions learned so far)."""
+        from .body import BodyModel
+
         self.frame_index = 0 if forget_body else getattr(self, "frame_index", 0)
         if forget_body:
-            self.model = None
+            fixed = self._fixed_dimensions
+            self.model = None if fixed is None else BodyModel(fixed)
             self.orientation: int | None = None
-            self.dimensions_learned = self._fixed_dimensions is not None
+            self.dimensions_learned = fixed is not None
             self.acquisition_history: list[dict] = []
-            self._acquisition_state: Any = None
+        self._acquirer: Any = None
         self._filter: Any = None
-        self._phase = "acquire"  # acquire → refine (lengths) → track; lost → acquire
+        self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
-        self._refine_frames = 0
+        self._undecided_frames = 0
 
     @property
     def status(self) -> str:
@@ -308,13 +311,10 @@ class Tracker:
         self._bad_frames = 0
 
     # -- acquisition (Sec. 7) ----------------------------------------------------------------
-    def _new_filter(self, model: Any) -> Any:
-        from .pose_filter import PoseFilter
-
+    def _filter_kwargs(self) -> dict[str, Any]:
         f = self.config.filter
-        return PoseFilter(
-            model,
-            process_noise={
+        return {
+            "process_noise": {
                 "translation": f.process_noise_translation,
                 "orientation": f.process_noise_orientation,
                 "neck": f.process_noise_neck,
@@ -323,121 +323,125 @@ class Tracker:
                 "hip": f.process_noise_hip,
                 "knee": f.process_noise_knee,
             },
-            measurement_sigma=f.measurement_noise,
-            max_iterations=f.iterations,
-            gate=f.gate,
+            "measurement_sigma": f.measurement_noise,
+            "max_iterations": f.iterations,
+            "gate": f.gate,
+        }
+
+    def _new_filter(self, model: Any) -> Any:
+        from .pose_filter import PoseFilter
+
+        return PoseFilter(model, **self._filter_kwargs())
+
+    def _acquisition_params(self) -> Any:
+        try:
+            from .acquisition import AcquisitionParams
+        except ImportError:
+            raise _missing_stage("model acquisition (voxmocap.acquisition, Sec. 7)") from None
+        from .bayes import BodyLengthParams
+
+        a = self.config.acquisition
+        return AcquisitionParams(
+            max_frames=a.max_frames,
+            orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
+            bayes=BodyLengthParams(tolerance=a.convergence),
         )
 
     def _acquire(self, voxels: Any, result: FrameResult) -> None:
-        """Sec. 7.1 initial localisation, then the EKF fit with both left/right orientations
-        (Sec. 7.3); the better one is kept, decided once it is clearly better."""
-        from .body import BodyModel
-
-        t = result.timings_ms
-        with _Timer(t, "acquire"):
-            found = self._initial_localization(voxels)
-        result.labels = found.labels
-        if found.points is None or int(np.sum(found.valid)) < self.config.tracking.min_valid_points:
-            n = 0 if found.valid is None else int(np.sum(found.valid))
-            result.reason = f"acquisition found {n} of 23 points"
-            return
-        if self.model is None:
-            self.model = BodyModel(found.dimensions)
-            self._start_refinement(found)
-        with _Timer(t, "filter"):
-            fits = {}
-            orientations = (self.orientation,) if self.orientation else (1, -1)
-            for o in orientations:
-                model = self.model.with_orientation(o)
-                flt = self._new_filter(model)
-                flt.reset(self._initial_state(found, model))
-                update = flt.update(found.points, found.valid)
-                fits[o] = (update.fit_error, flt, update)
-        best = min(fits, key=lambda o: fits[o][0])
-        if self.orientation is None and len(fits) == 2:
-            errors = sorted(f[0] for f in fits.values())
-            margin = self.config.acquisition.orientation_margin
-            if errors[1] > 0 and (errors[1] - errors[0]) / errors[1] > margin:
-                self.orientation = best  # Sec. 7.3: a significant difference decides
-        self.model = self.model.with_orientation(best)
-        _, self._filter, update = fits[best]
-        self._accept(update, result, acquiring=True)
-        self._phase = "track" if self.dimensions_learned else "refine"
-        if result.status == "lost":
-            self._lose()
-
-    def _start_refinement(self, found: Any) -> None:
-        """Sec. 7.2: the Bayesian network gets the person's height (minus the head) once."""
-        from .bayes import BodyLengthNetwork, BodyLengthParams
-
         if self.dimensions_learned:
+            self._reacquire(voxels, result)
+        else:
+            self._acquire_body(voxels, result)
+
+    def _acquire_body(self, voxels: Any, result: FrameResult) -> None:
+        """Sec. 7 inside the loop (voxmocap.acquisition.Acquirer): first-frame localisation,
+        the left/right decision (7.3) and the Bayesian refinement of the lengths (7.2), one
+        frame at a time; every frame until it is done is ``acquiring``."""
+        from .acquisition import Acquirer
+
+        if self._acquirer is None:
+            self._acquirer = Acquirer(self._acquisition_params(), **self._filter_kwargs())
+        with _Timer(result.timings_ms, "acquire"):
+            r = self._acquirer.process(voxels)
+        result.status = "acquiring"
+        result.labels = r.labels
+        result.reason = r.reason
+        self.acquisition_history.append(
+            {
+                "frame": result.frame,
+                "status": r.status,
+                "reason": r.reason,
+                "lengths_mm": dict(r.lengths),
+                "orientation": r.orientation,
+                "fit_error_mm": r.fit_error,
+            }
+        )
+        if r.model is None or r.state is None:
             return
-        self._bn = BodyLengthNetwork(
-            BodyLengthParams(tolerance=self.config.acquisition.convergence)
-        )
-        dims = self.model.dimensions
-        standing = found.height - dims["head"]["length"]
-        measured = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
-        self._bn.set_height(standing, measured_sum=measured)
-        self._refine_frames = 0
-        self.acquisition_history.append(
-            {
-                "frame": self.frame_index - 1,
-                "stage": "initial",
-                "height_mm": found.height,
-                "dimensions": dims,
-            }
-        )
-
-    def _refine(self, labeled: Any, state: np.ndarray) -> None:
-        """One Sec. 7.2 refinement step: the limb lengths measured by this frame's labeling
-        go into the network (left and right averaged); the model takes its posterior
-        lengths."""
-        from .body import POINT_NAMES, BodyModel
-
-        index = {n: i for i, n in enumerate(POINT_NAMES)}
-        lengths = getattr(labeled, "lengths", None) or {}
-        ends = {
-            "upper_arm": ("shoulder", "elbow"),
-            "lower_arm": ("elbow", "fingertips"),
-            "thigh": ("hip", "knee"),
-            "calf": ("knee", "foot"),
-        }
-
-        def measured_length(part: str, side: str) -> float:
-            value = lengths.get(f"{part}_{side}")
-            if value is not None:
-                return float(value)
-            # Without a measured length: the distance between the part's end points.
-            i, j = (index[f"{e}_{side}"] for e in ends[part])
-            if labeled.valid[i] and labeled.valid[j]:
-                return float(np.linalg.norm(labeled.points[i] - labeled.points[j]))
-            return float("nan")
-
-        measured = {p: [measured_length(p, s) for s in ("l", "r")] for p in ends}
-        estimate = self._bn.update(measured)
-        dims = self.model.dimensions
-        dims["torso"]["length"] = estimate.lengths["torso"]
-        for part in ("thigh", "calf", "upper_arm", "lower_arm"):
-            for side in ("l", "r"):
-                dims[f"{part}_{side}"]["length"] = estimate.lengths[part]
-        self._refine_frames += 1
-        self.acquisition_history.append(
-            {
-                "frame": self.frame_index - 1,
-                "stage": "refine",
-                "measured_mm": measured,
-                "lengths_mm": estimate.lengths,
-                "change_mm": estimate.change,
-            }
-        )
-        covariance = self._filter.covariance
-        self.model = BodyModel(dims, orientation=self.model.orientation)
-        self._filter = self._new_filter(self.model)
-        self._filter.reset(state, covariance)
-        if estimate.converged or self._refine_frames >= self.config.acquisition.max_frames:
-            self.dimensions_learned = True
+        model, state = _person_frame(r.model, np.asarray(r.state, dtype=float))
+        result.state, result.joints = state, model.points(state)
+        result.fit_error = r.fit_error / max(_n_valid(r.labels), 1)
+        if r.done:
+            lead = self._acquirer.filters[self._acquirer.orientation]
+            self.model, self.orientation, self.dimensions_learned = model, 1, True
+            self._filter = self._new_filter(model)
+            self._filter.reset(state, lead.covariance)
+            self._acquirer = None
             self._phase = "track"
+            log.info("frame %d: body model acquired (%s)", result.frame, model)
+
+    def _reacquire(self, voxels: Any, result: FrameResult) -> None:
+        """After a loss (or with known dimensions): Sec. 7.1 localisation for the pose, the
+        model's own dimensions, both left/right assignments fitted (Sec. 7.3)."""
+        from .body import make_state
+
+        try:
+            from .acquisition import localize
+        except ImportError:
+            raise _missing_stage("model acquisition (voxmocap.acquisition, Sec. 7.1)") from None
+        with _Timer(result.timings_ms, "acquire"):
+            found = localize(voxels, self._acquisition_params())
+        result.labels = found
+        if not found.ok:
+            result.reason = f"re-acquisition: {found.status}"
+            return
+        angles = np.zeros(16)
+        angles[2:4] = -np.pi / 2  # arms at the sides, as the Acquirer starts
+        x0 = make_state(found.torso_center, found.torso_rotation, angles)
+        z = np.where(found.valid[:, None], found.points, np.nan)
+        fits = {}
+        with _Timer(result.timings_ms, "filter"):
+            for o in (1, -1):
+                flt = self._new_filter(self.model.with_orientation(o))
+                flt.reset(x0)
+                for _ in range(4):  # a wide prior, several updates: x0 is only rough
+                    flt.reset(flt.state)
+                    update = flt.update(z, found.valid)
+                fits[o] = (update.fit_error, flt, update)
+        errors = sorted(f[0] for f in fits.values())
+        best = min(fits, key=lambda o: fits[o][0])
+        _, flt, update = fits[best]
+        decided = self._clearly_better(errors[0], errors[1], int(found.valid.sum()))
+        self.orientation = 1 if decided else None
+        self._undecided_frames = 0
+        self._filter = self._as_person_filter(flt)
+        self._accept(update, result, acquiring=True, state=self._filter.state)
+        if result.status != "lost":
+            self._phase = "track"
+
+    def _clearly_better(self, better: float, worse: float, n_valid: int) -> bool:
+        """Sec. 7.3: a significant difference in fit error decides the orientation."""
+        a = self.config.acquisition
+        return worse - better > max(a.orientation_margin_mm * n_valid, a.orientation_margin * worse)
+
+    def _as_person_filter(self, flt: Any) -> Any:
+        """The filter expressed with orientation +1 (the model's left is the person's left)."""
+        if flt.model.orientation == 1:
+            return flt
+        state = flt.model.flip_state(flt.state)
+        out = self._new_filter(flt.model.with_orientation(1))
+        out.reset(state)
+        return out
 
     # -- tracking (Sec. 6) -------------------------------------------------------------------
     def _track(self, voxels: Any, result: FrameResult) -> None:
@@ -453,40 +457,37 @@ class Tracker:
             update = flt.update(labeled.points, labeled.valid)
             if self.orientation is None:
                 update = self._try_other_orientation(predicted, labeled, update)
-        refining = self._phase == "refine"
-        if refining:
-            with _Timer(t, "acquire"):
-                self._refine(labeled, update.state)
-        self._accept(update, result, acquiring=refining)
+        self._accept(update, result, acquiring=False, state=self._filter.state)
         if result.status == "lost":
             self._lose()
 
     def _try_other_orientation(self, predicted: np.ndarray, labeled: Any, update: Any) -> Any:
-        """Sec. 7.3 deferred decision: fit the mirrored assignment too; switch when it fits
-        clearly better, decide for the current one when it does, else wait a frame."""
+        """Sec. 7.3 deferred decision after a re-acquisition: fit the mirrored left/right
+        assignment too; swap to it when it fits clearly better, keep the current one when
+        that does, else wait a frame (at most ``acquisition.max_frames``)."""
         model = self.model
-        other = self._new_filter(model.with_orientation(-model.orientation))
-        other.reset(model.flip_state(predicted), self._filter.covariance)
+        mirrored = model.with_orientation(-model.orientation)
+        other = self._new_filter(mirrored)
+        other.reset(model.flip_state(predicted))
         alt = other.update(labeled.points, labeled.valid)
-        worse, better = max(update.fit_error, alt.fit_error), min(update.fit_error, alt.fit_error)
-        decided = (
-            worse > 0 and (worse - better) / worse > self.config.acquisition.orientation_margin
-        )
-        self._undecided_frames = getattr(self, "_undecided_frames", 0) + 1
-        if alt.fit_error < update.fit_error and decided:
-            self.model = other.model
-            self._filter = other
-            update = alt
-        if decided or self._undecided_frames >= self.config.acquisition.max_frames:
-            self.orientation = self.model.orientation
+        n_valid = int(np.sum(labeled.valid))
+        self._undecided_frames += 1
+        if self._clearly_better(alt.fit_error, update.fit_error, n_valid):
+            self._filter = self._as_person_filter(other)  # left and right were swapped
+            self.orientation = 1
+            return alt
+        if self._clearly_better(update.fit_error, alt.fit_error, n_valid):
+            self.orientation = 1
+        elif self._undecided_frames >= self.config.acquisition.max_frames:
+            self.orientation = 1
         return update
 
-    def _accept(self, update: Any, result: FrameResult, acquiring: bool) -> None:
+    def _accept(self, update: Any, result: FrameResult, acquiring: bool, state: Any) -> None:
         """Record the fitted pose and judge the frame (track-loss detection)."""
         cfg = self.config.tracking
         n_used = int(np.sum(update.used))
         mean_error = update.fit_error / n_used if n_used else float("inf")
-        result.state = np.asarray(update.state, dtype=float)
+        result.state = np.asarray(state, dtype=float)
         result.joints = self.model.points(result.state)
         result.fit_error = mean_error
         result.status = "acquiring" if acquiring else "tracking"
@@ -509,8 +510,7 @@ class Tracker:
             "frame_index": self.frame_index,
             "phase": self._phase,
             "bad_frames": self._bad_frames,
-            "refine_frames": self._refine_frames,
-            "undecided_frames": getattr(self, "_undecided_frames", 0),
+            "undecided_frames": self._undecided_frames,
             "orientation": self.orientation,
             "dimensions_learned": self.dimensions_learned,
             "dimensions": None if self.model is None else self.model.dimensions,
@@ -518,16 +518,12 @@ class Tracker:
             "history": self.acquisition_history,
             "last_status": self.status,
             "filter": None,
-            "bn": None,
         }
         if self._filter is not None:
             snap["filter"] = {
                 "state": self._filter.state.tolist(),
                 "covariance": self._filter.covariance.tolist(),
             }
-        bn = getattr(self, "_bn", None)
-        if bn is not None:
-            snap["bn"] = {"height": bn.height, "lengths": bn.lengths}
         return snap
 
     def restore(self, snap: Mapping[str, Any]) -> None:
@@ -539,7 +535,6 @@ class Tracker:
             self.frame_index = int(snap["frame_index"])
             self._phase = str(snap["phase"])
             self._bad_frames = int(snap["bad_frames"])
-            self._refine_frames = int(snap["refine_frames"])
             self._undecided_frames = int(snap["undecided_frames"])
             self.orientation = snap["orientation"]
             self.dimensions_learned = bool(snap["dimensions_learned"])
@@ -553,23 +548,15 @@ class Tracker:
                 self._filter.reset(
                     np.asarray(snap["filter"]["state"]), np.asarray(snap["filter"]["covariance"])
                 )
-            if snap["bn"] is not None:
-                from .bayes import BodyLengthNetwork, BodyLengthParams
-
-                self._bn = BodyLengthNetwork(
-                    BodyLengthParams(tolerance=self.config.acquisition.convergence)
-                )
-                self._bn.height = snap["bn"]["height"]
-                self._bn.lengths = snap["bn"]["lengths"]
+            # An acquisition in progress restarts at the next frame (its Bayesian network and
+            # hypotheses are not part of the snapshot).
+            self._acquirer = None
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"snapshot: not a Tracker snapshot ({exc!r})") from None
-        if self._phase not in ("acquire", "refine", "track"):
+        if self._phase not in ("acquire", "track"):
             raise ValueError(f"snapshot: unknown phase {self._phase!r}")
 
     # -- the labeling and acquisition stages (Sec. 6.2, 7.1; voxmocap.labeling/acquisition) --
-    def _initial_localization(self, voxels: Any) -> Any:
-        raise _missing_stage("model acquisition (voxmocap.acquisition, Sec. 7.1)")
-
     def _label(self, voxels: Any, predicted: np.ndarray) -> Any:
         """Sec. 6.2: voxels labeled from the prediction; ``.labels`` (M,), ``.points`` (23, 3)
         and ``.valid`` (23,)."""
@@ -582,8 +569,17 @@ class Tracker:
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
 
-    def _initial_state(self, found: Any, model: Any) -> np.ndarray:
-        raise _missing_stage("model acquisition (voxmocap.acquisition, Sec. 7.1)")
+
+def _person_frame(model: Any, state: np.ndarray) -> tuple[Any, np.ndarray]:
+    """(model, state) with orientation +1, so that point names are the person's own sides."""
+    if model.orientation == 1:
+        return model, state
+    return model.with_orientation(1), model.flip_state(state)
+
+
+def _n_valid(labels: Any) -> int:
+    valid = getattr(labels, "valid", None)
+    return 0 if valid is None else int(np.sum(valid))
 
 
 class StageUnavailable(RuntimeError):
