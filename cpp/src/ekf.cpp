@@ -53,7 +53,15 @@ FilterConfig default_filter_config(const Model& model) {
 }
 
 PoseFilter::PoseFilter(const Model& model, const FilterConfig& config)
-    : model_(model), data_(model), cand_data_(model), fd_data_(model) {
+    : model_(model),
+      data_(model),
+      cand_data_(model),
+      fd_data_(model),
+      // Sized here: LLT(n) preallocates, and assigning a default LLT later would copy its
+      // uninitialised status flag.
+      llt_P_(model.error_state_size()),
+      llt_A_(model.error_state_size()),
+      llt_active_(model.error_state_size()) {
   const int ne = model_.error_state_size(), na = model_.n_axes(), m = 3 * model_.n_points();
   const int np = model_.n_points();
   set_config(config);
@@ -88,13 +96,10 @@ PoseFilter::PoseFilter(const Model& model, const FilterConfig& config)
   M_.setZero(ne, ne);
   tmp_rows_.setZero(3, ne);
   tmp_cols_.setZero(ne, 3);
-  llt_P_ = Eigen::LLT<Eigen::MatrixXd>(ne);
-  llt_A_ = Eigen::LLT<Eigen::MatrixXd>(ne);
   // Factor once so that the decompositions own storage of the final size.
   llt_P_.compute(P_);
   llt_A_.compute(P_);
   A_active_.setZero(ne, ne);
-  llt_active_ = Eigen::LLT<Eigen::MatrixXd>(ne);
   llt_active_.compute(P_);
   active_.setConstant(na, false);
   result_.state.setZero(model_.state_size());
