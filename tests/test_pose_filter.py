@@ -224,6 +224,38 @@ def test_orientation_decides_the_fit(model):
     assert fits[-1] < 1.0 and fits[1] > 100.0
 
 
+def test_flip_orientation_keeps_the_estimate(model):
+    # Same body, same uncertainty: predicted point covariances H P H^T move to the mirrored
+    # labels.
+    rng = np.random.default_rng(19)
+    x = observable_pose(model, rng, margin=10 * DEG)
+    A = rng.normal(size=(22, 22))
+    P = A @ A.T / 22 + np.eye(22) * 1e-3
+    P[:3, :] *= 30.0
+    P[:, :3] *= 30.0
+    f = PoseFilter(model)
+    f.reset(x, P)
+    points, Pc = model.points(f.state), f.covariance
+    Hc = model.core.jacobian_error_state(f.state)
+    f.flip_orientation()
+    assert f.orientation == -1 and f.model.orientation == -1
+    swap = [POINT_NAMES.index(n[:-1] + {"l": "r", "r": "l"}[n[-1]]) if n[-2:] in ("_l", "_r")
+            else i for i, n in enumerate(POINT_NAMES)]  # fmt: skip
+    np.testing.assert_allclose(f.model.points(f.state), points[swap], atol=1e-8)
+    Hf = f.model.core.jacobian_error_state(f.state)
+    cov = Hc @ Pc @ Hc.T
+    cov_f = Hf @ f.covariance @ Hf.T
+    for j, k in enumerate(swap):
+        np.testing.assert_allclose(
+            cov_f[3 * j : 3 * j + 3, 3 * j : 3 * j + 3],
+            cov[3 * k : 3 * k + 3, 3 * k : 3 * k + 3],
+            rtol=1e-8,
+            atol=1e-6,
+        )
+    f.flip_orientation()
+    np.testing.assert_allclose(f.covariance, Pc, atol=1e-9)
+
+
 def test_tracking_a_motion_keeps_covariance_spd(model):
     rng = np.random.default_rng(17)
     x = observable_pose(model, rng, margin=20 * DEG)

@@ -78,6 +78,23 @@ def group_std(values: Mapping[str, float] | None, defaults: Mapping[str, float])
     return std
 
 
+def flip_covariance(model: BodyModel, P) -> np.ndarray:
+    """Error-state covariance (22, 22) re-expressed for the other orientation (Sec. 7.3).
+
+    Companion of :meth:`BodyModel.flip_state`: translation and the world-frame rotation error
+    are unchanged (R0' = R0 Rz(pi) takes the same left perturbation), each angle becomes
+    ``s_a * theta_{a*}``, so P' = T P T^T with T = diag(I6, signed permutation).
+    """
+    P = np.asarray(P, dtype=np.float64)
+    if P.shape != (ERROR_STATE_SIZE, ERROR_STATE_SIZE):
+        raise ValueError(f"P: expected shape (22, 22), got {P.shape}")
+    mirror, sign = model.core.mirror_axes()
+    T = np.zeros((ERROR_STATE_SIZE, ERROR_STATE_SIZE))
+    T[:6, :6] = np.eye(6)
+    T[6 + np.arange(len(mirror)), 6 + np.asarray(mirror)] = sign
+    return T @ P @ T.T
+
+
 def _point_sigma(sigma, name: str) -> np.ndarray:
     s = np.asarray(sigma, dtype=np.float64)
     if s.ndim == 0:
@@ -193,6 +210,14 @@ class PoseFilter:
         self._core.orientation = int(value)
         self._model = self._model.with_orientation(int(value))
 
+    def flip_orientation(self) -> None:
+        """Switch to the other Sec. 7.3 orientation keeping the same body estimate: the state
+        via :meth:`BodyModel.flip_state`, the covariance via :func:`flip_covariance`."""
+        x, P = self.state, self.covariance
+        model = self._model
+        self.orientation = -model.orientation
+        self._core.reset(model.flip_state(x), np.ascontiguousarray(flip_covariance(model, P)))
+
     @property
     def state(self) -> np.ndarray:
         """(23,) current state (omega0 unit, theta0 in [0, pi])."""
@@ -283,6 +308,7 @@ __all__ = [
     "ERROR_STATE_NAMES",
     "ERROR_STATE_SIZE",
     "FilterUpdate",
+    "flip_covariance",
     "PoseFilter",
     "STATE_SIZE",
     "group_std",
