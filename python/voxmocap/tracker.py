@@ -436,12 +436,9 @@ class Tracker:
 
     def _as_person_filter(self, flt: Any) -> Any:
         """The filter expressed with orientation +1 (the model's left is the person's left)."""
-        if flt.model.orientation == 1:
-            return flt
-        state = flt.model.flip_state(flt.state)
-        out = self._new_filter(flt.model.with_orientation(1))
-        out.reset(state)
-        return out
+        if flt.model.orientation == -1:
+            flt.flip_orientation()  # the same estimate, state and covariance mirrored
+        return flt
 
     # -- tracking (Sec. 6) -------------------------------------------------------------------
     def _track(self, voxels: Any, result: FrameResult) -> None:
