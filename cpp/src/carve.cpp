@@ -174,8 +174,7 @@ void Carver::analyse(const MaskView& m, Silhouette& s) const {
 // centroid rays meet (least squares) near the person's centre, which caps the volume at
 // person_radius. The axis-aligned box of the intersection comes from enumerating the
 // vertices of the polytope (a few dozen planes, so brute force is cheap and robust).
-bool Carver::bounding_volume(std::array<long, 3>& lo, std::array<long, 3>& hi,
-                             CarveStats& st) const {
+bool Carver::bounding_volume(std::array<long, 3>& lo, std::array<long, 3>& hi, CarveStats& st) {
   const double vs = opt_.voxel_size;
   const Eigen::Vector3d anchor = opt_.has_volume ? opt_.volume_min : Eigen::Vector3d::Zero();
   std::array<long, 3> n_full{{0, 0, 0}};
@@ -237,7 +236,7 @@ bool Carver::bounding_volume(std::array<long, 3>& lo, std::array<long, 3>& hi,
   }
   if (!(box_min.array() < box_max.array()).all()) return false;
 
-  auto& planes = const_cast<std::vector<Eigen::Vector4d>&>(planes_);  // workspace
+  std::vector<Eigen::Vector4d>& planes = planes_;  // workspace
   planes.clear();
   for (int d = 0; d < 3; ++d) {
     Eigen::Vector4d p = Eigen::Vector4d::Zero();

@@ -101,7 +101,7 @@ class Carver {
   };
 
   void analyse(const MaskView& m, Silhouette& s) const;
-  bool bounding_volume(std::array<long, 3>& lo, std::array<long, 3>& hi, CarveStats& st) const;
+  bool bounding_volume(std::array<long, 3>& lo, std::array<long, 3>& hi, CarveStats& st);
 
   struct CameraFrame;  // per camera, per frame constants of the hot loop (carve.cpp)
 
