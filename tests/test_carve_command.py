@@ -13,12 +13,26 @@ from voxmocap.sequence import Sequence
 
 @pytest.fixture(scope="module")
 def demo_dir(tmp_path_factory):
+    """A one-frame sequence of the built-in articulated person (voxmocap.scene), carved once."""
+    from voxmocap import scene
+    from voxmocap.camera import save_calibration
+
     out = tmp_path_factory.mktemp("demo")
-    assert main(["demo", "--out", str(out), "--cameras", "4"]) == 0
+    cams = scene.camera_ring(4, radius=2400.0, height=2100.0, target=(0, 0, 950))
+    seq = out / "sequence"
+    save_calibration(seq / "calibration.toml", cams)
+    masks = scene.render_silhouettes(
+        scene.person(phase=0.0, position=(0.0, 0.0), heading=0.2), cams
+    )
+    for cam, mask in zip(cams, masks, strict=True):
+        path = seq / "silhouettes" / cam.name / "000000.png"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(path), mask)
+    assert main(["carve", str(seq), "--out", str(out), "--ply"]) == 0
     return out
 
 
-def test_demo_writes_voxels_and_a_sequence(demo_dir, capsys):
+def test_carve_writes_voxels_of_the_person(demo_dir):
     vox = load_voxels(demo_dir / "voxels" / "000000.npz")
     assert len(vox) > 1000
     lo, hi = vox.bounds()

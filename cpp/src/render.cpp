@@ -216,10 +216,11 @@ void StudioRenderer::add_camera(int width, int height, const Eigen::Matrix3d& R_
 
 // Per frame: which primitives can a tile's rays hit? Bounds of each primitive in the
 // normalized image plane come from its camera-frame box (projected corners, all in front).
+// Serial on purpose: a few hundred thousand comparisons, cheaper than another parallel
+// region's barrier on a loaded machine.
 void StudioRenderer::prepare(const std::vector<Primitive>& prims) {
   const int n_cams = num_cameras();
   const int P = static_cast<int>(prims.size());
-#pragma omp parallel for schedule(static)
   for (int c = 0; c < n_cams; ++c) {
     const CameraRays& cam = cameras_[static_cast<size_t>(c)];
     double rect[kMaxPrimitives][4];
@@ -267,6 +268,7 @@ void StudioRenderer::render_masks(const std::vector<Primitive>& prims,
     throw std::invalid_argument("render_masks: one output per camera expected");
   if (prims.size() > static_cast<size_t>(kMaxPrimitives))
     throw std::invalid_argument("render_masks: too many primitives");
+  if (cameras_.empty()) return;
   prepare(prims);
   const long total = static_cast<long>(tile_offsets_.back());
   // Dynamic schedule: tiles covering the subject cost far more than empty ones.
@@ -310,6 +312,7 @@ void StudioRenderer::render_hits(const std::vector<Primitive>& prims,
     throw std::invalid_argument("render_hits: one output (or null) per camera expected");
   if (prims.size() > static_cast<size_t>(kMaxPrimitives))
     throw std::invalid_argument("render_hits: too many primitives");
+  if (cameras_.empty()) return;
   prepare(prims);
   const long total = static_cast<long>(tile_offsets_.back());
 #pragma omp parallel for schedule(dynamic, 16)

@@ -89,7 +89,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
         (
             Key(
                 "detection_rate",
-                0.9999,
+                0.999,
                 "float",
                 "share of the background frames' pixels the thresholds must call background "
                 "(Horprasert's r); lower: more foreground, more noise",
@@ -148,39 +148,121 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 unit="mm",
                 check=_volume,
             ),
+            Key(
+                "samples",
+                2,
+                "int",
+                "samples per voxel edge (n×n×n points per voxel); a voxel is kept when a strict "
+                "majority of its samples is on the silhouette in every camera that sees it",
+                check=_positive,
+            ),
+            Key(
+                "outside",
+                "ignore",
+                "str",
+                "a sample outside a camera's image: ignore (that camera does not carve it, so "
+                "the person may leave one view) or carve (only what every camera sees remains)",
+                choices=("ignore", "carve"),
+            ),
+            Key(
+                "ignore_empty_views",
+                True,
+                "bool",
+                "a camera whose silhouette is (nearly) empty while most others see someone is "
+                "left out of that frame's carving (a dropped or failed frame) instead of carving "
+                "the person away",
+            ),
+            Key(
+                "min_views",
+                1,
+                "int",
+                "a sample must be on the silhouette in at least this many cameras",
+                check=_positive,
+            ),
         ),
     ),
     "filter": (
-        "The iterated extended Kalman filter that fits the body model (Sec. 6.1).",
+        "The iterated extended Kalman filter that fits the body model (Sec. 6.1). Process noise "
+        "is the standard deviation of a parameter's change from one frame to the next (Q of "
+        "Eq. 14), by group.",
         (
             Key(
                 "iterations",
-                3,
+                10,
                 "int",
-                "filter iterations per frame, the measurement Jacobian recomputed in each",
+                "at most this many filter iterations per frame, the measurement Jacobian "
+                "recomputed in each (they stop earlier once the steps are tiny)",
                 check=_positive,
             ),
             Key(
                 "measurement_noise",
                 20.0,
                 "float",
-                "standard deviation of a measured point (the R matrix of Eq. 14)",
+                "standard deviation of a measured point (R of Eq. 14)",
                 unit="mm",
                 check=_positive,
             ),
             Key(
-                "process_noise_position",
+                "gate",
+                16.266,
+                "float",
+                "a measured point whose squared Mahalanobis distance from the prediction exceeds "
+                "this is ignored in that frame (16.27: the chi-square(3) 99.9 % quantile)",
+                check=_positive,
+            ),
+            Key(
+                "process_noise_translation",
                 40.0,
                 "float",
-                "standard deviation of the torso centroid's change between frames (Q of Eq. 14)",
+                "torso centroid",
                 unit="mm",
                 check=_positive,
             ),
             Key(
-                "process_noise_angle",
+                "process_noise_orientation",
+                0.1,
+                "float",
+                "torso orientation",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
+                "process_noise_neck",
+                0.1,
+                "float",
+                "neck angles",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
+                "process_noise_shoulder",
                 0.2,
                 "float",
-                "standard deviation of a joint angle's change between frames (Q of Eq. 14)",
+                "shoulder angles",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
+                "process_noise_elbow",
+                0.25,
+                "float",
+                "elbow angles",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
+                "process_noise_hip",
+                0.2,
+                "float",
+                "hip angles",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
+                "process_noise_knee",
+                0.3,
+                "float",
+                "knee angles",
                 unit="rad",
                 check=_positive,
             ),
