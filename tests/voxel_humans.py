@@ -78,7 +78,9 @@ def make_figure(
 
     def torso_inside(p):
         q = (p - torso_c) @ R
-        return (np.abs(q[:, 2]) <= L / 2) & ((q[:, 0] / (D / 2)) ** 2 + (q[:, 1] / (W / 2)) ** 2 <= 1)
+        return (np.abs(q[:, 2]) <= L / 2) & (
+            (q[:, 0] / (D / 2)) ** 2 + (q[:, 1] / (W / 2)) ** 2 <= 1
+        )
 
     def head_inside(p):
         q = (p - head_c) @ R
@@ -93,7 +95,9 @@ def make_figure(
         c = b + lo_len * ld
         joints[names[0]], joints[names[1]], joints[names[2]] = a, b, c
         shapes.append((upper_part, lambda p, a=a, b=b: _capsule(p, a, b, r1)))
-        shapes.append((lower_part, lambda p, b=b, c=c: _capsule(p, b + r2 * 0.5 * (c - b) / lo_len, c, r2)))
+        shapes.append(
+            (lower_part, lambda p, b=b, c=c: _capsule(p, b + r2 * 0.5 * (c - b) / lo_len, c, r2))
+        )
 
     for k, s in enumerate((1.0, -1.0)):  # left, right
         sh = neck - 0.1 * L * up + s * (W / 2 + d["upper_arm"]["radius"]) * left

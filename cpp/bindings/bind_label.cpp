@@ -1,5 +1,6 @@
 // Bindings for voxel labeling and model acquisition (labeling.hpp). The Python side
 // (voxmocap.labeling, voxmocap.acquisition) runs the steps of Sec. 6.2 and 7.1 in order.
+#include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -24,35 +25,43 @@ py::array_t<std::int32_t> to_array(const std::vector<int>& v) {
 }  // namespace
 
 void bind_label(py::module_& m) {
-  py::class_<Cylinder>(m, "Template",
-                       "Elliptic-cylinder body-part template anchored at its base (Sec. 6.2, Fig. 7): "
-                       "anchor (3,) mm, unit axis away from the anchor, width_axis, length, r_width, "
-                       "r_depth (mm).")
-      .def(py::init([](const Eigen::Vector3d& anchor, const Eigen::Vector3d& axis, const Eigen::Vector3d& width_axis,
-                       double length, double r_width, double r_depth) {
+  py::class_<Cylinder>(
+      m, "Template",
+      "Elliptic-cylinder body-part template anchored at its base (Sec. 6.2, Fig. 7): "
+      "anchor (3,) mm, unit axis away from the anchor, width_axis, length, r_width, "
+      "r_depth (mm).")
+      .def(py::init([](const Eigen::Vector3d& anchor, const Eigen::Vector3d& axis,
+                       const Eigen::Vector3d& width_axis, double length, double r_width,
+                       double r_depth) {
+             if (!(axis.norm() > 1e-12)) throw py::value_error("axis: expected a non-zero vector");
              Cylinder c;
              c.anchor = anchor;
-             c.axis = axis;
-             c.width_axis = width_axis;
+             c.axis = axis.normalized();
+             // Width axis: the given direction made perpendicular to the axis (any if parallel).
+             Eigen::Vector3d w = width_axis - width_axis.dot(c.axis) * c.axis;
+             c.width_axis =
+                 w.norm() > 1e-9 ? Eigen::Vector3d(w.normalized()) : c.axis.unitOrthogonal();
              c.length = length;
              c.r_width = r_width;
              c.r_depth = std::isnan(r_depth) ? r_width : r_depth;
              return c;
            }),
-           py::arg("anchor"), py::arg("axis"), py::arg("width_axis"), py::arg("length"), py::arg("r_width"),
-           py::arg("r_depth") = std::numeric_limits<double>::quiet_NaN())
+           py::arg("anchor"), py::arg("axis"), py::arg("width_axis"), py::arg("length"),
+           py::arg("r_width"), py::arg("r_depth") = std::numeric_limits<double>::quiet_NaN())
       .def_readwrite("anchor", &Cylinder::anchor)
       .def_readwrite("axis", &Cylinder::axis)
       .def_readwrite("width_axis", &Cylinder::width_axis)
       .def_readwrite("length", &Cylinder::length)
       .def_readwrite("r_width", &Cylinder::r_width)
       .def_readwrite("r_depth", &Cylinder::r_depth)
-      .def_property_readonly("end", [](const Cylinder& c) -> Eigen::Vector3d { return c.anchor + c.length * c.axis; })
+      .def_property_readonly(
+          "end", [](const Cylinder& c) -> Eigen::Vector3d { return c.anchor + c.length * c.axis; })
       .def("contains", &Cylinder::contains, py::arg("point"))
       .def("__repr__", [](const Cylinder& c) {
         std::ostringstream s;
         s << "Template(anchor=[" << c.anchor.transpose() << "], axis=[" << c.axis.transpose()
-          << "], length=" << c.length << ", r_width=" << c.r_width << ", r_depth=" << c.r_depth << ")";
+          << "], length=" << c.length << ", r_width=" << c.r_width << ", r_depth=" << c.r_depth
+          << ")";
         return s.str();
       });
 
@@ -62,7 +71,8 @@ void bind_label(py::module_& m) {
       .def_readonly("voxel", &CrustResult::voxel)
       .def_readonly("score", &CrustResult::score)
       .def_readonly("candidates", &CrustResult::candidates);
-  py::class_<HeadSearchParams>(m, "HeadSearchParams", "Normalised multi-size crust search parameters (mm).")
+  py::class_<HeadSearchParams>(m, "HeadSearchParams",
+                               "Normalised multi-size crust search parameters (mm).")
       .def(py::init<>())
       .def_readwrite("radii", &HeadSearchParams::radii)
       .def_readwrite("band", &HeadSearchParams::band)
@@ -104,17 +114,20 @@ void bind_label(py::module_& m) {
       .def_readwrite("grow_depth", &GrowParams::grow_depth)
       .def_readwrite("estimate_cross_axes", &GrowParams::estimate_cross_axes);
 
-  py::class_<OccupancyGrid>(m, "OccupancyGrid",
-                            "Dense occupancy workspace over a voxel set for labeling (Sec. 6.2, 7.1). "
-                            "indices (M,3) int32 grid indices, origin (3,) mm (centre of voxel 0,0,0), "
-                            "voxel_size mm. Per-voxel labels are (M,) int32 arrays; methods act on the "
-                            "voxels whose label equals `select`.")
-      .def(py::init([](const py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>& indices,
+  py::class_<OccupancyGrid>(
+      m, "OccupancyGrid",
+      "Dense occupancy workspace over a voxel set for labeling (Sec. 6.2, 7.1). "
+      "indices (M,3) int32 grid indices, origin (3,) mm (centre of voxel 0,0,0), "
+      "voxel_size mm. Per-voxel labels are (M,) int32 arrays; methods act on the "
+      "voxels whose label equals `select`.")
+      .def(py::init([](const py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>&
+                           indices,
                        const Eigen::Vector3d& origin, double voxel_size) {
              if (indices.ndim() != 2 || indices.shape(1) != 3) {
                std::ostringstream msg;
                msg << "indices: expected shape (M, 3), got (";
-               for (py::ssize_t k = 0; k < indices.ndim(); ++k) msg << (k ? ", " : "") << indices.shape(k);
+               for (py::ssize_t k = 0; k < indices.ndim(); ++k)
+                 msg << (k ? ", " : "") << indices.shape(k);
                msg << ")";
                throw py::value_error(msg.str());
              }
@@ -138,7 +151,8 @@ void bind_label(py::module_& m) {
             return a;
           },
           "(M,) bool: voxel with an empty 6-neighbour")
-      .def("voxel_at", &OccupancyGrid::at_point, py::arg("point"), "Voxel id of the cell holding point (mm), or -1.")
+      .def("voxel_at", &OccupancyGrid::at_point, py::arg("point"),
+           "Voxel id of the cell holding point (mm), or -1.")
       .def(
           "components",
           [](const OccupancyGrid& g, const LabelRef& labels, int select, int connectivity) {
@@ -155,41 +169,47 @@ void bind_label(py::module_& m) {
           "sizes). Components are numbered by decreasing size.")
       .def(
           "find_crust_center",
-          [](const OccupancyGrid& g, const LabelRef& labels, int select, double inner_radius, double outer_radius,
-             const std::optional<Eigen::Vector3d>& center, double search_radius) {
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, double inner_radius,
+             double outer_radius, const std::optional<Eigen::Vector3d>& center,
+             double search_radius) {
             const Eigen::Vector3d c = center.value_or(Eigen::Vector3d::Zero());
             const double r = center ? search_radius : std::numeric_limits<double>::infinity();
             py::gil_scoped_release release;
             return find_crust_center(g, labels, select, inner_radius, outer_radius, c, r);
           },
           py::arg("labels"), py::arg("select"), py::arg("inner_radius"), py::arg("outer_radius"),
-          py::arg("center") = py::none(), py::arg("search_radius") = std::numeric_limits<double>::infinity(),
-          "Spherical-crust head search (Fig. 6): the selected voxel whose crust holds the most surface "
+          py::arg("center") = py::none(),
+          py::arg("search_radius") = std::numeric_limits<double>::infinity(),
+          "Spherical-crust head search (Fig. 6): the selected voxel whose crust holds the most "
+          "surface "
           "voxels; with `center`, only voxels within search_radius of it are tried.")
       .def(
           "find_head",
-          [](const OccupancyGrid& g, const LabelRef& labels, int select, const HeadSearchParams& params,
-             const std::optional<Eigen::Vector3d>& center, double search_radius) {
+          [](const OccupancyGrid& g, const LabelRef& labels, int select,
+             const HeadSearchParams& params, const std::optional<Eigen::Vector3d>& center,
+             double search_radius) {
             const Eigen::Vector3d c = center.value_or(Eigen::Vector3d::Zero());
             const double r = center ? search_radius : std::numeric_limits<double>::infinity();
             py::gil_scoped_release release;
             return find_head(g, labels, select, params, c, r);
           },
-          py::arg("labels"), py::arg("select"), py::arg("params") = HeadSearchParams(), py::arg("center") = py::none(),
+          py::arg("labels"), py::arg("select"), py::arg("params") = HeadSearchParams(),
+          py::arg("center") = py::none(),
           py::arg("search_radius") = std::numeric_limits<double>::infinity(),
           "Head search with one crust per candidate radius, normalised, minus the occupied outer "
           "shell (see labeling.hpp).")
       .def(
           "find_head_candidates",
-          [](const OccupancyGrid& g, const LabelRef& labels, int select, const HeadSearchParams& params, int k,
-             double min_separation, const std::optional<Eigen::Vector3d>& center, double search_radius) {
+          [](const OccupancyGrid& g, const LabelRef& labels, int select,
+             const HeadSearchParams& params, int k, double min_separation,
+             const std::optional<Eigen::Vector3d>& center, double search_radius) {
             const Eigen::Vector3d c = center.value_or(Eigen::Vector3d::Zero());
             const double r = center ? search_radius : std::numeric_limits<double>::infinity();
             py::gil_scoped_release release;
             return find_head_candidates(g, labels, select, params, c, r, k, min_separation);
           },
-          py::arg("labels"), py::arg("select"), py::arg("params") = HeadSearchParams(), py::arg("k") = 4,
-          py::arg("min_separation") = 150.0, py::arg("center") = py::none(),
+          py::arg("labels"), py::arg("select"), py::arg("params") = HeadSearchParams(),
+          py::arg("k") = 4, py::arg("min_separation") = 150.0, py::arg("center") = py::none(),
           py::arg("search_radius") = std::numeric_limits<double>::infinity(),
           "The k best head candidates, best first, at least min_separation mm apart.")
       .def(
@@ -206,18 +226,20 @@ void bind_label(py::module_& m) {
           "Ids of voxels labelled a with a 26-neighbour labelled b (b=-2: any other label).")
       .def(
           "fit_template",
-          [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& start, int max_iter,
+          [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& start,
+             int max_iter,
              double tol) { return fit_template(g, labels, select, start, max_iter, tol); },
-          py::arg("labels"), py::arg("select"), py::arg("template"), py::arg("max_iter") = 30, py::arg("tol") = 1e-3,
-          py::call_guard<py::gil_scoped_release>(),
-          "Fig. 7: keep the base at the anchor, turn the axis to the centroid of the selected voxels "
+          py::arg("labels"), py::arg("select"), py::arg("template"), py::arg("max_iter") = 30,
+          py::arg("tol") = 1e-3, py::call_guard<py::gil_scoped_release>(),
+          "Fig. 7: keep the base at the anchor, turn the axis to the centroid of the selected "
+          "voxels "
           "inside the template until it stops moving (tol rad).")
       .def(
           "grow_template",
           [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& start,
              const GrowParams& params) { return grow_template(g, labels, select, start, params); },
-          py::arg("labels"), py::arg("select"), py::arg("template"), py::arg("params") = GrowParams(),
-          py::call_guard<py::gil_scoped_release>(),
+          py::arg("labels"), py::arg("select"), py::arg("template"),
+          py::arg("params") = GrowParams(), py::call_guard<py::gil_scoped_release>(),
           "Fig. 10: grow the template in length and radii, re-oriented at every step, until a step "
           "would add mostly empty cells.")
       .def(
@@ -226,11 +248,13 @@ void bind_label(py::module_& m) {
             return cross_section_axis(g, labels, select, c);
           },
           py::arg("labels"), py::arg("select"), py::arg("template"),
-          "Principal spread direction of the selected voxels inside the template, perpendicular to its axis.")
+          "Principal spread direction of the selected voxels inside the template, perpendicular to "
+          "its axis.")
       .def(
           "inside",
           [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& c) {
-            if (labels.size() != g.size()) throw py::value_error("labels: expected one entry per voxel");
+            if (labels.size() != g.size())
+              throw py::value_error("labels: expected one entry per voxel");
             py::array_t<bool> a(g.size());
             auto w = a.mutable_unchecked<1>();
             for (int i = 0; i < g.size(); ++i)
@@ -241,9 +265,10 @@ void bind_label(py::module_& m) {
           "(M,) bool: selected voxels whose centres lie inside the template.")
       .def(
           "assign_mahalanobis",
-          [](const OccupancyGrid& g, const LabelRef& labels, int select, const Eigen::Ref<const RowMatrixX3d>& centers,
-             const Eigen::Ref<const RowMatrixXd>& rotations, const Eigen::Ref<const RowMatrixX3d>& sigmas,
-             double max_d2) {
+          [](const OccupancyGrid& g, const LabelRef& labels, int select,
+             const Eigen::Ref<const RowMatrixX3d>& centers,
+             const Eigen::Ref<const RowMatrixXd>& rotations,
+             const Eigen::Ref<const RowMatrixX3d>& sigmas, double max_d2) {
             LabelVector out(g.size());
             {
               py::gil_scoped_release release;
@@ -251,10 +276,12 @@ void bind_label(py::module_& m) {
             }
             return out;
           },
-          py::arg("labels"), py::arg("select"), py::arg("centers"), py::arg("rotations"), py::arg("sigmas"),
-          py::arg("max_d2") = std::numeric_limits<double>::infinity(),
-          "Nearest part by Mahalanobis distance for each selected voxel (Sec. 6.2): centers (K,3) mm, "
-          "rotations (K,9) row-major part->world, sigmas (K,3) mm along the part axes; -1 beyond max_d2.");
+          py::arg("labels"), py::arg("select"), py::arg("centers"), py::arg("rotations"),
+          py::arg("sigmas"), py::arg("max_d2") = std::numeric_limits<double>::infinity(),
+          "Nearest part by Mahalanobis distance for each selected voxel (Sec. 6.2): centers (K,3) "
+          "mm, "
+          "rotations (K,9) row-major part->world, sigmas (K,3) mm along the part axes; -1 beyond "
+          "max_d2.");
 }
 
 }  // namespace voxmocap::bindings

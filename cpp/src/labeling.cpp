@@ -4,6 +4,7 @@
 #include <omp.h>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -66,8 +67,8 @@ bool Cylinder::contains(const Eigen::Vector3d& p) const {
   return u * u + v * v <= 1.0;
 }
 
-void OccupancyGrid::assign(const Eigen::Ref<const RowMatrixX3i>& indices, const Eigen::Vector3d& origin,
-                       double voxel_size) {
+void OccupancyGrid::assign(const Eigen::Ref<const RowMatrixX3i>& indices,
+                           const Eigen::Vector3d& origin, double voxel_size) {
   if (!(voxel_size > 0.0) || !std::isfinite(voxel_size)) {
     throw std::invalid_argument("voxel_size: expected a positive length in mm");
   }
@@ -99,7 +100,8 @@ void OccupancyGrid::assign(const Eigen::Ref<const RowMatrixX3i>& indices, const 
   cell_.assign(static_cast<size_t>(cells), -1);
   for (Eigen::Index v = 0; v < m; ++v) {
     const Eigen::Vector3i c = indices.row(v).transpose() - lo_;
-    int& slot = cell_[static_cast<size_t>((static_cast<long long>(c.x()) * dims_.y() + c.y()) * dims_.z() + c.z())];
+    int& slot = cell_[static_cast<size_t>(
+        (static_cast<long long>(c.x()) * dims_.y() + c.y()) * dims_.z() + c.z())];
     if (slot >= 0) {
       std::ostringstream msg;
       msg << "indices: voxel " << v << " repeats voxel " << slot << " at (" << indices(v, 0) << ", "
@@ -130,11 +132,13 @@ int OccupancyGrid::at_point(const Eigen::Vector3d& p) const {
             static_cast<int>(std::lround(g.z())));
 }
 
-LabelVector connected_components(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+LabelVector connected_components(const OccupancyGrid& grid,
+                                 const Eigen::Ref<const LabelVector>& labels, int select,
                                  int connectivity, std::vector<int>* sizes) {
   check_labels(grid, labels);
   if (connectivity != 6 && connectivity != 26) {
-    throw std::invalid_argument("connectivity: expected 6 or 26, got " + std::to_string(connectivity));
+    throw std::invalid_argument("connectivity: expected 6 or 26, got " +
+                                std::to_string(connectivity));
   }
   const int m = grid.size();
   const int n_nb = connectivity == 6 ? 6 : 26;
@@ -168,29 +172,36 @@ LabelVector connected_components(const OccupancyGrid& grid, const Eigen::Ref<con
   // Renumber by decreasing size (stable: ties keep discovery order).
   std::vector<int> order(raw_sizes.size());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return raw_sizes[static_cast<size_t>(a)] > raw_sizes[static_cast<size_t>(b)]; });
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return raw_sizes[static_cast<size_t>(a)] > raw_sizes[static_cast<size_t>(b)];
+  });
   std::vector<int> rank(raw_sizes.size());
-  for (size_t r = 0; r < order.size(); ++r) rank[static_cast<size_t>(order[r])] = static_cast<int>(r);
+  for (size_t r = 0; r < order.size(); ++r)
+    rank[static_cast<size_t>(order[r])] = static_cast<int>(r);
   for (int v = 0; v < m; ++v)
     if (comp[v] >= 0) comp[v] = rank[static_cast<size_t>(comp[v])];
   if (sizes) {
     sizes->resize(raw_sizes.size());
-    for (size_t r = 0; r < order.size(); ++r) (*sizes)[r] = raw_sizes[static_cast<size_t>(order[r])];
+    for (size_t r = 0; r < order.size(); ++r)
+      (*sizes)[r] = raw_sizes[static_cast<size_t>(order[r])];
   }
   return comp;
 }
 
-CrustResult find_crust_center(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                              double inner_radius, double outer_radius, const Eigen::Vector3d& center,
-                              double search_radius) {
+CrustResult find_crust_center(const OccupancyGrid& grid,
+                              const Eigen::Ref<const LabelVector>& labels, int select,
+                              double inner_radius, double outer_radius,
+                              const Eigen::Vector3d& center, double search_radius) {
   check_labels(grid, labels);
   if (!(inner_radius >= 0.0) || !(outer_radius > inner_radius) || !std::isfinite(outer_radius)) {
     std::ostringstream msg;
-    msg << "crust radii: expected 0 <= inner < outer, got inner " << inner_radius << ", outer " << outer_radius;
+    msg << "crust radii: expected 0 <= inner < outer, got inner " << inner_radius << ", outer "
+        << outer_radius;
     throw std::invalid_argument(msg.str());
   }
   const bool local = std::isfinite(search_radius);
-  if (local && !center.allFinite()) throw std::invalid_argument("center: expected finite coordinates");
+  if (local && !center.allFinite())
+    throw std::invalid_argument("center: expected finite coordinates");
   CrustResult result;
   const int m = grid.size();
   if (m == 0) return result;
@@ -221,7 +232,8 @@ CrustResult find_crust_center(const OccupancyGrid& grid, const Eigen::Ref<const 
   const auto& surface = grid.surface();
   const int nc = static_cast<int>(cand.size());
   const int nthreads = std::max(1, omp_get_max_threads());
-  std::vector<std::pair<int, int>> best(static_cast<size_t>(nthreads), {-1, -1});  // (score, candidate)
+  std::vector<std::pair<int, int>> best(static_cast<size_t>(nthreads),
+                                        {-1, -1});  // (score, candidate)
 #pragma omp parallel num_threads(nthreads)
   {
     std::pair<int, int> mine{-1, -1};
@@ -239,7 +251,8 @@ CrustResult find_crust_center(const OccupancyGrid& grid, const Eigen::Ref<const 
   }
   std::pair<int, int> top{-1, -1};
   for (const auto& b : best)
-    if (b.first > top.first || (b.first == top.first && b.second >= 0 && b.second < top.second)) top = b;
+    if (b.first > top.first || (b.first == top.first && b.second >= 0 && b.second < top.second))
+      top = b;
   if (top.second < 0) return result;
   result.found = true;
   result.voxel = cand[static_cast<size_t>(top.second)];
@@ -266,7 +279,9 @@ std::vector<Eigen::Vector3i> shell_offsets(double rin_vox, double rout_vox) {
 // crust [rin_vox, rout_vox]: what a perfect head of that size would score.
 int ball_surface_in_crust(double r_vox, double rin_vox, double rout_vox) {
   const int reach = static_cast<int>(std::ceil(r_vox)) + 1;
-  auto in_ball = [&](int i, int j, int k) { return double(i * i + j * j + k * k) <= r_vox * r_vox; };
+  auto in_ball = [&](int i, int j, int k) {
+    return double(i * i + j * j + k * k) <= r_vox * r_vox;
+  };
   int n = 0;
   for (int i = -reach; i <= reach; ++i)
     for (int j = -reach; j <= reach; ++j)
@@ -282,29 +297,36 @@ int ball_surface_in_crust(double r_vox, double rin_vox, double rout_vox) {
 
 }  // namespace
 
-std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid,
+                                                   const Eigen::Ref<const LabelVector>& labels,
                                                    int select, const HeadSearchParams& params,
-                                                   const Eigen::Vector3d& center, double search_radius,
-                                                   int max_results, double min_separation) {
+                                                   const Eigen::Vector3d& center,
+                                                   double search_radius, int max_results,
+                                                   double min_separation) {
   check_labels(grid, labels);
-  if (params.radii.empty()) throw std::invalid_argument("head search: expected at least one radius");
+  if (params.radii.empty())
+    throw std::invalid_argument("head search: expected at least one radius");
   for (double r : params.radii)
-    if (!(r > 0.0) || !std::isfinite(r)) throw std::invalid_argument("head search: radii must be positive");
+    if (!(r > 0.0) || !std::isfinite(r))
+      throw std::invalid_argument("head search: radii must be positive");
   if (!(params.band > 0.0) || !(params.shell_width >= 0.0)) {
     throw std::invalid_argument("head search: expected band > 0 and shell_width >= 0");
   }
   const bool local = std::isfinite(search_radius);
-  if (local && !center.allFinite()) throw std::invalid_argument("center: expected finite coordinates");
+  if (local && !center.allFinite())
+    throw std::invalid_argument("center: expected finite coordinates");
   const int m = grid.size();
   if (m == 0) return {};
   const double vs = grid.voxel_size();
   const int nr = static_cast<int>(params.radii.size());
-  std::vector<std::vector<Eigen::Vector3i>> crusts(static_cast<size_t>(nr)), shells(static_cast<size_t>(nr));
+  std::vector<std::vector<Eigen::Vector3i>> crusts(static_cast<size_t>(nr)),
+      shells(static_cast<size_t>(nr));
   std::vector<double> expected(static_cast<size_t>(nr));
   for (int q = 0; q < nr; ++q) {
     const double r = params.radii[static_cast<size_t>(q)] / vs, b = params.band / vs;
     crusts[static_cast<size_t>(q)] = shell_offsets(std::max(r - b, 0.0), r + b);
-    if (params.shell_width > 0.0) shells[static_cast<size_t>(q)] = shell_offsets(r + b + 1e-6, r + b + params.shell_width / vs);
+    if (params.shell_width > 0.0)
+      shells[static_cast<size_t>(q)] = shell_offsets(r + b + 1e-6, r + b + params.shell_width / vs);
     expected[static_cast<size_t>(q)] = ball_surface_in_crust(r, std::max(r - b, 0.0), r + b);
   }
   std::vector<int> cand;
@@ -338,7 +360,8 @@ std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid, co
         const int w = grid.at(g.x() + d.x(), g.y() + d.y(), g.z() + d.z());
         score += (w >= 0 && surface[static_cast<size_t>(w)]);
       }
-      frac[static_cast<size_t>(c) * nr + q] = std::min(score / expected[static_cast<size_t>(q)], 1.0);
+      frac[static_cast<size_t>(c) * nr + q] =
+          std::min(score / expected[static_cast<size_t>(q)], 1.0);
     }
   }
   const double best1 = *std::max_element(frac.begin(), frac.end());
@@ -414,8 +437,9 @@ std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid, co
   return out;
 }
 
-HeadSearchResult find_head(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                           const HeadSearchParams& params, const Eigen::Vector3d& center, double search_radius) {
+HeadSearchResult find_head(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                           int select, const HeadSearchParams& params,
+                           const Eigen::Vector3d& center, double search_radius) {
   auto all = find_head_candidates(grid, labels, select, params, center, search_radius, 1, 0.0);
   if (all.empty()) {
     HeadSearchResult none;
@@ -424,7 +448,8 @@ HeadSearchResult find_head(const OccupancyGrid& grid, const Eigen::Ref<const Lab
   return all.front();
 }
 
-std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int a, int b) {
+std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                          int a, int b) {
   check_labels(grid, labels);
   const auto& nb = neighbour_offsets();
   std::vector<int> out;
@@ -445,8 +470,8 @@ std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const Labe
 namespace {
 
 // Centroid of the candidate voxels inside cyl; returns the member count.
-int template_centroid(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                      const Cylinder& cyl, Eigen::Vector3d* centroid) {
+int template_centroid(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                      int select, const Cylinder& cyl, Eigen::Vector3d* centroid) {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   int n = 0;
   for (int v = 0; v < grid.size(); ++v) {
@@ -462,7 +487,8 @@ int template_centroid(const OccupancyGrid& grid, const Eigen::Ref<const LabelVec
 }
 
 void check_cylinder(const Cylinder& c) {
-  if (!c.anchor.allFinite() || !c.axis.allFinite() || !c.width_axis.allFinite() || c.axis.norm() < 1e-9) {
+  if (!c.anchor.allFinite() || !c.axis.allFinite() || !c.width_axis.allFinite() ||
+      c.axis.norm() < 1e-9) {
     throw std::invalid_argument("template: anchor and axis must be finite, axis non-zero");
   }
   if (!(c.length > 0.0) || !(c.r_width > 0.0) || !(c.r_depth > 0.0)) {
@@ -472,8 +498,8 @@ void check_cylinder(const Cylinder& c) {
 
 }  // namespace
 
-FitResult fit_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                       const Cylinder& start, int max_iter, double tol) {
+FitResult fit_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                       int select, const Cylinder& start, int max_iter, double tol) {
   check_labels(grid, labels);
   check_cylinder(start);
   FitResult r;
@@ -505,7 +531,8 @@ FitResult fit_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVe
   return r;
 }
 
-Eigen::Vector3d cross_section_axis(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+Eigen::Vector3d cross_section_axis(const OccupancyGrid& grid,
+                                   const Eigen::Ref<const LabelVector>& labels, int select,
                                    const Cylinder& cyl) {
   check_labels(grid, labels);
   const Eigen::Vector3d u = orthonormal_to(cyl.axis, cyl.width_axis);
@@ -528,15 +555,16 @@ Eigen::Vector3d cross_section_axis(const OccupancyGrid& grid, const Eigen::Ref<c
   const Eigen::Matrix2d cov = sxx / n - mean * mean.transpose();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
   Eigen::Vector2d e = es.eigenvectors().col(1);  // largest eigenvalue last
-  if (e.x() < 0) e = -e;                          // keep the side of the previous width axis
+  if (e.x() < 0) e = -e;                         // keep the side of the previous width axis
   return (e.x() * u + e.y() * w).normalized();
 }
 
-GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                         const Cylinder& start, const GrowParams& params) {
+GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                         int select, const Cylinder& start, const GrowParams& params) {
   check_labels(grid, labels);
   check_cylinder(start);
-  if (!(params.step > 0.0) || !(params.max_empty_fraction >= 0.0 && params.max_empty_fraction <= 1.0)) {
+  if (!(params.step > 0.0) ||
+      !(params.max_empty_fraction >= 0.0 && params.max_empty_fraction <= 1.0)) {
     throw std::invalid_argument("grow params: expected step > 0 and 0 <= max_empty_fraction <= 1");
   }
   GrowResult r;
@@ -548,28 +576,67 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
 
   // Fraction of the grid cells inside `bigger` but not inside `smaller` that hold no
   // candidate voxel (the "empty voxels" of Sec. 7.1). Cells are sampled at their centres.
-  auto empty_fraction = [&](const Cylinder& smaller, const Cylinder& bigger) {
+  // Emptiness of the grid cells inside `bigger` but not inside `smaller` (cells sampled at
+  // their centres; "empty" = holds no candidate voxel). A length step adds a slab at the
+  // far end: its empty fraction. A radius step adds a sleeve along the whole length: the
+  // median over axial slices of one voxel, so that a narrow neck at the top or the gap
+  // between the legs at the bottom does not stop the growth of the whole side.
+  std::vector<long> slice_added, slice_empty;
+  std::vector<double> fractions;
+  // For a radius step only the cells that the step pushes outward count: those nearer the
+  // grown axis (width or depth) than the other, in normalised section coordinates.
+  auto empty_fraction = [&](const Cylinder& smaller, const Cylinder& bigger, int dim) {
+    const bool sleeve = dim != 0;
+    const Eigen::Vector3d depth_axis = bigger.axis.cross(bigger.width_axis);
     const Eigen::Vector3d e = bigger.anchor + bigger.length * bigger.axis;
     const double rr = std::max(bigger.r_width, bigger.r_depth);
     const Eigen::Vector3d lo = bigger.anchor.cwiseMin(e).array() - rr;
     const Eigen::Vector3d hi = bigger.anchor.cwiseMax(e).array() + rr;
     const Eigen::Vector3i glo = ((lo - grid.origin()) / vs).array().floor().cast<int>();
     const Eigen::Vector3i ghi = ((hi - grid.origin()) / vs).array().ceil().cast<int>();
+    const size_t n_slices = static_cast<size_t>(std::ceil(bigger.length / vs)) + 1;
+    slice_added.assign(n_slices, 0);
+    slice_empty.assign(n_slices, 0);
     long added = 0, empty = 0;
     for (int i = glo.x(); i <= ghi.x(); ++i)
       for (int j = glo.y(); j <= ghi.y(); ++j)
         for (int k = glo.z(); k <= ghi.z(); ++k) {
           const Eigen::Vector3d p = grid.origin() + vs * Eigen::Vector3d(i, j, k);
           if (!bigger.contains(p) || smaller.contains(p)) continue;
-          ++added;
+          if (sleeve) {
+            const Eigen::Vector3d d = p - bigger.anchor;
+            const double u = std::abs(d.dot(bigger.width_axis)) / bigger.r_width;
+            const double v = std::abs(d.dot(depth_axis)) / bigger.r_depth;
+            if ((dim == 1 && u < v) || (dim == 2 && v < u)) continue;
+          }
           const int w = grid.at(i, j, k);
-          empty += (w < 0 || labels[w] != select);
+          const bool is_empty = (w < 0 || labels[w] != select);
+          ++added;
+          empty += is_empty;
+          const size_t sl = std::min(
+              n_slices - 1,
+              static_cast<size_t>(std::max(0.0, (p - bigger.anchor).dot(bigger.axis) / vs)));
+          ++slice_added[sl];
+          slice_empty[sl] += is_empty;
         }
-    return added == 0 ? 0.0 : static_cast<double>(empty) / static_cast<double>(added);
+    if (added == 0) return 0.0;
+    if (!sleeve) return static_cast<double>(empty) / static_cast<double>(added);
+    fractions.clear();
+    std::vector<double>& fr = fractions;
+    for (size_t sl = 0; sl < n_slices; ++sl)
+      if (slice_added[sl] > 0)
+        fr.push_back(static_cast<double>(slice_empty[sl]) / static_cast<double>(slice_added[sl]));
+    std::nth_element(fr.begin(), fr.begin() + static_cast<long>(fr.size() / 2), fr.end());
+    return fr[fr.size() / 2];
   };
 
-  const int max_steps = 4 * static_cast<int>(std::ceil((params.max_length + 2 * params.max_radius) / params.step));
+  const int max_steps =
+      4 * static_cast<int>(std::ceil((params.max_length + 2 * params.max_radius) / params.step));
+  // A dimension that cannot grow now may grow after another one has (an elliptic section
+  // grows in depth only once it is wide enough, and the other way round): growth stops when
+  // no dimension can take a step without taking in empty cells (Fig. 10d).
   while ((active[0] || active[1] || active[2]) && r.steps < max_steps) {
+    bool grew = false;
     for (int dim = 0; dim < 3; ++dim) {
       if (!active[dim]) continue;
       Cylinder g = c;
@@ -581,12 +648,12 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
         continue;
       }
       value += params.step;
-      if (empty_fraction(c, g) > params.max_empty_fraction) {
-        active[dim] = false;
-      } else {
+      if (empty_fraction(c, g, dim) <= params.max_empty_fraction) {
         c = g;
+        grew = true;
       }
     }
+    if (!grew) break;
     // Re-orient at every growing step (Fig. 10c) so the growth follows the body part.
     if (params.reorient_iterations > 0) {
       c = fit_template(grid, labels, select, c, params.reorient_iterations, 1e-3).cylinder;
@@ -602,19 +669,23 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
   return r;
 }
 
-void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                        const Eigen::Ref<const RowMatrixX3d>& centers, const Eigen::Ref<const RowMatrixXd>& rotations,
-                        const Eigen::Ref<const RowMatrixX3d>& sigmas, double max_d2, Eigen::Ref<LabelVector> out) {
+void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                        int select, const Eigen::Ref<const RowMatrixX3d>& centers,
+                        const Eigen::Ref<const RowMatrixXd>& rotations,
+                        const Eigen::Ref<const RowMatrixX3d>& sigmas, double max_d2,
+                        Eigen::Ref<LabelVector> out) {
   check_labels(grid, labels);
   const Eigen::Index k = centers.rows();
   if (rotations.rows() != k || rotations.cols() != 9 || sigmas.rows() != k) {
     std::ostringstream msg;
-    msg << "parts: expected centers (K,3), rotations (K,9), sigmas (K,3) with the same K; got K = " << k
-        << ", rotations (" << rotations.rows() << "," << rotations.cols() << "), sigmas (" << sigmas.rows() << ",3)";
+    msg << "parts: expected centers (K,3), rotations (K,9), sigmas (K,3) with the same K; got K = "
+        << k << ", rotations (" << rotations.rows() << "," << rotations.cols() << "), sigmas ("
+        << sigmas.rows() << ",3)";
     throw std::invalid_argument(msg.str());
   }
   if (out.size() != grid.size()) throw std::invalid_argument("out: expected one entry per voxel");
-  if ((sigmas.array() <= 0.0).any()) throw std::invalid_argument("sigmas: expected positive values");
+  if ((sigmas.array() <= 0.0).any())
+    throw std::invalid_argument("sigmas: expected positive values");
   const int m = grid.size();
 #pragma omp parallel for schedule(static)
   for (int v = 0; v < m; ++v) {
@@ -630,7 +701,8 @@ void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelV
       double d2 = 0.0;
       for (int a = 0; a < 3; ++a) {
         // Column a of the part→world rotation is the part's local axis a in world.
-        const double l = rotations(q, a) * d.x() + rotations(q, 3 + a) * d.y() + rotations(q, 6 + a) * d.z();
+        const double l =
+            rotations(q, a) * d.x() + rotations(q, 3 + a) * d.y() + rotations(q, 6 + a) * d.z();
         const double s = l / sigmas(q, a);
         d2 += s * s;
       }

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ._core import OccupancyGrid, Template
+from ._core import HeadSearchParams, OccupancyGrid, Template
 
 __all__ = [
     "LIMBS",
@@ -72,8 +72,9 @@ class LabelingParams:
     """Tunable parameters of the Sec. 6.2 labeling (mm unless noted).
 
     head_search_radius : how far from the predicted head centre the crust centre may be.
-    crust_margin : added to the outer and taken from the inner crust radius, so that voxel
-        centres of a head of the model's size fall inside the crust (quantisation).
+    crust_band : half-thickness of the crust around the head's smaller radius.
+    crust_margin : added to the head sphere's radius (the larger head dimension), so that
+        voxel centres of a head of the model's size fall inside it (quantisation).
     torso_max_iter, fit_tol : Fig. 7 iterations and the axis change (rad) that counts as
         "stopped moving".
     twist_from_voxels : re-estimate the torso's rotation about its axis from the spread of its
@@ -87,6 +88,7 @@ class LabelingParams:
     """
 
     head_search_radius: float = 350.0
+    crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
     limb_max_iter: int = 20
@@ -114,7 +116,7 @@ class Labels:
     status : "ok", or why labeling could not run ("no_voxels", "no_head", "no_torso").
     torso_rotation, torso_center : the torso pose found from the voxels (R_world_torso, t).
     state : the predicted state with that torso pose (limbs kept at the predicted angles).
-    head_score : surface voxels inside the best crust.
+    head_score : score of the best crust (OccupancyGrid.find_head).
     """
 
     labels: np.ndarray
@@ -127,7 +129,7 @@ class Labels:
     torso_rotation: np.ndarray | None = None
     torso_center: np.ndarray | None = None
     state: np.ndarray | None = None
-    head_score: int = 0
+    head_score: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -180,37 +182,37 @@ def _head_radii(dims: dict) -> tuple[float, float]:
 def find_head(
     grid: OccupancyGrid,
     labels: np.ndarray,
-    inner: float,
+    crust_radius: float,
     outer: float,
     center=None,
     search_radius: float = np.inf,
-    refine: bool = True,
+    band: float = 18.75,
 ):
     """Fig. 6: crust search, head voxels, recomputed centre and neck.
 
-    Writes HEAD into ``labels`` for the head voxels. Returns (crust result, head centre (3,),
-    neck (3,) or None, head voxel ids).
+    The crust (radius ``crust_radius`` ± ``band``) is scored as in ``OccupancyGrid.find_head``
+    (normalised crust fraction, all-round coverage, empty outer shell); the voxels inside the
+    sphere of the head's larger dimension (``outer``) are the head. Writes HEAD into
+    ``labels``. Returns (search result, head centre (3,) or None, neck (3,) or None, ids).
     """
-    res = grid.find_crust_center(labels, UNLABELED, inner, outer, center, search_radius)
-    if center is not None and (not res.found or res.score == 0):
-        # Nothing near the prediction: search the whole volume.
-        res = grid.find_crust_center(labels, UNLABELED, inner, outer)
-    if not res.found or res.score == 0:
+    hp = HeadSearchParams()
+    hp.radii = [float(crust_radius)]
+    hp.band = float(band)
+    hp.shell_width = 2.0 * grid.voxel_size
+    hp.min_depth = min(hp.min_depth, 0.6 * crust_radius)
+    res = grid.find_head(labels, UNLABELED, hp, center, search_radius)
+    if center is not None and not res.found:
+        res = grid.find_head(labels, UNLABELED, hp)  # nothing near the prediction: search all
+    if not res.found:
         return res, None, None, np.zeros(0, np.int64)
     centers = grid.centers
-    c = res.center
-    ids = np.zeros(0, np.int64)
-    for _ in range(2 if refine else 1):
-        free = labels == UNLABELED
-        d2 = np.einsum("ij,ij->i", centers - c, centers - c)
-        ids = np.flatnonzero(free & (d2 <= outer * outer))
-        if ids.size == 0:
-            break
-        c = centers[ids].mean(axis=0)
+    c = np.asarray(res.center)
+    d2 = np.einsum("ij,ij->i", centers - c, centers - c)
+    ids = np.flatnonzero((labels == UNLABELED) & (d2 <= outer * outer))
     labels[ids] = HEAD
-    touching = grid.touching(labels, HEAD, -2)
+    touching = grid.touching(labels, HEAD, UNLABELED)
     neck = centers[touching].mean(axis=0) if touching.size else None
-    return res, c, neck, ids
+    return res, centers[ids].mean(axis=0), neck, ids
 
 
 def state_with_torso_pose(state: np.ndarray, t0: np.ndarray, R0: np.ndarray) -> np.ndarray:
@@ -295,10 +297,11 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     res, head_c, neck, _ = find_head(
         grid,
         labels,
-        max(inner - params.crust_margin, 0.0),
+        inner,
         outer + params.crust_margin,
         P_pred[HEAD],
         params.head_search_radius,
+        max(params.crust_band, 0.5 * (outer - inner) if outer - inner < 2 * vs else 0.0),
     )
     if head_c is None:
         return _empty_labels(m, "no_head")
@@ -398,7 +401,7 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         torso_rotation=R_new,
         torso_center=t_new,
         state=x_new if status == "ok" else None,
-        head_score=int(res.score),
+        head_score=float(res.score),
     )
 
 
@@ -451,7 +454,9 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
                 pts[joint], valid[joint] = centers[ids].mean(axis=0), True
         if not (valid[upper] and valid[lower]):
             continue
-        border = np.concatenate([grid.touching(labels, upper, lower), grid.touching(labels, lower, upper)])
+        border = np.concatenate(
+            [grid.touching(labels, upper, lower), grid.touching(labels, lower, upper)]
+        )
         if border.size == 0:
             continue
         pts[middle], valid[middle] = centers[border].mean(axis=0), True

@@ -81,15 +81,15 @@ struct FitResult {
 };
 
 struct GrowParams {
-  double step = 25.0;                // mm added to a dimension per growing step
-  double max_length = 1200.0;        // mm
-  double max_radius = 300.0;         // mm
-  double max_empty_fraction = 0.3;   // a step whose new cells are emptier than this stops
-  int reorient_iterations = 3;       // Fig. 7 re-centring iterations after every step
+  double step = 25.0;               // mm added to a dimension per growing step
+  double max_length = 1200.0;       // mm
+  double max_radius = 300.0;        // mm
+  double max_empty_fraction = 0.3;  // a step whose new cells are emptier than this stops
+  int reorient_iterations = 3;      // Fig. 7 re-centring iterations after every step
   bool grow_length = true;
   bool grow_width = true;
   bool grow_depth = true;
-  bool estimate_cross_axes = true;   // re-estimate width_axis from the members (PCA)
+  bool estimate_cross_axes = true;  // re-estimate width_axis from the members (PCA)
 };
 
 struct GrowResult {
@@ -105,13 +105,15 @@ struct GrowResult {
 class OccupancyGrid {
  public:
   OccupancyGrid() = default;
-  OccupancyGrid(const Eigen::Ref<const RowMatrixX3i>& indices, const Eigen::Vector3d& origin, double voxel_size) {
+  OccupancyGrid(const Eigen::Ref<const RowMatrixX3i>& indices, const Eigen::Vector3d& origin,
+                double voxel_size) {
     assign(indices, origin, voxel_size);
   }
 
   // Throws std::invalid_argument on a non-positive voxel size, duplicate indices or a
   // bounding box of more than max_cells cells.
-  void assign(const Eigen::Ref<const RowMatrixX3i>& indices, const Eigen::Vector3d& origin, double voxel_size);
+  void assign(const Eigen::Ref<const RowMatrixX3i>& indices, const Eigen::Vector3d& origin,
+              double voxel_size);
 
   static constexpr long long max_cells = 64LL * 1024 * 1024;
 
@@ -149,61 +151,71 @@ class OccupancyGrid {
 // Connected components of the voxels with labels == select, with 6- or 26-connectivity.
 // Returns per-voxel component ids (-1 for voxels not selected), numbered by decreasing size
 // (0 = largest); `sizes` receives the size of each component.
-LabelVector connected_components(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
-                                 int select, int connectivity, std::vector<int>* sizes);
+LabelVector connected_components(const OccupancyGrid& grid,
+                                 const Eigen::Ref<const LabelVector>& labels, int select,
+                                 int connectivity, std::vector<int>* sizes);
 
 // Spherical-crust head search (Fig. 6): over candidate centres (voxels with labels ==
 // select, within search_radius of `center` when search_radius is finite), the centre whose
 // crust inner_radius <= |x - c| <= outer_radius holds the most surface voxels. Surface voxels
 // of any label are counted. Throws std::invalid_argument unless 0 <= inner < outer.
-CrustResult find_crust_center(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                              double inner_radius, double outer_radius, const Eigen::Vector3d& center,
-                              double search_radius);
+CrustResult find_crust_center(const OccupancyGrid& grid,
+                              const Eigen::Ref<const LabelVector>& labels, int select,
+                              double inner_radius, double outer_radius,
+                              const Eigen::Vector3d& center, double search_radius);
 
 // Head search used by labeling and acquisition: like find_crust_center, but with one crust
 // per candidate radius, each scored by the fraction of a digital ball's surface voxels it
 // finds (so sizes compare fairly), minus shell_weight times the occupied fraction of the
-// shell just outside the crust, times how evenly that surface surrounds the centre. The head is the one part that is a closed ball with little
-// around it; the torso's front and back or a thigh's sides also fill a wide crust (Sec. 7.1's
-// single wide crust finds a chest on 28 of 40 of our synthetic first frames).
-HeadSearchResult find_head(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                           const HeadSearchParams& params, const Eigen::Vector3d& center, double search_radius);
+// shell just outside the crust, times how evenly that surface surrounds the centre. The head is the
+// one part that is a closed ball with little around it; the torso's front and back or a thigh's
+// sides also fill a wide crust (Sec. 7.1's single wide crust finds a chest on 28 of 40 of our
+// synthetic first frames).
+HeadSearchResult find_head(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                           int select, const HeadSearchParams& params,
+                           const Eigen::Vector3d& center, double search_radius);
 
 // The best max_results head candidates of find_head, best first, at least min_separation (mm)
 // apart (non-maximum suppression), so that a caller can check each against the torso.
-std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid,
+                                                   const Eigen::Ref<const LabelVector>& labels,
                                                    int select, const HeadSearchParams& params,
-                                                   const Eigen::Vector3d& center, double search_radius,
-                                                   int max_results, double min_separation);
+                                                   const Eigen::Vector3d& center,
+                                                   double search_radius, int max_results,
+                                                   double min_separation);
 
 // Voxels with label a that have a 26-neighbour with label b (b == -2: any other occupied
 // voxel whose label differs from a). Used for the neck (head voxels touching the body) and
 // the shoulders/hips (torso voxels touching a limb, Sec. 7.1). Returns the voxel ids.
-std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int a, int b);
+std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                          int a, int b);
 
 // Fig. 7: keep the base at cyl.anchor, point the axis at the centroid of the candidate voxels
 // inside the template, repeat until the axis moves less than tol (rad) or max_iter.
 // The width axis is carried along (kept perpendicular to the axis).
-FitResult fit_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                       const Cylinder& start, int max_iter, double tol);
+FitResult fit_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                       int select, const Cylinder& start, int max_iter, double tol);
 
 // Fig. 10: grow `start` in length and in both cross-section radii, one step at a time, while
 // the cells each step adds are not mostly empty (a cell is "empty" when it holds no candidate
 // voxel); re-orient with fit_template after every step.
-GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                         const Cylinder& start, const GrowParams& params);
+GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                         int select, const Cylinder& start, const GrowParams& params);
 
 // Width axis of the candidate voxels inside `cyl`: the principal direction of their spread
 // perpendicular to cyl.axis, with the sign of cyl.width_axis. Unchanged when fewer than 3.
-Eigen::Vector3d cross_section_axis(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
+Eigen::Vector3d cross_section_axis(const OccupancyGrid& grid,
+                                   const Eigen::Ref<const LabelVector>& labels, int select,
                                    const Cylinder& cyl);
 
 // Mahalanobis assignment (Sec. 6.2): every voxel with labels == select goes to the part k of
 // smallest d² = |diag(1/sigma_k) R_kᵀ (x - c_k)|², or -1 when that d² exceeds max_d2.
 // centers (K,3) mm, rotations (K,9) row-major part→world, sigmas (K,3) mm along the part's
 // local x, y, z. Writes into out (M,). Throws std::invalid_argument on size mismatch.
-void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels, int select,
-                        const Eigen::Ref<const RowMatrixX3d>& centers, const Eigen::Ref<const RowMatrixXd>& rotations,
-                        const Eigen::Ref<const RowMatrixX3d>& sigmas, double max_d2, Eigen::Ref<LabelVector> out);
+void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                        int select, const Eigen::Ref<const RowMatrixX3d>& centers,
+                        const Eigen::Ref<const RowMatrixXd>& rotations,
+                        const Eigen::Ref<const RowMatrixX3d>& sigmas, double max_d2,
+                        Eigen::Ref<LabelVector> out);
 
 }  // namespace voxmocap

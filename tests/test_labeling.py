@@ -1,0 +1,64 @@
+"""Sec. 6.2 voxel labeling on posed studio bodies (voxmocap.synth, exact body voxels)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import voxmocap.synth as synth
+from voxmocap import BodyModel
+from voxmocap.body import make_state
+from voxmocap.labeling import label_voxels
+
+
+@pytest.fixture(scope="module")
+def walk():
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("walk", sm, fps=10.0, frames=8, seed=1)
+    frames = []
+    for f in (3, 6):
+        centers, part = synth.body_voxels(sm.primitives(motion, f), sm.surface.part)
+        idx = np.round(centers / 25.0).astype(np.int32)
+        frames.append((f, (idx, np.zeros(3), 25.0), part.astype(int)))
+    return sm, BodyModel(sm.dimensions), motion, frames
+
+
+def test_labels_follow_the_previous_frame(walk):
+    sm, model, motion, frames = walk
+    for f, voxels, part in frames:
+        lab = label_voxels(voxels, model, motion.states[f - 1])
+        assert lab.ok
+        assert (lab.labels == part).mean() >= 0.8
+        # The head and the torso are found from their shapes.
+        assert lab.valid[:2].all()
+        assert np.linalg.norm(lab.points[1] - motion.points[f][1]) < 90.0
+        assert np.linalg.norm(lab.points[0] - motion.points[f][0]) < 90.0
+        assert lab.counts.sum() == (lab.labels >= 0).sum()
+
+
+def test_labels_survive_a_large_displacement(walk):
+    # Prediction 300 mm off and turned 25 degrees: the head and torso are found from the
+    # data and the limbs follow the new torso (the step of Sec. 6.2 that makes this work).
+    sm, model, motion, frames = walk
+    f, voxels, part = frames[0]
+    x = motion.states[f]
+    R0 = Rotation.from_rotvec(x[3:6] * x[6]).as_matrix()
+    turned = Rotation.from_euler("z", 25, degrees=True).as_matrix() @ R0
+    pred = make_state(x[:3] + [300.0, -100.0, 0.0], turned, x[7:])
+    lab = label_voxels(voxels, model, pred)
+    assert lab.ok
+    assert (lab.labels == part).mean() >= 0.75
+    assert np.linalg.norm(lab.torso_center - motion.points[f][0]) < 120.0
+
+
+def test_bad_data_gives_a_status_not_a_crash(walk):
+    sm, model, motion, frames = walk
+    empty = (np.zeros((0, 3), np.int32), np.zeros(3), 25.0)
+    assert label_voxels(empty, model, motion.states[0]).status == "no_voxels"
+    blob = np.stack(np.meshgrid(*[np.arange(3)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    lab = label_voxels((blob.astype(np.int32), np.zeros(3), 25.0), model, motion.states[0])
+    assert lab.status in ("no_head", "no_torso", "ok")
+    assert lab.labels.shape == (27,)
+    with pytest.raises(ValueError, match="predicted_state"):
+        label_voxels(frames[0][1], model, np.zeros(5))
+    with pytest.raises(ValueError, match="indices"):
+        label_voxels((np.zeros((3, 2), np.int32), np.zeros(3), 25.0), model, motion.states[0])
