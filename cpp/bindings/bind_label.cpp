@@ -112,7 +112,8 @@ void bind_label(py::module_& m) {
       .def_readwrite("grow_length", &GrowParams::grow_length)
       .def_readwrite("grow_width", &GrowParams::grow_width)
       .def_readwrite("grow_depth", &GrowParams::grow_depth)
-      .def_readwrite("estimate_cross_axes", &GrowParams::estimate_cross_axes);
+      .def_readwrite("estimate_cross_axes", &GrowParams::estimate_cross_axes)
+      .def_readwrite("length_core", &GrowParams::length_core);
 
   py::class_<OccupancyGrid>(
       m, "OccupancyGrid",

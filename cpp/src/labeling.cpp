@@ -603,11 +603,14 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
         for (int k = glo.z(); k <= ghi.z(); ++k) {
           const Eigen::Vector3d p = grid.origin() + vs * Eigen::Vector3d(i, j, k);
           if (!bigger.contains(p) || smaller.contains(p)) continue;
-          if (sleeve) {
+          {
             const Eigen::Vector3d d = p - bigger.anchor;
             const double u = std::abs(d.dot(bigger.width_axis)) / bigger.r_width;
             const double v = std::abs(d.dot(depth_axis)) / bigger.r_depth;
             if ((dim == 1 && u < v) || (dim == 2 && v < u)) continue;
+            // A length step is judged on the core of the new slab: a body part that tapers
+            // (a waist) empties the rim first, the parting of the legs empties the core.
+            if (dim == 0 && u * u + v * v > params.length_core * params.length_core) continue;
           }
           const int w = grid.at(i, j, k);
           const bool is_empty = (w < 0 || labels[w] != select);

@@ -1,0 +1,629 @@
+"""Automatic body-model acquisition (Sec. 7, Fig. 9).
+
+``localize`` is the first-frame procedure of Sec. 7.1: head search over the whole volume,
+torso fitted with an average template, shrunk and grown until it takes in empty voxels
+(Fig. 10), limbs as the four largest remaining connected regions, shoulders and hips at their
+borders with the torso, upper arms and thighs grown from there, lower arms and calves the
+rest. It measures the person's body-part sizes and height.
+
+``Acquirer`` runs the whole acquisition inside the tracking loop: first-frame localisation
+(retried on later frames while the data do not allow it), initial pose by fitting the model
+with the ``PoseFilter``, the Sec. 7.3 orientation decision (both left/right assignments are
+fitted; the clearly better one is kept, otherwise the decision waits for a later frame), and
+the Bayesian-network refinement of the limb lengths (Sec. 7.2) until the sum of the length
+changes falls below 3 mm.
+
+Units: mm, radians, world frame z up.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._core import GrowParams, HeadSearchParams, Template
+from .bayes import BodyLengthNetwork, BodyLengthParams
+from .labeling import (
+    HEAD,
+    LIMBS,
+    TORSO,
+    UNLABELED,
+    LabelingParams,
+    label_voxels,
+    make_grid,
+    measure_points,
+)
+
+__all__ = ["AcquisitionParams", "AcquisitionResult", "Acquirer", "InitialEstimate", "localize"]
+
+log = logging.getLogger(__name__)
+
+_IGNORED = -3  # voxels of other blobs, left out of the acquisition
+_PART = (
+    "torso",
+    "head",
+    "upper_arm_l",
+    "upper_arm_r",
+    "thigh_l",
+    "thigh_r",
+    "lower_arm_l",
+    "lower_arm_r",
+    "calf_l",
+    "calf_r",
+)
+
+
+@dataclass(frozen=True)
+class AcquisitionParams:
+    """Parameters of Sec. 7 (mm unless noted).
+
+    head_radii : head radii people have (the range of head sizes of Sec. 7.1).
+    max_head_radius : the largest head sphere (half the largest head dimension people have).
+    head_candidates : best crust positions tried; the one from which a torso fits best wins.
+    average_torso : (length, radius) of the average torso template (Fig. 11c).
+    small_torso : (length, radius) it is shrunk to before growing (Fig. 10b).
+    max_empty_fraction : growing stops when a step's new cells are emptier than this.
+    min_limb_voxels : smaller connected regions are not limbs.
+    average_arm, average_leg, small_limb : (length, radius) templates for the upper limbs.
+    several_people_ratio : a second blob at least this fraction of the largest means the
+        volume holds more than one person.
+    min_bend : a limb bent less than this (rad) has no visible elbow/knee: its upper/lower
+        split is not used as a length measurement.
+    orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
+        error is lower by more than both.
+    max_frames : give up refining after this many frames (the model is used as it is).
+    """
+
+    head_radii: tuple[float, ...] = (70.0, 82.5, 95.0, 107.5, 120.0)
+    head_candidates: int = 6
+    max_head_radius: float = 150.0
+    average_torso: tuple[float, float] = (550.0, 150.0)
+    small_torso: tuple[float, float] = (150.0, 50.0)
+    max_empty_fraction: float = 0.3
+    min_voxels: int = 100
+    min_limb_voxels: int = 8
+    average_arm: tuple[float, float] = (300.0, 50.0)
+    average_leg: tuple[float, float] = (450.0, 75.0)
+    small_limb: tuple[float, float] = (50.0, 25.0)
+    several_people_ratio: float = 0.3
+    min_bend: float = np.deg2rad(20.0)
+    orientation_margin: tuple[float, float] = (5.0, 0.15)
+    max_frames: int = 15
+    fit_updates: int = 4
+    bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
+    labeling: LabelingParams = field(default_factory=LabelingParams)
+
+
+@dataclass
+class InitialEstimate:
+    """First-frame localisation (Sec. 7.1).
+
+    status : "ok" or the reason it failed ("no_voxels", "several_people", "no_head",
+        "no_torso", "limbs_missing", "limbs_ambiguous", "partly_outside").
+    labels : (M,) int32 part per voxel (-1 unlabeled, -3 other blobs).
+    points, valid : (23, 3) mm and (23,) bool measurement points.
+    dimensions : dict part -> sizes (mm), the BodyModel format, or None.
+    lengths : measured limb-part lengths (mm, NaN when the limb is too straight to split).
+    height : standing height measured from the voxels (mm).
+    torso_rotation (3, 3), torso_center (3,) : torso frame found (y = width axis, sign
+        arbitrary: Sec. 7.3 decides it).
+    """
+
+    status: str
+    labels: np.ndarray
+    points: np.ndarray | None = None
+    valid: np.ndarray | None = None
+    dimensions: dict | None = None
+    lengths: dict = field(default_factory=dict)
+    height: float = float("nan")
+    head_center: np.ndarray | None = None
+    neck: np.ndarray | None = None
+    torso_rotation: np.ndarray | None = None
+    torso_center: np.ndarray | None = None
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else np.array([0.0, 0.0, -1.0])
+
+
+def _head_from_candidate(grid, labels, cand, vs, max_radius):
+    """Head voxels around a crust candidate, recomputed centre, neck (Fig. 6c-d).
+
+    Sec. 7.1 labels the voxels inside the largest expected head sphere; we take, between the
+    crust radius and that largest radius, the sphere whose contact with the rest of the body
+    is smallest (the cut through the neck), so that a small head does not take in the
+    shoulders and a long head with its neck is taken whole.
+    """
+    centers = grid.centers
+    free = labels == UNLABELED
+    c = np.asarray(cand.center)
+    d2 = np.einsum("ij,ij->i", centers - c, centers - c)
+    best = None
+    for r in np.arange(cand.radius + 0.5 * vs, max(max_radius, cand.radius + vs) + 1e-6, 0.5 * vs):
+        ids = np.flatnonzero(free & (d2 <= r * r))
+        trial = labels.copy()
+        trial[ids] = HEAD
+        touching = grid.touching(trial, HEAD, UNLABELED)
+        if touching.size and (best is None or touching.size < best[0]):
+            best = (touching.size, ids, trial, touching)
+    if best is None:
+        return None
+    _, ids, trial, touching = best
+    return ids, centers[ids].mean(axis=0), centers[touching].mean(axis=0), trial
+
+
+def _template_fill(grid, fit, vs):
+    """Occupied fraction of a fitted template: members over its volume in voxels."""
+    t = fit.template
+    volume = np.pi * t.r_width * t.r_depth * t.length / vs**3
+    return fit.members / max(volume, 1.0)
+
+
+def _grow(grid, labels, select, anchor, axis, width_axis, avg, small, params, vs, elliptic):
+    """Sec. 7.1 fit-and-grow: average template (Fig. 7), shrink, grow with re-orientation."""
+    start = Template(anchor, axis, width_axis, avg[0], avg[1])
+    fit = grid.fit_template(labels, select, start, 30, 1e-3)
+    gp = GrowParams()
+    gp.step = vs
+    gp.max_empty_fraction = params.max_empty_fraction
+    gp.max_length = 3.0 * avg[0]
+    gp.max_radius = 3.0 * avg[1]
+    gp.estimate_cross_axes = elliptic
+    t = fit.template
+    small_t = Template(anchor, t.axis, t.width_axis, small[0], small[1])
+    return fit, grid.grow_template(labels, select, small_t, gp)
+
+
+def _part_radius(points, a, b, vs):
+    """Radius of a limb part from its voxels around the segment a-b: sqrt(2 <rho^2>) for a
+    solid cylinder, plus half a voxel for the voxel centres' inset."""
+    if len(points) < 3:
+        return float("nan")
+    ab = _unit(b - a)
+    d = points - a
+    rho2 = np.einsum("ij,ij->i", d, d) - (d @ ab) ** 2
+    return float(np.sqrt(2.0 * max(rho2.mean(), 0.0)) + 0.5 * vs)
+
+
+def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate:
+    """First-frame body-part localisation and sizes (Sec. 7.1, Figs. 9-11).
+
+    Parameters
+    ----------
+    voxels : VoxelSet, OccupancyGrid or (indices, origin, voxel_size)
+    params : AcquisitionParams
+
+    Returns
+    -------
+    InitialEstimate (its ``status`` says why it failed; it never raises on bad data)
+    """
+    params = params or AcquisitionParams()
+    grid = make_grid(voxels)
+    m = len(grid)
+    labels = np.full(m, UNLABELED, np.int32)
+    if m < params.min_voxels:
+        return InitialEstimate("no_voxels", labels, message=f"{m} voxels")
+    vs = grid.voxel_size
+    centers = grid.centers
+
+    # One person: the largest blob; a second large blob means two people.
+    comp, sizes = grid.components(labels, UNLABELED, 26)
+    if len(sizes) > 1 and sizes[1] >= params.several_people_ratio * sizes[0]:
+        return InitialEstimate(
+            "several_people", labels, message=f"blobs of {sizes[0]} and {sizes[1]} voxels"
+        )
+    labels[comp != 0] = _IGNORED
+
+    # Head: whole-volume search over the range of head sizes; of the best few candidates,
+    # the one whose neck carries a well-filled average torso wins.
+    hp = HeadSearchParams()
+    hp.radii = list(params.head_radii)
+    hp.shell_width = 2 * vs
+    cands = grid.find_head_candidates(labels, UNLABELED, hp, params.head_candidates, 150.0)
+    best = None
+    for cand in cands:
+        head = _head_from_candidate(grid, labels, cand, vs, params.max_head_radius)
+        if head is None:
+            continue
+        ids, hc, neck, trial = head
+        rest = trial == UNLABELED
+        axis0 = _unit(centers[rest].mean(axis=0) - neck)
+        start = Template(neck, axis0, [0.0, 1.0, 0.0], *params.average_torso)
+        fit = grid.fit_template(trial, UNLABELED, start, 30, 1e-3)
+        total = cand.score + _template_fill(grid, fit, vs)
+        if best is None or total > best[0]:
+            best = (total, cand, ids, hc, neck, fit)
+    if best is None:
+        return InitialEstimate("no_head", labels, message="no head-shaped blob")
+    _, cand, head_ids, head_c, neck, torso_fit = best
+    labels[head_ids] = HEAD
+
+    # Torso: shrink and grow from the fitted average template (Fig. 10).
+    axis = np.asarray(torso_fit.template.axis)
+    width0 = np.asarray(grid.cross_section_axis(labels, UNLABELED, torso_fit.template))
+    _, grown = _grow(grid, labels, UNLABELED, neck, axis, width0, params.average_torso,
+                     params.small_torso, params, vs, elliptic=True)  # fmt: skip
+    t = grown.template
+    if grown.members < params.min_limb_voxels:
+        return InitialEstimate("no_torso", labels, head_center=head_c, neck=neck)
+    labels[grid.inside(labels, UNLABELED, t)] = TORSO
+    axis = np.asarray(t.axis)
+    y = _unit(np.asarray(t.width_axis) - np.dot(t.width_axis, axis) * axis)
+    z = -axis
+    x = np.cross(y, z)
+    R_torso = np.column_stack([x, y, z])
+    torso_center = neck + axis * 0.5 * t.length
+
+    # Limbs: the four largest remaining connected regions that touch the torso.
+    comp, sizes = grid.components(labels, UNLABELED, 26)
+    limbs = []
+    for k, n in enumerate(sizes):
+        if n < params.min_limb_voxels or len(limbs) == 4:
+            break
+        trial = labels.copy()
+        trial[comp == k] = 50
+        border = np.concatenate([grid.touching(trial, 50, TORSO), grid.touching(trial, TORSO, 50)])
+        if border.size == 0:
+            continue
+        limbs.append((k, centers[border].mean(axis=0)))
+    if len(limbs) < 4:
+        return InitialEstimate(
+            "limbs_missing",
+            labels,
+            head_center=head_c,
+            neck=neck,
+            torso_rotation=R_torso,
+            torso_center=torso_center,
+            message=f"{len(limbs)} separate limbs found (an arm against the body, legs together?)",
+        )
+    s = np.array([np.dot(j - neck, axis) for _, j in limbs])
+    side = np.array([np.dot(j - torso_center, y) for _, j in limbs])
+    order = np.argsort(s)
+    arms, legs = order[:2], order[2:]
+    if side[arms[0]] * side[arms[1]] >= 0 or side[legs[0]] * side[legs[1]] >= 0:
+        return InitialEstimate("limbs_ambiguous", labels, head_center=head_c, neck=neck,
+                               message="limbs not on both sides of the torso")  # fmt: skip
+    assignment = {}
+    for pair, (left_idx, right_idx) in ((arms, (0, 1)), (legs, (2, 3))):
+        a, b = pair
+        l_, r_ = (a, b) if side[a] > 0 else (b, a)
+        assignment[LIMBS[left_idx][0]] = limbs[l_]
+        assignment[LIMBS[right_idx][0]] = limbs[r_]
+
+    # Upper arms and thighs grown from the shoulders and hips; lower parts the rest.
+    joints = np.full((23, 3), np.nan)
+    for name, upper, lower, joint, _, _ in LIMBS:
+        k, jpos = assignment[name]
+        sel = 60 + upper
+        labels[comp == k] = sel
+        joints[joint] = jpos
+        limb_c = centers[labels == sel]
+        avg = params.average_arm if name.startswith("arm") else params.average_leg
+        near = limb_c[np.linalg.norm(limb_c - jpos, axis=1) <= avg[0]]
+        ax0 = _unit((near if len(near) else limb_c).mean(axis=0) - jpos)
+        _, g = _grow(grid, labels, sel, jpos, ax0, np.cross(ax0, z), avg,
+                     params.small_limb, params, vs, elliptic=False)  # fmt: skip
+        labels[grid.inside(labels, sel, g.template)] = upper
+        rest_ids = labels == sel
+        if rest_ids.any():
+            labels[rest_ids] = 70 + lower
+            sub, sub_sizes = grid.components(labels, 70 + lower, 26)
+            # The lower part: the largest remaining piece that touches the upper part.
+            chosen = -1
+            for q in range(len(sub_sizes)):
+                tri = labels.copy()
+                tri[sub == q] = 80
+                if grid.touching(tri, 80, upper).size:
+                    chosen = q
+                    break
+            labels[labels == 70 + lower] = UNLABELED
+            if chosen >= 0:
+                labels[sub == chosen] = lower
+    pts, valid, counts, lengths, bend = measure_points(grid, labels, neck, None, 3)
+    for name, upper, lower, joint, _, _ in LIMBS:
+        pts[joint], valid[joint] = joints[joint], True
+
+    # Sizes (Sec. 5.2: limb parts get one radius, the mean of their two small dimensions).
+    head_pts = centers[labels == HEAD]
+    ev = np.linalg.eigvalsh(np.cov((head_pts - head_c).T)) if len(head_pts) > 3 else np.ones(3)
+    semi = np.sqrt(5.0 * np.maximum(ev, 0.0)) + 0.5 * vs  # solid ellipsoid: var = a^2 / 5
+    dims = {
+        "torso": {"length": t.length, "width": 2 * t.r_width, "depth": 2 * t.r_depth},
+        "head": {"length": 2 * semi[2], "radius": 0.5 * (semi[0] + semi[1])},
+    }
+    measured = {}
+    for name, upper, lower, joint, middle, end in LIMBS:
+        for part, a, b in ((upper, joint, middle), (lower, middle, end)):
+            pname = _PART[part]
+            ok = valid[a] and valid[b]
+            length = float(np.linalg.norm(pts[b] - pts[a])) if ok else float("nan")
+            radius = _part_radius(centers[labels == part], pts[a], pts[b], vs) if ok else np.nan
+            measured[pname] = (length, radius, bend.get(name, np.nan))
+    for base in ("upper_arm", "lower_arm", "thigh", "calf"):
+        vals = [measured[f"{base}_{s}"] for s in "lr"]
+        lens = [v[0] for v in vals if np.isfinite(v[0])]
+        rads = [v[1] for v in vals if np.isfinite(v[1])]
+        length = float(np.mean(lens)) if lens else float("nan")
+        radius = float(np.mean(rads)) if rads else float("nan")
+        for s in "lr":
+            dims[f"{base}_{s}"] = {"length": length, "radius": radius}
+    if any(not np.isfinite(v) for d in dims.values() for v in d.values()):
+        return InitialEstimate("limbs_missing", labels, pts, valid, None, head_center=head_c,
+                               neck=neck, torso_rotation=R_torso, torso_center=torso_center,
+                               message="a limb part has too few voxels to measure")  # fmt: skip
+    body = centers[labels != _IGNORED]
+    height = float(body[:, 2].max() - body[:, 2].min() + vs)
+    est_lengths = {}
+    for name, upper, lower, *_ in LIMBS:
+        for part in (upper, lower):
+            length, _, b = measured[_PART[part]]
+            est_lengths[_PART[part]] = length if np.isfinite(b) and b >= params.min_bend else np.nan
+    return InitialEstimate(
+        "ok",
+        labels,
+        pts,
+        valid,
+        dims,
+        est_lengths,
+        height,
+        head_center=head_c,
+        neck=neck,
+        torso_rotation=R_torso,
+        torso_center=torso_center,
+    )
+
+
+@dataclass
+class AcquisitionResult:
+    """What ``Acquirer.process`` reports for one frame.
+
+    status : "not_acquired" (localisation failed on this frame; ``reason`` says why, the
+        next frame is tried), "refining" (model found, lengths or orientation still being
+        refined), "acquired" (done: ``model`` and ``state`` are final, tracking continues
+        with ``label_voxels`` and the ``PoseFilter``).
+    reason : why the frame could not be used ("no_voxels", "several_people",
+        "partly_outside", "no_head", "limbs_missing", ...), or "".
+    model : BodyModel or None; state : (23,) or None (with ``model``'s orientation).
+    orientation : +1 / -1 once decided (Sec. 7.3), else None.
+    lengths : current estimate of the five lengths (mm), or {}.
+    labels : Labels (tracking frames) or InitialEstimate (first frame) of this frame.
+    fit_error : Sec. 7.3 fit error of the kept hypothesis (mm), NaN if none.
+    """
+
+    status: str
+    reason: str = ""
+    model: object | None = None
+    state: np.ndarray | None = None
+    orientation: int | None = None
+    lengths: dict = field(default_factory=dict)
+    labels: object | None = None
+    fit_error: float = float("nan")
+    frames: int = 0
+
+    @property
+    def done(self) -> bool:
+        return self.status == "acquired"
+
+
+def _touches_volume_boundary(voxels) -> bool:
+    """Voxels on a side or the top of the carving volume (the floor is allowed)."""
+    shape = getattr(voxels, "grid_shape", None)
+    if shape is None:
+        return False
+    idx = np.asarray(voxels.indices)
+    if idx.size == 0:
+        return False
+    shape = np.asarray(shape)
+    lo = (idx[:, :2] <= 0).any()
+    hi = (idx >= shape - 1).any()
+    return bool(lo or hi)
+
+
+def _dims_with_lengths(dims: dict, lengths: dict) -> dict:
+    out = {p: dict(v) for p, v in dims.items()}
+    out["torso"]["length"] = lengths["torso"]
+    for base in ("upper_arm", "lower_arm", "thigh", "calf"):
+        for s in "lr":
+            out[f"{base}_{s}"]["length"] = lengths[base]
+    return out
+
+
+def _measured_lengths(lengths: dict, bend: dict, min_bend: float) -> dict:
+    """Limb lengths usable by the network: per side, only from limbs bent enough for the
+    elbow or knee to show (a straight limb's split between its parts is not measured)."""
+    limb_of = {"upper_arm": "arm", "lower_arm": "arm", "thigh": "leg", "calf": "leg"}
+    out = {}
+    for base, limb in limb_of.items():
+        vals = []
+        for s in "lr":
+            b = bend.get(f"{limb}_{s}", np.nan)
+            v = lengths.get(f"{base}_{s}", np.nan)
+            vals.append(v if np.isfinite(b) and b >= min_bend else np.nan)
+        out[base] = tuple(vals)
+    return out
+
+
+class Acquirer:
+    """Automatic model acquisition inside the tracking loop (Sec. 7, Fig. 9).
+
+    Call ``process(voxels)`` once per frame until ``result.done``; it never raises on bad
+    data, it reports a status and retries on the next frame.
+
+    Parameters
+    ----------
+    params : AcquisitionParams
+    filter_kwargs : extra keyword arguments for the ``PoseFilter`` built on each model.
+    """
+
+    def __init__(self, params: AcquisitionParams | None = None, **filter_kwargs):
+        self.params = params or AcquisitionParams()
+        self.filter_kwargs = filter_kwargs
+        self.reset()
+
+    def reset(self) -> None:
+        self.network = BodyLengthNetwork(self.params.bayes)
+        self.dims: dict | None = None
+        self.filters: dict[int, object] = {}
+        self.orientation: int | None = None
+        self.frames = 0
+        self.history: list[AcquisitionResult] = []
+
+    @property
+    def done(self) -> bool:
+        return bool(self.history) and self.history[-1].done
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _filter(self, dims, orientation, state, P=None):
+        from .body import BodyModel
+        from .pose_filter import PoseFilter
+
+        f = PoseFilter(BodyModel(dims, orientation=orientation), **self.filter_kwargs)
+        f.reset(state, P)
+        return f
+
+    def _fit(self, f, z, valid):
+        """Fit a filter's model to measurements (several updates with a wide prior)."""
+        res = None
+        for _ in range(self.params.fit_updates):
+            f.reset(f.state, {"translation": 200.0, "orientation": 1.0, "neck": 1.0,
+                              "shoulder": 2.0, "elbow": 2.0, "hip": 2.0, "knee": 2.0})  # fmt: skip
+            res = f.update(z, valid)
+        return res
+
+    def _decide(self, errors: dict[int, float], n_valid: int) -> int | None:
+        """Sec. 7.3: the clearly better orientation, or None to wait for a later frame."""
+        if len(errors) < 2:
+            return None
+        (a, ea), (b, eb) = sorted(errors.items(), key=lambda kv: kv[1])
+        per_point, rel = self.params.orientation_margin
+        if eb - ea > max(per_point * n_valid, rel * eb):
+            return a
+        return None
+
+    def _result(self, status, reason="", labels=None, fit_error=float("nan")):
+        key = self.orientation if self.orientation is not None else self._best()
+        f = self.filters.get(key) if key is not None else None
+        r = AcquisitionResult(
+            status=status,
+            reason=reason,
+            model=f.model if f is not None else None,
+            state=f.state if f is not None else None,
+            orientation=self.orientation,
+            lengths=dict(self.network.lengths or {}),
+            labels=labels,
+            fit_error=fit_error,
+            frames=self.frames,
+        )
+        self.history.append(r)
+        return r
+
+    def _best(self):
+        if not self.filters:
+            return None
+        return min(self.filters, key=lambda k: self._errors.get(k, np.inf))
+
+    # -- the loop ----------------------------------------------------------------------------
+    def process(self, voxels) -> AcquisitionResult:
+        """One frame of acquisition; see ``AcquisitionResult``."""
+        if self.done:
+            return self.history[-1]
+        try:
+            grid = make_grid(voxels)
+        except (TypeError, ValueError) as exc:
+            return self._result("not_acquired", f"bad_voxels: {exc}")
+        self.frames += 1
+        if not self.filters:
+            return self._first_frame(voxels, grid)
+        return self._refine(grid)
+
+    def _first_frame(self, voxels, grid) -> AcquisitionResult:
+        self._errors: dict[int, float] = {}
+        if _touches_volume_boundary(voxels):
+            return self._result("not_acquired", "partly_outside")
+        est = localize(grid, self.params)
+        if not est.ok:
+            return self._result("not_acquired", est.status, est)
+        dims = est.dimensions
+        head = dims["head"]["length"]
+        measured_sum = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
+        self.network.set_height(est.height - head, measured_sum)
+        b = self.network.update(_first_lengths(est.lengths)).lengths
+        self.dims = _dims_with_lengths(dims, b)
+        from .body import make_state
+
+        angles = np.zeros(16)
+        angles[2:4] = -np.pi / 2  # arms at the sides (shoulder abduction -90 deg)
+        x0 = make_state(est.torso_center, est.torso_rotation, angles)
+        for o in (1, -1):
+            f = self._filter(self.dims, o, x0)
+            res = self._fit(f, np.where(est.valid[:, None], est.points, np.nan), est.valid)
+            self.filters[o] = f
+            self._errors[o] = res.fit_error
+        self.orientation = self._decide(self._errors, int(est.valid.sum()))
+        self._keep_decided()
+        return self._result("refining", "", est, self._errors[self._best()])
+
+    def _keep_decided(self):
+        if self.orientation is not None:
+            self.filters = {self.orientation: self.filters[self.orientation]}
+
+    def _refine(self, grid) -> AcquisitionResult:
+        key = self.orientation if self.orientation is not None else self._best()
+        lead = self.filters[key]
+        for f in self.filters.values():
+            f.predict()
+        lab = label_voxels(grid, lead.model, lead.state, self.params.labeling)
+        if not lab.ok:
+            return self._result("refining", lab.status, lab)
+        if not self.network.converged:
+            z = _measured_lengths(lab.lengths, lab.bend, self.params.min_bend)
+            b = self.network.update(z).lengths
+            self.dims = _dims_with_lengths(self.dims, b)
+            for o, f in list(self.filters.items()):
+                self.filters[o] = self._filter(self.dims, o, f.state, f.covariance)
+        z = np.where(lab.valid[:, None], lab.points, np.nan)
+        for o, f in self.filters.items():
+            self._errors[o] = f.update(z, lab.valid).fit_error
+        if self.orientation is None:
+            self.orientation = self._decide(self._errors, int(lab.valid.sum()))
+            self._keep_decided()
+        finished = self.network.converged and self.orientation is not None
+        if not finished and self.frames >= self.params.max_frames:
+            if self.orientation is None:
+                self.orientation = self._best()
+                self._keep_decided()
+            finished = True
+        if finished:
+            self._finalise()
+            return self._result("acquired", "", lab, self._errors[self.orientation])
+        return self._result("refining", "", lab, self._errors[self._best()])
+
+    def _finalise(self):
+        """Express the result with orientation +1 (y to the person's left) so that left and
+        right names are the person's own (BodyModel.flip_state)."""
+        if self.orientation == -1:
+            f = self.filters[-1]
+            x = f.model.flip_state(f.state)
+            self.filters = {1: self._filter(self.dims_flipped(), 1, x)}
+            self._errors = {1: self._errors[-1]}
+        self.orientation = 1 if self.orientation == -1 else self.orientation
+        self.decided_flip = self.orientation
+
+    def dims_flipped(self) -> dict:
+        return self.dims  # symmetric: left and right sizes are equal (Sec. 7.2)
+
+
+def _first_lengths(lengths: dict) -> dict:
+    out = {}
+    for base in ("upper_arm", "lower_arm", "thigh", "calf"):
+        out[base] = tuple(lengths.get(f"{base}_{s}", np.nan) for s in "lr")
+    return out
