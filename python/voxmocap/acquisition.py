@@ -329,8 +329,8 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
             if chosen >= 0:
                 labels[sub == chosen] = lower
     pts, valid, counts, lengths, bend = measure_points(grid, labels, neck, None, 3)
-    for name, upper, lower, joint, _, _ in LIMBS:
-        pts[joint], valid[joint] = joints[joint], True
+    for limb in LIMBS:
+        pts[limb[3]], valid[limb[3]] = joints[limb[3]], True
 
     # Sizes (Sec. 5.2: limb parts get one radius, the mean of their two small dimensions).
     head_pts = centers[labels == HEAD]
@@ -363,7 +363,7 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
     body = centers[labels != _IGNORED]
     height = float(body[:, 2].max() - body[:, 2].min() + vs)
     est_lengths = {}
-    for name, upper, lower, *_ in LIMBS:
+    for _, upper, lower, *_ in LIMBS:
         for part in (upper, lower):
             length, _, b = measured[_PART[part]]
             est_lengths[_PART[part]] = length if np.isfinite(b) and b >= params.min_bend else np.nan

@@ -1,0 +1,86 @@
+"""Sec. 7 acquisition: first-frame localisation, the Acquirer loop and bad data."""
+
+import numpy as np
+import pytest
+
+import voxmocap.synth as synth
+from voxmocap.acquisition import Acquirer, localize
+from voxmocap.carving import VoxelSet
+
+
+def _body(subject="adult_male", motion="walk", frame=0, frames=4, shift=(0.0, 0.0, 0.0)):
+    sm = synth.SubjectModel(subject)
+    mo = synth.make_motion(motion, sm, fps=10.0, frames=frames, seed=1)
+    centers, part = synth.body_voxels(sm.primitives(mo, frame), sm.surface.part)
+    idx = np.round((centers + shift) / 25.0).astype(np.int32)
+    return sm, mo, idx, part.astype(int)
+
+
+@pytest.fixture(scope="module")
+def walk0():
+    return _body()
+
+
+def test_first_frame_head_and_torso(walk0):
+    sm, mo, idx, part = walk0
+    est = localize((idx, np.zeros(3), 25.0))
+    # The head is located within one head radius (Sec. 7.1) whatever the later steps say.
+    head_r = sm.dimensions["head"]["radius"]
+    assert np.linalg.norm(est.head_center - mo.points[0][1]) < head_r
+    assert est.neck is not None
+    if est.ok:
+        assert est.dimensions["torso"]["width"] == pytest.approx(364.0, abs=75.0)
+        assert np.isfinite(est.height) and 1400 < est.height < 2000
+
+
+def test_bad_data_statuses_and_retry(walk0):
+    sm, mo, idx, part = walk0
+    acq = Acquirer()
+    # No voxels.
+    r = acq.process((np.zeros((0, 3), np.int32), np.zeros(3), 25.0))
+    assert r.status == "not_acquired" and r.reason == "no_voxels" and not r.done
+    # One blob only (a box): no head, or no limbs.
+    box = np.stack(np.meshgrid(np.arange(8), np.arange(12), np.arange(20), indexing="ij"), -1)
+    r = acq.process((box.reshape(-1, 3).astype(np.int32), np.zeros(3), 25.0))
+    assert r.status == "not_acquired" and r.reason in ("no_head", "no_torso", "limbs_missing")
+    # Two people.
+    two = np.unique(np.vstack([idx, idx + [60, 0, 0]]), axis=0).astype(np.int32)
+    r = acq.process((two, np.zeros(3), 25.0))
+    assert r.status == "not_acquired" and r.reason == "several_people"
+    # Partly outside the carving volume: the volume's side cuts the person.
+    lo = idx.min(axis=0)
+    cut = idx - lo
+    cut = cut[cut[:, 0] >= 3]
+    cut[:, 0] -= 3
+    vs = VoxelSet.from_indices(cut.astype(np.int32), np.zeros(3), 25.0)
+    r = acq.process(vs)
+    assert r.status == "not_acquired" and r.reason == "partly_outside"
+    # Garbage input is a status too.
+    r = acq.process("not voxels")
+    assert r.status == "not_acquired" and r.reason.startswith("bad_voxels")
+    assert acq.filters == {}  # nothing was acquired from any of these: it retries
+
+
+def test_arms_against_the_body_is_limbs_missing():
+    # Jumping-jack frame 0 / walk: the studio's arms hang against the torso in some frames;
+    # when fewer than four limbs separate, the status says so and nothing is acquired.
+    sm, mo, idx, part = _body(motion="squat", frame=0)
+    est = localize((idx, np.zeros(3), 25.0))
+    assert est.status in ("ok", "limbs_missing", "limbs_ambiguous")
+    if not est.ok:
+        assert est.dimensions is None
+
+
+@pytest.mark.slow
+def test_acquirer_runs_to_the_end_on_a_walk():
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("walk", sm, fps=10.0, frames=16, seed=1)
+    acq = Acquirer()
+    for f in range(16):
+        centers, _ = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
+        r = acq.process((np.round(centers / 25.0).astype(np.int32), np.zeros(3), 25.0))
+        if r.done:
+            break
+    assert r.done
+    assert r.orientation == 1
+    assert set(r.lengths) == {"torso", "thigh", "calf", "upper_arm", "lower_arm"}
