@@ -62,3 +62,26 @@ def test_bad_data_gives_a_status_not_a_crash(walk):
         label_voxels(frames[0][1], model, np.zeros(5))
     with pytest.raises(ValueError, match="indices"):
         label_voxels((np.zeros((3, 2), np.int32), np.zeros(3), 25.0), model, motion.states[0])
+
+
+def test_labels_on_the_cmu_walk_and_salsa(shared_data):
+    # Real human motion (CMU clips) retargeted onto a studio subject, at 10 Hz; the
+    # prediction is the model fitted to the previous frame. The target is >= 90 %;
+    # what we reach is recorded in bench/README.md (bench/label_bench.py).
+    from voxmocap import PoseFilter
+
+    sm = synth.SubjectModel("adult_male")
+    model = BodyModel(sm.dimensions)
+    for clip in ("cmu_131_01_walk_startstop.bvh", "cmu_60_10_salsa_dance.bvh"):
+        mo = synth.retarget(synth.read_bvh(shared_data / "bvh" / clip), sm.spec, fps=10.0, frames=4)
+        truth = sm.points(mo)
+        pf = PoseFilter(model)
+        pf.reset(make_state(truth[1][0], np.eye(3), np.zeros(16)), {"orientation": 1.5})
+        for _ in range(3):
+            pf.update(truth[1])
+            pf.reset(pf.state, {"translation": 100.0, "orientation": 0.5})
+        centers, part = synth.body_voxels(sm.primitives(mo, 2), sm.surface.part)
+        lab = label_voxels((np.round(centers / 25.0).astype(np.int32), np.zeros(3), 25.0),
+                           model, pf.state)  # fmt: skip
+        assert lab.ok
+        assert (lab.labels == part).mean() >= 0.75

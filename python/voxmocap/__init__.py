@@ -21,7 +21,17 @@ from .pose_filter import PoseFilter  # noqa: E402
 # so that the module name is not shadowed.
 from .segment import BackgroundModel, Cleanup  # noqa: E402
 
+# isort: split
+# Labeling and acquisition (issue 5)
+from .acquisition import Acquirer  # noqa: E402
+from .bayes import BodyLengthNetwork  # noqa: E402
+from .labeling import label_voxels  # noqa: E402
+
 __all__ = [
+    # Labeling and acquisition (issue 5)
+    "Acquirer",
+    "BodyLengthNetwork",
+    "label_voxels",
     "BodyModel",
     "PoseFilter",
     "__version__",
