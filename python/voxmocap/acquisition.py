@@ -73,6 +73,7 @@ class AcquisitionParams:
         split is not used as a length measurement.
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
+    bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
     max_frames : give up refining after this many frames (the model is used as it is).
     """
 
@@ -90,6 +91,7 @@ class AcquisitionParams:
     several_people_ratio: float = 0.3
     min_bend: float = np.deg2rad(20.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
+    bend_evidence: float = 0.5
     max_frames: int = 15
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
@@ -474,6 +476,8 @@ class Acquirer:
         self.dims: dict | None = None
         self.filters: dict[int, object] = {}
         self.orientation: int | None = None
+        self._bend = 0.0
+        self._errors: dict[int, float] = {}
         self.frames = 0
         self.history: list[AcquisitionResult] = []
 
@@ -500,14 +504,41 @@ class Acquirer:
         return res
 
     def _decide(self, errors: dict[int, float], n_valid: int) -> int | None:
-        """Sec. 7.3: the clearly better orientation, or None to wait for a later frame."""
-        if len(errors) < 2:
-            return None
-        (a, ea), (b, eb) = sorted(errors.items(), key=lambda kv: kv[1])
-        per_point, rel = self.params.orientation_margin
-        if eb - ea > max(per_point * n_valid, rel * eb):
-            return a
+        """Sec. 7.3: the clearly better orientation, or None to wait for a later frame.
+
+        The fit comparison of the paper is checked against the direct evidence of the bent
+        joints (knees bend backward, elbows forward, accumulated over the frames so far): a
+        fit decision that contradicts clear bend evidence waits; with no clear fit
+        difference, clear bend evidence decides. On our synthetic walks the fit errors of
+        the two assignments differ by less than the labeling noise in most frames, so a
+        fit decision also needs the bend evidence to lean its way.
+        """
+        fit_choice = None
+        if len(errors) == 2:
+            (a, ea), (b, eb) = sorted(errors.items(), key=lambda kv: kv[1])
+            per_point, rel = self.params.orientation_margin
+            if eb - ea > max(per_point * n_valid, rel * eb):
+                fit_choice = a
+        thr = self.params.bend_evidence
+        bend_choice = None if abs(self._bend) < thr else (1 if self._bend > 0 else -1)
+        if bend_choice is not None:
+            return None if fit_choice not in (None, bend_choice) else bend_choice
+        # Weak bend evidence: the fit decides only when it agrees with its sign.
+        if fit_choice is not None and fit_choice * self._bend > 0.2 * thr:
+            return fit_choice
         return None
+
+    def _add_bend_evidence(self, points, valid, R_torso):
+        """Knees bend backward and elbows forward (Sec. 7.3's knee range): the signed bend
+        directions along the +1 hypothesis' forward axis, weighted by how bent they are."""
+        x = R_torso[:, 0]
+        s = 0.0
+        for name, _, _, joint, middle, end in LIMBS:
+            if not (valid[joint] and valid[middle] and valid[end]):
+                continue
+            b = _unit(points[end] - points[middle]) - _unit(points[middle] - points[joint])
+            s += (-1.0 if name.startswith("leg") else 0.5) * float(b @ x)
+        self._bend += s
 
     def _result(self, status, reason="", labels=None, fit_error=float("nan")):
         key = self.orientation if self.orientation is not None else self._best()
@@ -546,7 +577,8 @@ class Acquirer:
         return self._refine(grid)
 
     def _first_frame(self, voxels, grid) -> AcquisitionResult:
-        self._errors: dict[int, float] = {}
+        self._errors = {}
+        self._bend = 0.0
         if _touches_volume_boundary(voxels):
             return self._result("not_acquired", "partly_outside")
         est = localize(grid, self.params)
@@ -568,8 +600,8 @@ class Acquirer:
             res = self._fit(f, np.where(est.valid[:, None], est.points, np.nan), est.valid)
             self.filters[o] = f
             self._errors[o] = res.fit_error
-        self.orientation = self._decide(self._errors, int(est.valid.sum()))
-        self._keep_decided()
+        # No decision on the first frame: its labels come from the template growing, whose
+        # limbs are much less reliable than the tracking labels of the next frames.
         return self._result("refining", "", est, self._errors[self._best()])
 
     def _keep_decided(self):
@@ -594,6 +626,7 @@ class Acquirer:
         for o, f in self.filters.items():
             self._errors[o] = f.update(z, lab.valid).fit_error
         if self.orientation is None:
+            self._add_bend_evidence(lab.points, lab.valid, lead.rotation)
             self.orientation = self._decide(self._errors, int(lab.valid.sum()))
             self._keep_decided()
         finished = self.network.converged and self.orientation is not None

@@ -137,7 +137,7 @@ class Labels:
 
 
 def make_grid(voxels) -> OccupancyGrid:
-    """An ``OccupancyGrid`` from a VoxelSet-like object or an (indices, origin, voxel_size) tuple."""
+    """An ``OccupancyGrid`` from a VoxelSet-like object or (indices, origin, voxel_size)."""
     if isinstance(voxels, OccupancyGrid):
         return voxels
     if isinstance(voxels, tuple) and len(voxels) == 3:

@@ -90,7 +90,7 @@ struct GrowParams {
   bool grow_width = true;
   bool grow_depth = true;
   bool estimate_cross_axes = true;  // re-estimate width_axis from the members (PCA)
-  double length_core = 0.6;  // a length step looks at this core of the new slab
+  double length_core = 0.6;         // a length step looks at this core of the new slab
 };
 
 struct GrowResult {
