@@ -22,6 +22,11 @@ from .pose_filter import PoseFilter  # noqa: E402
 from .segment import BackgroundModel, Cleanup  # noqa: E402
 
 # isort: split
+# End to end (issue 7)
+from .config import Config, load_config  # noqa: E402
+from .tracker import FrameResult, Tracker  # noqa: E402
+
+# isort: split
 # Labeling and acquisition (issue 5)
 from .acquisition import Acquirer  # noqa: E402
 from .bayes import BodyLengthNetwork  # noqa: E402
@@ -49,4 +54,9 @@ __all__ = [
     # Segmentation and video input (issue 6)
     "BackgroundModel",
     "Cleanup",
+    # End to end (issue 7)
+    "Config",
+    "FrameResult",
+    "Tracker",
+    "load_config",
 ]

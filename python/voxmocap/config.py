@@ -89,7 +89,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
         (
             Key(
                 "detection_rate",
-                0.9999,
+                0.999,
                 "float",
                 "share of the background frames' pixels the thresholds must call background "
                 "(Horprasert's r); lower: more foreground, more noise",
@@ -163,6 +163,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "a sample outside a camera's image: ignore (that camera does not carve it, so "
                 "the person may leave one view) or carve (only what every camera sees remains)",
                 choices=("ignore", "carve"),
+            ),
+            Key(
+                "ignore_empty_views",
+                True,
+                "bool",
+                "a camera whose silhouette is (nearly) empty while most others see someone is "
+                "left out of that frame's carving (a dropped or failed frame) instead of carving "
+                "the person away",
             ),
             Key(
                 "min_views",
