@@ -68,3 +68,40 @@ def test_colour_frames_are_segmented(tmp_path):
         inter = np.count_nonzero((m > 0) & (t > 0))
         union = np.count_nonzero((m > 0) | (t > 0))
         assert inter / union > 0.7  # small 160x120 views: the outline pixels weigh a lot
+
+
+@pytest.fixture(scope="module")
+def walk_long(tmp_path_factory):
+    path = tmp_path_factory.mktemp("walk_long") / "seq"
+    make_sequence(path, motion="walk", frames=26, size=(320, 240))
+    return Sequence(path)
+
+
+def test_acquires_tracks_and_reacquires_with_the_learned_body(walk_long):
+    pytest.importorskip("voxmocap.acquisition")
+    from voxmocap.outputs import read_joints
+
+    seq = walk_long
+    _, names, truth = read_joints(seq.path / "groundtruth" / "joints.csv")
+    tracker = Tracker(seq.cameras, volume=seq.volume)
+    statuses, errors = [], []
+    gone = (20, 21)  # the person leaves the volume for two frames
+    dims = None
+    for k in seq.frames:
+        masks = seq.masks(k)
+        if k in gone:
+            dims = tracker.model.dimensions if tracker.model is not None else None
+            masks = [np.zeros_like(m) for m in masks]
+        r = tracker.process(masks, frame=k)
+        statuses.append(r.status)
+        if r.joints is not None:
+            errors.append(np.linalg.norm(r.joints - truth[k], axis=1).mean())
+            assert r.state.shape == (23,) and r.joints.shape == (23, 3)
+    assert statuses[0] == "acquiring"
+    first = statuses.index("tracking")  # acquisition ends within acquisition.max_frames
+    assert first <= tracker.config.acquisition.max_frames, statuses
+    assert set(statuses[:first]) == {"acquiring"}
+    assert [statuses[k] for k in gone] == ["lost", "lost"]
+    # back in view: the body learned before is kept for the re-acquisition
+    assert dims is not None and tracker.model.dimensions == dims
+    assert np.median(errors) < 250.0  # poses on the person, not a drift away

@@ -319,14 +319,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "min_valid_points",
-                15,
+                10,
                 "int",
                 "a frame with fewer valid measured points (of the 23 of Table 2) is a bad frame",
                 check=_non_negative,
             ),
             Key(
                 "max_fit_error",
-                80.0,
+                150.0,
                 "float",
                 "mean distance between the measured points and the fitted model above which a "
                 "frame is a bad frame",
@@ -335,7 +335,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "max_bad_frames",
-                3,
+                5,
                 "int",
                 "this many bad frames in a row declare the track lost; the next frame re-acquires "
                 "the pose, keeping the body dimensions already learned",
