@@ -22,6 +22,7 @@ import json
 import math
 import os
 import tempfile
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -594,7 +595,11 @@ def write_bvh(
     for state in states:
         root = C @ np.asarray(model.points(state))[torso_index] * scale
         local = C @ bvh_local_rotations(model, state) @ C.T
-        euler = Rotation.from_matrix(local).as_euler(BVH_EULER, degrees=True)
+        with warnings.catch_warnings():
+            # At gimbal lock scipy picks one of the equivalent angle triples (and says so);
+            # any of them composes to the same rotation, which is all a BVH needs.
+            warnings.simplefilter("ignore", UserWarning)
+            euler = Rotation.from_matrix(local).as_euler(BVH_EULER, degrees=True)
         values = [*root, *euler.reshape(-1)]
         lines.append(" ".join(f"{v:.6f}" for v in values))
     return atomic_write(path, "\n".join(lines) + "\n")
