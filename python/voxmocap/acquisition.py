@@ -478,6 +478,7 @@ class Acquirer:
         self.orientation: int | None = None
         self._bend = 0.0
         self._errors: dict[int, float] = {}
+        self.flipped = False
         self.frames = 0
         self.history: list[AcquisitionResult] = []
 
@@ -642,17 +643,15 @@ class Acquirer:
 
     def _finalise(self):
         """Express the result with orientation +1 (y to the person's left) so that left and
-        right names are the person's own (BodyModel.flip_state)."""
-        if self.orientation == -1:
+        right names are the person's own (BodyModel.flip_state); ``flipped`` records that
+        the Sec. 7.3 decision was -1."""
+        self.flipped = self.orientation == -1
+        if self.flipped:
             f = self.filters[-1]
             x = f.model.flip_state(f.state)
-            self.filters = {1: self._filter(self.dims_flipped(), 1, x)}
+            self.filters = {1: self._filter(self.dims, 1, x)}
             self._errors = {1: self._errors[-1]}
-        self.orientation = 1 if self.orientation == -1 else self.orientation
-        self.decided_flip = self.orientation
-
-    def dims_flipped(self) -> dict:
-        return self.dims  # symmetric: left and right sizes are equal (Sec. 7.2)
+        self.orientation = 1
 
 
 def _first_lengths(lengths: dict) -> dict:
