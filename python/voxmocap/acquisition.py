@@ -463,12 +463,16 @@ class Acquirer:
     Parameters
     ----------
     params : AcquisitionParams
-    filter_kwargs : extra keyword arguments for the ``PoseFilter`` built on each model.
+    filter_kwargs : keyword arguments for the ``PoseFilter`` built on each model (default
+        ``measurement_sigma=50.0, gate=None``).
     """
 
     def __init__(self, params: AcquisitionParams | None = None, **filter_kwargs):
         self.params = params or AcquisitionParams()
-        self.filter_kwargs = filter_kwargs
+        # Points labeled while the model is still being learned are off by 50-100 mm: with the
+        # filter's default 20 mm and gate most are rejected and the model drifts away (seen on
+        # the studio walks), so the acquisition filters are looser unless told otherwise.
+        self.filter_kwargs = {"measurement_sigma": 50.0, "gate": None, **filter_kwargs}
         self.reset()
 
     def reset(self) -> None:
