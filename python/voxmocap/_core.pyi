@@ -21,10 +21,21 @@ __all__: list[str] = [
     "BodyModelCore",
     "Camera",
     "Carver",
+    "CrustResult",
+    "FilterConfig",
+    "FilterUpdate",
+    "FitResult",
+    "GrowParams",
+    "GrowResult",
+    "HeadSearchParams",
+    "HeadSearchResult",
     "MAX_PRIMITIVES",
+    "OccupancyGrid",
     "PRIMITIVE_COLS",
     "PixelClass",
+    "PoseFilterCore",
     "StudioRenderer",
+    "Template",
     "Thresholds",
     "body_default_dimensions",
     "classify_frame",
@@ -248,6 +259,107 @@ class BodyModelCore:
     @property
     def upper(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
 
+class FilterConfig:
+    """
+    Settings of the iterated EKF (ekf.hpp).
+    """
+
+    finite_difference_jacobian: bool
+    def __init__(self, model: BodyModelCore) -> None: ...
+    @property
+    def gate_chi2(self) -> float: ...
+    @gate_chi2.setter
+    def gate_chi2(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def max_damping_steps(self) -> int: ...
+    @max_damping_steps.setter
+    def max_damping_steps(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None: ...
+    @property
+    def max_iterations(self) -> int: ...
+    @max_iterations.setter
+    def max_iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None: ...
+    @property
+    def measurement_std(
+        self,
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
+    @measurement_std.setter
+    def measurement_std(
+        self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]
+    ) -> None: ...
+    @property
+    def process_std(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
+    @process_std.setter
+    def process_std(
+        self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]
+    ) -> None: ...
+    @property
+    def tolerance_angle(self) -> float: ...
+    @tolerance_angle.setter
+    def tolerance_angle(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def tolerance_translation(self) -> float: ...
+    @tolerance_translation.setter
+    def tolerance_translation(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+
+class FilterUpdate:
+    """
+    Outcome of one PoseFilter.update().
+    """
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def cost(self) -> float: ...
+    @property
+    def fit_error(self) -> float: ...
+    @property
+    def innovation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def mahalanobis(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
+    @property
+    def nis(self) -> float: ...
+    @property
+    def nis_dof(self) -> int: ...
+    @property
+    def residual(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]: ...
+    @property
+    def state(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
+    @property
+    def used(self) -> typing.Annotated[numpy.typing.NDArray[numpy.bool], "[m, 1]"]: ...
+
+class PoseFilterCore:
+    """
+    Iterated EKF of Sec. 6.1; see voxmocap.PoseFilter.
+    """
+
+    config: FilterConfig
+    def __init__(self, model: BodyModelCore, config: FilterConfig) -> None: ...
+    def predict(self) -> None: ...
+    def reset(
+        self,
+        state: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+        P: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]", "flags.f_contiguous"],
+    ) -> None: ...
+    def update(
+        self,
+        z: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"],
+        valid: typing.Annotated[numpy.typing.NDArray[numpy.bool], "[m, 1]"],
+        sigma: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+    ) -> FilterUpdate: ...
+    @property
+    def covariance(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]: ...
+    @property
+    def model(self) -> BodyModelCore: ...
+    @property
+    def orientation(self) -> int: ...
+    @orientation.setter
+    def orientation(self, arg1: typing.SupportsInt | typing.SupportsIndex) -> None: ...
+    @property
+    def rotation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]: ...
+    @property
+    def state(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
+
 class PixelClass:
     """
     Horprasert pixel classes as stored in a class image.
@@ -405,6 +517,323 @@ class StudioRenderer:
     @property
     def num_cameras(self) -> int: ...
 
+class Template:
+    """
+    Elliptic-cylinder body-part template anchored at its base (Sec. 6.2, Fig. 7): anchor (3,) mm, unit axis away from the anchor, width_axis, length, r_width, r_depth (mm).
+    """
+    def __init__(
+        self,
+        anchor: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        axis: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        width_axis: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        length: typing.SupportsFloat | typing.SupportsIndex,
+        r_width: typing.SupportsFloat | typing.SupportsIndex,
+        r_depth: typing.SupportsFloat | typing.SupportsIndex = ...,
+    ) -> None: ...
+    def __repr__(self) -> str: ...
+    def contains(
+        self, point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]
+    ) -> bool: ...
+    @property
+    def anchor(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]: ...
+    @anchor.setter
+    def anchor(
+        self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]
+    ) -> None: ...
+    @property
+    def axis(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]: ...
+    @axis.setter
+    def axis(
+        self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]
+    ) -> None: ...
+    @property
+    def end(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]: ...
+    @property
+    def length(self) -> float: ...
+    @length.setter
+    def length(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def r_depth(self) -> float: ...
+    @r_depth.setter
+    def r_depth(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def r_width(self) -> float: ...
+    @r_width.setter
+    def r_width(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def width_axis(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]: ...
+    @width_axis.setter
+    def width_axis(
+        self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]
+    ) -> None: ...
+
+class CrustResult:
+    @property
+    def candidates(self) -> int: ...
+    @property
+    def center(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]: ...
+    @property
+    def found(self) -> bool: ...
+    @property
+    def score(self) -> int: ...
+    @property
+    def voxel(self) -> int: ...
+
+class HeadSearchParams:
+    """
+    Normalised multi-size crust search parameters (mm).
+    """
+
+    isotropy: bool
+    def __init__(self) -> None: ...
+    @property
+    def band(self) -> float: ...
+    @band.setter
+    def band(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def min_depth(self) -> float: ...
+    @min_depth.setter
+    def min_depth(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def prefilter(self) -> float: ...
+    @prefilter.setter
+    def prefilter(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def radii(self) -> list[float]: ...
+    @radii.setter
+    def radii(
+        self, arg0: collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex]
+    ) -> None: ...
+    @property
+    def shell_weight(self) -> float: ...
+    @shell_weight.setter
+    def shell_weight(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def shell_width(self) -> float: ...
+    @shell_width.setter
+    def shell_width(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+
+class HeadSearchResult:
+    @property
+    def candidates(self) -> int: ...
+    @property
+    def center(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]: ...
+    @property
+    def crust_fraction(self) -> float: ...
+    @property
+    def found(self) -> bool: ...
+    @property
+    def isotropy(self) -> float: ...
+    @property
+    def radius(self) -> float: ...
+    @property
+    def score(self) -> float: ...
+    @property
+    def shell_fraction(self) -> float: ...
+    @property
+    def voxel(self) -> int: ...
+
+class FitResult:
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def members(self) -> int: ...
+    @property
+    def template(self) -> Template: ...
+
+class GrowResult:
+    @property
+    def hit_limit(self) -> bool: ...
+    @property
+    def members(self) -> int: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def template(self) -> Template: ...
+
+class GrowParams:
+    """
+    Parameters of template growing (Sec. 7.1, Fig. 10).
+    """
+
+    estimate_cross_axes: bool
+    grow_depth: bool
+    grow_length: bool
+    grow_width: bool
+    def __init__(self) -> None: ...
+    @property
+    def max_empty_fraction(self) -> float: ...
+    @max_empty_fraction.setter
+    def max_empty_fraction(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def max_length(self) -> float: ...
+    @max_length.setter
+    def max_length(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def max_radius(self) -> float: ...
+    @max_radius.setter
+    def max_radius(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
+    def reorient_iterations(self) -> int: ...
+    @reorient_iterations.setter
+    def reorient_iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None: ...
+    @property
+    def step(self) -> float: ...
+    @step.setter
+    def step(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+
+class OccupancyGrid:
+    """
+    Dense occupancy workspace over a voxel set for labeling (Sec. 6.2, 7.1). indices (M,3) int32 grid indices, origin (3,) mm (centre of voxel 0,0,0), voxel_size mm. Per-voxel labels are (M,) int32 arrays; methods act on the voxels whose label equals `select`.
+    """
+    def __init__(
+        self,
+        indices: typing.Annotated[numpy.typing.ArrayLike, numpy.int32],
+        origin: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        voxel_size: typing.SupportsFloat | typing.SupportsIndex,
+    ) -> None: ...
+    def __len__(self) -> int: ...
+    def assign_mahalanobis(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        centers: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"
+        ],
+        rotations: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, n]", "flags.c_contiguous"
+        ],
+        sigmas: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"
+        ],
+        max_d2: typing.SupportsFloat | typing.SupportsIndex = ...,
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"]:
+        """
+        Nearest part by Mahalanobis distance for each selected voxel (Sec. 6.2): centers (K,3) mm, rotations (K,9) row-major part->world, sigmas (K,3) mm along the part axes; -1 beyond max_d2.
+        """
+    def components(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        connectivity: typing.SupportsInt | typing.SupportsIndex = 26,
+    ) -> tuple[
+        typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        numpy.typing.NDArray[numpy.int32],
+    ]:
+        """
+        Connected components of the selected voxels -> (component id per voxel, -1 unselected; sizes). Components are numbered by decreasing size.
+        """
+    def cross_section_axis(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        template: Template,
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        Principal spread direction of the selected voxels inside the template, perpendicular to its axis.
+        """
+    def find_crust_center(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        inner_radius: typing.SupportsFloat | typing.SupportsIndex,
+        outer_radius: typing.SupportsFloat | typing.SupportsIndex,
+        center: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] | None = None,
+        search_radius: typing.SupportsFloat | typing.SupportsIndex = ...,
+    ) -> CrustResult:
+        """
+        Spherical-crust head search (Fig. 6): the selected voxel whose crust holds the most surface voxels; with `center`, only voxels within search_radius of it are tried.
+        """
+    def find_head(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        params: HeadSearchParams = ...,
+        center: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] | None = None,
+        search_radius: typing.SupportsFloat | typing.SupportsIndex = ...,
+    ) -> HeadSearchResult:
+        """
+        Head search with one crust per candidate radius, normalised, minus the occupied outer shell (see labeling.hpp).
+        """
+    def find_head_candidates(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        params: HeadSearchParams = ...,
+        k: typing.SupportsInt | typing.SupportsIndex = 4,
+        min_separation: typing.SupportsFloat | typing.SupportsIndex = 150.0,
+        center: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] | None = None,
+        search_radius: typing.SupportsFloat | typing.SupportsIndex = ...,
+    ) -> list[HeadSearchResult]:
+        """
+        The k best head candidates, best first, at least min_separation mm apart.
+        """
+    def fit_template(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        template: Template,
+        max_iter: typing.SupportsInt | typing.SupportsIndex = 30,
+        tol: typing.SupportsFloat | typing.SupportsIndex = 0.001,
+    ) -> FitResult:
+        """
+        Fig. 7: keep the base at the anchor, turn the axis to the centroid of the selected voxels inside the template until it stops moving (tol rad).
+        """
+    def grow_template(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        template: Template,
+        params: GrowParams = ...,
+    ) -> GrowResult:
+        """
+        Fig. 10: grow the template in length and radii, re-oriented at every step, until a step would add mostly empty cells.
+        """
+    def inside(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        template: Template,
+    ) -> numpy.typing.NDArray[numpy.bool]:
+        """
+        (M,) bool: selected voxels whose centres lie inside the template.
+        """
+    def touching(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        a: typing.SupportsInt | typing.SupportsIndex,
+        b: typing.SupportsInt | typing.SupportsIndex = -2,
+    ) -> numpy.typing.NDArray[numpy.int32]:
+        """
+        Ids of voxels labelled a with a 26-neighbour labelled b (b=-2: any other label).
+        """
+    def voxel_at(
+        self, point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]
+    ) -> int:
+        """
+        Voxel id of the cell holding point (mm), or -1.
+        """
+    @property
+    def centers(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]:
+        """
+        (M,3) float64 voxel centres, mm
+        """
+    @property
+    def indices(self) -> typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 3]"]: ...
+    @property
+    def origin(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]: ...
+    @property
+    def size(self) -> int: ...
+    @property
+    def surface(self) -> numpy.typing.NDArray[numpy.bool]:
+        """
+        (M,) bool: voxel with an empty 6-neighbour
+        """
+    @property
+    def voxel_size(self) -> float: ...
+
 def body_default_dimensions(
     height_mm: typing.SupportsFloat | typing.SupportsIndex = 1750.0,
 ) -> tuple[
@@ -429,7 +858,7 @@ def fit_background(
     frames: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
     sigma_min: typing.SupportsFloat | typing.SupportsIndex = 2.0,
     a_min: typing.SupportsFloat | typing.SupportsIndex = 0.004999999888241291,
-    b_min: typing.SupportsFloat | typing.SupportsIndex = 0.05000000074505806,
+    b_min: typing.SupportsFloat | typing.SupportsIndex = 1.0,
     alpha_range: typing.SupportsFloat | typing.SupportsIndex = 64.0,
     cd_range: typing.SupportsFloat | typing.SupportsIndex = 64.0,
     bins: typing.SupportsInt | typing.SupportsIndex = 16384,
