@@ -2,61 +2,60 @@
 
 After Mikić, Trivedi, Hunter and Cosman, "Human Body Model Acquisition and Tracking Using
 Voxel Data", IJCV 2003. Units are millimetres and radians; the world frame is z up.
+
+Top-level names are imported on first use (PEP 562), so ``import voxmocap`` and the command
+line start quickly; ``from voxmocap import Tracker`` works as usual.
 """
+
+from __future__ import annotations
+
+import importlib
 
 from . import _core
 from ._core import get_num_threads, set_num_threads
 
-# Cameras and carving (issue 2)
-from .camera import CalibrationError, Camera, load_calibration, save_calibration
-from .carving import Carver, VoxelSet, carve, load_voxels
-
 __version__ = _core.__version__
 
-# Body model and filter (issue 3)
-from .body import BodyModel  # noqa: E402
-from .pose_filter import PoseFilter  # noqa: E402
+# public name -> the module that defines it
+_LAZY = {
+    # cameras and carving (Sec. 4)
+    "Camera": ".camera",
+    "CalibrationError": ".camera",
+    "load_calibration": ".camera",
+    "save_calibration": ".camera",
+    "Carver": ".carving",
+    "VoxelSet": ".carving",
+    "carve": ".carving",
+    "load_voxels": ".carving",
+    # body model and filter (Sec. 5, 6.1)
+    "BodyModel": ".body",
+    "PoseFilter": ".pose_filter",
+    # segmentation (Horprasert); segment() itself stays in voxmocap.segment so that the
+    # module name is not shadowed
+    "BackgroundModel": ".segment",
+    "Cleanup": ".segment",
+    # labeling and acquisition (Sec. 6.2, 7)
+    "Acquirer": ".acquisition",
+    "BodyLengthNetwork": ".bayes",
+    "label_voxels": ".labeling",
+    # end to end
+    "Config": ".config",
+    "load_config": ".config",
+    "FrameResult": ".tracker",
+    "Tracker": ".tracker",
+}
 
-# Segmentation and video input (issue 6); the segment() function stays in voxmocap.segment
-# so that the module name is not shadowed.
-from .segment import BackgroundModel, Cleanup  # noqa: E402
+__all__ = ["__version__", "get_num_threads", "set_num_threads", *_LAZY]
 
-# isort: split
-# End to end (issue 7)
-from .config import Config, load_config  # noqa: E402
-from .tracker import FrameResult, Tracker  # noqa: E402
 
-# isort: split
-# Labeling and acquisition (issue 5)
-from .acquisition import Acquirer  # noqa: E402
-from .bayes import BodyLengthNetwork  # noqa: E402
-from .labeling import label_voxels  # noqa: E402
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'voxmocap' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
 
-__all__ = [
-    # Labeling and acquisition (issue 5)
-    "Acquirer",
-    "BodyLengthNetwork",
-    "label_voxels",
-    "BodyModel",
-    "PoseFilter",
-    "__version__",
-    # Cameras and carving (issue 2)
-    "Camera",
-    "CalibrationError",
-    "load_calibration",
-    "save_calibration",
-    "Carver",
-    "VoxelSet",
-    "carve",
-    "load_voxels",
-    "get_num_threads",
-    "set_num_threads",
-    # Segmentation and video input (issue 6)
-    "BackgroundModel",
-    "Cleanup",
-    # End to end (issue 7)
-    "Config",
-    "FrameResult",
-    "Tracker",
-    "load_config",
-]
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
