@@ -65,12 +65,17 @@ class AcquisitionParams:
     average_torso : (length, radius) of the average torso template (Fig. 11c).
     small_torso : (length, radius) it is shrunk to before growing (Fig. 10b).
     max_empty_fraction : growing stops when a step's new cells are emptier than this.
+    torso_max_length, torso_max_radius : bounds of the torso growth, fractions of the
+        measured height (anthropometric torso: length ~0.31, half width ~0.10 of height).
     min_limb_voxels : smaller connected regions are not limbs.
     average_arm, average_leg, small_limb : (length, radius) templates for the upper limbs.
     several_people_ratio : a second blob at least this fraction of the largest means the
         volume holds more than one person.
     min_bend : a limb bent less than this (rad) has no visible elbow/knee: its upper/lower
         split is not used as a length measurement.
+    model_iterations, min_height : when the limbs are not separate regions, the limbs are
+        labeled with an average model of the measured height (refitted this many times),
+        for blobs at least ``min_height`` tall.
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
     bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
@@ -83,6 +88,8 @@ class AcquisitionParams:
     average_torso: tuple[float, float] = (550.0, 150.0)
     small_torso: tuple[float, float] = (150.0, 50.0)
     max_empty_fraction: float = 0.3
+    torso_max_length: float = 0.33
+    torso_max_radius: float = 0.11
     min_voxels: int = 100
     min_limb_voxels: int = 8
     average_arm: tuple[float, float] = (300.0, 50.0)
@@ -93,6 +100,8 @@ class AcquisitionParams:
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
     max_frames: int = 15
+    model_iterations: int = 3
+    min_height: float = 1000.0
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
     labeling: LabelingParams = field(default_factory=LabelingParams)
@@ -170,15 +179,29 @@ def _template_fill(grid, fit, vs):
     return fit.members / max(volume, 1.0)
 
 
-def _grow(grid, labels, select, anchor, axis, width_axis, avg, small, params, vs, elliptic):
+def _grow(
+    grid,
+    labels,
+    select,
+    anchor,
+    axis,
+    width_axis,
+    avg,
+    small,
+    params,
+    vs,
+    elliptic,
+    max_length=None,
+    max_radius=None,
+):
     """Sec. 7.1 fit-and-grow: average template (Fig. 7), shrink, grow with re-orientation."""
     start = Template(anchor, axis, width_axis, avg[0], avg[1])
     fit = grid.fit_template(labels, select, start, 30, 1e-3)
     gp = GrowParams()
     gp.step = vs
     gp.max_empty_fraction = params.max_empty_fraction
-    gp.max_length = 3.0 * avg[0]
-    gp.max_radius = 3.0 * avg[1]
+    gp.max_length = 3.0 * avg[0] if max_length is None else max_length
+    gp.max_radius = 3.0 * avg[1] if max_radius is None else max_radius
     gp.estimate_cross_axes = elliptic
     t = fit.template
     small_t = Template(anchor, t.axis, t.width_axis, small[0], small[1])
@@ -194,6 +217,58 @@ def _part_radius(points, a, b, vs):
     d = points - a
     rho2 = np.einsum("ij,ij->i", d, d) - (d @ ab) ** 2
     return float(np.sqrt(2.0 * max(rho2.mean(), 0.0)) + 0.5 * vs)
+
+
+def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why):
+    """First-frame labels when the limbs are not separate regions (arms against the body,
+    the visual hull filling the crotch): the Sec. 6.2 labeling with an average body of the
+    measured height, started arms down in the torso frame found, refitted a few times.
+
+    Returns an InitialEstimate ("ok" or ``why`` when even this fails).
+    """
+    from .body import BodyModel, default_dimensions, make_state
+    from .pose_filter import PoseFilter
+
+    if height < params.min_height:
+        return InitialEstimate(why, labels, head_center=head_c, neck=neck,
+                               torso_rotation=R_torso,
+                               message=f"{height:.0f} mm tall: too small for a person")  # fmt: skip
+    dims = default_dimensions(height)
+    model = BodyModel(dims)
+    angles = np.zeros(16)
+    angles[2:4] = -np.pi / 2  # arms at the sides
+    neck_local = np.asarray(model.points(make_state(np.zeros(3), np.eye(3), angles)))[10]
+    state = make_state(neck - R_torso @ neck_local, R_torso, angles)
+    pf = PoseFilter(model, measurement_sigma=50.0, gate=None)
+    keep = labels == _IGNORED
+    lab = None
+    for _ in range(params.model_iterations):
+        lab = label_voxels(grid, model, state, params.labeling)
+        if not lab.ok:
+            break
+        lab.labels[keep] = _IGNORED
+        pf.reset(lab.state, {"translation": 100.0, "orientation": 0.5, "neck": 1.0,
+                             "shoulder": 2.0, "elbow": 2.0, "hip": 2.0, "knee": 2.0})  # fmt: skip
+        for _ in range(2):
+            pf.update(np.where(lab.valid[:, None], lab.points, np.nan), lab.valid)
+        state = pf.state
+    if lab is None or not lab.ok or lab.counts.min() < params.min_limb_voxels:
+        return InitialEstimate(
+            why, labels, head_center=head_c, neck=neck, torso_rotation=R_torso,
+            message="model labeling failed too",
+        )  # fmt: skip
+    pts, valid = lab.points, lab.valid
+    lengths = {}
+    for name, upper, lower, *_ in LIMBS:
+        b = lab.bend.get(name, np.nan)
+        for part in (upper, lower):
+            v = lab.lengths.get(_PART[part], np.nan)
+            lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
+    R = np.asarray(model.part_poses(state))[0, :3, :3]
+    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height,
+                           head_center=head_c, neck=neck, torso_rotation=R,
+                           torso_center=np.asarray(state[:3], float),
+                           message=f"limbs labeled with an average model ({why})")  # fmt: skip
 
 
 def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate:
@@ -224,6 +299,8 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
             "several_people", labels, message=f"blobs of {sizes[0]} and {sizes[1]} voxels"
         )
     labels[comp != 0] = _IGNORED
+    body = centers[labels != _IGNORED]
+    height = float(body[:, 2].max() - body[:, 2].min() + vs)
 
     # Head: whole-volume search over the range of head sizes; of the best few candidates,
     # the one whose neck carries a well-filled average torso wins.
@@ -252,8 +329,13 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
     # Torso: shrink and grow from the fitted average template (Fig. 10).
     axis = np.asarray(torso_fit.template.axis)
     width0 = np.asarray(grid.cross_section_axis(labels, UNLABELED, torso_fit.template))
+    # The visual hull fills the crotch and the arms lie against the body, so growing alone
+    # runs into the thighs and arms (seen on the carved studio walks: torso 800 mm long for
+    # 566): the growth is bounded by the person's proportions (height measured above).
     _, grown = _grow(grid, labels, UNLABELED, neck, axis, width0, params.average_torso,
-                     params.small_torso, params, vs, elliptic=True)  # fmt: skip
+                     params.small_torso, params, vs, elliptic=True,
+                     max_length=params.torso_max_length * height,
+                     max_radius=params.torso_max_radius * height)  # fmt: skip
     t = grown.template
     if grown.members < params.min_limb_voxels:
         return InitialEstimate("no_torso", labels, head_center=head_c, neck=neck)
@@ -278,6 +360,9 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
             continue
         limbs.append((k, centers[border].mean(axis=0)))
     if len(limbs) < 4:
+        return _localize_by_model(
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing"
+        )
         return InitialEstimate(
             "limbs_missing",
             labels,
@@ -292,6 +377,9 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
     order = np.argsort(s)
     arms, legs = order[:2], order[2:]
     if side[arms[0]] * side[arms[1]] >= 0 or side[legs[0]] * side[legs[1]] >= 0:
+        return _localize_by_model(
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_ambiguous"
+        )
         return InitialEstimate("limbs_ambiguous", labels, head_center=head_c, neck=neck,
                                message="limbs not on both sides of the torso")  # fmt: skip
     assignment = {}
@@ -359,11 +447,12 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         for s in "lr":
             dims[f"{base}_{s}"] = {"length": length, "radius": radius}
     if any(not np.isfinite(v) for d in dims.values() for v in d.values()):
+        return _localize_by_model(
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing"
+        )
         return InitialEstimate("limbs_missing", labels, pts, valid, None, head_center=head_c,
                                neck=neck, torso_rotation=R_torso, torso_center=torso_center,
                                message="a limb part has too few voxels to measure")  # fmt: skip
-    body = centers[labels != _IGNORED]
-    height = float(body[:, 2].max() - body[:, 2].min() + vs)
     est_lengths = {}
     for _, upper, lower, *_ in LIMBS:
         for part in (upper, lower):

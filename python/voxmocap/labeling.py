@@ -84,6 +84,15 @@ class LabelingParams:
     limb_sigma_scale : Mahalanobis sigma of a predicted limb part = scale * (radius, radius,
         length / 2), across / along the part. limb_max_d2 : voxels farther than this squared
         distance from every limb part stay unlabeled.
+    torso_competes, torso_sigma_scale : the torso (sigmas = scale * its half depth, half
+        width, half length) is one of the Mahalanobis candidates; voxels nearest to it are
+        torso.
+    torso_from_centroid : place the torso frame at the centroid of its voxels rather than
+        below the neck found from the head (which is biased toward the chin).
+    lower_start : limb voxels outside the fitted upper part are the lower part only beyond
+        this fraction of the upper part's length from the joint; nearer, they are torso.
+    upper_end : limb voxels beside the fitted upper part (up to this fraction of its length;
+        the visual hull is fatter than the limb) are upper part, not lower.
     min_part_voxels : fewer voxels than this make a part (and its points) invalid.
     """
 
@@ -99,6 +108,12 @@ class LabelingParams:
     twist_max_change: float = np.deg2rad(60.0)
     limb_sigma_scale: tuple[float, float] = (1.5, 1.0)
     limb_max_d2: float = 36.0
+    torso_competes: bool = True
+    torso_from_centroid: bool = True
+    torso_recenter_iter: int = 3
+    lower_start: float = 0.5
+    upper_end: float = 0.95
+    torso_sigma_scale: float = 1.0
     min_part_voxels: int = 3
 
 
@@ -341,6 +356,23 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     if params.twist_from_voxels:
         R_new = _twist_from_voxels(grid, labels, R_new, elliptic, params)
     t_new = neck - R_new @ neck_local
+    if params.torso_from_centroid:
+        # The head-voxel border sits at the chin, above the model's neck joint (carved walks:
+        # 55 mm), and the whole torso followed it; the centroid of the torso voxels is the
+        # torso frame's origin (Table 2: the torso point is its centroid) to within ~10 mm.
+        # The template truncated at the biased neck shifts its centroid by about half the
+        # bias, so re-place it at the neck its centroid implies a few times (halving it).
+        for it in range(params.torso_recenter_iter + 1):
+            torso_ids = labels == TORSO
+            if torso_ids.sum() < params.min_part_voxels:
+                break
+            t_new = grid.centers[torso_ids].mean(axis=0)
+            if it == params.torso_recenter_iter:
+                break
+            labels[torso_ids] = UNLABELED
+            m = params.template_margin
+            moved = Template(t_new + R_new @ neck_local, -up_new, R_new[:, 1], L, r_w + m, r_d + m)
+            labels[grid.inside(labels, UNLABELED, moved)] = TORSO
     x_new = state_with_torso_pose(x_pred, t_new, R_new)
 
     # 3. Limbs: predicted limbs moved with the new torso (predicted joint angles kept).
@@ -360,10 +392,20 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
             for p in limb_parts
         ]
     )
+    if params.torso_competes:
+        # The visual hull around the torso is wider than the torso template: without the
+        # torso among the candidates those voxels went to the nearest limb, and through the
+        # "rest of the limb" rule to the calves and lower arms (carved studio walks, true
+        # pose: 1400 torso voxels labeled calf in 7 frames).
+        centers = np.vstack([centers, poses[TORSO][:3, 3]])
+        rotations = np.vstack([rotations, poses[TORSO][:3, :3].reshape(1, 9)])
+        sigmas = np.vstack([sigmas, params.torso_sigma_scale * np.array([r_d, r_w, 0.5 * L])])
     nearest = grid.assign_mahalanobis(
         labels, UNLABELED, centers, rotations, sigmas, params.limb_max_d2
     )
-    assigned = nearest >= 0
+    to_torso = nearest == len(limb_parts)
+    labels[to_torso] = TORSO
+    assigned = (nearest >= 0) & ~to_torso
     labels[assigned] = _LIMB_LABEL0 + nearest[assigned] // 2
 
     # Upper arms / thighs fitted inside their limb, anchored at the shoulder / hip.
@@ -381,8 +423,19 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
             float(part_dims["radius"]) + params.template_margin,
         )
         fit_u = grid.fit_template(labels, sel, tmpl, params.limb_max_iter, params.fit_tol)
-        labels[grid.inside(labels, sel, fit_u.template)] = upper
-        labels[labels == sel] = lower
+        t = fit_u.template
+        labels[grid.inside(labels, sel, t)] = upper
+        # The rest of the limb is the lower part only beyond the middle of the upper part:
+        # nearer the joint it is the hull excess around the hip or shoulder (torso), which
+        # as "calf" put the knee at the hip (carved walks: knees 350 mm off); beside the upper
+        # part it is the upper part's hull excess (as "calf" it put the knee mid-thigh).
+        rest_ids = np.flatnonzero(labels == sel)
+        s_along = (grid.centers[rest_ids] - np.asarray(t.anchor)) @ np.asarray(t.axis)
+        near = s_along < params.lower_start * t.length
+        beside = ~near & (s_along < params.upper_end * t.length)
+        labels[rest_ids[near]] = TORSO
+        labels[rest_ids[beside]] = upper
+        labels[rest_ids[~near & ~beside]] = lower
     return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
 
 
@@ -461,11 +514,15 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
             continue
         pts[middle], valid[middle] = centers[border].mean(axis=0), True
         lower_c = centers[labels == lower]
-        d = np.linalg.norm(lower_c - pts[middle], axis=1)
+        # The end along the part's axis (middle -> centroid), not the voxel farthest from
+        # the middle: that is the toe of a foot at right angles (calves measured +85 mm).
+        axis = _unit(pts[lower] - pts[middle])
+        d = (lower_c - pts[middle]) @ axis
         far = lower_c[d >= d.max() - vs]
         tip = far.mean(axis=0)
+        tip = pts[middle] + axis * (float(np.dot(tip - pts[middle], axis)) + 0.5 * vs)
         direction = _unit(tip - pts[middle])
-        pts[end], valid[end] = tip + 0.5 * vs * direction, True
+        pts[end], valid[end] = tip, True
         lengths[_PART_NAMES[lower]] = float(np.linalg.norm(pts[end] - pts[middle]))
         if valid[joint]:
             upper_dir = pts[middle] - pts[joint]
