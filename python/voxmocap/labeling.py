@@ -89,6 +89,8 @@ class LabelingParams:
         torso.
     torso_from_centroid : place the torso frame at the centroid of its voxels rather than
         below the neck found from the head (which is biased toward the chin).
+    torso_recenter_iter, torso_core : re-placements of the torso template at its centroid,
+        computed from the voxels within torso_core * half width of the torso's mid-plane.
     lower_start : limb voxels outside the fitted upper part are the lower part only beyond
         this fraction of the upper part's length from the joint; nearer, they are torso.
     upper_end : limb voxels beside the fitted upper part (up to this fraction of its length;
@@ -111,6 +113,7 @@ class LabelingParams:
     torso_competes: bool = True
     torso_from_centroid: bool = True
     torso_recenter_iter: int = 3
+    torso_core: float = 0.6
     lower_start: float = 0.5
     upper_end: float = 0.95
     torso_sigma_scale: float = 1.0
@@ -366,7 +369,12 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
             torso_ids = labels == TORSO
             if torso_ids.sum() < params.min_part_voxels:
                 break
-            t_new = grid.centers[torso_ids].mean(axis=0)
+            # Only the core across the width: arms against the body fall inside the template
+            # at its top and pulled the centroid up (carved walks: 40-60 mm).
+            tc = grid.centers[torso_ids]
+            across = np.abs((tc - tc.mean(axis=0)) @ R_new[:, 1])
+            core = tc[across <= params.torso_core * r_w]
+            t_new = (core if len(core) >= params.min_part_voxels else tc).mean(axis=0)
             if it == params.torso_recenter_iter:
                 break
             labels[torso_ids] = UNLABELED
@@ -436,6 +444,9 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         labels[rest_ids[near]] = TORSO
         labels[rest_ids[beside]] = upper
         labels[rest_ids[~near & ~beside]] = lower
+    if params.torso_from_centroid:
+        # The neck the torso implies: the head border's neck is at the chin (70 mm off).
+        neck = P_new[NECK]
     return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
 
 
