@@ -93,6 +93,8 @@ class LabelingParams:
         computed from the voxels within torso_core * half width of the torso's mid-plane.
     lower_start : limb voxels outside the fitted upper part are the lower part only beyond
         this fraction of the upper part's length from the joint; nearer, they are torso.
+    near_radius_scale : near the joint, voxels within this many template radii of the upper
+        part's axis stay upper part (loose clothing).
     upper_end : limb voxels beside the fitted upper part (up to this fraction of its length;
         the visual hull is fatter than the limb) are upper part, not lower.
     min_part_voxels : fewer voxels than this make a part (and its points) invalid.
@@ -116,6 +118,7 @@ class LabelingParams:
     torso_core: float = 0.6
     lower_start: float = 0.5
     upper_end: float = 0.95
+    near_radius_scale: float = 2.0
     torso_sigma_scale: float = 1.0
     min_part_voxels: int = 3
 
@@ -439,7 +442,12 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         # part it is the upper part's hull excess (as "calf" it put the knee mid-thigh).
         rest_ids = np.flatnonzero(labels == sel)
         s_along = (grid.centers[rest_ids] - np.asarray(t.anchor)) @ np.asarray(t.axis)
-        near = s_along < params.lower_start * t.length
+        rel = grid.centers[rest_ids] - np.asarray(t.anchor)
+        radial = np.linalg.norm(rel - np.outer(s_along, np.asarray(t.axis)), axis=1)
+        # ... unless it is still within a few radii of the upper part's axis (loose clothing).
+        near = (s_along < params.lower_start * t.length) & (
+            radial > params.near_radius_scale * t.r_width
+        )
         beside = ~near & (s_along < params.upper_end * t.length)
         labels[rest_ids[near]] = TORSO
         labels[rest_ids[beside]] = upper

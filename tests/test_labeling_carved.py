@@ -1,0 +1,58 @@
+"""Labeling and acquisition on carved studio frames (6 cameras, 10 Hz walk): the visual hull
+is fatter than the body (hull excess at the crotch and around arms against the torso)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import voxmocap
+import voxmocap.synth as synth
+from voxmocap import BodyModel
+from voxmocap.acquisition import Acquirer
+from voxmocap.labeling import label_voxels
+
+
+@pytest.fixture(scope="module")
+def carved_walk():
+    sm = synth.SubjectModel("adult_female")
+    mo = synth.make_motion("walk", sm, fps=10.0, frames=7, seed=3)
+    cams = synth.default_rig(6)
+    renderer = synth.Renderer(cams)
+    carver = voxmocap.Carver(cams, 25.0, ((-2500, -2500, 0), (2500, 2500, 2300)))
+    frames = []
+    for f in range(mo.n_frames):
+        prims = sm.primitives(mo, f)
+        vox = carver.carve(renderer.masks(prims))
+        frames.append((vox, synth.label_points(prims, sm.surface.part, vox.centers)))
+    return sm, mo, frames
+
+
+def test_carved_labels_from_the_previous_pose(carved_walk):
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    for f in (2, 5):
+        vox, part = frames[f]
+        lab = label_voxels(vox, model, mo.states[f - 1])
+        assert lab.ok
+        acc = (lab.labels == part).mean()
+        assert acc >= 0.8, acc  # measured 0.86, 0.83
+        # Torso placed from its core voxels, hips and knees from it (not the chin-biased neck).
+        err = np.linalg.norm(lab.points - mo.points[f], axis=1)
+        assert err[0] < 40.0 and err[13:15].max() < 40.0 and err[19:21].max() < 60.0, err
+
+
+def test_acquirer_on_a_carved_walk(carved_walk):
+    sm, mo, frames = carved_walk
+    acq = Acquirer()
+    for f in range(len(frames)):
+        r = acq.process(frames[f][0])
+        assert r.status != "not_acquired", r.reason
+        if r.done:
+            break
+    assert r.done and r.frames <= 5  # measured: acquired on the 5th frame
+    assert r.state is not None and r.orientation is not None
+    R = Rotation.from_rotvec(r.state[3:6] * r.state[6]).as_matrix()
+    Rt = Rotation.from_rotvec(mo.states[f][3:6] * mo.states[f][6]).as_matrix()
+    assert R[:, 0] @ Rt[:, 0] > 0.8  # facing the right way: orientation decided correctly
+    err = np.linalg.norm(r.model.points(r.state) - mo.points[f], axis=1).mean()
+    assert err < 90.0, err  # measured 58 mm per point
