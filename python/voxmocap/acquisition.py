@@ -219,7 +219,17 @@ def _part_radius(points, a, b, vs):
     return float(np.sqrt(2.0 * max(rho2.mean(), 0.0)) + 0.5 * vs)
 
 
-def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why):
+def _head_dimensions(head_pts, head_c, vs, crust_radius) -> dict:
+    """Head length from its voxels (solid ellipsoid: variance = semi-axis^2 / 5); radius: the
+    crust radius that found it. The voxels' spread (with the neck and the hull) gave 100 mm
+    for a head whose best crust is 80 mm, and with that radius the tracking crust preferred
+    the chest in the next frame (demo walk)."""
+    ev = np.linalg.eigvalsh(np.cov((head_pts - head_c).T)) if len(head_pts) > 3 else np.ones(3)
+    semi = np.sqrt(5.0 * np.maximum(ev, 0.0)) + 0.5 * vs
+    return {"length": float(2 * semi[2]), "radius": float(crust_radius)}
+
+
+def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why, crust_radius):
     """First-frame labels when the limbs are not separate regions (arms against the body,
     the visual hull filling the crotch): the Sec. 6.2 labeling with an average body of the
     measured height, started arms down in the torso frame found, refitted a few times.
@@ -234,6 +244,9 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
                                torso_rotation=R_torso,
                                message=f"{height:.0f} mm tall: too small for a person")  # fmt: skip
     dims = default_dimensions(height)
+    # The head as measured: the average head was 100 mm in radius for an 88 mm head, and its
+    # crust then found a "head" on the chest in the next frame (demo walk).
+    dims["head"] = _head_dimensions(grid.centers[labels == HEAD], head_c, vs, crust_radius)
     model = BodyModel(dims)
     angles = np.zeros(16)
     angles[2:4] = -np.pi / 2  # arms at the sides
@@ -361,16 +374,7 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         limbs.append((k, centers[border].mean(axis=0)))
     if len(limbs) < 4:
         return _localize_by_model(
-            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing"
-        )
-        return InitialEstimate(
-            "limbs_missing",
-            labels,
-            head_center=head_c,
-            neck=neck,
-            torso_rotation=R_torso,
-            torso_center=torso_center,
-            message=f"{len(limbs)} separate limbs found (an arm against the body, legs together?)",
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing", cand.radius
         )
     s = np.array([np.dot(j - neck, axis) for _, j in limbs])
     side = np.array([np.dot(j - torso_center, y) for _, j in limbs])
@@ -378,10 +382,8 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
     arms, legs = order[:2], order[2:]
     if side[arms[0]] * side[arms[1]] >= 0 or side[legs[0]] * side[legs[1]] >= 0:
         return _localize_by_model(
-            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_ambiguous"
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_ambiguous", cand.radius
         )
-        return InitialEstimate("limbs_ambiguous", labels, head_center=head_c, neck=neck,
-                               message="limbs not on both sides of the torso")  # fmt: skip
     assignment = {}
     for pair, (left_idx, right_idx) in ((arms, (0, 1)), (legs, (2, 3))):
         a, b = pair
@@ -423,12 +425,9 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         pts[limb[3]], valid[limb[3]] = joints[limb[3]], True
 
     # Sizes (Sec. 5.2: limb parts get one radius, the mean of their two small dimensions).
-    head_pts = centers[labels == HEAD]
-    ev = np.linalg.eigvalsh(np.cov((head_pts - head_c).T)) if len(head_pts) > 3 else np.ones(3)
-    semi = np.sqrt(5.0 * np.maximum(ev, 0.0)) + 0.5 * vs  # solid ellipsoid: var = a^2 / 5
     dims = {
         "torso": {"length": t.length, "width": 2 * t.r_width, "depth": 2 * t.r_depth},
-        "head": {"length": 2 * semi[2], "radius": 0.5 * (semi[0] + semi[1])},
+        "head": _head_dimensions(centers[labels == HEAD], head_c, vs, cand.radius),
     }
     measured = {}
     for name, upper, lower, joint, middle, end in LIMBS:
@@ -448,11 +447,8 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
             dims[f"{base}_{s}"] = {"length": length, "radius": radius}
     if any(not np.isfinite(v) for d in dims.values() for v in d.values()):
         return _localize_by_model(
-            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing"
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing", cand.radius
         )
-        return InitialEstimate("limbs_missing", labels, pts, valid, None, head_center=head_c,
-                               neck=neck, torso_rotation=R_torso, torso_center=torso_center,
-                               message="a limb part has too few voxels to measure")  # fmt: skip
     est_lengths = {}
     for _, upper, lower, *_ in LIMBS:
         for part in (upper, lower):
@@ -630,7 +626,10 @@ class Acquirer:
         for name, _, _, joint, middle, end in LIMBS:
             if not (valid[joint] and valid[middle] and valid[end]):
                 continue
-            b = _unit(points[end] - points[middle]) - _unit(points[middle] - points[joint])
+            u, w = _unit(points[middle] - points[joint]), _unit(points[end] - points[middle])
+            if np.arccos(np.clip(u @ w, -1.0, 1.0)) < self.params.min_bend:
+                continue  # too straight for its bend direction to mean anything
+            b = w - u
             s += (-1.0 if name.startswith("leg") else 0.5) * float(b @ x)
         self._bend += s
 

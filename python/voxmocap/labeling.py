@@ -90,7 +90,8 @@ class LabelingParams:
     torso_from_centroid : place the torso frame at the centroid of its voxels rather than
         below the neck found from the head (which is biased toward the chin).
     torso_recenter_iter, torso_core : re-placements of the torso template at its centroid,
-        computed from the voxels within torso_core * half width of the torso's mid-plane.
+        computed from the voxels within torso_core * half width of the torso's mid-plane,
+        moved along the axis at most torso_max_shift * length from below the head's neck.
     lower_start : limb voxels outside the fitted upper part are the lower part only beyond
         this fraction of the upper part's length from the joint; nearer, they are torso.
     near_radius_scale : near the joint, voxels within this many template radii of the upper
@@ -116,6 +117,7 @@ class LabelingParams:
     torso_from_centroid: bool = True
     torso_recenter_iter: int = 3
     torso_core: float = 0.6
+    torso_max_shift: float = 0.15
     lower_start: float = 0.5
     upper_end: float = 0.95
     near_radius_scale: float = 2.0
@@ -361,7 +363,7 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     labels[grid.inside(labels, UNLABELED, elliptic)] = TORSO
     if params.twist_from_voxels:
         R_new = _twist_from_voxels(grid, labels, R_new, elliptic, params)
-    t_new = neck - R_new @ neck_local
+    t_new = t_head = neck - R_new @ neck_local
     if params.torso_from_centroid:
         # The head-voxel border sits at the chin, above the model's neck joint (carved walks:
         # 55 mm), and the whole torso followed it; the centroid of the torso voxels is the
@@ -377,7 +379,12 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
             tc = grid.centers[torso_ids]
             across = np.abs((tc - tc.mean(axis=0)) @ R_new[:, 1])
             core = tc[across <= params.torso_core * r_w]
-            t_new = (core if len(core) >= params.min_part_voxels else tc).mean(axis=0)
+            t_c = (core if len(core) >= params.min_part_voxels else tc).mean(axis=0)
+            # Along the axis it may move from below the head's neck by a bounded amount only:
+            # hull excess at the crotch can pull the centroid down the legs (demo walk: 170 mm).
+            shift = float(np.clip((t_c - t_head) @ up_new, -params.torso_max_shift * L,
+                                  params.torso_max_shift * L))  # fmt: skip
+            t_new = t_c - ((t_c - t_head) @ up_new) * up_new + shift * up_new
             if it == params.torso_recenter_iter:
                 break
             labels[torso_ids] = UNLABELED
@@ -537,6 +544,13 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
         # the middle: that is the toe of a foot at right angles (calves measured +85 mm).
         axis = _unit(pts[lower] - pts[middle])
         d = (lower_c - pts[middle]) @ axis
+        # The part's axis from its half nearer the middle joint: the foot (or hand) pulls
+        # the centroid forward, which made straight legs look bent the wrong way (Sec. 7.3
+        # bend evidence) on the carved studio walks.
+        shank = lower_c[d <= 0.5 * d.max()]
+        if len(shank) >= min_voxels:
+            axis = _unit(shank.mean(axis=0) - pts[middle])
+            d = (lower_c - pts[middle]) @ axis
         far = lower_c[d >= d.max() - vs]
         tip = far.mean(axis=0)
         tip = pts[middle] + axis * (float(np.dot(tip - pts[middle], axis)) + 0.5 * vs)
