@@ -76,6 +76,9 @@ class AcquisitionParams:
     model_iterations, min_height : when the limbs are not separate regions, the limbs are
         labeled with an average model of the measured height (refitted this many times),
         for blobs at least ``min_height`` tall.
+    height_head : "average" (the head length of an average person of the measured height)
+        or "measured" (from the head voxels): subtracted from the height for the Sec. 7.2
+        Height node.
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
     bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
@@ -102,6 +105,7 @@ class AcquisitionParams:
     max_frames: int = 15
     model_iterations: int = 3
     min_height: float = 1000.0
+    height_head: str = "average"
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
     labeling: LabelingParams = field(default_factory=LabelingParams)
@@ -679,6 +683,12 @@ class Acquirer:
             return self._result("not_acquired", est.status, est)
         dims = est.dimensions
         head = dims["head"]["length"]
+        if self.params.height_head == "average":
+            # The head voxels stop at the chin, the model's head reaches the neck joint: the
+            # measured head was 24 mm short on the carved walks, so the Height node was long.
+            from .body import default_dimensions
+
+            head = default_dimensions(est.height)["head"]["length"]
         measured_sum = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
         self.network.set_height(est.height - head, measured_sum)
         b = self.network.update(_first_lengths(est.lengths)).lengths
