@@ -105,7 +105,7 @@ class AcquisitionParams:
     max_frames: int = 15
     model_iterations: int = 3
     min_height: float = 1000.0
-    height_head: str = "average"
+    height_head: str = "measured"
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
     labeling: LabelingParams = field(default_factory=LabelingParams)
