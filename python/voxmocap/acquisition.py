@@ -64,6 +64,8 @@ class AcquisitionParams:
     head_candidates : best crust positions tried; the one from which a torso fits best wins.
     average_torso : (length, radius) of the average torso template (Fig. 11c).
     small_torso : (length, radius) it is shrunk to before growing (Fig. 10b).
+    upright_weight : weight of the torso's downward direction (from the candidate's neck) in
+        the choice between head candidates.
     max_empty_fraction : growing stops when a step's new cells are emptier than this.
     torso_max_length, torso_max_radius : bounds of the torso growth, fractions of the
         measured height (anthropometric torso: length ~0.31, half width ~0.10 of height).
@@ -90,6 +92,7 @@ class AcquisitionParams:
     max_head_radius: float = 150.0
     average_torso: tuple[float, float] = (550.0, 150.0)
     small_torso: tuple[float, float] = (150.0, 50.0)
+    upright_weight: float = 0.2
     max_empty_fraction: float = 0.3
     torso_max_length: float = 0.33
     torso_max_radius: float = 0.11
@@ -335,7 +338,11 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         axis0 = _unit(centers[rest].mean(axis=0) - neck)
         start = Template(neck, axis0, [0.0, 1.0, 0.0], *params.average_torso)
         fit = grid.fit_template(trial, UNLABELED, start, 30, 1e-3)
-        total = cand.score + _template_fill(grid, fit, vs)
+        # People in the studio are upright more often than not: a "head" with the torso
+        # above it (a knee in a jumping jack, carved studio frames) is penalised, a person
+        # lying down is neutral.
+        upright = -float(np.asarray(fit.template.axis)[2])
+        total = cand.score + _template_fill(grid, fit, vs) + params.upright_weight * upright
         if best is None or total > best[0]:
             best = (total, cand, ids, hc, neck, fit)
     if best is None:
