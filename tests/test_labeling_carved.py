@@ -56,3 +56,20 @@ def test_acquirer_on_a_carved_walk(carved_walk):
     assert R[:, 0] @ Rt[:, 0] > 0.8  # facing the right way: orientation decided correctly
     err = np.linalg.norm(r.model.points(r.state) - mo.points[f], axis=1).mean()
     assert err < 90.0, err  # measured 58 mm per point
+
+
+def test_first_frame_head_with_arms_up():
+    # Jumping jack, arms above the head, legs apart (carved): the knees' crusts scored like a
+    # head; the upright-torso term of the candidate choice keeps the real one.
+    from voxmocap.acquisition import localize
+
+    sm = synth.SubjectModel("small_female")
+    mo = synth.make_motion("jumping_jack", sm, fps=10.0, seed=4)
+    cams = synth.default_rig(6)
+    renderer = synth.Renderer(cams)
+    carver = voxmocap.Carver(cams, 25.0, ((-2500, -2500, 0), (2500, 2500, 2300)))
+    for f in (38, 49, 51):
+        est = localize(carver.carve(renderer.masks(sm.primitives(mo, f))))
+        assert est.head_center is not None
+        err = np.linalg.norm(est.head_center - mo.points[f][1])
+        assert err < sm.dimensions["head"]["radius"], (f, err)
