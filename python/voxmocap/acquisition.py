@@ -75,6 +75,10 @@ class AcquisitionParams:
         volume holds more than one person.
     min_bend : a limb bent less than this (rad) has no visible elbow/knee: its upper/lower
         split is not used as a length measurement.
+    limbs_by_model : label the first frame's limbs with the average model (below) always,
+        not only when the components do not give four separate limbs: on carved studio walks
+        the component split, when it succeeded, gave worse labels (tall_male: 57 % against
+        89 % correct, 258 against 37 mm per point).
     model_iterations, min_height : when the limbs are not separate regions, the limbs are
         labeled with an average model of the measured height (refitted this many times),
         for blobs at least ``min_height`` tall.
@@ -107,6 +111,7 @@ class AcquisitionParams:
     bend_evidence: float = 0.5
     max_frames: int = 15
     model_iterations: int = 3
+    limbs_by_model: bool = True
     min_height: float = 1000.0
     height_head: str = "measured"
     fit_updates: int = 4
@@ -371,6 +376,10 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
     R_torso = np.column_stack([x, y, z])
     torso_center = neck + axis * 0.5 * t.length
 
+    if params.limbs_by_model:
+        return _localize_by_model(
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing", cand.radius
+        )
     # Limbs: the four largest remaining connected regions that touch the torso.
     comp, sizes = grid.components(labels, UNLABELED, 26)
     limbs = []
