@@ -107,7 +107,7 @@ class LabelingParams:
     torso_max_iter: int = 30
     limb_max_iter: int = 20
     fit_tol: float = 1e-3
-    template_margin: float = 12.5
+    template_margin: float = 0.0
     twist_from_voxels: bool = True
     twist_min_ratio: float = 1.6
     twist_max_change: float = np.deg2rad(60.0)
