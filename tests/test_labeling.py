@@ -27,7 +27,7 @@ def test_labels_follow_the_previous_frame(walk):
     for f, voxels, part in frames:
         lab = label_voxels(voxels, model, motion.states[f - 1])
         assert lab.ok
-        assert (lab.labels == part).mean() >= 0.88  # measured 0.91, 0.92
+        assert (lab.labels == part).mean() >= 0.9  # measured 0.916, 0.929
         # The head and the torso are found from their shapes.
         assert lab.valid[:2].all()
         assert np.linalg.norm(lab.points[1] - motion.points[f][1]) < 90.0
@@ -84,4 +84,4 @@ def test_labels_on_the_cmu_walk_and_salsa(shared_data):
         lab = label_voxels((np.round(centers / 25.0).astype(np.int32), np.zeros(3), 25.0),
                            model, pf.state)  # fmt: skip
         assert lab.ok
-        assert (lab.labels == part).mean() >= 0.8  # measured 0.84 (walk), 0.88 (salsa)
+        assert (lab.labels == part).mean() >= 0.84  # measured 0.864 (walk), 0.894 (salsa)

@@ -35,7 +35,7 @@ def test_carved_labels_from_the_previous_pose(carved_walk):
         lab = label_voxels(vox, model, mo.states[f - 1])
         assert lab.ok
         acc = (lab.labels == part).mean()
-        assert acc >= 0.8, acc  # measured 0.86, 0.83
+        assert acc >= 0.82, acc  # measured 0.866, 0.842
         # Torso placed from its core voxels, hips and knees from it (not the chin-biased neck).
         err = np.linalg.norm(lab.points - mo.points[f], axis=1)
         assert err[0] < 40.0 and err[13:15].max() < 40.0 and err[19:21].max() < 60.0, err
@@ -55,7 +55,7 @@ def test_acquirer_on_a_carved_walk(carved_walk):
     Rt = Rotation.from_rotvec(mo.states[f][3:6] * mo.states[f][6]).as_matrix()
     assert R[:, 0] @ Rt[:, 0] > 0.8  # facing the right way: orientation decided correctly
     err = np.linalg.norm(r.model.points(r.state) - mo.points[f], axis=1).mean()
-    assert err < 90.0, err  # measured 58 mm per point
+    assert err < 80.0, err  # measured 56 mm per point
 
 
 def test_first_frame_head_with_arms_up():

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from voxmocap._core import GrowParams, HeadSearchParams, OccupancyGrid, Template
 
 
