@@ -64,13 +64,27 @@ class AcquisitionParams:
     head_candidates : best crust positions tried; the one from which a torso fits best wins.
     average_torso : (length, radius) of the average torso template (Fig. 11c).
     small_torso : (length, radius) it is shrunk to before growing (Fig. 10b).
+    upright_weight : weight of the torso's downward direction (from the candidate's neck) in
+        the choice between head candidates.
     max_empty_fraction : growing stops when a step's new cells are emptier than this.
+    torso_max_length, torso_max_radius : bounds of the torso growth, fractions of the
+        measured height (anthropometric torso: length ~0.31, half width ~0.10 of height).
     min_limb_voxels : smaller connected regions are not limbs.
     average_arm, average_leg, small_limb : (length, radius) templates for the upper limbs.
     several_people_ratio : a second blob at least this fraction of the largest means the
         volume holds more than one person.
     min_bend : a limb bent less than this (rad) has no visible elbow/knee: its upper/lower
         split is not used as a length measurement.
+    limbs_by_model : label the first frame's limbs with the average model (below) always,
+        not only when the components do not give four separate limbs: on carved studio walks
+        the component split, when it succeeded, gave worse labels (tall_male: 57 % against
+        89 % correct, 258 against 37 mm per point).
+    model_iterations, min_height : when the limbs are not separate regions, the limbs are
+        labeled with an average model of the measured height (refitted this many times),
+        for blobs at least ``min_height`` tall.
+    height_head : "average" (the head length of an average person of the measured height)
+        or "measured" (from the head voxels): subtracted from the height for the Sec. 7.2
+        Height node.
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
     bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
@@ -82,7 +96,10 @@ class AcquisitionParams:
     max_head_radius: float = 150.0
     average_torso: tuple[float, float] = (550.0, 150.0)
     small_torso: tuple[float, float] = (150.0, 50.0)
+    upright_weight: float = 0.2
     max_empty_fraction: float = 0.3
+    torso_max_length: float = 0.33
+    torso_max_radius: float = 0.11
     min_voxels: int = 100
     min_limb_voxels: int = 8
     average_arm: tuple[float, float] = (300.0, 50.0)
@@ -93,6 +110,10 @@ class AcquisitionParams:
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
     max_frames: int = 15
+    model_iterations: int = 3
+    limbs_by_model: bool = True
+    min_height: float = 1000.0
+    height_head: str = "measured"
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
     labeling: LabelingParams = field(default_factory=LabelingParams)
@@ -170,15 +191,29 @@ def _template_fill(grid, fit, vs):
     return fit.members / max(volume, 1.0)
 
 
-def _grow(grid, labels, select, anchor, axis, width_axis, avg, small, params, vs, elliptic):
+def _grow(
+    grid,
+    labels,
+    select,
+    anchor,
+    axis,
+    width_axis,
+    avg,
+    small,
+    params,
+    vs,
+    elliptic,
+    max_length=None,
+    max_radius=None,
+):
     """Sec. 7.1 fit-and-grow: average template (Fig. 7), shrink, grow with re-orientation."""
     start = Template(anchor, axis, width_axis, avg[0], avg[1])
     fit = grid.fit_template(labels, select, start, 30, 1e-3)
     gp = GrowParams()
     gp.step = vs
     gp.max_empty_fraction = params.max_empty_fraction
-    gp.max_length = 3.0 * avg[0]
-    gp.max_radius = 3.0 * avg[1]
+    gp.max_length = 3.0 * avg[0] if max_length is None else max_length
+    gp.max_radius = 3.0 * avg[1] if max_radius is None else max_radius
     gp.estimate_cross_axes = elliptic
     t = fit.template
     small_t = Template(anchor, t.axis, t.width_axis, small[0], small[1])
@@ -194,6 +229,71 @@ def _part_radius(points, a, b, vs):
     d = points - a
     rho2 = np.einsum("ij,ij->i", d, d) - (d @ ab) ** 2
     return float(np.sqrt(2.0 * max(rho2.mean(), 0.0)) + 0.5 * vs)
+
+
+def _head_dimensions(head_pts, head_c, vs, crust_radius) -> dict:
+    """Head length from its voxels (solid ellipsoid: variance = semi-axis^2 / 5); radius: the
+    crust radius that found it. The voxels' spread (with the neck and the hull) gave 100 mm
+    for a head whose best crust is 80 mm, and with that radius the tracking crust preferred
+    the chest in the next frame (demo walk)."""
+    ev = np.linalg.eigvalsh(np.cov((head_pts - head_c).T)) if len(head_pts) > 3 else np.ones(3)
+    semi = np.sqrt(5.0 * np.maximum(ev, 0.0)) + 0.5 * vs
+    return {"length": float(2 * semi[2]), "radius": float(crust_radius)}
+
+
+def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why, crust_radius):
+    """First-frame labels when the limbs are not separate regions (arms against the body,
+    the visual hull filling the crotch): the Sec. 6.2 labeling with an average body of the
+    measured height, started arms down in the torso frame found, refitted a few times.
+
+    Returns an InitialEstimate ("ok" or ``why`` when even this fails).
+    """
+    from .body import BodyModel, default_dimensions, make_state
+    from .pose_filter import PoseFilter
+
+    if height < params.min_height:
+        return InitialEstimate(why, labels, head_center=head_c, neck=neck,
+                               torso_rotation=R_torso,
+                               message=f"{height:.0f} mm tall: too small for a person")  # fmt: skip
+    dims = default_dimensions(height)
+    # The head as measured: the average head was 100 mm in radius for an 88 mm head, and its
+    # crust then found a "head" on the chest in the next frame (demo walk).
+    dims["head"] = _head_dimensions(grid.centers[labels == HEAD], head_c, vs, crust_radius)
+    model = BodyModel(dims)
+    angles = np.zeros(16)
+    angles[2:4] = -np.pi / 2  # arms at the sides
+    neck_local = np.asarray(model.points(make_state(np.zeros(3), np.eye(3), angles)))[10]
+    state = make_state(neck - R_torso @ neck_local, R_torso, angles)
+    pf = PoseFilter(model, measurement_sigma=50.0, gate=None)
+    keep = labels == _IGNORED
+    lab = None
+    for _ in range(params.model_iterations):
+        lab = label_voxels(grid, model, state, params.labeling)
+        if not lab.ok:
+            break
+        lab.labels[keep] = _IGNORED
+        pf.reset(lab.state, {"translation": 100.0, "orientation": 0.5, "neck": 1.0,
+                             "shoulder": 2.0, "elbow": 2.0, "hip": 2.0, "knee": 2.0})  # fmt: skip
+        for _ in range(2):
+            pf.update(np.where(lab.valid[:, None], lab.points, np.nan), lab.valid)
+        state = pf.state
+    if lab is None or not lab.ok or lab.counts.min() < params.min_limb_voxels:
+        return InitialEstimate(
+            why, labels, head_center=head_c, neck=neck, torso_rotation=R_torso,
+            message="model labeling failed too",
+        )  # fmt: skip
+    pts, valid = lab.points, lab.valid
+    lengths = {}
+    for name, upper, lower, *_ in LIMBS:
+        b = lab.bend.get(name, np.nan)
+        for part in (upper, lower):
+            v = lab.lengths.get(_PART[part], np.nan)
+            lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
+    R = np.asarray(model.part_poses(state))[0, :3, :3]
+    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height,
+                           head_center=head_c, neck=neck, torso_rotation=R,
+                           torso_center=np.asarray(state[:3], float),
+                           message=f"limbs labeled with an average model ({why})")  # fmt: skip
 
 
 def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate:
@@ -224,6 +324,8 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
             "several_people", labels, message=f"blobs of {sizes[0]} and {sizes[1]} voxels"
         )
     labels[comp != 0] = _IGNORED
+    body = centers[labels != _IGNORED]
+    height = float(body[:, 2].max() - body[:, 2].min() + vs)
 
     # Head: whole-volume search over the range of head sizes; of the best few candidates,
     # the one whose neck carries a well-filled average torso wins.
@@ -241,7 +343,11 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         axis0 = _unit(centers[rest].mean(axis=0) - neck)
         start = Template(neck, axis0, [0.0, 1.0, 0.0], *params.average_torso)
         fit = grid.fit_template(trial, UNLABELED, start, 30, 1e-3)
-        total = cand.score + _template_fill(grid, fit, vs)
+        # People in the studio are upright more often than not: a "head" with the torso
+        # above it (a knee in a jumping jack, carved studio frames) is penalised, a person
+        # lying down is neutral.
+        upright = -float(np.asarray(fit.template.axis)[2])
+        total = cand.score + _template_fill(grid, fit, vs) + params.upright_weight * upright
         if best is None or total > best[0]:
             best = (total, cand, ids, hc, neck, fit)
     if best is None:
@@ -252,8 +358,13 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
     # Torso: shrink and grow from the fitted average template (Fig. 10).
     axis = np.asarray(torso_fit.template.axis)
     width0 = np.asarray(grid.cross_section_axis(labels, UNLABELED, torso_fit.template))
+    # The visual hull fills the crotch and the arms lie against the body, so growing alone
+    # runs into the thighs and arms (seen on the carved studio walks: torso 800 mm long for
+    # 566): the growth is bounded by the person's proportions (height measured above).
     _, grown = _grow(grid, labels, UNLABELED, neck, axis, width0, params.average_torso,
-                     params.small_torso, params, vs, elliptic=True)  # fmt: skip
+                     params.small_torso, params, vs, elliptic=True,
+                     max_length=params.torso_max_length * height,
+                     max_radius=params.torso_max_radius * height)  # fmt: skip
     t = grown.template
     if grown.members < params.min_limb_voxels:
         return InitialEstimate("no_torso", labels, head_center=head_c, neck=neck)
@@ -265,6 +376,10 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
     R_torso = np.column_stack([x, y, z])
     torso_center = neck + axis * 0.5 * t.length
 
+    if params.limbs_by_model:
+        return _localize_by_model(
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing", cand.radius
+        )
     # Limbs: the four largest remaining connected regions that touch the torso.
     comp, sizes = grid.components(labels, UNLABELED, 26)
     limbs = []
@@ -278,22 +393,17 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
             continue
         limbs.append((k, centers[border].mean(axis=0)))
     if len(limbs) < 4:
-        return InitialEstimate(
-            "limbs_missing",
-            labels,
-            head_center=head_c,
-            neck=neck,
-            torso_rotation=R_torso,
-            torso_center=torso_center,
-            message=f"{len(limbs)} separate limbs found (an arm against the body, legs together?)",
+        return _localize_by_model(
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing", cand.radius
         )
     s = np.array([np.dot(j - neck, axis) for _, j in limbs])
     side = np.array([np.dot(j - torso_center, y) for _, j in limbs])
     order = np.argsort(s)
     arms, legs = order[:2], order[2:]
     if side[arms[0]] * side[arms[1]] >= 0 or side[legs[0]] * side[legs[1]] >= 0:
-        return InitialEstimate("limbs_ambiguous", labels, head_center=head_c, neck=neck,
-                               message="limbs not on both sides of the torso")  # fmt: skip
+        return _localize_by_model(
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_ambiguous", cand.radius
+        )
     assignment = {}
     for pair, (left_idx, right_idx) in ((arms, (0, 1)), (legs, (2, 3))):
         a, b = pair
@@ -335,12 +445,9 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         pts[limb[3]], valid[limb[3]] = joints[limb[3]], True
 
     # Sizes (Sec. 5.2: limb parts get one radius, the mean of their two small dimensions).
-    head_pts = centers[labels == HEAD]
-    ev = np.linalg.eigvalsh(np.cov((head_pts - head_c).T)) if len(head_pts) > 3 else np.ones(3)
-    semi = np.sqrt(5.0 * np.maximum(ev, 0.0)) + 0.5 * vs  # solid ellipsoid: var = a^2 / 5
     dims = {
         "torso": {"length": t.length, "width": 2 * t.r_width, "depth": 2 * t.r_depth},
-        "head": {"length": 2 * semi[2], "radius": 0.5 * (semi[0] + semi[1])},
+        "head": _head_dimensions(centers[labels == HEAD], head_c, vs, cand.radius),
     }
     measured = {}
     for name, upper, lower, joint, middle, end in LIMBS:
@@ -359,11 +466,9 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         for s in "lr":
             dims[f"{base}_{s}"] = {"length": length, "radius": radius}
     if any(not np.isfinite(v) for d in dims.values() for v in d.values()):
-        return InitialEstimate("limbs_missing", labels, pts, valid, None, head_center=head_c,
-                               neck=neck, torso_rotation=R_torso, torso_center=torso_center,
-                               message="a limb part has too few voxels to measure")  # fmt: skip
-    body = centers[labels != _IGNORED]
-    height = float(body[:, 2].max() - body[:, 2].min() + vs)
+        return _localize_by_model(
+            grid, labels, head_c, neck, R_torso, height, params, vs, "limbs_missing", cand.radius
+        )
     est_lengths = {}
     for _, upper, lower, *_ in LIMBS:
         for part in (upper, lower):
@@ -541,7 +646,10 @@ class Acquirer:
         for name, _, _, joint, middle, end in LIMBS:
             if not (valid[joint] and valid[middle] and valid[end]):
                 continue
-            b = _unit(points[end] - points[middle]) - _unit(points[middle] - points[joint])
+            u, w = _unit(points[middle] - points[joint]), _unit(points[end] - points[middle])
+            if np.arccos(np.clip(u @ w, -1.0, 1.0)) < self.params.min_bend:
+                continue  # too straight for its bend direction to mean anything
+            b = w - u
             s += (-1.0 if name.startswith("leg") else 0.5) * float(b @ x)
         self._bend += s
 
@@ -591,6 +699,12 @@ class Acquirer:
             return self._result("not_acquired", est.status, est)
         dims = est.dimensions
         head = dims["head"]["length"]
+        if self.params.height_head == "average":
+            # The head voxels stop at the chin, the model's head reaches the neck joint: the
+            # measured head was 24 mm short on the carved walks, so the Height node was long.
+            from .body import default_dimensions
+
+            head = default_dimensions(est.height)["head"]["length"]
         measured_sum = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
         self.network.set_height(est.height - head, measured_sum)
         b = self.network.update(_first_lengths(est.lengths)).lengths
