@@ -25,6 +25,7 @@ import numpy as np
 
 from ._core import GrowParams, HeadSearchParams, Template
 from .bayes import BodyLengthNetwork, BodyLengthParams
+from .body import PART_NAMES
 from .labeling import (
     HEAD,
     LIMBS,
@@ -41,18 +42,7 @@ __all__ = ["AcquisitionParams", "AcquisitionResult", "Acquirer", "InitialEstimat
 log = logging.getLogger(__name__)
 
 _IGNORED = -3  # voxels of other blobs, left out of the acquisition
-_PART = (
-    "torso",
-    "head",
-    "upper_arm_l",
-    "upper_arm_r",
-    "thigh_l",
-    "thigh_r",
-    "lower_arm_l",
-    "lower_arm_r",
-    "calf_l",
-    "calf_r",
-)
+_PART = PART_NAMES  # Fig. 17 order
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ._core import HeadSearchParams, OccupancyGrid, Template
+from .body import PART_NAMES
 
 __all__ = [
     "LIMBS",
@@ -51,18 +52,7 @@ LIMBS = (
 )
 NECK = 10
 N_POINTS = 23
-_PART_NAMES = (
-    "torso",
-    "head",
-    "upper_arm_l",
-    "upper_arm_r",
-    "thigh_l",
-    "thigh_r",
-    "lower_arm_l",
-    "lower_arm_r",
-    "calf_l",
-    "calf_r",
-)
+_PART_NAMES = PART_NAMES  # Fig. 17 order
 # Temporary labels for the four limbs before upper/lower are told apart.
 _LIMB_LABEL0 = 100
 
