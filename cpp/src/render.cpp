@@ -260,6 +260,23 @@ inline int camera_of_tile(const std::vector<size_t>& offsets, size_t tile) {
   while (tile >= offsets[static_cast<size_t>(c) + 1]) ++c;
   return c;
 }
+
+// The camera and pixel range [u0, u1) x [v0, v1) of global tile g.
+struct TileRange {
+  int c, u0, u1, v0, v1;
+};
+
+inline TileRange tile_range(const std::vector<size_t>& offsets,
+                            const std::vector<CameraRays>& cameras, long g) {
+  constexpr int kTile = StudioRenderer::kTile;
+  const int c = camera_of_tile(offsets, static_cast<size_t>(g));
+  const CameraRays& cam = cameras[static_cast<size_t>(c)];
+  const size_t t = static_cast<size_t>(g) - offsets[static_cast<size_t>(c)];
+  const int tx = static_cast<int>(t % static_cast<size_t>(cam.tiles_x));
+  const int ty = static_cast<int>(t / static_cast<size_t>(cam.tiles_x));
+  return {c, tx * kTile, std::min(cam.width, (tx + 1) * kTile), ty * kTile,
+          std::min(cam.height, (ty + 1) * kTile)};
+}
 }  // namespace
 
 void StudioRenderer::render_masks(const std::vector<Primitive>& prims,
@@ -274,17 +291,13 @@ void StudioRenderer::render_masks(const std::vector<Primitive>& prims,
   // Dynamic schedule: tiles covering the subject cost far more than empty ones.
 #pragma omp parallel for schedule(dynamic, 16)
   for (long g = 0; g < total; ++g) {
-    const int c = camera_of_tile(tile_offsets_, static_cast<size_t>(g));
+    const TileRange r = tile_range(tile_offsets_, cameras_, g);
+    const int c = r.c;
     const CameraRays& cam = cameras_[static_cast<size_t>(c)];
-    const size_t t = static_cast<size_t>(g) - tile_offsets_[static_cast<size_t>(c)];
-    const int tx = static_cast<int>(t % static_cast<size_t>(cam.tiles_x));
-    const int ty = static_cast<int>(t / static_cast<size_t>(cam.tiles_x));
     const std::uint64_t mask = tile_masks_[static_cast<size_t>(g)];
     std::uint8_t* out = masks[static_cast<size_t>(c)];
-    const int u1 = std::min(cam.width, (tx + 1) * kTile),
-              v1 = std::min(cam.height, (ty + 1) * kTile);
-    for (int v = ty * kTile; v < v1; ++v) {
-      for (int u = tx * kTile; u < u1; ++u) {
+    for (int v = r.v0; v < r.v1; ++v) {
+      for (int u = r.u0; u < r.u1; ++u) {
         const size_t i = static_cast<size_t>(v) * cam.width + u;
         std::uint8_t hit = 0;
         if (mask) {
@@ -317,19 +330,15 @@ void StudioRenderer::render_hits(const std::vector<Primitive>& prims,
   const long total = static_cast<long>(tile_offsets_.back());
 #pragma omp parallel for schedule(dynamic, 16)
   for (long g = 0; g < total; ++g) {
-    const int c = camera_of_tile(tile_offsets_, static_cast<size_t>(g));
+    const TileRange r = tile_range(tile_offsets_, cameras_, g);
+    const int c = r.c;
     const CameraRays& cam = cameras_[static_cast<size_t>(c)];
-    const size_t t = static_cast<size_t>(g) - tile_offsets_[static_cast<size_t>(c)];
-    const int tx = static_cast<int>(t % static_cast<size_t>(cam.tiles_x));
-    const int ty = static_cast<int>(t / static_cast<size_t>(cam.tiles_x));
     const std::uint64_t mask = tile_masks_[static_cast<size_t>(g)];
     std::int16_t* out_id = ids[static_cast<size_t>(c)];
     float* out_depth = depth[static_cast<size_t>(c)];
     float* out_n = normals[static_cast<size_t>(c)];
-    const int u1 = std::min(cam.width, (tx + 1) * kTile),
-              v1 = std::min(cam.height, (ty + 1) * kTile);
-    for (int v = ty * kTile; v < v1; ++v) {
-      for (int u = tx * kTile; u < u1; ++u) {
+    for (int v = r.v0; v < r.v1; ++v) {
+      for (int u = r.u0; u < r.u1; ++u) {
         const size_t i = static_cast<size_t>(v) * cam.width + u;
         int best_k = -1;
         double best_s = kInf;
