@@ -305,3 +305,55 @@ def test_classify_layouts_and_errors(scene):
             np.ones((4, 4), np.float32),
             np.ones((4, 4), np.float32),
         )
+
+
+def _reference_cleanup(mask, c):
+    """The clean-up written the plain way: whole-image label look-ups, no shortcuts."""
+    out = np.where(mask > 0, 255, 0).astype(np.uint8)
+    for op, r in ((cv2.MORPH_OPEN, c.open_radius), (cv2.MORPH_CLOSE, c.close_radius)):
+        if r > 0:
+            disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+            out = cv2.morphologyEx(out, op, disk)
+    x, y, w, h = cv2.boundingRect(out)
+    if w == 0:
+        return out
+    roi = out[y : y + h, x : x + w]
+    if c.min_area > 0 or c.keep_largest > 0:
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
+        areas = stats[1:, cv2.CC_STAT_AREA]
+        keep = areas >= c.min_area
+        if c.keep_largest > 0 and keep.sum() > c.keep_largest:
+            keep[np.argsort(-areas)[c.keep_largest :]] = False
+        roi[...] = np.where(np.isin(labels, np.flatnonzero(keep) + 1), 255, 0)
+    if c.max_hole_area is None or c.max_hole_area > 0:
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(255 - roi, connectivity=4)
+        for k in range(1, n):
+            bx, by, bw, bh, area = stats[k]
+            inside = bx > 0 and by > 0 and bx + bw < w and by + bh < h
+            if inside and (c.max_hole_area is None or area <= c.max_hole_area):
+                roi[labels == k] = 255
+    return out
+
+
+@pytest.mark.parametrize("box_loop", [True, False])
+def test_cleanup_matches_plain_implementation(monkeypatch, box_loop):
+    # Both ways of painting components (per bounding box, or one gather) give the same mask.
+    from voxmocap import segment as seg
+
+    if not box_loop:
+        monkeypatch.setattr(seg, "_PAINT_MAX_COMPONENTS", -1)
+    rng = np.random.default_rng(3)
+    cleanups = [
+        Cleanup(),
+        Cleanup(max_hole_area=None),
+        Cleanup(keep_largest=1),
+        Cleanup(min_area=0, max_hole_area=30),
+        Cleanup(open_radius=0, close_radius=0, min_area=20, max_hole_area=40),
+    ]
+    for density in (0.01, 0.2, 0.5, 0.8):
+        blobs = cv2.GaussianBlur(rng.random((90, 120)).astype(np.float32), (0, 0), 1.5)
+        mask = (blobs > np.quantile(blobs, 1 - density)).astype(np.uint8) * 255
+        mask[20:70, 30:80] = 255
+        mask[rng.random(mask.shape) < 0.05] ^= 255  # specks and pinholes
+        for c in cleanups:
+            np.testing.assert_array_equal(c.apply(mask), _reference_cleanup(mask, c), str(c))

@@ -111,7 +111,13 @@ class Cleanup:
             return out
         roi = out[y : y + h, x : x + w]
         if self.min_area > 0 or self.keep_largest > 0:
-            _remove_small_blobs(roi, self.min_area, self.keep_largest)
+            if _remove_small_blobs(roi, self.min_area, self.keep_largest):
+                # Same holes in the (smaller) box of what is left: the background between
+                # the two boxes touches the outer box's edge, so it holds no hole.
+                bx, by, w, h = cv2.boundingRect(roi)
+                if w == 0 or h == 0:
+                    return out
+                roi = roi[by : by + h, bx : bx + w]
         if self.max_hole_area is None or self.max_hole_area > 0:
             _fill_holes(roi, self.max_hole_area)
         return out
@@ -128,8 +134,11 @@ def _disk(radius: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
 
 
-def _remove_small_blobs(roi: np.ndarray, min_area: int, keep_largest: int) -> None:
-    """Clear (in place) 8-connected blobs below min_area, or beyond the keep_largest biggest."""
+def _remove_small_blobs(roi: np.ndarray, min_area: int, keep_largest: int) -> bool:
+    """Clear (in place) 8-connected blobs below min_area, or beyond the keep_largest biggest.
+
+    Returns True when something was cleared.
+    """
     n, labels, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
     areas = stats[1:, cv2.CC_STAT_AREA]
     keep = areas >= min_area
@@ -137,17 +146,18 @@ def _remove_small_blobs(roi: np.ndarray, min_area: int, keep_largest: int) -> No
         order = np.argsort(-areas)
         keep[order[keep_largest:]] = False
     if keep.all():
-        return
-    lut = np.zeros(n, np.uint8)
-    lut[1:][keep] = 255
-    roi[...] = lut[labels]
+        return False
+    _paint(roi, labels, stats, np.flatnonzero(~keep) + 1, 0)
+    return True
 
 
 def _fill_holes(roi: np.ndarray, max_area: int | None) -> None:
     """Fill (in place) background regions not touching the edge of roi, up to max_area."""
+    h, w = roi.shape
+    if h < 3 or w < 3:
+        return  # no pixel off the edge, so no hole
     # Holes are 4-connected background components (the dual of 8-connected foreground).
     n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.bitwise_not(roi), connectivity=4)
-    h, w = roi.shape
     x, y = stats[1:, cv2.CC_STAT_LEFT], stats[1:, cv2.CC_STAT_TOP]
     bw, bh = stats[1:, cv2.CC_STAT_WIDTH], stats[1:, cv2.CC_STAT_HEIGHT]
     inner = (x > 0) & (y > 0) & (x + bw < w) & (y + bh < h)
@@ -155,9 +165,36 @@ def _fill_holes(roi: np.ndarray, max_area: int | None) -> None:
         inner &= stats[1:, cv2.CC_STAT_AREA] <= max_area
     if not inner.any():
         return
-    lut = np.zeros(n, np.uint8)
-    lut[1:][inner] = 255
-    np.maximum(roi, lut[labels], out=roi)
+    _paint(roi, labels, stats, np.flatnonzero(inner) + 1, 255)
+
+
+# Above this many components, or this share of the box, one gather over the box beats a
+# loop over bounding boxes (the loop costs a few microseconds per component).
+_PAINT_MAX_COMPONENTS = 64
+_PAINT_MAX_SHARE = 0.25
+
+
+def _paint(roi: np.ndarray, labels: np.ndarray, stats: np.ndarray, ids: np.ndarray, value: int):
+    """Set (in place) the pixels of the components ``ids`` of ``labels`` to ``value``.
+
+    Touches only each component's bounding box (from ``stats``), not the whole image: the
+    removed specks and filled holes are usually few and small.
+    """
+    boxes = stats[ids, : cv2.CC_STAT_AREA]
+    if len(ids) <= _PAINT_MAX_COMPONENTS and (
+        int((boxes[:, 2] * boxes[:, 3]).sum()) <= _PAINT_MAX_SHARE * roi.size
+    ):
+        for k, (x, y, w, h) in zip(ids.tolist(), boxes.tolist(), strict=True):
+            sub = roi[y : y + h, x : x + w]
+            sub[labels[y : y + h, x : x + w] == k] = value
+        return
+    lut = np.zeros(len(stats), np.uint8)
+    lut[ids] = 255
+    hit = lut[labels]
+    if value:
+        np.bitwise_or(roi, hit, out=roi)
+    else:
+        np.bitwise_and(roi, ~hit, out=roi)
 
 
 @dataclasses.dataclass(frozen=True)
