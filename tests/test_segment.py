@@ -327,11 +327,12 @@ def _reference_cleanup(mask, c):
         roi[...] = np.where(np.isin(labels, np.flatnonzero(keep) + 1), 255, 0)
     if c.max_hole_area is None or c.max_hole_area > 0:
         n, labels, stats, _ = cv2.connectedComponentsWithStats(255 - roi, connectivity=4)
-        for k in range(1, n):
-            bx, by, bw, bh, area = stats[k]
-            inside = bx > 0 and by > 0 and bx + bw < w and by + bh < h
-            if inside and (c.max_hole_area is None or area <= c.max_hole_area):
-                roi[labels == k] = 255
+        bx, by, bw, bh, area = stats.T
+        hole = (bx > 0) & (by > 0) & (bx + bw < w) & (by + bh < h)
+        if c.max_hole_area is not None:
+            hole &= area <= c.max_hole_area
+        hole[0] = False
+        roi[hole[labels]] = 255
     return out
 
 
@@ -357,3 +358,12 @@ def test_cleanup_matches_plain_implementation(monkeypatch, box_loop):
         mask[rng.random(mask.shape) < 0.05] ^= 255  # specks and pinholes
         for c in cleanups:
             np.testing.assert_array_equal(c.apply(mask), _reference_cleanup(mask, c), str(c))
+
+
+def test_cleanup_of_pure_noise_overflowing_16_bit_labels():
+    # 76800 one-pixel blobs and as many pinholes: more labels than 16 bits hold.
+    mask = np.zeros((480, 640), np.uint8)
+    mask[::2, ::2] = 255
+    c = Cleanup(open_radius=0, close_radius=0, min_area=2, max_hole_area=None)
+    np.testing.assert_array_equal(c.apply(mask), _reference_cleanup(mask, c))
+    np.testing.assert_array_equal(c.apply(255 - mask), _reference_cleanup(255 - mask, c))
