@@ -104,9 +104,10 @@ Carver::Carver(std::vector<Camera> cameras, CarveOptions options)
   }
   if (opt_.block < 0 || opt_.block > 64)
     throw std::invalid_argument("block must be between 0 and 64");
-  // About 100 mm blocks, 2..8 voxels on a side.
+  // About 200 mm blocks, 2..8 voxels on a side: most of the bounding volume is empty, and
+  // one test per 200 mm block (then per octant) prunes it with fewer tests than 100 mm ones.
   if (opt_.block == 0)
-    opt_.block = std::clamp(static_cast<int>(std::lround(100.0 / opt_.voxel_size)), 2, 8);
+    opt_.block = std::clamp(static_cast<int>(std::lround(200.0 / opt_.voxel_size)), 2, 8);
   sil_.resize(cameras_.size());
   frame_.resize(cameras_.size());
 }
@@ -300,27 +301,50 @@ bool Carver::bounding_volume(std::array<long, 3>& lo, std::array<long, 3>& hi, C
   // Vertices of {x : n·x <= d}: every feasible intersection of three planes.
   Eigen::Vector3d bmin = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
   Eigen::Vector3d bmax = -bmin;
-  const std::size_t np = planes.size();
-  for (std::size_t i = 0; i < np; ++i)
-    for (std::size_t j = i + 1; j < np; ++j) {
-      const Eigen::Vector3d ni = planes[i].head<3>(), nj = planes[j].head<3>();
+  const long np = static_cast<long>(planes.size());
+  const Eigen::Vector4d* pl = planes.data();
+  // A few thousand triples, each checked against every plane: ~0.3 ms serial, so the rows
+  // are shared between threads (min/max merge in any order: the result is the same).
+#pragma omp parallel if (np > 12)
+  {
+    Eigen::Vector3d tmin = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+    Eigen::Vector3d tmax = -tmin;
+    long cut = 0;
+#pragma omp for schedule(dynamic, 1) nowait
+    for (long i = 0; i < np; ++i)
+    for (long j = i + 1; j < np; ++j) {
+      const Eigen::Vector3d ni = pl[i].head<3>(), nj = pl[j].head<3>();
       const Eigen::Vector3d nij = ni.cross(nj);
       if (nij.squaredNorm() < 1e-18) continue;
-      for (std::size_t k = j + 1; k < np; ++k) {
-        const Eigen::Vector3d nk = planes[k].head<3>();
+      for (long k = j + 1; k < np; ++k) {
+        const Eigen::Vector3d nk = pl[k].head<3>();
         const double det = nk.dot(nij);
         if (std::abs(det) < 1e-12) continue;
         const Eigen::Vector3d x =
-            (planes[i][3] * nj.cross(nk) + planes[j][3] * nk.cross(ni) + planes[k][3] * nij) / det;
+            (pl[i][3] * nj.cross(nk) + pl[j][3] * nk.cross(ni) + pl[k][3] * nij) / det;
+        // The plane that cut the last candidate usually cuts this one too: test it first.
+        auto outside = [&](long q) {
+          return pl[q].head<3>().dot(x) > pl[q][3] + 1e-7 * (1.0 + std::abs(pl[q][3]));
+        };
+        if (outside(cut)) continue;
         bool feasible = true;
-        for (std::size_t q = 0; q < np && feasible; ++q)
-          feasible =
-              planes[q].head<3>().dot(x) <= planes[q][3] + 1e-7 * (1.0 + std::abs(planes[q][3]));
+        for (long q = 0; q < np; ++q)
+          if (q != cut && outside(q)) {
+            cut = q;
+            feasible = false;
+            break;
+          }
         if (!feasible) continue;
-        bmin = bmin.cwiseMin(x);
-        bmax = bmax.cwiseMax(x);
+        tmin = tmin.cwiseMin(x);
+        tmax = tmax.cwiseMax(x);
       }
     }
+#pragma omp critical(voxmocap_carve_bound)
+    {
+      bmin = bmin.cwiseMin(tmin);
+      bmax = bmax.cwiseMax(tmax);
+    }
+  }
   if (!(bmin.array() <= bmax.array()).all()) return false;  // no feasible vertex: empty
   if (!bounded &&
       ((bmax.array() > 0.99 * kUnbounded).any() || (bmin.array() < -0.99 * kUnbounded).any()))
@@ -364,11 +388,9 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
 
   CarveResult res;
   CarveStats& st = res.stats;
-  // One pass over each mask (memory bound, ~0.05 ms per VGA mask): threads only pay off for
-  // many or large images.
-  double pixels = 0;
-  for (const MaskView& m : masks) pixels += static_cast<double>(m.width) * m.height;
-#pragma omp parallel for schedule(static) if (nc > 1 && pixels > 4e6)
+  // One pass over each mask (~0.05-0.1 ms per VGA mask, a third of the serial bound time
+  // for six cameras): one camera per thread.
+#pragma omp parallel for schedule(dynamic, 1) if (nc > 1)
   for (long c = 0; c < static_cast<long>(nc); ++c) analyse(masks[c], sil_[c]);
   bool all_empty = true;
   for (const Silhouette& s : sil_) all_empty = all_empty && s.empty;

@@ -49,7 +49,7 @@ struct CarveOptions {
   // Half-size of the box around the triangulated silhouette centroid that bounds the person
   // (mm, <= 0: no such cap).
   double person_radius = 2500.0;
-  int block = 0;            // pruning block edge in voxels; 0 = about 100 mm, 1 = no pruning
+  int block = 0;            // pruning block edge in voxels; 0 = about 200 mm, 1 = no pruning
   double max_voxels = 4e8;  // refuse grids larger than this
 };
 
