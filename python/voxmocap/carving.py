@@ -260,7 +260,7 @@ class Carver:
         bounding volume (<= 0: no cap).
     block : int
         Edge of the blocks (voxels) that are tested as a whole first and skipped when a
-        camera shows no foreground under them; 0 picks about 100 mm, 1 disables.
+        camera shows no foreground under them; 0 picks about 200 mm, 1 disables.
     """
 
     def __init__(
