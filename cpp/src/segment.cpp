@@ -141,20 +141,24 @@ RowMatrixXf BackgroundStats::sigma() const {
   return m;
 }
 
-RowMatrixXf BackgroundStats::a() const {
-  RowMatrixXf m(rows_, cols_);
-  for (int r = 0; r < rows_; ++r)
-    for (int c = 0; c < cols_; ++c)
-      m(r, c) = 1.0f / px_[static_cast<std::size_t>(r) * cols_ + c].inv_a;
+namespace {
+// (rows, cols) image of 1 / (a per-pixel stored reciprocal), e.g. a_i from inv_a.
+RowMatrixXf reciprocal_image(const std::vector<BackgroundStats::Pixel>& px, int rows, int cols,
+                             float BackgroundStats::Pixel::* field) {
+  RowMatrixXf m(rows, cols);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c)
+      m(r, c) = 1.0f / px[static_cast<std::size_t>(r) * cols + c].*field;
   return m;
+}
+}  // namespace
+
+RowMatrixXf BackgroundStats::a() const {
+  return reciprocal_image(px_, rows_, cols_, &Pixel::inv_a);
 }
 
 RowMatrixXf BackgroundStats::b() const {
-  RowMatrixXf m(rows_, cols_);
-  for (int r = 0; r < rows_; ++r)
-    for (int c = 0; c < cols_; ++c)
-      m(r, c) = 1.0f / px_[static_cast<std::size_t>(r) * cols_ + c].inv_b;
-  return m;
+  return reciprocal_image(px_, rows_, cols_, &Pixel::inv_b);
 }
 
 BackgroundFit fit_background(const Eigen::Ref<const ImageU8>& frames, int n_frames,
