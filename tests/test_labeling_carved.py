@@ -49,7 +49,9 @@ def test_acquirer_on_a_carved_walk(carved_walk):
         assert r.status != "not_acquired", r.reason
         if r.done:
             break
-    assert r.done and r.frames <= 5  # measured: acquired on the 5th frame
+    # measured: acquired on the 7th frame (5th with the Mahalanobis limb labeling; the
+    # nearest-surface labeling measures the forearms longer, the lengths settle later)
+    assert r.done and r.frames <= 7
     assert r.state is not None and r.orientation is not None
     R = Rotation.from_rotvec(r.state[3:6] * r.state[6]).as_matrix()
     Rt = Rotation.from_rotvec(mo.states[f][3:6] * mo.states[f][6]).as_matrix()

@@ -282,7 +282,56 @@ void bind_label(py::module_& m) {
           "Nearest part by Mahalanobis distance for each selected voxel (Sec. 6.2): centers (K,3) "
           "mm, "
           "rotations (K,9) row-major part->world, sigmas (K,3) mm along the part axes; -1 beyond "
-          "max_d2.");
+          "max_d2.")
+      .def(
+          "assign_nearest_surface",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select,
+             const Eigen::Ref<const RowMatrixX3d>& starts,
+             const Eigen::Ref<const RowMatrixX3d>& ends,
+             const Eigen::Ref<const RowMatrixX3d>& width_axes,
+             const Eigen::Ref<const RowMatrixXd>& radii,
+             const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded,
+             double max_distance) {
+            const Eigen::Index k = starts.rows();
+            if (ends.rows() != k || width_axes.rows() != k || radii.rows() != k ||
+                radii.cols() != 2 || rounded.ndim() != 1 || rounded.shape(0) != k) {
+              std::ostringstream msg;
+              msg << "parts: expected starts (K,3), ends (K,3), width_axes (K,3), radii (K,2), "
+                     "rounded (K,) with the same K = "
+                  << k << "; got ends (" << ends.rows() << ",3), width_axes (" << width_axes.rows()
+                  << ",3), radii (" << radii.rows() << "," << radii.cols() << "), rounded of "
+                  << rounded.size() << " entries";
+              throw py::value_error(msg.str());
+            }
+            if (labels.size() != g.size())
+              throw py::value_error("labels: expected one entry per voxel");
+            std::vector<PartShape> parts(static_cast<size_t>(k));
+            auto r = rounded.unchecked<1>();
+            for (Eigen::Index q = 0; q < k; ++q) {
+              PartShape& p = parts[static_cast<size_t>(q)];
+              p.start = starts.row(q).transpose();
+              p.end = ends.row(q).transpose();
+              p.width_axis = width_axes.row(q).transpose();
+              p.r_width = radii(q, 0);
+              p.r_depth = radii(q, 1);
+              p.rounded = r(q);
+            }
+            LabelVector out(g.size());
+            Eigen::VectorXd best(g.size()), second(g.size());
+            {
+              py::gil_scoped_release release;
+              assign_nearest_surface(g, labels, select, parts, max_distance, out, best, second);
+            }
+            return py::make_tuple(out, best, second);
+          },
+          py::arg("labels"), py::arg("select"), py::arg("starts"), py::arg("ends"),
+          py::arg("width_axes"), py::arg("radii"), py::arg("rounded"),
+          py::arg("max_distance") = std::numeric_limits<double>::infinity(),
+          "Nearest part surface for each selected voxel: parts as segments starts -> ends (K,3) "
+          "mm with radii (K,2) (r_width along width_axes, r_depth across): elliptic cylinders, "
+          "flat at the start, rounded (K,) at the end or flat. Returns (part (M,) int32, -1 "
+          "unselected or beyond "
+          "max_distance; best (M,) signed distance mm; second (M,) the runner-up's).");
 }
 
 }  // namespace voxmocap::bindings

@@ -718,4 +718,62 @@ void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelV
   }
 }
 
+double PartShape::distance(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3d seg = end - start;
+  const double len = seg.norm();
+  const Eigen::Vector3d d = p - start;
+  // Beyond a rounded end: distance to the end cap (a hemisphere of radius r_width).
+  if (rounded && d.dot(seg) > len * len) return (p - end).norm() - r_width;
+  const Eigen::Vector3d z = len > 1e-9 ? Eigen::Vector3d(seg / len) : Eigen::Vector3d(0, 0, -1);
+  Eigen::Vector3d w = width_axis - width_axis.dot(z) * z;
+  const double wn = w.norm();
+  w = wn > 1e-9 ? Eigen::Vector3d(w / wn) : z.unitOrthogonal();
+  const Eigen::Vector3d x = z.cross(w);
+  const double s = d.dot(z), u = d.dot(w), v = d.dot(x);
+  const double c = std::hypot(u, v);
+  const double rho = std::hypot(u / r_width, v / r_depth);
+  // Along the ray from the axis through p the ellipse is at c / rho.
+  const double d_cross = rho > 1e-12 ? c * (1.0 - 1.0 / rho) : -std::min(r_width, r_depth);
+  const double d_along = std::max(-s, s - len);
+  if (d_along > 0.0 && d_cross > 0.0) return std::hypot(d_along, d_cross);
+  return std::max(d_cross, d_along);
+}
+
+void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                            int select, const std::vector<PartShape>& parts, double max_distance,
+                            Eigen::Ref<LabelVector> out, Eigen::Ref<Eigen::VectorXd> best,
+                            Eigen::Ref<Eigen::VectorXd> second) {
+  check_labels(grid, labels);
+  const int m = grid.size();
+  if (out.size() != m || best.size() != m || second.size() != m)
+    throw std::invalid_argument("out, best, second: expected one entry per voxel");
+  for (const PartShape& q : parts)
+    if (!(q.r_width > 0.0) || !(q.r_depth > 0.0))
+      throw std::invalid_argument("parts: expected positive radii");
+  const int k = static_cast<int>(parts.size());
+  constexpr double inf = std::numeric_limits<double>::infinity();
+#pragma omp parallel for schedule(static)
+  for (int v = 0; v < m; ++v) {
+    out[v] = -1;
+    best[v] = second[v] = inf;
+    if (labels[v] != select) continue;
+    const Eigen::Vector3d p = grid.centers().row(v).transpose();
+    double b1 = inf, b2 = inf;
+    int arg = -1;
+    for (int q = 0; q < k; ++q) {
+      const double dq = parts[static_cast<size_t>(q)].distance(p);
+      if (dq < b1) {
+        b2 = b1;
+        b1 = dq;
+        arg = q;
+      } else if (dq < b2) {
+        b2 = dq;
+      }
+    }
+    best[v] = b1;
+    second[v] = b2;
+    out[v] = b1 <= max_distance ? arg : -1;
+  }
+}
+
 }  // namespace voxmocap

@@ -113,6 +113,10 @@ class LabelingParams:
     near_radius_scale: float = 2.0
     torso_sigma_scale: float = 1.0
     min_part_voxels: int = 3
+    limb_assignment: str = "surface"
+    chain_iter: int = 3
+    chain_max_turn: float = np.deg2rad(60.0)
+    surface_max_distance: float = 75.0
 
 
 @dataclass
@@ -386,6 +390,11 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     # 3. Limbs: predicted limbs moved with the new torso (predicted joint angles kept).
     poses = np.asarray(model.part_poses(x_new))
     P_new = np.asarray(model.points(x_new))
+    if params.limb_assignment == "surface":
+        _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params)
+        if params.torso_from_centroid:
+            neck = P_new[NECK]
+        return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
     limb_parts = [p for limb in LIMBS for p in (limb[1], limb[2])]
     centers = poses[limb_parts, :3, 3]
     rotations = poses[limb_parts, :3, :3].reshape(len(limb_parts), 9)
@@ -453,6 +462,76 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         # The neck the torso implies: the head border's neck is at the chin (70 mm off).
         neck = P_new[NECK]
     return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
+
+
+_CANDIDATE = 99
+
+
+def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> None:
+    """Limb voxels by the nearest predicted part surface, the arm and leg chains re-aimed at
+    their voxels first.
+
+    Every voxel that is not head competes between the torso (the fitted elliptic cylinder)
+    and the eight limb parts, each a capsule around its predicted segment (joint to joint):
+    the part whose surface is nearest wins (the studio's ground truth is this rule on the true
+    pose). Before the final assignment each chain is re-aimed like Fig. 7 does for one part:
+    the upper part's axis through the centroid of its voxels (anchored at the shoulder/hip),
+    then the lower part's from the new elbow/knee through the centroid of its voxels
+    (``chain_iter`` times, each turn at most ``chain_max_turn``), so that a forearm that
+    swung since the prediction is found where it is rather than taken by the torso.
+    Writes part indices into ``labels`` in place.
+    """
+    torso = dims["torso"]
+    L = float(torso["length"])
+    r_w, r_d = 0.5 * float(torso["width"]), 0.5 * float(torso["depth"])
+    z = R_new[:, 2]
+    head = labels == HEAD
+    labels[~head] = _CANDIDATE
+    n_limb = 2 * len(LIMBS)
+    starts = np.empty((n_limb + 1, 3))
+    ends = np.empty((n_limb + 1, 3))
+    widths = np.empty((n_limb + 1, 3))
+    radii = np.empty((n_limb + 1, 2))
+    rounded = np.zeros(n_limb + 1, bool)
+    lengths = np.empty(n_limb)
+    for k, (_, upper, lower, joint, middle, end) in enumerate(LIMBS):
+        for j, (part, a, b) in enumerate(((upper, joint, middle), (lower, middle, end))):
+            q = 2 * k + j
+            starts[q], ends[q] = P_new[a], P_new[b]
+            r = max(float(dims[_PART_NAMES[part]]["radius"]), 0.5 * grid.voxel_size)
+            radii[q] = (r, r)
+            rounded[q] = j == 1  # hands and feet: voxels around the tip are the limb's
+            lengths[q] = float(np.linalg.norm(P_new[b] - P_new[a]))
+    widths[:] = R_new[:, 1]
+    starts[n_limb], ends[n_limb] = t_new + 0.5 * L * z, t_new - 0.5 * L * z
+    radii[n_limb] = (r_w, r_d)
+    rounded[n_limb] = False
+    centers = grid.centers
+    for it in range(params.chain_iter + 1):
+        part, _, _ = grid.assign_nearest_surface(
+            labels, _CANDIDATE, starts, ends, widths, radii, rounded, params.surface_max_distance
+        )
+        if it == params.chain_iter:
+            break
+        for q in range(n_limb):
+            # Upper parts (even q) turn about their fixed joint; lower parts (odd q) start at
+            # the re-aimed middle joint of their chain.
+            if q % 2:
+                shift = ends[q - 1] - starts[q]
+                starts[q] += shift
+                ends[q] += shift
+            ids = part == q
+            if ids.sum() < params.min_part_voxels:
+                continue
+            old = _unit(ends[q] - starts[q])
+            new = _unit(centers[ids].mean(axis=0) - starts[q])
+            if np.arccos(np.clip(old @ new, -1.0, 1.0)) > params.chain_max_turn:
+                continue
+            ends[q] = starts[q] + lengths[q] * new
+    limb_parts = np.array([p for limb in LIMBS for p in (limb[1], limb[2])] + [TORSO])
+    labels[~head] = UNLABELED
+    got = part >= 0
+    labels[got] = limb_parts[part[got]]
 
 
 def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res, P_new=None):
@@ -530,6 +609,16 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
             continue
         pts[middle], valid[middle] = centers[border].mean(axis=0), True
         lower_c = centers[labels == lower]
+        if name.startswith("arm"):
+            # Fingertips: the voxels farthest from the elbow. The hand bends at the wrist and
+            # the forearm is only a few voxels thick, so an axis from the forearm's voxels
+            # missed the tip by 100-200 mm on the CMU clips (true labels).
+            dist = np.linalg.norm(lower_c - pts[middle], axis=1)
+            tip = lower_c[dist >= dist.max() - vs].mean(axis=0)
+            direction = _unit(tip - pts[middle])
+            tip = tip + 0.5 * vs * direction
+            _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, tip)
+            continue
         # The end along the part's axis (middle -> centroid), not the voxel farthest from
         # the middle: that is the toe of a foot at right angles (calves measured +85 mm).
         axis = _unit(pts[lower] - pts[middle])
@@ -544,12 +633,18 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
         far = lower_c[d >= d.max() - vs]
         tip = far.mean(axis=0)
         tip = pts[middle] + axis * (float(np.dot(tip - pts[middle], axis)) + 0.5 * vs)
-        direction = _unit(tip - pts[middle])
-        pts[end], valid[end] = tip, True
-        lengths[_PART_NAMES[lower]] = float(np.linalg.norm(pts[end] - pts[middle]))
-        if valid[joint]:
-            upper_dir = pts[middle] - pts[joint]
-            lengths[_PART_NAMES[upper]] = float(np.linalg.norm(upper_dir))
-            cosang = np.dot(_unit(upper_dir), direction)
-            bend[name] = float(np.arccos(np.clip(cosang, -1.0, 1.0)))
+        _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, tip)
     return pts, valid, counts, lengths, bend
+
+
+def _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, tip) -> None:
+    """The limb's end point, the lower part's length and (with the joint) the upper part's
+    length and the bend between the two parts."""
+    direction = _unit(tip - pts[middle])
+    pts[end], valid[end] = tip, True
+    lengths[_PART_NAMES[lower]] = float(np.linalg.norm(pts[end] - pts[middle]))
+    if valid[joint]:
+        upper_dir = pts[middle] - pts[joint]
+        lengths[_PART_NAMES[upper]] = float(np.linalg.norm(upper_dir))
+        cosang = np.dot(_unit(upper_dir), direction)
+        bend[name] = float(np.arccos(np.clip(cosang, -1.0, 1.0)))

@@ -219,4 +219,35 @@ void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelV
                         const Eigen::Ref<const RowMatrixX3d>& sigmas, double max_d2,
                         Eigen::Ref<LabelVector> out);
 
+// A predicted body part for the nearest-surface assignment: the segment start→end (mm),
+// cross-section radii r_width along width_axis and r_depth along (end-start) x width_axis:
+// an elliptic cylinder, flat at start (the joint it hangs from: the torso, or the upper part,
+// owns what lies beyond), flat at end too unless rounded (a hemisphere of radius r_width:
+// hands and feet).
+struct PartShape {
+  Eigen::Vector3d start = Eigen::Vector3d::Zero();
+  Eigen::Vector3d end = Eigen::Vector3d(0, 0, -1);
+  Eigen::Vector3d width_axis = Eigen::Vector3d(0, 1, 0);
+  double r_width = 1.0;
+  double r_depth = 1.0;
+  bool rounded = true;
+
+  // Approximate signed distance (mm) from p to the part's surface (negative inside): along
+  // the ray from the axis across, exact for a circular cross-section.
+  double distance(const Eigen::Vector3d& p) const;
+};
+
+// Nearest-surface assignment (our refinement of Sec. 6.2's Mahalanobis step): every voxel
+// with labels == select goes to the part whose surface is nearest (signed distance, so inside
+// a part beats beside another), or -1 when that distance exceeds max_distance. The parts are
+// predicted limbs as segments with their radii rather than centroids with spreads: a long
+// forearm hanging beside the torso is nearer its own axis than the torso's centroid ellipsoid
+// suggests. out (M,) part index, best (M,) its distance, second (M,) the runner-up's distance
+// (+inf when K == 1) so that a caller can leave ambiguous voxels out. Throws
+// std::invalid_argument on size mismatch or non-positive radii.
+void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
+                            int select, const std::vector<PartShape>& parts, double max_distance,
+                            Eigen::Ref<LabelVector> out, Eigen::Ref<Eigen::VectorXd> best,
+                            Eigen::Ref<Eigen::VectorXd> second);
+
 }  // namespace voxmocap
