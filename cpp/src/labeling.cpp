@@ -718,26 +718,46 @@ void assign_mahalanobis(const OccupancyGrid& grid, const Eigen::Ref<const LabelV
   }
 }
 
-double PartShape::distance(const Eigen::Vector3d& p) const {
-  const Eigen::Vector3d seg = end - start;
-  const double len = seg.norm();
-  const Eigen::Vector3d d = p - start;
-  // Beyond a rounded end: distance to the end cap (a hemisphere of radius r_width).
-  if (rounded && d.dot(seg) > len * len) return (p - end).norm() - r_width;
-  const Eigen::Vector3d z = len > 1e-9 ? Eigen::Vector3d(seg / len) : Eigen::Vector3d(0, 0, -1);
-  Eigen::Vector3d w = width_axis - width_axis.dot(z) * z;
-  const double wn = w.norm();
-  w = wn > 1e-9 ? Eigen::Vector3d(w / wn) : z.unitOrthogonal();
-  const Eigen::Vector3d x = z.cross(w);
-  const double s = d.dot(z), u = d.dot(w), v = d.dot(x);
-  const double c = std::hypot(u, v);
-  const double rho = std::hypot(u / r_width, v / r_depth);
-  // Along the ray from the axis through p the ellipse is at c / rho.
-  const double d_cross = rho > 1e-12 ? c * (1.0 - 1.0 / rho) : -std::min(r_width, r_depth);
-  const double d_along = std::max(-s, s - len);
-  if (d_along > 0.0 && d_cross > 0.0) return std::hypot(d_along, d_cross);
-  return std::max(d_cross, d_along);
-}
+namespace {
+
+// A PartShape with its frame precomputed once per call (unit axis z, width axis w, depth
+// axis x = z × w): the distance is then a handful of dot products per voxel.
+struct PartFrame {
+  Eigen::Vector3d start, end, z, w, x;
+  double len, r_width, r_depth;
+  bool rounded;
+
+  explicit PartFrame(const PartShape& q)
+      : start(q.start), end(q.end), r_width(q.r_width), r_depth(q.r_depth), rounded(q.rounded) {
+    const Eigen::Vector3d seg = end - start;
+    len = seg.norm();
+    z = len > 1e-9 ? Eigen::Vector3d(seg / len) : Eigen::Vector3d(0, 0, -1);
+    w = q.width_axis - q.width_axis.dot(z) * z;
+    const double wn = w.norm();
+    w = wn > 1e-9 ? Eigen::Vector3d(w / wn) : z.unitOrthogonal();
+    x = z.cross(w);
+  }
+
+  double distance(const Eigen::Vector3d& p) const {
+    const Eigen::Vector3d d = p - start;
+    const double s = d.dot(z);
+    // Beyond a rounded end: distance to the end cap (a hemisphere of radius r_width).
+    if (rounded && s > len) return (p - end).norm() - r_width;
+    const double u = d.dot(w), v = d.dot(x);
+    const double c = std::sqrt(u * u + v * v);
+    const double a = u / r_width, b = v / r_depth;
+    const double rho = std::sqrt(a * a + b * b);
+    // Along the ray from the axis through p the ellipse is at c / rho.
+    const double d_cross = rho > 1e-12 ? c * (1.0 - 1.0 / rho) : -std::min(r_width, r_depth);
+    const double d_along = std::max(-s, s - len);
+    if (d_along > 0.0 && d_cross > 0.0) return std::sqrt(d_along * d_along + d_cross * d_cross);
+    return std::max(d_cross, d_along);
+  }
+};
+
+}  // namespace
+
+double PartShape::distance(const Eigen::Vector3d& p) const { return PartFrame(*this).distance(p); }
 
 void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
                             int select, const std::vector<PartShape>& parts, double max_distance,
@@ -751,6 +771,9 @@ void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const La
     if (!(q.r_width > 0.0) || !(q.r_depth > 0.0))
       throw std::invalid_argument("parts: expected positive radii");
   const int k = static_cast<int>(parts.size());
+  std::vector<PartFrame> frames;
+  frames.reserve(parts.size());
+  for (const PartShape& q : parts) frames.emplace_back(q);
   constexpr double inf = std::numeric_limits<double>::infinity();
 #pragma omp parallel for schedule(static)
   for (int v = 0; v < m; ++v) {
@@ -761,7 +784,7 @@ void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const La
     double b1 = inf, b2 = inf;
     int arg = -1;
     for (int q = 0; q < k; ++q) {
-      const double dq = parts[static_cast<size_t>(q)].distance(p);
+      const double dq = frames[static_cast<size_t>(q)].distance(p);
       if (dq < b1) {
         b2 = b1;
         b1 = dq;
