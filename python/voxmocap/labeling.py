@@ -89,6 +89,15 @@ class LabelingParams:
     upper_end : limb voxels beside the fitted upper part (up to this fraction of its length;
         the visual hull is fatter than the limb) are upper part, not lower.
     min_part_voxels : fewer voxels than this make a part (and its points) invalid.
+    limb_assignment : "surface" (default): every non-head voxel goes to the nearest predicted
+        part surface (torso cylinder, limb segments with their radii) after the limb chains
+        are re-aimed at their voxels (``_label_limbs_by_surface``); "mahalanobis": the
+        paper's Mahalanobis distance to the moved part centroids, then the upper-part
+        template fits (the parameters above).
+    chain_iter, chain_max_turn : re-aiming passes of each chain and the largest turn (rad)
+        of a part per pass.
+    surface_max_distance : voxels farther than this (mm) outside every part stay unlabeled.
+    limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
     """
 
     head_search_radius: float = 350.0
@@ -116,7 +125,8 @@ class LabelingParams:
     limb_assignment: str = "surface"
     chain_iter: int = 3
     chain_max_turn: float = np.deg2rad(60.0)
-    surface_max_distance: float = 75.0
+    surface_max_distance: float = 150.0
+    limb_radius_add: tuple[float, float] = (20.0, 0.0)
 
 
 @dataclass
@@ -503,6 +513,11 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
             rounded[q] = j == 1  # hands and feet: voxels around the tip are the limb's
             lengths[q] = float(np.linalg.norm(P_new[b] - P_new[a]))
     widths[:] = R_new[:, 1]
+    # Arms a little fatter than the model: the torso's elliptic cylinder is wider at the
+    # waist than a real torso and took the hands and forearms held against it (CMU salsa,
+    # exact voxels: 30 % of the forearms; +20 mm: 88 -> 90.6 % of all voxels right).
+    radii[:4] += params.limb_radius_add[0]
+    radii[4:n_limb] += params.limb_radius_add[1]
     starts[n_limb], ends[n_limb] = t_new + 0.5 * L * z, t_new - 0.5 * L * z
     radii[n_limb] = (r_w, r_d)
     rounded[n_limb] = False
