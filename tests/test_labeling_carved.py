@@ -41,6 +41,25 @@ def test_carved_labels_from_the_previous_pose(carved_walk):
         assert err[0] < 40.0 and err[13:15].max() < 40.0 and err[19:21].max() < 60.0, err
 
 
+def test_carved_arms_at_the_sides(carved_walk):
+    # Walking, the arms hang and swing beside the torso, fused with it in the visual hull.
+    # The Mahalanobis labeling gave 2-37 % of the forearms to the torso in frames 1, 5, 6
+    # (fingertips 95-281 mm off); the nearest-surface labeling with the chains re-aimed keeps
+    # them (measured: forearms 100 %, upper arms 64-74 %, elbows <= 38 mm, fingertips
+    # <= 26 mm in every frame).
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    for f in range(1, len(frames)):
+        vox, part = frames[f]
+        lab = label_voxels(vox, model, mo.states[f - 1])
+        recall = [((lab.labels == p) & (part == p)).sum() / (part == p).sum() for p in (2, 3, 6, 7)]
+        assert min(recall[:2]) >= 0.55 and min(recall[2:]) >= 0.9, (f, recall)
+        arm_points = [15, 16, 17, 18]  # elbows, fingertips
+        assert lab.valid[arm_points].all(), f
+        err = np.linalg.norm(lab.points[arm_points] - mo.points[f][arm_points], axis=1)
+        assert err[:2].max() < 50.0 and err[2:].max() < 40.0, (f, err)
+
+
 def test_acquirer_on_a_carved_walk(carved_walk):
     sm, mo, frames = carved_walk
     acq = Acquirer()

@@ -162,3 +162,83 @@ def test_bad_inputs_raise_value_errors():
     empty = OccupancyGrid(np.zeros((0, 3), np.int32), [0, 0, 0], 25.0)
     assert len(empty) == 0
     assert not empty.find_head(np.zeros(0, np.int32), -1).found
+
+
+def _surface_distance_numpy(p, start, end, width, r_w, r_d, rounded):
+    """Brute-force reference of PartShape::distance."""
+    seg = end - start
+    length = np.linalg.norm(seg)
+    z = seg / length
+    w = width - (width @ z) * z
+    w /= np.linalg.norm(w)
+    x = np.cross(z, w)
+    d = p - start
+    s, u, v = d @ z, d @ w, d @ x
+    if rounded and s > length:
+        return np.linalg.norm(p - end) - r_w
+    c, rho = np.hypot(u, v), np.hypot(u / r_w, v / r_d)
+    d_cross = c * (1 - 1 / rho) if rho > 1e-12 else -min(r_w, r_d)
+    d_along = max(-s, s - length)
+    return np.hypot(d_along, d_cross) if d_along > 0 and d_cross > 0 else max(d_cross, d_along)
+
+
+def test_assign_nearest_surface_matches_numpy():
+    rng = np.random.default_rng(5)
+    idx = np.unique(np.vstack([rng.integers(-10, 11, size=(600, 3)), [[0, 0, 0]]]), axis=0)
+    G = OccupancyGrid(idx.astype(np.int32), [0.0, 0.0, 0.0], 25.0)
+    starts = np.array([[0.0, 0.0, 150.0], [0.0, 60.0, 0.0], [-40.0, -80.0, -30.0]])
+    ends = np.array([[0.0, 0.0, -150.0], [0.0, 200.0, -90.0], [-40.0, -80.0, -230.0]])
+    widths = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.3, 1.0, 0.0]])
+    radii = np.array([[90.0, 50.0], [30.0, 30.0], [45.0, 45.0]])
+    rounded = np.array([False, True, True])
+    lab = np.full(len(G), -1, np.int32)
+    lab[::7] = 3  # not selected
+    origin = int(np.flatnonzero(np.all(G.centers == 0.0, axis=1))[0])
+    lab[origin] = -1
+    part, best, second = G.assign_nearest_surface(
+        lab, -1, starts, ends, widths, radii, rounded, 60.0
+    )
+    sel = lab == -1
+    shapes = list(zip(starts, ends, widths, *radii.T, rounded, strict=True))
+    ref = np.array([[_surface_distance_numpy(p, *q) for q in shapes] for p in G.centers])
+    order = np.sort(ref, axis=1)
+    np.testing.assert_allclose(best[sel], order[sel, 0], atol=1e-9)
+    np.testing.assert_allclose(second[sel], order[sel, 1], atol=1e-9)
+    expect = np.where(order[:, 0] <= 60.0, ref.argmin(axis=1), -1)
+    np.testing.assert_array_equal(part[sel], expect[sel])
+    assert np.all(part[~sel] == -1) and np.all(np.isinf(best[~sel]))
+    assert (part == 0).any() and (part == 1).any() and (part == 2).any() and (part[sel] == -1).any()
+    # Inside the middle of the torso-like cylinder: minus the smaller radius.
+    assert best[origin] == pytest.approx(-50.0) and part[origin] == 0
+
+
+def test_assign_nearest_surface_bad_inputs():
+    G = OccupancyGrid(np.array([[0, 0, 0], [1, 0, 0]], np.int32), [0.0, 0.0, 0.0], 25.0)
+    lab = np.full(2, -1, np.int32)
+    s, e, w = np.zeros((2, 3)), np.ones((2, 3)), np.tile([0.0, 1.0, 0.0], (2, 1))
+    r, ro = np.full((2, 2), 10.0), np.zeros(2, bool)
+    with pytest.raises(ValueError, match="radii"):
+        G.assign_nearest_surface(lab, -1, s, e, w, np.full((2, 3), 10.0), ro)
+    with pytest.raises(ValueError, match="same K"):
+        G.assign_nearest_surface(lab, -1, s, e[:1], w, r, ro)
+    with pytest.raises(ValueError, match="rounded"):
+        G.assign_nearest_surface(lab, -1, s, e, w, r, np.zeros(3, bool))
+    with pytest.raises(ValueError, match="positive radii"):
+        G.assign_nearest_surface(lab, -1, s, e, w, np.zeros((2, 2)), ro)
+    with pytest.raises(ValueError, match="one entry per voxel"):
+        G.assign_nearest_surface(np.full(3, -1, np.int32), -1, s, e, w, r, ro)
+    # Fortran-ordered and non-contiguous inputs give the same answer as C-ordered ones.
+    a = G.assign_nearest_surface(lab, -1, s, e, w, r, ro)
+    b = G.assign_nearest_surface(lab, -1, np.asfortranarray(s), e, w, np.asfortranarray(r), ro)
+    strided = np.zeros((2, 6))
+    strided[:, ::2] = s
+    c = G.assign_nearest_surface(lab, -1, strided[:, ::2], e, w, r, ro)
+    for x, y in ((a, b), (a, c)):
+        for u, v in zip(x, y, strict=True):
+            np.testing.assert_array_equal(u, v)
+    # No parts: nothing assigned.
+    part, best, _ = G.assign_nearest_surface(
+        lab, -1, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2)),
+        np.zeros(0, bool),
+    )  # fmt: skip
+    assert np.all(part == -1) and np.all(np.isinf(best))
