@@ -97,10 +97,16 @@ class LabelingParams:
     chain_iter, chain_max_turn : re-aiming passes of each chain and the largest turn (rad)
         of a part per pass.
     surface_max_distance : voxels farther than this (mm) outside every part stay unlabeled.
+    head_prior_weight : the head crust search near the prediction prefers candidates near it
+        (score minus weight * (distance / head_search_radius)²).
+    joints_from_border : measure shoulders and hips as the centroids of the voxels where
+        each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
     """
 
     head_search_radius: float = 350.0
+    head_prior_weight: float = 0.5
+    joints_from_border: bool = True
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -214,20 +220,37 @@ def find_head(
     center=None,
     search_radius: float = np.inf,
     band: float = 18.75,
+    prior_weight: float = 0.0,
 ):
     """Fig. 6: crust search, head voxels, recomputed centre and neck.
 
     The crust (radius ``crust_radius`` ± ``band``) is scored as in ``OccupancyGrid.find_head``
     (normalised crust fraction, all-round coverage, empty outer shell); the voxels inside the
     sphere of the head's larger dimension (``outer``) are the head. Writes HEAD into
-    ``labels``. Returns (search result, head centre (3,) or None, neck (3,) or None, ids).
+    ``labels``. With a prediction ``center`` and ``prior_weight`` > 0 the candidate crusts
+    score less by prior_weight * (distance / search_radius)². Returns (search result, head
+    centre (3,) or None, neck (3,) or None, ids).
     """
     hp = HeadSearchParams()
     hp.radii = [float(crust_radius)]
     hp.band = float(band)
     hp.shell_width = 2.0 * grid.voxel_size
     hp.min_depth = min(hp.min_depth, 0.6 * crust_radius)
-    res = grid.find_head(labels, UNLABELED, hp, center, search_radius)
+    if center is not None and np.isfinite(search_radius) and prior_weight > 0.0:
+        # Near the prediction, the best crust less a distance prior: a chest framed by the
+        # arms scores like a head 200-300 mm from the predicted one (CMU walk, 3 of 60
+        # frames, the torso then followed it), while the real head is within ~150 mm.
+        cands = grid.find_head_candidates(
+            labels, UNLABELED, hp, 4, 150.0, np.asarray(center, float), search_radius
+        )
+
+        def prior_score(c):
+            x = np.linalg.norm(np.asarray(c.center) - center) / search_radius
+            return c.score - prior_weight * x * x
+
+        res = max(cands, key=prior_score) if cands else grid.find_head(labels, UNLABELED, hp)
+    else:
+        res = grid.find_head(labels, UNLABELED, hp, center, search_radius)
     if center is not None and not res.found:
         res = grid.find_head(labels, UNLABELED, hp)  # nothing near the prediction: search all
     if not res.found:
@@ -329,6 +352,7 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         P_pred[HEAD],
         params.head_search_radius,
         max(params.crust_band, 0.5 * (outer - inner) if outer - inner < 2 * vs else 0.0),
+        params.head_prior_weight,
     )
     if head_c is None:
         return _empty_labels(m, "no_head")
@@ -550,8 +574,13 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
 
 
 def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res, P_new=None):
+    # Shoulders and hips where each limb meets the torso (Sec. 7.1), not the joints of the
+    # fitted torso: those carry the predicted twist about the torso axis, which the voxels
+    # hardly show (torso cross-section 1.3-1.4 : 1 in the hull), and with a 20 mm sigma they
+    # held the filter to it (turn: shoulders 166 mm off; with the border joints 27 mm).
+    joints = None if params.joints_from_border else P_new
     pts, valid, counts, lengths, bend = measure_points(
-        grid, labels, neck, P_new, params.min_part_voxels
+        grid, labels, neck, joints, params.min_part_voxels
     )
     return Labels(
         labels=labels,
