@@ -50,20 +50,23 @@ def test_touching_matches_brute_force():
     rng = np.random.default_rng(1)
     idx = _ball_on_box()
     G = OccupancyGrid(idx, [0, 0, 0], 25.0)
-    lab = rng.integers(0, 3, len(G)).astype(np.int32)
-    got = set(G.touching(lab, 1, 2).tolist())
     pos = {tuple(v): i for i, v in enumerate(idx)}
     offs = [np.array(o) for o in np.ndindex(3, 3, 3) if o != (1, 1, 1)]
-    ref = set()
-    for i, v in enumerate(idx):
-        if lab[i] != 1:
-            continue
-        for o in offs:
-            j = pos.get(tuple(v + o - 1))
-            if j is not None and lab[j] == 2:
-                ref.add(i)
-                break
-    assert got == ref
+    # Equal shares, then a small label 2 (the kernel then walks round the smaller set).
+    for p in ((1 / 3, 1 / 3, 1 / 3), (0.1, 0.85, 0.05)):
+        lab = rng.choice(3, len(G), p=p).astype(np.int32)
+        for a, b in ((1, 2), (2, 1)):
+            got = G.touching(lab, a, b).tolist()
+            ref = []
+            for i, v in enumerate(idx):
+                if lab[i] != a:
+                    continue
+                for o in offs:
+                    j = pos.get(tuple(v + o - 1))
+                    if j is not None and lab[j] == b:
+                        ref.append(i)
+                        break
+            assert got == ref  # same voxels, ascending
 
 
 def test_crust_searches_find_the_ball():

@@ -453,6 +453,29 @@ std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const Labe
   check_labels(grid, labels);
   const auto& nb = neighbour_offsets();
   std::vector<int> out;
+  if (b >= 0 && a != b) {
+    // Touching is symmetric: when b is the smaller set (a limb against the torso), mark the
+    // a-neighbours of the b voxels instead of searching round every a voxel.
+    int na = 0, nb_count = 0;
+    for (int v = 0; v < grid.size(); ++v) {
+      na += labels[v] == a;
+      nb_count += labels[v] == b;
+    }
+    if (nb_count < na) {
+      std::vector<std::uint8_t> mark(static_cast<size_t>(grid.size()), 0);
+      for (int v = 0; v < grid.size(); ++v) {
+        if (labels[v] != b) continue;
+        const Eigen::Vector3i c = grid.indices().row(v).transpose();
+        for (const auto& d : nb) {
+          const int w = grid.at(c.x() + d.x(), c.y() + d.y(), c.z() + d.z());
+          if (w >= 0 && labels[w] == a) mark[static_cast<size_t>(w)] = 1;
+        }
+      }
+      for (int v = 0; v < grid.size(); ++v)
+        if (mark[static_cast<size_t>(v)]) out.push_back(v);
+      return out;
+    }
+  }
   for (int v = 0; v < grid.size(); ++v) {
     if (labels[v] != a) continue;
     const Eigen::Vector3i c = grid.indices().row(v).transpose();
@@ -727,10 +750,17 @@ struct PartFrame {
   double len, r_width, r_depth;
   bool rounded;
 
+  // A bounding sphere: distance(p) >= |p - mid| - bound for every p (the surface lies
+  // inside the sphere, and inside the part the distance is at least -max radius).
+  Eigen::Vector3d mid;
+  double bound;
+
   explicit PartFrame(const PartShape& q)
       : start(q.start), end(q.end), r_width(q.r_width), r_depth(q.r_depth), rounded(q.rounded) {
     const Eigen::Vector3d seg = end - start;
     len = seg.norm();
+    mid = 0.5 * (start + end);
+    bound = 0.5 * len + 2.0 * std::max(r_width, r_depth);
     z = len > 1e-9 ? Eigen::Vector3d(seg / len) : Eigen::Vector3d(0, 0, -1);
     w = q.width_axis - q.width_axis.dot(z) * z;
     const double wn = w.norm();
@@ -784,7 +814,11 @@ void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const La
     double b1 = inf, b2 = inf;
     int arg = -1;
     for (int q = 0; q < k; ++q) {
-      const double dq = frames[static_cast<size_t>(q)].distance(p);
+      const PartFrame& f = frames[static_cast<size_t>(q)];
+      // Cannot beat the runner-up: skip (most voxels are far from most parts).
+      if ((p - f.mid).squaredNorm() >= (b2 + f.bound) * (b2 + f.bound) && b2 + f.bound > 0.0)
+        continue;
+      const double dq = f.distance(p);
       if (dq < b1) {
         b2 = b1;
         b1 = dq;

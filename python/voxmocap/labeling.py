@@ -129,7 +129,7 @@ class LabelingParams:
     torso_sigma_scale: float = 1.0
     min_part_voxels: int = 3
     limb_assignment: str = "surface"
-    chain_iter: int = 3
+    chain_iter: int = 2
     chain_max_turn: float = np.deg2rad(60.0)
     surface_max_distance: float = 150.0
     limb_radius_add: tuple[float, float] = (20.0, 0.0)
@@ -506,7 +506,8 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     their voxels first.
 
     Every voxel that is not head competes between the torso (the fitted elliptic cylinder)
-    and the eight limb parts, each a capsule around its predicted segment (joint to joint):
+    and the eight limb parts, each a cylinder around its predicted segment (joint to joint,
+    flat where it meets its parent, rounded at the hands and feet):
     the part whose surface is nearest wins (the studio's ground truth is this rule on the true
     pose). Before the final assignment each chain is re-aimed like Fig. 7 does for one part:
     the upper part's axis through the centroid of its voxels (anchored at the shoulder/hip),
@@ -552,6 +553,14 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
         )
         if it == params.chain_iter:
             break
+        got = part >= 0
+        count = np.bincount(part[got], minlength=n_limb + 1)
+        mean = (
+            np.stack(
+                [np.bincount(part[got], centers[got, a], minlength=n_limb + 1) for a in range(3)], 1
+            )
+            / np.maximum(count, 1)[:, None]
+        )
         for q in range(n_limb):
             # Upper parts (even q) turn about their fixed joint; lower parts (odd q) start at
             # the re-aimed middle joint of their chain.
@@ -559,11 +568,10 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
                 shift = ends[q - 1] - starts[q]
                 starts[q] += shift
                 ends[q] += shift
-            ids = part == q
-            if ids.sum() < params.min_part_voxels:
+            if count[q] < params.min_part_voxels:
                 continue
             old = _unit(ends[q] - starts[q])
-            new = _unit(centers[ids].mean(axis=0) - starts[q])
+            new = _unit(mean[q] - starts[q])
             if np.arccos(np.clip(old @ new, -1.0, 1.0)) > params.chain_max_turn:
                 continue
             ends[q] = starts[q] + lengths[q] * new
