@@ -70,7 +70,9 @@ class LabelingParams:
     twist_from_voxels : re-estimate the torso's rotation about its axis from the spread of its
         voxels (width vs depth) when that spread is clearly elongated (eigenvalue ratio above
         twist_min_ratio) and within twist_max_change (rad) of the prediction; the prediction
-        is kept otherwise.
+        is kept otherwise. Off by default: with the shoulders and hips measured from the
+        voxels the filter follows the twist better without it (CMU salsa, true dimensions:
+        mean point error 87 -> 74 mm).
     limb_sigma_scale : Mahalanobis sigma of a predicted limb part = scale * (radius, radius,
         length / 2), across / along the part. limb_max_d2 : voxels farther than this squared
         distance from every limb part stay unlabeled.
@@ -113,7 +115,7 @@ class LabelingParams:
     limb_max_iter: int = 20
     fit_tol: float = 1e-3
     template_margin: float = 0.0
-    twist_from_voxels: bool = True
+    twist_from_voxels: bool = False
     twist_min_ratio: float = 1.6
     twist_max_change: float = np.deg2rad(60.0)
     limb_sigma_scale: tuple[float, float] = (1.5, 1.0)
