@@ -104,11 +104,14 @@ class LabelingParams:
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
+    fixed_margin : torso voxels whose nearest limb surface is this much (mm) farther than
+        the torso's skip the later re-aiming passes.
     """
 
     head_search_radius: float = 350.0
     head_prior_weight: float = 0.5
     joints_from_border: bool = True
+    fixed_margin: float = 100.0
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -549,12 +552,20 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     radii[n_limb] = (r_w, r_d)
     rounded[n_limb] = False
     centers = grid.centers
+    fixed = np.zeros(len(labels), bool)
     for it in range(params.chain_iter + 1):
-        part, _, _ = grid.assign_nearest_surface(
+        part, best, second = grid.assign_nearest_surface(
             labels, _CANDIDATE, starts, ends, widths, radii, rounded, params.surface_max_distance
         )
+        part[fixed] = n_limb
         if it == params.chain_iter:
             break
+        if it == 0:
+            # Torso voxels with every limb surface far away stay torso: the later passes
+            # leave them out (a quarter of the voxels; the passes turn limbs by degrees).
+            fixed = part == n_limb
+            fixed[fixed] = second[fixed] - best[fixed] > params.fixed_margin
+            labels[fixed] = TORSO
         got = part >= 0
         count = np.bincount(part[got], minlength=n_limb + 1)
         mean = (
