@@ -106,12 +106,15 @@ class LabelingParams:
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
     fixed_margin : torso voxels whose nearest limb surface is this much (mm) farther than
         the torso's skip the later re-aiming passes.
+    knee_min_sin : knees bent by more than asin(this) are measured where the thigh and calf
+        axes meet (``measure_points``); None: always the border voxels' centroid.
     """
 
     head_search_radius: float = 350.0
     head_prior_weight: float = 0.5
     joints_from_border: bool = True
     fixed_margin: float = 100.0
+    knee_min_sin: float | None = 0.7
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -601,7 +604,7 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     # held the filter to it (turn: shoulders 166 mm off; with the border joints 27 mm).
     joints = None if params.joints_from_border else P_new
     pts, valid, counts, lengths, bend = measure_points(
-        grid, labels, neck, joints, params.min_part_voxels
+        grid, labels, neck, joints, params.min_part_voxels, params.knee_min_sin
     )
     return Labels(
         labels=labels,
@@ -624,7 +627,7 @@ def _unit(v) -> np.ndarray:
     return v / n if n > 1e-12 else np.array([0.0, 0.0, -1.0])
 
 
-def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
+def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3, knee_min_sin=None):
     """The 23 measurement points of Table 2 from labeled voxels.
 
     Parameters
@@ -636,6 +639,8 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
         anchors of the limb templates); otherwise they are the centroids of the voxels where
         the torso and each limb meet (Sec. 7.1).
     min_voxels : parts with fewer voxels are invalid.
+    knee_min_sin : None, or knees bent by more than asin(knee_min_sin) are measured where the
+        thigh and calf axes meet rather than at the centroid of their border voxels.
 
     Returns
     -------
@@ -699,7 +704,33 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3):
         tip = far.mean(axis=0)
         tip = pts[middle] + axis * (float(np.dot(tip - pts[middle], axis)) + 0.5 * vs)
         _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, tip)
+        if knee_min_sin is not None and valid[joint]:
+            # A clearly bent knee: where the thigh and shank axes meet. The border voxels
+            # spread into the fold behind the knee (squat, true labels: 25 mm -> 10-18 mm).
+            # The lengths and the bend above stay from the border (model acquisition).
+            _knee_from_axes(pts, joint, middle, upper, lower_c, knee_min_sin)
     return pts, valid, counts, lengths, bend
+
+
+def _knee_from_axes(pts, joint, middle, upper, lower_c, min_sin: float) -> None:
+    """Replace pts[middle] by the midpoint of the closest approach of the upper part's axis
+    (hip through the thigh centroid) and the lower part's (principal axis of the calf voxels
+    nearer the knee than 0.6 of the farthest), when the two cross at more than asin(min_sin)."""
+    u = _unit(pts[upper] - pts[joint])
+    dist = np.linalg.norm(lower_c - pts[middle], axis=1)
+    near = lower_c[dist <= 0.6 * dist.max()]
+    if len(near) < 4:
+        return
+    c = near.mean(axis=0)
+    w = np.linalg.svd(near - c, full_matrices=False)[2][0]
+    if np.linalg.norm(np.cross(u, w)) < min_sin:
+        return
+    # Closest points of the lines J + s u and c + t w.
+    J = pts[joint]
+    b, d, e = u @ w, u @ (J - c), w @ (J - c)
+    den = 1.0 - b * b
+    s_, t_ = (b * e - d) / den, (e - b * d) / den
+    pts[middle] = 0.5 * (J + s_ * u + c + t_ * w)
 
 
 def _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, tip) -> None:
