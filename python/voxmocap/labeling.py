@@ -650,10 +650,14 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3, knee_mi
     counts = np.bincount(labels[labels >= 0], minlength=10)[:10] if labels.size else np.zeros(10)
     pts = np.full((N_POINTS, 3), np.nan)
     valid = np.zeros(N_POINTS, bool)
-    for p in range(10):
-        if counts[p] >= min_voxels:
-            pts[p] = centers[labels == p].mean(axis=0)
-            valid[p] = True
+    if labels.size:
+        lab = labels >= 0
+        sums = np.stack(
+            [np.bincount(labels[lab], centers[lab, a], minlength=10)[:10] for a in range(3)], 1
+        )
+        ok = counts >= min_voxels
+        pts[:10][ok] = sums[ok] / counts[ok, None]
+        valid[:10] = ok
     if neck is not None and valid[HEAD]:
         pts[NECK], valid[NECK] = neck, True
     lengths: dict[str, float] = {}
