@@ -577,20 +577,19 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
             )
             / np.maximum(count, 1)[:, None]
         )
-        for q in range(n_limb):
-            # Upper parts (even q) turn about their fixed joint; lower parts (odd q) start at
-            # the re-aimed middle joint of their chain.
-            if q % 2:
+        # Upper parts (even rows) turn about their fixed joint, then the lower parts (odd
+        # rows) start at the re-aimed middle joint of their chain and turn about it.
+        cos_max = np.cos(params.chain_max_turn)
+        for j in (0, 1):
+            q = np.arange(j, n_limb, 2)
+            if j:
                 shift = ends[q - 1] - starts[q]
                 starts[q] += shift
                 ends[q] += shift
-            if count[q] < params.min_part_voxels:
-                continue
-            old = _unit(ends[q] - starts[q])
-            new = _unit(mean[q] - starts[q])
-            if np.arccos(np.clip(old @ new, -1.0, 1.0)) > params.chain_max_turn:
-                continue
-            ends[q] = starts[q] + lengths[q] * new
+            old = _units(ends[q] - starts[q])
+            new = _units(mean[q] - starts[q])
+            turn = (count[q] >= params.min_part_voxels) & (np.sum(old * new, axis=1) >= cos_max)
+            ends[q[turn]] = starts[q[turn]] + lengths[q[turn], None] * new[turn]
     limb_parts = np.array([p for limb in LIMBS for p in (limb[1], limb[2])] + [TORSO])
     labels[~head] = UNLABELED
     got = part >= 0
@@ -619,6 +618,12 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         state=x_new if status == "ok" else None,
         head_score=float(res.score),
     )
+
+
+def _units(v: np.ndarray) -> np.ndarray:
+    """Rows of v (N, 3) scaled to unit length (zero rows stay zero)."""
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return v / np.where(n > 1e-12, n, 1.0)
 
 
 def _unit(v) -> np.ndarray:
