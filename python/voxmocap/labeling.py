@@ -138,7 +138,7 @@ class LabelingParams:
     min_part_voxels: int = 3
     limb_assignment: str = "surface"
     chain_iter: int = 3
-    chain_max_turn: float = np.deg2rad(60.0)
+    chain_max_turn: float = np.deg2rad(90.0)
     surface_max_distance: float = 150.0
     limb_radius_add: tuple[float, float] = (20.0, 0.0)
 
