@@ -664,6 +664,10 @@ class GrowParams:
     grow_width: bool
     def __init__(self) -> None: ...
     @property
+    def length_core(self) -> float: ...
+    @length_core.setter
+    def length_core(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
     def max_empty_fraction(self) -> float: ...
     @max_empty_fraction.setter
     def max_empty_fraction(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
@@ -712,6 +716,30 @@ class OccupancyGrid:
     ) -> typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"]:
         """
         Nearest part by Mahalanobis distance for each selected voxel (Sec. 6.2): centers (K,3) mm, rotations (K,9) row-major part->world, sigmas (K,3) mm along the part axes; -1 beyond max_d2.
+        """
+    def assign_nearest_surface(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        starts: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"
+        ],
+        ends: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"],
+        width_axes: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"
+        ],
+        radii: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, n]", "flags.c_contiguous"
+        ],
+        rounded: typing.Annotated[numpy.typing.ArrayLike, numpy.bool],
+        max_distance: typing.SupportsFloat | typing.SupportsIndex = ...,
+    ) -> tuple[
+        typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+        typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+    ]:
+        """
+        Nearest part surface for each selected voxel: parts as segments starts -> ends (K,3) mm with radii (K,2) (r_width along width_axes, r_depth across): elliptic cylinders, flat at the start, rounded (K,) at the end or flat. Returns (part (M,) int32, -1 unselected or beyond max_distance; best (M,) signed distance mm; second (M,) the runner-up's).
         """
     def components(
         self,
