@@ -105,3 +105,61 @@ def test_acquires_tracks_and_reacquires_with_the_learned_body(walk_long):
     # back in view: the body learned before is kept for the re-acquisition
     assert dims is not None and tracker.model.dimensions == dims
     assert np.median(errors) < 250.0  # poses on the person, not a drift away
+
+
+@pytest.fixture(scope="module")
+def walk_16(tmp_path_factory):
+    import json
+
+    path = tmp_path_factory.mktemp("walk_16") / "seq"
+    make_sequence(path, motion="walk", frames=16, size=(320, 240))
+    seq = Sequence(path)
+    dims = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    return seq, dims
+
+
+def _track_errors(seq, dims, config):
+    from voxmocap.outputs import read_joints
+
+    _, _, truth = read_joints(seq.path / "groundtruth" / "joints.csv")
+    tracker = Tracker(seq.cameras, config, volume=seq.volume, dimensions=dims)
+    errors, states = [], []
+    for k in seq.frames:
+        r = tracker.process(seq.masks(k))
+        assert r.status != "lost", (k, r.reason)
+        errors.append(np.linalg.norm(r.joints - truth[k], axis=1).mean())
+        states.append(r.state)
+    return np.array(errors), states, tracker
+
+
+def test_labeling_again_from_the_fitted_pose_tracks_closer(walk_16):
+    seq, dims = walk_16
+    once, _, _ = _track_errors(seq, dims, default_config().replace(tracking={"relabel": 0}))
+    again, _, _ = _track_errors(seq, dims, default_config().replace(tracking={"relabel": 2}))
+    # the swinging arms are labeled from a pose already near this frame's (measured: mean
+    # point error 40 mm labeling once, 23 mm with two more passes, true body dimensions)
+    assert again[1:].mean() < 0.8 * once[1:].mean(), (again.mean(), once.mean())
+
+
+def test_the_prediction_carries_on_the_last_motion(walk_16):
+    from voxmocap.body import axis_angle_to_rotation
+
+    seq, dims = walk_16
+    cfg = default_config().replace(filter={"velocity_angles": 0.5})
+    _, states, tracker = _track_errors(seq, dims, cfg)
+    x1, x2 = states[-2], states[-1]
+    flt = tracker._filter
+    flt.predict()
+    tracker._extrapolate(flt)
+    x3 = flt.state
+    np.testing.assert_allclose(x3[:3], 2 * x2[:3] - x1[:3], atol=1e-9)
+    R = [axis_angle_to_rotation(x[3:6], x[6]) for x in (x1, x2, x3)]
+    np.testing.assert_allclose(R[2] @ R[1].T, R[1] @ R[0].T, atol=1e-9)
+    lo, hi = tracker.model.lower, tracker.model.upper
+    np.testing.assert_allclose(x3[7:], np.clip(x2[7:] + 0.5 * (x2[7:] - x1[7:]), lo, hi))
+    # all fractions zero: the paper's identity transition
+    still = default_config().replace(filter={"velocity_translation": 0.0, "velocity_rotation": 0.0})
+    _, states, tracker = _track_errors(seq, dims, still)
+    tracker._filter.predict()
+    tracker._extrapolate(tracker._filter)
+    np.testing.assert_allclose(tracker._filter.state, states[-1], atol=1e-9)

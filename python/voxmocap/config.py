@@ -211,6 +211,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_positive,
             ),
             Key(
+                "velocity_translation",
+                1.0,
+                "float",
+                "fraction of the torso centroid's last frame-to-frame motion carried into the "
+                "prediction (0: the paper's identity transition, 1: constant velocity)",
+                check=_fraction,
+            ),
+            Key(
+                "velocity_rotation",
+                1.0,
+                "float",
+                "the same for the torso's rotation",
+                check=_fraction,
+            ),
+            Key(
+                "velocity_angles",
+                0.0,
+                "float",
+                "the same for the sixteen joint angles",
+                check=_fraction,
+            ),
+            Key(
                 "process_noise_translation",
                 40.0,
                 "float",
@@ -310,6 +332,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
     "tracking": (
         "Track-loss detection and re-acquisition.",
         (
+            Key(
+                "relabel",
+                2,
+                "int",
+                "after the filter's update the voxels are labeled again from the updated pose "
+                "and the update is redone from the same prediction, this many times per frame "
+                "(0: label once from the prediction, as in Sec. 6.2)",
+                check=_non_negative,
+            ),
             Key(
                 "min_voxels",
                 60,

@@ -208,6 +208,8 @@ class Tracker:
         self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
         self._undecided_frames = 0
+        self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
+        self._previous: np.ndarray | None = None
 
     @property
     def status(self) -> str:
@@ -446,17 +448,64 @@ class Tracker:
         flt = self._filter
         with _Timer(t, "filter"):
             flt.predict()
+            self._extrapolate(flt)
         predicted = flt.state
         with _Timer(t, "label"):
             labeled = self._label(voxels, predicted)
         result.labels = labeled
         with _Timer(t, "filter"):
+            prior = flt.covariance
             update = flt.update(labeled.points, labeled.valid)
+        for _ in range(self.config.tracking.relabel):
+            # Label again from the fitted pose (closer to this frame than the prediction), and
+            # fit again from the same prediction, so the frame's data count once.
+            fitted = flt.state
+            with _Timer(t, "label"):
+                labeled = self._label(voxels, fitted)
+            with _Timer(t, "filter"):
+                flt.reset(predicted, prior)
+                update = flt.update(labeled.points, labeled.valid)
+        result.labels = labeled
+        with _Timer(t, "filter"):
             if self.orientation is None:
                 update = self._try_other_orientation(predicted, labeled, update)
         self._accept(update, result, acquiring=False, state=self._filter.state)
         if result.status == "lost":
             self._lose()
+        self._remember(result)
+
+    def _extrapolate(self, flt: Any) -> None:
+        """Move the prediction on by a fraction of the last frame-to-frame motion
+        (``filter.velocity_*``; all zero is the paper's identity transition). At 10 Hz a
+        running or turning person moves farther between frames than the head search and the
+        gate reach from a standing prediction."""
+        from .body import axis_angle_to_rotation, make_state, rotation_to_axis_angle
+
+        f = self.config.filter
+        if self._velocity is None:
+            return
+        v_t, dR, v_a = self._velocity
+        x = flt.state
+        w, th = rotation_to_axis_angle(dR)
+        R = axis_angle_to_rotation(w, f.velocity_rotation * th) @ axis_angle_to_rotation(
+            x[3:6], x[6]
+        )
+        moved = make_state(x[:3] + f.velocity_translation * v_t, R, x[7:] + f.velocity_angles * v_a)
+        flt.reset(moved, flt.covariance)  # clamped to the joint limits
+
+    def _remember(self, result: FrameResult) -> None:
+        """Keep the frame-to-frame motion of the last two good tracked frames."""
+        from .body import axis_angle_to_rotation
+
+        if result.status != "tracking" or result.reason:
+            self._velocity, self._previous = None, None
+            return
+        x = np.asarray(result.state, dtype=float)
+        p = self._previous
+        if p is not None:
+            dR = axis_angle_to_rotation(x[3:6], x[6]) @ axis_angle_to_rotation(p[3:6], p[6]).T
+            self._velocity = (x[:3] - p[:3], dR, x[7:] - p[7:])
+        self._previous = x
 
     def _try_other_orientation(self, predicted: np.ndarray, labeled: Any, update: Any) -> Any:
         """Sec. 7.3 deferred decision after a re-acquisition: fit the mirrored left/right
@@ -515,6 +564,10 @@ class Tracker:
             "history": self.acquisition_history,
             "last_status": self.status,
             "filter": None,
+            "previous": None if self._previous is None else self._previous.tolist(),
+            "velocity": None
+            if self._velocity is None
+            else [np.asarray(v).tolist() for v in self._velocity],
         }
         if self._filter is not None:
             snap["filter"] = {
@@ -545,6 +598,9 @@ class Tracker:
                 self._filter.reset(
                     np.asarray(snap["filter"]["state"]), np.asarray(snap["filter"]["covariance"])
                 )
+            prev, vel = snap.get("previous"), snap.get("velocity")
+            self._previous = None if prev is None else np.asarray(prev, dtype=float)
+            self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
             # An acquisition in progress restarts at the next frame (its Bayesian network and
             # hypotheses are not part of the snapshot).
             self._acquirer = None
