@@ -342,6 +342,39 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "limb_search",
+                True,
+                "bool",
+                "search the voxels for a limb the fit does not explain (voxmocap.limb_search) "
+                "before the first relabeling pass; needs relabel >= 1",
+            ),
+            Key(
+                "limb_search_residual",
+                50.0,
+                "float",
+                "a limb is searched for when its points' mean distance from the fitted model "
+                "exceeds this, or its elbow/knee or end point is missing",
+                unit="mm",
+                check=_positive,
+            ),
+            Key(
+                "limb_search_margin",
+                20.0,
+                "float",
+                "the found configuration replaces the limb's when its score (voxels explained "
+                "minus voxel volume of its axis in empty space or in the torso) is higher by "
+                "this many voxels",
+                check=_non_negative,
+            ),
+            Key(
+                "limb_search_sigma",
+                0.3,
+                "float",
+                "standard deviation of a searched limb's angles in the prediction",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
                 "min_voxels",
                 60,
                 "int",

@@ -456,15 +456,21 @@ class Tracker:
         with _Timer(t, "filter"):
             prior = flt.covariance
             update = flt.update(labeled.points, labeled.valid)
-        for _ in range(self.config.tracking.relabel):
+        fitted, prior_mean = flt.state, predicted
+        for k in range(self.config.tracking.relabel):
+            if k == 0 and self.config.tracking.limb_search:
+                with _Timer(t, "limb_search"):
+                    fitted, prior_mean, prior = self._search_limbs(
+                        voxels, update, fitted, prior_mean, prior
+                    )
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
-            fitted = flt.state
             with _Timer(t, "label"):
                 labeled = self._label(voxels, fitted)
             with _Timer(t, "filter"):
-                flt.reset(predicted, prior)
+                flt.reset(prior_mean, prior)
                 update = flt.update(labeled.points, labeled.valid)
+            fitted = flt.state
         result.labels = labeled
         with _Timer(t, "filter"):
             if self.orientation is None:
@@ -473,6 +479,39 @@ class Tracker:
         if result.status == "lost":
             self._lose()
         self._remember(result)
+
+    def _search_limbs(self, voxels, update, fitted, prior_mean, prior):
+        """A limb whose measured points the fit does not explain (missing, gated out, or
+        farther than ``tracking.limb_search_residual`` on average) is searched for in the
+        voxels (voxmocap.limb_search); a configuration that explains them clearly better
+        replaces it in the pose the voxels are labeled from and in the prediction, whose
+        variance for that limb is widened so the fit can take it."""
+        from .limb_search import LIMB_ANGLES, VoxelEvidence, search_limb
+
+        cfg = self.config.tracking
+        evidence = None
+        prior = np.array(prior, copy=True)
+        prior_mean = np.array(prior_mean, copy=True)
+        for limb, (upper, lower, _, middle, end, up_a, lo_a) in LIMB_ANGLES.items():
+            rows = [upper, lower, middle, end]
+            used = update.used[rows]
+            res = np.linalg.norm(update.residual[rows][used], axis=1)
+            if used[2:].all() and res.mean() <= cfg.limb_search_residual:
+                continue
+            if evidence is None:
+                evidence = VoxelEvidence.of(voxels)
+            found, score, before = search_limb(evidence, self.model, fitted, limb)
+            if score - before < cfg.limb_search_margin:
+                continue
+            idx = 7 + np.array(up_a + lo_a)
+            fitted = found
+            prior_mean[idx] = found[idx]
+            e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
+            prior[e, :] = 0.0
+            prior[:, e] = 0.0
+            prior[e, e] = cfg.limb_search_sigma**2
+            log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
+        return fitted, prior_mean, prior
 
     def _extrapolate(self, flt: Any) -> None:
         """Move the prediction on by a fraction of the last frame-to-frame motion

@@ -1,0 +1,58 @@
+"""Limb search against the voxels of a posed studio subject (exact body voxels, 25 mm)."""
+
+import numpy as np
+import pytest
+
+import voxmocap.synth as synth
+from voxmocap import BodyModel
+from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score, search_limb
+
+
+@pytest.fixture(scope="module")
+def posed():
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("turn", sm, fps=10.0)
+    f = 3
+    centers, _ = synth.body_voxels(sm.primitives(motion, f), sm.surface.part)
+    idx = np.round(centers / 25.0 - 0.5).astype(np.int64)
+    model = BodyModel(sm.dimensions)
+    return VoxelEvidence(idx, np.zeros(3), 25.0), model, motion.states[f], motion.points[f]
+
+
+@pytest.mark.parametrize("limb", sorted(LIMB_ANGLES))
+def test_a_limb_put_in_the_wrong_place_is_found_again(posed, limb):
+    evidence, model, truth, points = posed
+    _, _, _, middle, end, up, lo = LIMB_ANGLES[limb]
+    idx = 7 + np.array(up + lo)
+    wrong = truth.copy()
+    # the limb swung far from where it is: arms down at the side turned in, legs forward
+    wrong[idx] = np.clip(truth[idx] + np.deg2rad(60.0), model.lower[idx - 7], model.upper[idx - 7])
+    before = np.linalg.norm(model.points(wrong)[[middle, end]] - points[[middle, end]], axis=1)
+    assert before.max() > 150.0
+    found, score, start = search_limb(evidence, model, wrong, limb)
+    after = np.linalg.norm(model.points(found)[[middle, end]] - points[[middle, end]], axis=1)
+    assert score > start
+    assert after.max() < 80.0, (before, after)
+    # everything but the limb's own angles is kept
+    keep = np.setdiff1d(np.arange(23), idx)
+    np.testing.assert_array_equal(found[keep], wrong[keep])
+    # the true pose scores at least about as well as what the search found
+    assert limb_score(evidence, model, truth, limb) > score - 40.0
+
+
+def test_the_true_limb_is_kept(posed):
+    evidence, model, truth, points = posed
+    for limb in LIMB_ANGLES:
+        found, score, start = search_limb(evidence, model, truth, limb)
+        _, _, _, middle, end, _, _ = LIMB_ANGLES[limb]
+        moved = np.linalg.norm(model.points(found)[[middle, end]] - points[[middle, end]], axis=1)
+        assert moved.max() < 80.0, (limb, moved)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="no voxels"):
+        VoxelEvidence(np.zeros((0, 3), int), np.zeros(3), 25.0)
+    ev = VoxelEvidence(np.zeros((1, 3), int), np.zeros(3), 25.0)
+    model = BodyModel()
+    with pytest.raises(ValueError, match="limb"):
+        search_limb(ev, model, np.r_[np.zeros(3), 0, 0, 1, np.zeros(17)], "tail")
