@@ -12,6 +12,7 @@ void bind_body(py::module_& m);     // bind_body.cpp: twist body model, EKF
 void bind_segment(py::module_& m);  // bind_segment.cpp: background subtraction
 void bind_render(py::module_& m);   // bind_render.cpp: synthetic studio rendering
 void bind_label(py::module_& m);    // bind_label.cpp: voxel labeling, model acquisition
+void bind_limb(py::module_& m);     // bind_limb.cpp: limb search against the voxels
 }  // namespace voxmocap::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -28,4 +29,5 @@ PYBIND11_MODULE(_core, m) {
   voxmocap::bindings::bind_segment(m);
   voxmocap::bindings::bind_render(m);
   voxmocap::bindings::bind_label(m);
+  voxmocap::bindings::bind_limb(m);
 }

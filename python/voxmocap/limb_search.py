@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _core
 from .body import BodyModel
 
 __all__ = ["LIMB_ANGLES", "LimbSearchParams", "VoxelEvidence", "search_limb", "limb_score"]
@@ -92,7 +93,9 @@ class VoxelEvidence:
         # in pieces under calibration error; an axis sample next to a voxel is not "empty".
         from scipy.ndimage import binary_dilation
 
-        self.near = binary_dilation(self.occ, np.ones((3, 3, 3), bool))
+        self.near = np.ascontiguousarray(
+            binary_dilation(self.occ, np.ones((3, 3, 3), bool)).view(np.uint8)
+        )
         self.centers = self.origin + (idx + 0.5) * self.voxel_size
 
     @classmethod
@@ -106,7 +109,7 @@ class VoxelEvidence:
         k = np.floor((points - self.origin) / self.voxel_size).astype(np.int64) - self.lo
         ok = np.all((k >= 0) & (k < self.occ.shape), axis=1)
         out = np.zeros(len(points), bool)
-        grid = self.near if near else self.occ
+        grid = self.near.view(bool) if near else self.occ
         out[ok] = grid[k[ok, 0], k[ok, 1], k[ok, 2]]
         return out
 
@@ -117,123 +120,56 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
     return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
-class _Scorer:
-    """The score of one limb's configurations, everything else of the state fixed."""
-
-    def __init__(self, ev: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSearchParams):
-        self.ev, self.model, self.p = ev, model, p
-        self.upper, self.lower, self.joint, self.middle, self.end, *_ = LIMB_ANGLES[limb]
-        dims = model.dimensions
-        self.r_up = float(dims[_PART_KEYS[self.upper]]["radius"])
-        self.r_lo = float(dims[_PART_KEYS[self.lower]]["radius"])
-        self.len_up = float(dims[_PART_KEYS[self.upper]]["length"])
-        self.len_lo = float(dims[_PART_KEYS[self.lower]]["length"])
-        vs = ev.voxel_size
-        x = np.asarray(state, dtype=float)
-        poses = np.asarray(model.part_poses(x))
-        P = np.asarray(model.points(x))
-        torso = dims["torso"]
-        self.T = poses[0]
-        self.half = np.array(
-            [
-                p.torso_shrink * 0.5 * float(torso["depth"]),
-                p.torso_shrink * 0.5 * float(torso["width"]),
-                0.5 * float(torso["length"]),
-            ]
-        )
-        # The voxels this limb may explain: within its reach of the joint, not torso or head.
-        reach = self.len_up + self.len_lo + 2 * self.r_up
-        c = ev.centers
-        near = np.linalg.norm(c - P[self.joint], axis=1) <= reach
-        c = c[near]
-        local = (c - poses[0][:3, 3]) @ poses[0][:3, :3]
-        in_torso = (
-            (local[:, 0] / (0.5 * float(torso["depth"]))) ** 2
-            + (local[:, 1] / (0.5 * float(torso["width"]))) ** 2
-            <= 1.0
-        ) & (np.abs(local[:, 2]) <= 0.5 * float(torso["length"]))
-        head_r = max(float(dims["head"]["radius"]), 0.5 * float(dims["head"]["length"]))
-        in_head = np.linalg.norm(c - P[1], axis=1) <= head_r
-        # The other limbs, where the estimate has them: their voxels are not this limb's to
-        # explain, and this limb's axis may not run through them (an arm along the thigh).
-        self.others = []
-        taken = in_torso | in_head
-        for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
-            if name == limb:
-                continue
-            for part, a, b in ((up, j, m), (low, m, e)):
-                r = float(dims[_PART_KEYS[part]]["radius"])
-                self.others.append((P[a], P[b], r))
-                taken |= _segment_distance(c, P[a], P[b]) <= r
-        self.head = (P[1], head_r)
-        self.pool = c[~taken]
-        self.step = 0.5 * vs
-        self.vox_per_sample_up = np.pi * self.r_up**2 * self.step / vs**3
-        self.vox_per_sample_lo = np.pi * self.r_lo**2 * self.step / vs**3
-
-    def _segment_terms(self, a, b, r, start: float):
-        """(covered voxel mask, empty samples, samples in torso) of one part's axis a→b."""
-        length = float(np.linalg.norm(b - a))
-        n = max(int(length / self.step), 1)
-        s = np.linspace(start / max(length, 1e-9), 1.0, n)
-        pts = a + s[:, None] * (b - a)
-        empty = int(np.count_nonzero(~self.ev.occupied(pts, near=True)))
-        local = (pts - self.T[:3, 3]) @ self.T[:3, :3]
-        inside = self.forbidden(pts, local)
-        covered = _segment_distance(self.pool, a, b) <= r + 0.5 * self.ev.voxel_size
-        return covered, empty, int(np.count_nonzero(inside))
-
-    def forbidden(self, pts: np.ndarray, local: np.ndarray) -> np.ndarray:
-        """(N,) bool: sample points inside the model's torso, head or another limb (their
-        cores: the shrunk torso, 0.8 of the head's and the limbs' radii)."""
-        out = ((local[:, 0] / self.half[0]) ** 2 + (local[:, 1] / self.half[1]) ** 2 <= 1.0) & (
-            np.abs(local[:, 2]) <= self.half[2]
-        )
-        out |= np.linalg.norm(pts - self.head[0], axis=1) <= 0.8 * self.head[1]
-        for a, b, r in self.others:
-            out |= _segment_distance(pts, a, b) <= 0.8 * r
-        return out
-
-    def score(self, state) -> float:
-        P = np.asarray(self.model.points(state))
-        j, m, e = P[self.joint], P[self.middle], P[self.end]
-        c_up, e_up, t_up = self._segment_terms(j, m, self.r_up, self.r_up)
-        c_lo, e_lo, t_lo = self._segment_terms(m, e, self.r_lo, 0.0)
-        p = self.p
-        return (
-            float(np.count_nonzero(c_up | c_lo))
-            - p.empty_weight * (e_up * self.vox_per_sample_up + e_lo * self.vox_per_sample_lo)
-            - p.torso_weight * (t_up * self.vox_per_sample_up + t_lo * self.vox_per_sample_lo)
-        )
+def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSearchParams,
+          search: bool) -> tuple[np.ndarray, float, float]:  # fmt: skip
+    """The voxels the limb may explain and what it may not run through, from ``state``; then
+    the C++ search (or score) of ``voxmocap._core.search_limb``."""
+    if limb not in LIMB_ANGLES:
+        raise ValueError(f"limb: expected one of {sorted(LIMB_ANGLES)}, got {limb!r}")
+    upper, lower, joint, middle, end, up_axes, lo_axes = LIMB_ANGLES[limb]
+    x = np.asarray(state, dtype=float).reshape(-1)
+    if x.shape != (23,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
+    dims = model.dimensions
+    r_up = float(dims[_PART_KEYS[upper]]["radius"])
+    r_lo = float(dims[_PART_KEYS[lower]]["radius"])
+    reach = float(dims[_PART_KEYS[upper]]["length"]) + float(dims[_PART_KEYS[lower]]["length"])
+    poses = np.asarray(model.part_poses(x))
+    P = np.asarray(model.points(x))
+    torso = dims["torso"]
+    depth, width, length = (float(torso[k]) for k in ("depth", "width", "length"))
+    # The voxels this limb may explain: within its reach of the joint, not inside the torso,
+    # the head or another limb where the estimate has them.
+    c = evidence.centers
+    c = c[np.linalg.norm(c - P[joint], axis=1) <= reach + 2 * r_up]
+    local = (c - poses[0][:3, 3]) @ poses[0][:3, :3]
+    taken = ((local[:, 0] / (0.5 * depth)) ** 2 + (local[:, 1] / (0.5 * width)) ** 2 <= 1.0) & (
+        np.abs(local[:, 2]) <= 0.5 * length
+    )
+    head_r = max(float(dims["head"]["radius"]), 0.5 * float(dims["head"]["length"]))
+    taken |= np.linalg.norm(c - P[1], axis=1) <= head_r
+    others = []
+    for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
+        if name == limb:
+            continue
+        for part, a, b in ((up, j, m), (low, m, e)):
+            r = float(dims[_PART_KEYS[part]]["radius"])
+            others.append(np.r_[P[a], P[b], r])
+            taken |= _segment_distance(c, P[a], P[b]) <= r
+    half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, 0.5 * length])
+    found, score, start = _core.search_limb(
+        model.core, x, (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
+        evidence.near, evidence.lo.astype(np.int32), evidence.origin, evidence.voxel_size,
+        np.ascontiguousarray(c[~taken]), np.ascontiguousarray(poses[0]), half, P[1], head_r,
+        np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep, search,
+    )  # fmt: skip
+    return np.asarray(found), float(score), float(start)
 
 
 def limb_score(evidence: VoxelEvidence, model: BodyModel, state, limb: str,
                params: LimbSearchParams | None = None) -> float:  # fmt: skip
     """The score of the limb's configuration in ``state`` (higher is better)."""
-    return _Scorer(evidence, model, state, limb, params or LimbSearchParams()).score(state)
-
-
-def _batch_terms(sc: _Scorer, A: np.ndarray, B: np.ndarray, r: float, start: float, pool):
-    """Vectorised _segment_terms for N segments A[i]→B[i]: (covered (N, M) bool, empty (N,),
-    inside torso (N,))."""
-    n_s = max(int(np.max(np.linalg.norm(B - A, axis=1)) / sc.step), 1)
-    L = np.linalg.norm(B - A, axis=1)
-    s0 = np.minimum(start / np.maximum(L, 1e-9), 1.0)
-    t = s0[:, None] + (1.0 - s0[:, None]) * np.linspace(0.0, 1.0, n_s)[None, :]
-    pts = A[:, None, :] + t[..., None] * (B - A)[:, None, :]
-    flat = pts.reshape(-1, 3)
-    empty = (~sc.ev.occupied(flat, near=True)).reshape(len(A), n_s).sum(axis=1)
-    local = (flat - sc.T[:3, 3]) @ sc.T[:3, :3]
-    inside = sc.forbidden(flat, local).reshape(len(A), n_s).sum(axis=1)
-    # samples per unit length differ between candidates only through L: weigh per length
-    per = (L / sc.step) / n_s
-    AB = B - A
-    denom = np.maximum(np.einsum("ij,ij->i", AB, AB), 1e-9)
-    rel = pool[None, :, :] - A[:, None, :]
-    tt = np.clip(np.einsum("nmk,nk->nm", rel, AB) / denom[:, None], 0.0, 1.0)
-    d = np.linalg.norm(rel - tt[..., None] * AB[:, None, :], axis=2)
-    covered = d <= r + 0.5 * sc.ev.voxel_size
-    return covered, empty * per, inside * per
+    return _call(evidence, model, state, limb, params or LimbSearchParams(), search=False)[1]
 
 
 def search_limb(
@@ -251,50 +187,11 @@ def search_limb(
     model : BodyModel (its joint limits bound the search)
     state : (23,) Eq. (15)
     limb : "arm_l", "arm_r", "leg_l" or "leg_r"
+    params : LimbSearchParams
 
     Returns
     -------
-    (state (23,) with the limb's angles replaced, its score, the score of ``state``)
+    (state (23,) with the limb's angles replaced, or ``state`` itself when nothing scores
+    higher; its score; the score of ``state``)
     """
-    if limb not in LIMB_ANGLES:
-        raise ValueError(f"limb: expected one of {sorted(LIMB_ANGLES)}, got {limb!r}")
-    p = params or LimbSearchParams()
-    x0 = np.asarray(state, dtype=float).copy()
-    sc = _Scorer(evidence, model, x0, limb, p)
-    *_, up_angles, lo_angles = LIMB_ANGLES[limb]
-    up_idx, lo_idx = 7 + np.array(up_angles), 7 + np.array(lo_angles)
-    lo, hi = model.lower, model.upper
-    start = sc.score(x0)
-
-    def grid(angles) -> np.ndarray:
-        axes = np.meshgrid(*[np.linspace(lo[k], hi[k], p.grid) for k in angles], indexing="ij")
-        return np.stack([g.ravel() for g in axes], axis=1)
-
-    # 1. The upper part's direction (its two angles); the lower part does not move it.
-    ups = grid(up_angles)
-    X = np.repeat(x0[None, :], len(ups), axis=0)
-    X[:, up_idx] = ups
-    P = np.stack([model.points(x) for x in X])
-    c, e, t = _batch_terms(sc, P[:, sc.joint], P[:, sc.middle], sc.r_up, sc.r_up, sc.pool)
-    w = sc.vox_per_sample_up
-    s_up = c.sum(axis=1) - p.empty_weight * e * w - p.torso_weight * t * w
-    best = np.argsort(-s_up)[: p.keep]
-    # 2. The lower part (humeral rotation and elbow, or knee) under the best upper parts.
-    lows = grid(lo_angles)
-    X = np.repeat(X[best], len(lows), axis=0)
-    X[:, lo_idx] = np.tile(lows, (len(best), 1))
-    P = np.stack([model.points(x) for x in X])
-    c_lo, e_lo, t_lo = _batch_terms(sc, P[:, sc.middle], P[:, sc.end], sc.r_lo, 0.0, sc.pool)
-    c_up = np.repeat(c[best], len(lows), axis=0)
-    w_lo = sc.vox_per_sample_lo
-    s_all = (
-        (c_up | c_lo).sum(axis=1)
-        - p.empty_weight * (np.repeat(e[best], len(lows)) * w + e_lo * w_lo)
-        - p.torso_weight * (np.repeat(t[best], len(lows)) * w + t_lo * w_lo)
-    )
-    k = int(np.argmax(s_all))
-    x = X[k]
-    s = sc.score(x)
-    if s <= start:
-        return x0, start, start
-    return x, s, start
+    return _call(evidence, model, state, limb, params or LimbSearchParams(), search=True)

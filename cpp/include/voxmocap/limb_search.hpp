@@ -1,0 +1,76 @@
+// Limb search: a limb's joint angles scored directly against a frame's occupancy (see
+// python/voxmocap/limb_search.py for the method and its motivation).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "voxmocap/body_model.hpp"
+#include "voxmocap/types.hpp"
+
+namespace voxmocap::limbs {
+
+// Dense occupancy of one frame, dilated by one cell: cell (i, j, k) of the voxel grid is
+// near[((i - lo.x) * ny + (j - lo.y)) * nz + (k - lo.z)].
+struct Evidence {
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  double voxel_size = 25.0;
+  Eigen::Vector3i lo = Eigen::Vector3i::Zero();
+  Eigen::Vector3i shape = Eigen::Vector3i::Zero();
+  const std::uint8_t* near = nullptr;  // shape.prod() cells, not owned
+
+  bool near_at(const Eigen::Vector3d& p) const;
+};
+
+struct Segment {
+  Eigen::Vector3d a, b;
+  double radius;
+};
+
+// What the searched limb may not run through: the torso (an elliptic cylinder in its part
+// frame), the head (a sphere) and the other limbs' parts (capsules, their core radius).
+struct Obstacles {
+  Eigen::Matrix4d torso = Eigen::Matrix4d::Identity();
+  Eigen::Vector3d torso_half = Eigen::Vector3d::Ones();  // half depth (x), width (y), length (z)
+  Eigen::Vector3d head = Eigen::Vector3d::Zero();
+  double head_radius = 0.0;
+  std::vector<Segment> limbs;
+
+  bool inside(const Eigen::Vector3d& p) const;
+};
+
+struct LimbSpec {
+  int joint = 0, middle = 0, end = 0;  // measurement points (Table 2)
+  std::vector<int> upper_axes;         // theta indices that direct the upper part
+  std::vector<int> lower_axes;         // the lower part's (rotation and elbow, or knee)
+  double upper_radius = 40.0, lower_radius = 30.0;
+};
+
+struct SearchParams {
+  double empty_weight = 2.0;
+  double torso_weight = 2.0;
+  int grid = 13;
+  int keep = 3;
+};
+
+struct SearchResult {
+  Eigen::VectorXd state;
+  double score = 0.0;  // of state
+  double start = 0.0;  // of the state searched from
+};
+
+// Score of the limb in state x against the voxels in pool (N x 3, mm: the voxels the limb may
+// explain). Higher is better.
+double limb_score(const body::Model& model, const Eigen::VectorXd& x, const LimbSpec& limb,
+                  const Evidence& evidence, const RowMatrixX3d& pool, const Obstacles& obstacles,
+                  const SearchParams& params);
+
+// The limb's angles over a grid within the joint limits (upper part's direction first, then
+// the lower part's angles under the `keep` best directions); x0 returned when nothing scores
+// higher. Throws std::invalid_argument on bad sizes or axis indices.
+SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, const LimbSpec& limb,
+                         const Evidence& evidence, const RowMatrixX3d& pool,
+                         const Obstacles& obstacles, const SearchParams& params);
+
+}  // namespace voxmocap::limbs

@@ -1,0 +1,200 @@
+#include "voxmocap/limb_search.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+namespace voxmocap::limbs {
+
+bool Evidence::near_at(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3d q = (p - origin) / voxel_size;
+  const int i = static_cast<int>(std::floor(q.x())) - lo.x();
+  const int j = static_cast<int>(std::floor(q.y())) - lo.y();
+  const int k = static_cast<int>(std::floor(q.z())) - lo.z();
+  if (i < 0 || j < 0 || k < 0 || i >= shape.x() || j >= shape.y() || k >= shape.z()) return false;
+  return near[(static_cast<size_t>(i) * shape.y() + j) * shape.z() + k] != 0;
+}
+
+namespace {
+
+double segment_distance2(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                         const Eigen::Vector3d& ab, double ab2) {
+  const double t = ab2 > 1e-9 ? std::clamp((p - a).dot(ab) / ab2, 0.0, 1.0) : 0.0;
+  return (p - (a + t * ab)).squaredNorm();
+}
+
+}  // namespace
+
+bool Obstacles::inside(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3d l = torso.topLeftCorner<3, 3>().transpose() * (p - torso.topRightCorner<3, 1>());
+  const double ex = l.x() / torso_half.x(), ey = l.y() / torso_half.y();
+  if (ex * ex + ey * ey <= 1.0 && std::abs(l.z()) <= torso_half.z()) return true;
+  if ((p - head).squaredNorm() <= 0.64 * head_radius * head_radius) return true;
+  for (const Segment& s : limbs) {
+    const Eigen::Vector3d ab = s.b - s.a;
+    if (segment_distance2(p, s.a, ab, ab.squaredNorm()) <= 0.64 * s.radius * s.radius) return true;
+  }
+  return false;
+}
+
+namespace {
+
+// Samples along a -> b (from `start` mm past a): (empty, inside obstacles) weighted to the
+// part's length in half-voxel steps.
+void axis_terms(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double start, double step,
+                const Evidence& ev, const Obstacles& ob, double& empty, double& blocked) {
+  const double L = (b - a).norm();
+  const int n = std::max(static_cast<int>(L / step), 1);
+  const double s0 = std::min(start / std::max(L, 1e-9), 1.0);
+  const double per = (L / step) / n;
+  int e = 0, o = 0;
+  for (int i = 0; i < n; ++i) {
+    const double t = n == 1 ? 1.0 : s0 + (1.0 - s0) * i / (n - 1);
+    const Eigen::Vector3d p = a + t * (b - a);
+    if (!ev.near_at(p)) ++e;
+    if (ob.inside(p)) ++o;
+  }
+  empty = e * per;
+  blocked = o * per;
+}
+
+struct Scorer {
+  const body::Model& model;
+  const LimbSpec& limb;
+  const Evidence& ev;
+  const RowMatrixX3d& pool;
+  const Obstacles& ob;
+  const SearchParams& p;
+  body::Data data;
+  double step, w_up, w_lo, reach_up, reach_lo;
+
+  Scorer(const body::Model& m, const LimbSpec& l, const Evidence& e, const RowMatrixX3d& po,
+         const Obstacles& o, const SearchParams& pa)
+      : model(m), limb(l), ev(e), pool(po), ob(o), p(pa), data(m) {
+    const double vs = ev.voxel_size;
+    step = 0.5 * vs;
+    // voxel volume of one axis sample of each part (a slab of its cross-section)
+    w_up = M_PI * limb.upper_radius * limb.upper_radius * step / (vs * vs * vs);
+    w_lo = M_PI * limb.lower_radius * limb.lower_radius * step / (vs * vs * vs);
+    reach_up = limb.upper_radius + 0.5 * vs;
+    reach_lo = limb.lower_radius + 0.5 * vs;
+  }
+
+  // with_lower = false: the upper part alone (the first stage of the search).
+  double score(const Eigen::VectorXd& x, bool with_lower) {
+    body::forward_kinematics(model, data, x);
+    const Eigen::Vector3d J = data.points.row(limb.joint).transpose();
+    const Eigen::Vector3d M = data.points.row(limb.middle).transpose();
+    const Eigen::Vector3d E = data.points.row(limb.end).transpose();
+    double e_up, o_up, e_lo = 0.0, o_lo = 0.0;
+    axis_terms(J, M, limb.upper_radius, step, ev, ob, e_up, o_up);
+    if (with_lower) axis_terms(M, E, 0.0, step, ev, ob, e_lo, o_lo);
+    const Eigen::Vector3d ab_up = M - J, ab_lo = E - M;
+    const double l2_up = ab_up.squaredNorm(), l2_lo = ab_lo.squaredNorm();
+    const double r2_up = reach_up * reach_up, r2_lo = reach_lo * reach_lo;
+    long covered = 0;
+    for (Eigen::Index i = 0; i < pool.rows(); ++i) {
+      const Eigen::Vector3d q = pool.row(i).transpose();
+      if (segment_distance2(q, J, ab_up, l2_up) <= r2_up ||
+          (with_lower && segment_distance2(q, M, ab_lo, l2_lo) <= r2_lo))
+        ++covered;
+    }
+    return static_cast<double>(covered) - p.empty_weight * (e_up * w_up + e_lo * w_lo) -
+           p.torso_weight * (o_up * w_up + o_lo * w_lo);
+  }
+};
+
+void check(const body::Model& model, const Eigen::VectorXd& x, const LimbSpec& limb,
+           const Evidence& ev, const SearchParams& p) {
+  body::check_state(model, x);
+  for (int i : {limb.joint, limb.middle, limb.end})
+    if (i < 0 || i >= model.n_points())
+      throw std::invalid_argument("limb: point index " + std::to_string(i) + " out of range");
+  for (const auto* axes : {&limb.upper_axes, &limb.lower_axes})
+    for (int a : *axes)
+      if (a < 0 || a >= model.n_axes())
+        throw std::invalid_argument("limb: axis index " + std::to_string(a) + " out of range");
+  if (limb.upper_axes.size() > 3 || limb.lower_axes.size() > 3)
+    throw std::invalid_argument("limb: at most 3 axes per part");
+  if (ev.near == nullptr || (ev.shape.array() <= 0).any())
+    throw std::invalid_argument("evidence: empty occupancy grid");
+  if (!(ev.voxel_size > 0.0)) throw std::invalid_argument("evidence: voxel_size must be > 0");
+  if (p.grid < 2 || p.keep < 1) throw std::invalid_argument("params: grid >= 2 and keep >= 1");
+}
+
+// Every combination of `grid` values between the limits of the axes (row-major).
+std::vector<Eigen::VectorXd> grid_values(const body::Model& model, const std::vector<int>& axes,
+                                         int grid) {
+  std::vector<Eigen::VectorXd> out;
+  const int n = static_cast<int>(axes.size());
+  int total = 1;
+  for (int i = 0; i < n; ++i) total *= grid;
+  out.reserve(static_cast<size_t>(total));
+  for (int c = 0; c < total; ++c) {
+    Eigen::VectorXd v(n);
+    int r = c;
+    for (int i = n - 1; i >= 0; --i) {
+      const int a = axes[static_cast<size_t>(i)];
+      const double lo = model.lower()(a), hi = model.upper()(a);
+      v(i) = lo + (hi - lo) * (r % grid) / (grid - 1);
+      r /= grid;
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
+}  // namespace
+
+double limb_score(const body::Model& model, const Eigen::VectorXd& x, const LimbSpec& limb,
+                  const Evidence& evidence, const RowMatrixX3d& pool, const Obstacles& obstacles,
+                  const SearchParams& params) {
+  check(model, x, limb, evidence, params);
+  Scorer sc(model, limb, evidence, pool, obstacles, params);
+  return sc.score(x, true);
+}
+
+SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, const LimbSpec& limb,
+                         const Evidence& evidence, const RowMatrixX3d& pool,
+                         const Obstacles& obstacles, const SearchParams& params) {
+  check(model, x0, limb, evidence, params);
+  Scorer sc(model, limb, evidence, pool, obstacles, params);
+  SearchResult best{x0, 0.0, 0.0};
+  best.start = best.score = sc.score(x0, true);
+
+  // 1. The upper part's direction, the lower part straight (its angles at 0, within limits).
+  Eigen::VectorXd x = x0;
+  for (int a : limb.lower_axes) x(7 + a) = std::clamp(0.0, model.lower()(a), model.upper()(a));
+  const auto ups = grid_values(model, limb.upper_axes, params.grid);
+  std::vector<double> s_up(ups.size());
+  for (size_t c = 0; c < ups.size(); ++c) {
+    for (size_t i = 0; i < limb.upper_axes.size(); ++i) x(7 + limb.upper_axes[i]) = ups[c](static_cast<Eigen::Index>(i));
+    s_up[c] = sc.score(x, false);
+  }
+  std::vector<size_t> order(ups.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  const size_t keep = std::min(order.size(), static_cast<size_t>(params.keep));
+  std::partial_sort(order.begin(), order.begin() + static_cast<long>(keep), order.end(),
+                    [&](size_t a, size_t b) { return s_up[a] > s_up[b]; });
+
+  // 2. The lower part's angles under the best directions.
+  const auto lows = grid_values(model, limb.lower_axes, params.grid);
+  for (size_t k = 0; k < keep; ++k) {
+    Eigen::VectorXd y = x0;
+    for (size_t i = 0; i < limb.upper_axes.size(); ++i)
+      y(7 + limb.upper_axes[i]) = ups[order[k]](static_cast<Eigen::Index>(i));
+    for (const auto& v : lows) {
+      for (size_t i = 0; i < limb.lower_axes.size(); ++i) y(7 + limb.lower_axes[i]) = v(static_cast<Eigen::Index>(i));
+      const double s = sc.score(y, true);
+      if (s > best.score) {
+        best.score = s;
+        best.state = y;
+      }
+    }
+  }
+  return best;
+}
+
+}  // namespace voxmocap::limbs
