@@ -25,7 +25,7 @@ Inputs make_inputs(const py::tuple& points, const std::vector<int>& upper_axes,
                    double voxel_size, const Eigen::Matrix4d& torso, const Eigen::Vector3d& half,
                    const Eigen::Vector3d& head, double head_radius,
                    const Eigen::Ref<const RowMatrixXd>& others, double empty_weight,
-                   double torso_weight, int grid, int keep) {
+                   double torso_weight, int grid, int keep, double stay_weight) {
   if (near.ndim() != 3) throw py::value_error("near: expected a 3-D uint8 array");
   if (points.size() != 3) throw py::value_error("points: expected (joint, middle, end)");
   if (others.rows() > 0 && others.cols() != 7)
@@ -56,6 +56,7 @@ Inputs make_inputs(const py::tuple& points, const std::vector<int>& upper_axes,
   in.params.torso_weight = torso_weight;
   in.params.grid = grid;
   in.params.keep = keep;
+  in.params.stay_weight = stay_weight;
   if (!(half.array() > 0).all()) throw py::value_error("torso_half: expected positive sizes");
   return in;
 }
@@ -72,10 +73,10 @@ void bind_limb(py::module_& m) {
          const Eigen::Ref<const RowMatrixX3d>& pool, const Eigen::Matrix4d& torso,
          const Eigen::Vector3d& half, const Eigen::Vector3d& head, double head_radius,
          const Eigen::Ref<const RowMatrixXd>& others, double empty_weight, double torso_weight,
-         int grid, int keep, bool search) {
+         int grid, int keep, double stay_weight, bool search) {
         Inputs in = make_inputs(points, upper_axes, lower_axes, radii, near, lo, origin,
                                 voxel_size, torso, half, head, head_radius, others,
-                                empty_weight, torso_weight, grid, keep);
+                                empty_weight, torso_weight, grid, keep, stay_weight);
         const RowMatrixX3d pool_copy = pool;
         limbs::SearchResult r;
         {
@@ -95,7 +96,7 @@ void bind_limb(py::module_& m) {
       py::arg("lower_axes"), py::arg("radii"), py::arg("near"), py::arg("lo"), py::arg("origin"),
       py::arg("voxel_size"), py::arg("pool"), py::arg("torso"), py::arg("torso_half"),
       py::arg("head"), py::arg("head_radius"), py::arg("others"), py::arg("empty_weight"),
-      py::arg("torso_weight"), py::arg("grid"), py::arg("keep"), py::arg("search") = true,
+      py::arg("torso_weight"), py::arg("grid"), py::arg("keep"), py::arg("stay_weight"), py::arg("search") = true,
       "Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the "
       "given state only. See voxmocap.limb_search.");
 }

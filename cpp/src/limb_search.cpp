@@ -82,6 +82,15 @@ struct Scorer {
     reach_lo = limb.lower_radius + 0.5 * vs;
   }
 
+  // Penalty for moving the limb's angles away from x0.
+  double moved(const Eigen::VectorXd& x, const Eigen::VectorXd& x0, bool with_lower) const {
+    double d = 0.0;
+    for (int a : limb.upper_axes) d += std::abs(x(7 + a) - x0(7 + a));
+    if (with_lower)
+      for (int a : limb.lower_axes) d += std::abs(x(7 + a) - x0(7 + a));
+    return p.stay_weight * d;
+  }
+
   // with_lower = false: the upper part alone (the first stage of the search).
   double score(const Eigen::VectorXd& x, bool with_lower) {
     body::forward_kinematics(model, data, x);
@@ -171,7 +180,7 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
   std::vector<double> s_up(ups.size());
   for (size_t c = 0; c < ups.size(); ++c) {
     for (size_t i = 0; i < limb.upper_axes.size(); ++i) x(7 + limb.upper_axes[i]) = ups[c](static_cast<Eigen::Index>(i));
-    s_up[c] = sc.score(x, false);
+    s_up[c] = sc.score(x, false) - sc.moved(x, x0, false);
   }
   std::vector<size_t> order(ups.size());
   std::iota(order.begin(), order.end(), size_t{0});
@@ -188,7 +197,7 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
     for (const auto& v : lows) {
       for (size_t i = 0; i < limb.lower_axes.size(); ++i) y(7 + limb.lower_axes[i]) = v(static_cast<Eigen::Index>(i));
       const double s = sc.score(y, true);
-      if (s > best.score) {
+      if (s - sc.moved(y, x0, true) > best.score - sc.moved(best.state, x0, true)) {
         best.score = s;
         best.state = y;
       }

@@ -59,6 +59,9 @@ class LimbSearchParams:
         inside the model's torso, head or another limb.
     grid : steps per angle over its range (between the joint limits).
     keep : upper-part directions kept for the lower part's search.
+    stay_weight : score lost per radian of the limb's angles away from the searched-from
+        state (of equally good configurations, e.g. a straight arm's humeral rotation, the
+        nearest wins).
     torso_shrink : the torso ellipse of the penalty, as a fraction of the torso's half width
         and depth (the arms rest against its side).
     """
@@ -67,6 +70,7 @@ class LimbSearchParams:
     torso_weight: float = 2.0
     grid: int = 13
     keep: int = 3
+    stay_weight: float = 10.0
     torso_shrink: float = 0.8
 
 
@@ -161,7 +165,7 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
         model.core, x, (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
         evidence.near, evidence.lo.astype(np.int32), evidence.origin, evidence.voxel_size,
         np.ascontiguousarray(c[~taken]), np.ascontiguousarray(poses[0]), half, P[1], head_r,
-        np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep, search,
+        np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep, p.stay_weight, search,
     )  # fmt: skip
     return np.asarray(found), float(score), float(start)
 

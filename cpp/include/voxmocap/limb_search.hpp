@@ -52,6 +52,10 @@ struct SearchParams {
   double torso_weight = 2.0;
   int grid = 13;
   int keep = 3;
+  // Score lost per radian of the limb's angles away from the state searched from: of
+  // configurations that explain the voxels equally (a straight arm's humeral rotation) the
+  // nearest wins, instead of whichever the grid met first.
+  double stay_weight = 10.0;
 };
 
 struct SearchResult {
