@@ -377,6 +377,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key("voxels", False, "bool", "also write voxels/<frame>.npz for every frame"),
+            Key(
+                "rerun",
+                False,
+                "bool",
+                "write recording.rrd: a Rerun recording of the voxels coloured by body-part "
+                "label, the fitted model, the status and the cameras, per frame (needs "
+                "rerun-sdk: pip install 'voxmocap[viz]')",
+            ),
         ),
     ),
     "runtime": (

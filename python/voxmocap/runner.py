@@ -3,7 +3,8 @@
 ``run_sequence`` is what ``voxmocap run`` and ``voxmocap demo`` call. Per frame it appends a row
 to ``poses.csv``, ``joint_angles.csv``, ``joints.csv`` and ``timings.csv`` and then writes the
 checkpoint ``run_state.json`` (the Tracker's state and the next frame), so that an interrupted
-run can be continued with ``resume=True``. At the end (also after an interruption or an error)
+run can be continued with ``resume=True``. With ``output.rerun`` it also logs every frame to
+``recording.rrd`` (``voxmocap.recording``). At the end (also after an interruption or an error)
 it writes ``body_model.json`` and ``motion.bvh`` from what has been tracked, then the plots and
 the overlay.
 """
@@ -166,6 +167,10 @@ def run_sequence(
     from .tracker import Tracker
 
     config = config or default_config()
+    if config.output.rerun:  # fail before any output is touched
+        from .recording import import_rerun
+
+        import_rerun()
     out = Path(out)
     seq = Sequence(seq_path)
     checkpoint = read_run_state(out) if resume else None
@@ -213,6 +218,22 @@ def run_sequence(
 
         bar = tqdm(total=len(selected), initial=done, unit="frame", desc="tracking", leave=True)
     overlay = _Overlay(out, seq, config, tracker, selected, fps)
+    recording, extra_state = None, {}
+    if not resume:  # a recording left by an earlier run in ``out`` is not this run's
+        from .recording import discard_recording
+
+        discard_recording(out)
+    if config.output.rerun:
+        from .recording import RecordingWriter, new_recording_id
+
+        extra_state["recording_id"] = (checkpoint or {}).get("recording_id") or new_recording_id()
+        recording = RecordingWriter(
+            out,
+            seq.cameras,
+            extra_state["recording_id"],
+            resume=resume,
+            name=Path(seq_path).resolve().name,
+        )
     started = time.perf_counter()
     totals: dict[str, float] = {}
     try:
@@ -229,7 +250,11 @@ def run_sequence(
                 totals[s] = totals.get(s, 0.0) + v
             summary.counts[result.status] = summary.counts.get(result.status, 0) + 1
             summary.frames += 1
-            write_run_state(out, {**identity, "done": k + 1, "tracker": tracker.snapshot()})
+            if recording is not None:  # before the checkpoint: a frame is never missing
+                recording.add(frame, time_s, result)
+            write_run_state(
+                out, {**identity, "done": k + 1, "tracker": tracker.snapshot(), **extra_state}
+            )
             overlay.add(frame, images, result)
             if on_frame is not None:
                 on_frame(result)
@@ -248,6 +273,8 @@ def run_sequence(
         timings.close()
         overlay.close()
         source.close()
+        if recording is not None and (path := recording.close()) is not None:
+            summary.files.append(path)
         summary.mean_timings_ms = {s: v / max(summary.frames, 1) for s, v in totals.items()}
         summary.files += _finish(out, tracker, config, fps, seq_path, summary.interrupted)
     return summary

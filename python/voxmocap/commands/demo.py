@@ -38,12 +38,20 @@ def add_parser(subparsers) -> None:
         help="silhouette and calibration noise (default: mild)",
     )
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--rerun",
+        action="store_true",
+        help="also write run/recording.rrd, a Rerun recording of the voxels, labels and model "
+        "per frame (needs pip install 'voxmocap[viz]')",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..cli import UserError
+    from ..config import default_config
     from ..evaluate import evaluate_run
+    from ..recording import RerunUnavailable, import_rerun
     from ..runner import run_sequence
     from ..synth import MOTIONS, SUBJECTS, make_sequence
     from ..tracker import StageUnavailable
@@ -54,6 +62,13 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--subject: expected one of {', '.join(SUBJECTS)}, got {args.subject!r}")
     if args.frames < 20:
         raise UserError(f"--frames: need at least 20 frames, got {args.frames}")
+    config = None
+    if args.rerun:
+        try:
+            import_rerun()  # before the synthetic sequence is made
+        except RerunUnavailable as exc:
+            raise UserError(str(exc)) from None
+        config = default_config().replace(output={"rerun": True})
     seq, out = args.out / "sequence", args.out / "run"
     started = time.perf_counter()
     log.info(
@@ -72,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     )
     made = time.perf_counter()
     try:
-        summary = run_sequence(seq, out, overwrite=True, progress=not args.quiet)
+        summary = run_sequence(seq, out, config, overwrite=True, progress=not args.quiet)
     except StageUnavailable as exc:
         log.error("voxmocap demo: %s", exc)
         return EXIT_FAILED

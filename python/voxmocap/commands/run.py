@@ -17,9 +17,9 @@ def add_parser(subparsers) -> None:
         help="track a sequence folder: body model, poses, joints, BVH, plots",
         description="Run the whole pipeline (segment, carve, acquire the body model, track) on "
         "a sequence folder and write body_model.json, poses.csv, joint_angles.csv, joints.csv, "
-        "motion.bvh, plots/ and the overlay into OUT. Exit code 0: done; 1: the run failed on "
-        "its data (nobody was ever tracked); 2: bad usage or input; 130: interrupted (the "
-        "outputs hold every finished frame; --resume continues).",
+        "motion.bvh, plots/, the overlay and, with --rerun, recording.rrd into OUT. Exit code "
+        "0: done; 1: the run failed on its data (nobody was ever tracked); 2: bad usage or "
+        "input; 130: interrupted (the outputs hold every finished frame; --resume continues).",
     )
     p.add_argument(
         "seq", metavar="SEQ", help="sequence folder (calibration.toml, silhouettes/ ...)"
@@ -34,6 +34,12 @@ def add_parser(subparsers) -> None:
         help="frames to use: silhouettes/ when present (auto), or raw frames segmented "
         "against background/ (raw: video/, else images/)",
     )
+    p.add_argument(
+        "--rerun",
+        action="store_true",
+        help="also write OUT/recording.rrd, a Rerun recording of the voxels, labels and model "
+        "per frame (output.rerun; needs pip install 'voxmocap[viz]')",
+    )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true", help="continue an interrupted run in OUT")
     mode.add_argument("--overwrite", action="store_true", help="replace an earlier run in OUT")
@@ -42,13 +48,15 @@ def add_parser(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..config import load_config
+    from ..recording import RerunUnavailable
     from ..runner import run_sequence
     from ..tracker import StageUnavailable
 
     seq = Path(args.seq)
     if not seq.is_dir():
         raise UserError(f"sequence folder not found: {seq}")
-    config = load_config(args.config) if args.config else None
+    overrides = {"output": {"rerun": True}} if args.rerun else None
+    config = load_config(args.config, overrides) if args.config or overrides else None
     try:
         summary = run_sequence(
             seq,
@@ -60,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             input=args.input,
         )
-    except FileExistsError as exc:
+    except (FileExistsError, RerunUnavailable) as exc:
         raise UserError(str(exc)) from None
     except StageUnavailable as exc:
         log.error("voxmocap run: %s; the outputs hold the frames finished before", exc)
