@@ -6,7 +6,8 @@ Open it with the Rerun viewer (``rerun OUT/recording.rrd``, installed with
 - ``world/cameras/<name>`` (static): each camera's pose (``x_cam = R x_world + t``, as
   ``Transform3D`` child-from-parent) and pinhole (K, image size, OpenCV axes).
 - ``world/voxels``: the frame's voxels as boxes, class id = body-part label (Fig. 17
-  numbering; class 10 = unlabeled), named and coloured by the annotation context on ``world``.
+  numbering; class 10 = unlabeled or left out), named and coloured by the annotation context
+  on ``world``.
 - ``world/model/skeleton``: the fitted model as line strips between the named measurement
   points of Table 2 (each segment carries the class id of the part it runs along);
   ``world/model/points``: the 23 points, keypoint ids in Table 2 order.
@@ -235,7 +236,7 @@ class RecordingWriter:
             class_ids = np.full(len(centers), UNLABELED_CLASS, dtype=np.uint16)
             labels = None if result.labels is None else np.asarray(result.labels.labels)
             if labels is not None and labels.shape == (len(centers),):
-                known = labels >= 0
+                known = (labels >= 0) & (labels < len(PART_NAMES))  # -1 unlabeled, -3 ignored
                 class_ids[known] = labels[known]
             half = 0.5 * float(voxels.voxel_size)
             stream.log(
