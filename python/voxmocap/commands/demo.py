@@ -129,4 +129,5 @@ def demo_summary(report: dict, summary, synth_seconds: float) -> str:
     if "body" in report:
         lines.append(f"  body-part length error: {_fmt(report['body']['mean_length'])} mm")
     lines.append(f"  outputs: {summary.out}   (voxmocap evaluate {summary.out} <seq> for details)")
+    lines += [f"  rerun recording: rerun {p}" for p in summary.files if p.name == "recording.rrd"]
     return "\n".join(lines)

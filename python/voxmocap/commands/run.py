@@ -94,3 +94,6 @@ def print_summary(summary, quiet: bool = False) -> None:
         stages = ", ".join(f"{k} {v:.1f}" for k, v in summary.mean_timings_ms.items())
         log.info("mean ms per frame: %s", stages)
     log.info("outputs in %s", summary.out)
+    for path in summary.files:
+        if path.name == "recording.rrd":
+            log.info("view the recording with: rerun %s", path)
