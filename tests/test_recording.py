@@ -182,6 +182,10 @@ def test_interrupted_run_resumes_into_one_recording(walk, tmp_path):
     assert sorted(rows["/status"]) == list(range(N_FRAMES))
     assert (out / RECORDING_RRD).stat().st_size > 1.5 * size
     assert not list(out.glob(".recording*"))
+    # resuming without the recording is another configuration, and says which key differs
+    off = CONFIG.replace(output={"rerun": False})
+    with pytest.raises(ValueError, match=r"different configuration \(output\.rerun\)"):
+        run_sequence(walk, out, off, progress=False, resume=True)
 
 
 def test_resume_salvages_the_segment_of_a_killed_run(walk, tmp_path, monkeypatch):

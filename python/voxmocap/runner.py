@@ -197,8 +197,19 @@ def run_sequence(
     if checkpoint is not None:
         for key, value in identity.items():
             if checkpoint.get(key) != value:
+                what = key
+                if key == "config" and isinstance(checkpoint.get(key), dict):
+                    # name the keys, e.g. output.rerun when --rerun was left out on --resume
+                    then = checkpoint[key]
+                    changed = [
+                        f"{section}.{name}"
+                        for section, keys in value.items()
+                        for name, v in keys.items()
+                        if then.get(section, {}).get(name) != v
+                    ]
+                    what = f"configuration ({', '.join(changed) or 'its sections'})"
                 raise ValueError(
-                    f"--resume: the run in {out} was made with a different {key}; "
+                    f"--resume: the run in {out} was made with a different {what}; "
                     "run again without --resume (and with --overwrite)"
                 )
         done = int(checkpoint["done"])
