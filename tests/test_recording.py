@@ -8,9 +8,11 @@ import subprocess
 import sys
 from collections import defaultdict
 
+import cv2
 import numpy as np
 import pytest
 
+from voxmocap import save_calibration
 from voxmocap.body import PART_NAMES, POINT_NAMES
 from voxmocap.cli import main
 from voxmocap.config import default_config
@@ -24,7 +26,7 @@ from voxmocap.recording import (
     import_rerun,
 )
 from voxmocap.runner import run_sequence
-from voxmocap.synth import make_sequence
+from voxmocap.synth import default_rig, make_sequence
 
 N_FRAMES = 12
 CONFIG = default_config().replace(output={"rerun": True, "plots": False, "overlay": False})
@@ -111,7 +113,7 @@ def test_recording_of_a_synthetic_run(walk, tmp_path):
     results = []
     summary = run_sequence(walk, out, CONFIG, progress=False, on_frame=results.append)
     path = out / RECORDING_RRD
-    assert path in summary.files and summary.acquired
+    assert path in summary.files
     assert not list(out.glob(".recording*"))  # the segment became recording.rrd
     _verify(path)
     rows, ids = _read(path)
@@ -130,7 +132,7 @@ def test_recording_of_a_synthetic_run(walk, tmp_path):
         assert "image_from_camera" in static and "resolution" in static
         assert "translation" in static and "mat3x3" in static
     poses = read_poses(out / "poses.csv")
-    tracked, seen = 0, set()
+    posed, seen = 0, set()
     for result, status in zip(results, poses.status, strict=True):
         f = result.frame
         voxels = rows["/world/voxels"][f]
@@ -147,7 +149,7 @@ def test_recording_of_a_synthetic_run(walk, tmp_path):
         if result.joints is None:
             assert f not in rows["/world/model/skeleton"] or not rows["/world/model/skeleton"][f]
             continue
-        tracked += 1
+        posed += 1
         strips = np.asarray(rows["/world/model/skeleton"][f]["strips"])
         assert strips.shape == (len(SKELETON), 2, 3)
         for (a, b, _), strip in zip(SKELETON, strips, strict=True):
@@ -156,7 +158,7 @@ def test_recording_of_a_synthetic_run(walk, tmp_path):
         points = rows["/world/model/points"][f]
         np.testing.assert_allclose(points["positions"], result.joints, atol=1e-2)
         assert points["keypoint_ids"] == list(range(len(POINT_NAMES)))
-    assert tracked >= 3  # the comparison above covered tracked frames, not only acquisition
+    assert posed >= N_FRAMES // 2  # the model comparison above ran, on most frames
     assert set(range(len(PART_NAMES))) <= seen  # and voxels of every part
 
 
@@ -231,3 +233,33 @@ def test_a_fresh_run_replaces_an_earlier_recording(walk, tmp_path):
     assert code == (0 if "tracking" in set(read_poses(out / "poses.csv").status) else 1)
     rows, _ = _read(out / RECORDING_RRD)
     assert sorted(rows["/world/voxels"]) == [2, 3, 4]
+
+
+def test_lost_frames_clear_the_voxels_and_the_model(walk, tmp_path):
+    pytest.importorskip("rerun")
+    # the walk's first frames, then the same cameras seeing nobody
+    seq = tmp_path / "gone"
+    cams = default_rig(4, (320, 240))
+    seq.mkdir()
+    save_calibration(seq / "calibration.toml", cams)
+    for cam in cams:
+        folder = seq / "silhouettes" / cam.name
+        folder.mkdir(parents=True)
+        for k in range(N_FRAMES):
+            mask = cv2.imread(str(walk / "silhouettes" / cam.name / f"{k:06d}.png"), 0)
+            if k >= 9:
+                mask[:] = 0
+            cv2.imwrite(str(folder / f"{k:06d}.png"), mask)
+    out = tmp_path / "out"
+    run_sequence(seq, out, CONFIG, progress=False)
+    rows, _ = _read(out / RECORDING_RRD)
+    statuses = list(read_poses(out / "poses.csv").status)
+    assert statuses[9:] == ["lost"] * 3
+    for f in (9, 10, 11):
+        [text] = rows["/status"][f]["text"]
+        assert text.startswith(f"frame {f}: lost, 0 voxels (")  # with the reason
+        assert rows["/status"][f]["level"] == ["WARN"]
+        # the previous frame's voxels and model are cleared, not left standing
+        assert rows["/world/voxels"][f]["is_recursive"] == [False]
+        assert rows["/world/model"][f]["is_recursive"] == [True]
+    assert "is_recursive" not in rows["/world/voxels"][8]
