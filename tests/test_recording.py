@@ -263,3 +263,26 @@ def test_lost_frames_clear_the_voxels_and_the_model(walk, tmp_path):
         assert rows["/world/voxels"][f]["is_recursive"] == [False]
         assert rows["/world/model"][f]["is_recursive"] == [True]
     assert "is_recursive" not in rows["/world/voxels"][8]
+
+
+def test_a_failed_merge_keeps_both_parts_and_the_other_outputs(walk, tmp_path, caplog):
+    pytest.importorskip("rerun")
+    out = tmp_path / "out"
+
+    def stop_at_frame_8(result):
+        if result.frame == 8:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sequence(walk, out, CONFIG, progress=False, on_frame=stop_at_frame_8)
+    damaged = b"not a recording" * 100
+    (out / RECORDING_RRD).write_bytes(damaged)
+    with caplog.at_level("WARNING", logger="voxmocap"):
+        summary = run_sequence(walk, out, CONFIG, progress=False, resume=True)
+    assert "could not merge" in caplog.text and "recording.from-000009.rrd" in caplog.text
+    assert (out / RECORDING_RRD).read_bytes() == damaged  # left as it was
+    assert out / RECORDING_RRD not in summary.files
+    rows, _ = _read(out / "recording.from-000009.rrd")
+    assert sorted(rows["/world/voxels"]) == [9, 10, 11]
+    assert list(read_poses(out / "poses.csv").frame) == list(range(N_FRAMES))
+    assert (out / "body_model.json").is_file()

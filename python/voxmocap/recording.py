@@ -21,7 +21,9 @@ Resume: each invocation of a run streams into ``OUT/.recording.rrd.part``; when 
 ``--resume``, is merged after the frames already in ``recording.rrd`` (``rerun rrd merge``;
 both segments carry the same recording id, so they are one recording). ``recording.rrd`` is
 therefore always a complete file. A segment left behind by a run that was killed outright is
-merged in (as far as it can be read) by the next ``--resume``.
+merged in (as far as it can be read) by the next ``--resume``. When a merge fails (e.g. the
+earlier ``recording.rrd`` was damaged), that file is left as it is, the new frames are kept in
+``recording.from-<first frame>.rrd`` and a warning says so; no other output is affected.
 """
 
 from __future__ import annotations
