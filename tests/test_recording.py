@@ -26,6 +26,7 @@ from voxmocap.recording import (
     import_rerun,
 )
 from voxmocap.runner import run_sequence
+from voxmocap.sequence import Sequence
 from voxmocap.synth import default_rig, make_sequence
 
 N_FRAMES = 12
@@ -125,12 +126,19 @@ def test_recording_of_a_synthetic_run(walk, tmp_path):
     context = str(rows["/world"][None]["context"])
     for name in (*PART_NAMES, "unlabeled", "model", "fingertips_r"):
         assert f"'{name}'" in context
-    cameras = [e for e in rows if e.startswith("/world/cameras/")]
-    assert len(cameras) == 4
+    cameras = Sequence(walk).cameras
+    assert sorted(e for e in rows if e.startswith("/world/cameras/")) == sorted(
+        f"/world/cameras/{cam.name}" for cam in cameras
+    )
     for cam in cameras:
-        static = rows[cam][None]
-        assert "image_from_camera" in static and "resolution" in static
-        assert "translation" in static and "mat3x3" in static
+        static = rows[f"/world/cameras/{cam.name}"][None]
+        # rerun stores 3x3 matrices column-major; x_cam = R x_world + t is child from parent
+        np.testing.assert_allclose(static["mat3x3"][0], cam.R.flatten("F"), atol=1e-6)
+        np.testing.assert_allclose(static["translation"][0], cam.t.ravel(), rtol=1e-6)
+        np.testing.assert_allclose(static["image_from_camera"][0], cam.K.flatten("F"), rtol=1e-6)
+        assert static["resolution"][0] == [cam.width, cam.height]
+        assert static["relation"] == [2]  # TransformRelation.ChildFromParent
+    assert any(np.abs(cam.R - cam.R.T).max() > 0.1 for cam in cameras)  # transposes would show
     poses = read_poses(out / "poses.csv")
     posed, seen = 0, set()
     for result, status in zip(results, poses.status, strict=True):
