@@ -294,3 +294,19 @@ def test_a_failed_merge_keeps_both_parts_and_the_other_outputs(walk, tmp_path, c
     assert sorted(rows["/world/voxels"]) == [9, 10, 11]
     assert list(read_poses(out / "poses.csv").frame) == list(range(N_FRAMES))
     assert (out / "body_model.json").is_file()
+
+
+def test_recording_writer_with_the_streaming_tracker(walk, tmp_path):
+    pytest.importorskip("rerun")
+    from voxmocap.recording import RecordingWriter
+    from voxmocap.tracker import Tracker
+
+    seq = Sequence(walk)
+    tracker = Tracker(seq.cameras, volume=seq.volume)
+    with RecordingWriter(tmp_path, seq.cameras, name="walk") as recording:
+        for frame in (0, 1):
+            recording.add(frame, frame / 10.0, tracker.process(seq.masks(frame), frame=frame))
+    assert recording.stream is None and recording.close() is None  # closed once
+    rows, ids = _read(tmp_path / RECORDING_RRD)
+    assert ids == {recording.recording_id}
+    assert sorted(rows["/world/voxels"]) == [0, 1] and sorted(rows["/status"]) == [0, 1]

@@ -155,7 +155,8 @@ class RecordingWriter:
     ----------
     out : the run's output folder (created)
     cameras : the sequence's cameras (logged once, static)
-    recording_id : the Rerun recording id; a resumed run passes the id of the run it continues
+    recording_id : the Rerun recording id (default: a new one); a resumed run passes the id of
+        the run it continues
     resume : merge this invocation's frames after those already in ``recording.rrd``
         (otherwise an earlier ``recording.rrd`` in ``out`` is replaced)
     name : recording name shown in the viewer (e.g. the sequence folder's name)
@@ -164,13 +165,21 @@ class RecordingWriter:
     ------
     RerunUnavailable
         rerun-sdk is not installed (or too old).
+
+    Examples
+    --------
+    With the streaming Tracker (a context manager closes the file)::
+
+        with RecordingWriter("out", cameras) as recording:
+            for frame, masks in enumerate(frames):
+                recording.add(frame, frame / fps, tracker.process(masks))
     """
 
     def __init__(
         self,
         out: str | Path,
         cameras: Sequence[Any],
-        recording_id: str,
+        recording_id: str | None = None,
         resume: bool = False,
         name: str | None = None,
     ):
@@ -187,7 +196,8 @@ class RecordingWriter:
                 self._merge_into_recording(self.part, lenient=True)
         else:
             discard_recording(self.out)
-        self.stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+        self.recording_id = recording_id or new_recording_id()
+        self.stream = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id)
         self.stream.save(str(self.part))
         if name:
             self.stream.send_recording_name(name)
@@ -282,6 +292,12 @@ class RecordingWriter:
         if self.first_frame is None:
             self.first_frame = int(frame)
         self.frames += 1
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def close(self) -> Path | None:
         """Finish the file: ``recording.rrd`` holds this invocation's frames (after those of
