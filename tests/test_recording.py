@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from voxmocap import save_calibration
+from voxmocap import Camera, save_calibration
 from voxmocap.body import PART_NAMES, POINT_NAMES
 from voxmocap.cli import main
 from voxmocap.config import default_config
@@ -303,10 +303,13 @@ def test_recording_writer_with_the_streaming_tracker(walk, tmp_path):
 
     seq = Sequence(walk)
     tracker = Tracker(seq.cameras, volume=seq.volume)
-    with RecordingWriter(tmp_path, seq.cameras, name="walk") as recording:
+    c = seq.cameras[0]
+    named = Camera.opencv("left cam/2", c.size, c.K, c.dist.ravel(), c.R, c.t.ravel())
+    with RecordingWriter(tmp_path, [*seq.cameras, named], name="walk") as recording:
         for frame in (0, 1):
             recording.add(frame, frame / 10.0, tracker.process(seq.masks(frame), frame=frame))
     assert recording.stream is None and recording.close() is None  # closed once
     rows, ids = _read(tmp_path / RECORDING_RRD)
     assert ids == {recording.recording_id}
     assert sorted(rows["/world/voxels"]) == [0, 1] and sorted(rows["/status"]) == [0, 1]
+    assert "/world/cameras/left\\ cam\\/2" in rows  # the name escaped into one path part

@@ -208,7 +208,7 @@ class RecordingWriter:
 
     def _log_camera(self, cam: Any) -> None:
         rr = self.rr
-        path = f"world/cameras/{cam.name}"
+        path = f"world/cameras/{rr.escape_entity_path_part(cam.name)}"  # any name: "cam 1"
         # x_cam = R x_world + t maps the parent (world) into the child (camera) frame.
         self.stream.log(
             path,
