@@ -78,6 +78,19 @@ class AcquisitionParams:
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
     bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
+    length_gate : a length measurement farther than this (mm) from what the person's
+        height and the network's proportions lead one to expect is a labeling failure (a
+        hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
+    accumulate : the network's current-measurement nodes carry the median of all the
+        frames' accepted measurements so far (both sides), with its standard error, instead
+        of this frame's value with the fixed sigma of Table 3. Measurements that are not
+        copies of the model scatter by one or two voxels from frame to frame; with the
+        Table 3 scheme the estimate then keeps moving by several mm a frame and never meets
+        the 3 mm stopping rule, and one bad frame moves it far.
+    frame_length_sigma, min_length_sigma : the scatter of one frame's measurement assumed
+        until three are available (then it is estimated from them, 1.4826 MAD), and the
+        floor of the standard error (mm): one voxel, which averaging cannot remove (the
+        voxel geometry's systematic errors).
     max_frames : give up refining after this many frames (the model is used as it is).
     """
 
@@ -99,6 +112,10 @@ class AcquisitionParams:
     min_bend: float = np.deg2rad(20.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
+    length_gate: float = 150.0
+    accumulate: bool = True
+    frame_length_sigma: float = 50.0
+    min_length_sigma: float = 25.0
     max_frames: int = 15
     model_iterations: int = 3
     limbs_by_model: bool = True
@@ -119,6 +136,7 @@ class InitialEstimate:
     points, valid : (23, 3) mm and (23,) bool measurement points.
     dimensions : dict part -> sizes (mm), the BodyModel format, or None.
     lengths : measured limb-part lengths (mm, NaN when the limb is too straight to split).
+    limbs : the network's measurements from this frame (``limb_measurements``).
     height : standing height measured from the voxels (mm).
     torso_rotation (3, 3), torso_center (3,) : torso frame found (y = width axis, sign
         arbitrary: Sec. 7.3 decides it).
@@ -131,6 +149,7 @@ class InitialEstimate:
     dimensions: dict | None = None
     lengths: dict = field(default_factory=dict)
     height: float = float("nan")
+    limbs: dict = field(default_factory=dict)
     head_center: np.ndarray | None = None
     neck: np.ndarray | None = None
     torso_rotation: np.ndarray | None = None
@@ -231,6 +250,144 @@ def _head_dimensions(head_pts, head_c, vs, crust_radius) -> dict:
     return {"length": float(2 * semi[2]), "radius": float(crust_radius)}
 
 
+def limb_end(centers, start, axis, vs, radius=None):
+    """Where the line from ``start`` along ``axis`` leaves the voxels (mm, world).
+
+    The calf's length runs from the knee to the sole under the ankle along its axis, the
+    lower arm's to the fingertips along the forearm: both are the exit of the part's axis
+    line from the body, not the voxel farthest along it (a foot at right angles sticks out
+    beyond the sole along a tilted shank). Voxel centres within ``radius`` (default one
+    voxel) of the line are walked outward from ``start`` while consecutive ones are at most
+    two voxels apart (a single missing voxel is bridged); the last one is on average half a
+    voxel inside the surface (a voxel is full when most of it is inside, Sec. 4), so half a
+    voxel is added.
+
+    Returns
+    -------
+    (3,) mm, or None when no voxel lies on the line beyond ``start``.
+    """
+    axis = _unit(axis)
+    d = np.asarray(centers, float) - np.asarray(start, float)
+    s = d @ axis
+    rho2 = np.einsum("ij,ij->i", d, d) - s * s
+    r = vs if radius is None else radius
+    s = np.sort(s[(rho2 <= r * r) & (s > -vs)])
+    if s.size == 0:
+        return None
+    gaps = np.flatnonzero(np.diff(s) > 2.0 * vs)
+    last = s[gaps[0]] if gaps.size else s[-1]
+    return np.asarray(start, float) + axis * (max(float(last), 0.0) + 0.5 * vs)
+
+
+def _part_line(centers, labels, part, toward=None, min_voxels=6):
+    """Principal axis of a part's voxels: (centroid, unit direction), or None.
+
+    ``toward`` orients the direction (dot > 0). For a lower arm or calf only the half nearer
+    ``toward``'s opposite end... see ``_shank_line``."""
+    pts = centers[labels == part]
+    if len(pts) < min_voxels:
+        return None
+    c = pts.mean(axis=0)
+    w, v = np.linalg.eigh(np.cov((pts - c).T))
+    d = v[:, -1]
+    if toward is not None and d @ (np.asarray(toward, float) - c) < 0:
+        d = -d
+    return c, d
+
+
+def _shank_line(centers, labels, lower, middle, min_voxels=6):
+    """Axis of a lower arm or calf, pointing away from the elbow/knee ``middle``: principal
+    axis of the part's voxels in the half of it nearer the joint (the hand or the foot at
+    right angles would tilt the axis of the whole part)."""
+    pts = centers[labels == lower]
+    if len(pts) < min_voxels:
+        return None
+    axis = _unit(pts.mean(axis=0) - middle)
+    d = (pts - middle) @ axis
+    shank = pts[d <= 0.5 * d.max()]
+    if len(shank) < min_voxels:
+        shank = pts
+    c = shank.mean(axis=0)
+    w, v = np.linalg.eigh(np.cov((shank - c).T))
+    axis = v[:, -1] if (v[:, -1] @ (c - middle)) >= 0 else -v[:, -1]
+    return c, axis
+
+
+def _closest_point(line_a, line_b):
+    """Midpoint of the closest points of two lines (c, d), and the angle between them."""
+    (pa, da), (pb, db) = line_a, line_b
+    cosang = float(np.clip(da @ db, -1.0, 1.0))
+    den = 1.0 - cosang * cosang
+    if den < 1e-6:
+        return None, 0.0
+    w = pa - pb
+    s = (cosang * (db @ w) - (da @ w)) / den
+    t = ((db @ w) - cosang * (da @ w)) / den
+    return 0.5 * (pa + s * da + pb + t * db), float(np.arccos(abs(cosang)))
+
+
+def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None):
+    """Limb-part lengths measured from the voxels of one labeled frame (Sec. 7.2 leaf nodes).
+
+    The elbow or knee of a bent limb is where the principal axes of its two parts' voxels
+    meet (``_closest_point``), not the border between their labels: that border is where
+    the upper-part template of the model's own length ends, so it repeats the model. The
+    lower part ends where its axis leaves the voxels (``limb_end``). A limb bent at least
+    ``min_bend`` gives the lower-part length (elbow or knee to the end: data only) and the
+    upper arm (model shoulder to the elbow); every arm also gives its whole length (model
+    shoulder, through the elbow when bent, to the fingertips: the ``arm`` node). Thighs are
+    not measured: the model's hip sits on a torso placed with the model's length (moving the
+    hip ~1.15 mm per mm of torso length error on the studio walks), so the thigh measured from
+    it confirms the model, as the paper says of the torso (Sec. 7.2); the height node and
+    the proportions carry the thigh.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid the labels refer to
+    lab : Labels (``labels``, ``points``, ``valid``)
+    model : BodyModel the labels were made with
+    min_bend : rad
+    max_joint_shift : an intersection farther than this (mm) from the labels' border point
+        is a bad fit and is not used (default: four voxels).
+
+    Returns
+    -------
+    dict "upper_arm", "lower_arm", "calf", "arm" -> (left, right) mm, NaN where not measured
+    """
+    centers = grid.centers
+    vs = grid.voxel_size
+    shift = 4.0 * vs if max_joint_shift is None else max_joint_shift
+    points, valid, labels = lab.points, lab.valid, lab.labels
+    out = {k: [np.nan, np.nan] for k in ("upper_arm", "lower_arm", "calf", "arm")}
+    for name, upper, lower, joint, middle, _ in LIMBS:
+        if not (valid[joint] and valid[middle]):
+            continue
+        kind, side = name.split("_")
+        i = 0 if side == "l" else 1
+        j, border = points[joint], points[middle]
+        shank = _shank_line(centers, labels, lower, border)
+        thigh = _part_line(centers, labels, upper, toward=border)
+        if shank is None:
+            continue
+        knee, bend = (None, 0.0) if thigh is None else _closest_point(thigh, shank)
+        bent = knee is not None and bend >= min_bend and np.linalg.norm(knee - border) <= shift
+        m = knee if bent else border
+        axis = shank[1]
+        e = limb_end(centers, m, axis, vs)
+        if e is None:
+            continue
+        if bent:
+            if kind == "arm":
+                out["upper_arm"][i] = float(np.linalg.norm(m - j))
+                out["lower_arm"][i] = float(np.linalg.norm(e - m))
+                out["arm"][i] = out["upper_arm"][i] + out["lower_arm"][i]
+            else:
+                out["calf"][i] = float(np.linalg.norm(e - m))
+        elif kind == "arm":
+            out["arm"][i] = float(np.linalg.norm(e - j))
+    return {k: tuple(v) for k, v in out.items()}
+
+
 def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why, crust_radius):
     """First-frame labels when the limbs are not separate regions (arms against the body,
     the visual hull filling the crotch): the Sec. 6.2 labeling with an average body of the
@@ -280,7 +437,8 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             v = lab.lengths.get(_PART[part], np.nan)
             lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
     R = np.asarray(model.part_poses(state))[0, :3, :3]
-    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height,
+    limbs = limb_measurements(grid, lab, model, params.min_bend)
+    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs,
                            head_center=head_c, neck=neck, torso_rotation=R,
                            torso_center=np.asarray(state[:3], float),
                            message=f"limbs labeled with an average model ({why})")  # fmt: skip
@@ -577,6 +735,8 @@ class Acquirer:
         self.orientation: int | None = None
         self._bend = 0.0
         self._errors: dict[int, float] = {}
+        self._expected: dict[str, float] = {}
+        self._measured: dict[str, list[float]] = {}
         self.flipped = False
         self.frames = 0
         self.history: list[AcquisitionResult] = []
@@ -643,6 +803,29 @@ class Acquirer:
             s += (-1.0 if name.startswith("leg") else 0.5) * float(b @ x)
         self._bend += s
 
+    def _update_lengths(self, z: dict) -> dict:
+        """One Sec. 7.2 network step with this frame's measurements ``z`` (gated against the
+        height-based expectation; accumulated over the frames, see ``accumulate``)."""
+        p = self.params
+        z = _gated(z, self._expected, p.length_gate)
+        if not p.accumulate:
+            return self.network.update(z).lengths
+        for k, v in z.items():
+            vals = [float(x) for x in np.atleast_1d(v) if np.isfinite(x)]
+            self._measured.setdefault(k, []).extend(vals)
+        measured, sigmas = {}, {}
+        for k, vals in self._measured.items():
+            if not vals:
+                continue
+            a = np.asarray(vals)
+            med = float(np.median(a))
+            spread = 1.4826 * float(np.median(np.abs(a - med))) if a.size >= 3 else 0.0
+            spread = spread if a.size >= 3 else p.frame_length_sigma
+            # Standard error of a median: 1.2533 sigma / sqrt(n).
+            measured[k] = med
+            sigmas[k] = max(1.2533 * spread / np.sqrt(a.size), p.min_length_sigma)
+        return self.network.update(measured, sigmas).lengths
+
     def _result(self, status, reason="", labels=None, fit_error=float("nan")):
         key = self.orientation if self.orientation is not None else self._best()
         f = self.filters.get(key) if key is not None else None
@@ -697,7 +880,9 @@ class Acquirer:
             head = default_dimensions(est.height)["head"]["length"]
         measured_sum = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
         self.network.set_height(est.height - head, measured_sum)
-        b = self.network.update(_first_lengths(est.lengths)).lengths
+        self._expected = self.network.expected()
+        self._measured = {}
+        b = self._update_lengths(est.limbs or _first_lengths(est.lengths))
         self.dims = _dims_with_lengths(dims, b)
         from .body import make_state
 
@@ -726,8 +911,8 @@ class Acquirer:
         if not lab.ok:
             return self._result("refining", lab.status, lab)
         if not self.network.converged:
-            z = _measured_lengths(lab.lengths, lab.bend, self.params.min_bend)
-            b = self.network.update(z).lengths
+            z = limb_measurements(grid, lab, lead.model, self.params.min_bend)
+            b = self._update_lengths(z)
             self.dims = _dims_with_lengths(self.dims, b)
             for o, f in list(self.filters.items()):
                 self.filters[o] = self._filter(self.dims, o, f.state, f.covariance)
@@ -760,6 +945,16 @@ class Acquirer:
             self.filters = {1: self._filter(self.dims, 1, x)}
             self._errors = {1: self._errors[-1]}
         self.orientation = 1
+
+
+def _gated(measured: dict, expected: dict, gate: float) -> dict:
+    """``measured`` with the values farther than ``gate`` from ``expected`` set to NaN."""
+    out = {}
+    for k, v in measured.items():
+        vals = np.atleast_1d(np.asarray(v, float)).copy()
+        vals[np.abs(vals - expected[k]) > gate] = np.nan
+        out[k] = tuple(vals)
+    return out
 
 
 def _first_lengths(lengths: dict) -> dict:

@@ -17,6 +17,17 @@ Fig. 13 / Table 3::
 ``Thm`` etc. are the current frame's measurements (mean of left and right), ``Thm0`` etc. the
 "past measurement" nodes, each set to the previous frame's posterior mean of its parent, and
 ``Height`` the person's height minus the head, measured in the first frame. All lengths in mm.
+
+Two leaf nodes beyond Fig. 13 measure whole limbs, which the voxels show in every frame,
+straight or bent (the split between upper and lower arm needs a bent elbow, the extent of the
+arm does not)::
+
+    Armm | UpperArm, LowerArm ~ N(UpperArm + LowerArm, sigma_limb^2)
+    Legm | Thigh, Calf ~ N(Thigh + Calf, sigma_limb^2)
+
+``update`` may also replace the standard deviation of the measurement nodes for one step
+(``sigmas``): a caller that passes the mean of several frames' measurements passes its
+standard error.
 """
 
 from __future__ import annotations
@@ -44,6 +55,8 @@ _LIMB_NODES = {
     "upper_arm": ("UpperArm", "UAm", "UAm0"),
     "lower_arm": ("LowerArm", "LAm", "LAm0"),
 }
+# Whole-limb measurement -> (node, the two latent parts it sums).
+_SUM_NODES = {"leg": ("Legm", ("Thigh", "Calf")), "arm": ("Armm", ("UpperArm", "LowerArm"))}
 
 
 @dataclass
@@ -159,7 +172,9 @@ class BodyLengthParams:
     ``height_slack`` is how much shorter than the sum of the measured torso, thigh and calf
     the measured height must be before that sum is taken as the height (the person is not
     standing up, Sec. 7.2). ``tolerance``: refinement stops when the sum of the absolute
-    changes of the five lengths falls below it (Sec. 8.1: 3 mm).
+    changes of the five lengths falls below it (Sec. 8.1: 3 mm). ``limb_sigma``: standard
+    deviation of the whole-limb measurements (``Legm``, ``Armm``), set a priori to two
+    voxels: their ends (sole, fingertips) are voxel extents, their start the model's joint.
     """
 
     torso_mean: float = 500.0
@@ -173,6 +188,7 @@ class BodyLengthParams:
     height_sigma: float = 100.0
     height_slack: float = 100.0
     tolerance: float = 3.0
+    limb_sigma: float = 50.0
 
     def __post_init__(self) -> None:
         missing = set(_LIMB_NODES) - set(self.proportions)
@@ -184,6 +200,7 @@ class BodyLengthParams:
             "measurement_sigma",
             "past_sigma",
             "height_sigma",
+            "limb_sigma",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -206,16 +223,25 @@ class BodyLengthEstimate:
     height_used: float | None
 
 
-def build_body_length_network(params: BodyLengthParams) -> LinearGaussianNetwork:
-    """The network of Fig. 13 with the parameters ``params``."""
+def build_body_length_network(
+    params: BodyLengthParams, sigmas: Mapping[str, float] | None = None
+) -> LinearGaussianNetwork:
+    """The network of Fig. 13 with the parameters ``params``, plus the whole-limb nodes.
+
+    sigmas : measurement key ("thigh", ..., "arm", "leg") -> standard deviation (mm) of its
+        current-measurement node, replacing ``measurement_sigma`` / ``limb_sigma``.
+    """
+    sigmas = sigmas or {}
     net = LinearGaussianNetwork()
     net.add_node("Torso", sigma=params.torso_sigma, alpha=params.torso_mean)
     for part, (latent, _, _) in _LIMB_NODES.items():
         net.add_node(latent, ["Torso"], [params.proportions[part]], params.part_sigma)
-    for latent, current, past in _LIMB_NODES.values():
-        net.add_node(current, [latent], [1.0], params.measurement_sigma)
+    for part, (latent, current, past) in _LIMB_NODES.items():
+        net.add_node(current, [latent], [1.0], sigmas.get(part, params.measurement_sigma))
         net.add_node(past, [latent], [1.0], params.past_sigma)
     net.add_node("Height", ["Torso", "Thigh", "Calf"], [1.0, 1.0, 1.0], params.height_sigma)
+    for limb, (node, parts) in _SUM_NODES.items():
+        net.add_node(node, list(parts), [1.0, 1.0], sigmas.get(limb, params.limb_sigma))
     return net
 
 
@@ -263,22 +289,50 @@ class BodyLengthNetwork:
         self.height = height
         return height
 
-    def update(self, measured: Mapping[str, float | Sequence[float] | None]) -> BodyLengthEstimate:
+    def expected(self) -> dict[str, float]:
+        """The current length estimates (mm), or before the first update the network's
+        expectation given the height alone (the prior if no height is set). Includes the
+        whole limbs "arm" and "leg" (sums of their parts)."""
+        if self.lengths is not None:
+            out = dict(self.lengths)
+        else:
+            evidence = {} if self.height is None else {"Height": self.height}
+            names, mean, _ = self.network.posterior(evidence)
+            node_of = {"torso": "Torso", **{p: v[0] for p, v in _LIMB_NODES.items()}}
+            out = {p: float(mean[names.index(node_of[p])]) for p in LENGTH_PARTS}
+        out["arm"] = out["upper_arm"] + out["lower_arm"]
+        out["leg"] = out["thigh"] + out["calf"]
+        return out
+
+    def update(
+        self,
+        measured: Mapping[str, float | Sequence[float] | None],
+        sigmas: Mapping[str, float] | None = None,
+    ) -> BodyLengthEstimate:
         """One refinement step with the current frame's measured limb lengths.
 
         Parameters
         ----------
-        measured : mapping part -> length (mm) for ``thigh, calf, upper_arm, lower_arm``.
-            A value may be a (left, right) pair (averaged, Sec. 7.2: one node per symmetric
-            pair) or None / NaN for a part that was not measured this frame. Unknown part
-            names raise ValueError.
+        measured : mapping part -> length (mm) for ``thigh, calf, upper_arm, lower_arm``,
+            and optionally whole limbs ``arm`` (upper + lower arm) and ``leg`` (thigh +
+            calf). A value may be a (left, right) pair (averaged, Sec. 7.2: one node per
+            symmetric pair) or None / NaN for a part that was not measured this frame.
+            Unknown names raise ValueError.
+        sigmas : mapping of the same names -> standard deviation (mm) of that measurement
+            node for this step (default: ``measurement_sigma``, ``limb_sigma``).
         """
-        unknown = set(measured) - set(_LIMB_NODES)
+        keys = set(_LIMB_NODES) | set(_SUM_NODES)
+        unknown = (set(measured) | set(sigmas or {})) - keys
         if unknown:
-            raise ValueError(
-                f"measured: unknown parts {sorted(unknown)}, expected {list(_LIMB_NODES)}"
-            )
+            raise ValueError(f"measured: unknown parts {sorted(unknown)}, expected {sorted(keys)}")
+        for k, v in (sigmas or {}).items():
+            if not float(v) > 0:
+                raise ValueError(f"sigmas[{k!r}] must be > 0, got {v}")
         evidence: dict[str, float] = {}
+        for limb, (node, _) in _SUM_NODES.items():
+            value = _mean_of_sides(measured.get(limb))
+            if value is not None:
+                evidence[node] = value
         for part, (_, current, past) in _LIMB_NODES.items():
             value = _mean_of_sides(measured.get(part))
             if value is not None:
@@ -288,7 +342,10 @@ class BodyLengthNetwork:
                 evidence[past] = self.lengths[part]
         if self.height is not None:
             evidence["Height"] = self.height
-        names, mean, cov = self.network.posterior(evidence)
+        network = self.network
+        if sigmas:
+            network = build_body_length_network(self.params, sigmas)
+        names, mean, cov = network.posterior(evidence)
         node_of = {"torso": "Torso", **{p: v[0] for p, v in _LIMB_NODES.items()}}
         idx = {p: names.index(node_of[p]) for p in LENGTH_PARTS}
         lengths = {p: float(mean[i]) for p, i in idx.items()}
