@@ -64,7 +64,10 @@ class AcquisitionParams:
     several_people_ratio : a second blob at least this fraction of the largest means the
         volume holds more than one person.
     min_bend : a limb bent less than this (rad) has no visible elbow/knee: its upper/lower
-        split is not used as a length measurement.
+        split is not used as a length measurement (first frame, without ``accumulate``).
+    split_min_bend : the same for ``limb_measurements`` (the elbow or knee where the part
+        axes meet): below 30 degrees the meeting point slid 50-70 mm along the limb on the
+        carved studio walks.
     limbs_by_model : label the first frame's limbs with the average model (below) always,
         not only when the components do not give four separate limbs: on carved studio walks
         the component split, when it succeeded, gave worse labels (tall_male: 57 % against
@@ -72,9 +75,18 @@ class AcquisitionParams:
     model_iterations, min_height : when the limbs are not separate regions, the limbs are
         labeled with an average model of the measured height (refitted this many times),
         for blobs at least ``min_height`` tall.
-    height_head : "average" (the head length of an average person of the measured height)
-        or "measured" (from the head voxels): subtracted from the height for the Sec. 7.2
-        Height node.
+    height_head : how the Sec. 7.2 Height node (height minus head) is measured: "neck_cut"
+        (``height_measurement``: the height of the head's border with the body less
+        ``neck_fraction`` of the height, in every refinement frame, their median), or the
+        first frame's height less the head length of an average person of that height
+        ("average") or of the head voxels ("measured"). With "measured" the node was 30-64 mm
+        long on the carved studio walks (hair and hull on the top of the head, the head voxels
+        stopping at the chin), and the thighs took it.
+    neck_fraction : length of the neck between the model's neck joint and the head's border
+        with the body, as a fraction of the height. 0.0475 is calibrated by
+        ``bench/calibrate_acquisition.py`` on nine scaled variants of the presets in the other
+        clothing, turning in place (sd 0.007 over 54 frames): not the subjects or the motion
+        that ``bench/acquisition_sweep.py`` evaluates.
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
     bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
@@ -110,17 +122,20 @@ class AcquisitionParams:
     small_limb: tuple[float, float] = (50.0, 25.0)
     several_people_ratio: float = 0.3
     min_bend: float = np.deg2rad(20.0)
+    split_min_bend: float = np.deg2rad(30.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
     length_gate: float = 150.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
     min_length_sigma: float = 25.0
+    min_spread: float = 5.0
     max_frames: int = 15
     model_iterations: int = 3
     limbs_by_model: bool = True
     min_height: float = 1000.0
-    height_head: str = "measured"
+    height_head: str = "neck_cut"
+    neck_fraction: float = 0.0475
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
     labeling: LabelingParams = field(default_factory=LabelingParams)
@@ -250,6 +265,33 @@ def _head_dimensions(head_pts, head_c, vs, crust_radius) -> dict:
     return {"length": float(2 * semi[2]), "radius": float(crust_radius)}
 
 
+def height_measurement(grid, labels, neck_fraction):
+    """The Height node's measurement of one frame (Sec. 7.2): torso + thigh + calf (mm).
+
+    The paper's height minus the head length: here the height above the lowest voxel of the
+    border where the head voxels meet the body (the neck cut, Fig. 6), less the length of
+    the neck above the model's neck joint (the base of the neck), ``neck_fraction`` of the
+    person's height. The top of the head drops out of the difference, and with it the hair,
+    the visual hull above the head and the quantisation of the top voxel; the cut is a mean
+    over many voxels.
+
+    Returns
+    -------
+    (measurement, height) in mm, or (NaN, NaN) without head voxels touching the body.
+    """
+    c = grid.centers
+    ids = grid.touching(labels, HEAD)
+    body = labels != _IGNORED
+    if ids.size == 0 or not body.any():
+        return float("nan"), float("nan")
+    vs = grid.voxel_size
+    z = c[body, 2]
+    sole = float(z.min()) - 0.5 * vs
+    height = float(z.max()) + 0.5 * vs - sole
+    cut = float(c[ids, 2].mean())
+    return cut - sole - neck_fraction * height, height
+
+
 def limb_end(centers, start, axis, vs, radius=None):
     """Where the line from ``start`` along ``axis`` leaves the voxels (mm, world).
 
@@ -296,21 +338,24 @@ def _part_line(centers, labels, part, toward=None, min_voxels=6):
 
 
 def _shank_line(centers, labels, lower, middle, min_voxels=6):
-    """Axis of a lower arm or calf, pointing away from the elbow/knee ``middle``: principal
-    axis of the part's voxels in the half of it nearer the joint (the hand or the foot at
-    right angles would tilt the axis of the whole part)."""
+    """Axis of a lower arm or calf, pointing away from the elbow/knee ``middle``: the line
+    through the centroids of two slices of the part, at 10-30 % and 40-60 % of its extent
+    from the joint. The hand or the foot at right angles tilts the axis of the whole part,
+    the hull around the knee mixes thigh voxels into its first tenth, and the principal
+    axis of a slice of wide trousers is ill-defined (it was 70-90 degrees off)."""
     pts = centers[labels == lower]
     if len(pts) < min_voxels:
         return None
     axis = _unit(pts.mean(axis=0) - middle)
     d = (pts - middle) @ axis
-    shank = pts[d <= 0.5 * d.max()]
-    if len(shank) < min_voxels:
-        shank = pts
-    c = shank.mean(axis=0)
-    w, v = np.linalg.eigh(np.cov((shank - c).T))
-    axis = v[:, -1] if (v[:, -1] @ (c - middle)) >= 0 else -v[:, -1]
-    return c, axis
+    if d.max() <= 0:
+        return None
+    near = pts[(d >= 0.1 * d.max()) & (d <= 0.3 * d.max())]
+    mid = pts[(d >= 0.4 * d.max()) & (d <= 0.6 * d.max())]
+    if len(near) < 2 or len(mid) < 2:
+        return None
+    c0, c1 = near.mean(axis=0), mid.mean(axis=0)
+    return c0, _unit(c1 - c0)
 
 
 def _closest_point(line_a, line_b):
@@ -326,7 +371,7 @@ def _closest_point(line_a, line_b):
     return 0.5 * (pa + s * da + pb + t * db), float(np.arccos(abs(cosang)))
 
 
-def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None):
+def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None, split_arms=False):
     """Limb-part lengths measured from the voxels of one labeled frame (Sec. 7.2 leaf nodes).
 
     The elbow or knee of a bent limb is where the principal axes of its two parts' voxels
@@ -349,6 +394,10 @@ def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None):
     min_bend : rad
     max_joint_shift : an intersection farther than this (mm) from the labels' border point
         is a bad fit and is not used (default: four voxels).
+    split_arms : also measure upper and lower arm of a bent arm. Off by default: on the
+        carved studio walks the elbows (truly bent 15-21 degrees) were found bent 30-50
+        degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
+        the Table 3 proportions split it better.
 
     Returns
     -------
@@ -372,19 +421,39 @@ def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None):
         knee, bend = (None, 0.0) if thigh is None else _closest_point(thigh, shank)
         bent = knee is not None and bend >= min_bend and np.linalg.norm(knee - border) <= shift
         m = knee if bent else border
-        axis = shank[1]
-        e = limb_end(centers, m, axis, vs)
+        if kind == "arm":
+            # The hand continues the forearm: the fingertips are the lower arm's voxels
+            # farthest from the elbow (+ half a voxel, the centres' inset). A forearm is
+            # about one voxel thick, too thin for its axis line to stay inside it.
+            pts = centers[labels == lower]
+            dist = np.linalg.norm(pts - m, axis=1)
+            far = pts[dist >= dist.max() - vs]
+            axis = _unit(far.mean(axis=0) - m)
+            e = m + axis * (float(dist.max()) + 0.5 * vs)
+            # While the model's arm is short, its labels give the hand to another part: the
+            # arm goes on as long as any voxels continue along it (carved walks: the first
+            # frames' arms 150-250 mm short, confirming the short model).
+            on = limb_end(centers, m, axis, vs, 1.5 * vs)
+            if on is not None and (on - m) @ axis > (e - m) @ axis:
+                e = on
+        else:
+            # Walked from the shank's own centroid, which is inside the part.
+            e = limb_end(centers, shank[0], shank[1], vs)
         if e is None:
             continue
-        if bent:
-            if kind == "arm":
-                out["upper_arm"][i] = float(np.linalg.norm(m - j))
-                out["lower_arm"][i] = float(np.linalg.norm(e - m))
-                out["arm"][i] = out["upper_arm"][i] + out["lower_arm"][i]
-            else:
+        if kind == "leg":
+            if bent:
                 out["calf"][i] = float(np.linalg.norm(e - m))
-        elif kind == "arm":
-            out["arm"][i] = float(np.linalg.norm(e - j))
+        elif bent and split_arms:
+            out["upper_arm"][i] = float(np.linalg.norm(m - j))
+            out["lower_arm"][i] = float(np.linalg.norm(e - m))
+            out["arm"][i] = out["upper_arm"][i] + out["lower_arm"][i]
+        else:
+            out["arm"][i] = (
+                float(np.linalg.norm(m - j) + np.linalg.norm(e - m))
+                if bent
+                else float(np.linalg.norm(e - j))
+            )
     return {k: tuple(v) for k, v in out.items()}
 
 
@@ -437,7 +506,7 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             v = lab.lengths.get(_PART[part], np.nan)
             lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
     R = np.asarray(model.part_poses(state))[0, :3, :3]
-    limbs = limb_measurements(grid, lab, model, params.min_bend)
+    limbs = limb_measurements(grid, lab, model, params.split_min_bend)
     return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs,
                            head_center=head_c, neck=neck, torso_rotation=R,
                            torso_center=np.asarray(state[:3], float),
@@ -737,6 +806,8 @@ class Acquirer:
         self._errors: dict[int, float] = {}
         self._expected: dict[str, float] = {}
         self._measured: dict[str, list[float]] = {}
+        self._used: dict[str, tuple[float, float]] = {}
+        self._measured_sum: float | None = None
         self.flipped = False
         self.frames = 0
         self.history: list[AcquisitionResult] = []
@@ -803,6 +874,41 @@ class Acquirer:
             s += (-1.0 if name.startswith("leg") else 0.5) * float(b @ x)
         self._bend += s
 
+    def _accumulate(self, key: str, values) -> tuple[float, float] | None:
+        """Add this frame's finite ``values`` of measurement ``key``; return the value and
+        sigma its network node uses now (see ``accumulate``), or None if never measured.
+
+        The value is the median of all the frames' values so far, its sigma the standard
+        error of that median (1.2533 s / sqrt(n)), s the scatter of one frame's value:
+        ``frame_length_sigma`` until three values are known, then 1.4826 times their median
+        absolute deviation; never below ``min_length_sigma``. Once the scatter is known, a
+        node keeps its value while the median stays within a standard error of it: a
+        smaller move is noise, and following it kept the estimate moving by more than the
+        3 mm stopping rule in every frame.
+        """
+        p = self.params
+        vals = self._measured.setdefault(key, [])
+        vals.extend(float(x) for x in np.atleast_1d(values) if np.isfinite(x))
+        if not vals:
+            return None
+        a = np.asarray(vals)
+        med = float(np.median(a))
+        if a.size >= 3:
+            spread = max(1.4826 * float(np.median(np.abs(a - med))), p.min_spread)
+        else:
+            spread = p.frame_length_sigma
+        se = 1.2533 * spread / np.sqrt(a.size)
+        used = self._used.get(key)
+        if used is None or a.size < 3 or abs(med - used[0]) > se:
+            self._used[key] = used = (med, max(se, p.min_length_sigma))
+        return used
+
+    def _height_of(self, grid, labels) -> float:
+        """The Height node's value after this frame's measurement (``height_measurement``)."""
+        h, _ = height_measurement(grid, labels, self.params.neck_fraction)
+        used = self._accumulate("height", h)
+        return float("nan") if used is None else used[0]
+
     def _update_lengths(self, z: dict) -> dict:
         """One Sec. 7.2 network step with this frame's measurements ``z`` (gated against the
         height-based expectation; accumulated over the frames, see ``accumulate``)."""
@@ -811,19 +917,10 @@ class Acquirer:
         if not p.accumulate:
             return self.network.update(z).lengths
         for k, v in z.items():
-            vals = [float(x) for x in np.atleast_1d(v) if np.isfinite(x)]
-            self._measured.setdefault(k, []).extend(vals)
-        measured, sigmas = {}, {}
-        for k, vals in self._measured.items():
-            if not vals:
-                continue
-            a = np.asarray(vals)
-            med = float(np.median(a))
-            spread = 1.4826 * float(np.median(np.abs(a - med))) if a.size >= 3 else 0.0
-            spread = spread if a.size >= 3 else p.frame_length_sigma
-            # Standard error of a median: 1.2533 sigma / sqrt(n).
-            measured[k] = med
-            sigmas[k] = max(1.2533 * spread / np.sqrt(a.size), p.min_length_sigma)
+            self._accumulate(k, v)
+        used = {k: v for k, v in self._used.items() if k != "height"}
+        measured = {k: v[0] for k, v in used.items()}
+        sigmas = {k: v[1] for k, v in used.items()}
         return self.network.update(measured, sigmas).lengths
 
     def _result(self, status, reason="", labels=None, fit_error=float("nan")):
@@ -872,17 +969,27 @@ class Acquirer:
             return self._result("not_acquired", est.status, est)
         dims = est.dimensions
         head = dims["head"]["length"]
-        if self.params.height_head == "average":
+        self._measured, self._used = {}, {}
+        if self.params.height_head == "neck_cut":
+            h = self._height_of(grid, est.labels)
+            head = est.height - h if np.isfinite(h) else head
+        elif self.params.height_head == "average":
             # The head voxels stop at the chin, the model's head reaches the neck joint: the
             # measured head was 24 mm short on the carved walks, so the Height node was long.
             from .body import default_dimensions
 
             head = default_dimensions(est.height)["head"]["length"]
-        measured_sum = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
-        self.network.set_height(est.height - head, measured_sum)
+        self._measured_sum = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
+        self.network.set_height(est.height - head, self._measured_sum)
         self._expected = self.network.expected()
-        self._measured = {}
-        b = self._update_lengths(est.limbs or _first_lengths(est.lengths))
+        if self.params.accumulate:
+            # The first frame's limbs come from an average model's labels (Sec. 7.1): its
+            # arms were 120-350 mm short on the carved walks (hands against the body). Its
+            # knees, where the part axes meet, are kept.
+            z = {"calf": est.limbs.get("calf", (np.nan, np.nan))} if est.limbs else {}
+            b = self._update_lengths(z)
+        else:
+            b = self._update_lengths(est.limbs or _first_lengths(est.lengths))
         self.dims = _dims_with_lengths(dims, b)
         from .body import make_state
 
@@ -911,7 +1018,11 @@ class Acquirer:
         if not lab.ok:
             return self._result("refining", lab.status, lab)
         if not self.network.converged:
-            z = limb_measurements(grid, lab, lead.model, self.params.min_bend)
+            z = limb_measurements(grid, lab, lead.model, self.params.split_min_bend)
+            if self.params.height_head == "neck_cut":
+                h = self._height_of(grid, lab.labels)
+                if np.isfinite(h):
+                    self.network.set_height(h, self._measured_sum)
             b = self._update_lengths(z)
             self.dims = _dims_with_lengths(self.dims, b)
             for o, f in list(self.filters.items()):
