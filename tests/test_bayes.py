@@ -173,3 +173,40 @@ def test_missing_measurements_are_left_out():
     assert np.isfinite(list(est.lengths.values())).all()
     names, mean, _ = bn.network.posterior({"Thm": 450.0, "Height": 1450.0})
     assert est.lengths["thigh"] == pytest.approx(mean[names.index("Thigh")])
+
+
+def test_whole_limb_nodes_and_step_sigmas():
+    # Armm = UpperArm + LowerArm + e (sigma limb_sigma): the posterior against the joint
+    # Gaussian built by hand from Fig. 13 plus that node, by the precision route.
+    names, mean, cov = _hand_joint()
+    w = np.zeros(len(names))
+    w[names.index("UpperArm")] = w[names.index("LowerArm")] = 1.0
+    s = BodyLengthParams().limb_sigma
+    names = [*names, "Armm"]
+    mean = np.append(mean, w @ mean[: len(w)])
+    row = cov @ w
+    cov = np.block([[cov, row[:, None]], [row[None, :], np.array([[w @ row + s**2]])]])
+    evidence = {"Armm": 780.0, "Height": 1520.0, "Cm": 500.0}
+    ref_names, ref_mean, _ = _information_posterior(names, mean, cov, evidence)
+    got_names, got_mean, _ = BodyLengthNetwork().network.posterior(evidence)
+    for n, v in zip(ref_names, ref_mean, strict=True):
+        assert got_mean[got_names.index(n)] == pytest.approx(v, rel=1e-9)
+    # update(): "arm" feeds Armm; a step sigma replaces the node's sigma for that step.
+    bn = BodyLengthNetwork()
+    bn.set_height(1520.0)
+    est = bn.update({"arm": (770.0, 790.0), "calf": 500.0})
+    assert est.lengths["upper_arm"] + est.lengths["lower_arm"] == pytest.approx(
+        ref_mean[ref_names.index("UpperArm")] + ref_mean[ref_names.index("LowerArm")], rel=1e-9
+    )
+    tight, loose = BodyLengthNetwork(), BodyLengthNetwork()
+    for b in (tight, loose):
+        b.set_height(1520.0)
+    arm_t = tight.update({"arm": 900.0}, {"arm": 10.0}).lengths
+    arm_l = loose.update({"arm": 900.0}, {"arm": 400.0}).lengths
+    total = lambda x: x["upper_arm"] + x["lower_arm"]  # noqa: E731
+    assert abs(total(arm_t) - 900.0) < 20.0 < abs(total(arm_l) - 900.0)
+    with pytest.raises(ValueError, match="sigmas"):
+        bn.update({"arm": 700.0}, {"arm": 0.0})
+    with pytest.raises(ValueError, match="unknown"):
+        bn.update({"arm": 700.0}, {"forearm": 10.0})
+    assert set(bn.expected()) == {*LENGTH_PARTS, "arm", "leg"}

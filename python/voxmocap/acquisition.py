@@ -371,7 +371,9 @@ def _closest_point(line_a, line_b):
     return 0.5 * (pa + s * da + pb + t * db), float(np.arccos(abs(cosang)))
 
 
-def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None, split_arms=False):
+def limb_measurements(
+    grid, lab, model, min_bend, max_joint_shift=None, split_arms=False, side_tolerance=100.0
+):
     """Limb-part lengths measured from the voxels of one labeled frame (Sec. 7.2 leaf nodes).
 
     The elbow or knee of a bent limb is where the principal axes of its two parts' voxels
@@ -398,6 +400,7 @@ def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None, split_ar
         carved studio walks the elbows (truly bent 15-21 degrees) were found bent 30-50
         degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
         the Table 3 proportions split it better.
+    side_tolerance : left and right values further apart than this (mm) are both dropped.
 
     Returns
     -------
@@ -434,13 +437,23 @@ def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None, split_ar
             # arm goes on as long as any voxels continue along it (carved walks: the first
             # frames' arms 150-250 mm short, confirming the short model).
             on = limb_end(centers, m, axis, vs, 1.5 * vs)
-            if on is not None and (on - m) @ axis > (e - m) @ axis:
-                e = on
+            # ... to at most twice the labeled part (a hand is under half of a lower arm,
+            # 0.108 against 0.254 of the height in the anthropometric tables): farther,
+            # the line has run into the body (an arm bent in front of it).
+            reach = (e - m) @ axis
+            if on is not None and reach < (on - m) @ axis:
+                e = m + axis * min(float((on - m) @ axis), 2.0 * float(reach))
         else:
             # Walked from the shank's own centroid, which is inside the part.
             e = limb_end(centers, shank[0], shank[1], vs)
         if e is None:
             continue
+        if not bent:
+            # Measured straight only when it is: the labels' middle on the joint-end line
+            # (an arm bent 30-110 degrees in front of the body measured 250 mm short).
+            cosang = _unit(border - j) @ _unit(e - border)
+            if np.arccos(np.clip(cosang, -1.0, 1.0)) >= min_bend:
+                continue
         if kind == "leg":
             if bent:
                 out["calf"][i] = float(np.linalg.norm(e - m))
@@ -448,12 +461,15 @@ def limb_measurements(grid, lab, model, min_bend, max_joint_shift=None, split_ar
             out["upper_arm"][i] = float(np.linalg.norm(m - j))
             out["lower_arm"][i] = float(np.linalg.norm(e - m))
             out["arm"][i] = out["upper_arm"][i] + out["lower_arm"][i]
+        elif bent:
+            out["arm"][i] = float(np.linalg.norm(m - j) + np.linalg.norm(e - m))
         else:
-            out["arm"][i] = (
-                float(np.linalg.norm(m - j) + np.linalg.norm(e - m))
-                if bent
-                else float(np.linalg.norm(e - j))
-            )
+            out["arm"][i] = float(np.linalg.norm(e - j))
+    # The two sides are the same length (Sec. 7.2): sides that disagree by more than
+    # ``side_tolerance`` mean a labeling failure on one of them, and neither is used.
+    for k, (left, right) in out.items():
+        if np.isfinite(left) and np.isfinite(right) and abs(left - right) > side_tolerance:
+            out[k] = [np.nan, np.nan]
     return {k: tuple(v) for k, v in out.items()}
 
 
@@ -899,7 +915,7 @@ class Acquirer:
             spread = p.frame_length_sigma
         se = 1.2533 * spread / np.sqrt(a.size)
         used = self._used.get(key)
-        if used is None or a.size < 3 or abs(med - used[0]) > se:
+        if used is None or a.size < 3 or abs(med - used[0]) > used[1]:
             self._used[key] = used = (med, max(se, p.min_length_sigma))
         return used
 

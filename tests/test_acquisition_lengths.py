@@ -1,0 +1,119 @@
+"""Sec. 7.2 length measurements from voxels: limb ends, the Height node, whole limbs."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import voxmocap.synth as synth
+from voxmocap.acquisition import (
+    AcquisitionParams,
+    height_measurement,
+    limb_end,
+    limb_measurements,
+)
+from voxmocap.body import BodyModel
+from voxmocap.labeling import HEAD, make_grid
+
+VS = 25.0
+
+
+def test_limb_end_of_a_bar_and_of_a_shank_with_a_foot():
+    # A bar of voxel centres 0, 25, ..., 400 along z: its surface is at 412.5.
+    z = np.arange(0.0, 401.0, VS)
+    bar = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
+    end = limb_end(bar, bar[3], [0.0, 0.0, 1.0], VS)
+    np.testing.assert_allclose(end, [0.0, 0.0, 412.5])
+    # Walking down a tilted shank with a foot at right angles: the end is where the shank's
+    # line leaves the voxels, not the toe farthest along it.
+    s = np.arange(0.0, 451.0, VS / 2)
+    u = np.array([np.sin(0.3), 0.0, -np.cos(0.3)])
+    shank = s[:, None] * u
+    toe = shank[-1] + np.arange(VS, 226.0, VS)[:, None] * np.array([1.0, 0.0, 0.0])
+    pts = np.vstack([shank, toe])
+    end = limb_end(pts, [0.0, 0.0, 0.0], u, VS)
+    along = float(end @ u)
+    assert abs(along - (450.0 + 0.5 * VS)) < VS
+    assert float(np.max(pts @ u)) > along + 40.0  # the farthest voxel would be the toe
+    # A gap of more than two voxels ends the walk; one missing voxel does not.
+    gap = bar[bar[:, 2] != 200]
+    assert limb_end(gap, gap[0], [0, 0, 1.0], VS)[2] == pytest.approx(412.5)
+    gap = bar[(bar[:, 2] < 200) | (bar[:, 2] > 240)]
+    assert limb_end(gap, gap[0], [0, 0, 1.0], VS)[2] == pytest.approx(187.5)
+    assert limb_end(bar, bar[0], [1.0, 0.0, 0.0], VS, 1.0) is not None
+    assert limb_end(bar + [500.0, 0, 0], bar[0], [0, 0, 1.0], VS) is None
+
+
+def _exact(subject="adult_male", frame=4):
+    """Exact body voxels (centre inside the surface) of a walk frame with its true labels."""
+    sm = synth.SubjectModel(subject)
+    mo = synth.make_motion("walk", sm, fps=10.0, frames=frame + 1, seed=2)
+    centers, part = synth.body_voxels(sm.primitives(mo, frame), sm.surface.part)
+    idx = np.round(centers / VS).astype(np.int32)
+    grid = make_grid((idx, np.zeros(3), VS))
+    # The grid's centres are the voxels' own: look the true labels up by index.
+    order = {tuple(i): k for k, i in enumerate(idx)}
+    gidx = np.round(grid.centers / VS).astype(int)
+    labels = np.array([part[order[tuple(i)]] for i in gidx], np.int32)
+    return sm, mo, grid, labels
+
+
+@pytest.mark.parametrize("subject", ["child", "adult_male"])
+def test_whole_arm_and_bent_calf_from_exact_voxels(subject):
+    # Walk frame 4 (seed 2): the left knee is bent about 60 degrees, the elbows 15-20.
+    sm, mo, grid, labels = _exact(subject)
+    d = sm.dimensions
+    lab = SimpleNamespace(labels=labels, points=mo.points[4], valid=np.ones(23, bool))
+    z = limb_measurements(grid, lab, BodyModel(d), np.deg2rad(30.0))
+    arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
+    for v in z["arm"]:
+        assert v == pytest.approx(arm, abs=25.0)
+    assert np.isfinite(z["calf"][0])  # the bent left knee
+    assert z["calf"][0] == pytest.approx(d["calf_l"]["length"], abs=35.0)
+    assert np.isnan(z["calf"][1])  # a straight knee gives no calf length
+    assert np.isnan(z["upper_arm"]).all() and np.isnan(z["lower_arm"]).all()
+    # With the arm split asked for, the barely bent elbows still give none.
+    z = limb_measurements(grid, lab, BodyModel(d), np.deg2rad(30.0), split_arms=True)
+    assert np.isnan(z["upper_arm"]).all()
+
+
+def test_height_node_measurement_from_exact_voxels():
+    # The neck cut (the head's border with the body) less the calibrated neck length is
+    # torso + thigh + calf; the top of the head (hair) does not enter.
+    for subject in ("small_female", "tall_male"):
+        sm, mo, grid, labels = _exact(subject, frame=2)
+        d = sm.dimensions
+        truth = d["torso"]["length"] + d["thigh_l"]["length"] + d["calf_l"]["length"]
+        # Head voxels: the true head above the true neck joint (the model's convention).
+        lab = labels.copy()
+        lab[lab == HEAD] = 0
+        neck = mo.points[2][10]
+        head = (labels == HEAD) & (grid.centers[:, 2] > neck[2] + 0.3 * sm.spec.head_height)
+        lab[head] = HEAD
+        h, height = height_measurement(grid, lab, AcquisitionParams().neck_fraction)
+        assert height == pytest.approx(sm.spec.height, abs=40.0)
+        assert h == pytest.approx(truth, abs=35.0)
+    # No head touching the body: not measured.
+    h, height = height_measurement(grid, np.zeros(len(grid), np.int32), 0.05)
+    assert np.isnan(h) and np.isnan(height)
+
+
+@pytest.mark.parametrize("subject", ["child", "adult_male"])
+def test_acquired_lengths_of_a_walking_subject_from_exact_voxels(subject):
+    # The whole Sec. 7 loop on exact body voxels: refinement stops within five frames and
+    # the five lengths land within two voxels of the truth (one on average).
+    from voxmocap.acquisition import Acquirer
+
+    sm = synth.SubjectModel(subject)
+    mo = synth.make_motion("walk", sm, fps=10.0, frames=8, seed=1)
+    acq = Acquirer()
+    for f in range(8):
+        centers, _ = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
+        r = acq.process((np.round(centers / VS).astype(np.int32), np.zeros(3), VS))
+        if r.done:
+            break
+    assert r.done and f <= 4
+    d = sm.dimensions
+    err = [r.lengths[k] - d[k if k == "torso" else f"{k}_l"]["length"] for k in r.lengths]
+    assert max(abs(e) for e in err) <= 50.0, err
+    assert np.mean(np.abs(err)) <= 25.0, err
