@@ -13,6 +13,13 @@ fitted; the clearly better one is kept, otherwise the decision waits for a later
 the Bayesian-network refinement of the limb lengths (Sec. 7.2) until the sum of the length
 changes falls below 3 mm.
 
+The network's measurements come from the voxels, not from the labels' part borders (which
+sit where the model's own upper-arm and thigh templates end, so they repeat the model):
+``limb_measurements`` (whole arms to where the fingertips end, calves of bent knees from the
+knee where the part axes meet to where the shank's axis leaves the voxels) and
+``height_measurement`` (the Height node from the head's border with the body). Each node
+carries the median of all the frames' values so far with its standard error.
+
 Units: mm, radians, world frame z up.
 """
 
@@ -37,7 +44,16 @@ from .labeling import (
     measure_points,
 )
 
-__all__ = ["AcquisitionParams", "AcquisitionResult", "Acquirer", "InitialEstimate", "localize"]
+__all__ = [
+    "AcquisitionParams",
+    "AcquisitionResult",
+    "Acquirer",
+    "InitialEstimate",
+    "height_measurement",
+    "limb_end",
+    "limb_measurements",
+    "localize",
+]
 
 log = logging.getLogger(__name__)
 
@@ -322,10 +338,8 @@ def limb_end(centers, start, axis, vs, radius=None):
 
 
 def _part_line(centers, labels, part, toward=None, min_voxels=6):
-    """Principal axis of a part's voxels: (centroid, unit direction), or None.
-
-    ``toward`` orients the direction (dot > 0). For a lower arm or calf only the half nearer
-    ``toward``'s opposite end... see ``_shank_line``."""
+    """Principal axis of a part's voxels: (centroid, unit direction), or None; ``toward``
+    (a point) orients the direction."""
     pts = centers[labels == part]
     if len(pts) < min_voxels:
         return None
@@ -774,21 +788,6 @@ def _dims_with_lengths(dims: dict, lengths: dict) -> dict:
     for base in ("upper_arm", "lower_arm", "thigh", "calf"):
         for s in "lr":
             out[f"{base}_{s}"]["length"] = lengths[base]
-    return out
-
-
-def _measured_lengths(lengths: dict, bend: dict, min_bend: float) -> dict:
-    """Limb lengths usable by the network: per side, only from limbs bent enough for the
-    elbow or knee to show (a straight limb's split between its parts is not measured)."""
-    limb_of = {"upper_arm": "arm", "lower_arm": "arm", "thigh": "leg", "calf": "leg"}
-    out = {}
-    for base, limb in limb_of.items():
-        vals = []
-        for s in "lr":
-            b = bend.get(f"{limb}_{s}", np.nan)
-            v = lengths.get(f"{base}_{s}", np.nan)
-            vals.append(v if np.isfinite(b) and b >= min_bend else np.nan)
-        out[base] = tuple(vals)
     return out
 
 
