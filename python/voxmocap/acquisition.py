@@ -119,6 +119,8 @@ class AcquisitionParams:
         until three are available (then it is estimated from them, 1.4826 MAD), and the
         floor of the standard error (mm): one voxel, which averaging cannot remove (the
         voxel geometry's systematic errors).
+    min_spread : floor of the estimated scatter (mm), so that three equal values do not
+        make a standard error of zero.
     max_frames : give up refining after this many frames (the model is used as it is).
     """
 
@@ -311,14 +313,13 @@ def height_measurement(grid, labels, neck_fraction):
 def limb_end(centers, start, axis, vs, radius=None):
     """Where the line from ``start`` along ``axis`` leaves the voxels (mm, world).
 
-    The calf's length runs from the knee to the sole under the ankle along its axis, the
-    lower arm's to the fingertips along the forearm: both are the exit of the part's axis
-    line from the body, not the voxel farthest along it (a foot at right angles sticks out
-    beyond the sole along a tilted shank). Voxel centres within ``radius`` (default one
-    voxel) of the line are walked outward from ``start`` while consecutive ones are at most
-    two voxels apart (a single missing voxel is bridged); the last one is on average half a
-    voxel inside the surface (a voxel is full when most of it is inside, Sec. 4), so half a
-    voxel is added.
+    The calf's length runs from the knee to the sole under the ankle along its axis: the
+    exit of the axis line from the body, not the voxel farthest along it (a foot at right
+    angles sticks out beyond the sole along a tilted shank). Voxel centres within ``radius``
+    (default one voxel) of the line are walked outward from ``start`` while consecutive ones
+    are at most two voxels apart (a single missing voxel is bridged); the last one is on
+    average half a voxel inside the surface (a voxel is full when most of it is inside,
+    Sec. 4), so half a voxel is added.
 
     Returns
     -------
@@ -344,7 +345,7 @@ def _part_line(centers, labels, part, toward=None, min_voxels=6):
     if len(pts) < min_voxels:
         return None
     c = pts.mean(axis=0)
-    w, v = np.linalg.eigh(np.cov((pts - c).T))
+    _, v = np.linalg.eigh(np.cov((pts - c).T))
     d = v[:, -1]
     if toward is not None and d @ (np.asarray(toward, float) - c) < 0:
         d = -d
@@ -392,11 +393,12 @@ def limb_measurements(
 
     The elbow or knee of a bent limb is where the principal axes of its two parts' voxels
     meet (``_closest_point``), not the border between their labels: that border is where
-    the upper-part template of the model's own length ends, so it repeats the model. The
-    lower part ends where its axis leaves the voxels (``limb_end``). A limb bent at least
-    ``min_bend`` gives the lower-part length (elbow or knee to the end: data only) and the
-    upper arm (model shoulder to the elbow); every arm also gives its whole length (model
-    shoulder, through the elbow when bent, to the fingertips: the ``arm`` node). Thighs are
+    the upper-part template of the model's own length ends, so it repeats the model. A calf
+    ends where its shank's axis leaves the voxels (``limb_end``), a lower arm at its voxels
+    farthest from the elbow. A leg bent at least ``min_bend`` gives the calf (knee to the
+    end: data only); an arm, bent or straight, its whole length (model shoulder, through the
+    elbow when bent, to the fingertips: the ``arm`` node). A limb whose elbow or knee is not
+    found is measured only if the labels' border lies on its joint-end line. Thighs are
     not measured: the model's hip sits on a torso placed with the model's length (moving the
     hip ~1.15 mm per mm of torso length error on the studio walks), so the thigh measured from
     it confirms the model, as the paper says of the torso (Sec. 7.2); the height node and
