@@ -109,6 +109,8 @@ class AcquisitionParams:
     length_gate : a length measurement farther than this (mm) from what the person's
         height and the network's proportions lead one to expect is a labeling failure (a
         hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
+        Wider than the proportions' own error: Table 3's arms (1.3 x torso) are 130 mm short
+        for the tall preset (1.46); 150 mm rejected its good measurements.
     accumulate : the network's current-measurement nodes carry the median of all the
         frames' accepted measurements so far (both sides), with its standard error, instead
         of this frame's value with the fixed sigma of Table 3. Measurements that are not
@@ -143,7 +145,7 @@ class AcquisitionParams:
     split_min_bend: float = np.deg2rad(30.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
-    length_gate: float = 150.0
+    length_gate: float = 250.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
     min_length_sigma: float = 25.0
@@ -373,6 +375,30 @@ def _shank_line(centers, labels, lower, middle, min_voxels=6):
     return c0, _unit(c1 - c0)
 
 
+def _arm_end(centers, mask, start, vs):
+    """Fingertips: the voxels in ``mask`` farthest from ``start`` (elbow or shoulder), plus
+    half a voxel (the centres' inset), the hand continuing the forearm. A forearm is about
+    one voxel thick, too thin for its axis line to stay inside it."""
+    pts = centers[mask]
+    if len(pts) == 0:
+        return None
+    dist = np.linalg.norm(pts - start, axis=1)
+    far = pts[dist >= dist.max() - vs]
+    axis = _unit(far.mean(axis=0) - start)
+    e = start + axis * (float(dist.max()) + 0.5 * vs)
+    # While the model's arm is short, its labels give the hand to another part: the arm
+    # goes on as long as any voxels continue along it (carved walks: the first frames' arms
+    # 150-250 mm short, confirming the short model) ...
+    on = limb_end(centers, start, axis, vs, 1.5 * vs)
+    # ... to at most twice the labeled part (a hand is under half of a lower arm, 0.108
+    # against 0.254 of the height in the anthropometric tables): farther, the line has run
+    # into the body (an arm bent in front of it).
+    reach = float((e - start) @ axis)
+    if on is not None and reach < (on - start) @ axis:
+        e = start + axis * min(float((on - start) @ axis), 2.0 * reach)
+    return e
+
+
 def _closest_point(line_a, line_b):
     """Midpoint of the closest points of two lines (c, d), and the angle between them."""
     (pa, da), (pb, db) = line_a, line_b
@@ -428,10 +454,10 @@ def limb_measurements(
     points, valid, labels = lab.points, lab.valid, lab.labels
     out = {k: [np.nan, np.nan] for k in ("upper_arm", "lower_arm", "calf", "arm")}
     for name, upper, lower, joint, middle, _ in LIMBS:
-        if not (valid[joint] and valid[middle]):
-            continue
         kind, side = name.split("_")
         i = 0 if side == "l" else 1
+        if not (valid[joint] and valid[middle]):
+            continue
         j, border = points[joint], points[middle]
         shank = _shank_line(centers, labels, lower, border)
         thigh = _part_line(centers, labels, upper, toward=border)
@@ -441,24 +467,7 @@ def limb_measurements(
         bent = knee is not None and bend >= min_bend and np.linalg.norm(knee - border) <= shift
         m = knee if bent else border
         if kind == "arm":
-            # The hand continues the forearm: the fingertips are the lower arm's voxels
-            # farthest from the elbow (+ half a voxel, the centres' inset). A forearm is
-            # about one voxel thick, too thin for its axis line to stay inside it.
-            pts = centers[labels == lower]
-            dist = np.linalg.norm(pts - m, axis=1)
-            far = pts[dist >= dist.max() - vs]
-            axis = _unit(far.mean(axis=0) - m)
-            e = m + axis * (float(dist.max()) + 0.5 * vs)
-            # While the model's arm is short, its labels give the hand to another part: the
-            # arm goes on as long as any voxels continue along it (carved walks: the first
-            # frames' arms 150-250 mm short, confirming the short model).
-            on = limb_end(centers, m, axis, vs, 1.5 * vs)
-            # ... to at most twice the labeled part (a hand is under half of a lower arm,
-            # 0.108 against 0.254 of the height in the anthropometric tables): farther,
-            # the line has run into the body (an arm bent in front of it).
-            reach = (e - m) @ axis
-            if on is not None and reach < (on - m) @ axis:
-                e = m + axis * min(float((on - m) @ axis), 2.0 * float(reach))
+            e = _arm_end(centers, labels == lower, m, vs)
         else:
             # Walked from the shank's own centroid, which is inside the part.
             e = limb_end(centers, shank[0], shank[1], vs)
