@@ -117,3 +117,21 @@ def test_acquired_lengths_of_a_walking_subject_from_exact_voxels(subject):
     err = [r.lengths[k] - d[k if k == "torso" else f"{k}_l"]["length"] for k in r.lengths]
     assert max(abs(e) for e in err) <= 50.0, err
     assert np.mean(np.abs(err)) <= 25.0, err
+
+
+def test_paper_scheme_still_runs_without_accumulation():
+    # accumulate=False: each frame's values go to the Table 3 nodes with sigma 200, the
+    # height is the first frame's less the head voxels' length (the paper's scheme).
+    from voxmocap.acquisition import Acquirer
+
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("walk", sm, fps=10.0, frames=6, seed=1)
+    acq = Acquirer(AcquisitionParams(accumulate=False, height_head="measured", max_frames=6))
+    for f in range(6):
+        centers, _ = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
+        r = acq.process((np.round(centers / VS).astype(np.int32), np.zeros(3), VS))
+        if r.done:
+            break
+    assert r.done
+    assert acq._measured == {}  # nothing accumulated
+    assert all(300.0 < v < 700.0 for k, v in r.lengths.items() if k in ("torso", "calf"))
