@@ -165,7 +165,8 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
         model.core, x, (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
         evidence.near, evidence.lo.astype(np.int32), evidence.origin, evidence.voxel_size,
         np.ascontiguousarray(c[~taken]), np.ascontiguousarray(poses[0]), half, P[1], head_r,
-        np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep, p.stay_weight, search,
+        np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep,
+        p.stay_weight, search,
     )  # fmt: skip
     return np.asarray(found), float(score), float(start)
 
