@@ -203,6 +203,37 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
       }
     }
   }
+  if (best.score <= best.start) return best;
+
+  // 3. Local refinement of all the limb's angles (coordinate steps of 8, 4, 2 degrees): the
+  // grid's 20-degree steps alone left the angles jumping between neighbouring grid values.
+  std::vector<int> axes = limb.upper_axes;
+  axes.insert(axes.end(), limb.lower_axes.begin(), limb.lower_axes.end());
+  Eigen::VectorXd y = best.state;
+  double objective = best.score - sc.moved(y, x0, true);
+  for (double step_deg : {8.0, 4.0, 2.0}) {
+    const double step = step_deg * M_PI / 180.0;
+    for (int pass = 0; pass < 8; ++pass) {
+      bool improved = false;
+      for (int a : axes) {
+        for (double d : {-step, step}) {
+          const double old = y(7 + a);
+          y(7 + a) = std::clamp(old + d, model.lower()(a), model.upper()(a));
+          const double s = sc.score(y, true);
+          const double o = s - sc.moved(y, x0, true);
+          if (o > objective + 1e-9) {
+            objective = o;
+            best.score = s;
+            improved = true;
+          } else {
+            y(7 + a) = old;
+          }
+        }
+      }
+      if (!improved) break;
+    }
+  }
+  best.state = y;
   return best;
 }
 

@@ -70,7 +70,7 @@ class LimbSearchParams:
     torso_weight: float = 2.0
     grid: int = 13
     keep: int = 3
-    stay_weight: float = 10.0
+    stay_weight: float = 30.0
     torso_shrink: float = 0.8
 
 
@@ -150,8 +150,10 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
     taken = ((local[:, 0] / (0.5 * depth)) ** 2 + (local[:, 1] / (0.5 * width)) ** 2 <= 1.0) & (
         np.abs(local[:, 2]) <= 0.5 * length
     )
-    head_r = max(float(dims["head"]["radius"]), 0.5 * float(dims["head"]["length"]))
-    taken |= np.linalg.norm(c - P[1], axis=1) <= head_r
+    # The voxels around the head (half its length: hair, hull excess) are not an arm's to
+    # explain; as an obstacle only its radius counts (arms overhead pass close beside it).
+    head_r = float(dims["head"]["radius"])
+    taken |= np.linalg.norm(c - P[1], axis=1) <= max(head_r, 0.5 * float(dims["head"]["length"]))
     others = []
     for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
         if name == limb:

@@ -55,7 +55,7 @@ struct SearchParams {
   // Score lost per radian of the limb's angles away from the state searched from: of
   // configurations that explain the voxels equally (a straight arm's humeral rotation) the
   // nearest wins, instead of whichever the grid met first.
-  double stay_weight = 10.0;
+  double stay_weight = 30.0;
 };
 
 struct SearchResult {
