@@ -59,6 +59,42 @@ RowMatrixXf float_matrix(const py::array& a, const char* what, int ndim) {
   return Eigen::Map<const RowMatrixXf>(f.data(), rows, cols);
 }
 
+using MaskArray = py::array_t<std::uint8_t, py::array::c_style>;
+
+// Clean-up buffers of each camera, kept by the caller from frame to frame.
+struct SegmentWorkspace {
+  std::vector<CleanupWorkspace> cameras;
+};
+
+// The k-th element of a sequence argument as T, or a ValueError naming it.
+template <typename T>
+T& element(const py::sequence& seq, std::size_t k, const char* what, const char* type) {
+  try {
+    return seq[k].cast<T&>();
+  } catch (const py::cast_error&) {
+    throw py::value_error(
+        std::string(what) + "[" + std::to_string(k) + "]: expected " + type + ", got " +
+        py::str(py::type::handle_of(seq[k]).attr("__name__")).cast<std::string>());
+  }
+}
+
+// A writable, C-contiguous (rows, cols) uint8 array to write a mask into.
+MaskArray out_mask(const py::object& o, std::size_t k, int rows, int cols) {
+  const std::string what = "out[" + std::to_string(k) + "]";
+  if (!py::isinstance<py::array>(o))
+    throw py::value_error(what + ": expected a numpy array, got " +
+                          py::str(py::type::handle_of(o).attr("__name__")).cast<std::string>());
+  auto a = o.cast<py::array>();
+  if (!a.dtype().is(py::dtype::of<std::uint8_t>()) || a.ndim() != 2 || a.shape(0) != rows ||
+      a.shape(1) != cols)
+    throw py::value_error(what + ": expected a (" + std::to_string(rows) + ", " +
+                          std::to_string(cols) + ") uint8 array, got " + shape_of(a) + " " +
+                          py::str(static_cast<py::object>(a.dtype())).cast<std::string>());
+  if (!(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error(what + ": expected a writable C-contiguous array");
+  return a.cast<MaskArray>();
+}
+
 void check_frame_size(const BackgroundStats& s, const FrameArray& f, const char* what) {
   if (f.shape(0) != s.rows() || f.shape(1) != s.cols())
     throw py::value_error(std::string(what) + ": expected shape (" + std::to_string(s.rows()) +
@@ -69,6 +105,112 @@ void check_frame_size(const BackgroundStats& s, const FrameArray& f, const char*
 }  // namespace
 
 void bind_segment(py::module_& m) {
+  py::class_<CleanupOptions>(m, "CleanupOptions",
+                             "Mask clean-up parameters (see voxmocap.segment.Cleanup), pixels.")
+      .def(py::init([](int open_radius, int close_radius, int min_area, int keep_largest,
+                       long max_hole_area) {
+             CleanupOptions o{open_radius, close_radius, min_area, keep_largest, max_hole_area};
+             if (open_radius < 0 || close_radius < 0 || min_area < 0 || keep_largest < 0)
+               throw py::value_error(
+                   "CleanupOptions: open_radius, close_radius, min_area and keep_largest must "
+                   "be >= 0");
+             return o;
+           }),
+           py::arg("open_radius") = CleanupOptions{}.open_radius,
+           py::arg("close_radius") = CleanupOptions{}.close_radius,
+           py::arg("min_area") = CleanupOptions{}.min_area,
+           py::arg("keep_largest") = CleanupOptions{}.keep_largest,
+           py::arg("max_hole_area") = CleanupOptions{}.max_hole_area,
+           "max_hole_area < 0 fills every hole, 0 none.")
+      .def_readonly("open_radius", &CleanupOptions::open_radius)
+      .def_readonly("close_radius", &CleanupOptions::close_radius)
+      .def_readonly("min_area", &CleanupOptions::min_area)
+      .def_readonly("keep_largest", &CleanupOptions::keep_largest)
+      .def_readonly("max_hole_area", &CleanupOptions::max_hole_area);
+
+  py::class_<SegmentWorkspace>(
+      m, "SegmentWorkspace",
+      "Reusable clean-up buffers, one per camera (pass the same one every frame).")
+      .def(py::init<>());
+
+  m.def("ellipse_rows", &ellipse_rows, py::arg("radius"),
+        "[begin, end) columns of each row of OpenCV's (2r+1)^2 elliptic structuring element.");
+
+  m.def(
+      "clean_mask",
+      [](const py::array& mask, const CleanupOptions& o) {
+        auto in = py::array_t<std::uint8_t, py::array::c_style>::ensure(mask);
+        if (!in || !mask.dtype().is(py::dtype::of<std::uint8_t>()) || in.ndim() != 2 ||
+            in.size() == 0)
+          throw py::value_error("mask: expected a non-empty (H, W) uint8 array, got " +
+                                shape_of(mask) + " " +
+                                py::str(static_cast<py::object>(mask.dtype())).cast<std::string>());
+        const int rows = static_cast<int>(in.shape(0)), cols = static_cast<int>(in.shape(1));
+        MaskArray out({rows, cols});
+        std::copy(in.data(), in.data() + in.size(), out.mutable_data());
+        Eigen::Map<ImageU8> view(out.mutable_data(), rows, cols);
+        {
+          py::gil_scoped_release release;
+          CleanupWorkspace ws;
+          clean_mask(o, view, ws);
+        }
+        return out;
+      },
+      py::arg("mask"), py::arg("options"),
+      "Cleaned copy of an (H, W) uint8 mask (nonzero = person): 255 = person, 0 elsewhere.");
+
+  m.def(
+      "segment_views",
+      [](const py::sequence& stats, const py::sequence& thresholds, const py::sequence& frames,
+         const py::object& out, const CleanupOptions* cleanup, SegmentWorkspace* workspace) {
+        const std::size_t n = stats.size();
+        if (thresholds.size() != n || frames.size() != n)
+          throw py::value_error(
+              "segment_views: expected one model, thresholds and frame per "
+              "camera, got " +
+              std::to_string(n) + ", " + std::to_string(thresholds.size()) + ", " +
+              std::to_string(frames.size()));
+        py::sequence outs;
+        if (!out.is_none()) {
+          outs = out.cast<py::sequence>();
+          if (outs.size() != n)
+            throw py::value_error("out: expected " + std::to_string(n) + " masks, got " +
+                                  std::to_string(outs.size()));
+        }
+        std::vector<const BackgroundStats*> s;
+        std::vector<Thresholds> t;
+        std::vector<FrameArray> keep;  // owns any contiguous copies while the core runs
+        std::vector<Eigen::Map<const ImageU8>> f;
+        std::vector<MaskArray> masks;
+        std::vector<Eigen::Map<ImageU8>> m_views;
+        for (std::size_t k = 0; k < n; ++k) {
+          const auto& sk = element<BackgroundStats>(stats, k, "stats", "BackgroundStats");
+          s.push_back(&sk);
+          t.push_back(element<Thresholds>(thresholds, k, "thresholds", "Thresholds"));
+          const std::string what = "frames[" + std::to_string(k) + "]";
+          keep.push_back(as_frames(frames[k].cast<py::array>(), what.c_str(), 0));
+          check_frame_size(sk, keep.back(), what.c_str());
+          f.emplace_back(frame_view(keep.back(), sk.rows()));
+          masks.push_back(out.is_none() ? MaskArray({sk.rows(), sk.cols()})
+                                        : out_mask(outs[k], k, sk.rows(), sk.cols()));
+          m_views.emplace_back(masks.back().mutable_data(), sk.rows(), sk.cols());
+        }
+        std::vector<CleanupWorkspace> local;
+        std::vector<CleanupWorkspace>& ws = workspace ? workspace->cameras : local;
+        {
+          py::gil_scoped_release release;
+          segment_views(s, t, f, m_views, cleanup, ws);
+        }
+        py::list result;
+        for (auto& a : masks) result.append(a);
+        return result;
+      },
+      py::arg("stats"), py::arg("thresholds"), py::arg("frames"), py::arg("out") = py::none(),
+      py::arg("cleanup") = py::none(), py::arg("workspace") = py::none(),
+      "Silhouettes of N cameras in one call: list of (H, W) uint8 masks (255 = person), written "
+      "into `out` (list of (H, W) uint8 C-contiguous arrays) when given; `cleanup` None gives "
+      "the raw Horprasert foreground.");
+
   py::enum_<PixelClass>(m, "PixelClass", "Horprasert pixel classes as stored in a class image.")
       .value("BACKGROUND", PixelClass::Background)
       .value("FOREGROUND", PixelClass::Foreground)

@@ -4,6 +4,10 @@
 
 #include <omp.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -79,6 +83,7 @@ BackgroundStats::BackgroundStats(int rows, int cols)
     : rows_(rows),
       cols_(cols),
       px_(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)),
+      planes_(9 * px_.size()),
       mean_(3 * px_.size()) {
   require(rows > 0 && cols > 0, "background size must be positive, got " + shape_str(rows, cols));
 }
@@ -96,6 +101,15 @@ void BackgroundStats::set_pixel(std::size_t i, const float mu[3], const float s[
   p.inv_den = den > 1e-12f ? 1.0f / den : 0.0f;
   p.inv_a = 1.0f / a;
   p.inv_b = 1.0f / b;
+  const float soa[9] = {p.u[0], p.u[1],    p.u[2],  p.w[0], p.w[1],
+                        p.w[2], p.inv_den, p.inv_a, p.inv_b};
+  for (std::size_t k = 0; k < 9; ++k) planes_[k * px_.size() + i] = soa[k];
+}
+
+BackgroundStats::Planes BackgroundStats::planes() const {
+  const float* q = planes_.data();
+  const std::size_t n = px_.size();
+  return {q, q + n, q + 2 * n, q + 3 * n, q + 4 * n, q + 5 * n, q + 6 * n, q + 7 * n, q + 8 * n};
 }
 
 BackgroundStats::BackgroundStats(const Eigen::Ref<const RowMatrixXf>& mean,
@@ -345,19 +359,130 @@ void classify(const BackgroundStats& stats, const Thresholds& t,
   }
 }
 
+namespace {
+
+// Foreground (`on`) or not (0) of pixels [i0, i0 + n) of the model, from n interleaved colour
+// pixels I: the decision of classify_pixel == Foreground with the same float operations in
+// the same order (so the same result), 4 pixels per SSE2 instruction. Chunks of kChunk
+// pixels are de-interleaved to floats on the stack first.
+void foreground_span(const BackgroundStats::Planes& P, std::size_t i0, const std::uint8_t* I, int n,
+                     const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+  constexpr int kChunk = 256;
+  alignas(16) float f0[kChunk], f1[kChunk], f2[kChunk];
+  for (int c0 = 0; c0 < n; c0 += kChunk) {
+    const int m = std::min(kChunk, n - c0);
+    const std::uint8_t* src = I + 3 * c0;
+    for (int j = 0; j < m; ++j) {
+      f0[j] = src[3 * j];
+      f1[j] = src[3 * j + 1];
+      f2[j] = src[3 * j + 2];
+    }
+    const std::size_t b = i0 + static_cast<std::size_t>(c0);
+    int j = 0;
+#if defined(__SSE2__)
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    const __m128 tcd = _mm_set1_ps(t.tau_cd), tlo = _mm_set1_ps(t.tau_alpha_lo),
+                 t1 = _mm_set1_ps(t.tau_alpha1), t2 = _mm_set1_ps(t.tau_alpha2),
+                 amin = _mm_set1_ps(t.alpha_min), amax = _mm_set1_ps(t.alpha_max);
+    for (; j + 4 <= m; j += 4) {
+      const std::size_t k = b + static_cast<std::size_t>(j);
+      const __m128 u0 = _mm_loadu_ps(P.u0 + k), u1 = _mm_loadu_ps(P.u1 + k),
+                   u2 = _mm_loadu_ps(P.u2 + k);
+      const __m128 x0 = _mm_mul_ps(_mm_load_ps(f0 + j), _mm_loadu_ps(P.w0 + k));
+      const __m128 x1 = _mm_mul_ps(_mm_load_ps(f1 + j), _mm_loadu_ps(P.w1 + k));
+      const __m128 x2 = _mm_mul_ps(_mm_load_ps(f2 + j), _mm_loadu_ps(P.w2 + k));
+      const __m128 inv_den = _mm_loadu_ps(P.inv_den + k);
+      // Eq. 3, and alpha = 1 where the background is black (inv_den = 0), as distortion().
+      const __m128 num =
+          _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, u0), _mm_mul_ps(x1, u1)), _mm_mul_ps(x2, u2));
+      const __m128 lit = _mm_cmpgt_ps(inv_den, zero);
+      const __m128 alpha =
+          _mm_or_ps(_mm_and_ps(lit, _mm_mul_ps(num, inv_den)), _mm_andnot_ps(lit, one));
+      // Eq. 4: CD^2.
+      const __m128 d0 = _mm_sub_ps(x0, _mm_mul_ps(alpha, u0));
+      const __m128 d1 = _mm_sub_ps(x1, _mm_mul_ps(alpha, u1));
+      const __m128 d2 = _mm_sub_ps(x2, _mm_mul_ps(alpha, u2));
+      const __m128 cd2 =
+          _mm_add_ps(_mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)), _mm_mul_ps(d2, d2));
+      // Eqs. 5-6 and the foreground branches of the Sec. 4.2 rule.
+      const __m128 ah = _mm_mul_ps(_mm_sub_ps(alpha, one), _mm_loadu_ps(P.inv_a + k));
+      const __m128 ch = _mm_mul_ps(_mm_sqrt_ps(cd2), _mm_loadu_ps(P.inv_b + k));
+      const __m128 fg =
+          _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(ch, tcd), _mm_cmplt_ps(ah, tlo)),
+                    _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(ah, t2), _mm_cmplt_ps(alpha, amin)),
+                              _mm_and_ps(_mm_cmpgt_ps(ah, t1), _mm_cmpgt_ps(alpha, amax))));
+      const int bits = _mm_movemask_ps(fg);
+      for (int q = 0; q < 4; ++q) out[c0 + j + q] = (bits >> q) & 1 ? on : 0;
+    }
+#endif
+    constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
+    for (; j < m; ++j) {
+      const std::size_t k = b + static_cast<std::size_t>(j);
+      const Pixel p{{P.u0[k], P.u1[k], P.u2[k]},
+                    {P.w0[k], P.w1[k], P.w2[k]},
+                    P.inv_den[k],
+                    P.inv_a[k],
+                    P.inv_b[k]};
+      out[c0 + j] = classify_pixel(p, t, src + 3 * j) == F ? on : 0;
+    }
+  }
+}
+
+}  // namespace
+
 void foreground_mask(const BackgroundStats& stats, const Thresholds& t,
                      const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
                      std::uint8_t on) {
   check_frame(stats, frame);
   check_out(stats, mask, "mask");
   const int rows = stats.rows(), cols = stats.cols();
-  constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
-#pragma omp parallel for schedule(static)
-  for (int r = 0; r < rows; ++r) {
-    const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
-    const std::uint8_t* I = frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride();
-    std::uint8_t* out = mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride();
-    for (int c = 0; c < cols; ++c) out[c] = classify_pixel(P[c], t, I + 3 * c) == F ? on : 0;
+  const BackgroundStats::Planes P = stats.planes();
+#pragma omp parallel for schedule(dynamic, 16)
+  for (int r = 0; r < rows; ++r)
+    foreground_span(P, static_cast<std::size_t>(r) * cols,
+                    frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride(), cols, t, on,
+                    mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride());
+}
+
+void segment_views(const std::vector<const BackgroundStats*>& stats,
+                   const std::vector<Thresholds>& thresholds,
+                   const std::vector<Eigen::Map<const ImageU8>>& frames,
+                   std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
+                   std::vector<CleanupWorkspace>& workspaces) {
+  const std::size_t n = stats.size();
+  require(thresholds.size() == n && frames.size() == n && masks.size() == n,
+          "segment_views: expected one model, thresholds, frame and mask per camera, got " +
+              std::to_string(n) + ", " + std::to_string(thresholds.size()) + ", " +
+              std::to_string(frames.size()) + ", " + std::to_string(masks.size()));
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::string cam = "camera " + std::to_string(k) + ": ";
+    require(stats[k] != nullptr, cam + "no background model");
+    try {
+      check_frame(*stats[k], frames[k]);
+      check_out(*stats[k], masks[k], "mask");
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(cam + e.what());
+    }
+  }
+  if (cleanup) {
+    // Validates the options (clean_mask would throw inside the parallel region).
+    CleanupWorkspace probe;
+    ImageU8 one = ImageU8::Zero(1, 1);
+    clean_mask(*cleanup, one, probe);
+  }
+  if (workspaces.size() < n) workspaces.resize(n);
+  // One camera per task: dynamic, so a thread that the shared machine deschedules holds up
+  // one camera while the other thread takes the rest.
+#pragma omp parallel for schedule(dynamic, 1)
+  for (std::size_t k = 0; k < n; ++k) {
+    const BackgroundStats& s = *stats[k];
+    const BackgroundStats::Planes P = s.planes();
+    for (int r = 0; r < s.rows(); ++r)
+      foreground_span(P, static_cast<std::size_t>(r) * s.cols(),
+                      frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
+                      s.cols(), thresholds[k], 255,
+                      masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride());
+    if (cleanup) clean_mask(*cleanup, masks[k], workspaces[k]);
   }
 }
 

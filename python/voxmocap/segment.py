@@ -17,7 +17,8 @@ colour changed (``CD^ > tau_cd``) or it is too dark to be a shadow; otherwise *b
 when its brightness is within ``(tau_alpha2, tau_alpha1)``, *shadow* when darker, *highlight*
 when brighter. The per-pixel kernels are in the C++ core (``cpp/src/segment.cpp``).
 
-The raw foreground is then cleaned up with OpenCV (:class:`Cleanup`): opening removes speckle,
+The raw foreground is then cleaned up (:class:`Cleanup`, in C++; ``Cleanup.apply_opencv`` is
+the same with OpenCV calls): opening removes speckle,
 closing bridges small gaps, connected components smaller than ``min_area`` are dropped and
 holes smaller than ``max_hole_area`` are filled.
 
@@ -28,6 +29,7 @@ distortions are symmetric in the channels).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -99,6 +101,14 @@ class Cleanup:
         (H, W) uint8, 255 = person, 0 elsewhere (a new array).
         """
         mask = _check_mask(mask)
+        if mask.dtype != np.uint8:
+            mask = (mask != 0).view(np.uint8)
+        return _core.clean_mask(mask, _core_options(self))
+
+    def apply_opencv(self, mask: np.ndarray) -> np.ndarray:
+        """The same clean-up as :meth:`apply` with OpenCV calls (the reference it is tested
+        and benchmarked against; about 4x slower)."""
+        mask = _check_mask(mask)
         out = cv2.compare(np.ascontiguousarray(mask), 0, cv2.CMP_GT)  # 255 where nonzero
         if self.open_radius > 0:
             out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(self.open_radius))
@@ -121,6 +131,17 @@ class Cleanup:
         if self.max_hole_area is None or self.max_hole_area > 0:
             _fill_holes(roi, self.max_hole_area)
         return out
+
+
+@functools.lru_cache(maxsize=64)
+def _core_options(cleanup: Cleanup) -> _core.CleanupOptions:
+    return _core.CleanupOptions(
+        open_radius=int(cleanup.open_radius),
+        close_radius=int(cleanup.close_radius),
+        min_area=int(cleanup.min_area),
+        keep_largest=int(cleanup.keep_largest),
+        max_hole_area=-1 if cleanup.max_hole_area is None else int(cleanup.max_hole_area),
+    )
 
 
 def _check_mask(mask: np.ndarray) -> np.ndarray:
@@ -422,8 +443,48 @@ def segment(
     -------
     (H, W) uint8 mask, 255 = person, 0 elsewhere.
     """
-    raw = model.foreground(frame)
-    return raw if cleanup is None else cleanup.apply(raw)
+    return segment_frames([frame], [model], cleanup)[0]
+
+
+def segment_frames(
+    frames,
+    models,
+    cleanup: Cleanup | None = DEFAULT_CLEANUP,
+    *,
+    out: list[np.ndarray] | None = None,
+    workspace: _core.SegmentWorkspace | None = None,
+) -> list[np.ndarray]:
+    """Silhouettes of one synchronized set of frames, all cameras in one C++ call.
+
+    The same masks as :func:`segment` per camera; the cameras run in parallel with the GIL
+    released.
+
+    Parameters
+    ----------
+    frames : list of (H, W, 3) uint8, one per camera
+    models : list of BackgroundModel, one per camera (same order)
+    cleanup : Cleanup or None (the raw Horprasert foreground)
+    out : list of (H, W) uint8 C-contiguous arrays, optional
+        Written in place and returned (saves the allocation per frame).
+    workspace : voxmocap._core.SegmentWorkspace, optional
+        Clean-up buffers kept from one call to the next.
+
+    Returns
+    -------
+    list of (H, W) uint8 masks, 255 = person, 0 elsewhere.
+    """
+    if len(frames) != len(models):
+        raise ValueError(
+            f"frames: expected {len(models)} (one per background model), got {len(frames)}"
+        )
+    return _core.segment_views(
+        [m._stats for m in models],
+        [m.thresholds for m in models],
+        frames,
+        out,
+        None if cleanup is None else _core_options(cleanup),
+        workspace,
+    )
 
 
 def class_image(classes: np.ndarray) -> np.ndarray:
@@ -462,6 +523,7 @@ class Segmenter:
     def __init__(self, models, cleanup: Cleanup | None = DEFAULT_CLEANUP) -> None:
         self.models = list(models)
         self.cleanup = cleanup
+        self._workspace = _core.SegmentWorkspace()
 
     @classmethod
     def fit(cls, backgrounds, options: dict | None = None) -> Segmenter:
@@ -492,7 +554,7 @@ class Segmenter:
             raise ValueError(
                 f"frames: expected {len(self.models)} (one per camera), got {len(frames)}"
             )
-        return [segment(f, m, self.cleanup) for f, m in zip(frames, self.models, strict=True)]
+        return segment_frames(frames, self.models, self.cleanup, workspace=self._workspace)
 
     def classes(self, frames) -> list[np.ndarray]:
         """(H, W) uint8 Horprasert classes of one synchronized set of frames."""

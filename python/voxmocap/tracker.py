@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
 from .config import Config, default_config
 
 log = logging.getLogger("voxmocap")
@@ -188,6 +189,8 @@ class Tracker:
                 min_area=cfg.segment.min_area, max_hole_area=cfg.segment.max_hole_area
             )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
+        self._mask_buffers: list[np.ndarray] | None = None
+        self._workspace = _core.SegmentWorkspace()
         self.reset(forget_body=True)
 
     # -- state -----------------------------------------------------------------------------
@@ -278,13 +281,20 @@ class Tracker:
                 "colour frames need background models: Tracker(cameras, background=[...]) "
                 "with one voxmocap.segment.BackgroundModel per camera"
             )
-        from .segment import segment
+        from .segment import segment_frames
 
         with _Timer(timings, "segment"):
-            return [
-                segment(img, bg, self._cleanup)
-                for img, bg in zip(images, self.background, strict=True)
-            ]
+            # All cameras in one C++ call, into masks and clean-up buffers kept from the
+            # previous frame (nothing outside the tracker holds on to them).
+            out = self._mask_buffers
+            if out is None or any(
+                o.shape != np.shape(img)[:2] for o, img in zip(out, images, strict=True)
+            ):
+                out = [np.empty(np.shape(img)[:2], np.uint8) for img in images]
+                self._mask_buffers = out
+            return segment_frames(
+                images, self.background, self._cleanup, out=out, workspace=self._workspace
+            )
 
     def _drop_empty_views(self, masks: list) -> tuple[list, list[int]]:
         """A camera with an (almost) empty silhouette while most cameras see someone has

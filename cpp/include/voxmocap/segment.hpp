@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "voxmocap/mask_cleanup.hpp"
 #include "voxmocap/types.hpp"
 
 namespace voxmocap {
@@ -81,6 +82,12 @@ class BackgroundStats {
     float inv_b;    // 1 / b_i
   };
   const std::vector<Pixel>& pixels() const { return px_; }
+  // The same terms as planes of rows*cols floats (structure of arrays), read by the
+  // vectorised foreground kernel: 4 pixels per SSE instruction instead of one.
+  struct Planes {
+    const float *u0, *u1, *u2, *w0, *w1, *w2, *inv_den, *inv_a, *inv_b;
+  };
+  Planes planes() const;
   // Mean colour of pixel i (3 floats).
   const float* mean_of(std::size_t i) const { return mean_.data() + 3 * i; }
   // Set pixel i (row-major index) from its mean mu, spread s (already floored) and RMS
@@ -90,7 +97,8 @@ class BackgroundStats {
  private:
   int rows_ = 0, cols_ = 0;
   std::vector<Pixel> px_;
-  std::vector<float> mean_;  // 3 per pixel, E_i exactly as fitted (for saving)
+  std::vector<float> planes_;  // 9 planes in the order of Planes
+  std::vector<float> mean_;    // 3 per pixel, E_i exactly as fitted (for saving)
 };
 
 // Result of fitting: statistics plus the histograms of the normalised distortions over the
@@ -127,5 +135,15 @@ void classify(const BackgroundStats& stats, const Thresholds& thresholds,
 void foreground_mask(const BackgroundStats& stats, const Thresholds& thresholds,
                      const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
                      std::uint8_t on = 255);
+
+// Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
+// `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person). Cameras run in
+// parallel (one camera per task, so a descheduled thread holds up one camera, not every row
+// barrier). Sizes are checked first; std::invalid_argument names the camera and the shapes.
+void segment_views(const std::vector<const BackgroundStats*>& stats,
+                   const std::vector<Thresholds>& thresholds,
+                   const std::vector<Eigen::Map<const ImageU8>>& frames,
+                   std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
+                   std::vector<CleanupWorkspace>& workspaces);
 
 }  // namespace voxmocap
