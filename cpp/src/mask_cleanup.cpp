@@ -7,6 +7,10 @@
 #include <stdexcept>
 #include <string>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace voxmocap {
 
 std::vector<std::pair<int, int>> ellipse_rows(int radius) {
@@ -27,29 +31,55 @@ std::vector<std::pair<int, int>> ellipse_rows(int radius) {
 
 namespace {
 
-// Erosion (AND) or dilation (OR) of a 0/255 image with an elliptic element, OpenCV's default
-// border (pixels outside the image never change the result).
+// Offsets (dy, dx) of the elliptic element of `radius` (rebuilt into `out`, no allocation
+// once its capacity suffices).
+void element_offsets(int radius, std::vector<std::pair<int, int>>& out) {
+  out.clear();
+  const auto rows = ellipse_rows(radius);
+  for (int i = 0; i < static_cast<int>(rows.size()); ++i)
+    for (int j = rows[static_cast<std::size_t>(i)].first;
+         j < rows[static_cast<std::size_t>(i)].second; ++j)
+      out.emplace_back(i - radius, j - radius);
+}
+
+// Erosion (AND) or dilation (OR) of a 0/255 image with the element `offsets` of `radius`,
+// OpenCV's default border (pixels outside the image never change the result). One pass per
+// output row over the source rows the element reaches (`taps`): 16 pixels at a time away
+// from the left and right edges.
 template <bool kErode>
 void morph(const std::uint8_t* src, std::uint8_t* dst, int rows, int cols, std::ptrdiff_t stride,
-           const std::vector<std::pair<int, int>>& element) {
-  const int r = static_cast<int>(element.size() / 2);
+           const std::vector<std::pair<int, int>>& offsets, int radius,
+           std::vector<std::pair<const std::uint8_t*, int>>& taps) {
+  const std::uint8_t neutral = kErode ? 255 : 0;
   for (int y = 0; y < rows; ++y) {
-    std::uint8_t* __restrict out = dst + y * stride;
-    std::memset(out, kErode ? 255 : 0, static_cast<std::size_t>(cols));
-    for (int i = 0; i < static_cast<int>(element.size()); ++i) {
-      const int yy = y + i - r;
-      if (yy < 0 || yy >= rows) continue;
-      const std::uint8_t* __restrict in = src + yy * stride;
-      for (int j = element[static_cast<std::size_t>(i)].first;
-           j < element[static_cast<std::size_t>(i)].second; ++j) {
-        const int dx = j - r;
-        const int x0 = std::max(0, -dx), x1 = std::min(cols, cols - dx);
-        if (kErode)
-          for (int x = x0; x < x1; ++x) out[x] &= in[x + dx];
-        else
-          for (int x = x0; x < x1; ++x) out[x] |= in[x + dx];
+    taps.clear();  // (source row, dx) of the offsets inside the image rows
+    for (const auto& [dy, dx] : offsets)
+      if (y + dy >= 0 && y + dy < rows) taps.emplace_back(src + (y + dy) * stride, dx);
+    std::uint8_t* out = dst + y * stride;
+    auto at = [&](int x) {  // with the left and right border
+      std::uint8_t acc = neutral;
+      for (const auto& [row, dx] : taps) {
+        if (x + dx < 0 || x + dx >= cols) continue;
+        acc = kErode ? (acc & row[x + dx]) : (acc | row[x + dx]);
       }
+      return acc;
+    };
+    int x = 0;
+    for (; x < std::min(radius, cols); ++x) out[x] = at(x);
+#if defined(__SSE2__)
+    const std::size_t n = taps.size();
+    const auto* t = taps.data();
+    for (; x + 16 + radius <= cols; x += 16) {
+      __m128i acc = _mm_loadu_si128(reinterpret_cast<const __m128i*>(t[0].first + x + t[0].second));
+      for (std::size_t k = 1; k < n; ++k) {
+        const __m128i v =
+            _mm_loadu_si128(reinterpret_cast<const __m128i*>(t[k].first + x + t[k].second));
+        acc = kErode ? _mm_and_si128(acc, v) : _mm_or_si128(acc, v);
+      }
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(out + x), acc);
     }
+#endif
+    for (; x < cols; ++x) out[x] = at(x);
   }
 }
 
@@ -131,14 +161,14 @@ void clean_mask(const CleanupOptions& o, Eigen::Ref<ImageU8> mask, CleanupWorksp
   ws.tmp_.resize(static_cast<std::size_t>(rows) * static_cast<std::size_t>(stride));
   std::uint8_t* tmp = ws.tmp_.data();
   if (o.open_radius > 0) {
-    const auto e = ellipse_rows(o.open_radius);
-    morph<true>(m, tmp, rows, cols, stride, e);
-    morph<false>(tmp, m, rows, cols, stride, e);
+    element_offsets(o.open_radius, ws.element_);
+    morph<true>(m, tmp, rows, cols, stride, ws.element_, o.open_radius, ws.taps_);
+    morph<false>(tmp, m, rows, cols, stride, ws.element_, o.open_radius, ws.taps_);
   }
   if (o.close_radius > 0) {
-    const auto e = ellipse_rows(o.close_radius);
-    morph<false>(m, tmp, rows, cols, stride, e);
-    morph<true>(tmp, m, rows, cols, stride, e);
+    element_offsets(o.close_radius, ws.element_);
+    morph<false>(m, tmp, rows, cols, stride, ws.element_, o.close_radius, ws.taps_);
+    morph<true>(tmp, m, rows, cols, stride, ws.element_, o.close_radius, ws.taps_);
   }
   const bool blobs = o.min_area > 0 || o.keep_largest > 0;
   const bool holes = o.max_hole_area != 0;

@@ -471,18 +471,33 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
     clean_mask(*cleanup, one, probe);
   }
   if (workspaces.size() < n) workspaces.resize(n);
-  // One camera per task: dynamic, so a thread that the shared machine deschedules holds up
-  // one camera while the other thread takes the rest.
-#pragma omp parallel for schedule(dynamic, 1)
-  for (std::size_t k = 0; k < n; ++k) {
-    const BackgroundStats& s = *stats[k];
-    const BackgroundStats::Planes P = s.planes();
-    for (int r = 0; r < s.rows(); ++r)
-      foreground_span(P, static_cast<std::size_t>(r) * s.cols(),
-                      frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
-                      s.cols(), thresholds[k], 255,
-                      masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride());
-    if (cleanup) clean_mask(*cleanup, masks[k], workspaces[k]);
+  // Foreground: blocks of rows of every camera in one dynamic loop (a thread that the shared
+  // machine deschedules holds up one block, and one camera alone still uses every thread).
+  constexpr int kBlock = 16;
+  std::vector<int> first_block(n + 1, 0);
+  for (std::size_t k = 0; k < n; ++k)
+    first_block[k + 1] = first_block[k] + (stats[k]->rows() + kBlock - 1) / kBlock;
+  const int n_blocks = first_block[n];
+#pragma omp parallel
+  {
+#pragma omp for schedule(dynamic, 1)
+    for (int blk = 0; blk < n_blocks; ++blk) {
+      const auto k = static_cast<std::size_t>(
+          std::upper_bound(first_block.begin(), first_block.end(), blk) - first_block.begin() - 1);
+      const BackgroundStats& s = *stats[k];
+      const BackgroundStats::Planes P = s.planes();
+      const int r0 = (blk - first_block[k]) * kBlock, r1 = std::min(s.rows(), r0 + kBlock);
+      for (int r = r0; r < r1; ++r)
+        foreground_span(P, static_cast<std::size_t>(r) * s.cols(),
+                        frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
+                        s.cols(), thresholds[k], 255,
+                        masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride());
+    }
+    // Clean-up: one camera per task (it needs the whole mask).
+    if (cleanup) {
+#pragma omp for schedule(dynamic, 1)
+      for (std::size_t k = 0; k < n; ++k) clean_mask(*cleanup, masks[k], workspaces[k]);
+    }
   }
 }
 

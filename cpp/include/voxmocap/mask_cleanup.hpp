@@ -36,13 +36,15 @@ class CleanupWorkspace {
 
  private:
   friend void clean_mask(const CleanupOptions&, Eigen::Ref<ImageU8>, CleanupWorkspace&);
-  std::vector<std::uint8_t> tmp_;     // one mask, between morphology passes
-  std::vector<Run> fg_, bg_;          // foreground runs; background runs
-  std::vector<int> fg_row_, bg_row_;  // first run of each row (+ end)
-  std::vector<int> parent_;           // union-find over runs
-  std::vector<long> area_;            // pixels per component root
-  std::vector<std::uint8_t> flag_;    // per root: removed / touches the edge
-  std::vector<int> roots_;            // kept roots (keep_largest)
+  std::vector<std::uint8_t> tmp_;                          // one mask, between morphology passes
+  std::vector<Run> fg_, bg_;                               // foreground runs; background runs
+  std::vector<int> fg_row_, bg_row_;                       // first run of each row (+ end)
+  std::vector<int> parent_;                                // union-find over runs
+  std::vector<long> area_;                                 // pixels per component root
+  std::vector<std::uint8_t> flag_;                         // per root: removed / touches the edge
+  std::vector<int> roots_;                                 // kept roots (keep_largest)
+  std::vector<std::pair<int, int>> element_;               // (dy, dx) of the structuring element
+  std::vector<std::pair<const std::uint8_t*, int>> taps_;  // morphology: rows of one output row
 };
 
 // Clean `mask` (0 / 255, any nonzero counts as foreground on input) in place.

@@ -137,9 +137,9 @@ void foreground_mask(const BackgroundStats& stats, const Thresholds& thresholds,
                      std::uint8_t on = 255);
 
 // Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
-// `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person). Cameras run in
-// parallel (one camera per task, so a descheduled thread holds up one camera, not every row
-// barrier). Sizes are checked first; std::invalid_argument names the camera and the shapes.
+// `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
+// parallel region: blocks of rows of all cameras, then one camera's clean-up per task, both
+// scheduled dynamically. Sizes are checked first; std::invalid_argument names the camera.
 void segment_views(const std::vector<const BackgroundStats*>& stats,
                    const std::vector<Thresholds>& thresholds,
                    const std::vector<Eigen::Map<const ImageU8>>& frames,
