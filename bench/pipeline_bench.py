@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     from voxmocap.carving import Carver
     from voxmocap.outputs import read_csv
     from voxmocap.pose_filter import PoseFilter
-    from voxmocap.segment import DEFAULT_CLEANUP, BackgroundModel, segment
+    from voxmocap.segment import DEFAULT_CLEANUP, BackgroundModel, segment, segment_frames
     from voxmocap.sequence import Sequence
     from voxmocap.synth import make_sequence
     from voxmocap.video import MultiCameraReader, background_source, raw_sources, read_background
@@ -75,7 +75,13 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     results: dict[str, float] = {}
-    results["segment (6 cameras)"] = _median_ms(
+    # All cameras in one call into reused buffers, as the Tracker does; and camera by camera.
+    out = [np.empty(b.shape, np.uint8) for b in backgrounds]
+    workspace = voxmocap._core.SegmentWorkspace()
+    results[f"segment ({len(cams)} cameras)"] = _median_ms(
+        lambda imgs: segment_frames(imgs, backgrounds, out=out, workspace=workspace), frames
+    )
+    results["  one call per camera"] = _median_ms(
         lambda imgs: [
             segment(f, b, DEFAULT_CLEANUP) for f, b in zip(imgs, backgrounds, strict=True)
         ],

@@ -9,7 +9,10 @@
 #endif
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstring>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -83,7 +86,9 @@ BackgroundStats::BackgroundStats(int rows, int cols)
     : rows_(rows),
       cols_(cols),
       px_(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)),
-      planes_(9 * px_.size()),
+      blocks_(static_cast<std::size_t>(rows) *
+                  static_cast<std::size_t>((cols + kLanes - 1) / kLanes) * kLanes * kFields,
+              0.0f),
       mean_(3 * px_.size()) {
   require(rows > 0 && cols > 0, "background size must be positive, got " + shape_str(rows, cols));
 }
@@ -101,15 +106,11 @@ void BackgroundStats::set_pixel(std::size_t i, const float mu[3], const float s[
   p.inv_den = den > 1e-12f ? 1.0f / den : 0.0f;
   p.inv_a = 1.0f / a;
   p.inv_b = 1.0f / b;
-  const float soa[9] = {p.u[0], p.u[1],    p.u[2],  p.w[0], p.w[1],
-                        p.w[2], p.inv_den, p.inv_a, p.inv_b};
-  for (std::size_t k = 0; k < 9; ++k) planes_[k * px_.size() + i] = soa[k];
-}
-
-BackgroundStats::Planes BackgroundStats::planes() const {
-  const float* q = planes_.data();
-  const std::size_t n = px_.size();
-  return {q, q + n, q + 2 * n, q + 3 * n, q + 4 * n, q + 5 * n, q + 6 * n, q + 7 * n, q + 8 * n};
+  const float fields[kFields] = {p.u[0], p.u[1], p.u[2], p.w[0], p.w[1], p.w[2], p.inv_a, p.inv_b};
+  const int r = static_cast<int>(i / static_cast<std::size_t>(cols_)),
+            c = static_cast<int>(i % static_cast<std::size_t>(cols_));
+  float* blk = blocks_.data() + (block(r, c / kLanes) - blocks_.data());
+  for (int f = 0; f < kFields; ++f) blk[f * kLanes + c % kLanes] = fields[f];
 }
 
 BackgroundStats::BackgroundStats(const Eigen::Ref<const RowMatrixXf>& mean,
@@ -361,13 +362,15 @@ void classify(const BackgroundStats& stats, const Thresholds& t,
 
 namespace {
 
-// Foreground (`on`) or not (0) of pixels [i0, i0 + n) of the model, from n interleaved colour
-// pixels I: the decision of classify_pixel == Foreground with the same float operations in
-// the same order (so the same result), 4 pixels per SSE2 instruction. Chunks of kChunk
-// pixels are de-interleaved to floats on the stack first.
-void foreground_span(const BackgroundStats::Planes& P, std::size_t i0, const std::uint8_t* I, int n,
-                     const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
-  constexpr int kChunk = 256;
+// Foreground (`on`) or not (0) of the n pixels of model row `row` from its interleaved
+// colour pixels I: the decision of classify_pixel == Foreground with the same float
+// operations in the same order (so the same result), one block of 4 pixels per step with
+// SSE2. Chunks of kChunk pixels are de-interleaved to floats on the stack first.
+void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I,
+                    const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+  constexpr int L = BackgroundStats::kLanes;
+  constexpr int kChunk = 256;  // pixels, a multiple of L
+  const int n = stats.cols();
   alignas(16) float f0[kChunk], f1[kChunk], f2[kChunk];
   for (int c0 = 0; c0 < n; c0 += kChunk) {
     const int m = std::min(kChunk, n - c0);
@@ -377,25 +380,24 @@ void foreground_span(const BackgroundStats::Planes& P, std::size_t i0, const std
       f1[j] = src[3 * j + 1];
       f2[j] = src[3 * j + 2];
     }
-    const std::size_t b = i0 + static_cast<std::size_t>(c0);
-    int j = 0;
+    for (int j = m; j % L; ++j) f0[j] = f1[j] = f2[j] = 0.0f;  // the padding lanes
+    for (int j = 0; j < m; j += L) {
+      const float* B = stats.block(row, (c0 + j) / L);
+      std::uint8_t lanes[L];
 #if defined(__SSE2__)
-    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-    const __m128 tcd = _mm_set1_ps(t.tau_cd), tlo = _mm_set1_ps(t.tau_alpha_lo),
-                 t1 = _mm_set1_ps(t.tau_alpha1), t2 = _mm_set1_ps(t.tau_alpha2),
-                 amin = _mm_set1_ps(t.alpha_min), amax = _mm_set1_ps(t.alpha_max);
-    for (; j + 4 <= m; j += 4) {
-      const std::size_t k = b + static_cast<std::size_t>(j);
-      const __m128 u0 = _mm_loadu_ps(P.u0 + k), u1 = _mm_loadu_ps(P.u1 + k),
-                   u2 = _mm_loadu_ps(P.u2 + k);
-      const __m128 x0 = _mm_mul_ps(_mm_load_ps(f0 + j), _mm_loadu_ps(P.w0 + k));
-      const __m128 x1 = _mm_mul_ps(_mm_load_ps(f1 + j), _mm_loadu_ps(P.w1 + k));
-      const __m128 x2 = _mm_mul_ps(_mm_load_ps(f2 + j), _mm_loadu_ps(P.w2 + k));
-      const __m128 inv_den = _mm_loadu_ps(P.inv_den + k);
+      const __m128 one = _mm_set1_ps(1.0f);
+      const __m128 u0 = _mm_loadu_ps(B), u1 = _mm_loadu_ps(B + L), u2 = _mm_loadu_ps(B + 2 * L);
+      const __m128 x0 = _mm_mul_ps(_mm_load_ps(f0 + j), _mm_loadu_ps(B + 3 * L));
+      const __m128 x1 = _mm_mul_ps(_mm_load_ps(f1 + j), _mm_loadu_ps(B + 4 * L));
+      const __m128 x2 = _mm_mul_ps(_mm_load_ps(f2 + j), _mm_loadu_ps(B + 5 * L));
+      // inv_den as in set_pixel: 1 / sum u_c^2, 0 for a black background.
+      const __m128 den =
+          _mm_add_ps(_mm_add_ps(_mm_mul_ps(u0, u0), _mm_mul_ps(u1, u1)), _mm_mul_ps(u2, u2));
+      const __m128 lit = _mm_cmpgt_ps(den, _mm_set1_ps(1e-12f));
+      const __m128 inv_den = _mm_and_ps(lit, _mm_div_ps(one, den));
       // Eq. 3, and alpha = 1 where the background is black (inv_den = 0), as distortion().
       const __m128 num =
           _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, u0), _mm_mul_ps(x1, u1)), _mm_mul_ps(x2, u2));
-      const __m128 lit = _mm_cmpgt_ps(inv_den, zero);
       const __m128 alpha =
           _mm_or_ps(_mm_and_ps(lit, _mm_mul_ps(num, inv_den)), _mm_andnot_ps(lit, one));
       // Eq. 4: CD^2.
@@ -405,25 +407,34 @@ void foreground_span(const BackgroundStats::Planes& P, std::size_t i0, const std
       const __m128 cd2 =
           _mm_add_ps(_mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)), _mm_mul_ps(d2, d2));
       // Eqs. 5-6 and the foreground branches of the Sec. 4.2 rule.
-      const __m128 ah = _mm_mul_ps(_mm_sub_ps(alpha, one), _mm_loadu_ps(P.inv_a + k));
-      const __m128 ch = _mm_mul_ps(_mm_sqrt_ps(cd2), _mm_loadu_ps(P.inv_b + k));
+      const __m128 ah = _mm_mul_ps(_mm_sub_ps(alpha, one), _mm_loadu_ps(B + 6 * L));
+      const __m128 ch = _mm_mul_ps(_mm_sqrt_ps(cd2), _mm_loadu_ps(B + 7 * L));
       const __m128 fg =
-          _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(ch, tcd), _mm_cmplt_ps(ah, tlo)),
-                    _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(ah, t2), _mm_cmplt_ps(alpha, amin)),
-                              _mm_and_ps(_mm_cmpgt_ps(ah, t1), _mm_cmpgt_ps(alpha, amax))));
+          _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(ch, _mm_set1_ps(t.tau_cd)),
+                              _mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha_lo))),
+                    _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha2)),
+                                         _mm_cmplt_ps(alpha, _mm_set1_ps(t.alpha_min))),
+                              _mm_and_ps(_mm_cmpgt_ps(ah, _mm_set1_ps(t.tau_alpha1)),
+                                         _mm_cmpgt_ps(alpha, _mm_set1_ps(t.alpha_max)))));
       const int bits = _mm_movemask_ps(fg);
-      for (int q = 0; q < 4; ++q) out[c0 + j + q] = (bits >> q) & 1 ? on : 0;
-    }
+      for (int q = 0; q < L; ++q) lanes[q] = (bits >> q) & 1 ? on : 0;
+#else
+      constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
+      for (int q = 0; q < L; ++q) {
+        Pixel p{{B[q], B[L + q], B[2 * L + q]},
+                {B[3 * L + q], B[4 * L + q], B[5 * L + q]},
+                0.0f,
+                B[6 * L + q],
+                B[7 * L + q]};
+        const float den = p.u[0] * p.u[0] + p.u[1] * p.u[1] + p.u[2] * p.u[2];
+        p.inv_den = den > 1e-12f ? 1.0f / den : 0.0f;
+        const std::uint8_t px[3] = {static_cast<std::uint8_t>(f0[j + q]),
+                                    static_cast<std::uint8_t>(f1[j + q]),
+                                    static_cast<std::uint8_t>(f2[j + q])};
+        lanes[q] = classify_pixel(p, t, px) == F ? on : 0;
+      }
 #endif
-    constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
-    for (; j < m; ++j) {
-      const std::size_t k = b + static_cast<std::size_t>(j);
-      const Pixel p{{P.u0[k], P.u1[k], P.u2[k]},
-                    {P.w0[k], P.w1[k], P.w2[k]},
-                    P.inv_den[k],
-                    P.inv_a[k],
-                    P.inv_b[k]};
-      out[c0 + j] = classify_pixel(p, t, src + 3 * j) == F ? on : 0;
+      std::memcpy(out + c0 + j, lanes, static_cast<std::size_t>(std::min(L, m - j)));
     }
   }
 }
@@ -435,13 +446,11 @@ void foreground_mask(const BackgroundStats& stats, const Thresholds& t,
                      std::uint8_t on) {
   check_frame(stats, frame);
   check_out(stats, mask, "mask");
-  const int rows = stats.rows(), cols = stats.cols();
-  const BackgroundStats::Planes P = stats.planes();
+  const int rows = stats.rows();
 #pragma omp parallel for schedule(dynamic, 16)
   for (int r = 0; r < rows; ++r)
-    foreground_span(P, static_cast<std::size_t>(r) * cols,
-                    frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride(), cols, t, on,
-                    mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride());
+    foreground_row(stats, r, frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride(), t,
+                   on, mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride());
 }
 
 void segment_views(const std::vector<const BackgroundStats*>& stats,
@@ -471,33 +480,30 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
     clean_mask(*cleanup, one, probe);
   }
   if (workspaces.size() < n) workspaces.resize(n);
-  // Foreground: blocks of rows of every camera in one dynamic loop (a thread that the shared
-  // machine deschedules holds up one block, and one camera alone still uses every thread).
+  // Blocks of rows of every camera in one dynamic loop (a thread that the shared machine
+  // deschedules holds up one block, and one camera alone still uses every thread). The thread
+  // that finishes a camera's last block cleans that camera's mask, with no barrier between
+  // the phases (acq_rel: the other threads' rows of the mask are visible to it).
   constexpr int kBlock = 16;
   std::vector<int> first_block(n + 1, 0);
   for (std::size_t k = 0; k < n; ++k)
     first_block[k + 1] = first_block[k] + (stats[k]->rows() + kBlock - 1) / kBlock;
+  std::unique_ptr<std::atomic<int>[]> left(new std::atomic<int>[n]);
+  for (std::size_t k = 0; k < n; ++k) left[k] = first_block[k + 1] - first_block[k];
   const int n_blocks = first_block[n];
-#pragma omp parallel
-  {
-#pragma omp for schedule(dynamic, 1)
-    for (int blk = 0; blk < n_blocks; ++blk) {
-      const auto k = static_cast<std::size_t>(
-          std::upper_bound(first_block.begin(), first_block.end(), blk) - first_block.begin() - 1);
-      const BackgroundStats& s = *stats[k];
-      const BackgroundStats::Planes P = s.planes();
-      const int r0 = (blk - first_block[k]) * kBlock, r1 = std::min(s.rows(), r0 + kBlock);
-      for (int r = r0; r < r1; ++r)
-        foreground_span(P, static_cast<std::size_t>(r) * s.cols(),
-                        frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
-                        s.cols(), thresholds[k], 255,
-                        masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride());
-    }
-    // Clean-up: one camera per task (it needs the whole mask).
-    if (cleanup) {
-#pragma omp for schedule(dynamic, 1)
-      for (std::size_t k = 0; k < n; ++k) clean_mask(*cleanup, masks[k], workspaces[k]);
-    }
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int blk = 0; blk < n_blocks; ++blk) {
+    const auto k = static_cast<std::size_t>(
+        std::upper_bound(first_block.begin(), first_block.end(), blk) - first_block.begin() - 1);
+    const BackgroundStats& s = *stats[k];
+    const int r0 = (blk - first_block[k]) * kBlock, r1 = std::min(s.rows(), r0 + kBlock);
+    for (int r = r0; r < r1; ++r)
+      foreground_row(s, r,
+                     frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
+                     thresholds[k], 255,
+                     masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride());
+    if (left[k].fetch_sub(1, std::memory_order_acq_rel) == 1 && cleanup)
+      clean_mask(*cleanup, masks[k], workspaces[k]);
   }
 }
 

@@ -82,12 +82,19 @@ class BackgroundStats {
     float inv_b;    // 1 / b_i
   };
   const std::vector<Pixel>& pixels() const { return px_; }
-  // The same terms as planes of rows*cols floats (structure of arrays), read by the
-  // vectorised foreground kernel: 4 pixels per SSE instruction instead of one.
-  struct Planes {
-    const float *u0, *u1, *u2, *w0, *w1, *w2, *inv_den, *inv_a, *inv_b;
-  };
-  Planes planes() const;
+  // The same terms in blocks of 4 pixels of one row, field by field (u0 u1 u2 w0 w1 w2 inv_a
+  // inv_b, 4 lanes each: 128 bytes), for the vectorised foreground kernel: one stream in
+  // memory, 4 pixels per SSE instruction. inv_den is left out (the kernel recomputes it from
+  // u exactly as set_pixel does), so a frame reads 32 bytes per pixel instead of 36. Rows
+  // are padded to whole blocks with pixels that are never foreground.
+  static constexpr int kLanes = 4, kFields = 8;
+  int blocks_per_row() const { return (cols_ + kLanes - 1) / kLanes; }
+  const float* block(int row, int b) const {
+    return blocks_.data() +
+           (static_cast<std::size_t>(row) * static_cast<std::size_t>(blocks_per_row()) +
+            static_cast<std::size_t>(b)) *
+               (kLanes * kFields);
+  }
   // Mean colour of pixel i (3 floats).
   const float* mean_of(std::size_t i) const { return mean_.data() + 3 * i; }
   // Set pixel i (row-major index) from its mean mu, spread s (already floored) and RMS
@@ -97,7 +104,7 @@ class BackgroundStats {
  private:
   int rows_ = 0, cols_ = 0;
   std::vector<Pixel> px_;
-  std::vector<float> planes_;  // 9 planes in the order of Planes
+  std::vector<float> blocks_;  // see block()
   std::vector<float> mean_;    // 3 per pixel, E_i exactly as fitted (for saving)
 };
 
@@ -138,8 +145,8 @@ void foreground_mask(const BackgroundStats& stats, const Thresholds& thresholds,
 
 // Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
 // `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
-// parallel region: blocks of rows of all cameras, then one camera's clean-up per task, both
-// scheduled dynamically. Sizes are checked first; std::invalid_argument names the camera.
+// parallel loop over blocks of rows of all cameras; a camera is cleaned by the thread that
+// finishes its last block. Sizes are checked first; std::invalid_argument names the camera.
 void segment_views(const std::vector<const BackgroundStats*>& stats,
                    const std::vector<Thresholds>& thresholds,
                    const std::vector<Eigen::Map<const ImageU8>>& frames,
