@@ -362,17 +362,92 @@ void classify(const BackgroundStats& stats, const Thresholds& t,
 
 namespace {
 
-// Foreground (`on`) or not (0) of the n pixels of model row `row` from its interleaved
-// colour pixels I: the decision of classify_pixel == Foreground with the same float
-// operations in the same order (so the same result), one block of 4 pixels per step with
-// SSE2. Chunks of kChunk pixels are de-interleaved to floats on the stack first.
+#if defined(__SSE2__)
+// Foreground lanes (all ones) of one block of 4 pixels B (see BackgroundStats::block) with
+// colours (i0, i1, i2): the decision of classify_pixel == Foreground with the same float
+// operations in the same order, so the same result.
+inline __m128 foreground4(const float* B, __m128 i0, __m128 i1, __m128 i2, const Thresholds& t) {
+  constexpr int L = BackgroundStats::kLanes;
+  const __m128 one = _mm_set1_ps(1.0f);
+  const __m128 u0 = _mm_loadu_ps(B), u1 = _mm_loadu_ps(B + L), u2 = _mm_loadu_ps(B + 2 * L);
+  const __m128 x0 = _mm_mul_ps(i0, _mm_loadu_ps(B + 3 * L));
+  const __m128 x1 = _mm_mul_ps(i1, _mm_loadu_ps(B + 4 * L));
+  const __m128 x2 = _mm_mul_ps(i2, _mm_loadu_ps(B + 5 * L));
+  // inv_den as in set_pixel: 1 / sum u_c^2, 0 for a black background.
+  const __m128 den =
+      _mm_add_ps(_mm_add_ps(_mm_mul_ps(u0, u0), _mm_mul_ps(u1, u1)), _mm_mul_ps(u2, u2));
+  const __m128 lit = _mm_cmpgt_ps(den, _mm_set1_ps(1e-12f));
+  const __m128 inv_den = _mm_and_ps(lit, _mm_div_ps(one, den));
+  // Eq. 3, and alpha = 1 where the background is black, as distortion().
+  const __m128 num =
+      _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, u0), _mm_mul_ps(x1, u1)), _mm_mul_ps(x2, u2));
+  const __m128 alpha =
+      _mm_or_ps(_mm_and_ps(lit, _mm_mul_ps(num, inv_den)), _mm_andnot_ps(lit, one));
+  // Eq. 4: CD^2.
+  const __m128 d0 = _mm_sub_ps(x0, _mm_mul_ps(alpha, u0));
+  const __m128 d1 = _mm_sub_ps(x1, _mm_mul_ps(alpha, u1));
+  const __m128 d2 = _mm_sub_ps(x2, _mm_mul_ps(alpha, u2));
+  const __m128 cd2 =
+      _mm_add_ps(_mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)), _mm_mul_ps(d2, d2));
+  // Eqs. 5-6 and the foreground branches of the Sec. 4.2 rule.
+  const __m128 ah = _mm_mul_ps(_mm_sub_ps(alpha, one), _mm_loadu_ps(B + 6 * L));
+  const __m128 ch = _mm_mul_ps(_mm_sqrt_ps(cd2), _mm_loadu_ps(B + 7 * L));
+  return _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(ch, _mm_set1_ps(t.tau_cd)),
+                             _mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha_lo))),
+                   _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha2)),
+                                        _mm_cmplt_ps(alpha, _mm_set1_ps(t.alpha_min))),
+                             _mm_and_ps(_mm_cmpgt_ps(ah, _mm_set1_ps(t.tau_alpha1)),
+                                        _mm_cmpgt_ps(alpha, _mm_set1_ps(t.alpha_max)))));
+}
+
+// 16 bytes as 4 vectors of 4 floats (exact: small integers).
+inline void bytes_to_floats(__m128i b, __m128* f) {
+  const __m128i z = _mm_setzero_si128();
+  const __m128i lo = _mm_unpacklo_epi8(b, z), hi = _mm_unpackhi_epi8(b, z);
+  f[0] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(lo, z));
+  f[1] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(lo, z));
+  f[2] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(hi, z));
+  f[3] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(hi, z));
+}
+#endif
+
+// Foreground (`on`) or not (0) of the pixels of model row `row` from its interleaved colour
+// pixels I. 16 pixels per step with SSE2 (three 16-byte loads, de-interleaved in registers,
+// one 16-byte store); the rest of the row through a small buffer on the stack.
 void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I,
                     const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
   constexpr int L = BackgroundStats::kLanes;
-  constexpr int kChunk = 256;  // pixels, a multiple of L
   const int n = stats.cols();
+  int c = 0;
+#if defined(__SSE2__)
+  const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
+  for (; c + 16 <= n; c += 16) {
+    __m128 f[12];  // 16 pixels, channels interleaved: r0 g0 b0 r1 | g1 b1 r2 g2 | b2 r3 g3 b3 ...
+    for (int q = 0; q < 3; ++q)
+      bytes_to_floats(_mm_loadu_si128(reinterpret_cast<const __m128i*>(I + 3 * c + 16 * q)),
+                      f + 4 * q);
+    __m128i fg[4];
+    for (int q = 0; q < 4; ++q) {
+      const __m128 a = f[3 * q], b = f[3 * q + 1], d = f[3 * q + 2];
+      const __m128 ch0 =
+          _mm_shuffle_ps(a, _mm_shuffle_ps(b, d, _MM_SHUFFLE(1, 0, 3, 2)), _MM_SHUFFLE(3, 0, 3, 0));
+      const __m128 ch1 =
+          _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(0, 0, 1, 1)),
+                         _mm_shuffle_ps(b, d, _MM_SHUFFLE(2, 2, 3, 3)), _MM_SHUFFLE(2, 0, 2, 0));
+      const __m128 ch2 =
+          _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(1, 1, 2, 2)),
+                         _mm_shuffle_ps(d, d, _MM_SHUFFLE(3, 3, 0, 0)), _MM_SHUFFLE(2, 0, 2, 0));
+      fg[q] = _mm_castps_si128(foreground4(stats.block(row, c / L + q), ch0, ch1, ch2, t));
+    }
+    // 4 x 4 lanes of 0 / -1 → 16 bytes of 0 / 0xff (signed saturation keeps -1).
+    const __m128i bytes =
+        _mm_packs_epi16(_mm_packs_epi32(fg[0], fg[1]), _mm_packs_epi32(fg[2], fg[3]));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + c), _mm_and_si128(bytes, on16));
+  }
+#endif
+  constexpr int kChunk = 256;  // pixels, a multiple of L
   alignas(16) float f0[kChunk], f1[kChunk], f2[kChunk];
-  for (int c0 = 0; c0 < n; c0 += kChunk) {
+  for (int c0 = c; c0 < n; c0 += kChunk) {
     const int m = std::min(kChunk, n - c0);
     const std::uint8_t* src = I + 3 * c0;
     for (int j = 0; j < m; ++j) {
@@ -385,38 +460,8 @@ void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I
       const float* B = stats.block(row, (c0 + j) / L);
       std::uint8_t lanes[L];
 #if defined(__SSE2__)
-      const __m128 one = _mm_set1_ps(1.0f);
-      const __m128 u0 = _mm_loadu_ps(B), u1 = _mm_loadu_ps(B + L), u2 = _mm_loadu_ps(B + 2 * L);
-      const __m128 x0 = _mm_mul_ps(_mm_load_ps(f0 + j), _mm_loadu_ps(B + 3 * L));
-      const __m128 x1 = _mm_mul_ps(_mm_load_ps(f1 + j), _mm_loadu_ps(B + 4 * L));
-      const __m128 x2 = _mm_mul_ps(_mm_load_ps(f2 + j), _mm_loadu_ps(B + 5 * L));
-      // inv_den as in set_pixel: 1 / sum u_c^2, 0 for a black background.
-      const __m128 den =
-          _mm_add_ps(_mm_add_ps(_mm_mul_ps(u0, u0), _mm_mul_ps(u1, u1)), _mm_mul_ps(u2, u2));
-      const __m128 lit = _mm_cmpgt_ps(den, _mm_set1_ps(1e-12f));
-      const __m128 inv_den = _mm_and_ps(lit, _mm_div_ps(one, den));
-      // Eq. 3, and alpha = 1 where the background is black (inv_den = 0), as distortion().
-      const __m128 num =
-          _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, u0), _mm_mul_ps(x1, u1)), _mm_mul_ps(x2, u2));
-      const __m128 alpha =
-          _mm_or_ps(_mm_and_ps(lit, _mm_mul_ps(num, inv_den)), _mm_andnot_ps(lit, one));
-      // Eq. 4: CD^2.
-      const __m128 d0 = _mm_sub_ps(x0, _mm_mul_ps(alpha, u0));
-      const __m128 d1 = _mm_sub_ps(x1, _mm_mul_ps(alpha, u1));
-      const __m128 d2 = _mm_sub_ps(x2, _mm_mul_ps(alpha, u2));
-      const __m128 cd2 =
-          _mm_add_ps(_mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)), _mm_mul_ps(d2, d2));
-      // Eqs. 5-6 and the foreground branches of the Sec. 4.2 rule.
-      const __m128 ah = _mm_mul_ps(_mm_sub_ps(alpha, one), _mm_loadu_ps(B + 6 * L));
-      const __m128 ch = _mm_mul_ps(_mm_sqrt_ps(cd2), _mm_loadu_ps(B + 7 * L));
-      const __m128 fg =
-          _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(ch, _mm_set1_ps(t.tau_cd)),
-                              _mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha_lo))),
-                    _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha2)),
-                                         _mm_cmplt_ps(alpha, _mm_set1_ps(t.alpha_min))),
-                              _mm_and_ps(_mm_cmpgt_ps(ah, _mm_set1_ps(t.tau_alpha1)),
-                                         _mm_cmpgt_ps(alpha, _mm_set1_ps(t.alpha_max)))));
-      const int bits = _mm_movemask_ps(fg);
+      const int bits = _mm_movemask_ps(
+          foreground4(B, _mm_load_ps(f0 + j), _mm_load_ps(f1 + j), _mm_load_ps(f2 + j), t));
       for (int q = 0; q < L; ++q) lanes[q] = (bits >> q) & 1 ? on : 0;
 #else
       constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
