@@ -42,6 +42,40 @@ void element_offsets(int radius, std::vector<std::pair<int, int>>& out) {
       out.emplace_back(i - radius, j - radius);
 }
 
+#if defined(__SSE2__)
+// Output pixels [x, cols - radius) of one row, 16 at a time (the last step overlaps the one
+// before); x is left at the first pixel not done. N > 0: exactly N taps, copied to locals so
+// that they stay in registers (a uint8_t store may alias anything in memory).
+template <bool kErode, int N>
+void interior(const std::vector<std::pair<const std::uint8_t*, int>>& taps, std::uint8_t* out,
+              int& x, int cols, int radius) {
+  constexpr int kMax = N > 0 ? N : 1;
+  const std::uint8_t* row[kMax];
+  int dx[kMax];
+  if constexpr (N > 0)
+    for (int k = 0; k < N; ++k) {
+      row[k] = taps[static_cast<std::size_t>(k)].first;
+      dx[k] = taps[static_cast<std::size_t>(k)].second;
+    }
+  auto step = [&](int x0) {
+    auto load = [&](std::size_t k) {
+      const std::uint8_t* p = N > 0 ? row[k] + (x0 + dx[k]) : taps[k].first + (x0 + taps[k].second);
+      return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+    };
+    const std::size_t n = N > 0 ? static_cast<std::size_t>(N) : taps.size();
+    __m128i acc = load(0);
+    for (std::size_t k = 1; k < n; ++k)
+      acc = kErode ? _mm_and_si128(acc, load(k)) : _mm_or_si128(acc, load(k));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + x0), acc);
+  };
+  for (; x + 16 + radius <= cols; x += 16) step(x);
+  if (x < cols - radius && cols - radius - 16 >= radius) {
+    step(cols - radius - 16);
+    x = cols - radius;
+  }
+}
+#endif
+
 // Erosion (AND) or dilation (OR) of a 0/255 image with the element `offsets` of `radius`,
 // OpenCV's default border (pixels outside the image never change the result). One pass per
 // output row over the source rows the element reaches (`taps`): 16 pixels at a time away
@@ -67,45 +101,59 @@ void morph(const std::uint8_t* src, std::uint8_t* dst, int rows, int cols, std::
     int x = 0;
     for (; x < std::min(radius, cols); ++x) out[x] = at(x);
 #if defined(__SSE2__)
-    const std::size_t n = taps.size();
-    const auto* t = taps.data();
-    for (; x + 16 + radius <= cols; x += 16) {
-      __m128i acc = _mm_loadu_si128(reinterpret_cast<const __m128i*>(t[0].first + x + t[0].second));
-      for (std::size_t k = 1; k < n; ++k) {
-        const __m128i v =
-            _mm_loadu_si128(reinterpret_cast<const __m128i*>(t[k].first + x + t[k].second));
-        acc = kErode ? _mm_and_si128(acc, v) : _mm_or_si128(acc, v);
-      }
-      _mm_storeu_si128(reinterpret_cast<__m128i*>(out + x), acc);
+    switch (taps.size()) {  // the common elements with the taps in registers
+      case 3:
+        interior<kErode, 3>(taps, out, x, cols, radius);
+        break;
+      case 4:
+        interior<kErode, 4>(taps, out, x, cols, radius);
+        break;
+      case 5:
+        interior<kErode, 5>(taps, out, x, cols, radius);
+        break;
+      default:
+        interior<kErode, 0>(taps, out, x, cols, radius);
     }
 #endif
     for (; x < cols; ++x) out[x] = at(x);
   }
 }
 
-// Runs of nonzero pixels of row `p[0, cols)`, appended to `runs`.
+// Runs of nonzero pixels of row `p[0, cols)`, appended to `runs`: 64 pixels at a time as
+// a bit mask (16 per SSE2 compare), runs found with count-trailing-zeros.
 void row_runs(const std::uint8_t* p, int row, int cols, std::vector<CleanupWorkspace::Run>& runs) {
-  int x = 0;
-  while (x < cols) {
-    // Skip zeros eight at a time (most of a silhouette row is background).
-    while (x + 8 <= cols) {
-      std::uint64_t w;
-      std::memcpy(&w, p + x, 8);
-      if (w) break;
-      x += 8;
+  int open = -1;  // first column of the run that continues from the previous word
+  for (int x0 = 0; x0 < cols; x0 += 64) {
+    const int w = std::min(64, cols - x0);
+    std::uint64_t bits = 0;  // bit k: pixel x0 + k is nonzero
+    int k = 0;
+#if defined(__SSE2__)
+    const __m128i zero = _mm_setzero_si128();
+    for (; k + 16 <= w; k += 16) {
+      const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + x0 + k));
+      const auto nonzero = static_cast<std::uint64_t>(
+          static_cast<std::uint16_t>(~_mm_movemask_epi8(_mm_cmpeq_epi8(v, zero))));
+      bits |= nonzero << k;
     }
-    while (x < cols && !p[x]) ++x;
-    if (x == cols) break;
-    const int begin = x;
-    while (x + 8 <= cols) {
-      std::uint64_t w;
-      std::memcpy(&w, p + x, 8);
-      if (w != ~std::uint64_t{0}) break;
-      x += 8;
+#endif
+    for (; k < w; ++k) bits |= static_cast<std::uint64_t>(p[x0 + k] != 0) << k;
+    int pos = 0;
+    while (pos < w) {
+      if (open < 0) {
+        const std::uint64_t ones = bits >> pos;
+        if (!ones) break;
+        pos += __builtin_ctzll(ones);
+        open = x0 + pos;
+      }
+      // Past the row's last pixel (w < 64) the bits are 0, which ends the run there.
+      const std::uint64_t zeros = ~bits >> pos;
+      if (!zeros) break;  // the run goes on into the next word
+      pos += __builtin_ctzll(zeros);
+      runs.push_back({row, open, x0 + pos});
+      open = -1;
     }
-    while (x < cols && p[x]) ++x;
-    runs.push_back({row, begin, x});
   }
+  if (open >= 0) runs.push_back({row, open, cols});
 }
 
 int find(std::vector<int>& parent, int k) {
