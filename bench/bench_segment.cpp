@@ -2,6 +2,8 @@
 #include <algorithm>
 #include <cstdint>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "bench.hpp"
 #include "voxmocap/parallel.hpp"
@@ -78,6 +80,47 @@ VOXMOCAP_BENCH("segment/foreground_mask 640x480") {
         voxmocap::bench::median_us([&] { voxmocap::foreground_mask(fit.stats, t, s.frame, mask); });
     voxmocap::bench::report("segment/foreground_mask 640x480, threads=" + std::to_string(threads),
                             us);
+  }
+  voxmocap::set_num_threads(0);
+}
+
+// Six cameras in one call, as the Tracker segments a frame: the per-pixel classifier (the
+// previous path's kernel) for reference, the raw foreground, and foreground + clean-up.
+VOXMOCAP_BENCH("segment/views 6 cameras 640x480") {
+  const auto& s = scene();
+  const auto fit = voxmocap::fit_background(s.background_frames, kFrames);
+  const auto t = voxmocap::thresholds_for_rate(fit, 0.999);
+  constexpr int kCams = 6;
+  std::vector<const voxmocap::BackgroundStats*> stats(kCams, &fit.stats);
+  std::vector<voxmocap::Thresholds> th(kCams, t);
+  std::vector<Eigen::Map<const voxmocap::ImageU8>> frames;
+  std::vector<voxmocap::ImageU8> out(kCams, voxmocap::ImageU8(kRows, kCols));
+  std::vector<Eigen::Map<voxmocap::ImageU8>> masks;
+  for (int k = 0; k < kCams; ++k) {
+    frames.emplace_back(s.frame.data(), kRows, 3 * kCols);
+    masks.emplace_back(out[static_cast<std::size_t>(k)].data(), kRows, kCols);
+  }
+  std::vector<voxmocap::CleanupWorkspace> ws;
+  const voxmocap::CleanupOptions cleanup;
+  voxmocap::ImageU8 classes(kRows, kCols);
+  for (int threads : {1, 2}) {
+    voxmocap::set_num_threads(threads);
+    const std::string n = ", threads=" + std::to_string(threads);
+    voxmocap::bench::report("segment/views 6 cams, classify one by one" + n,
+                            voxmocap::bench::median_us(
+                                [&] {
+                                  for (int k = 0; k < kCams; ++k)
+                                    voxmocap::classify(fit.stats, t, s.frame, classes);
+                                },
+                                30));
+    voxmocap::bench::report(
+        "segment/views 6 cams, raw foreground" + n,
+        voxmocap::bench::median_us(
+            [&] { voxmocap::segment_views(stats, th, frames, masks, nullptr, ws); }, 30));
+    voxmocap::bench::report(
+        "segment/views 6 cams, foreground + clean-up" + n,
+        voxmocap::bench::median_us(
+            [&] { voxmocap::segment_views(stats, th, frames, masks, &cleanup, ws); }, 30));
   }
   voxmocap::set_num_threads(0);
 }
