@@ -45,7 +45,17 @@ def studio(tmp_path_factory):
     return seq, models, frames
 
 
-def test_segment_frames_equal_the_previous_path(studio):
+@pytest.fixture(params=["avx2", "sse2"])
+def kernel(request):
+    """Run a test with each version of the foreground kernel this CPU has."""
+    before = _core._foreground_avx2()
+    if _core._foreground_avx2(request.param == "avx2") != (request.param == "avx2"):
+        pytest.skip("this CPU has no AVX2")
+    yield request.param
+    _core._foreground_avx2(before)
+
+
+def test_segment_frames_equal_the_previous_path(studio, kernel):
     _, models, frames = studio
     for imgs in frames:
         raw_ref = [
@@ -63,7 +73,7 @@ def test_segment_frames_equal_the_previous_path(studio):
             np.testing.assert_array_equal(segment(imgs[0], models[0], cleanup), ref[0])
 
 
-def test_foreground_kernel_tail_and_black_background(studio):
+def test_foreground_kernel_tail_and_black_background(studio, kernel):
     """Widths that are not a multiple of 4 (the scalar tail) and black background pixels
     (no brightness to scale: alpha = 1) classify exactly like the per-pixel rule."""
     seq, _, frames = studio

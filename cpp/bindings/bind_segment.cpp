@@ -1,6 +1,7 @@
 // Bindings of the Horprasert background subtraction (cpp/include/voxmocap/segment.hpp).
 // Colour frames cross as C-ordered (H, W, 3) uint8 arrays viewed as (H, 3W) images; the
 // per-frame kernels run with the GIL released.
+#include <optional>
 #include <sstream>
 #include <string>
 
@@ -132,6 +133,15 @@ void bind_segment(py::module_& m) {
       m, "SegmentWorkspace",
       "Reusable clean-up buffers, one per camera (pass the same one every frame).")
       .def(py::init<>());
+
+  m.def(
+      "_foreground_avx2",
+      [](std::optional<bool> enable) {
+        return enable ? set_foreground_avx2(*enable) : foreground_avx2();
+      },
+      py::arg("enable") = py::none(),
+      "Whether the foreground kernel uses AVX2 (enable=True/False asks for it; True is granted "
+      "only on a CPU with AVX2). For tests and benchmarks: both give the same masks.");
 
   m.def("ellipse_rows", &ellipse_rows, py::arg("radius"),
         "[begin, end) columns of each row of OpenCV's (2r+1)^2 elliptic structuring element.");

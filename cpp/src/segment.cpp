@@ -7,6 +7,12 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+// An AVX2 version of the foreground kernel, chosen at run time (the build targets plain
+// x86-64): 8 pixels per instruction instead of 4, the same operations, so the same masks.
+#if defined(__SSE2__) && defined(__x86_64__) && defined(__GNUC__)
+#define VOXMOCAP_AVX2 1
+#include <immintrin.h>
+#endif
 
 #include <algorithm>
 #include <atomic>
@@ -409,41 +415,134 @@ inline void bytes_to_floats(__m128i b, __m128* f) {
   f[2] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(hi, z));
   f[3] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(hi, z));
 }
-#endif
+
+// The 16 pixels at I (48 bytes) as 4 groups of 4 pixels, each channel in one vector.
+inline void deinterleave16(const std::uint8_t* I, __m128 (&ch)[4][3]) {
+  __m128 f[12];  // channels interleaved: r0 g0 b0 r1 | g1 b1 r2 g2 | b2 r3 g3 b3 | ...
+  for (int q = 0; q < 3; ++q)
+    bytes_to_floats(_mm_loadu_si128(reinterpret_cast<const __m128i*>(I + 16 * q)), f + 4 * q);
+  for (int q = 0; q < 4; ++q) {
+    const __m128 a = f[3 * q], b = f[3 * q + 1], d = f[3 * q + 2];
+    ch[q][0] =
+        _mm_shuffle_ps(a, _mm_shuffle_ps(b, d, _MM_SHUFFLE(1, 0, 3, 2)), _MM_SHUFFLE(3, 0, 3, 0));
+    ch[q][1] =
+        _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(0, 0, 1, 1)),
+                       _mm_shuffle_ps(b, d, _MM_SHUFFLE(2, 2, 3, 3)), _MM_SHUFFLE(2, 0, 2, 0));
+    ch[q][2] =
+        _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(1, 1, 2, 2)),
+                       _mm_shuffle_ps(d, d, _MM_SHUFFLE(3, 3, 0, 0)), _MM_SHUFFLE(2, 0, 2, 0));
+  }
+}
+
+// 4 x 4 lanes of 0 / -1 → 16 bytes of 0 / `on` (signed saturation keeps -1).
+inline void store16(const __m128i (&fg)[4], __m128i on16, std::uint8_t* out) {
+  const __m128i bytes =
+      _mm_packs_epi16(_mm_packs_epi32(fg[0], fg[1]), _mm_packs_epi32(fg[2], fg[3]));
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_and_si128(bytes, on16));
+}
+
+// Whole steps of 16 pixels of a row; returns the first pixel not done.
+int foreground_row_sse2(const BackgroundStats& stats, int row, const std::uint8_t* I,
+                        const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+  constexpr int L = BackgroundStats::kLanes;
+  const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
+  int c = 0;
+  for (; c + 16 <= stats.cols(); c += 16) {
+    __m128 ch[4][3];
+    deinterleave16(I + 3 * c, ch);
+    __m128i fg[4];
+    for (int q = 0; q < 4; ++q)
+      fg[q] = _mm_castps_si128(
+          foreground4(stats.block(row, c / L + q), ch[q][0], ch[q][1], ch[q][2], t));
+    store16(fg, on16, out + c);
+  }
+  return c;
+}
+
+#if defined(VOXMOCAP_AVX2)
+std::atomic<bool> use_avx2{__builtin_cpu_supports("avx2") != 0};
+
+#define VMC_AVX2 __attribute__((target("avx2")))
+// foreground4 on two neighbouring blocks (8 pixels) at once, the same operations.
+VMC_AVX2 inline __m256 load_field(const float* B, int f) {
+  constexpr int L = BackgroundStats::kLanes;
+  return _mm256_set_m128(_mm_loadu_ps(B + L * BackgroundStats::kFields + f * L),
+                         _mm_loadu_ps(B + f * L));
+}
+
+VMC_AVX2 inline __m256 foreground8(const float* B, __m256 i0, __m256 i1, __m256 i2,
+                                   const Thresholds& t) {
+  const __m256 one = _mm256_set1_ps(1.0f);
+  const __m256 u0 = load_field(B, 0), u1 = load_field(B, 1), u2 = load_field(B, 2);
+  const __m256 x0 = _mm256_mul_ps(i0, load_field(B, 3));
+  const __m256 x1 = _mm256_mul_ps(i1, load_field(B, 4));
+  const __m256 x2 = _mm256_mul_ps(i2, load_field(B, 5));
+  const __m256 den = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(u0, u0), _mm256_mul_ps(u1, u1)),
+                                   _mm256_mul_ps(u2, u2));
+  const __m256 lit = _mm256_cmp_ps(den, _mm256_set1_ps(1e-12f), _CMP_GT_OQ);
+  const __m256 inv_den = _mm256_and_ps(lit, _mm256_div_ps(one, den));
+  const __m256 num = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(x0, u0), _mm256_mul_ps(x1, u1)),
+                                   _mm256_mul_ps(x2, u2));
+  const __m256 alpha =
+      _mm256_or_ps(_mm256_and_ps(lit, _mm256_mul_ps(num, inv_den)), _mm256_andnot_ps(lit, one));
+  const __m256 d0 = _mm256_sub_ps(x0, _mm256_mul_ps(alpha, u0));
+  const __m256 d1 = _mm256_sub_ps(x1, _mm256_mul_ps(alpha, u1));
+  const __m256 d2 = _mm256_sub_ps(x2, _mm256_mul_ps(alpha, u2));
+  const __m256 cd2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(d0, d0), _mm256_mul_ps(d1, d1)),
+                                   _mm256_mul_ps(d2, d2));
+  const __m256 ah = _mm256_mul_ps(_mm256_sub_ps(alpha, one), load_field(B, 6));
+  const __m256 ch = _mm256_mul_ps(_mm256_sqrt_ps(cd2), load_field(B, 7));
+  const __m256 f_cd = _mm256_cmp_ps(ch, _mm256_set1_ps(t.tau_cd), _CMP_GT_OQ);
+  const __m256 f_lo = _mm256_cmp_ps(ah, _mm256_set1_ps(t.tau_alpha_lo), _CMP_LT_OQ);
+  const __m256 f_dark =
+      _mm256_and_ps(_mm256_cmp_ps(ah, _mm256_set1_ps(t.tau_alpha2), _CMP_LT_OQ),
+                    _mm256_cmp_ps(alpha, _mm256_set1_ps(t.alpha_min), _CMP_LT_OQ));
+  const __m256 f_bright =
+      _mm256_and_ps(_mm256_cmp_ps(ah, _mm256_set1_ps(t.tau_alpha1), _CMP_GT_OQ),
+                    _mm256_cmp_ps(alpha, _mm256_set1_ps(t.alpha_max), _CMP_GT_OQ));
+  return _mm256_or_ps(_mm256_or_ps(f_cd, f_lo), _mm256_or_ps(f_dark, f_bright));
+}
+
+VMC_AVX2 int foreground_row_avx2(const BackgroundStats& stats, int row, const std::uint8_t* I,
+                                 const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+  constexpr int L = BackgroundStats::kLanes;
+  const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
+  int c = 0;
+  for (; c + 16 <= stats.cols(); c += 16) {
+    __m128 ch[4][3];
+    deinterleave16(I + 3 * c, ch);
+    __m128i fg[4];
+    for (int h = 0; h < 2; ++h) {
+      const __m256 m = foreground8(stats.block(row, c / L + 2 * h),
+                                   _mm256_set_m128(ch[2 * h + 1][0], ch[2 * h][0]),
+                                   _mm256_set_m128(ch[2 * h + 1][1], ch[2 * h][1]),
+                                   _mm256_set_m128(ch[2 * h + 1][2], ch[2 * h][2]), t);
+      fg[2 * h] = _mm_castps_si128(_mm256_castps256_ps128(m));
+      fg[2 * h + 1] = _mm_castps_si128(_mm256_extractf128_ps(m, 1));
+    }
+    store16(fg, on16, out + c);
+  }
+  return c;
+}
+#undef VMC_AVX2
+#endif  // VOXMOCAP_AVX2
+#endif  // __SSE2__
 
 // Foreground (`on`) or not (0) of the pixels of model row `row` from its interleaved colour
-// pixels I. 16 pixels per step with SSE2 (three 16-byte loads, de-interleaved in registers,
-// one 16-byte store); the rest of the row through a small buffer on the stack.
+// pixels I. 16 pixels per step with SSE2 or AVX2 (three 16-byte loads, de-interleaved in
+// registers, one 16-byte store); the rest of the row through a small buffer on the stack.
 void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I,
                     const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
   constexpr int L = BackgroundStats::kLanes;
   const int n = stats.cols();
   int c = 0;
 #if defined(__SSE2__)
-  const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
-  for (; c + 16 <= n; c += 16) {
-    __m128 f[12];  // 16 pixels, channels interleaved: r0 g0 b0 r1 | g1 b1 r2 g2 | b2 r3 g3 b3 ...
-    for (int q = 0; q < 3; ++q)
-      bytes_to_floats(_mm_loadu_si128(reinterpret_cast<const __m128i*>(I + 3 * c + 16 * q)),
-                      f + 4 * q);
-    __m128i fg[4];
-    for (int q = 0; q < 4; ++q) {
-      const __m128 a = f[3 * q], b = f[3 * q + 1], d = f[3 * q + 2];
-      const __m128 ch0 =
-          _mm_shuffle_ps(a, _mm_shuffle_ps(b, d, _MM_SHUFFLE(1, 0, 3, 2)), _MM_SHUFFLE(3, 0, 3, 0));
-      const __m128 ch1 =
-          _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(0, 0, 1, 1)),
-                         _mm_shuffle_ps(b, d, _MM_SHUFFLE(2, 2, 3, 3)), _MM_SHUFFLE(2, 0, 2, 0));
-      const __m128 ch2 =
-          _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(1, 1, 2, 2)),
-                         _mm_shuffle_ps(d, d, _MM_SHUFFLE(3, 3, 0, 0)), _MM_SHUFFLE(2, 0, 2, 0));
-      fg[q] = _mm_castps_si128(foreground4(stats.block(row, c / L + q), ch0, ch1, ch2, t));
-    }
-    // 4 x 4 lanes of 0 / -1 → 16 bytes of 0 / 0xff (signed saturation keeps -1).
-    const __m128i bytes =
-        _mm_packs_epi16(_mm_packs_epi32(fg[0], fg[1]), _mm_packs_epi32(fg[2], fg[3]));
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + c), _mm_and_si128(bytes, on16));
-  }
+#if defined(VOXMOCAP_AVX2)
+  if (use_avx2.load(std::memory_order_relaxed))
+    c = foreground_row_avx2(stats, row, I, t, on, out);
+  else
+#endif
+    c = foreground_row_sse2(stats, row, I, t, on, out);
 #endif
   constexpr int kChunk = 256;  // pixels, a multiple of L
   alignas(16) float f0[kChunk], f1[kChunk], f2[kChunk];
@@ -496,6 +595,23 @@ void foreground_mask(const BackgroundStats& stats, const Thresholds& t,
   for (int r = 0; r < rows; ++r)
     foreground_row(stats, r, frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride(), t,
                    on, mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride());
+}
+
+bool foreground_avx2() {
+#if defined(VOXMOCAP_AVX2)
+  return use_avx2.load();
+#else
+  return false;
+#endif
+}
+
+bool set_foreground_avx2(bool enable) {
+#if defined(VOXMOCAP_AVX2)
+  use_avx2.store(enable && __builtin_cpu_supports("avx2"));
+#else
+  (void)enable;
+#endif
+  return foreground_avx2();
 }
 
 void segment_views(const std::vector<const BackgroundStats*>& stats,

@@ -143,6 +143,12 @@ void foreground_mask(const BackgroundStats& stats, const Thresholds& thresholds,
                      const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
                      std::uint8_t on = 255);
 
+// Whether the foreground kernel uses its AVX2 version (default: when the CPU has AVX2; the
+// SSE2 version otherwise). set_foreground_avx2 asks for it (granted only if the CPU has it)
+// and returns the setting now in force; the two give the same masks (tests compare them).
+bool foreground_avx2();
+bool set_foreground_avx2(bool enable);
+
 // Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
 // `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
 // parallel loop over blocks of rows of all cameras; a camera is cleaned by the thread that
