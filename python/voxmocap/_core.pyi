@@ -21,6 +21,7 @@ __all__: list[str] = [
     "BodyModelCore",
     "Camera",
     "Carver",
+    "CleanupOptions",
     "CrustResult",
     "FilterConfig",
     "FilterUpdate",
@@ -34,17 +35,21 @@ __all__: list[str] = [
     "PRIMITIVE_COLS",
     "PixelClass",
     "PoseFilterCore",
+    "SegmentWorkspace",
     "StudioRenderer",
     "Template",
     "Thresholds",
     "body_default_dimensions",
     "classify_frame",
+    "clean_mask",
+    "ellipse_rows",
     "fit_background",
     "foreground_mask",
     "get_num_threads",
     "nearest_primitive",
     "normalized_distortions",
     "occlusion",
+    "segment_views",
     "set_num_threads",
     "uniform_samples",
 ]
@@ -360,6 +365,38 @@ class PoseFilterCore:
     @property
     def state(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]: ...
 
+class CleanupOptions:
+    """
+    Mask clean-up parameters (see voxmocap.segment.Cleanup), pixels.
+    """
+    def __init__(
+        self,
+        open_radius: typing.SupportsInt | typing.SupportsIndex = 1,
+        close_radius: typing.SupportsInt | typing.SupportsIndex = 1,
+        min_area: typing.SupportsInt | typing.SupportsIndex = 100,
+        keep_largest: typing.SupportsInt | typing.SupportsIndex = 0,
+        max_hole_area: typing.SupportsInt | typing.SupportsIndex = 500,
+    ) -> None:
+        """
+        max_hole_area < 0 fills every hole, 0 none.
+        """
+    @property
+    def close_radius(self) -> int: ...
+    @property
+    def keep_largest(self) -> int: ...
+    @property
+    def max_hole_area(self) -> int: ...
+    @property
+    def min_area(self) -> int: ...
+    @property
+    def open_radius(self) -> int: ...
+
+class SegmentWorkspace:
+    """
+    Reusable clean-up buffers, one per camera (pass the same one every frame).
+    """
+    def __init__(self) -> None: ...
+
 class PixelClass:
     """
     Horprasert pixel classes as stored in a class image.
@@ -664,6 +701,10 @@ class GrowParams:
     grow_width: bool
     def __init__(self) -> None: ...
     @property
+    def length_core(self) -> float: ...
+    @length_core.setter
+    def length_core(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
+    @property
     def max_empty_fraction(self) -> float: ...
     @max_empty_fraction.setter
     def max_empty_fraction(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
@@ -834,6 +875,11 @@ class OccupancyGrid:
     @property
     def voxel_size(self) -> float: ...
 
+def _foreground_avx2(enable: bool | None = None) -> bool:
+    """
+    Whether the foreground kernel uses AVX2 (enable=True/False asks for it; True is granted only on a CPU with AVX2). For tests and benchmarks: both give the same masks.
+    """
+
 def body_default_dimensions(
     height_mm: typing.SupportsFloat | typing.SupportsIndex = 1750.0,
 ) -> tuple[
@@ -852,6 +898,18 @@ def classify_frame(
 ) -> numpy.typing.NDArray[numpy.uint8]:
     """
     (H, W) uint8 classes of an (H, W, 3) uint8 frame: 0 background, 1 foreground, 2 shadow, 3 highlight.
+    """
+
+def clean_mask(
+    mask: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]], options: CleanupOptions
+) -> numpy.typing.NDArray[numpy.uint8]:
+    """
+    Cleaned copy of an (H, W) uint8 mask (nonzero = person): 255 = person, 0 elsewhere.
+    """
+
+def ellipse_rows(radius: typing.SupportsInt | typing.SupportsIndex) -> list[tuple[int, int]]:
+    """
+    [begin, end) columns of each row of OpenCV's (2r+1)^2 elliptic structuring element.
     """
 
 def fit_background(
@@ -900,6 +958,18 @@ def occlusion(
 ) -> numpy.typing.NDArray[numpy.uint8]:
     """
     (N,) uint8: 1 where the segment from origins[i] (mm) to light_point is blocked.
+    """
+
+def segment_views(
+    stats: collections.abc.Sequence,
+    thresholds: collections.abc.Sequence,
+    frames: collections.abc.Sequence,
+    out: typing.Any = None,
+    cleanup: CleanupOptions = None,
+    workspace: SegmentWorkspace = None,
+) -> list:
+    """
+    Silhouettes of N cameras in one call: list of (H, W) uint8 masks (255 = person), written into `out` (list of (H, W) uint8 C-contiguous arrays) when given; `cleanup` None gives the raw Horprasert foreground.
     """
 
 def set_num_threads(n: typing.SupportsInt | typing.SupportsIndex) -> None:
