@@ -100,7 +100,7 @@ VOXMOCAP_BENCH("segment/views 6 cameras 640x480") {
     frames.emplace_back(s.frame.data(), kRows, 3 * kCols);
     masks.emplace_back(out[static_cast<std::size_t>(k)].data(), kRows, kCols);
   }
-  std::vector<voxmocap::CleanupWorkspace> ws;
+  voxmocap::SegmentWorkspace ws;
   const voxmocap::CleanupOptions cleanup;
   voxmocap::ImageU8 classes(kRows, kCols);
   for (int threads : {1, 2}) {

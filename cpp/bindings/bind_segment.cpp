@@ -62,11 +62,6 @@ RowMatrixXf float_matrix(const py::array& a, const char* what, int ndim) {
 
 using MaskArray = py::array_t<std::uint8_t, py::array::c_style>;
 
-// Clean-up buffers of each camera, kept by the caller from frame to frame.
-struct SegmentWorkspace {
-  std::vector<CleanupWorkspace> cameras;
-};
-
 // The k-th element of a sequence argument as T, or a ValueError naming it.
 template <typename T>
 T& element(const py::sequence& seq, std::size_t k, const char* what, const char* type) {
@@ -205,8 +200,8 @@ void bind_segment(py::module_& m) {
                                         : out_mask(outs[k], k, sk.rows(), sk.cols()));
           m_views.emplace_back(masks.back().mutable_data(), sk.rows(), sk.cols());
         }
-        std::vector<CleanupWorkspace> local;
-        std::vector<CleanupWorkspace>& ws = workspace ? workspace->cameras : local;
+        SegmentWorkspace local;
+        SegmentWorkspace& ws = workspace ? *workspace : local;
         {
           py::gil_scoped_release release;
           segment_views(s, t, f, m_views, cleanup, ws);

@@ -194,15 +194,20 @@ void label_runs(const std::vector<CleanupWorkspace::Run>& runs, const std::vecto
 
 }  // namespace
 
-void clean_mask(const CleanupOptions& o, Eigen::Ref<ImageU8> mask, CleanupWorkspace& ws) {
+void check_cleanup_options(const CleanupOptions& o) {
   if (o.open_radius < 0 || o.close_radius < 0 || o.min_area < 0 || o.keep_largest < 0)
     throw std::invalid_argument(
         "cleanup: open_radius, close_radius, min_area and keep_largest must be >= 0");
+}
+
+void clean_mask(const CleanupOptions& o, Eigen::Ref<ImageU8> mask, CleanupWorkspace& ws,
+                bool binary) {
+  check_cleanup_options(o);
   const int rows = static_cast<int>(mask.rows()), cols = static_cast<int>(mask.cols());
   if (rows == 0 || cols == 0) throw std::invalid_argument("mask: expected a non-empty image");
   const std::ptrdiff_t stride = mask.outerStride();
   std::uint8_t* m = mask.data();
-  for (int y = 0; y < rows; ++y)
+  for (int y = 0; y < rows && !binary; ++y)
     for (int x = 0; x < cols; ++x) m[y * stride + x] = m[y * stride + x] ? 255 : 0;
 
   // Opening removes isolated false positives, closing bridges thin false negatives.

@@ -618,7 +618,7 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
                    const std::vector<Thresholds>& thresholds,
                    const std::vector<Eigen::Map<const ImageU8>>& frames,
                    std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
-                   std::vector<CleanupWorkspace>& workspaces) {
+                   SegmentWorkspace& ws) {
   const std::size_t n = stats.size();
   require(thresholds.size() == n && frames.size() == n && masks.size() == n,
           "segment_views: expected one model, thresholds, frame and mask per camera, got " +
@@ -634,22 +634,22 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
       throw std::invalid_argument(cam + e.what());
     }
   }
-  if (cleanup) {
-    // Validates the options (clean_mask would throw inside the parallel region).
-    CleanupWorkspace probe;
-    ImageU8 one = ImageU8::Zero(1, 1);
-    clean_mask(*cleanup, one, probe);
+  if (cleanup) check_cleanup_options(*cleanup);  // clean_mask must not throw in the loop
+  if (ws.cameras.size() < n) ws.cameras.resize(n);
+  if (ws.n_counters < n) {
+    ws.blocks_left.reset(new std::atomic<int>[n]);
+    ws.n_counters = n;
   }
-  if (workspaces.size() < n) workspaces.resize(n);
   // Blocks of rows of every camera in one dynamic loop (a thread that the shared machine
   // deschedules holds up one block, and one camera alone still uses every thread). The thread
   // that finishes a camera's last block cleans that camera's mask, with no barrier between
   // the phases (acq_rel: the other threads' rows of the mask are visible to it).
   constexpr int kBlock = 16;
-  std::vector<int> first_block(n + 1, 0);
+  std::vector<int>& first_block = ws.first_block;
+  first_block.assign(n + 1, 0);
   for (std::size_t k = 0; k < n; ++k)
     first_block[k + 1] = first_block[k] + (stats[k]->rows() + kBlock - 1) / kBlock;
-  std::unique_ptr<std::atomic<int>[]> left(new std::atomic<int>[n]);
+  std::atomic<int>* left = ws.blocks_left.get();
   for (std::size_t k = 0; k < n; ++k) left[k] = first_block[k + 1] - first_block[k];
   const int n_blocks = first_block[n];
 #pragma omp parallel for schedule(dynamic, 1)
@@ -664,7 +664,7 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
                      thresholds[k], 255,
                      masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride());
     if (left[k].fetch_sub(1, std::memory_order_acq_rel) == 1 && cleanup)
-      clean_mask(*cleanup, masks[k], workspaces[k]);
+      clean_mask(*cleanup, masks[k], ws.cameras[k], /*binary=*/true);
   }
 }
 

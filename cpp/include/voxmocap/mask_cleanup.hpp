@@ -35,7 +35,7 @@ class CleanupWorkspace {
   };
 
  private:
-  friend void clean_mask(const CleanupOptions&, Eigen::Ref<ImageU8>, CleanupWorkspace&);
+  friend void clean_mask(const CleanupOptions&, Eigen::Ref<ImageU8>, CleanupWorkspace&, bool);
   std::vector<std::uint8_t> tmp_;                          // one mask, between morphology passes
   std::vector<Run> fg_, bg_;                               // foreground runs; background runs
   std::vector<int> fg_row_, bg_row_;                       // first run of each row (+ end)
@@ -47,9 +47,13 @@ class CleanupWorkspace {
   std::vector<std::pair<const std::uint8_t*, int>> taps_;  // morphology: rows of one output row
 };
 
-// Clean `mask` (0 / 255, any nonzero counts as foreground on input) in place.
-// Throws std::invalid_argument for negative radii or an empty mask.
+// Throws std::invalid_argument unless radii, min_area and keep_largest are >= 0.
+void check_cleanup_options(const CleanupOptions& options);
+
+// Clean `mask` in place: on input any nonzero pixel is foreground (`binary`: the mask holds
+// only 0 and 255 already, which saves a pass), on output 255 = person, 0 elsewhere.
+// Throws std::invalid_argument for bad options or an empty mask.
 void clean_mask(const CleanupOptions& options, Eigen::Ref<ImageU8> mask,
-                CleanupWorkspace& workspace);
+                CleanupWorkspace& workspace, bool binary = false);
 
 }  // namespace voxmocap

@@ -8,7 +8,9 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "voxmocap/mask_cleanup.hpp"
@@ -153,10 +155,19 @@ bool set_foreground_avx2(bool enable);
 // `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
 // parallel loop over blocks of rows of all cameras; a camera is cleaned by the thread that
 // finishes its last block. Sizes are checked first; std::invalid_argument names the camera.
+// Buffers of segment_views kept from one frame to the next (nothing is allocated per frame
+// once they have grown to the cameras' sizes).
+struct SegmentWorkspace {
+  std::vector<CleanupWorkspace> cameras;
+  std::vector<int> first_block;                     // first row block of each camera (+ end)
+  std::unique_ptr<std::atomic<int>[]> blocks_left;  // per camera, during the loop
+  std::size_t n_counters = 0;
+};
+
 void segment_views(const std::vector<const BackgroundStats*>& stats,
                    const std::vector<Thresholds>& thresholds,
                    const std::vector<Eigen::Map<const ImageU8>>& frames,
                    std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
-                   std::vector<CleanupWorkspace>& workspaces);
+                   SegmentWorkspace& workspace);
 
 }  // namespace voxmocap
