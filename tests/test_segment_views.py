@@ -214,3 +214,18 @@ def test_tracker_segments_into_reused_buffers(studio):
         ref = [cleanup.apply_opencv(m.foreground(f)) for f, m in zip(imgs, models, strict=True)]
         for a, b in zip(first if k == 0 else second, ref, strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def test_shared_workspace_across_threads(studio):
+    """The GIL is released while segmenting: two threads sharing one workspace (a shared
+    Segmenter) still get their own correct masks."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    _, models, frames = studio
+    expected = [segment_frames(imgs, models) for imgs in frames]
+    seg = Segmenter(models)
+    with ThreadPoolExecutor(2) as pool:
+        got = list(pool.map(lambda k: seg.masks(frames[k % 2]), range(16)))
+    for k, masks in enumerate(got):
+        for a, b in zip(masks, expected[k % 2], strict=True):
+            np.testing.assert_array_equal(a, b)

@@ -200,11 +200,13 @@ void bind_segment(py::module_& m) {
                                         : out_mask(outs[k], k, sk.rows(), sk.cols()));
           m_views.emplace_back(masks.back().mutable_data(), sk.rows(), sk.cols());
         }
-        SegmentWorkspace local;
-        SegmentWorkspace& ws = workspace ? *workspace : local;
         {
           py::gil_scoped_release release;
-          segment_views(s, t, f, m_views, cleanup, ws);
+          // A workspace busy in another thread's call: this call uses buffers of its own.
+          std::unique_lock<std::mutex> lock;
+          if (workspace) lock = std::unique_lock<std::mutex>(workspace->in_use, std::try_to_lock);
+          SegmentWorkspace local;
+          segment_views(s, t, f, m_views, cleanup, lock.owns_lock() ? *workspace : local);
         }
         py::list result;
         for (auto& a : masks) result.append(a);

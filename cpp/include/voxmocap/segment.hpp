@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "voxmocap/mask_cleanup.hpp"
@@ -162,6 +163,7 @@ struct SegmentWorkspace {
   std::vector<int> first_block;                     // first row block of each camera (+ end)
   std::unique_ptr<std::atomic<int>[]> blocks_left;  // per camera, during the loop
   std::size_t n_counters = 0;
+  std::mutex in_use;  // held by the call using the buffers (callers may share a workspace)
 };
 
 void segment_views(const std::vector<const BackgroundStats*>& stats,
