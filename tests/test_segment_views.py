@@ -229,3 +229,16 @@ def test_shared_workspace_across_threads(studio):
     for k, masks in enumerate(got):
         for a, b in zip(masks, expected[k % 2], strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def test_clean_mask_layouts(studio):
+    _, models, frames = studio
+    raw = models[0].foreground(frames[1][0])
+    before = raw.copy()
+    expected = DEFAULT_CLEANUP.apply_opencv(raw)
+    wide = np.zeros((raw.shape[0], 2 * raw.shape[1]), np.uint8)
+    wide[:, ::2] = raw
+    for mask in (raw, np.asfortranarray(raw), wide[:, ::2], raw > 0, (raw > 0).astype(np.int32)):
+        np.testing.assert_array_equal(DEFAULT_CLEANUP.apply(mask), expected)
+    np.testing.assert_array_equal(raw, before)  # the input is not cleaned in place
+    assert not np.array_equal(expected, raw)  # (the clean-up does change this mask)
