@@ -4,8 +4,21 @@
 
 #include <omp.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+// An AVX2 version of the foreground kernel, chosen at run time (the build targets plain
+// x86-64): 8 pixels per instruction instead of 4, the same operations, so the same masks.
+#if defined(__SSE2__) && defined(__x86_64__) && defined(__GNUC__)
+#define VOXMOCAP_AVX2 1
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstring>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -79,6 +92,9 @@ BackgroundStats::BackgroundStats(int rows, int cols)
     : rows_(rows),
       cols_(cols),
       px_(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)),
+      blocks_(static_cast<std::size_t>(rows) *
+                  static_cast<std::size_t>((cols + kLanes - 1) / kLanes) * kLanes * kFields,
+              0.0f),
       mean_(3 * px_.size()) {
   require(rows > 0 && cols > 0, "background size must be positive, got " + shape_str(rows, cols));
 }
@@ -96,6 +112,11 @@ void BackgroundStats::set_pixel(std::size_t i, const float mu[3], const float s[
   p.inv_den = den > 1e-12f ? 1.0f / den : 0.0f;
   p.inv_a = 1.0f / a;
   p.inv_b = 1.0f / b;
+  const float fields[kFields] = {p.u[0], p.u[1], p.u[2], p.w[0], p.w[1], p.w[2], p.inv_a, p.inv_b};
+  const int r = static_cast<int>(i / static_cast<std::size_t>(cols_)),
+            c = static_cast<int>(i % static_cast<std::size_t>(cols_));
+  float* blk = blocks_.data() + (block(r, c / kLanes) - blocks_.data());
+  for (int f = 0; f < kFields; ++f) blk[f * kLanes + c % kLanes] = fields[f];
 }
 
 BackgroundStats::BackgroundStats(const Eigen::Ref<const RowMatrixXf>& mean,
@@ -345,19 +366,305 @@ void classify(const BackgroundStats& stats, const Thresholds& t,
   }
 }
 
+namespace {
+
+#if defined(__SSE2__)
+// Foreground lanes (all ones) of one block of 4 pixels B (see BackgroundStats::block) with
+// colours (i0, i1, i2): the decision of classify_pixel == Foreground with the same float
+// operations in the same order, so the same result.
+inline __m128 foreground4(const float* B, __m128 i0, __m128 i1, __m128 i2, const Thresholds& t) {
+  constexpr int L = BackgroundStats::kLanes;
+  const __m128 one = _mm_set1_ps(1.0f);
+  const __m128 u0 = _mm_loadu_ps(B), u1 = _mm_loadu_ps(B + L), u2 = _mm_loadu_ps(B + 2 * L);
+  const __m128 x0 = _mm_mul_ps(i0, _mm_loadu_ps(B + 3 * L));
+  const __m128 x1 = _mm_mul_ps(i1, _mm_loadu_ps(B + 4 * L));
+  const __m128 x2 = _mm_mul_ps(i2, _mm_loadu_ps(B + 5 * L));
+  // inv_den as in set_pixel: 1 / sum u_c^2, 0 for a black background.
+  const __m128 den =
+      _mm_add_ps(_mm_add_ps(_mm_mul_ps(u0, u0), _mm_mul_ps(u1, u1)), _mm_mul_ps(u2, u2));
+  const __m128 lit = _mm_cmpgt_ps(den, _mm_set1_ps(1e-12f));
+  const __m128 inv_den = _mm_and_ps(lit, _mm_div_ps(one, den));
+  // Eq. 3, and alpha = 1 where the background is black, as distortion().
+  const __m128 num =
+      _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, u0), _mm_mul_ps(x1, u1)), _mm_mul_ps(x2, u2));
+  const __m128 alpha =
+      _mm_or_ps(_mm_and_ps(lit, _mm_mul_ps(num, inv_den)), _mm_andnot_ps(lit, one));
+  // Eq. 4: CD^2.
+  const __m128 d0 = _mm_sub_ps(x0, _mm_mul_ps(alpha, u0));
+  const __m128 d1 = _mm_sub_ps(x1, _mm_mul_ps(alpha, u1));
+  const __m128 d2 = _mm_sub_ps(x2, _mm_mul_ps(alpha, u2));
+  const __m128 cd2 =
+      _mm_add_ps(_mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)), _mm_mul_ps(d2, d2));
+  // Eqs. 5-6 and the foreground branches of the Sec. 4.2 rule.
+  const __m128 ah = _mm_mul_ps(_mm_sub_ps(alpha, one), _mm_loadu_ps(B + 6 * L));
+  const __m128 ch = _mm_mul_ps(_mm_sqrt_ps(cd2), _mm_loadu_ps(B + 7 * L));
+  return _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(ch, _mm_set1_ps(t.tau_cd)),
+                             _mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha_lo))),
+                   _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha2)),
+                                        _mm_cmplt_ps(alpha, _mm_set1_ps(t.alpha_min))),
+                             _mm_and_ps(_mm_cmpgt_ps(ah, _mm_set1_ps(t.tau_alpha1)),
+                                        _mm_cmpgt_ps(alpha, _mm_set1_ps(t.alpha_max)))));
+}
+
+// 16 bytes as 4 vectors of 4 floats (exact: small integers).
+inline void bytes_to_floats(__m128i b, __m128* f) {
+  const __m128i z = _mm_setzero_si128();
+  const __m128i lo = _mm_unpacklo_epi8(b, z), hi = _mm_unpackhi_epi8(b, z);
+  f[0] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(lo, z));
+  f[1] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(lo, z));
+  f[2] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(hi, z));
+  f[3] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(hi, z));
+}
+
+// The 16 pixels at I (48 bytes) as 4 groups of 4 pixels, each channel in one vector.
+inline void deinterleave16(const std::uint8_t* I, __m128 (&ch)[4][3]) {
+  __m128 f[12];  // channels interleaved: r0 g0 b0 r1 | g1 b1 r2 g2 | b2 r3 g3 b3 | ...
+  for (int q = 0; q < 3; ++q)
+    bytes_to_floats(_mm_loadu_si128(reinterpret_cast<const __m128i*>(I + 16 * q)), f + 4 * q);
+  for (int q = 0; q < 4; ++q) {
+    const __m128 a = f[3 * q], b = f[3 * q + 1], d = f[3 * q + 2];
+    ch[q][0] =
+        _mm_shuffle_ps(a, _mm_shuffle_ps(b, d, _MM_SHUFFLE(1, 0, 3, 2)), _MM_SHUFFLE(3, 0, 3, 0));
+    ch[q][1] =
+        _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(0, 0, 1, 1)),
+                       _mm_shuffle_ps(b, d, _MM_SHUFFLE(2, 2, 3, 3)), _MM_SHUFFLE(2, 0, 2, 0));
+    ch[q][2] =
+        _mm_shuffle_ps(_mm_shuffle_ps(a, b, _MM_SHUFFLE(1, 1, 2, 2)),
+                       _mm_shuffle_ps(d, d, _MM_SHUFFLE(3, 3, 0, 0)), _MM_SHUFFLE(2, 0, 2, 0));
+  }
+}
+
+// 4 x 4 lanes of 0 / -1 → 16 bytes of 0 / `on` (signed saturation keeps -1).
+inline void store16(const __m128i (&fg)[4], __m128i on16, std::uint8_t* out) {
+  const __m128i bytes =
+      _mm_packs_epi16(_mm_packs_epi32(fg[0], fg[1]), _mm_packs_epi32(fg[2], fg[3]));
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_and_si128(bytes, on16));
+}
+
+// Whole steps of 16 pixels of a row; returns the first pixel not done.
+int foreground_row_sse2(const BackgroundStats& stats, int row, const std::uint8_t* I,
+                        const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+  constexpr int L = BackgroundStats::kLanes;
+  const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
+  int c = 0;
+  for (; c + 16 <= stats.cols(); c += 16) {
+    __m128 ch[4][3];
+    deinterleave16(I + 3 * c, ch);
+    __m128i fg[4];
+    for (int q = 0; q < 4; ++q)
+      fg[q] = _mm_castps_si128(
+          foreground4(stats.block(row, c / L + q), ch[q][0], ch[q][1], ch[q][2], t));
+    store16(fg, on16, out + c);
+  }
+  return c;
+}
+
+#if defined(VOXMOCAP_AVX2)
+std::atomic<bool> use_avx2{__builtin_cpu_supports("avx2") != 0};
+
+#define VMC_AVX2 __attribute__((target("avx2")))
+// foreground4 on two neighbouring blocks (8 pixels) at once, the same operations.
+VMC_AVX2 inline __m256 load_field(const float* B, int f) {
+  constexpr int L = BackgroundStats::kLanes;
+  return _mm256_set_m128(_mm_loadu_ps(B + L * BackgroundStats::kFields + f * L),
+                         _mm_loadu_ps(B + f * L));
+}
+
+VMC_AVX2 inline __m256 foreground8(const float* B, __m256 i0, __m256 i1, __m256 i2,
+                                   const Thresholds& t) {
+  const __m256 one = _mm256_set1_ps(1.0f);
+  const __m256 u0 = load_field(B, 0), u1 = load_field(B, 1), u2 = load_field(B, 2);
+  const __m256 x0 = _mm256_mul_ps(i0, load_field(B, 3));
+  const __m256 x1 = _mm256_mul_ps(i1, load_field(B, 4));
+  const __m256 x2 = _mm256_mul_ps(i2, load_field(B, 5));
+  const __m256 den = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(u0, u0), _mm256_mul_ps(u1, u1)),
+                                   _mm256_mul_ps(u2, u2));
+  const __m256 lit = _mm256_cmp_ps(den, _mm256_set1_ps(1e-12f), _CMP_GT_OQ);
+  const __m256 inv_den = _mm256_and_ps(lit, _mm256_div_ps(one, den));
+  const __m256 num = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(x0, u0), _mm256_mul_ps(x1, u1)),
+                                   _mm256_mul_ps(x2, u2));
+  const __m256 alpha =
+      _mm256_or_ps(_mm256_and_ps(lit, _mm256_mul_ps(num, inv_den)), _mm256_andnot_ps(lit, one));
+  const __m256 d0 = _mm256_sub_ps(x0, _mm256_mul_ps(alpha, u0));
+  const __m256 d1 = _mm256_sub_ps(x1, _mm256_mul_ps(alpha, u1));
+  const __m256 d2 = _mm256_sub_ps(x2, _mm256_mul_ps(alpha, u2));
+  const __m256 cd2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(d0, d0), _mm256_mul_ps(d1, d1)),
+                                   _mm256_mul_ps(d2, d2));
+  const __m256 ah = _mm256_mul_ps(_mm256_sub_ps(alpha, one), load_field(B, 6));
+  const __m256 ch = _mm256_mul_ps(_mm256_sqrt_ps(cd2), load_field(B, 7));
+  const __m256 f_cd = _mm256_cmp_ps(ch, _mm256_set1_ps(t.tau_cd), _CMP_GT_OQ);
+  const __m256 f_lo = _mm256_cmp_ps(ah, _mm256_set1_ps(t.tau_alpha_lo), _CMP_LT_OQ);
+  const __m256 f_dark =
+      _mm256_and_ps(_mm256_cmp_ps(ah, _mm256_set1_ps(t.tau_alpha2), _CMP_LT_OQ),
+                    _mm256_cmp_ps(alpha, _mm256_set1_ps(t.alpha_min), _CMP_LT_OQ));
+  const __m256 f_bright =
+      _mm256_and_ps(_mm256_cmp_ps(ah, _mm256_set1_ps(t.tau_alpha1), _CMP_GT_OQ),
+                    _mm256_cmp_ps(alpha, _mm256_set1_ps(t.alpha_max), _CMP_GT_OQ));
+  return _mm256_or_ps(_mm256_or_ps(f_cd, f_lo), _mm256_or_ps(f_dark, f_bright));
+}
+
+VMC_AVX2 int foreground_row_avx2(const BackgroundStats& stats, int row, const std::uint8_t* I,
+                                 const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+  constexpr int L = BackgroundStats::kLanes;
+  const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
+  int c = 0;
+  for (; c + 16 <= stats.cols(); c += 16) {
+    __m128 ch[4][3];
+    deinterleave16(I + 3 * c, ch);
+    __m128i fg[4];
+    for (int h = 0; h < 2; ++h) {
+      const __m256 m = foreground8(stats.block(row, c / L + 2 * h),
+                                   _mm256_set_m128(ch[2 * h + 1][0], ch[2 * h][0]),
+                                   _mm256_set_m128(ch[2 * h + 1][1], ch[2 * h][1]),
+                                   _mm256_set_m128(ch[2 * h + 1][2], ch[2 * h][2]), t);
+      fg[2 * h] = _mm_castps_si128(_mm256_castps256_ps128(m));
+      fg[2 * h + 1] = _mm_castps_si128(_mm256_extractf128_ps(m, 1));
+    }
+    store16(fg, on16, out + c);
+  }
+  return c;
+}
+#undef VMC_AVX2
+#endif  // VOXMOCAP_AVX2
+#endif  // __SSE2__
+
+// Foreground (`on`) or not (0) of the pixels of model row `row` from its interleaved colour
+// pixels I. 16 pixels per step with SSE2 or AVX2 (three 16-byte loads, de-interleaved in
+// registers, one 16-byte store); the rest of the row through a small buffer on the stack.
+void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I,
+                    const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+  constexpr int L = BackgroundStats::kLanes;
+  const int n = stats.cols();
+  int c = 0;
+#if defined(__SSE2__)
+#if defined(VOXMOCAP_AVX2)
+  if (use_avx2.load(std::memory_order_relaxed))
+    c = foreground_row_avx2(stats, row, I, t, on, out);
+  else
+#endif
+    c = foreground_row_sse2(stats, row, I, t, on, out);
+#endif
+  constexpr int kChunk = 256;  // pixels, a multiple of L
+  alignas(16) float f0[kChunk], f1[kChunk], f2[kChunk];
+  for (int c0 = c; c0 < n; c0 += kChunk) {
+    const int m = std::min(kChunk, n - c0);
+    const std::uint8_t* src = I + 3 * c0;
+    for (int j = 0; j < m; ++j) {
+      f0[j] = src[3 * j];
+      f1[j] = src[3 * j + 1];
+      f2[j] = src[3 * j + 2];
+    }
+    for (int j = m; j % L; ++j) f0[j] = f1[j] = f2[j] = 0.0f;  // the padding lanes
+    for (int j = 0; j < m; j += L) {
+      const float* B = stats.block(row, (c0 + j) / L);
+      std::uint8_t lanes[L];
+#if defined(__SSE2__)
+      const int bits = _mm_movemask_ps(
+          foreground4(B, _mm_load_ps(f0 + j), _mm_load_ps(f1 + j), _mm_load_ps(f2 + j), t));
+      for (int q = 0; q < L; ++q) lanes[q] = (bits >> q) & 1 ? on : 0;
+#else
+      constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
+      for (int q = 0; q < L; ++q) {
+        Pixel p{{B[q], B[L + q], B[2 * L + q]},
+                {B[3 * L + q], B[4 * L + q], B[5 * L + q]},
+                0.0f,
+                B[6 * L + q],
+                B[7 * L + q]};
+        const float den = p.u[0] * p.u[0] + p.u[1] * p.u[1] + p.u[2] * p.u[2];
+        p.inv_den = den > 1e-12f ? 1.0f / den : 0.0f;
+        const std::uint8_t px[3] = {static_cast<std::uint8_t>(f0[j + q]),
+                                    static_cast<std::uint8_t>(f1[j + q]),
+                                    static_cast<std::uint8_t>(f2[j + q])};
+        lanes[q] = classify_pixel(p, t, px) == F ? on : 0;
+      }
+#endif
+      std::memcpy(out + c0 + j, lanes, static_cast<std::size_t>(std::min(L, m - j)));
+    }
+  }
+}
+
+}  // namespace
+
 void foreground_mask(const BackgroundStats& stats, const Thresholds& t,
                      const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
                      std::uint8_t on) {
   check_frame(stats, frame);
   check_out(stats, mask, "mask");
-  const int rows = stats.rows(), cols = stats.cols();
-  constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
-#pragma omp parallel for schedule(static)
-  for (int r = 0; r < rows; ++r) {
-    const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
-    const std::uint8_t* I = frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride();
-    std::uint8_t* out = mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride();
-    for (int c = 0; c < cols; ++c) out[c] = classify_pixel(P[c], t, I + 3 * c) == F ? on : 0;
+  const int rows = stats.rows();
+#pragma omp parallel for schedule(dynamic, 16)
+  for (int r = 0; r < rows; ++r)
+    foreground_row(stats, r, frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride(), t,
+                   on, mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride());
+}
+
+bool foreground_avx2() {
+#if defined(VOXMOCAP_AVX2)
+  return use_avx2.load();
+#else
+  return false;
+#endif
+}
+
+bool set_foreground_avx2(bool enable) {
+#if defined(VOXMOCAP_AVX2)
+  use_avx2.store(enable && __builtin_cpu_supports("avx2"));
+#else
+  (void)enable;
+#endif
+  return foreground_avx2();
+}
+
+void segment_views(const std::vector<const BackgroundStats*>& stats,
+                   const std::vector<Thresholds>& thresholds,
+                   const std::vector<Eigen::Map<const ImageU8>>& frames,
+                   std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
+                   SegmentWorkspace& ws) {
+  const std::size_t n = stats.size();
+  require(thresholds.size() == n && frames.size() == n && masks.size() == n,
+          "segment_views: expected one model, thresholds, frame and mask per camera, got " +
+              std::to_string(n) + ", " + std::to_string(thresholds.size()) + ", " +
+              std::to_string(frames.size()) + ", " + std::to_string(masks.size()));
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::string cam = "camera " + std::to_string(k) + ": ";
+    require(stats[k] != nullptr, cam + "no background model");
+    try {
+      check_frame(*stats[k], frames[k]);
+      check_out(*stats[k], masks[k], "mask");
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(cam + e.what());
+    }
+  }
+  if (cleanup) check_cleanup_options(*cleanup);  // clean_mask must not throw in the loop
+  if (ws.cameras.size() < n) ws.cameras.resize(n);
+  if (ws.n_counters < n) {
+    ws.blocks_left.reset(new std::atomic<int>[n]);
+    ws.n_counters = n;
+  }
+  // Blocks of rows of every camera in one dynamic loop (a thread that the shared machine
+  // deschedules holds up one block, and one camera alone still uses every thread). The thread
+  // that finishes a camera's last block cleans that camera's mask, with no barrier between
+  // the phases (acq_rel: the other threads' rows of the mask are visible to it).
+  constexpr int kBlock = 16;
+  std::vector<int>& first_block = ws.first_block;
+  first_block.assign(n + 1, 0);
+  for (std::size_t k = 0; k < n; ++k)
+    first_block[k + 1] = first_block[k] + (stats[k]->rows() + kBlock - 1) / kBlock;
+  std::atomic<int>* left = ws.blocks_left.get();
+  for (std::size_t k = 0; k < n; ++k) left[k] = first_block[k + 1] - first_block[k];
+  const int n_blocks = first_block[n];
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int blk = 0; blk < n_blocks; ++blk) {
+    const auto k = static_cast<std::size_t>(
+        std::upper_bound(first_block.begin(), first_block.end(), blk) - first_block.begin() - 1);
+    const BackgroundStats& s = *stats[k];
+    const int r0 = (blk - first_block[k]) * kBlock, r1 = std::min(s.rows(), r0 + kBlock);
+    for (int r = r0; r < r1; ++r)
+      foreground_row(s, r,
+                     frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
+                     thresholds[k], 255,
+                     masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride());
+    if (left[k].fetch_sub(1, std::memory_order_acq_rel) == 1 && cleanup)
+      clean_mask(*cleanup, masks[k], ws.cameras[k], /*binary=*/true);
   }
 }
 

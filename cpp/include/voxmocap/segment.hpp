@@ -8,9 +8,13 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <vector>
 
+#include "voxmocap/mask_cleanup.hpp"
 #include "voxmocap/types.hpp"
 
 namespace voxmocap {
@@ -81,6 +85,19 @@ class BackgroundStats {
     float inv_b;    // 1 / b_i
   };
   const std::vector<Pixel>& pixels() const { return px_; }
+  // The same terms in blocks of 4 pixels of one row, field by field (u0 u1 u2 w0 w1 w2 inv_a
+  // inv_b, 4 lanes each: 128 bytes), for the vectorised foreground kernel: one stream in
+  // memory, 4 pixels per SSE instruction. inv_den is left out (the kernel recomputes it from
+  // u exactly as set_pixel does), so a frame reads 32 bytes per pixel instead of 36. Rows
+  // are padded to whole blocks with pixels that are never foreground.
+  static constexpr int kLanes = 4, kFields = 8;
+  int blocks_per_row() const { return (cols_ + kLanes - 1) / kLanes; }
+  const float* block(int row, int b) const {
+    return blocks_.data() +
+           (static_cast<std::size_t>(row) * static_cast<std::size_t>(blocks_per_row()) +
+            static_cast<std::size_t>(b)) *
+               (kLanes * kFields);
+  }
   // Mean colour of pixel i (3 floats).
   const float* mean_of(std::size_t i) const { return mean_.data() + 3 * i; }
   // Set pixel i (row-major index) from its mean mu, spread s (already floored) and RMS
@@ -90,7 +107,8 @@ class BackgroundStats {
  private:
   int rows_ = 0, cols_ = 0;
   std::vector<Pixel> px_;
-  std::vector<float> mean_;  // 3 per pixel, E_i exactly as fitted (for saving)
+  std::vector<float> blocks_;  // see block()
+  std::vector<float> mean_;    // 3 per pixel, E_i exactly as fitted (for saving)
 };
 
 // Result of fitting: statistics plus the histograms of the normalised distortions over the
@@ -127,5 +145,31 @@ void classify(const BackgroundStats& stats, const Thresholds& thresholds,
 void foreground_mask(const BackgroundStats& stats, const Thresholds& thresholds,
                      const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
                      std::uint8_t on = 255);
+
+// Whether the foreground kernel uses its AVX2 version (default: when the CPU has AVX2; the
+// SSE2 version otherwise). set_foreground_avx2 asks for it (granted only if the CPU has it)
+// and returns the setting now in force; the two give the same masks (tests compare them).
+bool foreground_avx2();
+bool set_foreground_avx2(bool enable);
+
+// Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
+// `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
+// parallel loop over blocks of rows of all cameras; a camera is cleaned by the thread that
+// finishes its last block. Sizes are checked first; std::invalid_argument names the camera.
+// Buffers of segment_views kept from one frame to the next (nothing is allocated per frame
+// once they have grown to the cameras' sizes).
+struct SegmentWorkspace {
+  std::vector<CleanupWorkspace> cameras;
+  std::vector<int> first_block;                     // first row block of each camera (+ end)
+  std::unique_ptr<std::atomic<int>[]> blocks_left;  // per camera, during the loop
+  std::size_t n_counters = 0;
+  std::mutex in_use;  // held by the call using the buffers (callers may share a workspace)
+};
+
+void segment_views(const std::vector<const BackgroundStats*>& stats,
+                   const std::vector<Thresholds>& thresholds,
+                   const std::vector<Eigen::Map<const ImageU8>>& frames,
+                   std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
+                   SegmentWorkspace& workspace);
 
 }  // namespace voxmocap
