@@ -10,9 +10,16 @@ line start quickly; ``from voxmocap import Tracker`` works as usual.
 from __future__ import annotations
 
 import importlib
+import os
 
-from . import _core
-from ._core import get_num_threads, set_num_threads
+# OpenMP threads that wait for work by sleeping, not spinning: on a machine with other busy
+# processes (a capture loop, a viewer) spinning threads made two threads slower than one
+# (bench/README.md, "End to end"). Read when the OpenMP runtime starts, i.e. on the import
+# of _core below; an explicit OMP_WAIT_POLICY in the environment wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from . import _core  # noqa: E402
+from ._core import get_num_threads, set_num_threads  # noqa: E402
 
 __version__ = _core.__version__
 
