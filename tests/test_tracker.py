@@ -163,3 +163,24 @@ def test_the_prediction_carries_on_the_last_motion(walk_16):
     tracker._filter.predict()
     tracker._extrapolate(tracker._filter)
     np.testing.assert_allclose(tracker._filter.state, states[-1], atol=1e-9)
+
+
+def test_the_first_tracked_frame_of_a_runner_follows_the_labeled_torso(tmp_path):
+    import json
+
+    from voxmocap.outputs import read_joints
+
+    path = make_sequence(tmp_path / "run", motion="run", frames=3, size=(320, 240))
+    seq = Sequence(path)
+    _, _, truth = read_joints(path / "groundtruth" / "joints.csv")
+    dims = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    errors = {}
+    for distance in (0.0, 150.0):
+        cfg = default_config().replace(tracking={"recenter_distance": distance})
+        tracker = Tracker(seq.cameras, cfg, volume=seq.volume, dimensions=dims)
+        tracker.process(seq.masks(0))  # acquired: no motion estimate yet
+        r = tracker.process(seq.masks(1))  # the runner moved ~400 mm
+        assert r.status == "tracking"
+        errors[distance] = np.linalg.norm(r.joints[:2] - truth[1][:2], axis=1).mean()
+    # torso and head: measured 90 mm off from the stale prediction, 25 mm re-centred
+    assert errors[150.0] < 50.0 and errors[0.0] > 1.5 * errors[150.0], errors

@@ -342,6 +342,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "recenter_distance",
+                150.0,
+                "float",
+                "when the labeling finds the torso farther than this from a prediction that has "
+                "no motion estimate yet (just after an acquisition), the prediction is moved "
+                "there before the fit (0: never)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search",
                 True,
                 "bool",

@@ -465,8 +465,9 @@ class Tracker:
         result.labels = labeled
         with _Timer(t, "filter"):
             prior = flt.covariance
+            prior_mean = self._recenter(flt, predicted, labeled, prior)
             update = flt.update(labeled.points, labeled.valid)
-        fitted, prior_mean = flt.state, predicted
+        fitted = flt.state
         for k in range(self.config.tracking.relabel):
             if k == 0 and self.config.tracking.limb_search:
                 with _Timer(t, "limb_search"):
@@ -489,6 +490,30 @@ class Tracker:
         if result.status == "lost":
             self._lose()
         self._remember(result)
+
+    def _recenter(self, flt: Any, predicted: np.ndarray, labeled: Any, prior: np.ndarray):
+        """The prediction with the torso where the labeling found it, when there is no motion
+        estimate yet (the first frames after an acquisition) and the labeled torso is farther
+        than ``tracking.recenter_distance`` from the predicted one (a running person at
+        10 Hz: 400 mm a frame). The head and torso come from template searches, not from the
+        prediction, but the filter's gate would reject them as too far from the prediction,
+        and with them the limbs that follow. Sets the filter's mean; returns it."""
+        limit = self.config.tracking.recenter_distance
+        if labeled.state is None or limit <= 0 or self._velocity is not None:
+            return predicted
+        if np.linalg.norm(labeled.state[:3] - predicted[:3]) <= limit:
+            return predicted
+        # A far torso turned against the prediction is more likely a wrong head (a foot)
+        # than a fast person: leave that to the filter's gate.
+        from .body import axis_angle_to_rotation
+
+        R_pred = axis_angle_to_rotation(predicted[3:6], predicted[6])
+        R_lab = axis_angle_to_rotation(labeled.state[3:6], labeled.state[6])
+        if np.dot(R_pred[:, 2], R_lab[:, 2]) < np.cos(np.deg2rad(45.0)):
+            return predicted
+        flt.reset(labeled.state, prior)
+        log.debug("prediction re-centred on the labeled torso")
+        return flt.state
 
     def _search_limbs(self, voxels, update, fitted, prior_mean, prior):
         """A limb whose measured points the fit does not explain (missing, gated out, or
