@@ -13,6 +13,13 @@ fitted; the clearly better one is kept, otherwise the decision waits for a later
 the Bayesian-network refinement of the limb lengths (Sec. 7.2) until the sum of the length
 changes falls below 3 mm.
 
+The network's measurements come from the voxels, not from the labels' part borders (which
+sit where the model's own upper-arm and thigh templates end, so they repeat the model):
+``limb_measurements`` (whole arms to where the fingertips end, calves of bent knees from the
+knee where the part axes meet to where the shank's axis leaves the voxels) and
+``height_measurement`` (the Height node from the head's border with the body). Each node
+carries the median of all the frames' values so far with its standard error.
+
 Units: mm, radians, world frame z up.
 """
 
@@ -37,7 +44,16 @@ from .labeling import (
     measure_points,
 )
 
-__all__ = ["AcquisitionParams", "AcquisitionResult", "Acquirer", "InitialEstimate", "localize"]
+__all__ = [
+    "AcquisitionParams",
+    "AcquisitionResult",
+    "Acquirer",
+    "InitialEstimate",
+    "height_measurement",
+    "limb_end",
+    "limb_measurements",
+    "localize",
+]
 
 log = logging.getLogger(__name__)
 
@@ -64,7 +80,10 @@ class AcquisitionParams:
     several_people_ratio : a second blob at least this fraction of the largest means the
         volume holds more than one person.
     min_bend : a limb bent less than this (rad) has no visible elbow/knee: its upper/lower
-        split is not used as a length measurement.
+        split is not used as a length measurement (first frame, without ``accumulate``).
+    split_min_bend : the same for ``limb_measurements`` (the elbow or knee where the part
+        axes meet): below 30 degrees the meeting point slid 50-70 mm along the limb on the
+        carved studio walks.
     limbs_by_model : label the first frame's limbs with the average model (below) always,
         not only when the components do not give four separate limbs: on carved studio walks
         the component split, when it succeeded, gave worse labels (tall_male: 57 % against
@@ -72,12 +91,38 @@ class AcquisitionParams:
     model_iterations, min_height : when the limbs are not separate regions, the limbs are
         labeled with an average model of the measured height (refitted this many times),
         for blobs at least ``min_height`` tall.
-    height_head : "average" (the head length of an average person of the measured height)
-        or "measured" (from the head voxels): subtracted from the height for the Sec. 7.2
-        Height node.
+    height_head : how the Sec. 7.2 Height node (height minus head) is measured: "neck_cut"
+        (``height_measurement``: the height of the head's border with the body less
+        ``neck_fraction`` of the height, in every refinement frame, their median), or the
+        first frame's height less the head length of an average person of that height
+        ("average") or of the head voxels ("measured"). With "measured" the node was 30-64 mm
+        long on the carved studio walks (hair and hull on the top of the head, the head voxels
+        stopping at the chin), and the thighs took it.
+    neck_fraction : length of the neck between the model's neck joint and the head's border
+        with the body, as a fraction of the height. 0.0475 is calibrated by
+        ``bench/calibrate_acquisition.py`` on nine scaled variants of the presets in the other
+        clothing, turning in place (sd 0.007 over 54 frames): not the subjects or the motion
+        that ``bench/acquisition_sweep.py`` evaluates.
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
     bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
+    length_gate : a length measurement farther than this (mm) from what the person's
+        height and the network's proportions lead one to expect is a labeling failure (a
+        hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
+        Wider than the proportions' own error: Table 3's arms (1.3 x torso) are 130 mm short
+        for the tall preset (1.46); 150 mm rejected its good measurements.
+    accumulate : the network's current-measurement nodes carry the median of all the
+        frames' accepted measurements so far (both sides), with its standard error, instead
+        of this frame's value with the fixed sigma of Table 3. Measurements that are not
+        copies of the model scatter by one or two voxels from frame to frame; with the
+        Table 3 scheme the estimate then keeps moving by several mm a frame and never meets
+        the 3 mm stopping rule, and one bad frame moves it far.
+    frame_length_sigma, min_length_sigma : the scatter of one frame's measurement assumed
+        until three are available (then it is estimated from them, 1.4826 MAD), and the
+        floor of the standard error (mm): one voxel, which averaging cannot remove (the
+        voxel geometry's systematic errors).
+    min_spread : floor of the estimated scatter (mm), so that three equal values do not
+        make a standard error of zero.
     max_frames : give up refining after this many frames (the model is used as it is).
     """
 
@@ -97,13 +142,20 @@ class AcquisitionParams:
     small_limb: tuple[float, float] = (50.0, 25.0)
     several_people_ratio: float = 0.3
     min_bend: float = np.deg2rad(20.0)
+    split_min_bend: float = np.deg2rad(30.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
+    length_gate: float = 250.0
+    accumulate: bool = True
+    frame_length_sigma: float = 50.0
+    min_length_sigma: float = 25.0
+    min_spread: float = 5.0
     max_frames: int = 15
     model_iterations: int = 3
     limbs_by_model: bool = True
     min_height: float = 1000.0
-    height_head: str = "measured"
+    height_head: str = "neck_cut"
+    neck_fraction: float = 0.0475
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
     labeling: LabelingParams = field(default_factory=LabelingParams)
@@ -119,6 +171,7 @@ class InitialEstimate:
     points, valid : (23, 3) mm and (23,) bool measurement points.
     dimensions : dict part -> sizes (mm), the BodyModel format, or None.
     lengths : measured limb-part lengths (mm, NaN when the limb is too straight to split).
+    limbs : the network's measurements from this frame (``limb_measurements``).
     height : standing height measured from the voxels (mm).
     torso_rotation (3, 3), torso_center (3,) : torso frame found (y = width axis, sign
         arbitrary: Sec. 7.3 decides it).
@@ -131,6 +184,7 @@ class InitialEstimate:
     dimensions: dict | None = None
     lengths: dict = field(default_factory=dict)
     height: float = float("nan")
+    limbs: dict = field(default_factory=dict)
     head_center: np.ndarray | None = None
     neck: np.ndarray | None = None
     torso_rotation: np.ndarray | None = None
@@ -231,6 +285,219 @@ def _head_dimensions(head_pts, head_c, vs, crust_radius) -> dict:
     return {"length": float(2 * semi[2]), "radius": float(crust_radius)}
 
 
+def height_measurement(grid, labels, neck_fraction):
+    """The Height node's measurement of one frame (Sec. 7.2): torso + thigh + calf (mm).
+
+    The paper's height minus the head length: here the height above the lowest voxel of the
+    border where the head voxels meet the body (the neck cut, Fig. 6), less the length of
+    the neck above the model's neck joint (the base of the neck), ``neck_fraction`` of the
+    person's height. The top of the head drops out of the difference, and with it the hair,
+    the visual hull above the head and the quantisation of the top voxel; the cut is a mean
+    over many voxels.
+
+    Returns
+    -------
+    (measurement, height) in mm, or (NaN, NaN) without head voxels touching the body.
+    """
+    c = grid.centers
+    ids = grid.touching(labels, HEAD)
+    body = labels != _IGNORED
+    if ids.size == 0 or not body.any():
+        return float("nan"), float("nan")
+    vs = grid.voxel_size
+    z = c[body, 2]
+    sole = float(z.min()) - 0.5 * vs
+    height = float(z.max()) + 0.5 * vs - sole
+    cut = float(c[ids, 2].mean())
+    return cut - sole - neck_fraction * height, height
+
+
+def limb_end(centers, start, axis, vs, radius=None):
+    """Where the line from ``start`` along ``axis`` leaves the voxels (mm, world).
+
+    The calf's length runs from the knee to the sole under the ankle along its axis: the
+    exit of the axis line from the body, not the voxel farthest along it (a foot at right
+    angles sticks out beyond the sole along a tilted shank). Voxel centres within ``radius``
+    (default one voxel) of the line are walked outward from ``start`` while consecutive ones
+    are at most two voxels apart (a single missing voxel is bridged); the last one is on
+    average half a voxel inside the surface (a voxel is full when most of it is inside,
+    Sec. 4), so half a voxel is added.
+
+    Returns
+    -------
+    (3,) mm, or None when no voxel lies on the line beyond ``start``.
+    """
+    axis = _unit(axis)
+    d = np.asarray(centers, float) - np.asarray(start, float)
+    s = d @ axis
+    rho2 = np.einsum("ij,ij->i", d, d) - s * s
+    r = vs if radius is None else radius
+    s = np.sort(s[(rho2 <= r * r) & (s > -vs)])
+    if s.size == 0:
+        return None
+    gaps = np.flatnonzero(np.diff(s) > 2.0 * vs)
+    last = s[gaps[0]] if gaps.size else s[-1]
+    return np.asarray(start, float) + axis * (max(float(last), 0.0) + 0.5 * vs)
+
+
+def _part_line(centers, labels, part, toward=None, min_voxels=6):
+    """Principal axis of a part's voxels: (centroid, unit direction), or None; ``toward``
+    (a point) orients the direction."""
+    pts = centers[labels == part]
+    if len(pts) < min_voxels:
+        return None
+    c = pts.mean(axis=0)
+    _, v = np.linalg.eigh(np.cov((pts - c).T))
+    d = v[:, -1]
+    if toward is not None and d @ (np.asarray(toward, float) - c) < 0:
+        d = -d
+    return c, d
+
+
+def _shank_line(centers, labels, lower, middle, min_voxels=6):
+    """Axis of a lower arm or calf, pointing away from the elbow/knee ``middle``: the line
+    through the centroids of two slices of the part, at 10-30 % and 40-60 % of its extent
+    from the joint. The hand or the foot at right angles tilts the axis of the whole part,
+    the hull around the knee mixes thigh voxels into its first tenth, and the principal
+    axis of a slice of wide trousers is ill-defined (it was 70-90 degrees off)."""
+    pts = centers[labels == lower]
+    if len(pts) < min_voxels:
+        return None
+    axis = _unit(pts.mean(axis=0) - middle)
+    d = (pts - middle) @ axis
+    if d.max() <= 0:
+        return None
+    near = pts[(d >= 0.1 * d.max()) & (d <= 0.3 * d.max())]
+    mid = pts[(d >= 0.4 * d.max()) & (d <= 0.6 * d.max())]
+    if len(near) < 2 or len(mid) < 2:
+        return None
+    c0, c1 = near.mean(axis=0), mid.mean(axis=0)
+    return c0, _unit(c1 - c0)
+
+
+def _arm_end(centers, mask, start, vs):
+    """Fingertips: the voxels in ``mask`` farthest from ``start`` (elbow or shoulder), plus
+    half a voxel (the centres' inset), the hand continuing the forearm. A forearm is about
+    one voxel thick, too thin for its axis line to stay inside it."""
+    pts = centers[mask]
+    if len(pts) == 0:
+        return None
+    dist = np.linalg.norm(pts - start, axis=1)
+    far = pts[dist >= dist.max() - vs]
+    axis = _unit(far.mean(axis=0) - start)
+    e = start + axis * (float(dist.max()) + 0.5 * vs)
+    # While the model's arm is short, its labels give the hand to another part: the arm
+    # goes on as long as any voxels continue along it (carved walks: the first frames' arms
+    # 150-250 mm short, confirming the short model) ...
+    on = limb_end(centers, start, axis, vs, 1.5 * vs)
+    # ... to at most twice the labeled part (a hand is under half of a lower arm, 0.108
+    # against 0.254 of the height in the anthropometric tables): farther, the line has run
+    # into the body (an arm bent in front of it).
+    reach = float((e - start) @ axis)
+    if on is not None and reach < (on - start) @ axis:
+        e = start + axis * min(float((on - start) @ axis), 2.0 * reach)
+    return e
+
+
+def _closest_point(line_a, line_b):
+    """Midpoint of the closest points of two lines (c, d), and the angle between them."""
+    (pa, da), (pb, db) = line_a, line_b
+    cosang = float(np.clip(da @ db, -1.0, 1.0))
+    den = 1.0 - cosang * cosang
+    if den < 1e-6:
+        return None, 0.0
+    w = pa - pb
+    s = (cosang * (db @ w) - (da @ w)) / den
+    t = ((db @ w) - cosang * (da @ w)) / den
+    return 0.5 * (pa + s * da + pb + t * db), float(np.arccos(abs(cosang)))
+
+
+def limb_measurements(
+    grid, lab, model, min_bend, max_joint_shift=None, split_arms=False, side_tolerance=100.0
+):
+    """Limb-part lengths measured from the voxels of one labeled frame (Sec. 7.2 leaf nodes).
+
+    The elbow or knee of a bent limb is where the principal axes of its two parts' voxels
+    meet (``_closest_point``), not the border between their labels: that border is where
+    the upper-part template of the model's own length ends, so it repeats the model. A calf
+    ends where its shank's axis leaves the voxels (``limb_end``), a lower arm at its voxels
+    farthest from the elbow. A leg bent at least ``min_bend`` gives the calf (knee to the
+    end: data only); an arm, bent or straight, its whole length (model shoulder, through the
+    elbow when bent, to the fingertips: the ``arm`` node). A limb whose elbow or knee is not
+    found is measured only if the labels' border lies on its joint-end line. Thighs are
+    not measured: the model's hip sits on a torso placed with the model's length (moving the
+    hip ~1.15 mm per mm of torso length error on the studio walks), so the thigh measured from
+    it confirms the model, as the paper says of the torso (Sec. 7.2); the height node and
+    the proportions carry the thigh.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid the labels refer to
+    lab : Labels (``labels``, ``points``, ``valid``)
+    model : BodyModel the labels were made with
+    min_bend : rad
+    max_joint_shift : an intersection farther than this (mm) from the labels' border point
+        is a bad fit and is not used (default: four voxels).
+    split_arms : also measure upper and lower arm of a bent arm. Off by default: on the
+        carved studio walks the elbows (truly bent 15-21 degrees) were found bent 30-50
+        degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
+        the Table 3 proportions split it better.
+    side_tolerance : left and right values further apart than this (mm) are both dropped.
+
+    Returns
+    -------
+    dict "upper_arm", "lower_arm", "calf", "arm" -> (left, right) mm, NaN where not measured
+    """
+    centers = grid.centers
+    vs = grid.voxel_size
+    shift = 4.0 * vs if max_joint_shift is None else max_joint_shift
+    points, valid, labels = lab.points, lab.valid, lab.labels
+    out = {k: [np.nan, np.nan] for k in ("upper_arm", "lower_arm", "calf", "arm")}
+    for name, upper, lower, joint, middle, _ in LIMBS:
+        kind, side = name.split("_")
+        i = 0 if side == "l" else 1
+        if not (valid[joint] and valid[middle]):
+            continue
+        j, border = points[joint], points[middle]
+        shank = _shank_line(centers, labels, lower, border)
+        thigh = _part_line(centers, labels, upper, toward=border)
+        if shank is None:
+            continue
+        knee, bend = (None, 0.0) if thigh is None else _closest_point(thigh, shank)
+        bent = knee is not None and bend >= min_bend and np.linalg.norm(knee - border) <= shift
+        m = knee if bent else border
+        if kind == "arm":
+            e = _arm_end(centers, labels == lower, m, vs)
+        else:
+            # Walked from the shank's own centroid, which is inside the part.
+            e = limb_end(centers, shank[0], shank[1], vs)
+        if e is None:
+            continue
+        if not bent:
+            # Measured straight only when it is: the labels' middle on the joint-end line
+            # (an arm bent 30-110 degrees in front of the body measured 250 mm short).
+            cosang = _unit(border - j) @ _unit(e - border)
+            if np.arccos(np.clip(cosang, -1.0, 1.0)) >= min_bend:
+                continue
+        if kind == "leg":
+            if bent:
+                out["calf"][i] = float(np.linalg.norm(e - m))
+        elif bent and split_arms:
+            out["upper_arm"][i] = float(np.linalg.norm(m - j))
+            out["lower_arm"][i] = float(np.linalg.norm(e - m))
+            out["arm"][i] = out["upper_arm"][i] + out["lower_arm"][i]
+        elif bent:
+            out["arm"][i] = float(np.linalg.norm(m - j) + np.linalg.norm(e - m))
+        else:
+            out["arm"][i] = float(np.linalg.norm(e - j))
+    # The two sides are the same length (Sec. 7.2): sides that disagree by more than
+    # ``side_tolerance`` mean a labeling failure on one of them, and neither is used.
+    for k, (left, right) in out.items():
+        if np.isfinite(left) and np.isfinite(right) and abs(left - right) > side_tolerance:
+            out[k] = [np.nan, np.nan]
+    return {k: tuple(v) for k, v in out.items()}
+
+
 def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why, crust_radius):
     """First-frame labels when the limbs are not separate regions (arms against the body,
     the visual hull filling the crotch): the Sec. 6.2 labeling with an average body of the
@@ -280,7 +547,8 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             v = lab.lengths.get(_PART[part], np.nan)
             lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
     R = np.asarray(model.part_poses(state))[0, :3, :3]
-    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height,
+    limbs = limb_measurements(grid, lab, model, params.split_min_bend)
+    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs,
                            head_center=head_c, neck=neck, torso_rotation=R,
                            torso_center=np.asarray(state[:3], float),
                            message=f"limbs labeled with an average model ({why})")  # fmt: skip
@@ -534,21 +802,6 @@ def _dims_with_lengths(dims: dict, lengths: dict) -> dict:
     return out
 
 
-def _measured_lengths(lengths: dict, bend: dict, min_bend: float) -> dict:
-    """Limb lengths usable by the network: per side, only from limbs bent enough for the
-    elbow or knee to show (a straight limb's split between its parts is not measured)."""
-    limb_of = {"upper_arm": "arm", "lower_arm": "arm", "thigh": "leg", "calf": "leg"}
-    out = {}
-    for base, limb in limb_of.items():
-        vals = []
-        for s in "lr":
-            b = bend.get(f"{limb}_{s}", np.nan)
-            v = lengths.get(f"{base}_{s}", np.nan)
-            vals.append(v if np.isfinite(b) and b >= min_bend else np.nan)
-        out[base] = tuple(vals)
-    return out
-
-
 class Acquirer:
     """Automatic model acquisition inside the tracking loop (Sec. 7, Fig. 9).
 
@@ -577,6 +830,10 @@ class Acquirer:
         self.orientation: int | None = None
         self._bend = 0.0
         self._errors: dict[int, float] = {}
+        self._expected: dict[str, float] = {}
+        self._measured: dict[str, list[float]] = {}
+        self._used: dict[str, tuple[float, float]] = {}
+        self._measured_sum: float | None = None
         self.flipped = False
         self.frames = 0
         self.history: list[AcquisitionResult] = []
@@ -643,6 +900,55 @@ class Acquirer:
             s += (-1.0 if name.startswith("leg") else 0.5) * float(b @ x)
         self._bend += s
 
+    def _accumulate(self, key: str, values) -> tuple[float, float] | None:
+        """Add this frame's finite ``values`` of measurement ``key``; return the value and
+        sigma its network node uses now (see ``accumulate``), or None if never measured.
+
+        The value is the median of all the frames' values so far, its sigma the standard
+        error of that median (1.2533 s / sqrt(n)), s the scatter of one frame's value:
+        ``frame_length_sigma`` until three values are known, then 1.4826 times their median
+        absolute deviation; never below ``min_length_sigma``. Once the scatter is known, a
+        node keeps its value while the median stays within a standard error of it: a
+        smaller move is noise, and following it kept the estimate moving by more than the
+        3 mm stopping rule in every frame.
+        """
+        p = self.params
+        vals = self._measured.setdefault(key, [])
+        vals.extend(float(x) for x in np.atleast_1d(values) if np.isfinite(x))
+        if not vals:
+            return None
+        a = np.asarray(vals)
+        med = float(np.median(a))
+        if a.size >= 3:
+            spread = max(1.4826 * float(np.median(np.abs(a - med))), p.min_spread)
+        else:
+            spread = p.frame_length_sigma
+        se = 1.2533 * spread / np.sqrt(a.size)
+        used = self._used.get(key)
+        if used is None or a.size < 3 or abs(med - used[0]) > used[1]:
+            self._used[key] = used = (med, max(se, p.min_length_sigma))
+        return used
+
+    def _height_of(self, grid, labels) -> float:
+        """The Height node's value after this frame's measurement (``height_measurement``)."""
+        h, _ = height_measurement(grid, labels, self.params.neck_fraction)
+        used = self._accumulate("height", h)
+        return float("nan") if used is None else used[0]
+
+    def _update_lengths(self, z: dict) -> dict:
+        """One Sec. 7.2 network step with this frame's measurements ``z`` (gated against the
+        height-based expectation; accumulated over the frames, see ``accumulate``)."""
+        p = self.params
+        z = _gated(z, self._expected, p.length_gate)
+        if not p.accumulate:
+            return self.network.update(z).lengths
+        for k, v in z.items():
+            self._accumulate(k, v)
+        used = {k: v for k, v in self._used.items() if k != "height"}
+        measured = {k: v[0] for k, v in used.items()}
+        sigmas = {k: v[1] for k, v in used.items()}
+        return self.network.update(measured, sigmas).lengths
+
     def _result(self, status, reason="", labels=None, fit_error=float("nan")):
         key = self.orientation if self.orientation is not None else self._best()
         f = self.filters.get(key) if key is not None else None
@@ -689,15 +995,27 @@ class Acquirer:
             return self._result("not_acquired", est.status, est)
         dims = est.dimensions
         head = dims["head"]["length"]
-        if self.params.height_head == "average":
+        self._measured, self._used = {}, {}
+        if self.params.height_head == "neck_cut":
+            h = self._height_of(grid, est.labels)
+            head = est.height - h if np.isfinite(h) else head
+        elif self.params.height_head == "average":
             # The head voxels stop at the chin, the model's head reaches the neck joint: the
             # measured head was 24 mm short on the carved walks, so the Height node was long.
             from .body import default_dimensions
 
             head = default_dimensions(est.height)["head"]["length"]
-        measured_sum = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
-        self.network.set_height(est.height - head, measured_sum)
-        b = self.network.update(_first_lengths(est.lengths)).lengths
+        self._measured_sum = sum(dims[p]["length"] for p in ("torso", "thigh_l", "calf_l"))
+        self.network.set_height(est.height - head, self._measured_sum)
+        self._expected = self.network.expected()
+        if self.params.accumulate:
+            # The first frame's limbs come from an average model's labels (Sec. 7.1): its
+            # arms were 120-350 mm short on the carved walks (hands against the body). Its
+            # knees, where the part axes meet, are kept.
+            z = {"calf": est.limbs.get("calf", (np.nan, np.nan))} if est.limbs else {}
+            b = self._update_lengths(z)
+        else:
+            b = self._update_lengths(est.limbs or _first_lengths(est.lengths))
         self.dims = _dims_with_lengths(dims, b)
         from .body import make_state
 
@@ -726,8 +1044,12 @@ class Acquirer:
         if not lab.ok:
             return self._result("refining", lab.status, lab)
         if not self.network.converged:
-            z = _measured_lengths(lab.lengths, lab.bend, self.params.min_bend)
-            b = self.network.update(z).lengths
+            z = limb_measurements(grid, lab, lead.model, self.params.split_min_bend)
+            if self.params.height_head == "neck_cut":
+                h = self._height_of(grid, lab.labels)
+                if np.isfinite(h):
+                    self.network.set_height(h, self._measured_sum)
+            b = self._update_lengths(z)
             self.dims = _dims_with_lengths(self.dims, b)
             for o, f in list(self.filters.items()):
                 self.filters[o] = self._filter(self.dims, o, f.state, f.covariance)
@@ -760,6 +1082,16 @@ class Acquirer:
             self.filters = {1: self._filter(self.dims, 1, x)}
             self._errors = {1: self._errors[-1]}
         self.orientation = 1
+
+
+def _gated(measured: dict, expected: dict, gate: float) -> dict:
+    """``measured`` with the values farther than ``gate`` from ``expected`` set to NaN."""
+    out = {}
+    for k, v in measured.items():
+        vals = np.atleast_1d(np.asarray(v, float)).copy()
+        vals[np.abs(vals - expected[k]) > gate] = np.nan
+        out[k] = tuple(vals)
+    return out
 
 
 def _first_lengths(lengths: dict) -> dict:

@@ -211,6 +211,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_positive,
             ),
             Key(
+                "velocity_translation",
+                1.0,
+                "float",
+                "fraction of the torso centroid's last frame-to-frame motion carried into the "
+                "prediction (0: the paper's identity transition, 1: constant velocity)",
+                check=_fraction,
+            ),
+            Key(
+                "velocity_rotation",
+                1.0,
+                "float",
+                "the same for the torso's rotation",
+                check=_fraction,
+            ),
+            Key(
+                "velocity_angles",
+                0.0,
+                "float",
+                "the same for the sixteen joint angles",
+                check=_fraction,
+            ),
+            Key(
                 "process_noise_translation",
                 40.0,
                 "float",
@@ -311,6 +333,58 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
         "Track-loss detection and re-acquisition.",
         (
             Key(
+                "relabel",
+                2,
+                "int",
+                "after the filter's update the voxels are labeled again from the updated pose "
+                "and the update is redone from the same prediction, this many times per frame "
+                "(0: label once from the prediction, as in Sec. 6.2)",
+                check=_non_negative,
+            ),
+            Key(
+                "recenter_distance",
+                150.0,
+                "float",
+                "when the labeling finds the torso farther than this from a prediction that has "
+                "no motion estimate yet (just after an acquisition), the prediction is moved "
+                "there before the fit (0: never)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "limb_search",
+                True,
+                "bool",
+                "search the voxels for a limb the fit does not explain (voxmocap.limb_search) "
+                "before the first relabeling pass; needs relabel >= 1",
+            ),
+            Key(
+                "limb_search_residual",
+                50.0,
+                "float",
+                "a limb is searched for when its points' mean distance from the fitted model "
+                "exceeds this, or its elbow/knee or end point is missing",
+                unit="mm",
+                check=_positive,
+            ),
+            Key(
+                "limb_search_margin",
+                20.0,
+                "float",
+                "the found configuration replaces the limb's when its score (voxels explained "
+                "minus voxel volume of its axis in empty space or in the torso) is higher by "
+                "this many voxels",
+                check=_non_negative,
+            ),
+            Key(
+                "limb_search_sigma",
+                0.3,
+                "float",
+                "standard deviation of a searched limb's angles in the prediction",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
                 "min_voxels",
                 60,
                 "int",
@@ -377,6 +451,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key("voxels", False, "bool", "also write voxels/<frame>.npz for every frame"),
+            Key(
+                "rerun",
+                False,
+                "bool",
+                "write recording.rrd: a Rerun recording of the voxels coloured by body-part "
+                "label, the fitted model, the status and the cameras, per frame (needs "
+                "rerun-sdk: pip install 'voxmocap[viz]')",
+            ),
         ),
     ),
     "runtime": (

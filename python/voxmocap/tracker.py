@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
 from .config import Config, default_config
 
 log = logging.getLogger("voxmocap")
@@ -188,6 +189,8 @@ class Tracker:
                 min_area=cfg.segment.min_area, max_hole_area=cfg.segment.max_hole_area
             )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
+        self._mask_buffers: list[np.ndarray] | None = None
+        self._workspace = _core.SegmentWorkspace()
         self.reset(forget_body=True)
 
     # -- state -----------------------------------------------------------------------------
@@ -208,6 +211,8 @@ class Tracker:
         self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
         self._undecided_frames = 0
+        self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
+        self._previous: np.ndarray | None = None
 
     @property
     def status(self) -> str:
@@ -278,13 +283,20 @@ class Tracker:
                 "colour frames need background models: Tracker(cameras, background=[...]) "
                 "with one voxmocap.segment.BackgroundModel per camera"
             )
-        from .segment import segment
+        from .segment import segment_frames
 
         with _Timer(timings, "segment"):
-            return [
-                segment(img, bg, self._cleanup)
-                for img, bg in zip(images, self.background, strict=True)
-            ]
+            # All cameras in one C++ call, into masks and clean-up buffers kept from the
+            # previous frame (nothing outside the tracker holds on to them).
+            out = self._mask_buffers
+            if out is None or any(
+                o.shape != np.shape(img)[:2] for o, img in zip(out, images, strict=True)
+            ):
+                out = [np.empty(np.shape(img)[:2], np.uint8) for img in images]
+                self._mask_buffers = out
+            return segment_frames(
+                images, self.background, self._cleanup, out=out, workspace=self._workspace
+            )
 
     def _drop_empty_views(self, masks: list) -> tuple[list, list[int]]:
         """A camera with an (almost) empty silhouette while most cameras see someone has
@@ -446,17 +458,128 @@ class Tracker:
         flt = self._filter
         with _Timer(t, "filter"):
             flt.predict()
+            self._extrapolate(flt)
         predicted = flt.state
         with _Timer(t, "label"):
             labeled = self._label(voxels, predicted)
         result.labels = labeled
         with _Timer(t, "filter"):
+            prior = flt.covariance
+            prior_mean = self._recenter(flt, predicted, labeled, prior)
             update = flt.update(labeled.points, labeled.valid)
+        fitted = flt.state
+        for k in range(self.config.tracking.relabel):
+            if k == 0 and self.config.tracking.limb_search:
+                with _Timer(t, "limb_search"):
+                    fitted, prior_mean, prior = self._search_limbs(
+                        voxels, update, fitted, prior_mean, prior
+                    )
+            # Label again from the fitted pose (closer to this frame than the prediction), and
+            # fit again from the same prediction, so the frame's data count once.
+            with _Timer(t, "label"):
+                labeled = self._label(voxels, fitted)
+            with _Timer(t, "filter"):
+                flt.reset(prior_mean, prior)
+                update = flt.update(labeled.points, labeled.valid)
+            fitted = flt.state
+        result.labels = labeled
+        with _Timer(t, "filter"):
             if self.orientation is None:
                 update = self._try_other_orientation(predicted, labeled, update)
         self._accept(update, result, acquiring=False, state=self._filter.state)
         if result.status == "lost":
             self._lose()
+        self._remember(result)
+
+    def _recenter(self, flt: Any, predicted: np.ndarray, labeled: Any, prior: np.ndarray):
+        """The prediction with the torso where the labeling found it, when there is no motion
+        estimate yet (the first frames after an acquisition) and the labeled torso is farther
+        than ``tracking.recenter_distance`` from the predicted one (a running person at
+        10 Hz: 400 mm a frame). The head and torso come from template searches, not from the
+        prediction, but the filter's gate would reject them as too far from the prediction,
+        and with them the limbs that follow. Sets the filter's mean; returns it."""
+        limit = self.config.tracking.recenter_distance
+        if labeled.state is None or limit <= 0 or self._velocity is not None:
+            return predicted
+        if np.linalg.norm(labeled.state[:3] - predicted[:3]) <= limit:
+            return predicted
+        # A far torso turned against the prediction is more likely a wrong head (a foot)
+        # than a fast person: leave that to the filter's gate.
+        from .body import axis_angle_to_rotation
+
+        R_pred = axis_angle_to_rotation(predicted[3:6], predicted[6])
+        R_lab = axis_angle_to_rotation(labeled.state[3:6], labeled.state[6])
+        if np.dot(R_pred[:, 2], R_lab[:, 2]) < np.cos(np.deg2rad(45.0)):
+            return predicted
+        flt.reset(labeled.state, prior)
+        log.debug("prediction re-centred on the labeled torso")
+        return flt.state
+
+    def _search_limbs(self, voxels, update, fitted, prior_mean, prior):
+        """A limb whose measured points the fit does not explain (missing, gated out, or
+        farther than ``tracking.limb_search_residual`` on average) is searched for in the
+        voxels (voxmocap.limb_search); a configuration that explains them clearly better
+        replaces it in the pose the voxels are labeled from and in the prediction, whose
+        variance for that limb is widened so the fit can take it."""
+        from .limb_search import LIMB_ANGLES, VoxelEvidence, search_limb
+
+        cfg = self.config.tracking
+        evidence = None
+        prior = np.array(prior, copy=True)
+        prior_mean = np.array(prior_mean, copy=True)
+        for limb, (upper, lower, _, middle, end, up_a, lo_a) in LIMB_ANGLES.items():
+            rows = [upper, lower, middle, end]
+            used = update.used[rows]
+            res = np.linalg.norm(update.residual[rows][used], axis=1)
+            if used[2:].all() and res.mean() <= cfg.limb_search_residual:
+                continue
+            if evidence is None:
+                evidence = VoxelEvidence.of(voxels)
+            found, score, before = search_limb(evidence, self.model, fitted, limb)
+            if score - before < cfg.limb_search_margin:
+                continue
+            idx = 7 + np.array(up_a + lo_a)
+            fitted = found
+            prior_mean[idx] = found[idx]
+            e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
+            prior[e, :] = 0.0
+            prior[:, e] = 0.0
+            prior[e, e] = cfg.limb_search_sigma**2
+            log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
+        return fitted, prior_mean, prior
+
+    def _extrapolate(self, flt: Any) -> None:
+        """Move the prediction on by a fraction of the last frame-to-frame motion
+        (``filter.velocity_*``; all zero is the paper's identity transition). At 10 Hz a
+        running or turning person moves farther between frames than the head search and the
+        gate reach from a standing prediction."""
+        from .body import axis_angle_to_rotation, make_state, rotation_to_axis_angle
+
+        f = self.config.filter
+        if self._velocity is None:
+            return
+        v_t, dR, v_a = self._velocity
+        x = flt.state
+        w, th = rotation_to_axis_angle(dR)
+        R = axis_angle_to_rotation(w, f.velocity_rotation * th) @ axis_angle_to_rotation(
+            x[3:6], x[6]
+        )
+        moved = make_state(x[:3] + f.velocity_translation * v_t, R, x[7:] + f.velocity_angles * v_a)
+        flt.reset(moved, flt.covariance)  # clamped to the joint limits
+
+    def _remember(self, result: FrameResult) -> None:
+        """Keep the frame-to-frame motion of the last two good tracked frames."""
+        from .body import axis_angle_to_rotation
+
+        if result.status != "tracking" or result.reason:
+            self._velocity, self._previous = None, None
+            return
+        x = np.asarray(result.state, dtype=float)
+        p = self._previous
+        if p is not None:
+            dR = axis_angle_to_rotation(x[3:6], x[6]) @ axis_angle_to_rotation(p[3:6], p[6]).T
+            self._velocity = (x[:3] - p[:3], dR, x[7:] - p[7:])
+        self._previous = x
 
     def _try_other_orientation(self, predicted: np.ndarray, labeled: Any, update: Any) -> Any:
         """Sec. 7.3 deferred decision after a re-acquisition: fit the mirrored left/right
@@ -515,6 +638,10 @@ class Tracker:
             "history": self.acquisition_history,
             "last_status": self.status,
             "filter": None,
+            "previous": None if self._previous is None else self._previous.tolist(),
+            "velocity": None
+            if self._velocity is None
+            else [np.asarray(v).tolist() for v in self._velocity],
         }
         if self._filter is not None:
             snap["filter"] = {
@@ -545,6 +672,9 @@ class Tracker:
                 self._filter.reset(
                     np.asarray(snap["filter"]["state"]), np.asarray(snap["filter"]["covariance"])
                 )
+            prev, vel = snap.get("previous"), snap.get("velocity")
+            self._previous = None if prev is None else np.asarray(prev, dtype=float)
+            self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
             # An acquisition in progress restarts at the next frame (its Bayesian network and
             # hypotheses are not part of the snapshot).
             self._acquirer = None

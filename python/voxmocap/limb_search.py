@@ -1,0 +1,204 @@
+"""Limb search: each limb's joint angles placed where the voxels say, independent of the
+prediction.
+
+Sec. 6.2 labels the limb voxels from the predicted pose, so a limb that the prediction has in
+the wrong place (a fast swing, a first fit that settled in a wrong minimum: an arm held out
+read as an arm at the side with the humerus turned) is labeled from the wrong place, fitted
+there, and predicted there again. This module scores a limb configuration directly against the
+occupancy of the frame, with the torso, head and other limbs held where the estimate has them:
+
+    score = voxels covered by the limb's two parts (not inside torso, head or other limbs)
+            - empty_weight * (voxel volume of the limb's axis samples with no voxel near)
+            - torso_weight * (voxel volume of its axis samples inside torso, head, other limbs)
+
+and searches the limb's angles over a grid within the joint limits: the upper part's direction
+first (shoulder or hip), then the lower part's angles (humeral rotation and elbow, or knee)
+under the best few directions. The tracker uses it when a limb fits its own
+measurements badly; the found angles re-seed the labeling and the filter for that limb.
+Units: mm, radians; world frame z up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from .body import BodyModel
+
+__all__ = ["LIMB_ANGLES", "LimbSearchParams", "VoxelEvidence", "search_limb", "limb_score"]
+
+# limb -> (upper part, lower part, joint point, middle point, end point, upper angles, lower
+# angles); parts and points in Table 2 / Fig. 17 order, angles as theta index (0-based).
+LIMB_ANGLES = {
+    "arm_l": (2, 6, 11, 15, 17, (2, 4), (6, 8)),
+    "arm_r": (3, 7, 12, 16, 18, (3, 5), (7, 9)),
+    "leg_l": (4, 8, 13, 19, 21, (10, 12), (14,)),
+    "leg_r": (5, 9, 14, 20, 22, (11, 13), (15,)),
+}
+_PART_KEYS = (
+    "torso",
+    "head",
+    "upper_arm_l",
+    "upper_arm_r",
+    "thigh_l",
+    "thigh_r",
+    "lower_arm_l",
+    "lower_arm_r",
+    "calf_l",
+    "calf_r",
+)
+
+
+@dataclass(frozen=True)
+class LimbSearchParams:
+    """Weights and search grid of :func:`search_limb`.
+
+    empty_weight, torso_weight : penalties per voxel volume of axis samples in empty space and
+        inside the model's torso, head or another limb.
+    grid : steps per angle over its range (between the joint limits).
+    keep : upper-part directions kept for the lower part's search.
+    stay_weight : score lost per radian of the limb's angles away from the searched-from
+        state (of equally good configurations, e.g. a straight arm's humeral rotation, the
+        nearest wins).
+    torso_shrink : the torso ellipse of the penalty, as a fraction of the torso's half width
+        and depth (the arms rest against its side).
+    """
+
+    empty_weight: float = 2.0
+    torso_weight: float = 2.0
+    grid: int = 13
+    keep: int = 3
+    stay_weight: float = 30.0
+    torso_shrink: float = 0.8
+
+
+class VoxelEvidence:
+    """One frame's voxels as a dense occupancy array, for fast point queries.
+
+    Parameters
+    ----------
+    indices : (M, 3) int voxel indices; origin : (3,) mm; voxel_size : mm
+    """
+
+    def __init__(self, indices, origin, voxel_size: float):
+        idx = np.asarray(indices, dtype=np.int64).reshape(-1, 3)
+        if len(idx) == 0:
+            raise ValueError("voxels: no voxels to search against")
+        self.voxel_size = float(voxel_size)
+        self.origin = np.asarray(origin, dtype=float).reshape(3)
+        self.lo = idx.min(axis=0) - 1
+        shape = idx.max(axis=0) - self.lo + 2
+        self.occ = np.zeros(shape, bool)
+        k = idx - self.lo
+        self.occ[k[:, 0], k[:, 1], k[:, 2]] = True
+        # Thin parts (forearms, hands: 25-30 mm radius at 25 mm voxels) come out of the carving
+        # in pieces under calibration error; an axis sample next to a voxel is not "empty".
+        from scipy.ndimage import binary_dilation
+
+        self.near = np.ascontiguousarray(
+            binary_dilation(self.occ, np.ones((3, 3, 3), bool)).view(np.uint8)
+        )
+        self.centers = self.origin + (idx + 0.5) * self.voxel_size
+
+    @classmethod
+    def of(cls, voxels) -> VoxelEvidence:
+        """From a VoxelSet-like object (``indices``, ``origin``, ``voxel_size``)."""
+        return cls(voxels.indices, voxels.origin, voxels.voxel_size)
+
+    def occupied(self, points: np.ndarray, near: bool = False) -> np.ndarray:
+        """(N,) bool: the cell holding each point (N, 3) mm is a voxel (``near``: or one of
+        its 26 neighbours is)."""
+        k = np.floor((points - self.origin) / self.voxel_size).astype(np.int64) - self.lo
+        ok = np.all((k >= 0) & (k < self.occ.shape), axis=1)
+        out = np.zeros(len(points), bool)
+        grid = self.near.view(bool) if near else self.occ
+        out[ok] = grid[k[ok, 0], k[ok, 1], k[ok, 2]]
+        return out
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip((p - a) @ ab / max(float(ab @ ab), 1e-9), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
+def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSearchParams,
+          search: bool) -> tuple[np.ndarray, float, float]:  # fmt: skip
+    """The voxels the limb may explain and what it may not run through, from ``state``; then
+    the C++ search (or score) of ``voxmocap._core.search_limb``."""
+    if limb not in LIMB_ANGLES:
+        raise ValueError(f"limb: expected one of {sorted(LIMB_ANGLES)}, got {limb!r}")
+    upper, lower, joint, middle, end, up_axes, lo_axes = LIMB_ANGLES[limb]
+    x = np.asarray(state, dtype=float).reshape(-1)
+    if x.shape != (23,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
+    dims = model.dimensions
+    r_up = float(dims[_PART_KEYS[upper]]["radius"])
+    r_lo = float(dims[_PART_KEYS[lower]]["radius"])
+    reach = float(dims[_PART_KEYS[upper]]["length"]) + float(dims[_PART_KEYS[lower]]["length"])
+    poses = np.asarray(model.part_poses(x))
+    P = np.asarray(model.points(x))
+    torso = dims["torso"]
+    depth, width, length = (float(torso[k]) for k in ("depth", "width", "length"))
+    # The voxels this limb may explain: within its reach of the joint, not inside the torso,
+    # the head or another limb where the estimate has them.
+    c = evidence.centers
+    c = c[np.linalg.norm(c - P[joint], axis=1) <= reach + 2 * r_up]
+    local = (c - poses[0][:3, 3]) @ poses[0][:3, :3]
+    taken = ((local[:, 0] / (0.5 * depth)) ** 2 + (local[:, 1] / (0.5 * width)) ** 2 <= 1.0) & (
+        np.abs(local[:, 2]) <= 0.5 * length
+    )
+    # The voxels around the head (half its length: hair, hull excess) are not an arm's to
+    # explain; as an obstacle only its radius counts (arms overhead pass close beside it).
+    head_r = float(dims["head"]["radius"])
+    taken |= np.linalg.norm(c - P[1], axis=1) <= max(head_r, 0.5 * float(dims["head"]["length"]))
+    others = []
+    for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
+        if name == limb:
+            continue
+        for part, a, b in ((up, j, m), (low, m, e)):
+            r = float(dims[_PART_KEYS[part]]["radius"])
+            others.append(np.r_[P[a], P[b], r])
+            taken |= _segment_distance(c, P[a], P[b]) <= r
+    half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, 0.5 * length])
+    found, score, start = _core.search_limb(
+        model.core, x, (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
+        evidence.near, evidence.lo.astype(np.int32), evidence.origin, evidence.voxel_size,
+        np.ascontiguousarray(c[~taken]), np.ascontiguousarray(poses[0]), half, P[1], head_r,
+        np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep,
+        p.stay_weight, search,
+    )  # fmt: skip
+    return np.asarray(found), float(score), float(start)
+
+
+def limb_score(evidence: VoxelEvidence, model: BodyModel, state, limb: str,
+               params: LimbSearchParams | None = None) -> float:  # fmt: skip
+    """The score of the limb's configuration in ``state`` (higher is better)."""
+    return _call(evidence, model, state, limb, params or LimbSearchParams(), search=False)[1]
+
+
+def search_limb(
+    evidence: VoxelEvidence,
+    model: BodyModel,
+    state,
+    limb: str,
+    params: LimbSearchParams | None = None,
+) -> tuple[np.ndarray, float, float]:
+    """The limb's angles that best explain the voxels, the rest of ``state`` kept.
+
+    Parameters
+    ----------
+    evidence : the frame's VoxelEvidence
+    model : BodyModel (its joint limits bound the search)
+    state : (23,) Eq. (15)
+    limb : "arm_l", "arm_r", "leg_l" or "leg_r"
+    params : LimbSearchParams
+
+    Returns
+    -------
+    (state (23,) with the limb's angles replaced, or ``state`` itself when nothing scores
+    higher; its score; the score of ``state``)
+    """
+    return _call(evidence, model, state, limb, params or LimbSearchParams(), search=True)
