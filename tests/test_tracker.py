@@ -132,13 +132,27 @@ def _track_errors(seq, dims, config):
     return np.array(errors), states, tracker
 
 
-def test_labeling_again_from_the_fitted_pose_tracks_closer(walk_16):
-    seq, dims = walk_16
-    once, _, _ = _track_errors(seq, dims, default_config().replace(tracking={"relabel": 0}))
-    again, _, _ = _track_errors(seq, dims, default_config().replace(tracking={"relabel": 2}))
-    # the swinging arms are labeled from a pose already near this frame's (measured: mean
-    # point error 40 mm labeling once, 23 mm with two more passes, true body dimensions)
-    assert again[1:].mean() < 0.8 * once[1:].mean(), (again.mean(), once.mean())
+@pytest.fixture(scope="module")
+def run_16(tmp_path_factory):
+    import json
+
+    path = tmp_path_factory.mktemp("run_16") / "seq"
+    make_sequence(path, motion="run", frames=16, size=(320, 240))
+    seq = Sequence(path)
+    dims = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    return seq, dims
+
+
+def test_the_limb_search_brings_back_the_limbs_of_a_runner(run_16):
+    seq, dims = run_16
+    cfg = default_config().replace(tracking={"relabel": 1, "limb_search": False})
+    without, _, _ = _track_errors(seq, dims, cfg)
+    cfg = default_config().replace(tracking={"relabel": 1, "limb_search": True})
+    searched, _, tracker = _track_errors(seq, dims, cfg)
+    # legs and arms swing ~1 rad between frames at 10 Hz: labeled from the prediction they
+    # stay behind (measured: mean point error 74 mm, 24 mm with the search, true dimensions)
+    assert searched[1:].mean() < 0.6 * without[1:].mean(), (searched.mean(), without.mean())
+    assert searched[1:].mean() < 40.0
 
 
 def test_the_prediction_carries_on_the_last_motion(walk_16):

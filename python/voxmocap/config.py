@@ -334,7 +334,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
         (
             Key(
                 "relabel",
-                2,
+                1,
                 "int",
                 "after the filter's update the voxels are labeled again from the updated pose "
                 "and the update is redone from the same prediction, this many times per frame "
