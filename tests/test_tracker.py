@@ -107,15 +107,19 @@ def test_acquires_tracks_and_reacquires_with_the_learned_body(walk_long):
     assert np.median(errors) < 250.0  # poses on the person, not a drift away
 
 
-@pytest.fixture(scope="module")
-def walk_16(tmp_path_factory):
+def _true_sequence(tmp_path_factory, motion: str, frames: int = 16):
+    """A small synthetic sequence and its true body dimensions (tracking error only)."""
     import json
 
-    path = tmp_path_factory.mktemp("walk_16") / "seq"
-    make_sequence(path, motion="walk", frames=16, size=(320, 240))
-    seq = Sequence(path)
+    path = tmp_path_factory.mktemp(motion) / "seq"
+    make_sequence(path, motion=motion, frames=frames, size=(320, 240))
     dims = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
-    return seq, dims
+    return Sequence(path), dims
+
+
+@pytest.fixture(scope="module")
+def walk_16(tmp_path_factory):
+    return _true_sequence(tmp_path_factory, "walk")
 
 
 def _track_errors(seq, dims, config):
@@ -134,13 +138,7 @@ def _track_errors(seq, dims, config):
 
 @pytest.fixture(scope="module")
 def run_16(tmp_path_factory):
-    import json
-
-    path = tmp_path_factory.mktemp("run_16") / "seq"
-    make_sequence(path, motion="run", frames=16, size=(320, 240))
-    seq = Sequence(path)
-    dims = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
-    return seq, dims
+    return _true_sequence(tmp_path_factory, "run")
 
 
 def test_the_limb_search_brings_back_the_limbs_of_a_runner(run_16):

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from .body import BodyModel
+from .body import PART_NAMES, BodyModel
 
 __all__ = ["LIMB_ANGLES", "LimbSearchParams", "VoxelEvidence", "search_limb", "limb_score"]
 
@@ -37,18 +37,7 @@ LIMB_ANGLES = {
     "leg_l": (4, 8, 13, 19, 21, (10, 12), (14,)),
     "leg_r": (5, 9, 14, 20, 22, (11, 13), (15,)),
 }
-_PART_KEYS = (
-    "torso",
-    "head",
-    "upper_arm_l",
-    "upper_arm_r",
-    "thigh_l",
-    "thigh_r",
-    "lower_arm_l",
-    "lower_arm_r",
-    "calf_l",
-    "calf_r",
-)
+_PART_KEYS = PART_NAMES  # Fig. 17 order
 
 
 @dataclass(frozen=True)
