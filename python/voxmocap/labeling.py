@@ -9,12 +9,14 @@ measurement points of Table 2 are computed from the labeled voxels:
 2. torso: the person's torso template with its base at the neck, its axis through the
    centroid of the non-head voxels, re-centred until it stops moving (Fig. 7);
 3. limbs: the predicted limbs are moved with the new torso so that the predicted shoulder and
-   hip angles are kept (the step that survives large displacements); the remaining voxels go
-   to the limbs by Mahalanobis distance from these moved parts; upper arms and thighs are
-   fitted inside their limb anchored at the shoulders and hips (Fig. 7 again), the rest of
-   each limb is the lower arm or calf;
-4. measurements: part centroids, neck, shoulders, hips, elbows, knees, fingertips, feet, each
-   with a validity flag.
+   hip angles are kept (the step that survives large displacements); each arm and leg chain
+   is re-aimed at its voxels (upper part first, then the lower part from the new elbow or
+   knee) and every non-head voxel goes to the nearest predicted part surface (the torso
+   cylinder or a limb segment with its radius; ``limb_assignment="mahalanobis"`` keeps the
+   paper's assignment by Mahalanobis distance with upper parts fitted inside their limbs);
+4. measurements: part centroids, neck, shoulders and hips where each limb meets the torso,
+   elbows and knees (a clearly bent knee where the thigh and calf axes meet), fingertips (the
+   voxels farthest from the elbow), feet, each with a validity flag.
 
 The geometry runs in C++ (``voxmocap._core.OccupancyGrid``); this module orders the steps.
 Units: mm, world frame z up. Part indices follow Fig. 17 (0 torso, 1 head, 2/3 upper arm L/R,
