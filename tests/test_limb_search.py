@@ -56,3 +56,21 @@ def test_bad_input():
     model = BodyModel()
     with pytest.raises(ValueError, match="limb"):
         search_limb(ev, model, np.r_[np.zeros(3), 0, 0, 1, np.zeros(17)], "tail")
+
+
+def test_the_search_is_the_same_on_one_thread_and_on_two(posed):
+    import voxmocap
+
+    evidence, model, truth, _ = posed
+    wrong = truth.copy()
+    wrong[7 + 2] += 1.0  # left shoulder abduction off by a radian
+    before = voxmocap.get_num_threads()
+    try:
+        voxmocap.set_num_threads(1)
+        one = search_limb(evidence, model, wrong, "arm_l")
+        voxmocap.set_num_threads(2)
+        two = search_limb(evidence, model, wrong, "arm_l")
+    finally:
+        voxmocap.set_num_threads(before)
+    np.testing.assert_array_equal(one[0], two[0])
+    assert one[1:] == two[1:]

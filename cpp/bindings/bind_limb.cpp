@@ -41,17 +41,17 @@ Inputs make_inputs(const py::tuple& points, const std::vector<int>& upper_axes,
   in.evidence.origin = origin;
   in.evidence.voxel_size = voxel_size;
   in.evidence.lo = lo;
-  in.evidence.shape = Eigen::Vector3i(static_cast<int>(near.shape(0)),
-                                      static_cast<int>(near.shape(1)),
-                                      static_cast<int>(near.shape(2)));
+  in.evidence.shape =
+      Eigen::Vector3i(static_cast<int>(near.shape(0)), static_cast<int>(near.shape(1)),
+                      static_cast<int>(near.shape(2)));
   in.evidence.near = near.data();
   in.obstacles.torso = torso;
   in.obstacles.torso_half = half;
   in.obstacles.head = head;
   in.obstacles.head_radius = head_radius;
   for (Eigen::Index k = 0; k < others.rows(); ++k)
-    in.obstacles.limbs.push_back({others.block<1, 3>(k, 0).transpose(),
-                                  others.block<1, 3>(k, 3).transpose(), others(k, 6)});
+    in.obstacles.limbs.push_back(
+        {others.block<1, 3>(k, 0).transpose(), others.block<1, 3>(k, 3).transpose(), others(k, 6)});
   in.params.empty_weight = empty_weight;
   in.params.torso_weight = torso_weight;
   in.params.grid = grid;
@@ -74,9 +74,9 @@ void bind_limb(py::module_& m) {
          const Eigen::Vector3d& half, const Eigen::Vector3d& head, double head_radius,
          const Eigen::Ref<const RowMatrixXd>& others, double empty_weight, double torso_weight,
          int grid, int keep, double stay_weight, bool search) {
-        Inputs in = make_inputs(points, upper_axes, lower_axes, radii, near, lo, origin,
-                                voxel_size, torso, half, head, head_radius, others,
-                                empty_weight, torso_weight, grid, keep, stay_weight);
+        Inputs in = make_inputs(points, upper_axes, lower_axes, radii, near, lo, origin, voxel_size,
+                                torso, half, head, head_radius, others, empty_weight, torso_weight,
+                                grid, keep, stay_weight);
         const RowMatrixX3d pool_copy = pool;
         limbs::SearchResult r;
         {
@@ -96,7 +96,8 @@ void bind_limb(py::module_& m) {
       py::arg("lower_axes"), py::arg("radii"), py::arg("near"), py::arg("lo"), py::arg("origin"),
       py::arg("voxel_size"), py::arg("pool"), py::arg("torso"), py::arg("torso_half"),
       py::arg("head"), py::arg("head_radius"), py::arg("others"), py::arg("empty_weight"),
-      py::arg("torso_weight"), py::arg("grid"), py::arg("keep"), py::arg("stay_weight"), py::arg("search") = true,
+      py::arg("torso_weight"), py::arg("grid"), py::arg("keep"), py::arg("stay_weight"),
+      py::arg("search") = true,
       "Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the "
       "given state only. See voxmocap.limb_search.");
 }

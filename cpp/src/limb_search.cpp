@@ -1,5 +1,7 @@
 #include "voxmocap/limb_search.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -28,7 +30,8 @@ double segment_distance2(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
 }  // namespace
 
 bool Obstacles::inside(const Eigen::Vector3d& p) const {
-  const Eigen::Vector3d l = torso.topLeftCorner<3, 3>().transpose() * (p - torso.topRightCorner<3, 1>());
+  const Eigen::Vector3d l =
+      torso.topLeftCorner<3, 3>().transpose() * (p - torso.topRightCorner<3, 1>());
   const double ex = l.x() / torso_half.x(), ey = l.y() / torso_half.y();
   if (ex * ex + ey * ey <= 1.0 && std::abs(l.z()) <= torso_half.z()) return true;
   if ((p - head).squaredNorm() <= 0.64 * head_radius * head_radius) return true;
@@ -178,9 +181,19 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
   for (int a : limb.lower_axes) x(7 + a) = std::clamp(0.0, model.lower()(a), model.upper()(a));
   const auto ups = grid_values(model, limb.upper_axes, params.grid);
   std::vector<double> s_up(ups.size());
-  for (size_t c = 0; c < ups.size(); ++c) {
-    for (size_t i = 0; i < limb.upper_axes.size(); ++i) x(7 + limb.upper_axes[i]) = ups[c](static_cast<Eigen::Index>(i));
-    s_up[c] = sc.score(x, false) - sc.moved(x, x0, false);
+  // Candidates are independent: one scorer (its FK workspace) per thread.
+  const int n_threads = std::max(1, omp_get_max_threads());
+  std::vector<Scorer> scorers;
+  scorers.reserve(static_cast<size_t>(n_threads));
+  for (int t = 0; t < n_threads; ++t)
+    scorers.emplace_back(model, limb, evidence, pool, obstacles, params);
+#pragma omp parallel for schedule(static) num_threads(n_threads) if (ups.size() > 16)
+  for (long c = 0; c < static_cast<long>(ups.size()); ++c) {
+    Scorer& ts = scorers[static_cast<size_t>(omp_get_thread_num())];
+    Eigen::VectorXd xc = x;
+    for (size_t i = 0; i < limb.upper_axes.size(); ++i)
+      xc(7 + limb.upper_axes[i]) = ups[static_cast<size_t>(c)](static_cast<Eigen::Index>(i));
+    s_up[static_cast<size_t>(c)] = ts.score(xc, false) - ts.moved(xc, x0, false);
   }
   std::vector<size_t> order(ups.size());
   std::iota(order.begin(), order.end(), size_t{0});
@@ -190,17 +203,34 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
 
   // 2. The lower part's angles under the best directions.
   const auto lows = grid_values(model, limb.lower_axes, params.grid);
-  for (size_t k = 0; k < keep; ++k) {
+  const long n2 = static_cast<long>(keep * lows.size());
+  std::vector<double> s2(static_cast<size_t>(n2)), o2(static_cast<size_t>(n2));
+#pragma omp parallel for schedule(static) num_threads(n_threads) if (n2 > 16)
+  for (long c = 0; c < n2; ++c) {
+    Scorer& ts = scorers[static_cast<size_t>(omp_get_thread_num())];
+    const size_t k = static_cast<size_t>(c) / lows.size(), l = static_cast<size_t>(c) % lows.size();
     Eigen::VectorXd y = x0;
     for (size_t i = 0; i < limb.upper_axes.size(); ++i)
       y(7 + limb.upper_axes[i]) = ups[order[k]](static_cast<Eigen::Index>(i));
-    for (const auto& v : lows) {
-      for (size_t i = 0; i < limb.lower_axes.size(); ++i) y(7 + limb.lower_axes[i]) = v(static_cast<Eigen::Index>(i));
-      const double s = sc.score(y, true);
-      if (s - sc.moved(y, x0, true) > best.score - sc.moved(best.state, x0, true)) {
-        best.score = s;
-        best.state = y;
-      }
+    for (size_t i = 0; i < limb.lower_axes.size(); ++i)
+      y(7 + limb.lower_axes[i]) = lows[l](static_cast<Eigen::Index>(i));
+    s2[static_cast<size_t>(c)] = ts.score(y, true);
+    o2[static_cast<size_t>(c)] = s2[static_cast<size_t>(c)] - ts.moved(y, x0, true);
+  }
+  // The best in candidate order (the same answer for any number of threads).
+  double best_objective = best.score - sc.moved(best.state, x0, true);
+  for (long c = 0; c < n2; ++c) {
+    if (o2[static_cast<size_t>(c)] > best_objective) {
+      best_objective = o2[static_cast<size_t>(c)];
+      const size_t k = static_cast<size_t>(c) / lows.size(),
+                   l = static_cast<size_t>(c) % lows.size();
+      Eigen::VectorXd y = x0;
+      for (size_t i = 0; i < limb.upper_axes.size(); ++i)
+        y(7 + limb.upper_axes[i]) = ups[order[k]](static_cast<Eigen::Index>(i));
+      for (size_t i = 0; i < limb.lower_axes.size(); ++i)
+        y(7 + limb.lower_axes[i]) = lows[l](static_cast<Eigen::Index>(i));
+      best.state = y;
+      best.score = s2[static_cast<size_t>(c)];
     }
   }
   if (best.score <= best.start) return best;
