@@ -49,6 +49,7 @@ __all__: list[str] = [
     "nearest_primitive",
     "normalized_distortions",
     "occlusion",
+    "search_limb",
     "segment_views",
     "set_num_threads",
     "uniform_samples",
@@ -982,6 +983,34 @@ def occlusion(
 ) -> numpy.typing.NDArray[numpy.uint8]:
     """
     (N,) uint8: 1 where the segment from origins[i] (mm) to light_point is blocked.
+    """
+
+def search_limb(
+    model: BodyModelCore,
+    state: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"],
+    points: tuple,
+    upper_axes: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex],
+    lower_axes: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex],
+    radii: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"],
+    near: typing.Annotated[numpy.typing.ArrayLike, numpy.uint8],
+    lo: typing.Annotated[numpy.typing.ArrayLike, numpy.int32, "[3, 1]"],
+    origin: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+    voxel_size: typing.SupportsFloat | typing.SupportsIndex,
+    pool: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"],
+    torso: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[4, 4]"],
+    torso_half: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+    head: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+    head_radius: typing.SupportsFloat | typing.SupportsIndex,
+    others: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]", "flags.c_contiguous"],
+    empty_weight: typing.SupportsFloat | typing.SupportsIndex,
+    torso_weight: typing.SupportsFloat | typing.SupportsIndex,
+    grid: typing.SupportsInt | typing.SupportsIndex,
+    keep: typing.SupportsInt | typing.SupportsIndex,
+    stay_weight: typing.SupportsFloat | typing.SupportsIndex,
+    search: bool = True,
+) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], float, float]:
+    """
+    Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the given state only. See voxmocap.limb_search.
     """
 
 def segment_views(
