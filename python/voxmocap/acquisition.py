@@ -452,13 +452,19 @@ def limb_measurements(
     vs = grid.voxel_size
     shift = 4.0 * vs if max_joint_shift is None else max_joint_shift
     points, valid, labels = lab.points, lab.valid, lab.labels
+    # Shoulders from the model at the labeled torso pose, not the labels' limb-torso border
+    # (``joints_from_border``): an arm hanging against the body touches the torso along the
+    # whole upper arm, and from that border's centroid the arms measured 60-100 mm short
+    # (studio walks). Without a state (given points), the points' own joints.
+    state = getattr(lab, "state", None)
+    joints = points if state is None else np.asarray(model.points(state))
     out = {k: [np.nan, np.nan] for k in ("upper_arm", "lower_arm", "calf", "arm")}
     for name, upper, lower, joint, middle, _ in LIMBS:
         kind, side = name.split("_")
         i = 0 if side == "l" else 1
         if not (valid[joint] and valid[middle]):
             continue
-        j, border = points[joint], points[middle]
+        j, border = joints[joint], points[middle]
         shank = _shank_line(centers, labels, lower, border)
         thigh = _part_line(centers, labels, upper, toward=border)
         if shank is None:
