@@ -135,3 +135,22 @@ def test_paper_scheme_still_runs_without_accumulation():
     assert r.done
     assert acq._measured == {}  # nothing accumulated
     assert all(300.0 < v < 700.0 for k, v in r.lengths.items() if k in ("torso", "calf"))
+
+
+@pytest.mark.parametrize("subject", ["small_female", "adult_male"])
+def test_whole_arm_with_the_tracking_labels(subject):
+    # The tracking labels (label_voxels from the true pose) put the shoulders where each arm
+    # meets the torso, which for an arm hanging against the body is half way down the upper
+    # arm: the whole arm is measured from the model's shoulders at the labeled torso pose.
+    from voxmocap.labeling import label_voxels
+
+    sm, mo, grid, _ = _exact(subject)
+    d = sm.dimensions
+    model = BodyModel(d)
+    lab = label_voxels(grid, model, mo.states[4])
+    assert lab.ok
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0))
+    arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
+    assert np.isfinite(z["arm"]).all()
+    for v in z["arm"]:
+        assert v == pytest.approx(arm, abs=25.0)
