@@ -196,3 +196,25 @@ def test_the_first_tracked_frame_of_a_runner_follows_the_labeled_torso(tmp_path)
         errors[distance] = np.linalg.norm(r.joints[:2] - truth[1][:2], axis=1).mean()
     # torso and head: measured 90 mm off from the stale prediction, 25 mm re-centred
     assert errors[150.0] < 50.0 and errors[0.0] > 1.5 * errors[150.0], errors
+
+
+def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
+    from voxmocap.carving import Carver
+    from voxmocap.tracker import _max_misses
+
+    masks = [m.copy() for m in walk.masks(1)]
+    full = Carver(walk.cameras, 25.0, walk.volume).carve(masks)
+    ys, xs = np.nonzero(masks[0])
+    masks[0][ys.min() : (ys.min() + ys.max()) // 2, :] = 0  # camera 0 lost the upper body
+    strict = Carver(walk.cameras, 25.0, walk.volume).carve(masks)
+    tolerant = Carver(walk.cameras, 25.0, walk.volume, max_misses=1).carve(masks)
+    assert len(strict) < 0.8 * len(full)
+    have = {tuple(v) for v in np.round(tolerant.centers / 12.5).astype(int)}
+    want = {tuple(v) for v in np.round(full.centers / 12.5).astype(int)}
+    assert want <= have  # every voxel of the intact hull is kept ...
+    assert len(have) < 2.5 * len(want)  # ... within a hull fattened by one view's freedom
+    with pytest.raises(ValueError, match="max_misses"):
+        Carver(walk.cameras, 25.0, walk.volume, max_misses=6)
+    # automatic: one miss when the tracker segments colour frames itself, none for masks
+    assert _max_misses(-1, colour=True) == 1 and _max_misses(-1, colour=False) == 0
+    assert _max_misses(2, colour=True) == 2

@@ -13,7 +13,7 @@ namespace {
 
 CarveOptions make_options(double voxel_size, const py::object& volume, const py::object& samples,
                           const std::string& outside, int min_views, bool bound,
-                          double person_radius, int block, double max_voxels) {
+                          double person_radius, int block, double max_voxels, int max_misses) {
   CarveOptions o;
   o.voxel_size = voxel_size;
   if (!volume.is_none()) {
@@ -40,6 +40,7 @@ CarveOptions make_options(double voxel_size, const py::object& volume, const py:
   else
     throw py::value_error("outside: expected 'ignore' or 'carve', got '" + outside + "'");
   o.min_views = min_views;
+  o.max_misses = max_misses;
   o.bound_from_silhouettes = bound;
   o.person_radius = person_radius;
   o.block = block;
@@ -73,15 +74,16 @@ void bind_carve(py::module_& m) {
   py::class_<Carver>(m, "Carver", "Voxel carving from silhouettes (Sec. 4); see voxmocap.carve().")
       .def(py::init([](std::vector<Camera> cameras, double voxel_size, const py::object& volume,
                        const py::object& samples, const std::string& outside, int min_views,
-                       bool bound, double person_radius, int block, double max_voxels) {
+                       bool bound, double person_radius, int block, double max_voxels,
+                       int max_misses) {
              return new Carver(std::move(cameras),
                                make_options(voxel_size, volume, samples, outside, min_views, bound,
-                                            person_radius, block, max_voxels));
+                                            person_radius, block, max_voxels, max_misses));
            }),
            py::arg("cameras"), py::arg("voxel_size") = 25.0, py::arg("volume") = py::none(),
            py::arg("samples") = py::none(), py::arg("outside") = "ignore", py::arg("min_views") = 1,
            py::arg("bound") = true, py::arg("person_radius") = 2500.0, py::arg("block") = 0,
-           py::arg("max_voxels") = 4e8)
+           py::arg("max_voxels") = 4e8, py::arg("max_misses") = 0)
       .def_property_readonly("cameras", &Carver::cameras)
       .def_property_readonly("voxel_size", [](const Carver& c) { return c.options().voxel_size; })
       .def_property_readonly("samples",

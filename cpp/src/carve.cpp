@@ -87,6 +87,9 @@ Carver::Carver(std::vector<Camera> cameras, CarveOptions options)
   if (!opt_.samples.allFinite() || opt_.samples.cwiseAbs().maxCoeff() > 0.5)
     throw std::invalid_argument(
         "samples: offsets must lie in [-0.5, 0.5] (units of the voxel size)");
+  if (opt_.max_misses < 0 || opt_.max_misses >= std::max<int>(1, static_cast<int>(cameras_.size())))
+    throw std::invalid_argument("max_misses must be between 0 and the number of cameras - 1, got " +
+                                std::to_string(opt_.max_misses));
   if (opt_.min_views < 0 || opt_.min_views > static_cast<int>(cameras_.size()))
     throw std::invalid_argument("min_views must be between 0 and the number of cameras (" +
                                 std::to_string(cameras_.size()) + "), got " +
@@ -312,33 +315,33 @@ bool Carver::bounding_volume(std::array<long, 3>& lo, std::array<long, 3>& hi, C
     long cut = 0;
 #pragma omp for schedule(dynamic, 1) nowait
     for (long i = 0; i < np; ++i)
-    for (long j = i + 1; j < np; ++j) {
-      const Eigen::Vector3d ni = pl[i].head<3>(), nj = pl[j].head<3>();
-      const Eigen::Vector3d nij = ni.cross(nj);
-      if (nij.squaredNorm() < 1e-18) continue;
-      for (long k = j + 1; k < np; ++k) {
-        const Eigen::Vector3d nk = pl[k].head<3>();
-        const double det = nk.dot(nij);
-        if (std::abs(det) < 1e-12) continue;
-        const Eigen::Vector3d x =
-            (pl[i][3] * nj.cross(nk) + pl[j][3] * nk.cross(ni) + pl[k][3] * nij) / det;
-        // The plane that cut the last candidate usually cuts this one too: test it first.
-        auto outside = [&](long q) {
-          return pl[q].head<3>().dot(x) > pl[q][3] + 1e-7 * (1.0 + std::abs(pl[q][3]));
-        };
-        if (outside(cut)) continue;
-        bool feasible = true;
-        for (long q = 0; q < np; ++q)
-          if (q != cut && outside(q)) {
-            cut = q;
-            feasible = false;
-            break;
-          }
-        if (!feasible) continue;
-        tmin = tmin.cwiseMin(x);
-        tmax = tmax.cwiseMax(x);
+      for (long j = i + 1; j < np; ++j) {
+        const Eigen::Vector3d ni = pl[i].head<3>(), nj = pl[j].head<3>();
+        const Eigen::Vector3d nij = ni.cross(nj);
+        if (nij.squaredNorm() < 1e-18) continue;
+        for (long k = j + 1; k < np; ++k) {
+          const Eigen::Vector3d nk = pl[k].head<3>();
+          const double det = nk.dot(nij);
+          if (std::abs(det) < 1e-12) continue;
+          const Eigen::Vector3d x =
+              (pl[i][3] * nj.cross(nk) + pl[j][3] * nk.cross(ni) + pl[k][3] * nij) / det;
+          // The plane that cut the last candidate usually cuts this one too: test it first.
+          auto outside = [&](long q) {
+            return pl[q].head<3>().dot(x) > pl[q][3] + 1e-7 * (1.0 + std::abs(pl[q][3]));
+          };
+          if (outside(cut)) continue;
+          bool feasible = true;
+          for (long q = 0; q < np; ++q)
+            if (q != cut && outside(q)) {
+              cut = q;
+              feasible = false;
+              break;
+            }
+          if (!feasible) continue;
+          tmin = tmin.cwiseMin(x);
+          tmax = tmax.cwiseMax(x);
+        }
       }
-    }
 #pragma omp critical(voxmocap_carve_bound)
     {
       bmin = bmin.cwiseMin(tmin);
@@ -450,6 +453,7 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
   const int need = K / 2 + 1;  // strict majority of the samples (Sec. 4)
   const bool carve_outside = opt_.outside == OutsidePolicy::Carve;
   const int min_views = opt_.min_views;
+  const int max_misses = opt_.max_misses;
   const int n_cams = static_cast<int>(nc);
   const CameraFrame* frames = frame_.data();
   std::uint8_t* grid = grid_.data();
@@ -532,14 +536,15 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
   auto range_state = [&](int i0, int i1, int j0, int j1, int k0, int k1) {
     const double ic[2] = {i0 - 0.5, i1 - 0.5}, jc[2] = {j0 - 0.5, j1 - 0.5},
                  kc[2] = {k0 - 0.5, k1 - 0.5};
-    int n_full = 0;
+    int n_full = 0, n_empty = 0;
     for (int c = 0; c < n_cams; ++c) {
       const int s = block_state(frames[c], ic, jc, kc);
-      if (s == kEmpty) return static_cast<int>(kEmpty);
+      if (s == kEmpty && ++n_empty > max_misses) return static_cast<int>(kEmpty);
       n_full += s == kFull;
     }
-    return n_full == n_cams && n_cams >= min_views ? static_cast<int>(kFull)
-                                                   : static_cast<int>(kUnknown);
+    // Full: every sample is on foreground in all but at most max_misses cameras.
+    return n_cams - n_full <= max_misses && n_full >= min_views ? static_cast<int>(kFull)
+                                                                : static_cast<int>(kUnknown);
   };
 
   // One voxel, Sec. 4: a strict majority of its samples must land on foreground in every
@@ -558,7 +563,7 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
     int inside = 0, rejected = 0;
     for (int s = 0; s < K; ++s) {
       bool reject = false;
-      int views = 0;
+      int views = 0, misses = 0;
       for (int q = 0; q < n_cams; ++q) {
         const int c = q == 0 ? hint : (q <= hint ? q - 1 : q);
         const CameraFrame& f = frames[c];
@@ -602,7 +607,7 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
         }
         if (r == 1) {
           ++views;
-        } else if (r == 0 || carve_outside) {
+        } else if ((r == 0 || carve_outside) && ++misses > max_misses) {
           reject = true;
           hint = c;
           break;

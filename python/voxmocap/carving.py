@@ -251,6 +251,11 @@ class Carver:
     min_views : int
         A sample must also land on foreground in at least this many cameras (default 1: a
         point that no camera sees is not kept).
+    max_misses : int
+        A sample off the silhouette in at most this many cameras still counts as inside
+        (default 0: the intersection of Sec. 4). 1 keeps a body part that one camera's
+        segmentation missed (dark clothing read as shadow) at the price of a fatter hull;
+        the silhouettes' bounding volume is then not used (one view may miss an extremity).
     bound : bool
         Restrict the candidates to the bounding volume of the silhouettes (Sec. 4). False
         carves every voxel of ``volume``. With ``outside="ignore"`` a camera whose silhouette
@@ -272,6 +277,7 @@ class Carver:
         samples: int | Sequence[int] | np.ndarray = 2,
         outside: str = "ignore",
         min_views: int = 1,
+        max_misses: int = 0,
         bound: bool = True,
         person_radius: float = 2500.0,
         block: int = 0,
@@ -289,7 +295,8 @@ class Carver:
             samples=sample_pattern(samples),
             outside=outside,
             min_views=min_views,
-            bound=bound,
+            bound=bound and int(max_misses) == 0,
+            max_misses=int(max_misses),
             person_radius=person_radius,
             block=block,
         )

@@ -58,6 +58,10 @@ class Key:
     check: Callable[[Any], str | None] | None = None
 
 
+def _at_least_minus_one(v: Any) -> str | None:
+    return None if v >= -1 else "must be -1 (automatic) or >= 0"
+
+
 def _positive(value: Any) -> str | None:
     return None if value > 0 else "must be > 0"
 
@@ -178,6 +182,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "int",
                 "a sample must be on the silhouette in at least this many cameras",
                 check=_positive,
+            ),
+            Key(
+                "max_misses",
+                -1,
+                "int",
+                "a sample off the silhouette in at most this many cameras still counts as "
+                "inside (0: the intersection of Sec. 4; 1 keeps a part that one camera's "
+                "segmentation missed, with a fatter hull); -1: 1 when voxmocap segments "
+                "colour frames itself, 0 for given silhouettes",
+                check=_at_least_minus_one,
             ),
         ),
     ),

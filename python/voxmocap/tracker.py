@@ -180,6 +180,7 @@ class Tracker:
             samples=cfg.carve.samples,
             outside=cfg.carve.outside,
             min_views=cfg.carve.min_views,
+            max_misses=_max_misses(cfg.carve.max_misses, background is not None),
         )
         self._cleanup = None
         if cfg.segment.cleanup:
@@ -695,6 +696,13 @@ class Tracker:
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
+
+
+def _max_misses(value: int, colour: bool) -> int:
+    """carve.max_misses, -1 resolved: one miss allowed when the tracker segments colour frames
+    (measured, studio walk from colour frames: MPJPE 376 -> 50 mm; from the silhouettes 0 is
+    as good or better: CMU walk 62 mm with 0, 122 with 1)."""
+    return (1 if colour else 0) if value < 0 else int(value)
 
 
 def _person_frame(model: Any, state: np.ndarray) -> tuple[Any, np.ndarray]:

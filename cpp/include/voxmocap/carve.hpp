@@ -41,6 +41,9 @@ struct CarveOptions {
   RowMatrixX3d samples;
   OutsidePolicy outside = OutsidePolicy::Ignore;
   int min_views = 1;  // a sample must also land on foreground in at least this many cameras
+  // A sample off the silhouette in at most this many cameras still counts as inside: 0 is
+  // Sec. 4's intersection; 1 keeps a body part that one camera's segmentation missed.
+  int max_misses = 0;
   // Restrict the candidates to the bounding volume of the silhouettes (Sec. 4); false carves
   // the whole volume of interest (which is then required).
   bool bound_from_silhouettes = true;
