@@ -115,3 +115,26 @@ def test_interrupted_run_resumes_to_the_same_outputs(tmp_path):
 
     with pytest.raises(ValueError, match="different config"):
         run_sequence(seq, cut, load_config(other), progress=False, resume=True)
+
+
+def test_output_voxels_writes_each_frames_voxels(tmp_path):
+    from voxmocap.carving import load_voxels
+    from voxmocap.config import default_config
+    from voxmocap.synth import make_sequence
+
+    seq = make_sequence(tmp_path / "walk", motion="walk", frames=2, size=(160, 120))
+    out = tmp_path / "out"
+    cfg = default_config().replace(
+        output={"voxels": True, "plots": False, "overlay": False, "bvh": False}
+    )
+    run_sequence(seq, out, cfg, progress=False)
+    files = sorted((out / "voxels").iterdir())
+    assert [f.name for f in files] == ["000000.npz", "000001.npz"]  # no temporary left
+    vox = load_voxels(files[1])
+    assert len(vox) > 100 and vox.voxel_size == 25.0
+    # the same voxels as carving that frame directly
+    from voxmocap.sequence import Sequence
+
+    s = Sequence(seq)
+    direct = Tracker(s.cameras, volume=s.volume)._carver.carve(s.masks(1))
+    np.testing.assert_allclose(np.sort(vox.centers, axis=0), np.sort(direct.centers, axis=0))

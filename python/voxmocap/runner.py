@@ -253,6 +253,8 @@ def run_sequence(
             result = tracker.process(images, frame=frame)
             time_s = frame / fps
             writer.write_frame(frame, time_s, result.status, result.state, result.joints)
+            if config.output.voxels and result.voxels is not None:
+                _save_voxels(out, frame, result.voxels)
             row = [result.timings_ms.get(s, math.nan) for s in tracker.STAGES]
             timings.write(
                 [str(frame), f"{time_s:.6f}", *(f"{v:.3f}" for v in row), f"{np.nansum(row):.3f}"]
@@ -289,6 +291,16 @@ def run_sequence(
         summary.mean_timings_ms = {s: v / max(summary.frames, 1) for s, v in totals.items()}
         summary.files += _finish(out, tracker, config, fps, seq_path, summary.interrupted)
     return summary
+
+
+def _save_voxels(out: Path, frame: int, voxels: Any) -> None:
+    """OUT/voxels/<frame>.npz (the ``voxmocap carve`` format), written under a temporary name
+    and renamed, so an interrupted run leaves only whole files."""
+    import os
+
+    path = out / "voxels" / f"{frame:06d}.npz"
+    tmp = voxels.save(path.with_name(f".{path.name}.tmp"))
+    os.replace(tmp, path)
 
 
 def _finish(out: Path, tracker: Any, config: Config, fps: float, seq_path, interrupted: bool):
