@@ -205,10 +205,11 @@ def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     masks = [m.copy() for m in walk.masks(1)]
     full = Carver(walk.cameras, 25.0, walk.volume).carve(masks)
     ys, xs = np.nonzero(masks[0])
-    masks[0][ys.min() : (ys.min() + ys.max()) // 2, :] = 0  # camera 0 lost the upper body
+    y0, h = ys.min(), ys.max() - ys.min()
+    masks[0][y0 + h // 4 : y0 + h // 2, :] = 0  # camera 0 lost the chest (its box stays)
     strict = Carver(walk.cameras, 25.0, walk.volume).carve(masks)
     tolerant = Carver(walk.cameras, 25.0, walk.volume, max_misses=1).carve(masks)
-    assert len(strict) < 0.8 * len(full)
+    assert len(strict) < 0.9 * len(full)
     have = {tuple(v) for v in np.round(tolerant.centers / 12.5).astype(int)}
     want = {tuple(v) for v in np.round(full.centers / 12.5).astype(int)}
     assert want <= have  # every voxel of the intact hull is kept ...

@@ -254,8 +254,9 @@ class Carver:
     max_misses : int
         A sample off the silhouette in at most this many cameras still counts as inside
         (default 0: the intersection of Sec. 4). 1 keeps a body part that one camera's
-        segmentation missed (dark clothing read as shadow) at the price of a fatter hull;
-        the silhouettes' bounding volume is then not used (one view may miss an extremity).
+        segmentation missed (dark clothing read as shadow) at the price of a fatter hull.
+        The silhouettes' bounding volume still applies (a view that misses a hand at the
+        edge of its silhouette's box still cuts it; holes inside the box do not).
     bound : bool
         Restrict the candidates to the bounding volume of the silhouettes (Sec. 4). False
         carves every voxel of ``volume``. With ``outside="ignore"`` a camera whose silhouette
@@ -295,7 +296,7 @@ class Carver:
             samples=sample_pattern(samples),
             outside=outside,
             min_views=min_views,
-            bound=bound and int(max_misses) == 0,
+            bound=bound,
             max_misses=int(max_misses),
             person_radius=person_radius,
             block=block,
