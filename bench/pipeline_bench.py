@@ -6,6 +6,7 @@ EKF, without file reading. Each stage is timed on its own (the median over the f
 the streaming ``Tracker`` runs the whole loop and reports frames per second.
 
     PYTHONPATH=python python bench/pipeline_bench.py [--frames 30] [--seq DIR] [--threads N]
+        [--config FILE]
 
 Stages that are not available in the build (e.g. labeling before it lands) are reported as
 such and the end-to-end figure is then not measured.
@@ -37,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=30)
     parser.add_argument("--seq", type=Path, help="an existing rgb sequence (default: make one)")
     parser.add_argument("--threads", type=int, default=0, help="OpenMP threads (0: all)")
+    parser.add_argument("--config", type=Path, help="a run configuration (TOML) for the Tracker")
     args = parser.parse_args(argv)
 
     import voxmocap
@@ -127,7 +129,11 @@ def main(argv: list[str] | None = None) -> int:
     for stage, ms in results.items():
         print(f"  {stage:<22} {ms:8.2f} ms")
     if label_voxels is not None:
-        tracker = voxmocap.Tracker(cams, volume=seq.volume, background=backgrounds)
+        from voxmocap.config import load_config
+
+        tracker = voxmocap.Tracker(
+            cams, load_config(args.config), volume=seq.volume, background=backgrounds
+        )
         per_stage: dict[str, list[float]] = {}
         t0 = time.perf_counter()
         statuses = []
