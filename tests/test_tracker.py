@@ -131,6 +131,7 @@ def _track_errors(seq, dims, config):
     for k in seq.frames:
         r = tracker.process(seq.masks(k))
         assert r.status != "lost", (k, r.reason)
+        assert set(r.timings_ms) <= set(Tracker.STAGES)  # every stage has a timings.csv column
         errors.append(np.linalg.norm(r.joints - truth[k], axis=1).mean())
         states.append(r.state)
     return np.array(errors), states, tracker

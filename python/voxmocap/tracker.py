@@ -140,7 +140,7 @@ class Tracker:
     ...     print(result.status, result.joint("knee_l"))
     """
 
-    STAGES = ("segment", "carve", "acquire", "label", "filter")
+    STAGES = ("segment", "carve", "acquire", "label", "limb_search", "filter")
 
     def __init__(
         self,
