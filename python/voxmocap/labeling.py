@@ -286,17 +286,25 @@ def state_with_torso_pose(state: np.ndarray, t0: np.ndarray, R0: np.ndarray) -> 
     return out
 
 
+def _cross(a, b) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross's own arithmetic, without its per-call overhead:
+    about 0.2 ms a call, a tenth of the labeling's Python time)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Smallest rotation taking unit vector a onto unit vector b."""
-    v = np.cross(a, b)
+    v = _cross(a, b)
     s, c = np.linalg.norm(v), float(np.dot(a, b))
     if s < 1e-12:
         if c > 0:
             return np.eye(3)
         # Opposite: turn half way round any axis perpendicular to a.
-        p = np.cross(a, [1.0, 0.0, 0.0])
+        p = _cross(a, [1.0, 0.0, 0.0])
         if np.linalg.norm(p) < 1e-6:
-            p = np.cross(a, [0.0, 1.0, 0.0])
+            p = _cross(a, [0.0, 1.0, 0.0])
         return Rotation.from_rotvec(np.pi * p / np.linalg.norm(p)).as_matrix()
     return Rotation.from_rotvec(v / s * np.arctan2(s, c)).as_matrix()
 
@@ -572,11 +580,10 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
             fixed[fixed] = second[fixed] - best[fixed] > params.fixed_margin
             labels[fixed] = TORSO
         got = part >= 0
-        count = np.bincount(part[got], minlength=n_limb + 1)
+        owner, mine = part[got], centers[got]
+        count = np.bincount(owner, minlength=n_limb + 1)
         mean = (
-            np.stack(
-                [np.bincount(part[got], centers[got, a], minlength=n_limb + 1) for a in range(3)], 1
-            )
+            np.stack([np.bincount(owner, mine[:, a], minlength=n_limb + 1) for a in range(3)], 1)
             / np.maximum(count, 1)[:, None]
         )
         # Upper parts (even rows) turn about their fixed joint, then the lower parts (odd
@@ -734,7 +741,7 @@ def _knee_from_axes(pts, joint, middle, upper, lower_c, min_sin: float) -> None:
         return
     c = near.mean(axis=0)
     w = np.linalg.svd(near - c, full_matrices=False)[2][0]
-    if np.linalg.norm(np.cross(u, w)) < min_sin:
+    if np.linalg.norm(_cross(u, w)) < min_sin:
         return
     # Closest points of the lines J + s u and c + t w.
     J = pts[joint]
