@@ -148,6 +148,10 @@ def test_the_limb_search_brings_back_the_limbs_of_a_runner(run_16):
     without, _, _ = _track_errors(seq, dims, cfg)
     cfg = default_config().replace(tracking={"relabel": 1, "limb_search": True})
     searched, _, tracker = _track_errors(seq, dims, cfg)
+    # relabel = 0 does not switch the search off silently: it brings its one pass along
+    cfg = default_config().replace(tracking={"relabel": 0, "limb_search": True})
+    alone, _, _ = _track_errors(seq, dims, cfg)
+    np.testing.assert_allclose(alone, searched)
     # legs and arms swing ~1 rad between frames at 10 Hz: labeled from the prediction they
     # stay behind (measured: mean point error 74 mm, 24 mm with the search, true dimensions)
     assert searched[1:].mean() < 0.6 * without[1:].mean(), (searched.mean(), without.mean())

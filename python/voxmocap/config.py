@@ -370,7 +370,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 True,
                 "bool",
                 "search the voxels for a limb the fit does not explain (voxmocap.limb_search) "
-                "before the first relabeling pass; needs relabel >= 1",
+                "before the first relabeling pass (with relabel = 0 it brings one pass along)",
             ),
             Key(
                 "limb_search_residual",

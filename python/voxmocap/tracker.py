@@ -469,7 +469,8 @@ class Tracker:
             prior_mean = self._recenter(flt, predicted, labeled, prior)
             update = flt.update(labeled.points, labeled.valid)
         fitted = flt.state
-        for k in range(self.config.tracking.relabel):
+        # The limb search acts through a labeling pass: it brings one along when relabel is 0.
+        for k in range(max(self.config.tracking.relabel, int(self.config.tracking.limb_search))):
             if k == 0 and self.config.tracking.limb_search:
                 with _Timer(t, "limb_search"):
                     fitted, prior_mean, prior = self._search_limbs(
