@@ -172,27 +172,30 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
                          const Evidence& evidence, const RowMatrixX3d& pool,
                          const Obstacles& obstacles, const SearchParams& params) {
   check(model, x0, limb, evidence, params);
-  Scorer sc(model, limb, evidence, pool, obstacles, params);
+  // Candidates are independent: one scorer (its FK workspace) per thread; the first also
+  // serves the serial steps.
+  const int n_threads = std::max(1, omp_get_max_threads());
+  std::vector<Scorer> scorers;
+  scorers.reserve(static_cast<size_t>(n_threads));
+  for (int t = 0; t < n_threads; ++t)
+    scorers.emplace_back(model, limb, evidence, pool, obstacles, params);
+  Scorer& sc = scorers[0];
   SearchResult best{x0, 0.0, 0.0};
   best.start = best.score = sc.score(x0, true);
+  auto set_axes = [](Eigen::VectorXd& y, const std::vector<int>& axes, const Eigen::VectorXd& v) {
+    for (size_t i = 0; i < axes.size(); ++i) y(7 + axes[i]) = v(static_cast<Eigen::Index>(i));
+  };
 
   // 1. The upper part's direction, the lower part straight (its angles at 0, within limits).
   Eigen::VectorXd x = x0;
   for (int a : limb.lower_axes) x(7 + a) = std::clamp(0.0, model.lower()(a), model.upper()(a));
   const auto ups = grid_values(model, limb.upper_axes, params.grid);
   std::vector<double> s_up(ups.size());
-  // Candidates are independent: one scorer (its FK workspace) per thread.
-  const int n_threads = std::max(1, omp_get_max_threads());
-  std::vector<Scorer> scorers;
-  scorers.reserve(static_cast<size_t>(n_threads));
-  for (int t = 0; t < n_threads; ++t)
-    scorers.emplace_back(model, limb, evidence, pool, obstacles, params);
 #pragma omp parallel for schedule(static) num_threads(n_threads) if (ups.size() > 16)
   for (long c = 0; c < static_cast<long>(ups.size()); ++c) {
     Scorer& ts = scorers[static_cast<size_t>(omp_get_thread_num())];
     Eigen::VectorXd xc = x;
-    for (size_t i = 0; i < limb.upper_axes.size(); ++i)
-      xc(7 + limb.upper_axes[i]) = ups[static_cast<size_t>(c)](static_cast<Eigen::Index>(i));
+    set_axes(xc, limb.upper_axes, ups[static_cast<size_t>(c)]);
     s_up[static_cast<size_t>(c)] = ts.score(xc, false) - ts.moved(xc, x0, false);
   }
   std::vector<size_t> order(ups.size());
@@ -204,16 +207,17 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
   // 2. The lower part's angles under the best directions.
   const auto lows = grid_values(model, limb.lower_axes, params.grid);
   const long n2 = static_cast<long>(keep * lows.size());
+  auto candidate = [&](long c) {
+    Eigen::VectorXd y = x0;
+    set_axes(y, limb.upper_axes, ups[order[static_cast<size_t>(c) / lows.size()]]);
+    set_axes(y, limb.lower_axes, lows[static_cast<size_t>(c) % lows.size()]);
+    return y;
+  };
   std::vector<double> s2(static_cast<size_t>(n2)), o2(static_cast<size_t>(n2));
 #pragma omp parallel for schedule(static) num_threads(n_threads) if (n2 > 16)
   for (long c = 0; c < n2; ++c) {
     Scorer& ts = scorers[static_cast<size_t>(omp_get_thread_num())];
-    const size_t k = static_cast<size_t>(c) / lows.size(), l = static_cast<size_t>(c) % lows.size();
-    Eigen::VectorXd y = x0;
-    for (size_t i = 0; i < limb.upper_axes.size(); ++i)
-      y(7 + limb.upper_axes[i]) = ups[order[k]](static_cast<Eigen::Index>(i));
-    for (size_t i = 0; i < limb.lower_axes.size(); ++i)
-      y(7 + limb.lower_axes[i]) = lows[l](static_cast<Eigen::Index>(i));
+    const Eigen::VectorXd y = candidate(c);
     s2[static_cast<size_t>(c)] = ts.score(y, true);
     o2[static_cast<size_t>(c)] = s2[static_cast<size_t>(c)] - ts.moved(y, x0, true);
   }
@@ -222,14 +226,7 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
   for (long c = 0; c < n2; ++c) {
     if (o2[static_cast<size_t>(c)] > best_objective) {
       best_objective = o2[static_cast<size_t>(c)];
-      const size_t k = static_cast<size_t>(c) / lows.size(),
-                   l = static_cast<size_t>(c) % lows.size();
-      Eigen::VectorXd y = x0;
-      for (size_t i = 0; i < limb.upper_axes.size(); ++i)
-        y(7 + limb.upper_axes[i]) = ups[order[k]](static_cast<Eigen::Index>(i));
-      for (size_t i = 0; i < limb.lower_axes.size(); ++i)
-        y(7 + limb.lower_axes[i]) = lows[l](static_cast<Eigen::Index>(i));
-      best.state = y;
+      best.state = candidate(c);
       best.score = s2[static_cast<size_t>(c)];
     }
   }

@@ -26,17 +26,20 @@ import numpy as np
 
 from . import _core
 from .body import PART_NAMES, BodyModel
+from .labeling import LIMBS
 
 __all__ = ["LIMB_ANGLES", "LimbSearchParams", "VoxelEvidence", "search_limb", "limb_score"]
 
-# limb -> (upper part, lower part, joint point, middle point, end point, upper angles, lower
-# angles); parts and points in Table 2 / Fig. 17 order, angles as theta index (0-based).
-LIMB_ANGLES = {
-    "arm_l": (2, 6, 11, 15, 17, (2, 4), (6, 8)),
-    "arm_r": (3, 7, 12, 16, 18, (3, 5), (7, 9)),
-    "leg_l": (4, 8, 13, 19, 21, (10, 12), (14,)),
-    "leg_r": (5, 9, 14, 20, 22, (11, 13), (15,)),
+# The angles (theta index, 0-based) that direct each limb's upper part, and its lower part's.
+_LIMB_AXES = {
+    "arm_l": ((2, 4), (6, 8)),
+    "arm_r": ((3, 5), (7, 9)),
+    "leg_l": ((10, 12), (14,)),
+    "leg_r": ((11, 13), (15,)),
 }
+# limb -> (upper part, lower part, joint point, middle point, end point, upper angles, lower
+# angles): the labeling's limb table (Table 2 / Fig. 17 order) with the angles added.
+LIMB_ANGLES = {name: (*parts, *_LIMB_AXES[name]) for name, *parts in LIMBS}
 _PART_KEYS = PART_NAMES  # Fig. 17 order
 
 
@@ -95,16 +98,6 @@ class VoxelEvidence:
     def of(cls, voxels) -> VoxelEvidence:
         """From a VoxelSet-like object (``indices``, ``origin``, ``voxel_size``)."""
         return cls(voxels.indices, voxels.origin, voxels.voxel_size)
-
-    def occupied(self, points: np.ndarray, near: bool = False) -> np.ndarray:
-        """(N,) bool: the cell holding each point (N, 3) mm is a voxel (``near``: or one of
-        its 26 neighbours is)."""
-        k = np.floor((points - self.origin) / self.voxel_size).astype(np.int64) - self.lo
-        ok = np.all((k >= 0) & (k < self.occ.shape), axis=1)
-        out = np.zeros(len(points), bool)
-        grid = self.near.view(bool) if near else self.occ
-        out[ok] = grid[k[ok, 0], k[ok, 1], k[ok, 2]]
-        return out
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -463,7 +463,6 @@ class Tracker:
         predicted = flt.state
         with _Timer(t, "label"):
             labeled = self._label(voxels, predicted)
-        result.labels = labeled
         with _Timer(t, "filter"):
             prior = flt.covariance
             prior_mean = self._recenter(flt, predicted, labeled, prior)
