@@ -14,7 +14,7 @@ def posed():
     motion = synth.make_motion("turn", sm, fps=10.0)
     f = 3
     centers, _ = synth.body_voxels(sm.primitives(motion, f), sm.surface.part)
-    idx = np.round(centers / 25.0 - 0.5).astype(np.int64)
+    idx = np.round(centers / 25.0).astype(np.int64)  # body voxel centres: multiples of 25 mm
     model = BodyModel(sm.dimensions)
     return VoxelEvidence(idx, np.zeros(3), 25.0), model, motion.states[f], motion.points[f]
 
@@ -47,6 +47,18 @@ def test_the_true_limb_is_kept(posed):
         _, _, _, middle, end, _, _ = LIMB_ANGLES[limb]
         moved = np.linalg.norm(model.points(found)[[middle, end]] - points[[middle, end]], axis=1)
         assert moved.max() < 80.0, (limb, moved)
+
+
+def test_the_evidence_takes_the_voxel_sets_origin(posed):
+    # origin is the centre of voxel (0, 0, 0), as for VoxelSet and the labeling's grid
+    from types import SimpleNamespace
+
+    from voxmocap.labeling import make_grid
+
+    evidence, model, truth, _ = posed
+    idx = np.round((evidence.centers - evidence.origin) / 25.0).astype(np.int32)
+    voxels = SimpleNamespace(indices=idx, origin=np.array([-812.5, 40.0, 12.5]), voxel_size=25.0)
+    np.testing.assert_allclose(VoxelEvidence.of(voxels).centers, make_grid(voxels).centers)
 
 
 def test_bad_input():

@@ -79,7 +79,10 @@ class VoxelEvidence:
         if len(idx) == 0:
             raise ValueError("voxels: no voxels to search against")
         self.voxel_size = float(voxel_size)
+        # ``origin`` is the centre of voxel (0, 0, 0), as for VoxelSet and OccupancyGrid; the
+        # C++ lookup takes the corner of that voxel.
         self.origin = np.asarray(origin, dtype=float).reshape(3)
+        self.corner = self.origin - 0.5 * self.voxel_size
         self.lo = idx.min(axis=0) - 1
         shape = idx.max(axis=0) - self.lo + 2
         self.occ = np.zeros(shape, bool)
@@ -92,7 +95,7 @@ class VoxelEvidence:
         self.near = np.ascontiguousarray(
             binary_dilation(self.occ, np.ones((3, 3, 3), bool)).view(np.uint8)
         )
-        self.centers = self.origin + (idx + 0.5) * self.voxel_size
+        self.centers = self.origin + idx * self.voxel_size
 
     @classmethod
     def of(cls, voxels) -> VoxelEvidence:
@@ -147,7 +150,7 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
     half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, 0.5 * length])
     found, score, start = _core.search_limb(
         model.core, x, (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
-        evidence.near, evidence.lo.astype(np.int32), evidence.origin, evidence.voxel_size,
+        evidence.near, evidence.lo.astype(np.int32), evidence.corner, evidence.voxel_size,
         np.ascontiguousarray(c[~taken]), np.ascontiguousarray(poses[0]), half, P[1], head_r,
         np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep,
         p.stay_weight, search,
