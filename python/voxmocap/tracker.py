@@ -700,7 +700,7 @@ class Tracker:
 
 def _max_misses(value: int, colour: bool) -> int:
     """carve.max_misses, -1 resolved: one miss allowed when the tracker segments colour frames
-    (measured, studio walk from colour frames: MPJPE 376 -> 50 mm; from the silhouettes 0 is
+    (measured, studio walk from colour frames: MPJPE 376 -> 46 mm; from the silhouettes 0 is
     as good or better: CMU walk 62 mm with 0, 122 with 1)."""
     return (1 if colour else 0) if value < 0 else int(value)
 
