@@ -56,7 +56,8 @@ def main(argv: list[str] | None = None) -> int:
 
     header = (
         "| sequence | frames | lost after acq. | elbows mm | knees mm | hands mm | feet mm "
-        "| MPJPE mm | elbow flex ° | knee flex ° | precision ° | lengths mm | frames/s |"
+        "| MPJPE mm | elbow flex ° | knee flex ° | precision ° | truth's precision ° | jitter ° "
+        "| lengths mm | frames/s |"
     )
     rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
     for name, motion in motions.items():
@@ -76,7 +77,10 @@ def main(argv: list[str] | None = None) -> int:
             f"| {_f(g.get('elbows'))} | {_f(g.get('knees'))} | {_f(g.get('hands'))} "
             f"| {_f(g.get('feet'))} | {_f(r.get('joints', {}).get('mpjpe'))} "
             f"| {_f(fl.get('elbows'))} | {_f(fl.get('knees'))} "
-            f"| {_f(r['precision']['mean'])} | {_f(r.get('body', {}).get('mean_length'))} "
+            f"| {_f(r['precision']['mean'])} "
+            f"| {_f(r.get('precision_truth', {}).get('mean'))} "
+            f"| {_f(r.get('jitter', {}).get('mean'))} "
+            f"| {_f(r.get('body', {}).get('mean_length'))} "
             f"| {_f(summary.fps)} |"
         )
         print(f"{name}: synth {t_synth:.0f} s, run {summary.seconds:.0f} s", file=sys.stderr)

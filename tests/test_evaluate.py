@@ -126,7 +126,7 @@ def test_body_size_errors():
     assert math.isclose(result["mean"], 70.0 / 5)
 
 
-def _make_run(tmp_path, offset_mm=10.0, lost=()):
+def _make_run(tmp_path, offset_mm=10.0, lost=(), noise_deg=0.0):
     """A run and a sequence whose ground truth differs from it by known amounts."""
     rng = np.random.default_rng(6)
     n = 30
@@ -151,6 +151,7 @@ def _make_run(tmp_path, offset_mm=10.0, lost=()):
     out = tmp_path / "out"
     est_state = gt_state.copy()
     est_state[:, 7 + 14] += np.radians(2.0)  # θ15 left knee off by 2°
+    est_state[:, 7 + 8] += np.radians(noise_deg) * (-1.0) ** np.arange(n)  # θ9 jitters
     with RunWriter(out, POINTS, ANGLES) as w:
         for k in range(n):
             status = "acquiring" if k < 3 else "lost" if k in lost else "tracking"
@@ -185,6 +186,21 @@ def test_evaluate_run_against_groundtruth(tmp_path):
     acc = report["acceptance"]
     assert acc["knees_mm"]["pass"] and not acc["lost_after_acquisition"]["pass"]
     assert "MPJPE" in format_report(report)
+
+
+def test_truth_precision_and_jitter_separate_motion_from_tracking_noise(tmp_path):
+    out, seq = _make_run(tmp_path / "a")
+    report = evaluate_run(out, seq)
+    # tracked = truth + a constant: the same precision as the truth's, no jitter
+    assert report["precision_truth"]["frames"] == report["precision"]["frames"] == 27
+    assert report["precision"]["mean"] == pytest.approx(report["precision_truth"]["mean"])
+    assert report["precision_truth"]["mean"] > 0.0  # a sine is not a cubic over 15 frames
+    assert report["jitter"]["mean"] == pytest.approx(0.0, abs=1e-6)
+    noisy = evaluate_run(*_make_run(tmp_path / "b", noise_deg=1.0))
+    jitter = noisy["jitter"]["per_angle"]
+    assert jitter["theta9_a9"] > 0.5 and jitter["theta10_a10"] == pytest.approx(0.0, abs=1e-6)
+    assert noisy["precision_truth"]["mean"] == pytest.approx(report["precision_truth"]["mean"])
+    assert "jitter" in format_report(noisy)
 
 
 def test_evaluate_cli_exit_codes(tmp_path, capsys):

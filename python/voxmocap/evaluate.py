@@ -259,7 +259,10 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
     Returns a JSON-able dict: ``frames`` (counts per status, lost after acquisition),
     ``precision`` (see :func:`precision`, degrees), and when there is ground truth
     ``joints`` (:func:`joint_errors` on tracked frames), ``joints_all`` (every frame with a
-    pose), ``angles`` (:func:`angle_errors`), ``body`` (:func:`body_size_errors`) and
+    pose), ``angles`` (:func:`angle_errors`), ``precision_truth`` (the precision measure of
+    the true angles on the same frames: what a perfect tracker scores), ``jitter`` (the
+    measure applied to the angle error, tracked − true: the tracker's own frame-to-frame
+    noise), ``body`` (:func:`body_size_errors`) and
     ``acceptance`` (each criterion with its value, threshold and whether it passes).
     """
     out = Path(out)
@@ -312,7 +315,16 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
         ie, ig = _match_frames(poses.frame, gt_state.frame)
         sel = tracked[ie]
         est_angles = poses.values[ie][:, 7:][sel]
-        report["angles"] = angle_errors(est_angles, _state_angles(gt_state)[ig][sel], names)
+        gt_angles = _state_angles(gt_state)[ig]
+        report["angles"] = angle_errors(est_angles, gt_angles[sel], names)
+        # The precision measure assumes the true motion is smooth over 2n + 1 frames; at 10 Hz
+        # a run or a jumping jack is not (its true angles score 10-30°). The truth's own score
+        # and the score of the error (the tracker's jitter) say how much of it is tracking.
+        frames_ok = tracked[ie]
+        report["precision_truth"] = precision(np.degrees(gt_angles), frames_ok, names=names)
+        report["jitter"] = precision(
+            np.degrees(_wrap(poses.values[ie][:, 7:] - gt_angles)), frames_ok, names=names
+        )
         for group, value in report["angles"]["flexion"].items():
             acceptance[f"{group}_flexion_deg"] = (value, ACCEPTANCE["flexion_deg"])
     if (gt_dir / "body.json").is_file() and (out / BODY_JSON).is_file():
@@ -358,6 +370,12 @@ def format_report(report: dict[str, Any]) -> str:
         )
         for name, value in j["per_joint"].items():
             lines.append(f"  {name:<14} {_f(value)} mm   (max {_f(j['max_per_joint'][name])})")
+    if "precision_truth" in report:
+        lines.append(
+            f"  the true angles score {_f(report['precision_truth']['mean']).strip()} deg on the "
+            f"same frames; the error's own deviation (jitter): "
+            f"{_f(report['jitter']['mean']).strip()} deg"
+        )
     if "angles" in report:
         a = report["angles"]
         lines.append(f"joint angle error: {_f(a['mean']).strip()} deg mean")
