@@ -22,6 +22,51 @@ py::array_t<std::int32_t> to_array(const std::vector<int>& v) {
   return a;
 }
 
+// A writable (M,) int32 label array, checked here so that a wrong dtype or a read-only or
+// strided array is a ValueError rather than pybind11's "incompatible arguments".
+Eigen::Map<LabelVector> writable_labels(py::array& a, int m) {
+  if (!py::isinstance<py::array_t<std::int32_t>>(a) || a.ndim() != 1 || a.shape(0) != m ||
+      !(a.flags() & py::array::c_style) || !a.writeable()) {
+    std::ostringstream msg;
+    msg << "labels: expected a writable C-contiguous (" << m << ",) int32 array, got a "
+        << (a.writeable() ? "" : "read-only ") << py::str(a.dtype()).cast<std::string>()
+        << " array of shape (";
+    for (py::ssize_t k = 0; k < a.ndim(); ++k) msg << (k ? ", " : "") << a.shape(k);
+    msg << ")";
+    throw py::value_error(msg.str());
+  }
+  return Eigen::Map<LabelVector>(static_cast<std::int32_t*>(a.mutable_data()), m);
+}
+
+std::vector<PartShape> part_shapes(
+    const Eigen::Ref<const RowMatrixX3d>& starts, const Eigen::Ref<const RowMatrixX3d>& ends,
+    const Eigen::Ref<const RowMatrixX3d>& width_axes, const Eigen::Ref<const RowMatrixXd>& radii,
+    const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded) {
+  const Eigen::Index k = starts.rows();
+  if (ends.rows() != k || width_axes.rows() != k || radii.rows() != k || radii.cols() != 2 ||
+      rounded.ndim() != 1 || rounded.shape(0) != k) {
+    std::ostringstream msg;
+    msg << "parts: expected starts (K,3), ends (K,3), width_axes (K,3), radii (K,2), "
+           "rounded (K,) with the same K = "
+        << k << "; got ends (" << ends.rows() << ",3), width_axes (" << width_axes.rows()
+        << ",3), radii (" << radii.rows() << "," << radii.cols() << "), rounded of "
+        << rounded.size() << " entries";
+    throw py::value_error(msg.str());
+  }
+  std::vector<PartShape> parts(static_cast<size_t>(k));
+  auto r = rounded.unchecked<1>();
+  for (Eigen::Index q = 0; q < k; ++q) {
+    PartShape& p = parts[static_cast<size_t>(q)];
+    p.start = starts.row(q).transpose();
+    p.end = ends.row(q).transpose();
+    p.width_axis = width_axes.row(q).transpose();
+    p.r_width = radii(q, 0);
+    p.r_depth = radii(q, 1);
+    p.rounded = r(q);
+  }
+  return parts;
+}
+
 }  // namespace
 
 void bind_label(py::module_& m) {
@@ -292,30 +337,10 @@ void bind_label(py::module_& m) {
              const Eigen::Ref<const RowMatrixXd>& radii,
              const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded,
              double max_distance) {
-            const Eigen::Index k = starts.rows();
-            if (ends.rows() != k || width_axes.rows() != k || radii.rows() != k ||
-                radii.cols() != 2 || rounded.ndim() != 1 || rounded.shape(0) != k) {
-              std::ostringstream msg;
-              msg << "parts: expected starts (K,3), ends (K,3), width_axes (K,3), radii (K,2), "
-                     "rounded (K,) with the same K = "
-                  << k << "; got ends (" << ends.rows() << ",3), width_axes (" << width_axes.rows()
-                  << ",3), radii (" << radii.rows() << "," << radii.cols() << "), rounded of "
-                  << rounded.size() << " entries";
-              throw py::value_error(msg.str());
-            }
             if (labels.size() != g.size())
               throw py::value_error("labels: expected one entry per voxel");
-            std::vector<PartShape> parts(static_cast<size_t>(k));
-            auto r = rounded.unchecked<1>();
-            for (Eigen::Index q = 0; q < k; ++q) {
-              PartShape& p = parts[static_cast<size_t>(q)];
-              p.start = starts.row(q).transpose();
-              p.end = ends.row(q).transpose();
-              p.width_axis = width_axes.row(q).transpose();
-              p.r_width = radii(q, 0);
-              p.r_depth = radii(q, 1);
-              p.rounded = r(q);
-            }
+            const std::vector<PartShape> parts =
+                part_shapes(starts, ends, width_axes, radii, rounded);
             LabelVector out(g.size());
             Eigen::VectorXd best(g.size()), second(g.size());
             {
@@ -331,7 +356,107 @@ void bind_label(py::module_& m) {
           "mm with radii (K,2) (r_width along width_axes, r_depth across): elliptic cylinders, "
           "flat at the start, rounded (K,) at the end or flat. Returns (part (M,) int32, -1 "
           "unselected or beyond "
-          "max_distance; best (M,) signed distance mm; second (M,) the runner-up's).");
+          "max_distance; best (M,) signed distance mm; second (M,) the runner-up's).")
+      .def(
+          "label_by_chains",
+          [](const OccupancyGrid& g, py::array& labels, int keep,
+             const Eigen::Ref<const RowMatrixX3d>& starts,
+             const Eigen::Ref<const RowMatrixX3d>& ends,
+             const Eigen::Ref<const RowMatrixX3d>& width_axes,
+             const Eigen::Ref<const RowMatrixXd>& radii,
+             const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded,
+             const std::vector<double>& lengths, const std::vector<int>& part_labels, int unlabeled,
+             int iterations, double cos_max_turn, int min_part_voxels, double fixed_margin,
+             double max_distance) {
+            Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
+            std::vector<PartShape> parts = part_shapes(starts, ends, width_axes, radii, rounded);
+            ChainParams cp;
+            cp.iterations = iterations;
+            cp.cos_max_turn = cos_max_turn;
+            cp.min_part_voxels = min_part_voxels;
+            cp.fixed_margin = fixed_margin;
+            cp.max_distance = max_distance;
+            {
+              py::gil_scoped_release release;
+              label_by_chains(g, lab, keep, parts, lengths, part_labels, unlabeled, cp);
+            }
+            RowMatrixX3d s(static_cast<Eigen::Index>(parts.size()), 3), e(s.rows(), 3);
+            for (Eigen::Index q = 0; q < s.rows(); ++q) {
+              s.row(q) = parts[static_cast<size_t>(q)].start.transpose();
+              e.row(q) = parts[static_cast<size_t>(q)].end.transpose();
+            }
+            return py::make_tuple(s, e);
+          },
+          py::arg("labels"), py::arg("keep"), py::arg("starts"), py::arg("ends"),
+          py::arg("width_axes"), py::arg("radii"), py::arg("rounded"), py::arg("lengths"),
+          py::arg("part_labels"), py::arg("unlabeled") = -1, py::arg("iterations") = 3,
+          py::arg("cos_max_turn") = 0.0, py::arg("min_part_voxels") = 3,
+          py::arg("fixed_margin") = 100.0,
+          py::arg("max_distance") = std::numeric_limits<double>::infinity(),
+          "Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels "
+          "(labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows "
+          "(upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,). "
+          "Writes the labels of every voxel not labeled `keep` in place (labels: writable "
+          "(M,) int32). Returns the re-aimed (starts, ends) (K,3).")
+      .def(
+          "measure_points",
+          [](const OccupancyGrid& g, const LabelRef& labels,
+             const Eigen::Ref<
+                 const Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>& limbs,
+             const std::optional<RowMatrixX3d>& joints, int min_voxels, double knee_min_sin) {
+            if (labels.size() != g.size()) {
+              std::ostringstream msg;
+              msg << "labels: expected " << g.size() << " entries (one per voxel), got "
+                  << labels.size();
+              throw py::value_error(msg.str());
+            }
+            if (limbs.cols() != 6) {
+              std::ostringstream msg;
+              msg << "limbs: expected shape (L, 6) (upper, lower, joint, middle, end, arm), got ("
+                  << limbs.rows() << ", " << limbs.cols() << ")";
+              throw py::value_error(msg.str());
+            }
+            if (min_voxels < 1)
+              throw py::value_error("min_voxels: expected at least 1, got " +
+                                    std::to_string(min_voxels));
+            std::vector<LimbPoints> lp(static_cast<size_t>(limbs.rows()));
+            for (Eigen::Index i = 0; i < limbs.rows(); ++i) {
+              LimbPoints& l = lp[static_cast<size_t>(i)];
+              l.upper = limbs(i, 0);
+              l.lower = limbs(i, 1);
+              l.joint = limbs(i, 2);
+              l.middle = limbs(i, 3);
+              l.end = limbs(i, 4);
+              l.arm = limbs(i, 5) != 0;
+            }
+            PointMeasurements r;
+            {
+              py::gil_scoped_release release;
+              r = measure_points(g, labels, lp, joints ? &*joints : nullptr, min_voxels,
+                                 knee_min_sin);
+            }
+            py::array_t<bool> valid(PointMeasurements::n_points);
+            py::array_t<std::int64_t> counts(PointMeasurements::n_parts);
+            py::array_t<double> lengths(PointMeasurements::n_parts);
+            for (int i = 0; i < PointMeasurements::n_points; ++i)
+              valid.mutable_at(i) = r.valid[static_cast<size_t>(i)];
+            for (int i = 0; i < PointMeasurements::n_parts; ++i) {
+              counts.mutable_at(i) = r.counts[static_cast<size_t>(i)];
+              lengths.mutable_at(i) = r.lengths[static_cast<size_t>(i)];
+            }
+            return py::make_tuple(
+                r.points, valid, counts, lengths,
+                Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(
+                    r.bend_cos.data(), static_cast<Eigen::Index>(r.bend_cos.size()))));
+          },
+          py::arg("labels"), py::arg("limbs"), py::arg("joints") = py::none(),
+          py::arg("min_voxels") = 3,
+          py::arg("knee_min_sin") = std::numeric_limits<double>::quiet_NaN(),
+          "Table 2 points from labeled voxels (labeling.hpp measure_points): limbs (L,6) int "
+          "rows (upper, lower, joint, middle, end, arm); joints (23,3) or None (shoulders and "
+          "hips from the torso border); knee_min_sin NaN: knees from the border only. Returns "
+          "(points (23,3) NaN where invalid, valid (23,), counts (10,) int64, lengths (10,) mm "
+          "per part NaN unmeasured, bend_cos (L,) NaN unknown). The neck is the caller's.");
 }
 
 }  // namespace voxmocap::bindings

@@ -295,6 +295,40 @@ int ball_surface_in_crust(double r_vox, double rin_vox, double rout_vox) {
   return std::max(n, 1);
 }
 
+// The grid's occupancy (bit 0) and surface flag (bit 1) in a dense box padded by `pad` empty
+// cells on every side, for probes at fixed linear offsets up to `pad` cells away.
+class ProbeVolume {
+ public:
+  ProbeVolume(const OccupancyGrid& grid, int pad) : grid_(grid) {
+    const Eigen::Vector3i d = grid.dense_shape();  // the grid's box already has one empty layer
+    lo_ = grid.box_lo().array() - pad;
+    ny_ = d.y() + 2 * pad;
+    nz_ = d.z() + 2 * pad;
+    const long long cells = static_cast<long long>(d.x() + 2 * pad) * ny_ * nz_;
+    if (cells > 4 * OccupancyGrid::max_cells)
+      throw std::invalid_argument("head search: the crusts reach too far for this grid");
+    flags_.assign(static_cast<size_t>(cells), 0);
+    const auto& surface = grid.surface();
+    for (int v = 0; v < grid.size(); ++v)
+      flags_[static_cast<size_t>(linear(v))] =
+          static_cast<std::uint8_t>(1 | (surface[static_cast<size_t>(v)] ? 2 : 0));
+  }
+  std::ptrdiff_t offset(const Eigen::Vector3i& d) const {
+    return (static_cast<std::ptrdiff_t>(d.x()) * ny_ + d.y()) * nz_ + d.z();
+  }
+  const std::uint8_t* at(int v) const { return flags_.data() + linear(v); }
+
+ private:
+  std::ptrdiff_t linear(int v) const {
+    const Eigen::Vector3i c = grid_.indices().row(v).transpose() - lo_;
+    return (static_cast<std::ptrdiff_t>(c.x()) * ny_ + c.y()) * nz_ + c.z();
+  }
+  const OccupancyGrid& grid_;
+  Eigen::Vector3i lo_;
+  std::ptrdiff_t ny_ = 0, nz_ = 0;
+  std::vector<std::uint8_t> flags_;
+};
+
 }  // namespace
 
 std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid,
@@ -329,37 +363,63 @@ std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid,
       shells[static_cast<size_t>(q)] = shell_offsets(r + b + 1e-6, r + b + params.shell_width / vs);
     expected[static_cast<size_t>(q)] = ball_surface_in_crust(r, std::max(r - b, 0.0), r + b);
   }
+  // A padded copy of the occupancy (bit 0) and surface (bit 1) flags, so that every crust,
+  // shell and depth probe is one byte load at a fixed linear offset, without bounds checks
+  // (the searches below are ~10^5-10^7 probes; the same cells and sums as OccupancyGrid::at).
+  const int depth = static_cast<int>(std::floor(params.min_depth / vs + 1e-9));
+  int pad = std::max(depth, 1);
+  for (int q = 0; q < nr; ++q) {
+    for (const auto& d : crusts[static_cast<size_t>(q)])
+      pad = std::max(pad, d.cwiseAbs().maxCoeff());
+    for (const auto& d : shells[static_cast<size_t>(q)])
+      pad = std::max(pad, d.cwiseAbs().maxCoeff());
+  }
+  const ProbeVolume vol(grid, pad);
+  std::vector<std::vector<std::ptrdiff_t>> crust_lin(static_cast<size_t>(nr)),
+      shell_lin(static_cast<size_t>(nr));
+  // Unit directions to the crust offsets and their outer products (isotropy term), in crust order.
+  std::vector<std::vector<std::array<double, 6>>> crust_uu(static_cast<size_t>(nr));
+  for (int q = 0; q < nr; ++q) {
+    for (const auto& d : crusts[static_cast<size_t>(q)]) {
+      crust_lin[static_cast<size_t>(q)].push_back(vol.offset(d));
+      const Eigen::Vector3d u = d.cast<double>().normalized();
+      crust_uu[static_cast<size_t>(q)].push_back({u.x() * u.x(), u.x() * u.y(), u.x() * u.z(),
+                                                  u.y() * u.y(), u.y() * u.z(), u.z() * u.z()});
+    }
+    for (const auto& d : shells[static_cast<size_t>(q)])
+      shell_lin[static_cast<size_t>(q)].push_back(vol.offset(d));
+  }
   std::vector<int> cand;
   cand.reserve(static_cast<size_t>(m));
   const double r2 = local ? search_radius * search_radius : 0.0;
-  const int depth = static_cast<int>(std::floor(params.min_depth / vs + 1e-9));
   const auto& nb = neighbour_offsets();
+  std::array<std::ptrdiff_t, 6> face{};
+  for (int n = 0; n < 6; ++n) face[static_cast<size_t>(n)] = vol.offset(nb[static_cast<size_t>(n)]);
   for (int v = 0; v < m; ++v) {
     if (labels[v] != select) continue;
     if (local && (grid.centers().row(v).transpose() - center).squaredNorm() > r2) continue;
-    const Eigen::Vector3i g = grid.indices().row(v).transpose();
+    const std::uint8_t* base = vol.at(v);
     bool deep = true;
     for (int n = 0; n < 6 && deep; ++n)
-      for (int s = 1; s <= depth && deep; ++s) {
-        const Eigen::Vector3i q = g + s * nb[static_cast<size_t>(n)];
-        deep = grid.at(q.x(), q.y(), q.z()) >= 0;
-      }
+      for (int s = 1; s <= depth && deep; ++s) deep = base[s * face[static_cast<size_t>(n)]] & 1;
     if (deep) cand.push_back(v);
   }
   if (cand.empty()) return {};
   const int nc = static_cast<int>(cand.size());
-  const auto& surface = grid.surface();
+  // Parallel only when the probes outnumber the cost of waking the second thread on a loaded
+  // machine (the tracking search near the prediction is ~10^5 probes, the first frame's ~10^7).
+  long long probes = 0;
+  for (int q = 0; q < nr; ++q)
+    probes += static_cast<long long>(crusts[static_cast<size_t>(q)].size());
+  const bool parallel = probes * nc > 2000000LL;
   // Stage 1: crust fractions for every candidate and radius.
   std::vector<double> frac(static_cast<size_t>(nc) * static_cast<size_t>(nr));
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (parallel)
   for (int c = 0; c < nc; ++c) {
-    const Eigen::Vector3i g = grid.indices().row(cand[static_cast<size_t>(c)]).transpose();
+    const std::uint8_t* base = vol.at(cand[static_cast<size_t>(c)]);
     for (int q = 0; q < nr; ++q) {
       int score = 0;
-      for (const auto& d : crusts[static_cast<size_t>(q)]) {
-        const int w = grid.at(g.x() + d.x(), g.y() + d.y(), g.z() + d.z());
-        score += (w >= 0 && surface[static_cast<size_t>(w)]);
-      }
+      for (const std::ptrdiff_t o : crust_lin[static_cast<size_t>(q)]) score += (base[o] >> 1) & 1;
       frac[static_cast<size_t>(c) * nr + q] =
           std::min(score / expected[static_cast<size_t>(q)], 1.0);
     }
@@ -368,34 +428,42 @@ std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid,
   // Stage 2: the outer-shell and isotropy terms for the promising candidates only; each
   // candidate keeps its best radius.
   std::vector<HeadSearchResult> per(static_cast<size_t>(nc));
-#pragma omp parallel for schedule(dynamic, 16)
+#pragma omp parallel for schedule(dynamic, 16) if (parallel)
   for (int c = 0; c < nc; ++c) {
     HeadSearchResult& mine = per[static_cast<size_t>(c)];
     mine.score = -std::numeric_limits<double>::infinity();
-    const Eigen::Vector3i g = grid.indices().row(cand[static_cast<size_t>(c)]).transpose();
+    const std::uint8_t* base = vol.at(cand[static_cast<size_t>(c)]);
     for (int q = 0; q < nr; ++q) {
       const double f = frac[static_cast<size_t>(c) * nr + q];
       if (f < params.prefilter * best1) continue;
       double shell = 0.0;
-      const auto& sh = shells[static_cast<size_t>(q)];
+      const auto& sh = shell_lin[static_cast<size_t>(q)];
       if (!sh.empty()) {
         int occ = 0;
-        for (const auto& d : sh) occ += grid.at(g.x() + d.x(), g.y() + d.y(), g.z() + d.z()) >= 0;
+        for (const std::ptrdiff_t o : sh) occ += base[o] & 1;
         shell = static_cast<double>(occ) / static_cast<double>(sh.size());
       }
       double iso = 1.0;
       if (params.isotropy) {
-        Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+        // S = mean of u uᵀ over the surface voxels in the crust (summed in crust order).
+        double s00 = 0, s01 = 0, s02 = 0, s11 = 0, s12 = 0, s22 = 0;
         int hits = 0;
-        for (const auto& d : crusts[static_cast<size_t>(q)]) {
-          const int w = grid.at(g.x() + d.x(), g.y() + d.y(), g.z() + d.z());
-          if (w < 0 || !surface[static_cast<size_t>(w)]) continue;
-          const Eigen::Vector3d u = d.cast<double>().normalized();
-          S.noalias() += u * u.transpose();
+        const auto& lin = crust_lin[static_cast<size_t>(q)];
+        const auto& uu = crust_uu[static_cast<size_t>(q)];
+        for (size_t i = 0; i < lin.size(); ++i) {
+          if (!((base[lin[i]] >> 1) & 1)) continue;
+          s00 += uu[i][0];
+          s01 += uu[i][1];
+          s02 += uu[i][2];
+          s11 += uu[i][3];
+          s12 += uu[i][4];
+          s22 += uu[i][5];
           ++hits;
         }
         iso = 0.0;
         if (hits > 0) {
+          Eigen::Matrix3d S;
+          S << s00, s01, s02, s01, s11, s12, s02, s12, s22;
           Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
           es.computeDirect(S / hits, Eigen::EigenvaluesOnly);
           iso = std::clamp(3.0 * es.eigenvalues()(0), 0.0, 1.0);
@@ -830,6 +898,140 @@ void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const La
     best[v] = b1;
     second[v] = b2;
     out[v] = b1 <= max_distance ? arg : -1;
+  }
+}
+
+}  // namespace voxmocap
+
+namespace voxmocap {
+
+namespace {
+
+// Row v of the nearest-surface competition: the nearest part (or -1 beyond max_distance),
+// its distance and, with `second`, the runner-up's distance. Without `second` a part is
+// skipped once its bounding sphere cannot beat the best (the argmin is the same: a skipped
+// part's distance is >= the best, and only a strictly nearer part replaces it).
+inline int nearest_part(const std::vector<PartFrame>& frames, const Eigen::Vector3d& p,
+                        double max_distance, double* best, double* second) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  double b1 = inf, b2 = inf;
+  int arg = -1;
+  const int k = static_cast<int>(frames.size());
+  for (int q = 0; q < k; ++q) {
+    const PartFrame& f = frames[static_cast<size_t>(q)];
+    const double b = second ? b2 : b1;
+    if ((p - f.mid).squaredNorm() >= (b + f.bound) * (b + f.bound) && b + f.bound > 0.0) continue;
+    const double dq = f.distance(p);
+    if (dq < b1) {
+      b2 = b1;
+      b1 = dq;
+      arg = q;
+    } else if (dq < b2) {
+      b2 = dq;
+    }
+  }
+  *best = b1;
+  if (second) *second = b2;
+  return b1 <= max_distance ? arg : -1;
+}
+
+// Rows of v scaled to unit length, zero rows kept (labeling.py _units; same arithmetic).
+inline Eigen::Vector3d unit_or_zero(const Eigen::Vector3d& v) {
+  const double n = std::sqrt(v.x() * v.x() + v.y() * v.y() + v.z() * v.z());
+  const double s = n > 1e-12 ? n : 1.0;
+  return Eigen::Vector3d(v.x() / s, v.y() / s, v.z() / s);
+}
+
+}  // namespace
+
+void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, int keep,
+                     std::vector<PartShape>& parts, const std::vector<double>& lengths,
+                     const std::vector<int>& part_labels, int unlabeled,
+                     const ChainParams& params) {
+  check_labels(grid, labels);
+  const int k = static_cast<int>(parts.size());
+  if (k < 1 || k % 2 != 1 || static_cast<int>(lengths.size()) != k - 1 ||
+      static_cast<int>(part_labels.size()) != k) {
+    std::ostringstream msg;
+    msg << "chains: expected 2C + 1 parts (C chains and the torso), 2C lengths and 2C + 1 part "
+           "labels; got "
+        << k << " parts, " << lengths.size() << " lengths, " << part_labels.size() << " labels";
+    throw std::invalid_argument(msg.str());
+  }
+  for (const PartShape& q : parts)
+    if (!(q.r_width > 0.0) || !(q.r_depth > 0.0))
+      throw std::invalid_argument("parts: expected positive radii");
+  if (params.iterations < 0) throw std::invalid_argument("chains: expected iterations >= 0");
+  const int m = grid.size();
+  const int n_limb = k - 1;
+  const auto& centers = grid.centers();
+  std::vector<int> part(static_cast<size_t>(m), -1);
+  std::vector<std::uint8_t> fixed(static_cast<size_t>(m), 0);
+  std::vector<PartFrame> frames;
+  frames.reserve(static_cast<size_t>(k));
+  std::vector<long> count(static_cast<size_t>(k));
+  std::vector<Eigen::Vector3d> sum(static_cast<size_t>(k));
+  for (int it = 0; it <= params.iterations; ++it) {
+    frames.clear();
+    for (const PartShape& q : parts) frames.emplace_back(q);
+    for (int v = 0; v < m; ++v) {
+      int& pv = part[static_cast<size_t>(v)];
+      if (labels[v] == keep) {
+        pv = -1;
+        continue;
+      }
+      if (fixed[static_cast<size_t>(v)]) {
+        pv = n_limb;
+        continue;
+      }
+      const Eigen::Vector3d p = centers.row(v).transpose();
+      double best = 0.0, second = 0.0;
+      pv = nearest_part(frames, p, params.max_distance, &best, it == 0 ? &second : nullptr);
+      // Torso voxels with every limb surface far away stay torso in the later passes.
+      if (it == 0 && pv == n_limb && second - best > params.fixed_margin)
+        fixed[static_cast<size_t>(v)] = 1;
+    }
+    if (it == params.iterations) break;
+    // Centroid of each part's voxels, summed in voxel order (as numpy's bincount).
+    std::fill(count.begin(), count.end(), 0L);
+    std::fill(sum.begin(), sum.end(), Eigen::Vector3d::Zero());
+    for (int v = 0; v < m; ++v) {
+      const int pv = part[static_cast<size_t>(v)];
+      if (pv < 0) continue;
+      ++count[static_cast<size_t>(pv)];
+      Eigen::Vector3d& s = sum[static_cast<size_t>(pv)];
+      s.x() += centers(v, 0);
+      s.y() += centers(v, 1);
+      s.z() += centers(v, 2);
+    }
+    // Upper parts turn about their fixed joint, then the lower parts start at the re-aimed
+    // middle joint of their chain and turn about it (Fig. 7's re-centring, one part at a time).
+    for (int j = 0; j < 2; ++j)
+      for (int q = j; q < n_limb; q += 2) {
+        PartShape& s = parts[static_cast<size_t>(q)];
+        if (j == 1) {
+          const Eigen::Vector3d shift = parts[static_cast<size_t>(q - 1)].end - s.start;
+          s.start += shift;
+          s.end += shift;
+        }
+        const double n = static_cast<double>(std::max(count[static_cast<size_t>(q)], 1L));
+        const Eigen::Vector3d& t = sum[static_cast<size_t>(q)];
+        const Eigen::Vector3d mean(t.x() / n, t.y() / n, t.z() / n);
+        const Eigen::Vector3d old_dir = unit_or_zero(s.end - s.start);
+        const Eigen::Vector3d new_dir = unit_or_zero(mean - s.start);
+        const double c =
+            old_dir.x() * new_dir.x() + old_dir.y() * new_dir.y() + old_dir.z() * new_dir.z();
+        if (count[static_cast<size_t>(q)] >= params.min_part_voxels && c >= params.cos_max_turn) {
+          const double l = lengths[static_cast<size_t>(q)];
+          s.end = Eigen::Vector3d(s.start.x() + l * new_dir.x(), s.start.y() + l * new_dir.y(),
+                                  s.start.z() + l * new_dir.z());
+        }
+      }
+  }
+  for (int v = 0; v < m; ++v) {
+    if (labels[v] == keep) continue;
+    const int pv = part[static_cast<size_t>(v)];
+    labels[v] = pv >= 0 ? part_labels[static_cast<size_t>(pv)] : unlabeled;
   }
 }
 

@@ -57,6 +57,8 @@ N_POINTS = 23
 _PART_NAMES = PART_NAMES  # Fig. 17 order
 # Temporary labels for the four limbs before upper/lower are told apart.
 _LIMB_LABEL0 = 100
+# LIMBS for the C++ measurements: (upper, lower, joint, middle, end, is an arm).
+_LIMB_TABLE = np.array([(*limb[1:], limb[0].startswith("arm")) for limb in LIMBS], np.int32)
 
 
 @dataclass(frozen=True)
@@ -516,9 +518,6 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
 
 
-_CANDIDATE = 99
-
-
 def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> None:
     """Limb voxels by the nearest predicted part surface, the arm and leg chains re-aimed at
     their voxels first.
@@ -538,8 +537,6 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     L = float(torso["length"])
     r_w, r_d = 0.5 * float(torso["width"]), 0.5 * float(torso["depth"])
     z = R_new[:, 2]
-    head = labels == HEAD
-    labels[~head] = _CANDIDATE
     n_limb = 2 * len(LIMBS)
     starts = np.empty((n_limb + 1, 3))
     ends = np.empty((n_limb + 1, 3))
@@ -564,45 +561,26 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     starts[n_limb], ends[n_limb] = t_new + 0.5 * L * z, t_new - 0.5 * L * z
     radii[n_limb] = (r_w, r_d)
     rounded[n_limb] = False
-    centers = grid.centers
-    fixed = np.zeros(len(labels), bool)
-    for it in range(params.chain_iter + 1):
-        part, best, second = grid.assign_nearest_surface(
-            labels, _CANDIDATE, starts, ends, widths, radii, rounded, params.surface_max_distance
-        )
-        part[fixed] = n_limb
-        if it == params.chain_iter:
-            break
-        if it == 0:
-            # Torso voxels with every limb surface far away stay torso: the later passes
-            # leave them out (a quarter of the voxels; the passes turn limbs by degrees).
-            fixed = part == n_limb
-            fixed[fixed] = second[fixed] - best[fixed] > params.fixed_margin
-            labels[fixed] = TORSO
-        got = part >= 0
-        owner, mine = part[got], centers[got]
-        count = np.bincount(owner, minlength=n_limb + 1)
-        mean = (
-            np.stack([np.bincount(owner, mine[:, a], minlength=n_limb + 1) for a in range(3)], 1)
-            / np.maximum(count, 1)[:, None]
-        )
-        # Upper parts (even rows) turn about their fixed joint, then the lower parts (odd
-        # rows) start at the re-aimed middle joint of their chain and turn about it.
-        cos_max = np.cos(params.chain_max_turn)
-        for j in (0, 1):
-            q = np.arange(j, n_limb, 2)
-            if j:
-                shift = ends[q - 1] - starts[q]
-                starts[q] += shift
-                ends[q] += shift
-            old = _units(ends[q] - starts[q])
-            new = _units(mean[q] - starts[q])
-            turn = (count[q] >= params.min_part_voxels) & (np.sum(old * new, axis=1) >= cos_max)
-            ends[q[turn]] = starts[q[turn]] + lengths[q[turn], None] * new[turn]
-    limb_parts = np.array([p for limb in LIMBS for p in (limb[1], limb[2])] + [TORSO])
-    labels[~head] = UNLABELED
-    got = part >= 0
-    labels[got] = limb_parts[part[got]]
+    limb_parts = [p for limb in LIMBS for p in (limb[1], limb[2])] + [TORSO]
+    # The passes run in C++ (OccupancyGrid.label_by_chains; the numpy formulation it follows
+    # is tests/label_reference.py): each is a sweep over all voxels.
+    grid.label_by_chains(
+        labels,
+        HEAD,
+        starts,
+        ends,
+        widths,
+        radii,
+        rounded,
+        lengths,
+        limb_parts,
+        UNLABELED,
+        params.chain_iter,
+        float(np.cos(params.chain_max_turn)),
+        params.min_part_voxels,
+        params.fixed_margin,
+        params.surface_max_distance,
+    )
 
 
 def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res, P_new=None):
@@ -627,12 +605,6 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         state=x_new if status == "ok" else None,
         head_score=float(res.score),
     )
-
-
-def _units(v: np.ndarray) -> np.ndarray:
-    """Rows of v (N, 3) scaled to unit length (zero rows stay zero)."""
-    n = np.linalg.norm(v, axis=1, keepdims=True)
-    return v / np.where(n > 1e-12, n, 1.0)
 
 
 def _unit(v) -> np.ndarray:
@@ -660,105 +632,28 @@ def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3, knee_mi
     -------
     points (23, 3), valid (23,) bool, counts (10,), lengths dict, bend dict
     """
-    centers = grid.centers
-    counts = np.bincount(labels[labels >= 0], minlength=10)[:10] if labels.size else np.zeros(10)
-    pts = np.full((N_POINTS, 3), np.nan)
-    valid = np.zeros(N_POINTS, bool)
-    if labels.size:
-        lab = labels >= 0
-        sums = np.stack(
-            [np.bincount(labels[lab], centers[lab, a], minlength=10)[:10] for a in range(3)], 1
+    labels = np.ascontiguousarray(labels, dtype=np.int32)
+    if labels.size == 0:
+        pts, valid = np.full((N_POINTS, 3), np.nan), np.zeros(N_POINTS, bool)
+        counts = np.zeros(10)
+        lengths_mm, bend_cos = np.full(10, np.nan), np.full(len(LIMBS), np.nan)
+    else:
+        # One C++ pass per step over the voxels (OccupancyGrid.measure_points; the numpy
+        # formulation it follows is tests/label_reference.py).
+        pts, valid, counts, lengths_mm, bend_cos = grid.measure_points(
+            labels,
+            _LIMB_TABLE,
+            None if joints is None else np.asarray(joints, dtype=float),
+            int(min_voxels),
+            np.nan if knee_min_sin is None else float(knee_min_sin),
         )
-        ok = counts >= min_voxels
-        pts[:10][ok] = sums[ok] / counts[ok, None]
-        valid[:10] = ok
     if neck is not None and valid[HEAD]:
         pts[NECK], valid[NECK] = neck, True
     lengths: dict[str, float] = {}
     bend: dict[str, float] = {}
-    vs = grid.voxel_size
-    for name, upper, lower, joint, middle, end in LIMBS:
-        lengths[_PART_NAMES[upper]] = lengths[_PART_NAMES[lower]] = float("nan")
-        bend[name] = float("nan")
-        if joints is not None and valid[TORSO]:
-            pts[joint], valid[joint] = joints[joint], True
-        elif valid[TORSO] and valid[upper]:
-            border = grid.touching(labels, upper, TORSO)
-            border_t = grid.touching(labels, TORSO, upper)
-            ids = np.concatenate([border, border_t])
-            if ids.size:
-                pts[joint], valid[joint] = centers[ids].mean(axis=0), True
-        if not (valid[upper] and valid[lower]):
-            continue
-        border = np.concatenate(
-            [grid.touching(labels, upper, lower), grid.touching(labels, lower, upper)]
-        )
-        if border.size == 0:
-            continue
-        pts[middle], valid[middle] = centers[border].mean(axis=0), True
-        lower_c = centers[labels == lower]
-        if name.startswith("arm"):
-            # Fingertips: the voxels farthest from the elbow. The hand bends at the wrist and
-            # the forearm is only a few voxels thick, so an axis from the forearm's voxels
-            # missed the tip by 100-200 mm on the CMU clips (true labels).
-            dist = np.linalg.norm(lower_c - pts[middle], axis=1)
-            tip = lower_c[dist >= dist.max() - vs].mean(axis=0)
-            direction = _unit(tip - pts[middle])
-            tip = tip + 0.5 * vs * direction
-            _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, tip)
-            continue
-        # The end along the part's axis (middle -> centroid), not the voxel farthest from
-        # the middle: that is the toe of a foot at right angles (calves measured +85 mm).
-        axis = _unit(pts[lower] - pts[middle])
-        d = (lower_c - pts[middle]) @ axis
-        # The part's axis from its half nearer the middle joint: the foot (or hand) pulls
-        # the centroid forward, which made straight legs look bent the wrong way (Sec. 7.3
-        # bend evidence) on the carved studio walks.
-        shank = lower_c[d <= 0.5 * d.max()]
-        if len(shank) >= min_voxels:
-            axis = _unit(shank.mean(axis=0) - pts[middle])
-            d = (lower_c - pts[middle]) @ axis
-        far = lower_c[d >= d.max() - vs]
-        tip = far.mean(axis=0)
-        tip = pts[middle] + axis * (float(np.dot(tip - pts[middle], axis)) + 0.5 * vs)
-        _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, tip)
-        if knee_min_sin is not None and valid[joint]:
-            # A clearly bent knee: where the thigh and shank axes meet. The border voxels
-            # spread into the fold behind the knee (squat, true labels: 25 mm -> 10-18 mm).
-            # The lengths and the bend above stay from the border (model acquisition).
-            _knee_from_axes(pts, joint, middle, upper, lower_c, knee_min_sin)
+    for k, (name, upper, lower, *_) in enumerate(LIMBS):
+        lengths[_PART_NAMES[upper]] = float(lengths_mm[upper])
+        lengths[_PART_NAMES[lower]] = float(lengths_mm[lower])
+        c = bend_cos[k]
+        bend[name] = float(np.arccos(np.clip(c, -1.0, 1.0))) if np.isfinite(c) else float("nan")
     return pts, valid, counts, lengths, bend
-
-
-def _knee_from_axes(pts, joint, middle, upper, lower_c, min_sin: float) -> None:
-    """Replace pts[middle] by the midpoint of the closest approach of the upper part's axis
-    (hip through the thigh centroid) and the lower part's (principal axis of the calf voxels
-    nearer the knee than 0.6 of the farthest), when the two cross at more than asin(min_sin)."""
-    u = _unit(pts[upper] - pts[joint])
-    dist = np.linalg.norm(lower_c - pts[middle], axis=1)
-    near = lower_c[dist <= 0.6 * dist.max()]
-    if len(near) < 4:
-        return
-    c = near.mean(axis=0)
-    w = np.linalg.svd(near - c, full_matrices=False)[2][0]
-    if np.linalg.norm(_cross(u, w)) < min_sin:
-        return
-    # Closest points of the lines J + s u and c + t w.
-    J = pts[joint]
-    b, d, e = u @ w, u @ (J - c), w @ (J - c)
-    den = 1.0 - b * b
-    s_, t_ = (b * e - d) / den, (e - b * d) / den
-    pts[middle] = 0.5 * (J + s_ * u + c + t_ * w)
-
-
-def _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, tip) -> None:
-    """The limb's end point, the lower part's length and (with the joint) the upper part's
-    length and the bend between the two parts."""
-    direction = _unit(tip - pts[middle])
-    pts[end], valid[end] = tip, True
-    lengths[_PART_NAMES[lower]] = float(np.linalg.norm(pts[end] - pts[middle]))
-    if valid[joint]:
-        upper_dir = pts[middle] - pts[joint]
-        lengths[_PART_NAMES[upper]] = float(np.linalg.norm(upper_dir))
-        cosang = np.dot(_unit(upper_dir), direction)
-        bend[name] = float(np.arccos(np.clip(cosang, -1.0, 1.0)))

@@ -10,7 +10,9 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "voxmocap/types.hpp"
@@ -126,6 +128,10 @@ class OccupancyGrid {
   // 1 where a voxel has an empty 6-neighbour (Sec. 6.2: the head search counts these).
   const std::vector<std::uint8_t>& surface() const { return surface_; }
   Eigen::Vector3i dense_shape() const { return dims_; }
+  // Grid index of the dense box's first cell (the voxels' minimum index minus one).
+  Eigen::Vector3i box_lo() const { return lo_; }
+  // Dense cells (voxel id or -1) of the box, cell (i, j, k) at (i * ny + j) * nz + k.
+  const std::vector<int>& cells() const { return cell_; }
 
   // Voxel id at grid index (i, j, k), or -1 when the cell is empty or outside the box.
   int at(int i, int j, int k) const {
@@ -249,5 +255,63 @@ void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const La
                             int select, const std::vector<PartShape>& parts, double max_distance,
                             Eigen::Ref<LabelVector> out, Eigen::Ref<Eigen::VectorXd> best,
                             Eigen::Ref<Eigen::VectorXd> second);
+
+// Parameters of label_by_chains (labeling.py LabelingParams: chain_iter, chain_max_turn,
+// min_part_voxels, fixed_margin, surface_max_distance).
+struct ChainParams {
+  int iterations = 3;           // re-aiming passes before the final assignment
+  double cos_max_turn = 0.0;    // a part turns only by angles whose cosine is >= this
+  int min_part_voxels = 3;      // a part with fewer voxels keeps its direction
+  double fixed_margin = 100.0;  // mm: torso voxels this much nearer the torso than any limb
+                                // stay torso after the first pass
+  double max_distance = 150.0;  // mm: voxels farther outside every part stay unlabeled
+};
+
+// Sec. 6.2 limb labeling by the nearest predicted part surface, the arm and leg chains
+// re-aimed at their voxels first (labeling.py ``_label_limbs_by_surface``). parts: K = 2C + 1
+// shapes, rows 2c and 2c + 1 the upper and lower part of chain c (its start the joint, the
+// lower part's start the upper part's end), the last row the torso, which does not move.
+// Each pass assigns every voxel whose label is not `keep` to its nearest part surface (as
+// assign_nearest_surface), then turns each upper part about its joint towards the centroid
+// of its voxels, moves the lower part's start to the new end of the upper part and turns it
+// the same way (at most acos(cos_max_turn) per pass, lengths[q] kept). After the first pass
+// the torso voxels whose nearest limb is more than fixed_margin farther stay torso. The final
+// assignment writes part_labels[part] (or `unlabeled`) into labels for every voxel not `keep`;
+// parts receives the re-aimed shapes. Throws std::invalid_argument on size mismatch.
+void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, int keep,
+                     std::vector<PartShape>& parts, const std::vector<double>& lengths,
+                     const std::vector<int>& part_labels, int unlabeled, const ChainParams& params);
+
+// One limb of Table 2: its parts (Fig. 17) and points (Table 2 indices).
+struct LimbPoints {
+  int upper = 0, lower = 0;            // part indices
+  int joint = 0, middle = 0, end = 0;  // shoulder/hip, elbow/knee, fingertips/foot
+  bool arm = false;                    // the end is the fingertips (farthest voxels from the elbow)
+};
+
+// Table 2 measurements from labeled voxels (labeling.py ``measure_points``; the part indices
+// are 0 torso, 1 head, 2..9 limbs, labels outside 0..9 are not a part).
+struct PointMeasurements {
+  static constexpr int n_points = 23, n_parts = 10;
+  RowMatrixX3d points =
+      RowMatrixX3d::Constant(n_points, 3, std::numeric_limits<double>::quiet_NaN());
+  std::array<bool, n_points> valid{};
+  std::array<int, n_parts> counts{};
+  std::array<double, n_parts> lengths;  // per part, mm, NaN when not measured
+  std::vector<double> bend_cos;         // per limb: cosine of the bend, NaN when unknown
+  PointMeasurements() { lengths.fill(std::numeric_limits<double>::quiet_NaN()); }
+};
+
+// Part centroids (points 0..9, valid with at least min_voxels voxels); per limb: the joint
+// from `joints` (rows of the 23 points, when given and the torso is valid) or the centroid of
+// the voxels where the upper part and the torso touch (26-neighbours, Sec. 7.1); the middle
+// joint where the upper and lower parts touch; the end (arms: the voxels farthest from the
+// elbow, pushed out half a voxel; legs: the far end along the part's axis from its half
+// nearer the knee); the lengths and bend; and with knee_min_sin finite, a knee bent by more
+// than asin(knee_min_sin) where the thigh and shank axes meet. The neck is the caller's.
+PointMeasurements measure_points(const OccupancyGrid& grid,
+                                 const Eigen::Ref<const LabelVector>& labels,
+                                 const std::vector<LimbPoints>& limbs, const RowMatrixX3d* joints,
+                                 int min_voxels, double knee_min_sin);
 
 }  // namespace voxmocap
