@@ -822,6 +822,20 @@ struct PartFrame {
   // inside the sphere, and inside the part the distance is at least -max radius).
   Eigen::Vector3d mid;
   double bound;
+  double r_max;
+
+  // True when distance(p) > b for sure: distance(p) >= |p - segment| - r_max (the surface is
+  // within r_max of the axis, and inside the distance is >= -r_max), with 1 µm of slack for
+  // rounding. No square root: the parts that cannot win are skipped for a few products.
+  bool cannot_beat(const Eigen::Vector3d& p, double b) const {
+    const double t = b + r_max + 1e-3;
+    if (t <= 0.0) return true;
+    const Eigen::Vector3d d = p - start;
+    const double s = d.dot(z);
+    const double along = std::max({-s, s - len, 0.0});
+    const double c2 = d.squaredNorm() - s * s;
+    return along * along + c2 >= t * t;
+  }
 
   explicit PartFrame(const PartShape& q)
       : start(q.start), end(q.end), r_width(q.r_width), r_depth(q.r_depth), rounded(q.rounded) {
@@ -829,6 +843,7 @@ struct PartFrame {
     len = seg.norm();
     mid = 0.5 * (start + end);
     bound = 0.5 * len + 2.0 * std::max(r_width, r_depth);
+    r_max = std::max(r_width, r_depth);
     z = len > 1e-9 ? Eigen::Vector3d(seg / len) : Eigen::Vector3d(0, 0, -1);
     w = q.width_axis - q.width_axis.dot(z) * z;
     const double wn = w.norm();
@@ -907,32 +922,52 @@ namespace voxmocap {
 
 namespace {
 
-// Row v of the nearest-surface competition: the nearest part (or -1 beyond max_distance),
-// its distance and, with `second`, the runner-up's distance. Without `second` a part is
-// skipped once its bounding sphere cannot beat the best (the argmin is the same: a skipped
-// part's distance is >= the best, and only a strictly nearer part replaces it).
-inline int nearest_part(const std::vector<PartFrame>& frames, const Eigen::Vector3d& p,
-                        double max_distance, double* best, double* second) {
-  constexpr double inf = std::numeric_limits<double>::infinity();
-  double b1 = inf, b2 = inf;
+// The nearest part for point p (or -1 beyond max_distance) and its distance, trying part
+// `first` (the previous pass's, or -1) before the others so that most parts are skipped by
+// their bounds. Ties go to the lower part index, as in assign_nearest_surface's loop in index
+// order, so the argmin is the same. `cached` (or NaN) is the distance to the last part,
+// which does not move between passes (the torso); *last receives it when computed.
+inline int nearest_one(const std::vector<PartFrame>& frames, const Eigen::Vector3d& p,
+                       double max_distance, int first, double cached, double* best, double* last) {
+  double b1 = std::numeric_limits<double>::infinity();
   int arg = -1;
   const int k = static_cast<int>(frames.size());
-  for (int q = 0; q < k; ++q) {
+  auto consider = [&](int q) {
     const PartFrame& f = frames[static_cast<size_t>(q)];
-    const double b = second ? b2 : b1;
-    if ((p - f.mid).squaredNorm() >= (b + f.bound) * (b + f.bound) && b + f.bound > 0.0) continue;
-    const double dq = f.distance(p);
-    if (dq < b1) {
-      b2 = b1;
+    double dq;
+    if (q == k - 1 && !std::isnan(cached)) {
+      dq = cached;
+    } else {
+      if (f.cannot_beat(p, b1)) return;
+      dq = f.distance(p);
+      if (q == k - 1) *last = dq;
+    }
+    if (dq < b1 || (dq == b1 && q < arg)) {
       b1 = dq;
       arg = q;
-    } else if (dq < b2) {
-      b2 = dq;
     }
-  }
+  };
+  if (first >= 0) consider(first);
+  for (int q = 0; q < k; ++q)
+    if (q != first) consider(q);
   *best = b1;
-  if (second) *second = b2;
   return b1 <= max_distance ? arg : -1;
+}
+
+// Whether the runner-up to part `arg` (distance best) is more than margin farther:
+// assign_nearest_surface's second - best > margin, computing only the parts that could be
+// nearer than best + margin (the others are, by their bounds, and cannot decide it).
+inline bool runner_up_beyond(const std::vector<PartFrame>& frames, const Eigen::Vector3d& p,
+                             int arg, double best, double margin) {
+  const int k = static_cast<int>(frames.size());
+  double b2 = std::numeric_limits<double>::infinity();
+  for (int q = 0; q < k; ++q) {
+    if (q == arg) continue;
+    const PartFrame& f = frames[static_cast<size_t>(q)];
+    if (f.cannot_beat(p, best + margin)) continue;
+    b2 = std::min(b2, f.distance(p));
+  }
+  return b2 - best > margin;
 }
 
 // Rows of v scaled to unit length, zero rows kept (labeling.py _units; same arithmetic).
@@ -967,6 +1002,9 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
   const auto& centers = grid.centers();
   std::vector<int> part(static_cast<size_t>(m), -1);
   std::vector<std::uint8_t> fixed(static_cast<size_t>(m), 0);
+  // The torso does not move between passes: its distances are kept.
+  std::vector<double> torso_distance(static_cast<size_t>(m),
+                                     std::numeric_limits<double>::quiet_NaN());
   std::vector<PartFrame> frames;
   frames.reserve(static_cast<size_t>(k));
   std::vector<long> count(static_cast<size_t>(k));
@@ -985,10 +1023,11 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
         continue;
       }
       const Eigen::Vector3d p = centers.row(v).transpose();
-      double best = 0.0, second = 0.0;
-      pv = nearest_part(frames, p, params.max_distance, &best, it == 0 ? &second : nullptr);
+      double& dt = torso_distance[static_cast<size_t>(v)];
+      double best = 0.0;
+      pv = nearest_one(frames, p, params.max_distance, it == 0 ? n_limb : pv, dt, &best, &dt);
       // Torso voxels with every limb surface far away stay torso in the later passes.
-      if (it == 0 && pv == n_limb && second - best > params.fixed_margin)
+      if (it == 0 && pv == n_limb && runner_up_beyond(frames, p, pv, best, params.fixed_margin))
         fixed[static_cast<size_t>(v)] = 1;
     }
     if (it == params.iterations) break;
