@@ -15,12 +15,14 @@ from voxmocap.carving import Carver, VoxelSet, carve, load_voxels, sample_patter
 VS = 25.0
 
 
-def reference_carve(masks, cams, origin, shape, vs, samples, outside="ignore", min_views=1):
+def reference_carve(
+    masks, cams, origin, shape, vs, samples, outside="ignore", min_views=1, max_misses=0
+):
     """Brute-force visual hull with the exact camera model (no lookup table, no pruning)."""
     idx = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1).reshape(-1, 3)
     pts = (origin + idx * vs)[:, None, :] + samples[None] * vs
     pts = pts.reshape(-1, 3)
-    reject = np.zeros(len(pts), dtype=bool)
+    misses = np.zeros(len(pts), dtype=int)
     views = np.zeros(len(pts), dtype=int)
     for cam, mask in zip(cams, masks, strict=True):
         uv = cam.project(pts)
@@ -29,9 +31,9 @@ def reference_carve(masks, cams, origin, shape, vs, samples, outside="ignore", m
         seen = np.isfinite(uv).all(1) & (iu >= 0) & (iv >= 0) & (iu < cam.width) & (iv < cam.height)
         fg = np.zeros(len(pts), dtype=bool)
         fg[seen] = mask[iv[seen].astype(int), iu[seen].astype(int)] != 0
-        reject |= (seen & ~fg) if outside == "ignore" else ~fg
+        misses += (seen & ~fg) if outside == "ignore" else ~fg
         views += fg
-    inside = ~reject & (views >= min_views)
+    inside = (misses <= max_misses) & (views >= min_views)
     occ = inside.reshape(len(idx), len(samples)).sum(1) > len(samples) // 2
     return idx[occ]
 
@@ -123,6 +125,69 @@ def test_bounding_volume_and_pruning_lose_nothing():
     assert lo[2] > -60 and hi[2] < 1800 and np.all(bounded.stats["bound_min"] <= lo + 1e-6)
     c = bounded.stats["centroid"]
     assert abs(c[0]) < 100 and abs(c[1]) < 100 and 700 < c[2] < 1300
+
+
+def damaged_person_masks(cams):
+    """The person's silhouettes with segmentation faults: one view lost the chest, one has
+    holes and specks, one a spurious blob (what max_misses > 0 is for)."""
+    masks = [m.copy() for m in scene.render_silhouettes(scene.person(), cams)]
+    ys, _ = np.nonzero(masks[0])
+    y0, h = ys.min(), ys.max() - ys.min()
+    masks[0][y0 + h // 4 : y0 + h // 2, :] = 0
+    rng = np.random.default_rng(3)
+    ys, xs = np.nonzero(masks[2])
+    for k in rng.integers(0, len(xs), 40):
+        cv2.circle(masks[2], (int(xs[k]), int(ys[k])), 3, 0, -1)  # holes
+    for u, v in zip(rng.integers(0, 320, 40), rng.integers(0, 240, 40), strict=True):
+        cv2.circle(masks[2], (int(u), int(v)), 2, 255, -1)  # specks
+    cv2.circle(masks[4], (40, 60), 25, 255, -1)
+    return masks
+
+
+@pytest.mark.parametrize("outside", ["ignore", "carve"])
+def test_pruning_with_misses_is_exact(outside):
+    # Blocks pass the cameras they settled (all samples on or off the silhouette) down to
+    # their octants and voxels: the pruned carve must equal the voxel-by-voxel one exactly,
+    # and the brute-force hull (exact projection) up to the lookup table's error.
+    cams = scene.camera_ring(6, size=(320, 240))
+    masks = damaged_person_masks(cams)
+    room = np.array([(-800, -800, 0), (800, 800, 1900)], float)  # the person and some room
+    shape = np.ceil((room[1] - room[0]) / VS - 1e-9).astype(int)
+    sizes = []
+    for max_misses in (0, 1, 2):
+        for min_views in (1, 4):
+            opts = dict(volume=room, outside=outside, max_misses=max_misses, min_views=min_views)
+            pruned = carve(masks, cams, VS, **opts)
+            unpruned = carve(masks, cams, VS, block=1, **opts)
+            assert pruned.stats["blocks_empty"] > 0
+            assert np.array_equal(pruned.indices, unpruned.indices), (max_misses, min_views)
+            assert np.array_equal(pruned.surface, unpruned.surface)
+            assert np.allclose(pruned.origin, unpruned.origin)
+            sizes.append(len(pruned))
+    assert sizes[0] < sizes[2] < sizes[4]  # each miss allowed keeps more
+    vox = carve(masks, cams, VS, volume=room, outside=outside, max_misses=1)
+    ref = reference_carve(
+        masks, cams, room[0] + VS / 2, shape, VS, sample_pattern(2), outside, 1, 1
+    )
+    # The silhouettes' bounding volume applies with misses too (Carver's docstring).
+    lo = np.floor((vox.stats["bound_min"] - room[0]) / VS)
+    hi = np.floor((vox.stats["bound_max"] - room[0]) / VS)
+    ref = ref[np.all((ref >= lo) & (ref <= hi), axis=1)]
+    assert iou(as_reference_indices(vox, room[0] + VS / 2, VS), ref)[0] >= 0.99
+
+
+def test_pruning_with_misses_is_exact_on_the_temple(shared_data):
+    # Real silhouettes and calibration (16 views), at 2 mm: pruned == voxel by voxel.
+    root = shared_data / "multiview" / "templeSparseRing"
+    if not (root / "templeSR_par.txt").exists():
+        pytest.skip(f"{root} not found")
+    cams, masks = load_temple(root)
+    box = np.array([(-0.073568, 0.021728, -0.012445), (0.028855, 0.181892, 0.062736)]) * 1000
+    for max_misses in (1, 3):
+        pruned = carve(masks, cams, 2.0, volume=box, max_misses=max_misses)
+        unpruned = carve(masks, cams, 2.0, volume=box, max_misses=max_misses, block=1)
+        assert len(pruned) > 1000
+        assert np.array_equal(pruned.indices, unpruned.indices), max_misses
 
 
 def test_sample_patterns():

@@ -17,6 +17,7 @@ namespace voxmocap {
 namespace {
 
 constexpr int kTile = 8;
+constexpr int kVoxelwise = 4;    // a range this small (voxels per side) is carved voxel by voxel
 constexpr int kMaxCameras = 64;  // the hot loop keeps per-camera state in a 64-bit mask          //
                                  // silhouette tiles for pruning are 8×8 pixels
 constexpr double kNear = 1e-9;   // mm; closer to the camera plane counts as behind
@@ -531,18 +532,28 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
     return kUnknown;
   };
 
-  // State of a range of voxels over all cameras: empty as soon as one camera shows no
-  // foreground under it; full when every camera shows only foreground.
-  auto range_state = [&](int i0, int i1, int j0, int j1, int k0, int k1) {
+  // State of a range of voxels over all cameras: empty as soon as more than max_misses
+  // cameras show no foreground under it; full when every sample is on foreground in all but
+  // at most max_misses cameras. `empty` and `full` (bit c: camera c) hold what the enclosing
+  // range already established (it holds for every sample inside it too): those cameras are
+  // not tested again, and the ones found here are added for the sub-ranges and voxels.
+  auto range_state = [&](int i0, int i1, int j0, int j1, int k0, int k1, std::uint64_t& empty,
+                         std::uint64_t& full) {
     const double ic[2] = {i0 - 0.5, i1 - 0.5}, jc[2] = {j0 - 0.5, j1 - 0.5},
                  kc[2] = {k0 - 0.5, k1 - 0.5};
-    int n_full = 0, n_empty = 0;
+    int n_empty = __builtin_popcountll(empty), n_full = __builtin_popcountll(full);
     for (int c = 0; c < n_cams; ++c) {
+      const std::uint64_t bit = 1ull << c;
+      if ((empty | full) & bit) continue;
       const int s = block_state(frames[c], ic, jc, kc);
-      if (s == kEmpty && ++n_empty > max_misses) return static_cast<int>(kEmpty);
-      n_full += s == kFull;
+      if (s == kEmpty) {
+        empty |= bit;
+        if (++n_empty > max_misses) return static_cast<int>(kEmpty);
+      } else if (s == kFull) {
+        full |= bit;
+        ++n_full;
+      }
     }
-    // Full: every sample is on foreground in all but at most max_misses cameras.
     return n_cams - n_full <= max_misses && n_full >= min_views ? static_cast<int>(kFull)
                                                                 : static_cast<int>(kUnknown);
   };
@@ -558,14 +569,19 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
     int mode;           // 0 not computed, 1 linear, 2 per sample
   };
   const double voxel_radius = 0.87 * vs;  // half the voxel diagonal
-  auto carve_voxel = [&](int i, int j, int k, int& hint, Linear* lin) -> std::uint8_t {
-    for (int c = 0; c < n_cams; ++c) lin[c].mode = 0;
+  // `order` lists the cameras to test (those not settled by the enclosing range), the ones
+  // that rejected recent samples first: neighbouring samples tend to fall off the same
+  // silhouettes, and the answer does not depend on the order. `views0` and `misses0` count
+  // the cameras the range settled (every sample on foreground, resp. on background).
+  auto carve_voxel = [&](int i, int j, int k, int* order, int n_order, int views0, int misses0,
+                         Linear* lin) -> std::uint8_t {
+    for (int q = 0; q < n_order; ++q) lin[order[q]].mode = 0;
     int inside = 0, rejected = 0;
     for (int s = 0; s < K; ++s) {
       bool reject = false;
-      int views = 0, misses = 0;
-      for (int q = 0; q < n_cams; ++q) {
-        const int c = q == 0 ? hint : (q <= hint ? q - 1 : q);
+      int views = views0, misses = misses0;
+      for (int q = 0; q < n_order; ++q) {
+        const int c = order[q];
         const CameraFrame& f = frames[c];
         Linear& L = lin[c];
         const double* o = f.off + 3 * s;
@@ -607,10 +623,13 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
         }
         if (r == 1) {
           ++views;
-        } else if ((r == 0 || carve_outside) && ++misses > max_misses) {
-          reject = true;
-          hint = c;
-          break;
+        } else if (r == 0 || carve_outside) {
+          for (int p = q; p > 0; --p) order[p] = order[p - 1];  // to the front
+          order[0] = c;
+          if (++misses > max_misses) {
+            reject = true;
+            break;
+          }
         }
       }
       if (!reject && views >= min_views)
@@ -632,10 +651,13 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
 
 #pragma omp parallel reduction(+ : blocks_empty, blocks_full)
   {
-    int hint = 0;  // the camera that rejected the last sample: test it first (coherence)
+    // Cameras by how recently they rejected a sample (move to front; see carve_voxel).
+    int recent[kMaxCameras];
+    for (int c = 0; c < n_cams; ++c) recent[c] = c;
     Linear lin[kMaxCameras];
     struct Range {
       int i0, i1, j0, j1, k0, k1;
+      std::uint64_t empty, full;  // cameras settled by the enclosing ranges (range_state)
     };
     Range stack[64];  // coarse-to-fine: a block, then its octants while undecided
     // Blocks cost very different amounts (pruned vs. carved), hence dynamic scheduling.
@@ -646,24 +668,33 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
       const int bk = static_cast<int>(b % bz);
       int top = 0;
       stack[top++] = {bi * B, std::min(bi * B + B, nx), bj * B, std::min(bj * B + B, ny),
-                      bk * B, std::min(bk * B + B, nz)};
+                      bk * B, std::min(bk * B + B, nz), 0,      0};
       while (top > 0) {
-        const Range r = stack[--top];
+        Range r = stack[--top];
         const int ni = r.i1 - r.i0, nj = r.j1 - r.j0, nk = r.k1 - r.k0;
         const bool leaf = ni * nj * nk == 1;
-        const int state =
-            leaf ? static_cast<int>(kUnknown) : range_state(r.i0, r.i1, r.j0, r.j1, r.k0, r.k1);
+        const int state = leaf ? static_cast<int>(kUnknown)
+                               : range_state(r.i0, r.i1, r.j0, r.j1, r.k0, r.k1, r.empty, r.full);
         if (state != kUnknown) {
           fill(r.i0, r.i1, r.j0, r.j1, r.k0, r.k1, state == kFull ? 1 : 0);
           (state == kFull ? blocks_full : blocks_empty) += 1;
           continue;
         }
-        if (std::max({ni, nj, nk}) <= 4) {  // small enough: voxel by voxel
+        if (std::max({ni, nj, nk}) <= kVoxelwise) {  // small enough: voxel by voxel
+          int order[kMaxCameras], n_order = 0;
+          for (int q = 0; q < n_cams; ++q)
+            if (!((r.empty | r.full) >> recent[q] & 1)) order[n_order++] = recent[q];
+          const int views0 = __builtin_popcountll(r.full), misses0 = __builtin_popcountll(r.empty);
           for (int i = r.i0; i < r.i1; ++i)
             for (int j = r.j0; j < r.j1; ++j)
               for (int k = r.k0; k < r.k1; ++k)
                 grid[(static_cast<std::size_t>(i) * ny + j) * nz + k] =
-                    carve_voxel(i, j, k, hint, lin);
+                    carve_voxel(i, j, k, order, n_order, views0, misses0, lin);
+          // Keep the order learnt here for the next range (settled cameras after it).
+          int n = 0;
+          for (int q = 0; q < n_order; ++q) recent[n++] = order[q];
+          for (int c = 0; c < n_cams; ++c)
+            if ((r.empty | r.full) >> c & 1) recent[n++] = c;
           continue;
         }
         const int mi = r.i0 + (ni + 1) / 2, mj = r.j0 + (nj + 1) / 2, mk = r.k0 + (nk + 1) / 2;
@@ -672,7 +703,8 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
           for (int bb = 0; bb < 2; ++bb)
             for (int cc = 0; cc < 2; ++cc)
               if (is[a] < is[a + 1] && js[bb] < js[bb + 1] && ks[cc] < ks[cc + 1])
-                stack[top++] = {is[a], is[a + 1], js[bb], js[bb + 1], ks[cc], ks[cc + 1]};
+                stack[top++] = {is[a],  is[a + 1],  js[bb],  js[bb + 1],
+                                ks[cc], ks[cc + 1], r.empty, r.full};
       }
     }
   }
