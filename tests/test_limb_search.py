@@ -86,3 +86,86 @@ def test_the_search_is_the_same_on_one_thread_and_on_two(posed):
         voxmocap.set_num_threads(before)
     np.testing.assert_array_equal(one[0], two[0])
     assert one[1:] == two[1:]
+
+
+def _reference_score(args):
+    """limb_score from the arguments of ``_core.search_limb``, brute force in numpy: every
+    pool voxel against both axes, every axis sample against every obstacle."""
+    (model, x, (joint, middle, end), _, _, radii, near, lo, corner, vs, pool, torso, half,
+     head, head_r, others, empty_w, torso_w) = args[:18]  # fmt: skip
+    P = model.points(x)
+    J, M, E = P[joint], P[middle], P[end]
+
+    def dist2(q, a, b):
+        ab = b - a
+        t = np.clip((q - a) @ ab / (ab @ ab), 0.0, 1.0) if ab @ ab > 1e-9 else 0.0 * q[:, 0]
+        return ((q - (a + t[:, None] * ab)) ** 2).sum(1)
+
+    step = 0.5 * vs
+    reach = radii + 0.5 * vs
+    covered = (dist2(pool, J, M) <= reach[0] ** 2) | (dist2(pool, M, E) <= reach[1] ** 2)
+
+    def axis(a, b, start):
+        L = np.linalg.norm(b - a)
+        n = max(int(L / step), 1)
+        s0 = min(start / max(L, 1e-9), 1.0)
+        t = np.ones(1) if n == 1 else s0 + (1.0 - s0) * np.arange(n) / (n - 1)
+        p = a + t[:, None] * (b - a)
+        cell = np.floor((p - corner) / vs).astype(int) - lo
+        ok = np.all((cell >= 0) & (cell < near.shape), axis=1)
+        is_near = np.zeros(n, bool)
+        is_near[ok] = near[tuple(cell[ok].T)] != 0
+        loc = (p - torso[:3, 3]) @ torso[:3, :3]
+        inside = ((loc[:, 0] / half[0]) ** 2 + (loc[:, 1] / half[1]) ** 2 <= 1.0) & (
+            np.abs(loc[:, 2]) <= half[2]
+        )
+        inside |= ((p - head) ** 2).sum(1) <= 0.64 * head_r**2
+        for o in others:
+            inside |= dist2(p, o[:3], o[3:6]) <= 0.64 * o[6] ** 2
+        per = (L / step) / n
+        return (~is_near).sum() * per, inside.sum() * per
+
+    w = np.pi * radii**2 * step / vs**3
+    (e_up, o_up), (e_lo, o_lo) = axis(J, M, radii[0]), axis(M, E, 0.0)
+    score = covered.sum() - empty_w * (e_up * w[0] + e_lo * w[1])
+    return score - torso_w * (o_up * w[0] + o_lo * w[1]), int(covered.sum())
+
+
+def test_the_score_agrees_with_brute_force(posed, monkeypatch):
+    # The C++ scorer visits only the pool cells near the limb and the obstacles near each
+    # part: the same score as testing everything, over configurations all over the joint range.
+    import voxmocap.limb_search as ls
+
+    evidence, model, truth, _ = posed
+    captured = []
+    core = ls._core.search_limb
+    monkeypatch.setattr(ls._core, "search_limb", lambda *a: captured.append(a) or core(*a))
+    rng = np.random.default_rng(7)
+    n_covering = 0
+    for limb, (*_, up, lo) in LIMB_ANGLES.items():
+        idx = 7 + np.array(up + lo)
+        for _ in range(25):
+            x = truth.copy()
+            x[idx] = rng.uniform(model.lower[idx - 7], model.upper[idx - 7])
+            got = limb_score(evidence, model, x, limb)
+            want, covered = _reference_score(captured[-1])
+            assert got == pytest.approx(want, abs=1e-9), (limb, x[idx])
+            n_covering += covered > 20
+    assert n_covering > 50  # configurations that do explain voxels, not just empty space
+
+
+def test_a_non_finite_pool_is_refused(posed, monkeypatch):
+    import voxmocap.limb_search as ls
+
+    evidence, model, truth, _ = posed
+    core = ls._core.search_limb
+
+    def poisoned(*a):
+        a = list(a)
+        a[10] = np.array(a[10], copy=True)
+        a[10][0, 1] = np.nan
+        return core(*a)
+
+    monkeypatch.setattr(ls._core, "search_limb", poisoned)
+    with pytest.raises(ValueError, match="pool"):
+        search_limb(evidence, model, truth, "arm_l")

@@ -29,6 +29,20 @@ double segment_distance2(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
 
 }  // namespace
 
+bool Obstacles::inside(const Eigen::Vector3d& p, const std::vector<const Segment*>& of) const {
+  const Eigen::Vector3d l =
+      torso.topLeftCorner<3, 3>().transpose() * (p - torso.topRightCorner<3, 1>());
+  const double ex = l.x() / torso_half.x(), ey = l.y() / torso_half.y();
+  if (ex * ex + ey * ey <= 1.0 && std::abs(l.z()) <= torso_half.z()) return true;
+  if ((p - head).squaredNorm() <= 0.64 * head_radius * head_radius) return true;
+  for (const Segment* s : of) {
+    const Eigen::Vector3d ab = s->b - s->a;
+    if (segment_distance2(p, s->a, ab, ab.squaredNorm()) <= 0.64 * s->radius * s->radius)
+      return true;
+  }
+  return false;
+}
+
 bool Obstacles::inside(const Eigen::Vector3d& p) const {
   const Eigen::Vector3d l =
       torso.topLeftCorner<3, 3>().transpose() * (p - torso.topRightCorner<3, 1>());
@@ -45,37 +59,93 @@ bool Obstacles::inside(const Eigen::Vector3d& p) const {
 namespace {
 
 // Samples along a -> b (from `start` mm past a): (empty, inside obstacles) weighted to the
-// part's length in half-voxel steps.
+// part's length in half-voxel steps. `near_limbs` (workspace) gets the obstacle limbs whose
+// bounding sphere meets the segment's: the others cannot hold a sample, so the answer is
+// Obstacles::inside's with fewer tests.
 void axis_terms(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double start, double step,
-                const Evidence& ev, const Obstacles& ob, double& empty, double& blocked) {
+                const Evidence& ev, const Obstacles& ob, std::vector<const Segment*>& near_limbs,
+                double& empty, double& blocked) {
   const double L = (b - a).norm();
   const int n = std::max(static_cast<int>(L / step), 1);
   const double s0 = std::min(start / std::max(L, 1e-9), 1.0);
   const double per = (L / step) / n;
+  const Eigen::Vector3d mid = 0.5 * (a + b);
+  near_limbs.clear();
+  for (const Segment& s : ob.limbs) {
+    const double reach = 0.5 * L + 0.5 * (s.b - s.a).norm() + 0.8 * s.radius + 1e-6;
+    if ((0.5 * (s.a + s.b) - mid).squaredNorm() <= reach * reach) near_limbs.push_back(&s);
+  }
   int e = 0, o = 0;
   for (int i = 0; i < n; ++i) {
     const double t = n == 1 ? 1.0 : s0 + (1.0 - s0) * i / (n - 1);
     const Eigen::Vector3d p = a + t * (b - a);
     if (!ev.near_at(p)) ++e;
-    if (ob.inside(p)) ++o;
+    if (ob.inside(p, near_limbs)) ++o;
   }
   empty = e * per;
   blocked = o * per;
 }
 
+// The pool's voxels binned into cubes of two voxels: a score visits only the cubes that can
+// hold a covered voxel (the limb is a few per cent of the pool's volume) and tests their
+// voxels exactly as the full loop would, so the count is the same.
+struct PoolIndex {
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero();
+  double cell = 50.0, half_diagonal = 0.0;
+  Eigen::Vector3i n = Eigen::Vector3i::Zero();
+  std::vector<int> start;      // cell c holds points[start[c] .. start[c + 1])
+  std::vector<double> points;  // x, y, z of the pool's voxels in cell order
+
+  PoolIndex(const RowMatrixX3d& pool, double voxel_size) {
+    const Eigen::Index m = pool.rows();
+    cell = 2.0 * voxel_size;
+    half_diagonal = 0.5 * std::sqrt(3.0) * cell;
+    if (m == 0) {
+      start.assign(1, 0);
+      return;
+    }
+    lo = pool.colwise().minCoeff().transpose();
+    const Eigen::Vector3d hi = pool.colwise().maxCoeff().transpose();
+    for (int d = 0; d < 3; ++d) n(d) = static_cast<int>((hi(d) - lo(d)) / cell) + 1;
+    const std::size_t nc = static_cast<std::size_t>(n.x()) * n.y() * n.z();
+    std::vector<int> of(static_cast<std::size_t>(m));
+    start.assign(nc + 1, 0);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      int c[3];
+      for (int d = 0; d < 3; ++d)
+        c[d] = std::min(static_cast<int>((pool(i, d) - lo(d)) / cell), n(d) - 1);
+      of[static_cast<std::size_t>(i)] = (c[0] * n.y() + c[1]) * n.z() + c[2];
+      ++start[static_cast<std::size_t>(of[static_cast<std::size_t>(i)]) + 1];
+    }
+    for (std::size_t c = 0; c < nc; ++c) start[c + 1] += start[c];
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    points.resize(3 * static_cast<std::size_t>(m));
+    for (Eigen::Index i = 0; i < m; ++i) {
+      const int k = fill[static_cast<std::size_t>(of[static_cast<std::size_t>(i)])]++;
+      for (int d = 0; d < 3; ++d) points[3 * static_cast<std::size_t>(k) + d] = pool(i, d);
+    }
+  }
+
+  std::size_t cells() const { return start.size() - 1; }
+};
+
 struct Scorer {
   const body::Model& model;
   const LimbSpec& limb;
   const Evidence& ev;
-  const RowMatrixX3d& pool;
+  const PoolIndex& pool;
   const Obstacles& ob;
   const SearchParams& p;
   body::Data data;
   double step, w_up, w_lo, reach_up, reach_lo;
+  std::vector<int> visited;  // per cell of the pool index: the last score that visited it
+  int stamp = 0;
+  std::vector<const Segment*> near_limbs;  // axis_terms' workspace
 
-  Scorer(const body::Model& m, const LimbSpec& l, const Evidence& e, const RowMatrixX3d& po,
+  Scorer(const body::Model& m, const LimbSpec& l, const Evidence& e, const PoolIndex& po,
          const Obstacles& o, const SearchParams& pa)
-      : model(m), limb(l), ev(e), pool(po), ob(o), p(pa), data(m) {
+      : model(m), limb(l), ev(e), pool(po), ob(o), p(pa), data(m), visited(po.cells(), -1) {
+    near_limbs.reserve(o.limbs.size());
     const double vs = ev.voxel_size;
     step = 0.5 * vs;
     // voxel volume of one axis sample of each part (a slab of its cross-section)
@@ -101,25 +171,59 @@ struct Scorer {
     const Eigen::Vector3d M = data.points.row(limb.middle).transpose();
     const Eigen::Vector3d E = data.points.row(limb.end).transpose();
     double e_up, o_up, e_lo = 0.0, o_lo = 0.0;
-    axis_terms(J, M, limb.upper_radius, step, ev, ob, e_up, o_up);
-    if (with_lower) axis_terms(M, E, 0.0, step, ev, ob, e_lo, o_lo);
+    axis_terms(J, M, limb.upper_radius, step, ev, ob, near_limbs, e_up, o_up);
+    if (with_lower) axis_terms(M, E, 0.0, step, ev, ob, near_limbs, e_lo, o_lo);
     const Eigen::Vector3d ab_up = M - J, ab_lo = E - M;
     const double l2_up = ab_up.squaredNorm(), l2_lo = ab_lo.squaredNorm();
     const double r2_up = reach_up * reach_up, r2_lo = reach_lo * reach_lo;
+    // Voxels within reach of either part's axis, each counted once: the cells near either
+    // axis, each visited once, every voxel in them tested against both.
+    ++stamp;
     long covered = 0;
-    for (Eigen::Index i = 0; i < pool.rows(); ++i) {
-      const Eigen::Vector3d q = pool.row(i).transpose();
-      if (segment_distance2(q, J, ab_up, l2_up) <= r2_up ||
-          (with_lower && segment_distance2(q, M, ab_lo, l2_lo) <= r2_lo))
-        ++covered;
-    }
+    auto visit_near = [&](const Eigen::Vector3d& a, const Eigen::Vector3d& ab, double l2,
+                          double reach) {
+      if (pool.points.empty()) return;
+      // A voxel within `reach` of the axis lies in a cell whose centre is within
+      // reach + half a cell diagonal of it (the margin covers rounding).
+      const double r = reach + pool.half_diagonal + 1e-6;
+      int c0[3], c1[3];
+      for (int d = 0; d < 3; ++d) {
+        const double lo_d = std::min(a(d), a(d) + ab(d)) - r,
+                     hi_d = std::max(a(d), a(d) + ab(d)) + r;
+        c0[d] = std::max(static_cast<int>(std::floor((lo_d - pool.lo(d)) / pool.cell)), 0);
+        c1[d] =
+            std::min(static_cast<int>(std::floor((hi_d - pool.lo(d)) / pool.cell)), pool.n(d) - 1);
+        if (c0[d] > c1[d]) return;
+      }
+      for (int i = c0[0]; i <= c1[0]; ++i)
+        for (int j = c0[1]; j <= c1[1]; ++j)
+          for (int k = c0[2]; k <= c1[2]; ++k) {
+            const int c = (i * pool.n.y() + j) * pool.n.z() + k;
+            const int b = pool.start[static_cast<std::size_t>(c)],
+                      e = pool.start[static_cast<std::size_t>(c) + 1];
+            if (b == e || visited[static_cast<std::size_t>(c)] == stamp) continue;
+            const Eigen::Vector3d centre =
+                pool.lo + pool.cell * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
+            if (segment_distance2(centre, a, ab, l2) > r * r) continue;
+            visited[static_cast<std::size_t>(c)] = stamp;
+            for (int v = b; v < e; ++v) {
+              const Eigen::Vector3d q = Eigen::Map<const Eigen::Vector3d>(
+                  pool.points.data() + 3 * static_cast<std::size_t>(v));
+              if (segment_distance2(q, J, ab_up, l2_up) <= r2_up ||
+                  (with_lower && segment_distance2(q, M, ab_lo, l2_lo) <= r2_lo))
+                ++covered;
+            }
+          }
+    };
+    visit_near(J, ab_up, l2_up, reach_up);
+    if (with_lower) visit_near(M, ab_lo, l2_lo, reach_lo);
     return static_cast<double>(covered) - p.empty_weight * (e_up * w_up + e_lo * w_lo) -
            p.torso_weight * (o_up * w_up + o_lo * w_lo);
   }
 };
 
 void check(const body::Model& model, const Eigen::VectorXd& x, const LimbSpec& limb,
-           const Evidence& ev, const SearchParams& p) {
+           const Evidence& ev, const RowMatrixX3d& pool, const SearchParams& p) {
   body::check_state(model, x);
   for (int i : {limb.joint, limb.middle, limb.end})
     if (i < 0 || i >= model.n_points())
@@ -133,6 +237,7 @@ void check(const body::Model& model, const Eigen::VectorXd& x, const LimbSpec& l
   if (ev.near == nullptr || (ev.shape.array() <= 0).any())
     throw std::invalid_argument("evidence: empty occupancy grid");
   if (!(ev.voxel_size > 0.0)) throw std::invalid_argument("evidence: voxel_size must be > 0");
+  if (!pool.allFinite()) throw std::invalid_argument("pool: voxel centres must be finite");
   if (p.grid < 2 || p.keep < 1) throw std::invalid_argument("params: grid >= 2 and keep >= 1");
 }
 
@@ -163,22 +268,24 @@ std::vector<Eigen::VectorXd> grid_values(const body::Model& model, const std::ve
 double limb_score(const body::Model& model, const Eigen::VectorXd& x, const LimbSpec& limb,
                   const Evidence& evidence, const RowMatrixX3d& pool, const Obstacles& obstacles,
                   const SearchParams& params) {
-  check(model, x, limb, evidence, params);
-  Scorer sc(model, limb, evidence, pool, obstacles, params);
+  check(model, x, limb, evidence, pool, params);
+  const PoolIndex index(pool, evidence.voxel_size);
+  Scorer sc(model, limb, evidence, index, obstacles, params);
   return sc.score(x, true);
 }
 
 SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, const LimbSpec& limb,
                          const Evidence& evidence, const RowMatrixX3d& pool,
                          const Obstacles& obstacles, const SearchParams& params) {
-  check(model, x0, limb, evidence, params);
+  check(model, x0, limb, evidence, pool, params);
+  const PoolIndex index(pool, evidence.voxel_size);
   // Candidates are independent: one scorer (its FK workspace) per thread; the first also
   // serves the serial steps.
   const int n_threads = std::max(1, omp_get_max_threads());
   std::vector<Scorer> scorers;
   scorers.reserve(static_cast<size_t>(n_threads));
   for (int t = 0; t < n_threads; ++t)
-    scorers.emplace_back(model, limb, evidence, pool, obstacles, params);
+    scorers.emplace_back(model, limb, evidence, index, obstacles, params);
   Scorer& sc = scorers[0];
   SearchResult best{x0, 0.0, 0.0};
   best.start = best.score = sc.score(x0, true);

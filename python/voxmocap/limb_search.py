@@ -90,17 +90,28 @@ class VoxelEvidence:
         self.occ[k[:, 0], k[:, 1], k[:, 2]] = True
         # Thin parts (forearms, hands: 25-30 mm radius at 25 mm voxels) come out of the carving
         # in pieces under calibration error; an axis sample next to a voxel is not "empty".
-        from scipy.ndimage import binary_dilation
-
-        self.near = np.ascontiguousarray(
-            binary_dilation(self.occ, np.ones((3, 3, 3), bool)).view(np.uint8)
-        )
+        self.near = _dilate_3x3x3(self.occ).view(np.uint8)
         self.centers = self.origin + idx * self.voxel_size
 
     @classmethod
     def of(cls, voxels) -> VoxelEvidence:
         """From a VoxelSet-like object (``indices``, ``origin``, ``voxel_size``)."""
         return cls(voxels.indices, voxels.origin, voxels.voxel_size)
+
+
+def _dilate_3x3x3(occ: np.ndarray) -> np.ndarray:
+    """Binary dilation by the 3×3×3 cube (outside counts as empty), one axis at a time: the
+    cube is separable, and three passes of shifted ORs cost a fraction of a generic
+    dilation."""
+    out = occ.copy()
+    for axis in range(3):
+        src = out.copy()
+        lead = [slice(None)] * 3
+        lag = [slice(None)] * 3
+        lead[axis], lag[axis] = slice(1, None), slice(None, -1)
+        out[tuple(lead)] |= src[tuple(lag)]
+        out[tuple(lag)] |= src[tuple(lead)]
+    return out
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

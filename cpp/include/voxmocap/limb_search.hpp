@@ -38,6 +38,8 @@ struct Obstacles {
   std::vector<Segment> limbs;
 
   bool inside(const Eigen::Vector3d& p) const;
+  // The same, testing only the limbs in `of` (the caller knows the others are too far).
+  bool inside(const Eigen::Vector3d& p, const std::vector<const Segment*>& of) const;
 };
 
 struct LimbSpec {
