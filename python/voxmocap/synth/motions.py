@@ -118,7 +118,11 @@ def _jumping_jack(t):
     period = 1.2
     s = 0.5 * (1.0 - np.cos(2.0 * np.pi * t / period))  # 0 closed .. 1 open
     for side in (0, 1):
-        p.theta[SH_ABD[side]] = _D(-75.0 + 215.0 * s)
+        # Arms from near the sides to overhead, 5 degrees past vertical (abduction 90 is
+        # straight up): the hands end above the head, 230 mm apart, the elbows clearing it.
+        # The earlier 140 degrees crossed the arms through the head, a pose no body can take
+        # and whose carved hull no labeling can split.
+        p.theta[SH_ABD[side]] = _D(-75.0 + 170.0 * s)
         p.theta[SH_FLEX[side]] = _D(5.0)
         p.theta[ELBOW[side]] = _D(12.0)
         p.theta[HIP_ABD[side]] = _D(3.0 + 22.0 * s)
