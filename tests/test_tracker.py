@@ -153,9 +153,11 @@ def test_the_limb_search_brings_back_the_limbs_of_a_runner(run_16):
     alone, _, _ = _track_errors(seq, dims, cfg)
     np.testing.assert_allclose(alone, searched)
     # legs and arms swing ~1 rad between frames at 10 Hz: labeled from the prediction they
-    # stay behind (measured: mean point error 74 mm, 24 mm with the search, true dimensions)
-    assert searched[1:].mean() < 0.6 * without[1:].mean(), (searched.mean(), without.mean())
-    assert searched[1:].mean() < 40.0
+    # stay behind. Measured, true dimensions: mean point error 74 mm without the search, 24
+    # with it, when the prediction was re-centred on the labeled torso only just after the
+    # acquisition; re-centred whenever it is 150 mm off, 18.7 without and 16.4 with it.
+    assert searched[1:].mean() < without[1:].mean(), (searched.mean(), without.mean())
+    assert searched[1:].mean() < 20.0
 
 
 def test_the_prediction_carries_on_the_last_motion(walk_16):
@@ -200,6 +202,32 @@ def test_the_first_tracked_frame_of_a_runner_follows_the_labeled_torso(tmp_path)
         assert r.status == "tracking"
         errors[distance] = np.linalg.norm(r.joints[:2] - truth[1][:2], axis=1).mean()
     # torso and head: measured 90 mm off from the stale prediction, 25 mm re-centred
+    assert errors[150.0] < 50.0 and errors[0.0] > 1.5 * errors[150.0], errors
+
+
+def test_a_prediction_the_runner_outran_follows_the_labeled_torso(tmp_path):
+    # With a motion estimate too: one that lags (here: none carried on) leaves the prediction
+    # 200 mm behind a runner, the gate then threw out every point the labeling measured right
+    # (studio run, frame 25: all but four, the fit 100-400 mm off; run MPJPE 54 -> 40 mm).
+    import json
+
+    from voxmocap.outputs import read_joints
+
+    path = make_sequence(tmp_path / "run", motion="run", frames=4, size=(320, 240))
+    seq = Sequence(path)
+    _, _, truth = read_joints(path / "groundtruth" / "joints.csv")
+    dims = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    errors = {}
+    for distance in (0.0, 150.0):
+        tracker = Tracker(seq.cameras, volume=seq.volume, dimensions=dims)
+        for k in range(3):
+            tracker.process(seq.masks(k))
+        assert tracker._velocity is not None
+        tracker._velocity = (np.zeros(3), np.eye(3), np.zeros(16))  # a motion estimate of 0
+        tracker.config = tracker.config.replace(tracking={"recenter_distance": distance})
+        r = tracker.process(seq.masks(3))
+        assert r.status == "tracking"
+        errors[distance] = np.linalg.norm(r.joints - truth[3], axis=1).mean()
     assert errors[150.0] < 50.0 and errors[0.0] > 1.5 * errors[150.0], errors
 
 

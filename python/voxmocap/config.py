@@ -359,9 +359,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "recenter_distance",
                 150.0,
                 "float",
-                "when the labeling finds the torso farther than this from a prediction that has "
-                "no motion estimate yet (just after an acquisition), the prediction is moved "
-                "there before the fit (0: never)",
+                "when the labeling finds the torso farther than this from the prediction (no "
+                "motion estimate yet just after an acquisition, or one that lags a runner), "
+                "the prediction is moved there before the fit (0: never)",
                 unit="mm",
                 check=_non_negative,
             ),

@@ -493,14 +493,17 @@ class Tracker:
         self._remember(result)
 
     def _recenter(self, flt: Any, predicted: np.ndarray, labeled: Any, prior: np.ndarray):
-        """The prediction with the torso where the labeling found it, when there is no motion
-        estimate yet (the first frames after an acquisition) and the labeled torso is farther
-        than ``tracking.recenter_distance`` from the predicted one (a running person at
-        10 Hz: 400 mm a frame). The head and torso come from template searches, not from the
-        prediction, but the filter's gate would reject them as too far from the prediction,
-        and with them the limbs that follow. Sets the filter's mean; returns it."""
+        """The prediction with the torso where the labeling found it, when the labeled torso
+        is farther than ``tracking.recenter_distance`` from the predicted one: a running
+        person at 10 Hz moves 400 mm a frame with no motion estimate yet (the first frames
+        after an acquisition), and a motion estimate that lags (a fit the frame before that
+        stayed behind) leaves the prediction 200 mm off. The head and torso come from
+        template searches, not from the prediction, but the filter's gate would reject them
+        as too far from the prediction, and with them the limbs that follow (studio run: all
+        but four of the 23 points, measured within 10-80 mm of the truth, gated out; the
+        fit 100-400 mm off). Sets the filter's mean; returns it."""
         limit = self.config.tracking.recenter_distance
-        if labeled.state is None or limit <= 0 or self._velocity is not None:
+        if labeled.state is None or limit <= 0:
             return predicted
         if np.linalg.norm(labeled.state[:3] - predicted[:3]) <= limit:
             return predicted
