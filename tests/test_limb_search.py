@@ -169,3 +169,53 @@ def test_a_non_finite_pool_is_refused(posed, monkeypatch):
     monkeypatch.setattr(ls._core, "search_limb", poisoned)
     with pytest.raises(ValueError, match="pool"):
         search_limb(evidence, model, truth, "arm_l")
+
+
+def _reference_pool(evidence, model, x, limb):
+    """The voxels the limb may explain, every voxel tested against every part."""
+    from voxmocap.body import PART_NAMES
+
+    upper, _, joint, *_ = LIMB_ANGLES[limb]
+    dims = model.dimensions
+    P, poses = model.points(x), np.asarray(model.part_poses(x))
+
+    def dist(p, a, b):
+        ab = b - a
+        t = np.clip((p - a) @ ab / max(float(ab @ ab), 1e-9), 0.0, 1.0)
+        return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+    reach = sum(float(dims[PART_NAMES[k]]["length"]) for k in LIMB_ANGLES[limb][:2])
+    c = evidence.centers
+    c = c[
+        np.linalg.norm(c - P[joint], axis=1) <= reach + 2 * float(dims[PART_NAMES[upper]]["radius"])
+    ]
+    t = dims["torso"]
+    local = (c - poses[0][:3, 3]) @ poses[0][:3, :3]
+    taken = (local[:, 0] / (0.5 * t["depth"])) ** 2 + (local[:, 1] / (0.5 * t["width"])) ** 2 <= 1
+    taken &= np.abs(local[:, 2]) <= 0.5 * t["length"]
+    head = max(float(dims["head"]["radius"]), 0.5 * float(dims["head"]["length"]))
+    taken |= np.linalg.norm(c - P[1], axis=1) <= head
+    for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
+        if name != limb:
+            for part, a, b in ((up, j, m), (low, m, e)):
+                taken |= dist(c, P[a], P[b]) <= float(dims[PART_NAMES[part]]["radius"])
+    return c[~taken]
+
+
+def test_the_pool_is_every_voxel_the_other_parts_do_not_hold(posed, monkeypatch):
+    # The pool is built from box-filtered voxels: the same voxels as testing them all.
+    import voxmocap.limb_search as ls
+
+    evidence, model, truth, _ = posed
+    captured = []
+    core = ls._core.search_limb
+    monkeypatch.setattr(ls._core, "search_limb", lambda *a: captured.append(a) or core(*a))
+    rng = np.random.default_rng(11)
+    for limb in LIMB_ANGLES:
+        for _ in range(5):
+            x = truth.copy()
+            x[7:] = rng.uniform(model.lower, model.upper)  # every limb somewhere else
+            limb_score(evidence, model, x, limb)
+            want = _reference_pool(evidence, model, x, limb)
+            assert len(want) > 0
+            np.testing.assert_array_equal(captured[-1][10], want)

@@ -114,6 +114,18 @@ def _dilate_3x3x3(occ: np.ndarray) -> np.ndarray:
     return out
 
 
+def _box_mask(p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+    """(N,) bool: the points inside the box of segment a-b widened by r (and 1 um for
+    rounding), a superset of those within r of the segment."""
+    lo, hi = np.minimum(a, b) - (r + 1e-3), np.maximum(a, b) + (r + 1e-3)
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    return (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
+
+
+def _in_box(p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+    return p[_box_mask(p, a, b, r)]
+
+
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ab = b - a
     t = np.clip((p - a) @ ab / max(float(ab @ ab), 1e-9), 0.0, 1.0)
@@ -140,7 +152,7 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
     depth, width, length = (float(torso[k]) for k in ("depth", "width", "length"))
     # The voxels this limb may explain: within its reach of the joint, not inside the torso,
     # the head or another limb where the estimate has them.
-    c = evidence.centers
+    c = _in_box(evidence.centers, P[joint], P[joint], reach + 2 * r_up)  # fewer norms
     c = c[np.linalg.norm(c - P[joint], axis=1) <= reach + 2 * r_up]
     local = (c - poses[0][:3, 3]) @ poses[0][:3, :3]
     taken = ((local[:, 0] / (0.5 * depth)) ** 2 + (local[:, 1] / (0.5 * width)) ** 2 <= 1.0) & (
@@ -157,7 +169,9 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
         for part, a, b in ((up, j, m), (low, m, e)):
             r = float(dims[_PART_KEYS[part]]["radius"])
             others.append(np.r_[P[a], P[b], r])
-            taken |= _segment_distance(c, P[a], P[b]) <= r
+            # Only the voxels not taken yet and in the part's box can be within r of its axis.
+            near = np.flatnonzero(~taken & _box_mask(c, P[a], P[b], r))
+            taken[near] = _segment_distance(c[near], P[a], P[b]) <= r
     half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, 0.5 * length])
     found, score, start = _core.search_limb(
         model.core, x, (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
