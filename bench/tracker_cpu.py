@@ -6,8 +6,8 @@ the code; one thread's CPU time is much less affected).
         [--repeats 4]
 
 The tracker's stage timers are pointed at ``time.process_time``; each frame's figures are the
-minimum over the repeats (a fresh Tracker each time, so every repeat tracks the same way). numpy's BLAS runs on one
-thread too.
+minimum over the repeats (a fresh Tracker each time, so every repeat tracks the same way);
+numpy's BLAS runs on one thread too.
 """
 
 from __future__ import annotations
