@@ -86,3 +86,58 @@ def test_the_search_is_the_same_on_one_thread_and_on_two(posed):
         voxmocap.set_num_threads(before)
     np.testing.assert_array_equal(one[0], two[0])
     assert one[1:] == two[1:]
+
+
+def test_the_hull_shell_around_the_torso_is_no_evidence_for_a_limb(posed):
+    # Carving leaves about a voxel of hull around the torso; an arm hanging straight along
+    # it "explained" that shell and outscored the true bent arm (studio run, learned body).
+    from voxmocap.limb_search import LimbSearchParams
+
+    evidence, model, truth, _ = posed
+    pose = np.asarray(model.part_poses(truth))[0]
+    torso = model.dimensions["torso"]
+    hd, hw, hl = (0.5 * float(torso[k]) for k in ("depth", "width", "length"))
+    lo = np.floor((pose[:3, 3] - 400.0) / 25.0)
+    grid = lo + np.stack(np.meshgrid(*[np.arange(33)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    local = (grid * 25.0 - pose[:3, 3]) @ pose[:3, :3]
+    e_in = (local[:, 0] / hd) ** 2 + (local[:, 1] / hw) ** 2
+    e_out = (local[:, 0] / (hd + 20.0)) ** 2 + (local[:, 1] / (hw + 20.0)) ** 2
+    shell = grid[(e_in > 1.0) & (e_out <= 1.0) & (np.abs(local[:, 2]) <= hl)].astype(np.int64)
+    have = np.round(evidence.centers / 25.0).astype(np.int64)
+    fat = VoxelEvidence(np.unique(np.vstack([have, shell]), axis=0), np.zeros(3), 25.0)
+    for limb in ("arm_l", "arm_r"):
+        _, _, _, _, _, up, lo_a = LIMB_ANGLES[limb]
+        hanging = truth.copy()
+        hanging[7 + np.array(up + lo_a)] = np.deg2rad([-90.0, 0.0, 0.0, 0.0])
+        gain = {}
+        for margin in (0.0, 1.0):
+            p = LimbSearchParams(torso_margin=margin)
+            gain[margin] = limb_score(fat, model, hanging, limb, p) - limb_score(
+                evidence, model, hanging, limb, p
+            )
+        # (the shell also fills axis samples that were empty: that part of the gain stays)
+        assert gain[1.0] < gain[0.0] - 40.0, (limb, gain)
+
+
+def test_a_candidate_that_explains_the_voxels_better_wins(posed):
+    # The tracker passes the limb fitted to its gated-out measurements as a candidate.
+    evidence, model, truth, points = posed
+    _, _, _, middle, end, up, lo = LIMB_ANGLES["arm_l"]
+    idx = 7 + np.array(up + lo)
+    wrong = truth.copy()
+    wrong[idx] = np.clip(truth[idx] + np.deg2rad(60.0), model.lower[idx - 7], model.upper[idx - 7])
+    cheap = dict(grid=2, keep=1)  # a search too coarse to find the arm by itself
+    from voxmocap.limb_search import LimbSearchParams
+
+    p = LimbSearchParams(**cheap)
+    alone, s_alone, _ = search_limb(evidence, model, wrong, "arm_l", p)
+    right = wrong.copy()
+    right[idx] = truth[idx]
+    found, score, start = search_limb(evidence, model, wrong, "arm_l", p, candidates=[right])
+    np.testing.assert_array_equal(found, right)
+    assert score == pytest.approx(limb_score(evidence, model, right, "arm_l", p))
+    assert score > s_alone
+    moved = right.copy()
+    moved[0] += 10.0  # the torso moved: other voxels, other obstacles
+    with pytest.raises(ValueError, match="candidates"):
+        search_limb(evidence, model, wrong, "arm_l", p, candidates=[moved])

@@ -56,6 +56,8 @@ class LimbSearchParams:
         nearest wins).
     torso_shrink : the torso ellipse of the penalty, as a fraction of the torso's half width
         and depth (the arms rest against its side).
+    torso_margin : voxels within this many voxel edges outside the torso's ellipse are the
+        torso's too (the hull's excess around it), not evidence for a limb.
     """
 
     empty_weight: float = 2.0
@@ -64,6 +66,7 @@ class LimbSearchParams:
     keep: int = 3
     stay_weight: float = 30.0
     torso_shrink: float = 0.8
+    torso_margin: float = 1.0
 
 
 class VoxelEvidence:
@@ -110,9 +113,11 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 
 
 def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSearchParams,
-          search: bool) -> tuple[np.ndarray, float, float]:  # fmt: skip
+          search: bool, candidates=()) -> tuple[np.ndarray, float, float]:  # fmt: skip
     """The voxels the limb may explain and what it may not run through, from ``state``; then
-    the C++ search (or score) of ``voxmocap._core.search_limb``."""
+    the C++ search (or score) of ``voxmocap._core.search_limb``, and the scores of the
+    ``candidates`` (states that differ from ``state`` in this limb's angles only: the same
+    voxels and obstacles)."""
     if limb not in LIMB_ANGLES:
         raise ValueError(f"limb: expected one of {sorted(LIMB_ANGLES)}, got {limb!r}")
     upper, lower, joint, middle, end, up_axes, lo_axes = LIMB_ANGLES[limb]
@@ -132,7 +137,12 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
     c = evidence.centers
     c = c[np.linalg.norm(c - P[joint], axis=1) <= reach + 2 * r_up]
     local = (c - poses[0][:3, 3]) @ poses[0][:3, :3]
-    taken = ((local[:, 0] / (0.5 * depth)) ** 2 + (local[:, 1] / (0.5 * width)) ** 2 <= 1.0) & (
+    # The hull is fatter than the torso by about a voxel all round: that shell is the torso's,
+    # not evidence for a limb hanging against it (studio run: a straight arm along the
+    # torso covering its shell outscored the true bent arm, 185 voxels to 138).
+    grow = p.torso_margin * evidence.voxel_size
+    a, b = 0.5 * depth + grow, 0.5 * width + grow
+    taken = ((local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0) & (
         np.abs(local[:, 2]) <= 0.5 * length
     )
     # The voxels around the head (half its length: hair, hull excess) are not an arm's to
@@ -148,14 +158,27 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
             others.append(np.r_[P[a], P[b], r])
             taken |= _segment_distance(c, P[a], P[b]) <= r
     half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, 0.5 * length])
-    found, score, start = _core.search_limb(
-        model.core, x, (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
+    args = (
+        (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
         evidence.near, evidence.lo.astype(np.int32), evidence.corner, evidence.voxel_size,
         np.ascontiguousarray(c[~taken]), np.ascontiguousarray(poses[0]), half, P[1], head_r,
         np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep,
-        p.stay_weight, search,
+        p.stay_weight,
     )  # fmt: skip
-    return np.asarray(found), float(score), float(start)
+    found, score, start = _core.search_limb(model.core, x, *args, search)
+    found, score = np.asarray(found), float(score)
+    for cand in candidates:
+        y = np.asarray(cand, dtype=float).reshape(-1)
+        if y.shape != (23,) or not np.all(np.isfinite(y)):
+            raise ValueError(f"candidates: expected states of 23 finite values, got {y.shape}")
+        others_moved = np.ones(23, bool)
+        others_moved[7 + np.array(up_axes + lo_axes)] = False
+        if not np.array_equal(y[others_moved], x[others_moved]):
+            raise ValueError(f"candidates: may differ from state in the angles of {limb} only")
+        s_y = float(_core.search_limb(model.core, y, *args, False)[1])
+        if s_y > score:
+            found, score = y, s_y
+    return found, score, float(start)
 
 
 def limb_score(evidence: VoxelEvidence, model: BodyModel, state, limb: str,
@@ -170,6 +193,7 @@ def search_limb(
     state,
     limb: str,
     params: LimbSearchParams | None = None,
+    candidates=(),
 ) -> tuple[np.ndarray, float, float]:
     """The limb's angles that best explain the voxels, the rest of ``state`` kept.
 
@@ -180,10 +204,21 @@ def search_limb(
     state : (23,) Eq. (15)
     limb : "arm_l", "arm_r", "leg_l" or "leg_r"
     params : LimbSearchParams
+    candidates : (23,) states that differ from ``state`` in this limb's angles only, scored
+        besides the search's result (e.g. the limb fitted to its measured points); the best
+        of all is returned. ValueError if a candidate differs elsewhere.
 
     Returns
     -------
     (state (23,) with the limb's angles replaced, or ``state`` itself when nothing scores
     higher; its score; the score of ``state``)
     """
-    return _call(evidence, model, state, limb, params or LimbSearchParams(), search=True)
+    return _call(
+        evidence,
+        model,
+        state,
+        limb,
+        params or LimbSearchParams(),
+        search=True,
+        candidates=candidates,
+    )

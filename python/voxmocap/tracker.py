@@ -213,6 +213,7 @@ class Tracker:
         self._bad_frames = 0
         self._undecided_frames = 0
         self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
+        self._limb_fitter: Any = None  # a PoseFilter for _fit_limb_to
         self._previous: np.ndarray | None = None
 
     @property
@@ -473,7 +474,7 @@ class Tracker:
             if k == 0 and self.config.tracking.limb_search:
                 with _Timer(t, "limb_search"):
                     fitted, prior_mean, prior = self._search_limbs(
-                        voxels, update, fitted, prior_mean, prior
+                        voxels, labeled, update, fitted, prior_mean, prior
                     )
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
@@ -519,12 +520,19 @@ class Tracker:
         log.debug("prediction re-centred on the labeled torso")
         return flt.state
 
-    def _search_limbs(self, voxels, update, fitted, prior_mean, prior):
+    def _search_limbs(self, voxels, labeled, update, fitted, prior_mean, prior):
         """A limb whose measured points the fit does not explain (missing, gated out, or
         farther than ``tracking.limb_search_residual`` on average) is searched for in the
         voxels (voxmocap.limb_search); a configuration that explains them clearly better
         replaces it in the pose the voxels are labeled from and in the prediction, whose
-        variance for that limb is widened so the fit can take it."""
+        variance for that limb is widened so the fit can take it.
+
+        A limb whose measured points the gate threw out is also tried where those points
+        put it (the limb's angles fitted to them alone): a limb that moved farther than the
+        prediction's variance allows (a running arm at 10 Hz: 35 degrees a frame) is measured
+        right by the labeling's re-aimed chains and gated out, and the grid search from the
+        fit that ignored them can miss it (studio run: hand measured 20 mm from the truth,
+        gated, fitted 630 mm off)."""
         from .limb_search import LIMB_ANGLES, VoxelEvidence, search_limb
 
         cfg = self.config.tracking
@@ -539,10 +547,17 @@ class Tracker:
                 continue
             if evidence is None:
                 evidence = VoxelEvidence.of(voxels)
-            found, score, before = search_limb(evidence, self.model, fitted, limb)
+            idx = 7 + np.array(up_a + lo_a)
+            candidates = []
+            if (labeled.valid[rows] & ~used).any():
+                measured = fitted.copy()
+                measured[idx] = self._fit_limb_to(labeled, fitted, rows, idx)[idx]
+                candidates.append(measured)
+            found, score, before = search_limb(
+                evidence, self.model, fitted, limb, candidates=candidates
+            )
             if score - before < cfg.limb_search_margin:
                 continue
-            idx = 7 + np.array(up_a + lo_a)
             fitted = found
             prior_mean[idx] = found[idx]
             e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
@@ -551,6 +566,22 @@ class Tracker:
             prior[e, e] = cfg.limb_search_sigma**2
             log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
         return fitted, prior_mean, prior
+
+    def _fit_limb_to(self, labeled, state, rows, idx) -> np.ndarray:
+        """``state`` with only the limb's angles (``idx``, Eq. 15 indices) fitted to the
+        limb's measured points ``rows`` (the rest held: tiny variance, wide for the limb)."""
+        from .pose_filter import ERROR_STATE_SIZE
+
+        flt = self._limb_fitter
+        if flt is None or flt.model is not self.model:
+            flt = self._limb_fitter = self._new_filter(self.model)
+        std = np.full(ERROR_STATE_SIZE, 1e-3)
+        std[idx - 1] = 1.0  # rad: anywhere within the joint limits
+        flt.reset(state, std)
+        valid = np.zeros(len(labeled.valid), bool)
+        valid[rows] = labeled.valid[rows]
+        flt.update(labeled.points, valid)
+        return flt.state
 
     def _extrapolate(self, flt: Any) -> None:
         """Move the prediction on by a fraction of the last frame-to-frame motion
