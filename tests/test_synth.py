@@ -501,3 +501,23 @@ def test_synth_command(tmp_path, capsys):
     assert rc == 2 and "moonwalk" not in capsys.readouterr().out
     rc = main(["synth", "--motion", str(tmp_path / "missing.bvh"), "--out", str(tmp_path / "x")])
     assert rc == 2
+
+
+@pytest.mark.parametrize("motion", ["jumping_jack", "reach", "squat", "run"])
+def test_the_arms_never_pass_through_the_head(motion):
+    # The jumping jack once raised the arms to 140 degrees of abduction (90 is straight up):
+    # the elbows went through the head, a pose no body takes and no labeling can split.
+    from voxmocap.body import POINT_NAMES
+
+    subject = SubjectModel("adult_male")
+    mot = make_motion(motion, subject, fps=10.0)
+    head = POINT_NAMES.index("head")
+    r = subject.dimensions["head"]["radius"]
+    for side in "lr":
+        s, e, h = (POINT_NAMES.index(f"{p}_{side}") for p in ("shoulder", "elbow", "fingertips"))
+        for a, b in ((s, e), (e, h)):
+            pa, pb, c = mot.points[:, a], mot.points[:, b], mot.points[:, head]
+            ab = pb - pa
+            t = np.clip(np.sum((c - pa) * ab, 1) / np.sum(ab * ab, 1), 0.0, 1.0)
+            d = np.linalg.norm(pa + t[:, None] * ab - c, axis=1)
+            assert d.min() > r, (motion, side, int(np.argmin(d)), float(d.min()))
