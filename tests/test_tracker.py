@@ -160,6 +160,23 @@ def test_the_limb_search_brings_back_the_limbs_of_a_runner(run_16):
     assert searched[1:].mean() < 20.0
 
 
+def test_a_jumping_jacks_arms_are_followed_overhead(tmp_path_factory):
+    # Arms from the sides to overhead in 0.6 s (up to 56 degrees a frame at 10 Hz), beside
+    # the head at the top. Measured, true dimensions: hands 4-49 mm, 23 on average.
+    seq, dims = _true_sequence(tmp_path_factory, "jumping_jack", frames=20)
+    from voxmocap.outputs import read_joints
+
+    _, _, truth = read_joints(seq.path / "groundtruth" / "joints.csv")
+    tracker = Tracker(seq.cameras, volume=seq.volume, dimensions=dims)
+    hands = []
+    for k in seq.frames:
+        r = tracker.process(seq.masks(k))
+        assert r.status != "lost", (k, r.reason)
+        hands.append(np.linalg.norm(r.joints[17:19] - truth[k][17:19], axis=1))
+    hands = np.array(hands[1:])
+    assert hands.mean() < 35.0 and hands.max() < 80.0, hands.round()
+
+
 def test_the_prediction_carries_on_the_last_motion(walk_16):
     from voxmocap.body import axis_angle_to_rotation
 
