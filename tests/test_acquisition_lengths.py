@@ -58,7 +58,7 @@ def _exact(subject="adult_male", frame=4):
     return sm, mo, grid, labels
 
 
-@pytest.mark.parametrize("subject", ["child", "adult_male"])
+@pytest.mark.parametrize("subject", ["child", "adult_male", "tall_male"])
 def test_whole_arm_and_bent_calf_from_exact_voxels(subject):
     # Walk frame 4 (seed 2): the left knee is bent about 60 degrees, the elbows 15-20.
     sm, mo, grid, labels = _exact(subject)
@@ -69,7 +69,10 @@ def test_whole_arm_and_bent_calf_from_exact_voxels(subject):
     for v in z["arm"]:
         assert v == pytest.approx(arm, abs=25.0)
     assert np.isfinite(z["calf"][0])  # the bent left knee
-    assert z["calf"][0] == pytest.approx(d["calf_l"]["length"], abs=35.0)
+    # Knee (where the thigh's and the shank's slice lines meet) to the foot point (the last
+    # voxel centre on the shank's axis, inside the foot): within 15 mm in tight clothing.
+    # To the sole and from the thighs' principal axes the calves were 13-25 mm long.
+    assert z["calf"][0] == pytest.approx(d["calf_l"]["length"], abs=15.0)
     assert np.isnan(z["calf"][1])  # a straight knee gives no calf length
     assert np.isnan(z["upper_arm"]).all() and np.isnan(z["lower_arm"]).all()
     # With the arm split asked for, the barely bent elbows still give none.
@@ -117,6 +120,35 @@ def test_acquired_lengths_of_a_walking_subject_from_exact_voxels(subject):
     err = [r.lengths[k] - d[k if k == "torso" else f"{k}_l"]["length"] for k in r.lengths]
     assert max(abs(e) for e in err) <= 50.0, err
     assert np.mean(np.abs(err)) <= 25.0, err
+
+
+def test_acquired_lengths_have_no_systematic_bias():
+    # The whole Sec. 7 loop on exact voxels of the five presets walking: the signed errors
+    # averaged over the subjects stay small for the torso and the calves and for the whole
+    # leg, which sets the hips' and knees' height above the feet when tracking. With the
+    # Table 3 proportions (the thigh 0.9 of the torso) and the calves measured to the sole
+    # from the thighs' principal axes they were torso -22, calf +30, thigh + calf +36 mm.
+    from voxmocap.acquisition import Acquirer
+
+    errors = []
+    for subject in synth.SUBJECTS:
+        sm = synth.SubjectModel(subject)
+        mo = synth.make_motion("walk", sm, fps=10.0, frames=6, seed=1)
+        acq = Acquirer()
+        for f in range(6):
+            centers, _ = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
+            r = acq.process((np.round(centers / VS).astype(np.int32), np.zeros(3), VS))
+            if r.done:
+                break
+        assert r.done
+        d = sm.dimensions
+        truth = (d["torso"]["length"], d["thigh_l"]["length"], d["calf_l"]["length"])
+        errors.append(
+            [r.lengths[k] - t for k, t in zip(("torso", "thigh", "calf"), truth, strict=True)]
+        )
+    torso, thigh, calf = np.mean(errors, axis=0)
+    assert abs(torso) <= 20.0 and abs(calf) <= 22.0, (torso, thigh, calf)
+    assert abs(thigh + calf) <= 15.0, (torso, thigh, calf)
 
 
 def test_paper_scheme_still_runs_without_accumulation():

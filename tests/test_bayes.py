@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from voxmocap.bayes import (
+    ANTHROPOMETRIC_PROPORTIONS,
     LENGTH_PARTS,
+    TABLE3_PROPORTIONS,
     BodyLengthNetwork,
     BodyLengthParams,
     LinearGaussianNetwork,
@@ -16,14 +18,25 @@ NOISE = ["T", "Th", "C", "UA", "LA", "Thm", "Thm0", "Cm", "Cm0", "UAm", "UAm0", 
 SIG = np.array([300, 100, 100, 100, 100, 200, 100, 200, 100, 200, 100, 200, 100, 100], float)
 
 
+# The default weights on Torso: Drillis & Contini's proportions of height (Winter, Fig. 4.1:
+# hip 0.530, knee 0.285, upper arm 0.186, forearm + hand 0.254) over the torso's, 1 - 0.16
+# (head with neck) - 0.530 = 0.31. Table 3 has 0.9, 1.0, 0.55, 0.75.
+W = {
+    "thigh": 0.245 / 0.31,
+    "calf": 0.285 / 0.31,
+    "upper_arm": 0.186 / 0.31,
+    "lower_arm": 0.254 / 0.31,
+}
+
+
 def _hand_joint():
     """Joint mean and covariance of Fig. 13 from hand-expanded linear expressions."""
     e = {k: np.eye(len(NOISE))[i] for i, k in enumerate(NOISE)}
     T = (500.0, e["T"])
-    Th = (0.9 * 500, 0.9 * e["T"] + e["Th"])
-    C = (1.0 * 500, 1.0 * e["T"] + e["C"])
-    UA = (0.55 * 500, 0.55 * e["T"] + e["UA"])
-    LA = (0.75 * 500, 0.75 * e["T"] + e["LA"])
+    Th = (W["thigh"] * 500, W["thigh"] * e["T"] + e["Th"])
+    C = (W["calf"] * 500, W["calf"] * e["T"] + e["C"])
+    UA = (W["upper_arm"] * 500, W["upper_arm"] * e["T"] + e["UA"])
+    LA = (W["lower_arm"] * 500, W["lower_arm"] * e["T"] + e["LA"])
     nodes = {"Torso": T, "Thigh": Th, "Calf": C, "UpperArm": UA, "LowerArm": LA}
     for latent, m, p in [("Thigh", "Thm", "Thm0"), ("Calf", "Cm", "Cm0"),
                          ("UpperArm", "UAm", "UAm0"), ("LowerArm", "LAm", "LAm0")]:  # fmt: skip
@@ -81,11 +94,26 @@ def test_posterior_matches_precision_form(evidence):
 def test_posterior_moves_toward_evidence_and_height_couples_parts():
     net = BodyLengthNetwork().network
     names, mean, _ = net.posterior({"Height": 1800.0})
-    # Prior mean of Torso + Thigh + Calf is 1450; a taller person lengthens all three.
-    for node, prior in (("Torso", 500), ("Thigh", 450), ("Calf", 500)):
+    # Prior mean of Torso + Thigh + Calf is 1400; a taller person lengthens all three.
+    for node, prior in (("Torso", 500), ("Thigh", 500 * W["thigh"]), ("Calf", 500 * W["calf"])):
         assert mean[names.index(node)] > prior
     total = sum(mean[names.index(n)] for n in ("Torso", "Thigh", "Calf"))
-    assert 1450 < total < 1800
+    assert 1400 < total < 1800
+
+
+def test_default_proportions_are_anthropometric():
+    # The weights on Torso are a published table's in the model's terms, not Table 3's.
+    assert BodyLengthParams().proportions == pytest.approx(W)
+    assert ANTHROPOMETRIC_PROPORTIONS == pytest.approx(W)
+    assert TABLE3_PROPORTIONS == {"thigh": 0.9, "calf": 1.0, "upper_arm": 0.55, "lower_arm": 0.75}
+    # Height and the calf alone: the thigh takes 0.79 of the torso's share, not Table 3's 0.9
+    # (which made the torso short and the thigh long, the hips high when tracking).
+    evidence = {"Height": 1500.0, "Cm": 490.0}
+    for props, want in ((None, W["thigh"]), (TABLE3_PROPORTIONS, 0.9)):
+        net = BodyLengthNetwork(BodyLengthParams(proportions=props) if props else None).network
+        names, mean, _ = net.posterior(evidence)
+        ratio = mean[names.index("Thigh")] / mean[names.index("Torso")]
+        assert ratio == pytest.approx(want, abs=0.03)
 
 
 def test_generic_network_small_example():

@@ -16,7 +16,7 @@ changes falls below 3 mm.
 The network's measurements come from the voxels, not from the labels' part borders (which
 sit where the model's own upper-arm and thigh templates end, so they repeat the model):
 ``limb_measurements`` (whole arms to where the fingertips end, calves of bent knees from the
-knee where the part axes meet to where the shank's axis leaves the voxels) and
+knee where the part axes meet to the foot point, the last voxel on the shank's axis) and
 ``height_measurement`` (the Height node from the head's border with the body). Each node
 carries the median of all the frames' values so far with its standard error.
 
@@ -354,12 +354,15 @@ def _part_line(centers, labels, part, toward=None, min_voxels=6):
     return c, d
 
 
-def _shank_line(centers, labels, lower, middle, min_voxels=6):
+def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), mid=(0.4, 0.6)):
     """Axis of a lower arm or calf, pointing away from the elbow/knee ``middle``: the line
     through the centroids of two slices of the part, at 10-30 % and 40-60 % of its extent
     from the joint. The hand or the foot at right angles tilts the axis of the whole part,
     the hull around the knee mixes thigh voxels into its first tenth, and the principal
-    axis of a slice of wide trousers is ill-defined (it was 70-90 degrees off)."""
+    axis of a slice of wide trousers is ill-defined (it was 70-90 degrees off).
+
+    ``near``, ``mid`` : the two slices (fractions of the extent from ``middle``); the thigh's
+    line (``_thigh_line``) uses other ones."""
     pts = centers[labels == lower]
     if len(pts) < min_voxels:
         return None
@@ -367,12 +370,22 @@ def _shank_line(centers, labels, lower, middle, min_voxels=6):
     d = (pts - middle) @ axis
     if d.max() <= 0:
         return None
-    near = pts[(d >= 0.1 * d.max()) & (d <= 0.3 * d.max())]
-    mid = pts[(d >= 0.4 * d.max()) & (d <= 0.6 * d.max())]
-    if len(near) < 2 or len(mid) < 2:
+    a = pts[(d >= near[0] * d.max()) & (d <= near[1] * d.max())]
+    b = pts[(d >= mid[0] * d.max()) & (d <= mid[1] * d.max())]
+    if len(a) < 2 or len(b) < 2:
         return None
-    c0, c1 = near.mean(axis=0), mid.mean(axis=0)
+    c0, c1 = a.mean(axis=0), b.mean(axis=0)
     return c0, _unit(c1 - c0)
+
+
+def _thigh_line(centers, labels, upper, hip, min_voxels=6):
+    """Axis of a thigh for the knee where the part axes meet: the line through the centroids
+    of its slices at 30-50 % and 60-80 % of its extent from the (model's) hip. The principal
+    axis of all its voxels is tilted by both ends, the pelvis and the crotch's hull at the top
+    and, at the bottom, the calf voxels inside the model's thigh template that the bent knee
+    pushes in: with it the knees of bent legs were found 8-25 mm (mean 17) above the true ones
+    on exact studio voxels, with the slices -11..+20 (mean 6), and the calves that long."""
+    return _shank_line(centers, labels, upper, hip, min_voxels, (0.3, 0.5), (0.6, 0.8))
 
 
 def _arm_end(centers, mask, start, vs):
@@ -419,9 +432,10 @@ def limb_measurements(
 
     The elbow or knee of a bent limb is where the principal axes of its two parts' voxels
     meet (``_closest_point``), not the border between their labels: that border is where
-    the upper-part template of the model's own length ends, so it repeats the model. A calf
-    ends where its shank's axis leaves the voxels (``limb_end``), a lower arm at its voxels
-    farthest from the elbow. A leg bent at least ``min_bend`` gives the calf (knee to the
+    the upper-part template of the model's own length ends, so it repeats the model (a
+    thigh's axis from its middle slices, ``_thigh_line``). A calf ends at the foot point,
+    the centre of the last voxel on its shank's axis (``limb_end`` less half a voxel), a
+    lower arm at its voxels farthest from the elbow. A leg bent at least ``min_bend`` gives the calf (knee to the
     end: data only); an arm, bent or straight, its whole length (model shoulder, through the
     elbow when bent, to the fingertips: the ``arm`` node). A limb whose elbow or knee is not
     found is measured only if the labels' border lies on its joint-end line. Thighs are
@@ -466,7 +480,10 @@ def limb_measurements(
             continue
         j, border = joints[joint], points[middle]
         shank = _shank_line(centers, labels, lower, border)
-        thigh = _part_line(centers, labels, upper, toward=border)
+        if kind == "leg":
+            thigh = _thigh_line(centers, labels, upper, j)
+        else:
+            thigh = _part_line(centers, labels, upper, toward=border)
         if shank is None:
             continue
         knee, bend = (None, 0.0) if thigh is None else _closest_point(thigh, shank)
@@ -475,8 +492,13 @@ def limb_measurements(
         if kind == "arm":
             e = _arm_end(centers, labels == lower, m, vs)
         else:
-            # Walked from the shank's own centroid, which is inside the part.
+            # Walked from the shank's own centroid, which is inside the part. The calf ends
+            # at the foot point, which is inside the foot (like every measurement point it is
+            # inside all silhouettes; the studio's is 12 mm above the sole), not on the sole
+            # that limb_end reaches: the centre of the last voxel on the axis, half a voxel
+            # up. To the sole the calves measured 13-17 mm long on true labels (carved walks).
             e = limb_end(centers, shank[0], shank[1], vs)
+            e = None if e is None else e - 0.5 * vs * shank[1]
         if e is None:
             continue
         if not bent:

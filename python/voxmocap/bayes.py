@@ -12,6 +12,10 @@ Fig. 13 / Table 3::
     Calf     | Torso ~ N(1.0 Torso, 100^2)     Cm  | Calf  ~ N(Calf, 200^2),  Cm0  (sigma 100)
     UpperArm | Torso ~ N(0.55 Torso, 100^2)    UAm ..., UAm0
     LowerArm | Torso ~ N(0.75 Torso, 100^2)    LAm ..., LAm0
+
+(the weights 0.9, 1.0, 0.55, 0.75 are Table 3's; by default the network uses anthropometric
+proportions in the body model's terms instead, ``ANTHROPOMETRIC_PROPORTIONS``: 0.790, 0.919,
+0.600, 0.819)
     Height | Torso, Thigh, Calf ~ N(Torso + Thigh + Calf, 100^2)
 
 ``Thm`` etc. are the current frame's measurements (mean of left and right), ``Thm0`` etc. the
@@ -40,6 +44,8 @@ from scipy.linalg import cho_factor, cho_solve
 
 __all__ = [
     "LENGTH_PARTS",
+    "ANTHROPOMETRIC_PROPORTIONS",
+    "TABLE3_PROPORTIONS",
     "BodyLengthEstimate",
     "BodyLengthNetwork",
     "BodyLengthParams",
@@ -57,6 +63,33 @@ _LIMB_NODES = {
 }
 # Whole-limb measurement -> (node, the two latent parts it sums).
 _SUM_NODES = {"leg": ("Legm", ("Thigh", "Calf")), "arm": ("Armm", ("UpperArm", "LowerArm"))}
+
+# Table 3's weights on Torso: proportions of the paper's body model.
+TABLE3_PROPORTIONS = {"thigh": 0.9, "calf": 1.0, "upper_arm": 0.55, "lower_arm": 0.75}
+
+# Heights above the floor and segment lengths as fractions of standing height H, Drillis &
+# Contini (1966) as tabulated in Winter, "Biomechanics and Motor Control of Human Movement",
+# Fig. 4.1: hip joint (greater trochanter) 0.530, knee 0.285; upper arm 0.186, forearm
+# 0.146, hand 0.108. The table has no neck base; the head with the neck is 0.16 H as in the
+# body model's default_dimensions.
+_HIP, _KNEE, _HEAD_WITH_NECK = 0.530, 0.285, 0.16
+_UPPER_ARM, _FOREARM, _HAND = 0.186, 0.146, 0.108
+_TORSO = 1.0 - _HEAD_WITH_NECK - _HIP
+
+# The same proportions in the body model's terms (Sec. 5.2; voxmocap.body): the torso from the
+# hips' level to the neck base, the thigh hip to knee, the calf knee to the foot point (at the
+# sole), the lower arm elbow to fingertips. The torso and the thigh are not measured (the
+# labels fit the model's torso, Sec. 7.2, and the thigh hangs from it), so the Thigh weight
+# splits Height - Calf between them, and the Calf weight is the calf while the knees have not
+# been seen bent (a squat's first frames). Table 3's weights made every studio subject's torso
+# 5-33 mm short and thigh 16-32 mm long with exact measurements, the calf of an unbent start
+# 30 mm long; the studio's subjects, from other tables, have 0.77-0.84 and 0.86-0.94.
+ANTHROPOMETRIC_PROPORTIONS = {
+    "thigh": (_HIP - _KNEE) / _TORSO,
+    "calf": _KNEE / _TORSO,
+    "upper_arm": _UPPER_ARM / _TORSO,
+    "lower_arm": (_FOREARM + _HAND) / _TORSO,
+}
 
 
 @dataclass
@@ -166,9 +199,11 @@ class LinearGaussianNetwork:
 
 @dataclass(frozen=True)
 class BodyLengthParams:
-    """Parameters of the Fig. 13 network (defaults: Table 3). Lengths in mm.
+    """Parameters of the Fig. 13 network (defaults: Table 3 but the proportions). Lengths in mm.
 
-    ``proportions`` are the weights beta of Thigh, Calf, UpperArm and LowerArm on Torso.
+    ``proportions`` are the weights beta of Thigh, Calf, UpperArm and LowerArm on Torso:
+    by default ``ANTHROPOMETRIC_PROPORTIONS``, a published table's in the body model's
+    definitions (``TABLE3_PROPORTIONS`` are the paper's, for its model).
     ``height_slack`` is how much shorter than the sum of the measured torso, thigh and calf
     the measured height must be before that sum is taken as the height (the person is not
     standing up, Sec. 7.2). ``tolerance``: refinement stops when the sum of the absolute
@@ -180,7 +215,7 @@ class BodyLengthParams:
     torso_mean: float = 500.0
     torso_sigma: float = 300.0
     proportions: Mapping[str, float] = field(
-        default_factory=lambda: {"thigh": 0.9, "calf": 1.0, "upper_arm": 0.55, "lower_arm": 0.75}
+        default_factory=lambda: dict(ANTHROPOMETRIC_PROPORTIONS)
     )
     part_sigma: float = 100.0
     measurement_sigma: float = 200.0
