@@ -109,8 +109,9 @@ class AcquisitionParams:
     length_gate : a length measurement farther than this (mm) from what the person's
         height and the network's proportions lead one to expect is a labeling failure (a
         hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
-        Wider than the proportions' own error: Table 3's arms (1.3 x torso) are 130 mm short
-        for the tall preset (1.46); 150 mm rejected its good measurements.
+        Wider than the proportions' own error: Table 3's arms (1.3 x torso) were 130 mm short
+        for the tall preset (1.46; the default anthropometric ones are 1.42); 150 mm rejected
+        its good measurements.
     accumulate : the network's current-measurement nodes carry the median of all the
         frames' accepted measurements so far (both sides), with its standard error, instead
         of this frame's value with the fixed sigma of Table 3. Measurements that are not
@@ -435,14 +436,14 @@ def limb_measurements(
     the upper-part template of the model's own length ends, so it repeats the model (a
     thigh's axis from its middle slices, ``_thigh_line``). A calf ends at the foot point,
     the centre of the last voxel on its shank's axis (``limb_end`` less half a voxel), a
-    lower arm at its voxels farthest from the elbow. A leg bent at least ``min_bend`` gives the calf (knee to the
-    end: data only); an arm, bent or straight, its whole length (model shoulder, through the
-    elbow when bent, to the fingertips: the ``arm`` node). A limb whose elbow or knee is not
-    found is measured only if the labels' border lies on its joint-end line. Thighs are
-    not measured: the model's hip sits on a torso placed with the model's length (moving the
-    hip ~1.15 mm per mm of torso length error on the studio walks), so the thigh measured from
-    it confirms the model, as the paper says of the torso (Sec. 7.2); the height node and
-    the proportions carry the thigh.
+    lower arm at its voxels farthest from the elbow. A leg bent at least ``min_bend`` gives
+    the calf (knee to the end: data only); an arm, bent or straight, its whole length (model
+    shoulder, through the elbow when bent, to the fingertips: the ``arm`` node). A limb
+    whose elbow or knee is not found is measured only if the labels' border lies on its
+    joint-end line. Thighs are not measured: the model's hip sits on a torso placed with the
+    model's length (moving the hip ~1.15 mm per mm of torso length error on the studio
+    walks), so the thigh measured from it confirms the model, as the paper says of the torso
+    (Sec. 7.2); the height node and the proportions carry the thigh.
 
     Parameters
     ----------
@@ -455,7 +456,7 @@ def limb_measurements(
     split_arms : also measure upper and lower arm of a bent arm. Off by default: on the
         carved studio walks the elbows (truly bent 15-21 degrees) were found bent 30-50
         degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
-        the Table 3 proportions split it better.
+        the network's proportions split it better.
     side_tolerance : left and right values further apart than this (mm) are both dropped.
 
     Returns
