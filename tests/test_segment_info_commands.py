@@ -84,9 +84,11 @@ def test_segment_writes_silhouettes_and_debug(seq, tmp_path, capsys):
             assert mask.shape == (H, W) and mask.dtype == np.uint8
             person = truth[cam][i]
             # JPEG rings and bleeds colour up to 2-3 px around the (small) figure; that halo is
-            # the main error (IoU ~0.82-0.88 here); the shadow and highlight are not taken.
+            # the main error (IoU ~0.82-0.88 here with --window 0; the default neighbourhood
+            # test takes part of the bleeding as a colour change too: 0.77-0.80); the shadow
+            # and highlight are not taken.
             near = cv2.distanceTransform((~person).astype(np.uint8), cv2.DIST_L2, 3) <= 3
-            assert iou(mask, person) > 0.8
+            assert iou(mask, person) > 0.75
             assert ((mask > 0) & ~near).sum() < 60  # measured at most 29 of 19200 px
             assert (mask[person] > 0).mean() > 0.98
         debug = cv2.imread(str(out / "debug" / cam / "000000.png"))

@@ -167,7 +167,8 @@ void bind_segment(py::module_& m) {
   m.def(
       "segment_views",
       [](const py::sequence& stats, const py::sequence& thresholds, const py::sequence& frames,
-         const py::object& out, const CleanupOptions* cleanup, SegmentWorkspace* workspace) {
+         const py::object& out, const CleanupOptions* cleanup, SegmentWorkspace* workspace,
+         const py::object& windows) {
         const std::size_t n = stats.size();
         if (thresholds.size() != n || frames.size() != n)
           throw py::value_error(
@@ -181,6 +182,18 @@ void bind_segment(py::module_& m) {
           if (outs.size() != n)
             throw py::value_error("out: expected " + std::to_string(n) + " masks, got " +
                                   std::to_string(outs.size()));
+        }
+        std::vector<const ChromaWindow*> w;
+        if (!windows.is_none()) {
+          const auto ws = windows.cast<py::sequence>();
+          if (ws.size() != n)
+            throw py::value_error("windows: expected " + std::to_string(n) +
+                                  " (one per camera, None for none), got " +
+                                  std::to_string(ws.size()));
+          for (std::size_t k = 0; k < n; ++k)
+            w.push_back(ws[k].is_none()
+                            ? nullptr
+                            : &element<ChromaWindow>(ws, k, "windows", "ChromaWindow or None"));
         }
         std::vector<const BackgroundStats*> s;
         std::vector<Thresholds> t;
@@ -206,7 +219,7 @@ void bind_segment(py::module_& m) {
           std::unique_lock<std::mutex> lock;
           if (workspace) lock = std::unique_lock<std::mutex>(workspace->in_use, std::try_to_lock);
           SegmentWorkspace local;
-          segment_views(s, t, f, m_views, cleanup, lock.owns_lock() ? *workspace : local);
+          segment_views(s, t, f, m_views, cleanup, lock.owns_lock() ? *workspace : local, w);
         }
         py::list result;
         for (auto& a : masks) result.append(a);
@@ -214,9 +227,10 @@ void bind_segment(py::module_& m) {
       },
       py::arg("stats"), py::arg("thresholds"), py::arg("frames"), py::arg("out") = py::none(),
       py::arg("cleanup") = py::none(), py::arg("workspace") = py::none(),
+      py::arg("windows") = py::none(),
       "Silhouettes of N cameras in one call: list of (H, W) uint8 masks (255 = person), written "
       "into `out` (list of (H, W) uint8 C-contiguous arrays) when given; `cleanup` None gives "
-      "the raw Horprasert foreground.");
+      "the raw Horprasert foreground; `windows`: one ChromaWindow (or None) per camera.");
 
   py::enum_<PixelClass>(m, "PixelClass", "Horprasert pixel classes as stored in a class image.")
       .value("BACKGROUND", PixelClass::Background)
@@ -290,6 +304,50 @@ void bind_segment(py::module_& m) {
            py::arg("base") = Thresholds{},
            "Thresholds for which the share detection_rate of training samples is background.");
 
+  py::class_<ChromaWindow>(
+      m, "ChromaWindow",
+      "Neighbourhood chromaticity test: candidate pixels (distortions beyond `candidate` times "
+      "the per-pixel thresholds) whose (2r+1)^2 neighbourhood's mean colour is chromatically "
+      "distorted beyond tau_cd (statistics of box-filtered background frames) are foreground.")
+      .def(py::init([](const BackgroundStats& stats, int radius, float tau_cd, float candidate) {
+             if (radius < 1 || radius > 7)
+               throw py::value_error("radius: expected 1..7, got " + std::to_string(radius));
+             if (!(tau_cd >= 0.0f))
+               throw py::value_error("tau_cd: expected >= 0, got " + std::to_string(tau_cd));
+             if (!(candidate > 0.0f && candidate <= 1.0f))
+               throw py::value_error("candidate: expected a share in (0, 1], got " +
+                                     std::to_string(candidate));
+             return ChromaWindow{radius, tau_cd, candidate, stats};
+           }),
+           py::arg("stats"), py::arg("radius"), py::arg("tau_cd"),
+           py::arg("candidate") = ChromaWindow{}.candidate)
+      .def_readonly("radius", &ChromaWindow::radius)
+      .def_readwrite("tau_cd", &ChromaWindow::tau_cd)
+      .def_readonly("candidate", &ChromaWindow::candidate)
+      .def_readonly("stats", &ChromaWindow::stats);
+
+  m.def(
+      "box_filter",
+      [](const py::array& frames, int radius) {
+        if (radius < 1 || radius > 7)
+          throw py::value_error("radius: expected 1..7, got " + std::to_string(radius));
+        const int lead = frames.ndim() == 4 ? 1 : 0;
+        FrameArray f = as_frames(frames, "frames", lead);
+        std::vector<py::ssize_t> shape(f.shape(), f.shape() + f.ndim());
+        FrameArray out(shape);
+        const py::ssize_t k = lead ? f.shape(0) : 1, h = f.shape(lead), w3 = 3 * f.shape(lead + 1);
+        py::gil_scoped_release release;
+        for (py::ssize_t i = 0; i < k; ++i) {
+          Eigen::Map<const ImageU8> in(f.data() + i * h * w3, h, w3);
+          Eigen::Map<ImageU8> o(out.mutable_data() + i * h * w3, h, w3);
+          box_filter(in, radius, o);
+        }
+        return out;
+      },
+      py::arg("frames"), py::arg("radius"),
+      "Box-filtered copy of (H, W, 3) or (K, H, W, 3) uint8 frames: each channel the rounded "
+      "mean of the (2 radius + 1)^2 pixels around (edge replicated), as the window test uses.");
+
   m.def(
       "fit_background",
       [](const py::array& frames, float sigma_min, float a_min, float b_min, float alpha_range,
@@ -314,35 +372,38 @@ void bind_segment(py::module_& m) {
 
   m.def(
       "classify_frame",
-      [](const BackgroundStats& s, const Thresholds& t, const py::array& frame) {
+      [](const BackgroundStats& s, const Thresholds& t, const py::array& frame,
+         const ChromaWindow* window) {
         FrameArray f = as_frames(frame, "frame", 0);
         check_frame_size(s, f, "frame");
         py::array_t<std::uint8_t> out({s.rows(), s.cols()});
         Eigen::Map<ImageU8> classes(out.mutable_data(), s.rows(), s.cols());
         {
           py::gil_scoped_release release;
-          classify(s, t, frame_view(f, s.rows()), classes);
+          classify(s, t, frame_view(f, s.rows()), classes, window);
         }
         return out;
       },
-      py::arg("stats"), py::arg("thresholds"), py::arg("frame"),
+      py::arg("stats"), py::arg("thresholds"), py::arg("frame"), py::arg("window") = py::none(),
       "(H, W) uint8 classes of an (H, W, 3) uint8 frame: 0 background, 1 foreground, 2 shadow, 3 "
       "highlight.");
 
   m.def(
       "foreground_mask",
-      [](const BackgroundStats& s, const Thresholds& t, const py::array& frame, std::uint8_t on) {
+      [](const BackgroundStats& s, const Thresholds& t, const py::array& frame, std::uint8_t on,
+         const ChromaWindow* window) {
         FrameArray f = as_frames(frame, "frame", 0);
         check_frame_size(s, f, "frame");
         py::array_t<std::uint8_t> out({s.rows(), s.cols()});
         Eigen::Map<ImageU8> mask(out.mutable_data(), s.rows(), s.cols());
         {
           py::gil_scoped_release release;
-          foreground_mask(s, t, frame_view(f, s.rows()), mask, on);
+          foreground_mask(s, t, frame_view(f, s.rows()), mask, on, window);
         }
         return out;
       },
       py::arg("stats"), py::arg("thresholds"), py::arg("frame"), py::arg("on") = 255,
+      py::arg("window") = py::none(),
       "(H, W) uint8 mask, `on` where the frame is foreground, 0 elsewhere.");
 
   m.def(

@@ -86,7 +86,127 @@ void check_out(const BackgroundStats& stats, const Out& out, const char* what) {
               ", got " + shape_str(out.rows(), out.cols()));
 }
 
+// The frame of a window test: its pixels and size (a view, no copy).
+struct FrameView {
+  const std::uint8_t* data;
+  Eigen::Index stride;  // bytes per row
+  int rows, cols;       // pixels
+};
+
+FrameView view_of(const Eigen::Ref<const ImageU8>& frame) {
+  return {frame.data(), frame.outerStride(), static_cast<int>(frame.rows()),
+          static_cast<int>(frame.cols() / 3)};
+}
+
+// Rounded mean colour of the (2 radius + 1)^2 pixels around (r, c), the edge replicated:
+// the value box_filter writes for that pixel (integer sums, so the order does not matter).
+inline void box_mean(const FrameView& f, int r, int c, int radius, std::uint8_t out[3]) {
+  unsigned sum[3] = {0, 0, 0};
+  for (int dy = -radius; dy <= radius; ++dy) {
+    const std::uint8_t* row = f.data + std::clamp(r + dy, 0, f.rows - 1) * f.stride;
+    for (int dx = -radius; dx <= radius; ++dx) {
+      const std::uint8_t* p = row + 3 * std::clamp(c + dx, 0, f.cols - 1);
+      sum[0] += p[0];
+      sum[1] += p[1];
+      sum[2] += p[2];
+    }
+  }
+  const unsigned n = static_cast<unsigned>((2 * radius + 1) * (2 * radius + 1));
+  for (int k = 0; k < 3; ++k) out[k] = static_cast<std::uint8_t>((sum[k] + n / 2) / n);
+}
+
+// The window test of ChromaWindow at pixel (r, c): the neighbourhood's mean colour is
+// chromatically distorted beyond tau_cd (Eqs. 4 and 6 on the box-filtered model), and the
+// pixel itself shares that change: its own colour offset from the (scaled) background, I -
+// alpha E, reaches at least half-way along the neighbourhood's offset. A background pixel
+// beside a strongly coloured person has a distorted neighbourhood but not that offset.
+inline bool window_foreground(const ChromaWindow& w, const BackgroundStats& stats,
+                              const FrameView& f, int r, int c) {
+  std::uint8_t mean[3];
+  box_mean(f, r, c, w.radius, mean);
+  const std::size_t i =
+      static_cast<std::size_t>(r) * static_cast<std::size_t>(f.cols) + static_cast<std::size_t>(c);
+  const Pixel& pw = w.stats.pixels()[i];
+  float alpha_w, cd2;
+  distortion(pw, mean, alpha_w, cd2);
+  if (!(std::sqrt(cd2) * pw.inv_b > w.tau_cd)) return false;
+  const std::uint8_t* I = f.data + r * f.stride + 3 * c;
+  float alpha_p, cd2_p;
+  distortion(stats.pixels()[i], I, alpha_p, cd2_p);
+
+  // E = u / w from the records already read (not from mean_: one cache miss less per test).
+  const Pixel& pp = stats.pixels()[i];
+  float dot = 0.0f, norm2 = 0.0f;
+  for (int k = 0; k < 3; ++k) {
+    const float d_w = static_cast<float>(mean[k]) - alpha_w * pw.u[k] / pw.w[k];
+    const float d_p = static_cast<float>(I[k]) - alpha_p * pp.u[k] / pp.w[k];
+    dot += d_w * d_p;
+    norm2 += d_w * d_w;
+  }
+  return dot >= 0.25f * norm2;
+}
+
+void check_window(const BackgroundStats& stats, const ChromaWindow* w) {
+  if (!w) return;
+  require(w->radius >= 1 && w->radius <= 7,
+          "window: radius must be in 1..7, got " + std::to_string(w->radius));
+  require(w->candidate > 0.0f && w->candidate <= 1.0f,
+          "window: candidate must be in (0, 1], got " + std::to_string(w->candidate));
+  require(w->stats.rows() == stats.rows() && w->stats.cols() == stats.cols(),
+          "window: statistics of shape " + shape_str(w->stats.rows(), w->stats.cols()) +
+              ", expected " + shape_str(stats.rows(), stats.cols()) + " like the background");
+}
+
+// The thresholds whose background region the window test's candidates leave: those of the
+// per-pixel rule scaled by the window's `candidate` share (1: shadow and highlight only).
+inline Thresholds candidate_thresholds(const ChromaWindow* w, const Thresholds& t) {
+  Thresholds tc = t;
+  if (w) {
+    tc.tau_cd *= w->candidate;
+    tc.tau_alpha1 *= w->candidate;
+    tc.tau_alpha2 *= w->candidate;
+  }
+  return tc;
+}
+
 }  // namespace
+
+void box_filter(const Eigen::Ref<const ImageU8>& frame, int radius, Eigen::Ref<ImageU8> out) {
+  require(radius >= 1 && radius <= 7, "radius: expected 1..7, got " + std::to_string(radius));
+  require(frame.rows() > 0 && frame.cols() > 0 && frame.cols() % 3 == 0,
+          "frame: expected a non-empty (H, W, 3) image");
+  require(out.rows() == frame.rows() && out.cols() == frame.cols(),
+          "out: expected the frame's shape " + shape_str(frame.rows(), frame.cols() / 3) +
+              ", got " + shape_str(out.rows(), out.cols() / 3));
+  const FrameView f = view_of(frame);
+  const int n_threads = std::max(1, omp_get_max_threads());
+  // Separable sums: column sums over the rows of the window, then row sums of those (the
+  // same integer sums as box_mean). One column-sum buffer per thread, made up front.
+  std::vector<unsigned> column_sums(static_cast<std::size_t>(n_threads) * 3 *
+                                    static_cast<std::size_t>(f.cols));
+  const unsigned n = static_cast<unsigned>((2 * radius + 1) * (2 * radius + 1));
+#pragma omp parallel for schedule(static) num_threads(n_threads)
+  for (int r = 0; r < f.rows; ++r) {
+    unsigned* vs = column_sums.data() + static_cast<std::size_t>(omp_get_thread_num()) * 3 *
+                                            static_cast<std::size_t>(f.cols);
+    std::fill(vs, vs + 3 * f.cols, 0u);
+    for (int dy = -radius; dy <= radius; ++dy) {
+      const std::uint8_t* row = f.data + std::clamp(r + dy, 0, f.rows - 1) * f.stride;
+      for (int k = 0; k < 3 * f.cols; ++k) vs[k] += row[k];
+    }
+    std::uint8_t* o = out.data() + static_cast<Eigen::Index>(r) * out.outerStride();
+    for (int c = 0; c < f.cols; ++c) {
+      unsigned sum[3] = {0, 0, 0};
+      for (int dx = -radius; dx <= radius; ++dx) {
+        const unsigned* v = vs + 3 * std::clamp(c + dx, 0, f.cols - 1);
+        sum[0] += v[0];
+        sum[1] += v[1];
+        sum[2] += v[2];
+      }
+      for (int k = 0; k < 3; ++k) o[3 * c + k] = static_cast<std::uint8_t>((sum[k] + n / 2) / n);
+    }
+  }
+}
 
 BackgroundStats::BackgroundStats(int rows, int cols)
     : rows_(rows),
@@ -258,13 +378,22 @@ BackgroundFit fit_background(const Eigen::Ref<const ImageU8>& frames, int n_fram
   }
 
   // Pass 3 (Sec. 4.2): histograms of the normalised distortions over all training samples,
-  // one pair per thread (allocated here, outside the loop), merged afterwards.
+  // one pair per thread (allocated here, outside the loop), merged afterwards. Each sample is
+  // measured as a new frame would be: against the statistics of the other K - 1 frames
+  // (leave-one-out). In-sample values are biased low, badly so for few frames: with K = 5,
+  // |alpha^| cannot exceed sqrt(K - 1) = 2, the 0.999 thresholds fell near 2 and ~19 % of a
+  // new empty frame was foreground. alpha and the CD vector are linear in I for fixed E_i,
+  // s_i, so leaving frame k out moves the mean by -e_k / (K - 1) and the mean square to
+  // (S - e_k^2 K / (K - 1)) / (K - 1), with e_k the distortion and S the sum of e_j^2 of
+  // pass 2 (the spread's own change is neglected).
   const int n_threads = omp_get_max_threads();
   const std::size_t bins = static_cast<std::size_t>(o.bins);
   std::vector<std::int64_t> hist(static_cast<std::size_t>(n_threads) * bins * 2, 0);
   const float alpha_scale = static_cast<float>(bins) / (2.0f * o.alpha_range);
   const float cd_scale = static_cast<float>(bins) / o.cd_range;
   const float last = static_cast<float>(bins - 1);
+  const double loo_gain = static_cast<double>(n_frames) / (n_frames - 1);  // K / (K - 1)
+  const double inv_rest = 1.0 / (n_frames - 1);
 #pragma omp parallel num_threads(n_threads)
   {
     std::int64_t* h_alpha = hist.data() + static_cast<std::size_t>(omp_get_thread_num()) * bins * 2;
@@ -272,14 +401,23 @@ BackgroundFit fit_background(const Eigen::Ref<const ImageU8>& frames, int n_fram
 #pragma omp for schedule(static)
     for (int r = 0; r < rows; ++r) {
       const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
+      const double* sum2 = acc.data() + static_cast<std::size_t>(r) * cols * 6;  // of pass 2
       for (int k = 0; k < n_frames; ++k) {
         const std::uint8_t* I =
             frames.data() + (static_cast<Eigen::Index>(k) * rows + r) * frames.outerStride();
         for (int c = 0; c < cols; ++c) {
           float alpha, cd2;
           distortion(P[c], I + 3 * c, alpha, cd2);
-          const float ba = ((alpha - 1.0f) * P[c].inv_a + o.alpha_range) * alpha_scale;
-          const float bc = std::sqrt(cd2) * P[c].inv_b * cd_scale;
+          const double e2 = static_cast<double>(alpha - 1.0f) * (alpha - 1.0f);
+          const float a_loo = std::max(
+              o.a_min, static_cast<float>(
+                           std::sqrt(std::max(0.0, (sum2[2 * c] - e2 * loo_gain) * inv_rest))));
+          const float b_loo =
+              std::max(o.b_min, static_cast<float>(std::sqrt(
+                                    std::max(0.0, (sum2[2 * c + 1] - cd2 * loo_gain) * inv_rest))));
+          const float ba =
+              ((alpha - 1.0f) * static_cast<float>(loo_gain) / a_loo + o.alpha_range) * alpha_scale;
+          const float bc = std::sqrt(cd2) * static_cast<float>(loo_gain) / b_loo * cd_scale;
           ++h_alpha[static_cast<std::size_t>(std::clamp(ba, 0.0f, last))];
           ++h_cd[static_cast<std::size_t>(std::clamp(bc, 0.0f, last))];
         }
@@ -351,10 +489,15 @@ void normalized_distortions(const BackgroundStats& stats, const Eigen::Ref<const
 }
 
 void classify(const BackgroundStats& stats, const Thresholds& t,
-              const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> classes) {
+              const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> classes,
+              const ChromaWindow* window) {
   check_frame(stats, frame);
   check_out(stats, classes, "classes");
+  check_window(stats, window);
   const int rows = stats.rows(), cols = stats.cols();
+  // With the window: its mask first (into `classes`), so that the classes agree with
+  // foreground_mask exactly, region growing included (a debugging path: one pass more).
+  if (window) foreground_mask(stats, t, frame, classes, 255, window);
   // Dynamic chunks of rows: on a shared machine a descheduled thread's rows are taken over
   // instead of stalling the frame (measured: static was 5x slower than 1 thread under load).
 #pragma omp parallel for schedule(dynamic, 16)
@@ -362,7 +505,9 @@ void classify(const BackgroundStats& stats, const Thresholds& t,
     const Pixel* P = stats.pixels().data() + static_cast<std::size_t>(r) * cols;
     const std::uint8_t* I = frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride();
     std::uint8_t* out = classes.data() + static_cast<Eigen::Index>(r) * classes.outerStride();
-    for (int c = 0; c < cols; ++c) out[c] = classify_pixel(P[c], t, I + 3 * c);
+    for (int c = 0; c < cols; ++c)
+      out[c] = window && out[c] == 255 ? static_cast<std::uint8_t>(PixelClass::Foreground)
+                                       : classify_pixel(P[c], t, I + 3 * c);
   }
 }
 
@@ -372,7 +517,10 @@ namespace {
 // Foreground lanes (all ones) of one block of 4 pixels B (see BackgroundStats::block) with
 // colours (i0, i1, i2): the decision of classify_pixel == Foreground with the same float
 // operations in the same order, so the same result.
-inline __m128 foreground4(const float* B, __m128 i0, __m128 i1, __m128 i2, const Thresholds& t) {
+// `changed` gets the foreground lanes and those whose distortions leave the background region
+// of the thresholds `tc` (the window test's candidates).
+inline __m128 foreground4(const float* B, __m128 i0, __m128 i1, __m128 i2, const Thresholds& t,
+                          const Thresholds& tc, __m128& changed) {
   constexpr int L = BackgroundStats::kLanes;
   const __m128 one = _mm_set1_ps(1.0f);
   const __m128 u0 = _mm_loadu_ps(B), u1 = _mm_loadu_ps(B + L), u2 = _mm_loadu_ps(B + 2 * L);
@@ -398,12 +546,17 @@ inline __m128 foreground4(const float* B, __m128 i0, __m128 i1, __m128 i2, const
   // Eqs. 5-6 and the foreground branches of the Sec. 4.2 rule.
   const __m128 ah = _mm_mul_ps(_mm_sub_ps(alpha, one), _mm_loadu_ps(B + 6 * L));
   const __m128 ch = _mm_mul_ps(_mm_sqrt_ps(cd2), _mm_loadu_ps(B + 7 * L));
-  return _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(ch, _mm_set1_ps(t.tau_cd)),
-                             _mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha_lo))),
-                   _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha2)),
-                                        _mm_cmplt_ps(alpha, _mm_set1_ps(t.alpha_min))),
-                             _mm_and_ps(_mm_cmpgt_ps(ah, _mm_set1_ps(t.tau_alpha1)),
-                                        _mm_cmpgt_ps(alpha, _mm_set1_ps(t.alpha_max)))));
+  const __m128 fg = _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(ch, _mm_set1_ps(t.tau_cd)),
+                                        _mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha_lo))),
+                              _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(ah, _mm_set1_ps(t.tau_alpha2)),
+                                                   _mm_cmplt_ps(alpha, _mm_set1_ps(t.alpha_min))),
+                                        _mm_and_ps(_mm_cmpgt_ps(ah, _mm_set1_ps(t.tau_alpha1)),
+                                                   _mm_cmpgt_ps(alpha, _mm_set1_ps(t.alpha_max)))));
+  const __m128 in_band = _mm_and_ps(_mm_and_ps(_mm_cmpgt_ps(ah, _mm_set1_ps(tc.tau_alpha2)),
+                                               _mm_cmplt_ps(ah, _mm_set1_ps(tc.tau_alpha1))),
+                                    _mm_cmple_ps(ch, _mm_set1_ps(tc.tau_cd)));
+  changed = _mm_or_ps(fg, _mm_andnot_ps(in_band, _mm_castsi128_ps(_mm_set1_epi32(-1))));
+  return fg;
 }
 
 // 16 bytes as 4 vectors of 4 floats (exact: small integers).
@@ -434,27 +587,37 @@ inline void deinterleave16(const std::uint8_t* I, __m128 (&ch)[4][3]) {
   }
 }
 
-// 4 x 4 lanes of 0 / -1 → 16 bytes of 0 / `on` (signed saturation keeps -1).
-inline void store16(const __m128i (&fg)[4], __m128i on16, std::uint8_t* out) {
-  const __m128i bytes =
-      _mm_packs_epi16(_mm_packs_epi32(fg[0], fg[1]), _mm_packs_epi32(fg[2], fg[3]));
-  _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_and_si128(bytes, on16));
+// 4 x 4 lanes of 0 / -1 → 16 bytes: `on` where fg, else `cand` where changed, else 0 (signed
+// saturation keeps -1).
+inline void store16(const __m128i (&fg)[4], const __m128i (&changed)[4], __m128i on16,
+                    __m128i cand16, std::uint8_t* out) {
+  const __m128i f = _mm_packs_epi16(_mm_packs_epi32(fg[0], fg[1]), _mm_packs_epi32(fg[2], fg[3]));
+  const __m128i c = _mm_packs_epi16(_mm_packs_epi32(changed[0], changed[1]),
+                                    _mm_packs_epi32(changed[2], changed[3]));
+  _mm_storeu_si128(
+      reinterpret_cast<__m128i*>(out),
+      _mm_or_si128(_mm_and_si128(f, on16), _mm_and_si128(_mm_andnot_si128(f, c), cand16)));
 }
 
 // Whole steps of 16 pixels of a row; returns the first pixel not done.
 int foreground_row_sse2(const BackgroundStats& stats, int row, const std::uint8_t* I,
-                        const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+                        const Thresholds& t, const Thresholds& tc, std::uint8_t on,
+                        std::uint8_t cand, std::uint8_t* out) {
   constexpr int L = BackgroundStats::kLanes;
   const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
+  const __m128i cand16 = _mm_set1_epi8(static_cast<char>(cand));
   int c = 0;
   for (; c + 16 <= stats.cols(); c += 16) {
     __m128 ch[4][3];
     deinterleave16(I + 3 * c, ch);
-    __m128i fg[4];
-    for (int q = 0; q < 4; ++q)
+    __m128i fg[4], changed[4];
+    for (int q = 0; q < 4; ++q) {
+      __m128 chg;
       fg[q] = _mm_castps_si128(
-          foreground4(stats.block(row, c / L + q), ch[q][0], ch[q][1], ch[q][2], t));
-    store16(fg, on16, out + c);
+          foreground4(stats.block(row, c / L + q), ch[q][0], ch[q][1], ch[q][2], t, tc, chg));
+      changed[q] = _mm_castps_si128(chg);
+    }
+    store16(fg, changed, on16, cand16, out + c);
   }
   return c;
 }
@@ -471,7 +634,7 @@ VMC_AVX2 inline __m256 load_field(const float* B, int f) {
 }
 
 VMC_AVX2 inline __m256 foreground8(const float* B, __m256 i0, __m256 i1, __m256 i2,
-                                   const Thresholds& t) {
+                                   const Thresholds& t, const Thresholds& tc, __m256& changed) {
   const __m256 one = _mm256_set1_ps(1.0f);
   const __m256 u0 = load_field(B, 0), u1 = load_field(B, 1), u2 = load_field(B, 2);
   const __m256 x0 = _mm256_mul_ps(i0, load_field(B, 3));
@@ -500,27 +663,38 @@ VMC_AVX2 inline __m256 foreground8(const float* B, __m256 i0, __m256 i1, __m256 
   const __m256 f_bright =
       _mm256_and_ps(_mm256_cmp_ps(ah, _mm256_set1_ps(t.tau_alpha1), _CMP_GT_OQ),
                     _mm256_cmp_ps(alpha, _mm256_set1_ps(t.alpha_max), _CMP_GT_OQ));
-  return _mm256_or_ps(_mm256_or_ps(f_cd, f_lo), _mm256_or_ps(f_dark, f_bright));
+  const __m256 fg = _mm256_or_ps(_mm256_or_ps(f_cd, f_lo), _mm256_or_ps(f_dark, f_bright));
+  const __m256 in_band =
+      _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(ah, _mm256_set1_ps(tc.tau_alpha2), _CMP_GT_OQ),
+                                  _mm256_cmp_ps(ah, _mm256_set1_ps(tc.tau_alpha1), _CMP_LT_OQ)),
+                    _mm256_cmp_ps(ch, _mm256_set1_ps(tc.tau_cd), _CMP_LE_OQ));
+  changed = _mm256_or_ps(fg, _mm256_andnot_ps(in_band, _mm256_castsi256_ps(_mm256_set1_epi32(-1))));
+  return fg;
 }
 
 VMC_AVX2 int foreground_row_avx2(const BackgroundStats& stats, int row, const std::uint8_t* I,
-                                 const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+                                 const Thresholds& t, const Thresholds& tc, std::uint8_t on,
+                                 std::uint8_t cand, std::uint8_t* out) {
   constexpr int L = BackgroundStats::kLanes;
   const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
+  const __m128i cand16 = _mm_set1_epi8(static_cast<char>(cand));
   int c = 0;
   for (; c + 16 <= stats.cols(); c += 16) {
     __m128 ch[4][3];
     deinterleave16(I + 3 * c, ch);
-    __m128i fg[4];
+    __m128i fg[4], changed[4];
     for (int h = 0; h < 2; ++h) {
+      __m256 chg;
       const __m256 m = foreground8(stats.block(row, c / L + 2 * h),
                                    _mm256_set_m128(ch[2 * h + 1][0], ch[2 * h][0]),
                                    _mm256_set_m128(ch[2 * h + 1][1], ch[2 * h][1]),
-                                   _mm256_set_m128(ch[2 * h + 1][2], ch[2 * h][2]), t);
+                                   _mm256_set_m128(ch[2 * h + 1][2], ch[2 * h][2]), t, tc, chg);
       fg[2 * h] = _mm_castps_si128(_mm256_castps256_ps128(m));
       fg[2 * h + 1] = _mm_castps_si128(_mm256_extractf128_ps(m, 1));
+      changed[2 * h] = _mm_castps_si128(_mm256_castps256_ps128(chg));
+      changed[2 * h + 1] = _mm_castps_si128(_mm256_extractf128_ps(chg, 1));
     }
-    store16(fg, on16, out + c);
+    store16(fg, changed, on16, cand16, out + c);
   }
   return c;
 }
@@ -529,20 +703,22 @@ VMC_AVX2 int foreground_row_avx2(const BackgroundStats& stats, int row, const st
 #endif  // __SSE2__
 
 // Foreground (`on`) or not (0) of the pixels of model row `row` from its interleaved colour
-// pixels I. 16 pixels per step with SSE2 or AVX2 (three 16-byte loads, de-interleaved in
-// registers, one 16-byte store); the rest of the row through a small buffer on the stack.
+// pixels I; with `cand` != 0, pixels that are shadow or highlight get `cand` instead of 0 (for
+// the window test). 16 pixels per step with SSE2 or AVX2 (three 16-byte loads, de-interleaved
+// in registers, one 16-byte store); the rest of the row through a small buffer on the stack.
 void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I,
-                    const Thresholds& t, std::uint8_t on, std::uint8_t* out) {
+                    const Thresholds& t, const Thresholds& tc, std::uint8_t on, std::uint8_t cand,
+                    std::uint8_t* out) {
   constexpr int L = BackgroundStats::kLanes;
   const int n = stats.cols();
   int c = 0;
 #if defined(__SSE2__)
 #if defined(VOXMOCAP_AVX2)
   if (use_avx2.load(std::memory_order_relaxed))
-    c = foreground_row_avx2(stats, row, I, t, on, out);
+    c = foreground_row_avx2(stats, row, I, t, tc, on, cand, out);
   else
 #endif
-    c = foreground_row_sse2(stats, row, I, t, on, out);
+    c = foreground_row_sse2(stats, row, I, t, tc, on, cand, out);
 #endif
   constexpr int kChunk = 256;  // pixels, a multiple of L
   alignas(16) float f0[kChunk], f1[kChunk], f2[kChunk];
@@ -559,11 +735,14 @@ void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I
       const float* B = stats.block(row, (c0 + j) / L);
       std::uint8_t lanes[L];
 #if defined(__SSE2__)
-      const int bits = _mm_movemask_ps(
-          foreground4(B, _mm_load_ps(f0 + j), _mm_load_ps(f1 + j), _mm_load_ps(f2 + j), t));
-      for (int q = 0; q < L; ++q) lanes[q] = (bits >> q) & 1 ? on : 0;
+      __m128 chg;
+      const int bits = _mm_movemask_ps(foreground4(B, _mm_load_ps(f0 + j), _mm_load_ps(f1 + j),
+                                                   _mm_load_ps(f2 + j), t, tc, chg));
+      const int changed = _mm_movemask_ps(chg);
+      for (int q = 0; q < L; ++q) lanes[q] = (bits >> q) & 1 ? on : ((changed >> q) & 1 ? cand : 0);
 #else
       constexpr auto F = static_cast<std::uint8_t>(PixelClass::Foreground);
+      constexpr auto Bg = static_cast<std::uint8_t>(PixelClass::Background);  // of tc
       for (int q = 0; q < L; ++q) {
         Pixel p{{B[q], B[L + q], B[2 * L + q]},
                 {B[3 * L + q], B[4 * L + q], B[5 * L + q]},
@@ -575,7 +754,7 @@ void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I
         const std::uint8_t px[3] = {static_cast<std::uint8_t>(f0[j + q]),
                                     static_cast<std::uint8_t>(f1[j + q]),
                                     static_cast<std::uint8_t>(f2[j + q])};
-        lanes[q] = classify_pixel(p, t, px) == F ? on : 0;
+        lanes[q] = classify_pixel(p, t, px) == F ? on : classify_pixel(p, tc, px) == Bg ? 0 : cand;
       }
 #endif
       std::memcpy(out + c0 + j, lanes, static_cast<std::size_t>(std::min(L, m - j)));
@@ -583,18 +762,110 @@ void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I
   }
 }
 
+// The markers of a mask being grown, other than `on` and 0: `cand` (a candidate, written by
+// foreground_row) and `queued` (a candidate waiting for its window test).
+struct Markers {
+  std::uint8_t on, cand, queued;
+};
+
+inline Markers markers_for(std::uint8_t on) {
+  std::uint8_t v[2];
+  int n = 0;
+  for (std::uint8_t k = 1; n < 2; ++k)
+    if (k != on) v[n++] = k;
+  return {on, v[0], v[1]};
+}
+
+// Region growing from the foreground into the candidates (see foreground_row) that pass the
+// window test: a candidate joins the mask when it passes and is 4-connected to foreground
+// through candidates that pass; every other candidate becomes 0. Person pixels that look like
+// shadow are inside the silhouette, joined to its confident part; the noise candidates of the
+// rest of the frame are never tested, so the cost follows the person, not the frame. The
+// result does not depend on the order of the stack (each test reads only the frame).
+void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const FrameView& f,
+                     std::uint8_t* m, Eigen::Index stride, const Markers& mk,
+                     std::vector<int>& stack) {
+  const int rows = f.rows, cols = f.cols;
+  stack.clear();
+  auto push = [&](int r, int c) {
+    std::uint8_t& v = m[r * stride + c];
+    if (v == mk.cand) {
+      v = mk.queued;
+      stack.push_back(r * cols + c);
+    }
+  };
+  auto push_neighbours = [&](int r, int c) {
+    if (r > 0) push(r - 1, c);
+    if (r + 1 < rows) push(r + 1, c);
+    if (c > 0) push(r, c - 1);
+    if (c + 1 < cols) push(r, c + 1);
+  };
+  // Seeds: the candidates next to foreground.
+  for (int r = 0; r < rows; ++r) {
+    const std::uint8_t* row = m + r * stride;
+    int c = 0;
+#if defined(__SSE2__)
+    const __m128i on16 = _mm_set1_epi8(static_cast<char>(mk.on));
+    for (; c + 16 <= cols; c += 16) {
+      int bits = _mm_movemask_epi8(
+          _mm_cmpeq_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + c)), on16));
+      while (bits) {
+        push_neighbours(r, c + __builtin_ctz(static_cast<unsigned>(bits)));
+        bits &= bits - 1;
+      }
+    }
+#endif
+    for (; c < cols; ++c)
+      if (row[c] == mk.on) push_neighbours(r, c);
+  }
+  while (!stack.empty()) {
+    const int i = stack.back();
+    stack.pop_back();
+    const int r = i / cols, c = i % cols;
+    if (window_foreground(w, stats, f, r, c)) {
+      m[r * stride + c] = mk.on;
+      push_neighbours(r, c);
+    } else {
+      m[r * stride + c] = 0;
+    }
+  }
+  // Candidates never reached stay background.
+  for (int r = 0; r < rows; ++r) {
+    std::uint8_t* row = m + r * stride;
+    int c = 0;
+#if defined(__SSE2__)
+    const __m128i on16 = _mm_set1_epi8(static_cast<char>(mk.on));
+    for (; c + 16 <= cols; c += 16) {
+      __m128i* p = reinterpret_cast<__m128i*>(row + c);
+      const __m128i v = _mm_loadu_si128(p);
+      _mm_storeu_si128(p, _mm_and_si128(v, _mm_cmpeq_epi8(v, on16)));
+    }
+#endif
+    for (; c < cols; ++c)
+      if (row[c] != mk.on) row[c] = 0;
+  }
+}
+
 }  // namespace
 
 void foreground_mask(const BackgroundStats& stats, const Thresholds& t,
                      const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
-                     std::uint8_t on) {
+                     std::uint8_t on, const ChromaWindow* window) {
   check_frame(stats, frame);
   check_out(stats, mask, "mask");
+  check_window(stats, window);
   const int rows = stats.rows();
+  const Markers mk = markers_for(on);
+  const std::uint8_t cand = window ? mk.cand : 0;
+  const Thresholds tc = candidate_thresholds(window, t);
 #pragma omp parallel for schedule(dynamic, 16)
   for (int r = 0; r < rows; ++r)
     foreground_row(stats, r, frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride(), t,
-                   on, mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride());
+                   tc, on, cand, mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride());
+  if (window) {
+    std::vector<int> stack;
+    grow_candidates(*window, stats, view_of(frame), mask.data(), mask.outerStride(), mk, stack);
+  }
 }
 
 bool foreground_avx2() {
@@ -618,7 +889,7 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
                    const std::vector<Thresholds>& thresholds,
                    const std::vector<Eigen::Map<const ImageU8>>& frames,
                    std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
-                   SegmentWorkspace& ws) {
+                   SegmentWorkspace& ws, const std::vector<const ChromaWindow*>& windows) {
   const std::size_t n = stats.size();
   require(thresholds.size() == n && frames.size() == n && masks.size() == n,
           "segment_views: expected one model, thresholds, frame and mask per camera, got " +
@@ -630,12 +901,17 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
     try {
       check_frame(*stats[k], frames[k]);
       check_out(*stats[k], masks[k], "mask");
+      if (!windows.empty()) check_window(*stats[k], windows[k]);
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(cam + e.what());
     }
   }
+  require(windows.empty() || windows.size() == n,
+          "segment_views: expected no window or one per camera, got " +
+              std::to_string(windows.size()) + " for " + std::to_string(n) + " cameras");
   if (cleanup) check_cleanup_options(*cleanup);  // clean_mask must not throw in the loop
   if (ws.cameras.size() < n) ws.cameras.resize(n);
+  if (ws.stacks.size() < n) ws.stacks.resize(n);
   if (ws.n_counters < n) {
     ws.blocks_left.reset(new std::atomic<int>[n]);
     ws.n_counters = n;
@@ -658,13 +934,22 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
         std::upper_bound(first_block.begin(), first_block.end(), blk) - first_block.begin() - 1);
     const BackgroundStats& s = *stats[k];
     const int r0 = (blk - first_block[k]) * kBlock, r1 = std::min(s.rows(), r0 + kBlock);
-    for (int r = r0; r < r1; ++r)
+    const ChromaWindow* w = windows.empty() ? nullptr : windows[k];
+    const Markers mk = markers_for(255);
+    const std::uint8_t cand = w ? mk.cand : 0;
+    const Thresholds tc = candidate_thresholds(w, thresholds[k]);
+    for (int r = r0; r < r1; ++r) {
+      std::uint8_t* out = masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride();
       foreground_row(s, r,
                      frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
-                     thresholds[k], 255,
-                     masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride());
-    if (left[k].fetch_sub(1, std::memory_order_acq_rel) == 1 && cleanup)
-      clean_mask(*cleanup, masks[k], ws.cameras[k], /*binary=*/true);
+                     thresholds[k], tc, 255, cand, out);
+    }
+    if (left[k].fetch_sub(1, std::memory_order_acq_rel) == 1) {
+      if (w)
+        grow_candidates(*w, s, view_of(frames[k]), masks[k].data(), masks[k].outerStride(), mk,
+                        ws.stacks[k]);
+      if (cleanup) clean_mask(*cleanup, masks[k], ws.cameras[k], /*binary=*/true);
+    }
   }
 }
 

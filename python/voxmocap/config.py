@@ -107,6 +107,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=lambda v: None if v >= 2 else "must be >= 2",
             ),
             Key(
+                "window",
+                1,
+                "int",
+                "radius of the neighbourhood chromaticity test: a pixel that looks like shadow "
+                "or highlight is person when the mean colour of its (2r+1)^2 neighbourhood "
+                "differs in chromaticity from the empty scene's (skin or grey cloth over a "
+                "similar floor); 0 turns it off (e.g. lighting that tints the shadows)",
+                unit="px",
+                check=lambda v: None if 0 <= v <= 7 else "must be between 0 and 7",
+            ),
+            Key(
                 "cleanup",
                 True,
                 "bool",

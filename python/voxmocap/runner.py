@@ -114,7 +114,11 @@ class _Input:
         for cam, size in zip(names, sizes, strict=True):
             with background_source(seq.path, cam) as src:
                 frames = read_background(src, config.segment.background_frames, size)
-            self.background.append(BackgroundModel.fit(frames, config.segment.detection_rate))
+            self.background.append(
+                BackgroundModel.fit(
+                    frames, config.segment.detection_rate, window=config.segment.window
+                )
+            )
             log.info("camera %s: background model from %d frames", cam, len(frames))
         self.frames = list(range(self.reader.n_frames))
 

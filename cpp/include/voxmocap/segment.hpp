@@ -132,19 +132,46 @@ BackgroundFit fit_background(const Eigen::Ref<const ImageU8>& frames, int n_fram
 Thresholds thresholds_for_rate(const BackgroundFit& fit, double detection_rate,
                                const Thresholds& base = {});
 
+// Neighbourhood chromaticity test (our extension of Horprasert et al., for Sec. 4): a pixel
+// the per-pixel rule calls shadow or highlight is foreground after all when the chromaticity
+// distortion of the mean colour of its (2 radius + 1)^2 neighbourhood exceeds `tau_cd`
+// (normalised by the statistics `stats` of box-filtered background frames). Averaging n
+// pixels divides the sensor noise by sqrt(n), while a surface whose colour differs slightly
+// but consistently from the background's (skin over a brown floor, grey cloth over a grey
+// wall) keeps its distortion: such pixels are darker than the background and, one by one,
+// look like shadow. A true shadow keeps the background's chromaticity, so its mean colour
+// does too. Candidates for the test are the pixels whose distortions leave the background
+// region of the per-pixel thresholds scaled by `candidate` (tau_cd, tau_alpha1, tau_alpha2;
+// 1: shadow and highlight pixels only): others stay background, which keeps the test cheap
+// and the mask from growing by `radius` all around the person.
+struct ChromaWindow {
+  int radius = 1;
+  float tau_cd = 0.0f;
+  float candidate = 0.5f;
+  BackgroundStats stats;  // fitted to box_filter(background frames, radius)
+};
+
+// Box filter of an interleaved colour frame (rows, 3*cols) into `out` (same shape): every
+// channel of every pixel becomes the rounded mean, (sum + n/2) / n, of the n = (2 radius +
+// 1)^2 pixels around it, the frame's edge replicated. The window test computes exactly this
+// mean for the pixels it looks at, so a model fitted to filtered frames matches it.
+void box_filter(const Eigen::Ref<const ImageU8>& frame, int radius, Eigen::Ref<ImageU8> out);
+
 // Normalised distortions alpha^ = (alpha - 1) / a_i and CD^ = CD / b_i of every pixel
 // (Horprasert Eqs. 3-6), written into (rows, cols) arrays.
 void normalized_distortions(const BackgroundStats& stats, const Eigen::Ref<const ImageU8>& frame,
                             Eigen::Ref<RowMatrixXf> alpha_hat, Eigen::Ref<RowMatrixXf> cd_hat);
 
-// Class of every pixel (PixelClass values) into a (rows, cols) image.
+// Class of every pixel (PixelClass values) into a (rows, cols) image. With a `window`
+// (same size as stats), candidates (see ChromaWindow) that fail its test become Foreground.
 void classify(const BackgroundStats& stats, const Thresholds& thresholds,
-              const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> classes);
+              const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> classes,
+              const ChromaWindow* window = nullptr);
 
 // Foreground mask: `on` where the class is Foreground, 0 elsewhere.
 void foreground_mask(const BackgroundStats& stats, const Thresholds& thresholds,
                      const Eigen::Ref<const ImageU8>& frame, Eigen::Ref<ImageU8> mask,
-                     std::uint8_t on = 255);
+                     std::uint8_t on = 255, const ChromaWindow* window = nullptr);
 
 // Whether the foreground kernel uses its AVX2 version (default: when the CPU has AVX2; the
 // SSE2 version otherwise). set_foreground_avx2 asks for it (granted only if the CPU has it)
@@ -155,11 +182,13 @@ bool set_foreground_avx2(bool enable);
 // Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
 // `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
 // parallel loop over blocks of rows of all cameras; a camera is cleaned by the thread that
-// finishes its last block. Sizes are checked first; std::invalid_argument names the camera.
+// finishes its last block. `windows` is empty or holds one ChromaWindow (or null) per camera.
+// Sizes are checked first; std::invalid_argument names the camera.
 // Buffers of segment_views kept from one frame to the next (nothing is allocated per frame
 // once they have grown to the cameras' sizes).
 struct SegmentWorkspace {
   std::vector<CleanupWorkspace> cameras;
+  std::vector<std::vector<int>> stacks;             // per camera: the window test's region growing
   std::vector<int> first_block;                     // first row block of each camera (+ end)
   std::unique_ptr<std::atomic<int>[]> blocks_left;  // per camera, during the loop
   std::size_t n_counters = 0;
@@ -170,6 +199,7 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
                    const std::vector<Thresholds>& thresholds,
                    const std::vector<Eigen::Map<const ImageU8>>& frames,
                    std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
-                   SegmentWorkspace& workspace);
+                   SegmentWorkspace& workspace,
+                   const std::vector<const ChromaWindow*>& windows = {});
 
 }  // namespace voxmocap

@@ -90,6 +90,13 @@ def add_parser(subparsers) -> None:
         help="darker than this brightness ratio is foreground, not shadow (default 0.4)",
     )
     g.add_argument(
+        "--window",
+        type=int,
+        default=1,
+        help="radius of the neighbourhood chromaticity test, pixels (default 1; 0: "
+        "per-pixel Horprasert only)",
+    )
+    g.add_argument(
         "--save-models",
         action="store_true",
         help="write the fitted models to DIR/background_models/<cam>.npz",
@@ -156,6 +163,8 @@ def run(args) -> int:
     cameras = load_calibration(calib)
     names = [c.name for c in cameras]
     sizes = [(c.width, c.height) for c in cameras]
+    if not 0 <= args.window <= 7:
+        raise UserError(f"--window: expected a radius in 0..7 pixels, got {args.window}")
     rate = DEFAULT_DETECTION_RATE if args.detection_rate is None else args.detection_rate
     if not 0 < rate < 1:
         raise UserError(f"--detection-rate: expected a value in (0, 1), got {rate}")
@@ -174,7 +183,9 @@ def run(args) -> int:
             raise UserError(
                 f"{exc} (segmentation needs an empty-scene recording per camera)"
             ) from None
-        models[cam] = BackgroundModel.fit(frames, rate, alpha_min=args.alpha_min)
+        models[cam] = BackgroundModel.fit(
+            frames, rate, alpha_min=args.alpha_min, window=args.window
+        )
         log.debug(
             "camera %s: background from %d frames, %s", cam, len(frames), models[cam].thresholds
         )
