@@ -309,7 +309,8 @@ void bind_segment(py::module_& m) {
       "Neighbourhood chromaticity test: candidate pixels (distortions beyond `candidate` times "
       "the per-pixel thresholds) whose (2r+1)^2 neighbourhood's mean colour is chromatically "
       "distorted beyond tau_cd (statistics of box-filtered background frames) are foreground.")
-      .def(py::init([](const BackgroundStats& stats, int radius, float tau_cd, float candidate) {
+      .def(py::init([](const BackgroundStats& stats, int radius, float tau_cd, float candidate,
+                       int reach) {
              if (radius < 1 || radius > 7)
                throw py::value_error("radius: expected 1..7, got " + std::to_string(radius));
              if (!(tau_cd >= 0.0f))
@@ -317,13 +318,16 @@ void bind_segment(py::module_& m) {
              if (!(candidate > 0.0f && candidate <= 1.0f))
                throw py::value_error("candidate: expected a share in (0, 1], got " +
                                      std::to_string(candidate));
-             return ChromaWindow{radius, tau_cd, candidate, stats};
+             if (reach < 1)
+               throw py::value_error("reach: expected >= 1 pixels, got " + std::to_string(reach));
+             return ChromaWindow{radius, tau_cd, candidate, reach, stats};
            }),
            py::arg("stats"), py::arg("radius"), py::arg("tau_cd"),
-           py::arg("candidate") = ChromaWindow{}.candidate)
+           py::arg("candidate") = ChromaWindow{}.candidate, py::arg("reach") = ChromaWindow{}.reach)
       .def_readonly("radius", &ChromaWindow::radius)
       .def_readwrite("tau_cd", &ChromaWindow::tau_cd)
       .def_readonly("candidate", &ChromaWindow::candidate)
+      .def_readonly("reach", &ChromaWindow::reach)
       .def_readonly("stats", &ChromaWindow::stats);
 
   m.def(

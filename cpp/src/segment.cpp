@@ -150,6 +150,7 @@ void check_window(const BackgroundStats& stats, const ChromaWindow* w) {
   if (!w) return;
   require(w->radius >= 1 && w->radius <= 7,
           "window: radius must be in 1..7, got " + std::to_string(w->radius));
+  require(w->reach >= 1, "window: reach must be >= 1, got " + std::to_string(w->reach));
   require(w->candidate > 0.0f && w->candidate <= 1.0f,
           "window: candidate must be in (0, 1], got " + std::to_string(w->candidate));
   require(w->stats.rows() == stats.rows() && w->stats.cols() == stats.cols(),
@@ -780,27 +781,32 @@ inline Markers markers_for(std::uint8_t on) {
 // window test: a candidate joins the mask when it passes and is 4-connected to foreground
 // through candidates that pass; every other candidate becomes 0. Person pixels that look like
 // shadow are inside the silhouette, joined to its confident part; the noise candidates of the
-// rest of the frame are never tested, so the cost follows the person, not the frame. The
-// result does not depend on the order of the stack (each test reads only the frame).
+// rest of the frame are never tested, so the cost follows the person, not the frame. Growth
+// stops `reach` pixels (4-connected steps) from the foreground: compression artefacts that
+// pass the test one after another must not carry the mask far (JPEG halo above a head, 9 px
+// at most in the MJPG test). Breadth first, so every pixel is reached by its shortest path
+// and the result does not depend on the order (each test reads only the frame).
 void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const FrameView& f,
                      std::uint8_t* m, Eigen::Index stride, const Markers& mk,
-                     std::vector<int>& stack) {
+                     std::vector<int>& queue) {
   const int rows = f.rows, cols = f.cols;
-  stack.clear();
-  auto push = [&](int r, int c) {
+  queue.clear();  // pairs (pixel, steps from the foreground)
+  auto push = [&](int r, int c, int steps) {
     std::uint8_t& v = m[r * stride + c];
     if (v == mk.cand) {
       v = mk.queued;
-      stack.push_back(r * cols + c);
+      queue.push_back(r * cols + c);
+      queue.push_back(steps);
     }
   };
-  auto push_neighbours = [&](int r, int c) {
-    if (r > 0) push(r - 1, c);
-    if (r + 1 < rows) push(r + 1, c);
-    if (c > 0) push(r, c - 1);
-    if (c + 1 < cols) push(r, c + 1);
+  auto push_neighbours = [&](int r, int c, int steps) {
+    if (r > 0) push(r - 1, c, steps);
+    if (r + 1 < rows) push(r + 1, c, steps);
+    if (c > 0) push(r, c - 1, steps);
+    if (c + 1 < cols) push(r, c + 1, steps);
   };
   // Seeds: the candidates next to foreground.
+  auto seed = [&](int r, int c) { push_neighbours(r, c, 1); };
   for (int r = 0; r < rows; ++r) {
     const std::uint8_t* row = m + r * stride;
     int c = 0;
@@ -810,21 +816,20 @@ void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const 
       int bits = _mm_movemask_epi8(
           _mm_cmpeq_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + c)), on16));
       while (bits) {
-        push_neighbours(r, c + __builtin_ctz(static_cast<unsigned>(bits)));
+        seed(r, c + __builtin_ctz(static_cast<unsigned>(bits)));
         bits &= bits - 1;
       }
     }
 #endif
     for (; c < cols; ++c)
-      if (row[c] == mk.on) push_neighbours(r, c);
+      if (row[c] == mk.on) seed(r, c);
   }
-  while (!stack.empty()) {
-    const int i = stack.back();
-    stack.pop_back();
+  for (std::size_t head = 0; head < queue.size(); head += 2) {
+    const int i = queue[head], steps = queue[head + 1];
     const int r = i / cols, c = i % cols;
     if (window_foreground(w, stats, f, r, c)) {
       m[r * stride + c] = mk.on;
-      push_neighbours(r, c);
+      if (steps < w.reach) push_neighbours(r, c, steps + 1);
     } else {
       m[r * stride + c] = 0;
     }

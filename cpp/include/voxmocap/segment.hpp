@@ -144,10 +144,12 @@ Thresholds thresholds_for_rate(const BackgroundFit& fit, double detection_rate,
 // region of the per-pixel thresholds scaled by `candidate` (tau_cd, tau_alpha1, tau_alpha2;
 // 1: shadow and highlight pixels only): others stay background, which keeps the test cheap
 // and the mask from growing by `radius` all around the person.
+// The mask grows from the foreground into the candidates that pass (see grow_candidates).
 struct ChromaWindow {
   int radius = 1;
   float tau_cd = 0.0f;
   float candidate = 0.5f;
+  int reach = 8;          // pixels: candidates join only if 4-connected to foreground within this
   BackgroundStats stats;  // fitted to box_filter(background frames, radius)
 };
 
