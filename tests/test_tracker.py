@@ -221,6 +221,6 @@ def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     assert len(have) < 2.5 * len(want)  # ... within a hull fattened by one view's freedom
     with pytest.raises(ValueError, match="max_misses"):
         Carver(walk.cameras, 25.0, walk.volume, max_misses=6)
-    # automatic: one miss when the tracker segments colour frames itself, none for masks
-    assert _max_misses(-1, colour=True) == 1 and _max_misses(-1, colour=False) == 0
+    # automatic: none, for colour frames (segmented by the tracker) and masks alike
+    assert _max_misses(-1, colour=True) == 0 and _max_misses(-1, colour=False) == 0
     assert _max_misses(2, colour=True) == 2

@@ -200,8 +200,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "int",
                 "a sample off the silhouette in at most this many cameras still counts as "
                 "inside (0: the intersection of Sec. 4; 1 keeps a part that one camera's "
-                "segmentation missed, with a fatter hull); -1: 1 when voxmocap segments "
-                "colour frames itself, 0 for given silhouettes",
+                "segmentation missed, with a fatter hull); -1: the default for the input, "
+                "now 0 for colour frames and silhouettes alike",
                 check=_at_least_minus_one,
             ),
         ),

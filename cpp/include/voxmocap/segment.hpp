@@ -148,7 +148,9 @@ Thresholds thresholds_for_rate(const BackgroundFit& fit, double detection_rate,
 struct ChromaWindow {
   int radius = 1;
   float tau_cd = 0.0f;
-  float candidate = 0.5f;
+  // Studio, 6 cameras, colour, max_misses 0: walk MPJPE 30.8 mm at 0.5, 28.9 at 0.35, 28.6 at
+  // 0.25 (silhouettes: 26.0); segmentation 1.7, 2.1, 2.6 ms per camera (1 thread, loaded).
+  float candidate = 0.35f;
   int reach = 8;          // pixels: candidates join only if 4-connected to foreground within this
   BackgroundStats stats;  // fitted to box_filter(background frames, radius)
 };
