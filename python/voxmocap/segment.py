@@ -12,10 +12,19 @@ per-channel spread ``s_i`` and measures a new colour ``I`` by two distortions:
 
 Both are normalised per pixel by their RMS over the background frames (``a_i``, ``b_i``), so
 one set of thresholds serves every pixel; thresholds come from a target detection rate on the
-histograms of the normalised values over the training frames. A pixel is *foreground* when its
-colour changed (``CD^ > tau_cd``) or it is too dark to be a shadow; otherwise *background*
-when its brightness is within ``(tau_alpha2, tau_alpha1)``, *shadow* when darker, *highlight*
-when brighter. The per-pixel kernels are in the C++ core (``cpp/src/segment.cpp``).
+histograms of the normalised values over the training frames (each frame measured against the
+statistics of the others, leave-one-out, so that the rate holds for new frames). A pixel is
+*foreground* when its colour changed (``CD^ > tau_cd``) or it is too dark to be a shadow;
+otherwise *background* when its brightness is within ``(tau_alpha2, tau_alpha1)``, *shadow*
+when darker, *highlight* when brighter. The per-pixel kernels are in the C++ core
+(``cpp/src/segment.cpp``).
+
+Our extension, the neighbourhood chromaticity test (``window``, see ``BackgroundModel.fit``):
+a pixel the per-pixel rule doubts about (shadow, highlight, or distortions beyond 0.35 of the
+thresholds) is foreground when the mean colour of its 3x3 neighbourhood is chromatically
+distorted and the pixel shares that change; the mask grows into such pixels from the
+foreground (at most 8 px). Skin over a brown floor and grey cloth over a grey wall, which are
+shadow pixel by pixel, are person again; floor shadows keep the floor's chromaticity.
 
 The raw foreground is then cleaned up (:class:`Cleanup`, in C++; ``Cleanup.apply_opencv`` is
 the same with OpenCV calls): opening removes speckle,
@@ -49,9 +58,9 @@ CLASS_COLOURS = np.array([[0, 0, 0], [255, 255, 255], [160, 60, 0], [0, 200, 255
 
 DEFAULT_DETECTION_RATE = 0.999
 # Radius (pixels) of the neighbourhood chromaticity test (``BackgroundModel.window``): 3x3.
-# Studio walk, 6 cameras x 5 frames: the person pixels missed fell from 4.0 % to 0.2 %
-# (skin over the floor and grey cloth, which pixel by pixel look like shadow); 5x5 misses
-# less still but adds twice the false border around the person.
+# Studio walk, 6 cameras x 10 frames: the person pixels missed fell from 4.5 % to ~1 % (skin
+# over the floor and grey cloth, which pixel by pixel look like shadow), IoU 0.944 -> 0.975;
+# 5x5 (tried as a blurred frame) missed less still but added twice the false border.
 DEFAULT_WINDOW = 1
 
 
