@@ -66,10 +66,14 @@ def main(argv: list[str] | None = None) -> int:
     with MultiCameraReader(raw_sources(seq_path, names, kind="images"), sizes=sizes) as reader:
         n = min(args.frames, reader.n_frames)
         frames = [reader.read(k) for k in range(n)]
+    from voxmocap.config import load_config
+
+    cfg = load_config(args.config)  # segment.window: the neighbourhood chromaticity test
     backgrounds = []
     for cam, size in zip(names, sizes, strict=True):
         with background_source(seq_path, cam) as src:
-            backgrounds.append(BackgroundModel.fit(read_background(src, 100, size)))
+            frames_bg = read_background(src, 100, size)
+            backgrounds.append(BackgroundModel.fit(frames_bg, window=cfg.segment.window))
     w, h = sizes[0]
     print(
         f"{len(cams)} cameras {w}x{h}, {n} frames, 25 mm voxels, "

@@ -21,6 +21,7 @@ __all__: list[str] = [
     "BodyModelCore",
     "Camera",
     "Carver",
+    "ChromaWindow",
     "CleanupOptions",
     "CrustResult",
     "FilterConfig",
@@ -40,6 +41,7 @@ __all__: list[str] = [
     "Template",
     "Thresholds",
     "body_default_dimensions",
+    "box_filter",
     "classify_frame",
     "clean_mask",
     "ellipse_rows",
@@ -189,6 +191,7 @@ class Carver:
         person_radius: typing.SupportsFloat | typing.SupportsIndex = 2500.0,
         block: typing.SupportsInt | typing.SupportsIndex = 0,
         max_voxels: typing.SupportsFloat | typing.SupportsIndex = 400000000.0,
+        max_misses: typing.SupportsInt | typing.SupportsIndex = 0,
     ) -> None: ...
     def carve(self, masks: collections.abc.Sequence) -> dict:
         """
@@ -523,6 +526,31 @@ class BackgroundFit:
     def cd_range(self) -> float: ...
     @property
     def stats(self) -> BackgroundStats: ...
+
+class ChromaWindow:
+    """
+    Neighbourhood chromaticity test: candidate pixels (distortions beyond `candidate` times the per-pixel thresholds) whose (2r+1)^2 neighbourhood's mean colour is chromatically distorted beyond tau_cd (statistics of box-filtered background frames) are foreground.
+    """
+    def __init__(
+        self,
+        stats: BackgroundStats,
+        radius: typing.SupportsInt | typing.SupportsIndex,
+        tau_cd: typing.SupportsFloat | typing.SupportsIndex,
+        candidate: typing.SupportsFloat | typing.SupportsIndex = 0.3499999940395355,
+        reach: typing.SupportsInt | typing.SupportsIndex = 8,
+    ) -> None: ...
+    @property
+    def candidate(self) -> float: ...
+    @property
+    def radius(self) -> int: ...
+    @property
+    def reach(self) -> int: ...
+    @property
+    def stats(self) -> BackgroundStats: ...
+    @property
+    def tau_cd(self) -> float: ...
+    @tau_cd.setter
+    def tau_cd(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None: ...
 
 class StudioRenderer:
     """
@@ -916,10 +944,19 @@ def body_default_dimensions(
     (torso_size (3,), lengths (10,), radii (10,)) in mm for a standing height in mm.
     """
 
+def box_filter(
+    frames: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+    radius: typing.SupportsInt | typing.SupportsIndex,
+) -> numpy.typing.NDArray[numpy.uint8]:
+    """
+    Box-filtered copy of (H, W, 3) or (K, H, W, 3) uint8 frames: each channel the rounded mean of the (2 radius + 1)^2 pixels around (edge replicated), as the window test uses.
+    """
+
 def classify_frame(
     stats: BackgroundStats,
     thresholds: Thresholds,
     frame: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+    window: ChromaWindow = None,
 ) -> numpy.typing.NDArray[numpy.uint8]:
     """
     (H, W) uint8 classes of an (H, W, 3) uint8 frame: 0 background, 1 foreground, 2 shadow, 3 highlight.
@@ -955,6 +992,7 @@ def foreground_mask(
     thresholds: Thresholds,
     frame: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
     on: typing.SupportsInt | typing.SupportsIndex = 255,
+    window: ChromaWindow = None,
 ) -> numpy.typing.NDArray[numpy.uint8]:
     """
     (H, W) uint8 mask, `on` where the frame is foreground, 0 elsewhere.
@@ -1020,9 +1058,10 @@ def segment_views(
     out: typing.Any = None,
     cleanup: CleanupOptions = None,
     workspace: SegmentWorkspace = None,
+    windows: typing.Any = None,
 ) -> list:
     """
-    Silhouettes of N cameras in one call: list of (H, W) uint8 masks (255 = person), written into `out` (list of (H, W) uint8 C-contiguous arrays) when given; `cleanup` None gives the raw Horprasert foreground.
+    Silhouettes of N cameras in one call: list of (H, W) uint8 masks (255 = person), written into `out` (list of (H, W) uint8 C-contiguous arrays) when given; `cleanup` None gives the raw Horprasert foreground; `windows`: one ChromaWindow (or None) per camera.
     """
 
 def set_num_threads(n: typing.SupportsInt | typing.SupportsIndex) -> None:
