@@ -226,3 +226,21 @@ def test_head_search_scores_match_brute_force():
     best = max(want, key=want.get)
     assert cands[0].voxel == best
     np.testing.assert_array_equal(idx[best], [0, 0, 4])
+
+
+def test_sphere_border_counts_match_touching(bodies):
+    grid, part, model, state = bodies[0]
+    labels = np.where(part == 2, -3, -1).astype(np.int32)  # one arm left out (not selected)
+    c = grid.centers[np.argmin(np.abs(grid.centers[:, 2] - grid.centers[:, 2].max() + 100))]
+    d2 = np.einsum("ij,ij->i", grid.centers - c, grid.centers - c)
+    radii = np.arange(50.0, 400.0, 12.5)
+    got = grid.sphere_border_counts(labels, UNLABELED, d2, [r * r for r in radii])
+    want = []
+    for r in radii:
+        trial = labels.copy()
+        trial[(labels == UNLABELED) & (d2 <= r * r)] = HEAD
+        want.append(grid.touching(trial, HEAD, UNLABELED).size)
+    np.testing.assert_array_equal(got, want)
+    assert len(set(want)) > 5
+    with pytest.raises(ValueError, match="d2"):
+        grid.sphere_border_counts(labels, UNLABELED, d2[:-1], [1.0])

@@ -271,6 +271,27 @@ void bind_label(py::module_& m) {
           py::arg("labels"), py::arg("a"), py::arg("b") = -2,
           "Ids of voxels labelled a with a 26-neighbour labelled b (b=-2: any other label).")
       .def(
+          "sphere_border_counts",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select,
+             const Eigen::Ref<const Eigen::VectorXd>& d2, const std::vector<double>& thresholds) {
+            if (labels.size() != g.size() || d2.size() != g.size()) {
+              std::ostringstream msg;
+              msg << "labels, d2: expected " << g.size() << " entries each (one per voxel), got "
+                  << labels.size() << " and " << d2.size();
+              throw py::value_error(msg.str());
+            }
+            std::vector<int> counts;
+            {
+              py::gil_scoped_release release;
+              counts = sphere_border_counts(g, labels, select, d2, thresholds);
+            }
+            return to_array(counts);
+          },
+          py::arg("labels"), py::arg("select"), py::arg("d2"), py::arg("thresholds"),
+          "Fig. 6's head cut for several sphere sizes: per threshold t (mm^2) the number of "
+          "selected voxels with d2 <= t that have a selected 26-neighbour with d2 > t "
+          "(= touching(labels with HEAD where d2 <= t, HEAD, select).size).")
+      .def(
           "fit_template",
           [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& start,
              int max_iter,

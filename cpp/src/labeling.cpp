@@ -67,6 +67,21 @@ bool Cylinder::contains(const Eigen::Vector3d& p) const {
   return u * u + v * v <= 1.0;
 }
 
+namespace {
+
+// Cylinder::contains with the depth axis (axis x width_axis) computed once by the caller: the
+// same arithmetic, for loops over many points.
+inline bool contains(const Cylinder& c, const Eigen::Vector3d& depth, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d d = p - c.anchor;
+  const double s = d.dot(c.axis);
+  if (s < 0.0 || s > c.length) return false;
+  const double u = d.dot(c.width_axis) / c.r_width;
+  const double v = d.dot(depth) / c.r_depth;
+  return u * u + v * v <= 1.0;
+}
+
+}  // namespace
+
 void OccupancyGrid::assign(const Eigen::Ref<const RowMatrixX3i>& indices,
                            const Eigen::Vector3d& origin, double voxel_size) {
   if (!(voxel_size > 0.0) || !std::isfinite(voxel_size)) {
@@ -558,6 +573,42 @@ std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const Labe
   return out;
 }
 
+std::vector<int> sphere_border_counts(const OccupancyGrid& grid,
+                                      const Eigen::Ref<const LabelVector>& labels, int select,
+                                      const Eigen::Ref<const Eigen::VectorXd>& d2,
+                                      const std::vector<double>& thresholds) {
+  check_labels(grid, labels);
+  if (d2.size() != grid.size()) {
+    std::ostringstream msg;
+    msg << "d2: expected " << grid.size() << " entries (one per voxel), got " << d2.size();
+    throw std::invalid_argument(msg.str());
+  }
+  std::vector<int> counts(thresholds.size(), 0);
+  if (thresholds.empty()) return counts;
+  const double t_max = *std::max_element(thresholds.begin(), thresholds.end());
+  const auto& nb = neighbour_offsets();
+  // A voxel inside the sphere d2 <= t touches the outside when its farthest selected
+  // neighbour is beyond t: d2[v] <= t < far[v].
+  std::vector<std::pair<double, double>> inside;  // (d2, farthest neighbour's d2)
+  for (int v = 0; v < grid.size(); ++v) {
+    if (labels[v] != select || !(d2[v] <= t_max)) continue;
+    const Eigen::Vector3i c = grid.indices().row(v).transpose();
+    double far = -std::numeric_limits<double>::infinity();
+    for (const auto& d : nb) {
+      const int w = grid.at(c.x() + d.x(), c.y() + d.y(), c.z() + d.z());
+      if (w >= 0 && labels[w] == select) far = std::max(far, d2[w]);
+    }
+    inside.emplace_back(d2[v], far);
+  }
+  for (size_t i = 0; i < thresholds.size(); ++i) {
+    const double t = thresholds[i];
+    int n = 0;
+    for (const auto& [dv, far] : inside) n += dv <= t && far > t;
+    counts[i] = n;
+  }
+  return counts;
+}
+
 namespace {
 
 // Centroid of the candidate voxels inside cyl; returns the member count.
@@ -565,10 +616,11 @@ int template_centroid(const OccupancyGrid& grid, const Eigen::Ref<const LabelVec
                       int select, const Cylinder& cyl, Eigen::Vector3d* centroid) {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   int n = 0;
+  const Eigen::Vector3d depth = cyl.axis.cross(cyl.width_axis);
   for (int v = 0; v < grid.size(); ++v) {
     if (labels[v] != select) continue;
     const Eigen::Vector3d p = grid.centers().row(v).transpose();
-    if (cyl.contains(p)) {
+    if (contains(cyl, depth, p)) {
       sum += p;
       ++n;
     }
@@ -628,13 +680,14 @@ Eigen::Vector3d cross_section_axis(const OccupancyGrid& grid,
   check_labels(grid, labels);
   const Eigen::Vector3d u = orthonormal_to(cyl.axis, cyl.width_axis);
   const Eigen::Vector3d w = cyl.axis.cross(u);
+  const Eigen::Vector3d cyl_depth = cyl.axis.cross(cyl.width_axis);
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
   Eigen::Matrix2d sxx = Eigen::Matrix2d::Zero();
   int n = 0;
   for (int v = 0; v < grid.size(); ++v) {
     if (labels[v] != select) continue;
     const Eigen::Vector3d p = grid.centers().row(v).transpose();
-    if (!cyl.contains(p)) continue;
+    if (!contains(cyl, cyl_depth, p)) continue;
     const Eigen::Vector3d d = p - cyl.anchor;
     const Eigen::Vector2d q(d.dot(u), d.dot(w));
     mean += q;
@@ -679,10 +732,19 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
   auto empty_fraction = [&](const Cylinder& smaller, const Cylinder& bigger, int dim) {
     const bool sleeve = dim != 0;
     const Eigen::Vector3d depth_axis = bigger.axis.cross(bigger.width_axis);
+    const Eigen::Vector3d small_depth = smaller.axis.cross(smaller.width_axis);
     const Eigen::Vector3d e = bigger.anchor + bigger.length * bigger.axis;
     const double rr = std::max(bigger.r_width, bigger.r_depth);
-    const Eigen::Vector3d lo = bigger.anchor.cwiseMin(e).array() - rr;
-    const Eigen::Vector3d hi = bigger.anchor.cwiseMax(e).array() + rr;
+    // A length step adds cells only at the far end, beyond the smaller template's length (the
+    // two share anchor, axes and radii): the box round that slab holds them all.
+    const Eigen::Vector3d b0 =
+        dim == 0 && smaller.length <= bigger.length && smaller.r_width == bigger.r_width &&
+                smaller.r_depth == bigger.r_depth && smaller.anchor == bigger.anchor &&
+                smaller.axis == bigger.axis && smaller.width_axis == bigger.width_axis
+            ? Eigen::Vector3d(bigger.anchor + smaller.length * bigger.axis)
+            : bigger.anchor;
+    const Eigen::Vector3d lo = b0.cwiseMin(e).array() - rr;
+    const Eigen::Vector3d hi = b0.cwiseMax(e).array() + rr;
     const Eigen::Vector3i glo = ((lo - grid.origin()) / vs).array().floor().cast<int>();
     const Eigen::Vector3i ghi = ((hi - grid.origin()) / vs).array().ceil().cast<int>();
     const size_t n_slices = static_cast<size_t>(std::ceil(bigger.length / vs)) + 1;
@@ -693,7 +755,7 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
       for (int j = glo.y(); j <= ghi.y(); ++j)
         for (int k = glo.z(); k <= ghi.z(); ++k) {
           const Eigen::Vector3d p = grid.origin() + vs * Eigen::Vector3d(i, j, k);
-          if (!bigger.contains(p) || smaller.contains(p)) continue;
+          if (!contains(bigger, depth_axis, p) || contains(smaller, small_depth, p)) continue;
           {
             const Eigen::Vector3d d = p - bigger.anchor;
             const double u = std::abs(d.dot(bigger.width_axis)) / bigger.r_width;
@@ -830,6 +892,9 @@ struct PartFrame {
   bool cannot_beat(const Eigen::Vector3d& p, double b) const {
     const double t = b + r_max + 1e-3;
     if (t <= 0.0) return true;
+    // First the bounding sphere (|p - segment| >= |p - mid| - len / 2), then the segment.
+    const double ts = t + 0.5 * len;
+    if ((p - mid).squaredNorm() >= ts * ts) return true;
     const Eigen::Vector3d d = p - start;
     const double s = d.dot(z);
     const double along = std::max({-s, s - len, 0.0});

@@ -214,17 +214,17 @@ def _head_from_candidate(grid, labels, cand, vs, max_radius):
     free = labels == UNLABELED
     c = np.asarray(cand.center)
     d2 = np.einsum("ij,ij->i", centers - c, centers - c)
-    best = None
-    for r in np.arange(cand.radius + 0.5 * vs, max(max_radius, cand.radius + vs) + 1e-6, 0.5 * vs):
-        ids = np.flatnonzero(free & (d2 <= r * r))
-        trial = labels.copy()
-        trial[ids] = HEAD
-        touching = grid.touching(trial, HEAD, UNLABELED)
-        if touching.size and (best is None or touching.size < best[0]):
-            best = (touching.size, ids, trial, touching)
-    if best is None:
+    radii = np.arange(cand.radius + 0.5 * vs, max(max_radius, cand.radius + vs) + 1e-6, 0.5 * vs)
+    # The contact size of every sphere in one C++ pass, then the smallest non-zero (the first
+    # of equals), as touching() on each trial labeling would count it.
+    sizes = grid.sphere_border_counts(labels, UNLABELED, d2, [r * r for r in radii])
+    if not (sizes > 0).any():
         return None
-    _, ids, trial, touching = best
+    r = radii[np.flatnonzero(sizes == sizes[sizes > 0].min())[0]]
+    ids = np.flatnonzero(free & (d2 <= r * r))
+    trial = labels.copy()
+    trial[ids] = HEAD
+    touching = grid.touching(trial, HEAD, UNLABELED)
     return ids, centers[ids].mean(axis=0), centers[touching].mean(axis=0), trial
 
 

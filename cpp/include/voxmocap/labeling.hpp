@@ -197,6 +197,15 @@ std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid,
 std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
                           int a, int b);
 
+// The head cut of Fig. 6 for several sphere sizes at once: for each threshold t (mm², a squared
+// radius) the number of voxels with labels == select and d2 <= t that have a 26-neighbour
+// with labels == select and d2 > t (the head voxels that touch the rest of the body when the
+// head is the sphere d2 <= t). d2 (M,): the caller's squared distances to the sphere centre.
+std::vector<int> sphere_border_counts(const OccupancyGrid& grid,
+                                      const Eigen::Ref<const LabelVector>& labels, int select,
+                                      const Eigen::Ref<const Eigen::VectorXd>& d2,
+                                      const std::vector<double>& thresholds);
+
 // Fig. 7: keep the base at cyl.anchor, point the axis at the centroid of the candidate voxels
 // inside the template, repeat until the axis moves less than tol (rad) or max_iter.
 // The width axis is carried along (kept perpendicular to the axis).
