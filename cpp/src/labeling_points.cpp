@@ -75,11 +75,14 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
   const RowMatrixX3d& centers = grid.centers();
   const double vs = grid.voxel_size();
 
-  // Part centroids (points 0..9).
+  // Part centroids (points 0..9), and each part's voxels in voxel order.
   std::array<Accumulator, PM::n_parts> part_sum;
+  std::array<std::vector<int>, PM::n_parts> ids;
   for (int v = 0; v < m; ++v) {
     const int l = labels[v];
-    if (l >= 0 && l < PM::n_parts) part_sum[static_cast<size_t>(l)].add(centers, v);
+    if (l < 0 || l >= PM::n_parts) continue;
+    part_sum[static_cast<size_t>(l)].add(centers, v);
+    ids[static_cast<size_t>(l)].push_back(v);
   }
   for (int p = 0; p < PM::n_parts; ++p) {
     const Accumulator& a = part_sum[static_cast<size_t>(p)];
@@ -96,8 +99,9 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
     out.valid[static_cast<size_t>(p)] = true;
   };
 
-  // Which parts each voxel's 26-neighbours belong to (bit p: part p), in one pass: every
-  // "voxels of part a touching part b" below is then a mask test (OccupancyGrid::touching).
+  // Which parts each voxel's 26-neighbours belong to (bit p: part p), for the limb voxels and
+  // the voxels next to them: every border below has a limb part on one side, and touching is
+  // symmetric. "Voxels of part a touching part b" is then a mask test (OccupancyGrid::touching).
   std::vector<std::uint16_t> near(static_cast<size_t>(m), 0);
   {
     static const std::array<Eigen::Vector3i, 26> nb = [] {
@@ -115,32 +119,32 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
     for (size_t n = 0; n < nb.size(); ++n) off[n] = (nb[n].x() * ny + nb[n].y()) * nz + nb[n].z();
     const std::vector<int>& cells = grid.cells();
     // The box has an empty layer round the voxels: every neighbour cell is inside it.
-    for (int v = 0; v < m; ++v) {
-      if (labels[v] < 0 || labels[v] >= PM::n_parts) continue;
-      const Eigen::Vector3i c = grid.indices().row(v).transpose() - lo;
-      const std::ptrdiff_t base = (c.x() * ny + c.y()) * nz + c.z();
-      std::uint16_t bits = 0;
-      for (const std::ptrdiff_t o : off) {
-        const int w = cells[static_cast<size_t>(base + o)];
-        if (w < 0) continue;
-        const int l = labels[w];
-        if (l >= 0 && l < PM::n_parts) bits |= static_cast<std::uint16_t>(1u << l);
+    for (int p = 2; p < PM::n_parts; ++p)
+      for (const int v : ids[static_cast<size_t>(p)]) {
+        const Eigen::Vector3i c = grid.indices().row(v).transpose() - lo;
+        const std::ptrdiff_t base = (c.x() * ny + c.y()) * nz + c.z();
+        std::uint16_t bits = 0;
+        for (const std::ptrdiff_t o : off) {
+          const int w = cells[static_cast<size_t>(base + o)];
+          if (w < 0) continue;
+          const int l = labels[w];
+          if (l < 0 || l >= PM::n_parts) continue;
+          bits |= static_cast<std::uint16_t>(1u << l);
+          near[static_cast<size_t>(w)] |= static_cast<std::uint16_t>(1u << p);
+        }
+        near[static_cast<size_t>(v)] |= bits;
       }
-      near[static_cast<size_t>(v)] = bits;
-    }
   }
   // Centroid of the voxels of a touching b, then those of b touching a (in voxel order each).
   auto border = [&](int a, int b) {
     Accumulator acc;
-    for (int v = 0; v < m; ++v)
-      if (labels[v] == a && (near[static_cast<size_t>(v)] >> b) & 1) acc.add(centers, v);
-    for (int v = 0; v < m; ++v)
-      if (labels[v] == b && (near[static_cast<size_t>(v)] >> a) & 1) acc.add(centers, v);
+    for (const int v : ids[static_cast<size_t>(a)])
+      if ((near[static_cast<size_t>(v)] >> b) & 1) acc.add(centers, v);
+    for (const int v : ids[static_cast<size_t>(b)])
+      if ((near[static_cast<size_t>(v)] >> a) & 1) acc.add(centers, v);
     return acc;
   };
 
-  std::vector<int> lower_ids;
-  lower_ids.reserve(static_cast<size_t>(m));
   for (size_t li = 0; li < limbs.size(); ++li) {
     const LimbPoints& L = limbs[li];
     if (joints && valid(kTorso)) {
@@ -154,9 +158,7 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
     if (knee.n == 0) continue;
     const Eigen::Vector3d mid = knee.mean();
     set_point(L.middle, mid);
-    lower_ids.clear();
-    for (int v = 0; v < m; ++v)
-      if (labels[v] == L.lower) lower_ids.push_back(v);
+    const std::vector<int>& lower_ids = ids[static_cast<size_t>(L.lower)];
     auto rel = [&](int v) {
       return Eigen::Vector3d(centers(v, 0) - mid.x(), centers(v, 1) - mid.y(),
                              centers(v, 2) - mid.z());
