@@ -150,3 +150,27 @@ def _set_end(pts, valid, lengths, bend, name, upper, lower, joint, middle, end, 
         lengths[PART_NAMES[upper]] = float(np.linalg.norm(upper_dir))
         cosang = np.dot(_unit(upper_dir), direction)
         bend[name] = float(np.arccos(np.clip(cosang, -1.0, 1.0)))
+
+
+def recenter_torso(grid, labels, t_head, up, width_axis, neck_offset, L, r_w, r_d, core, max_shift,
+                   iterations, min_voxels):  # fmt: skip
+    """label_voxels' torso placements (torso_from_centroid) in numpy; labels in place."""
+    from voxmocap._core import Template
+
+    t_new = t_head
+    for it in range(iterations + 1):
+        torso_ids = labels == TORSO
+        if torso_ids.sum() < min_voxels:
+            break
+        tc = grid.centers[torso_ids]
+        across = np.abs((tc - tc.mean(axis=0)) @ width_axis)
+        kept = tc[across <= core]
+        t_c = (kept if len(kept) >= min_voxels else tc).mean(axis=0)
+        shift = float(np.clip((t_c - t_head) @ up, -max_shift, max_shift))
+        t_new = t_c - ((t_c - t_head) @ up) * up + shift * up
+        if it == iterations:
+            break
+        labels[torso_ids] = UNLABELED
+        moved = Template(t_new + neck_offset, -up, width_axis, L, r_w, r_d)
+        labels[grid.inside(labels, UNLABELED, moved)] = TORSO
+    return t_new

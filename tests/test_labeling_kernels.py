@@ -244,3 +244,34 @@ def test_sphere_border_counts_match_touching(bodies):
     assert len(set(want)) > 5
     with pytest.raises(ValueError, match="d2"):
         grid.sphere_border_counts(labels, UNLABELED, d2[:-1], [1.0])
+
+
+@pytest.mark.parametrize("offset", [0.0, 60.0, 250.0])
+def test_recenter_torso_matches_numpy(bodies, offset):
+    from voxmocap._core import Template
+
+    for grid, part, model, state in bodies:
+        P = np.asarray(model.points(state))
+        R = np.asarray(model.part_poses(state))[0, :3, :3]
+        t = model.dimensions["torso"]
+        L, r_w, r_d = t["length"], 0.5 * t["width"], 0.5 * t["depth"]
+        up = R[:, 2]
+        # Start from a torso template off the truth by `offset` along its axis (a chin-biased
+        # neck), so that the placements move it and the shift bound can bind.
+        t_true = grid.centers[part == 0].mean(axis=0)  # the state is the previous frame's
+        neck = t_true + (R @ (R.T @ (P[10] - P[0]))) + offset * up
+        labels = np.where(part == HEAD, HEAD, UNLABELED).astype(np.int32)
+        labels[grid.inside(labels, UNLABELED, Template(neck, -up, R[:, 1], L, r_w, r_d))] = 0
+        neck_offset = R @ (R.T @ (P[10] - P[0]))
+        t_head = neck - neck_offset
+        want = labels.copy()
+        args = (t_head, up, R[:, 1], neck_offset, L, r_w, r_d, 0.6 * r_w, 0.15 * L, 3, 3)
+        t_ref = ref.recenter_torso(grid, want, *args)
+        t_got = grid.recenter_torso(labels, 0, UNLABELED, *args)
+        np.testing.assert_array_equal(labels, want)
+        np.testing.assert_allclose(t_got, t_ref, rtol=0, atol=1e-9)
+        assert np.linalg.norm(t_got - t_head) > 1.0
+    with pytest.raises(ValueError, match="labels: expected a writable"):
+        grid.recenter_torso(labels.astype(float), 0, UNLABELED, *args)
+    with pytest.raises(ValueError, match="up"):
+        grid.recenter_torso(labels, 0, UNLABELED, t_head, np.zeros(3), *args[2:])

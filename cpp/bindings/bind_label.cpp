@@ -79,17 +79,7 @@ void bind_label(py::module_& m) {
                        const Eigen::Vector3d& width_axis, double length, double r_width,
                        double r_depth) {
              if (!(axis.norm() > 1e-12)) throw py::value_error("axis: expected a non-zero vector");
-             Cylinder c;
-             c.anchor = anchor;
-             c.axis = axis.normalized();
-             // Width axis: the given direction made perpendicular to the axis (any if parallel).
-             Eigen::Vector3d w = width_axis - width_axis.dot(c.axis) * c.axis;
-             c.width_axis =
-                 w.norm() > 1e-9 ? Eigen::Vector3d(w.normalized()) : c.axis.unitOrthogonal();
-             c.length = length;
-             c.r_width = r_width;
-             c.r_depth = std::isnan(r_depth) ? r_width : r_depth;
-             return c;
+             return make_cylinder(anchor, axis, width_axis, length, r_width, r_depth);
            }),
            py::arg("anchor"), py::arg("axis"), py::arg("width_axis"), py::arg("length"),
            py::arg("r_width"), py::arg("r_depth") = std::numeric_limits<double>::quiet_NaN())
@@ -378,6 +368,29 @@ void bind_label(py::module_& m) {
           "flat at the start, rounded (K,) at the end or flat. Returns (part (M,) int32, -1 "
           "unselected or beyond "
           "max_distance; best (M,) signed distance mm; second (M,) the runner-up's).")
+      .def(
+          "recenter_torso",
+          [](const OccupancyGrid& g, py::array& labels, int torso_label, int free_label,
+             const Eigen::Vector3d& t_head, const Eigen::Vector3d& up,
+             const Eigen::Vector3d& width_axis, const Eigen::Vector3d& neck_offset, double length,
+             double r_width, double r_depth, double core_halfwidth, double max_shift,
+             int iterations, int min_voxels) {
+            Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
+            if (!(up.norm() > 1e-12)) throw py::value_error("up: expected a non-zero vector");
+            if (iterations < 0)
+              throw py::value_error("iterations: expected >= 0, got " + std::to_string(iterations));
+            py::gil_scoped_release release;
+            return recenter_torso(g, lab, torso_label, free_label, t_head, up, width_axis,
+                                  neck_offset, length, r_width, r_depth, core_halfwidth, max_shift,
+                                  iterations, min_voxels);
+          },
+          py::arg("labels"), py::arg("torso_label"), py::arg("free_label"), py::arg("t_head"),
+          py::arg("up"), py::arg("width_axis"), py::arg("neck_offset"), py::arg("length"),
+          py::arg("r_width"), py::arg("r_depth"), py::arg("core_halfwidth"), py::arg("max_shift"),
+          py::arg("iterations"), py::arg("min_voxels"),
+          "Sec. 6.2 torso placement at the centroid of its core voxels, re-placed `iterations` "
+          "times (labeling.hpp recenter_torso); labels (writable (M,) int32) in place. Returns "
+          "the torso position (3,) mm.")
       .def(
           "label_by_chains",
           [](const OccupancyGrid& g, py::array& labels, int keep,

@@ -241,4 +241,72 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
   return out;
 }
 
+Cylinder make_cylinder(const Eigen::Vector3d& anchor, const Eigen::Vector3d& axis,
+                       const Eigen::Vector3d& width_axis, double length, double r_width,
+                       double r_depth) {
+  if (!(axis.norm() > 1e-12)) throw std::invalid_argument("axis: expected a non-zero vector");
+  Cylinder c;
+  c.anchor = anchor;
+  c.axis = axis.normalized();
+  const Eigen::Vector3d w = width_axis - width_axis.dot(c.axis) * c.axis;
+  c.width_axis = w.norm() > 1e-9 ? Eigen::Vector3d(w.normalized()) : c.axis.unitOrthogonal();
+  c.length = length;
+  c.r_width = r_width;
+  c.r_depth = std::isnan(r_depth) ? r_width : r_depth;
+  return c;
+}
+
+Eigen::Vector3d recenter_torso(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels,
+                               int torso_label, int free_label, const Eigen::Vector3d& t_head,
+                               const Eigen::Vector3d& up, const Eigen::Vector3d& width_axis,
+                               const Eigen::Vector3d& neck_offset, double length, double r_width,
+                               double r_depth, double core_halfwidth, double max_shift,
+                               int iterations, int min_voxels) {
+  if (labels.size() != grid.size()) {
+    std::ostringstream msg;
+    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
+    throw std::invalid_argument(msg.str());
+  }
+  if (iterations < 0) throw std::invalid_argument("iterations: expected >= 0");
+  const int m = grid.size();
+  const RowMatrixX3d& centers = grid.centers();
+  Eigen::Vector3d t_new = t_head;
+  std::vector<int> torso;
+  torso.reserve(static_cast<size_t>(m));
+  for (int it = 0; it <= iterations; ++it) {
+    torso.clear();
+    Accumulator all;
+    for (int v = 0; v < m; ++v)
+      if (labels[v] == torso_label) {
+        torso.push_back(v);
+        all.add(centers, v);
+      }
+    if (static_cast<int>(torso.size()) < min_voxels || torso.empty()) break;
+    // Only the core across the width: arms against the body fall inside the template at
+    // its top and pulled the centroid up.
+    const Eigen::Vector3d mean = all.mean();
+    Accumulator core;
+    for (const int v : torso) {
+      const Eigen::Vector3d d(centers(v, 0) - mean.x(), centers(v, 1) - mean.y(),
+                              centers(v, 2) - mean.z());
+      if (std::abs(dot3(d, width_axis)) <= core_halfwidth) core.add(centers, v);
+    }
+    const Eigen::Vector3d t_c = (core.n >= min_voxels ? core : all).mean();
+    const Eigen::Vector3d rel = t_c - t_head;
+    const double along = dot3(rel, up);
+    const double shift = std::clamp(along, -max_shift, max_shift);
+    t_new = Eigen::Vector3d(t_c.x() - along * up.x() + shift * up.x(),
+                            t_c.y() - along * up.y() + shift * up.y(),
+                            t_c.z() - along * up.z() + shift * up.z());
+    if (it == iterations) break;
+    for (const int v : torso) labels[v] = free_label;
+    const Cylinder moved =
+        make_cylinder(t_new + neck_offset, -up, width_axis, length, r_width, r_depth);
+    for (int v = 0; v < m; ++v)
+      if (labels[v] == free_label && moved.contains(centers.row(v).transpose()))
+        labels[v] = torso_label;
+  }
+  return t_new;
+}
+
 }  // namespace voxmocap

@@ -418,27 +418,19 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         # torso frame's origin (Table 2: the torso point is its centroid) to within ~10 mm.
         # The template truncated at the biased neck shifts its centroid by about half the
         # bias, so re-place it at the neck its centroid implies a few times (halving it).
-        for it in range(params.torso_recenter_iter + 1):
-            torso_ids = labels == TORSO
-            if torso_ids.sum() < params.min_part_voxels:
-                break
-            # Only the core across the width: arms against the body fall inside the template
-            # at its top and pulled the centroid up (carved walks: 40-60 mm).
-            tc = grid.centers[torso_ids]
-            across = np.abs((tc - tc.mean(axis=0)) @ R_new[:, 1])
-            core = tc[across <= params.torso_core * r_w]
-            t_c = (core if len(core) >= params.min_part_voxels else tc).mean(axis=0)
-            # Along the axis it may move from below the head's neck by a bounded amount only:
-            # hull excess at the crotch can pull the centroid down the legs (demo walk: 170 mm).
-            shift = float(np.clip((t_c - t_head) @ up_new, -params.torso_max_shift * L,
-                                  params.torso_max_shift * L))  # fmt: skip
-            t_new = t_c - ((t_c - t_head) @ up_new) * up_new + shift * up_new
-            if it == params.torso_recenter_iter:
-                break
-            labels[torso_ids] = UNLABELED
-            m = params.template_margin
-            moved = Template(t_new + R_new @ neck_local, -up_new, R_new[:, 1], L, r_w + m, r_d + m)
-            labels[grid.inside(labels, UNLABELED, moved)] = TORSO
+        # The placements run in C++ (OccupancyGrid.recenter_torso): the core across the
+        # width (arms against the body fall inside the template at its top and pulled the
+        # centroid up, carved walks: 40-60 mm), moved along the axis by at most
+        # torso_max_shift * L from below the head's neck (hull excess at the crotch pulled
+        # the centroid down the legs, demo walk: 170 mm).
+        mg = params.template_margin
+        t_new = np.asarray(
+            grid.recenter_torso(
+                labels, TORSO, UNLABELED, t_head, up_new, R_new[:, 1], R_new @ neck_local, L,
+                r_w + mg, r_d + mg, params.torso_core * r_w, params.torso_max_shift * L,
+                params.torso_recenter_iter, params.min_part_voxels,
+            )
+        )  # fmt: skip
     x_new = state_with_torso_pose(x_pred, t_new, R_new)
 
     # 3. Limbs: predicted limbs moved with the new torso (predicted joint angles kept).

@@ -37,6 +37,12 @@ struct Cylinder {
   bool contains(const Eigen::Vector3d& p) const;
 };
 
+// A Cylinder with its axis normalised and its width axis made perpendicular to it (any
+// perpendicular when the given one is parallel), as the Python Template constructor does.
+Cylinder make_cylinder(const Eigen::Vector3d& anchor, const Eigen::Vector3d& axis,
+                       const Eigen::Vector3d& width_axis, double length, double r_width,
+                       double r_depth);
+
 struct CrustResult {
   bool found = false;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  // mm, a voxel centre
@@ -264,6 +270,21 @@ void assign_nearest_surface(const OccupancyGrid& grid, const Eigen::Ref<const La
                             int select, const std::vector<PartShape>& parts, double max_distance,
                             Eigen::Ref<LabelVector> out, Eigen::Ref<Eigen::VectorXd> best,
                             Eigen::Ref<Eigen::VectorXd> second);
+
+// Sec. 6.2 torso placement at the centroid of its voxels (labeling.py label_voxels,
+// torso_from_centroid): `iterations` + 1 times, the centroid t_c of the torso voxels (labels ==
+// torso) within core_halfwidth of their mean across width_axis (all of them when fewer than
+// min_voxels), moved along `up` by at most max_shift from t_head: t = t_c - ((t_c - t_head)·up)
+// up + clip((t_c - t_head)·up) up; between placements the torso voxels are freed (label
+// free_label) and those inside the torso template moved there (anchor t + neck_offset, axis
+// -up, width_axis, length, radii) are torso again. Stops early (keeping the last placement)
+// when fewer than min_voxels are torso. Returns the placement (t_head if none).
+Eigen::Vector3d recenter_torso(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels,
+                               int torso_label, int free_label, const Eigen::Vector3d& t_head,
+                               const Eigen::Vector3d& up, const Eigen::Vector3d& width_axis,
+                               const Eigen::Vector3d& neck_offset, double length, double r_width,
+                               double r_depth, double core_halfwidth, double max_shift,
+                               int iterations, int min_voxels);
 
 // Parameters of label_by_chains (labeling.py LabelingParams: chain_iter, chain_max_turn,
 // min_part_voxels, fixed_margin, surface_max_distance).
