@@ -275,3 +275,28 @@ def test_recenter_torso_matches_numpy(bodies, offset):
         grid.recenter_torso(labels.astype(float), 0, UNLABELED, *args)
     with pytest.raises(ValueError, match="up"):
         grid.recenter_torso(labels, 0, UNLABELED, t_head, np.zeros(3), *args[2:])
+
+
+def test_label_sphere_matches_numpy(bodies):
+    grid, part, model, state = bodies[0]
+    centers = grid.centers
+    for k, radius in ((10, 130.0), (2000, 60.0), (3000, 1e4)):
+        labels = np.where(part == 4, -3, UNLABELED).astype(np.int32)  # a thigh not selected
+        c = centers[k] + [3.0, -7.0, 1.0]
+        ids, head_c, neck = grid.label_sphere(labels, UNLABELED, HEAD, c, radius)
+        want = np.where(part == 4, -3, UNLABELED).astype(np.int32)
+        d2 = np.einsum("ij,ij->i", centers - c, centers - c)
+        ref_ids = np.flatnonzero((want == UNLABELED) & (d2 <= radius * radius))
+        want[ref_ids] = HEAD
+        np.testing.assert_array_equal(ids, ref_ids)
+        np.testing.assert_array_equal(labels, want)
+        np.testing.assert_allclose(head_c, centers[ref_ids].mean(axis=0), rtol=0, atol=1e-9)
+        touching = grid.touching(want, HEAD, UNLABELED)
+        if touching.size:
+            np.testing.assert_allclose(neck, centers[touching].mean(axis=0), rtol=0, atol=1e-9)
+        else:
+            assert neck is None and radius > 5000  # the sphere took every selected voxel
+    with pytest.raises(ValueError, match="label"):
+        grid.label_sphere(labels, UNLABELED, UNLABELED, c, 10.0)
+    with pytest.raises(ValueError, match="labels: expected a writable"):
+        grid.label_sphere(labels[::2], UNLABELED, HEAD, c, 10.0)

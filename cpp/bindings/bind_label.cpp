@@ -261,6 +261,28 @@ void bind_label(py::module_& m) {
           py::arg("labels"), py::arg("a"), py::arg("b") = -2,
           "Ids of voxels labelled a with a 26-neighbour labelled b (b=-2: any other label).")
       .def(
+          "label_sphere",
+          [](const OccupancyGrid& g, py::array& labels, int select, int label,
+             const Eigen::Vector3d& center, double radius) {
+            Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
+            if (label == select) throw py::value_error("label: expected a label other than select");
+            Eigen::Vector3d centroid, neck;
+            bool has_neck = false;
+            std::vector<int> ids;
+            {
+              py::gil_scoped_release release;
+              ids =
+                  label_sphere(g, lab, select, label, center, radius, &centroid, &neck, &has_neck);
+            }
+            return py::make_tuple(to_array(ids), centroid,
+                                  has_neck ? py::cast(neck) : py::object(py::none()));
+          },
+          py::arg("labels"), py::arg("select"), py::arg("label"), py::arg("center"),
+          py::arg("radius"),
+          "Fig. 6c-d: selected voxels within radius (mm) of center become `label` (labels: "
+          "writable (M,) int32, in place). Returns (ids (K,) int32, their centroid (3,) mm, the "
+          "neck: centroid of those touching a voxel still selected, or None).")
+      .def(
           "sphere_border_counts",
           [](const OccupancyGrid& g, const LabelRef& labels, int select,
              const Eigen::Ref<const Eigen::VectorXd>& d2, const std::vector<double>& thresholds) {

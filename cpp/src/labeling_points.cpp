@@ -241,6 +241,52 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
   return out;
 }
 
+std::vector<int> label_sphere(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, int select,
+                              int label, const Eigen::Vector3d& center, double radius,
+                              Eigen::Vector3d* centroid, Eigen::Vector3d* neck, bool* has_neck) {
+  if (labels.size() != grid.size()) {
+    std::ostringstream msg;
+    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
+    throw std::invalid_argument(msg.str());
+  }
+  if (label == select) throw std::invalid_argument("label: expected a label other than select");
+  const RowMatrixX3d& centers = grid.centers();
+  const double r2 = radius * radius;
+  std::vector<int> ids;
+  Accumulator inside;
+  for (int v = 0; v < grid.size(); ++v) {
+    if (labels[v] != select) continue;
+    const double dx = centers(v, 0) - center.x(), dy = centers(v, 1) - center.y(),
+                 dz = centers(v, 2) - center.z();
+    if (!(dx * dx + dy * dy + dz * dz <= r2)) continue;
+    ids.push_back(v);
+    inside.add(centers, v);
+  }
+  for (const int v : ids) labels[v] = label;
+  *centroid = ids.empty() ? Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN())
+                          : inside.mean();
+  // The neck: the head voxels next to the rest of the body (OccupancyGrid::touching).
+  Accumulator border;
+  const Eigen::Vector3i dims = grid.dense_shape(), lo = grid.box_lo();
+  const std::ptrdiff_t ny = dims.y(), nz = dims.z();
+  const std::vector<int>& cells = grid.cells();
+  for (const int v : ids) {
+    const Eigen::Vector3i c = grid.indices().row(v).transpose() - lo;
+    const std::ptrdiff_t base = (c.x() * ny + c.y()) * nz + c.z();
+    bool touches = false;
+    for (int i = -1; i <= 1 && !touches; ++i)
+      for (int j = -1; j <= 1 && !touches; ++j)
+        for (int k = -1; k <= 1 && !touches; ++k) {
+          const int w = cells[static_cast<size_t>(base + (i * ny + j) * nz + k)];
+          touches = w >= 0 && labels[w] == select;
+        }
+    if (touches) border.add(centers, v);
+  }
+  *has_neck = border.n > 0;
+  if (*has_neck) *neck = border.mean();
+  return ids;
+}
+
 Cylinder make_cylinder(const Eigen::Vector3d& anchor, const Eigen::Vector3d& axis,
                        const Eigen::Vector3d& width_axis, double length, double r_width,
                        double r_depth) {

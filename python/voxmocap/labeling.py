@@ -267,14 +267,10 @@ def find_head(
         res = grid.find_head(labels, UNLABELED, hp)  # nothing near the prediction: search all
     if not res.found:
         return res, None, None, np.zeros(0, np.int64)
-    centers = grid.centers
-    c = np.asarray(res.center)
-    d2 = np.einsum("ij,ij->i", centers - c, centers - c)
-    ids = np.flatnonzero((labels == UNLABELED) & (d2 <= outer * outer))
-    labels[ids] = HEAD
-    touching = grid.touching(labels, HEAD, UNLABELED)
-    neck = centers[touching].mean(axis=0) if touching.size else None
-    return res, centers[ids].mean(axis=0), neck, ids
+    # Head voxels inside the larger sphere, their centre, and the neck where they touch the
+    # rest (one C++ pass).
+    ids, head_c, neck = grid.label_sphere(labels, UNLABELED, HEAD, np.asarray(res.center), outer)
+    return res, head_c, neck, ids.astype(np.int64)
 
 
 def state_with_torso_pose(state: np.ndarray, t0: np.ndarray, R0: np.ndarray) -> np.ndarray:

@@ -203,6 +203,14 @@ std::vector<HeadSearchResult> find_head_candidates(const OccupancyGrid& grid,
 std::vector<int> touching(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels,
                           int a, int b);
 
+// Fig. 6c-d: the voxels with labels == select inside the sphere |x - center| <= radius become
+// `label`; returns their ids (voxel order). *centroid receives their mean and *neck the mean of
+// those that touch (26-neighbours) a voxel still labeled select; *has_neck is false when none
+// does.
+std::vector<int> label_sphere(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, int select,
+                              int label, const Eigen::Vector3d& center, double radius,
+                              Eigen::Vector3d* centroid, Eigen::Vector3d* neck, bool* has_neck);
+
 // The head cut of Fig. 6 for several sphere sizes at once: for each threshold t (mm², a squared
 // radius) the number of voxels with labels == select and d2 <= t that have a 26-neighbour
 // with labels == select and d2 > t (the head voxels that touch the rest of the body when the
