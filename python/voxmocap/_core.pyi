@@ -189,6 +189,7 @@ class Carver:
         person_radius: typing.SupportsFloat | typing.SupportsIndex = 2500.0,
         block: typing.SupportsInt | typing.SupportsIndex = 0,
         max_voxels: typing.SupportsFloat | typing.SupportsIndex = 400000000.0,
+        max_misses: typing.SupportsInt | typing.SupportsIndex = 0,
     ) -> None: ...
     def carve(self, masks: collections.abc.Sequence) -> dict:
         """
@@ -865,6 +866,98 @@ class OccupancyGrid:
     ) -> numpy.typing.NDArray[numpy.bool]:
         """
         (M,) bool: selected voxels whose centres lie inside the template.
+        """
+    def label_by_chains(
+        self,
+        labels: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+        keep: typing.SupportsInt | typing.SupportsIndex,
+        starts: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"
+        ],
+        ends: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"],
+        width_axes: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"
+        ],
+        radii: typing.Annotated[
+            numpy.typing.NDArray[numpy.float64], "[m, n]", "flags.c_contiguous"
+        ],
+        rounded: typing.Annotated[numpy.typing.ArrayLike, numpy.bool],
+        lengths: collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex],
+        part_labels: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex],
+        unlabeled: typing.SupportsInt | typing.SupportsIndex = -1,
+        iterations: typing.SupportsInt | typing.SupportsIndex = 3,
+        cos_max_turn: typing.SupportsFloat | typing.SupportsIndex = 0.0,
+        min_part_voxels: typing.SupportsInt | typing.SupportsIndex = 3,
+        fixed_margin: typing.SupportsFloat | typing.SupportsIndex = 100.0,
+        max_distance: typing.SupportsFloat | typing.SupportsIndex = ...,
+    ) -> tuple[
+        typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"],
+        typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"],
+    ]:
+        """
+        Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels (labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows (upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,). Writes the labels of every voxel not labeled `keep` in place (labels: writable (M,) int32). Returns the re-aimed (starts, ends) (K,3).
+        """
+    def label_sphere(
+        self,
+        labels: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        label: typing.SupportsInt | typing.SupportsIndex,
+        center: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        radius: typing.SupportsFloat | typing.SupportsIndex,
+    ) -> tuple[
+        numpy.typing.NDArray[numpy.int32],
+        typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"],
+        typing.Any,
+    ]:
+        """
+        Fig. 6c-d: selected voxels within radius (mm) of center become `label` (labels: writable (M,) int32, in place). Returns (ids (K,) int32, their centroid (3,) mm, the neck: centroid of those touching a voxel still selected, or None).
+        """
+    def measure_points(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        limbs: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, n]", "flags.c_contiguous"],
+        joints: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 3]"] | None = None,
+        min_voxels: typing.SupportsInt | typing.SupportsIndex = 3,
+        knee_min_sin: typing.SupportsFloat | typing.SupportsIndex = ...,
+    ) -> tuple[
+        typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"],
+        numpy.typing.NDArray[numpy.bool],
+        numpy.typing.NDArray[numpy.int64],
+        numpy.typing.NDArray[numpy.float64],
+        typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+    ]:
+        """
+        Table 2 points from labeled voxels (labeling.hpp measure_points): limbs (L,6) int rows (upper, lower, joint, middle, end, arm); joints (23,3) or None (shoulders and hips from the torso border); knee_min_sin NaN: knees from the border only. Returns (points (23,3) NaN where invalid, valid (23,), counts (10,) int64, lengths (10,) mm per part NaN unmeasured, bend_cos (L,) NaN unknown). The neck is the caller's.
+        """
+    def recenter_torso(
+        self,
+        labels: numpy.ndarray[typing.Any, numpy.dtype[typing.Any]],
+        torso_label: typing.SupportsInt | typing.SupportsIndex,
+        free_label: typing.SupportsInt | typing.SupportsIndex,
+        t_head: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        up: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        width_axis: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        neck_offset: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+        length: typing.SupportsFloat | typing.SupportsIndex,
+        r_width: typing.SupportsFloat | typing.SupportsIndex,
+        r_depth: typing.SupportsFloat | typing.SupportsIndex,
+        core_halfwidth: typing.SupportsFloat | typing.SupportsIndex,
+        max_shift: typing.SupportsFloat | typing.SupportsIndex,
+        iterations: typing.SupportsInt | typing.SupportsIndex,
+        min_voxels: typing.SupportsInt | typing.SupportsIndex,
+    ) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        Sec. 6.2 torso placement at the centroid of its core voxels, re-placed `iterations` times (labeling.hpp recenter_torso); labels (writable (M,) int32) in place. Returns the torso position (3,) mm.
+        """
+    def sphere_border_counts(
+        self,
+        labels: typing.Annotated[numpy.typing.NDArray[numpy.int32], "[m, 1]"],
+        select: typing.SupportsInt | typing.SupportsIndex,
+        d2: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"],
+        thresholds: collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex],
+    ) -> numpy.typing.NDArray[numpy.int32]:
+        """
+        Fig. 6's head cut for several sphere sizes: per threshold t (mm^2) the number of selected voxels with d2 <= t that have a selected 26-neighbour with d2 > t (= touching(labels with HEAD where d2 <= t, HEAD, select).size).
         """
     def touching(
         self,
