@@ -300,3 +300,28 @@ def test_label_sphere_matches_numpy(bodies):
         grid.label_sphere(labels, UNLABELED, UNLABELED, c, 10.0)
     with pytest.raises(ValueError, match="labels: expected a writable"):
         grid.label_sphere(labels[::2], UNLABELED, HEAD, c, 10.0)
+
+
+def test_label_by_chains_fine_grid_in_parallel(bodies):
+    # 12.5 mm voxels (each 25 mm voxel split in eight): > 20000 voxels, the parallel passes.
+    import voxmocap
+
+    grid, part, model, state = bodies[0]
+    eight = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    idx = (2 * np.asarray(grid.indices)[:, None, :] + eight).reshape(-1, 3).astype(np.int32)
+    fine = OccupancyGrid(idx, [-6.25, -6.25, -6.25], 12.5)
+    fine_part = np.repeat(part, 8)
+    assert len(fine) > 20000
+    args = _chain_parts(model, state, fine)
+    threads = voxmocap.get_num_threads()
+    try:
+        voxmocap.set_num_threads(2)
+        want = np.where(fine_part == HEAD, HEAD, UNLABELED).astype(np.int32)
+        got = want.copy()
+        s_ref, e_ref = ref.label_by_chains(fine, want, *args, 3, np.pi / 2, 3, 100.0, 150.0)
+        s, e = fine.label_by_chains(got, HEAD, *args, UNLABELED, 3, np.cos(np.pi / 2), 3, 100.0,
+                                    150.0)  # fmt: skip
+    finally:
+        voxmocap.set_num_threads(threads)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_allclose(e, e_ref, rtol=0, atol=1e-9)

@@ -1077,6 +1077,9 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
   for (int it = 0; it <= params.iterations; ++it) {
     frames.clear();
     for (const PartShape& q : parts) frames.emplace_back(q);
+    // Parallel only for fine grids: at 25 mm (~4000 voxels) a pass is ~0.1 ms, less than
+    // waking a second thread costs on a loaded machine.
+#pragma omp parallel for schedule(static) if (m > 20000)
     for (int v = 0; v < m; ++v) {
       int& pv = part[static_cast<size_t>(v)];
       if (labels[v] == keep) {
