@@ -733,6 +733,8 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
     const bool sleeve = dim != 0;
     const Eigen::Vector3d depth_axis = bigger.axis.cross(bigger.width_axis);
     const Eigen::Vector3d small_depth = smaller.axis.cross(smaller.width_axis);
+    const bool shared = smaller.anchor == bigger.anchor && smaller.axis == bigger.axis &&
+                        smaller.width_axis == bigger.width_axis;
     const Eigen::Vector3d e = bigger.anchor + bigger.length * bigger.axis;
     const double rr = std::max(bigger.r_width, bigger.r_depth);
     // A length step adds cells only at the far end, beyond the smaller template's length (the
@@ -755,11 +757,28 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
       for (int j = glo.y(); j <= ghi.y(); ++j)
         for (int k = glo.z(); k <= ghi.z(); ++k) {
           const Eigen::Vector3d p = grid.origin() + vs * Eigen::Vector3d(i, j, k);
-          if (!contains(bigger, depth_axis, p) || contains(smaller, small_depth, p)) continue;
+          const Eigen::Vector3d d = p - bigger.anchor;
+          double dw, dd;
+          if (shared) {
+            // Both templates from the same frame: the projections once, the same tests.
+            const double s = d.dot(bigger.axis);
+            if (s < 0.0 || s > bigger.length) continue;
+            dw = d.dot(bigger.width_axis);
+            dd = d.dot(depth_axis);
+            const double ub = dw / bigger.r_width, vb = dd / bigger.r_depth;
+            if (!(ub * ub + vb * vb <= 1.0)) continue;
+            if (s <= smaller.length) {
+              const double us = dw / smaller.r_width, vs_ = dd / smaller.r_depth;
+              if (us * us + vs_ * vs_ <= 1.0) continue;
+            }
+          } else {
+            if (!contains(bigger, depth_axis, p) || contains(smaller, small_depth, p)) continue;
+            dw = d.dot(bigger.width_axis);
+            dd = d.dot(depth_axis);
+          }
           {
-            const Eigen::Vector3d d = p - bigger.anchor;
-            const double u = std::abs(d.dot(bigger.width_axis)) / bigger.r_width;
-            const double v = std::abs(d.dot(depth_axis)) / bigger.r_depth;
+            const double u = std::abs(dw) / bigger.r_width;
+            const double v = std::abs(dd) / bigger.r_depth;
             if ((dim == 1 && u < v) || (dim == 2 && v < u)) continue;
             // A length step is judged on the core of the new slab: a body part that tapers
             // (a waist) empties the rim first, the parting of the legs empties the core.
@@ -769,9 +788,8 @@ GrowResult grow_template(const OccupancyGrid& grid, const Eigen::Ref<const Label
           const bool is_empty = (w < 0 || labels[w] != select);
           ++added;
           empty += is_empty;
-          const size_t sl = std::min(
-              n_slices - 1,
-              static_cast<size_t>(std::max(0.0, (p - bigger.anchor).dot(bigger.axis) / vs)));
+          const size_t sl =
+              std::min(n_slices - 1, static_cast<size_t>(std::max(0.0, d.dot(bigger.axis) / vs)));
           ++slice_added[sl];
           slice_empty[sl] += is_empty;
         }
