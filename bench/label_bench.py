@@ -1,7 +1,9 @@
 """Labeling and acquisition on the synthetic studio: accuracy and speed (issue 5).
 
 Exact body voxels of posed studio subjects (``voxmocap.synth.body_voxels``, 25 mm grid; not
-carved silhouettes, so the visual-hull excess is not included). Run:
+carved silhouettes, so the visual-hull excess is not included). Times are wall-clock medians;
+the CPU time of the process (all threads) beside them is less sensitive to other load on a
+shared machine. Run:
 
     PYTHONPATH=python python bench/label_bench.py [--frames-per-clip N] [--threads 2]
 """
@@ -47,16 +49,17 @@ def fit_state(model, points, start):
 
 
 def head_sweep(n_per_clip: int, rng) -> None:
-    found, total, times = 0, 0, []
+    found, total, times, cpu = 0, 0, [], []
     for subject in synth.SUBJECTS:
         sm = synth.SubjectModel(subject)
         for name in synth.MOTIONS:
             mo = synth.make_motion(name, sm, fps=10.0, seed=int(rng.integers(0, 7)))
             for f in rng.choice(mo.n_frames, size=min(n_per_clip, mo.n_frames), replace=False):
                 vox, _ = voxels_of(sm, mo, int(f))
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 est = localize(vox)
                 times.append(time.perf_counter() - t)
+                cpu.append(time.process_time() - c)
                 total += 1
                 r = sm.dimensions["head"]["radius"]
                 if est.head_center is not None:
@@ -64,14 +67,15 @@ def head_sweep(n_per_clip: int, rng) -> None:
     print(f"head found within one head radius: {found}/{total} = {found / total:.1%}")
     print(
         f"first-frame localisation: median {1e3 * np.median(times):.1f} ms, "
-        f"90th pct {1e3 * np.percentile(times, 90):.1f} ms"
+        f"90th pct {1e3 * np.percentile(times, 90):.1f} ms (CPU of the process: median "
+        f"{1e3 * np.median(cpu):.1f} ms)"
     )
 
 
 def label_clip(label: str, sm, mo, frames) -> None:
     model = BodyModel(sm.dimensions)
     points = sm.points(mo)
-    acc, times, state = [], [], None
+    acc, times, cpu, state = [], [], [], None
     from voxmocap.body import make_state
 
     state = make_state(points[frames[0]][0], np.eye(3), np.zeros(16))
@@ -79,9 +83,10 @@ def label_clip(label: str, sm, mo, frames) -> None:
     disp = []
     for f in frames[1:]:
         vox, part = voxels_of(sm, mo, f)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         lab = label_voxels(vox, model, state)
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
         acc.append(float((lab.labels == part).mean()))
         disp.append(float(np.linalg.norm(points[f] - points[f - 1], axis=1).max()))
         state = fit_state(model, points[f], state)
@@ -89,7 +94,7 @@ def label_clip(label: str, sm, mo, frames) -> None:
     print(
         f"{label:28s} labels correct: mean {acc.mean():.1%}, min {acc.min():.1%} "
         f"over {len(acc)} frames (max part motion/frame {max(disp):.0f} mm); "
-        f"label_voxels median {1e3 * np.median(times):.2f} ms"
+        f"label_voxels median {1e3 * np.median(times):.2f} ms (CPU {1e3 * np.median(cpu):.2f} ms)"
     )
 
 
