@@ -79,17 +79,7 @@ void bind_label(py::module_& m) {
                        const Eigen::Vector3d& width_axis, double length, double r_width,
                        double r_depth) {
              if (!(axis.norm() > 1e-12)) throw py::value_error("axis: expected a non-zero vector");
-             Cylinder c;
-             c.anchor = anchor;
-             c.axis = axis.normalized();
-             // Width axis: the given direction made perpendicular to the axis (any if parallel).
-             Eigen::Vector3d w = width_axis - width_axis.dot(c.axis) * c.axis;
-             c.width_axis =
-                 w.norm() > 1e-9 ? Eigen::Vector3d(w.normalized()) : c.axis.unitOrthogonal();
-             c.length = length;
-             c.r_width = r_width;
-             c.r_depth = std::isnan(r_depth) ? r_width : r_depth;
-             return c;
+             return make_cylinder(anchor, axis, width_axis, length, r_width, r_depth);
            }),
            py::arg("anchor"), py::arg("axis"), py::arg("width_axis"), py::arg("length"),
            py::arg("r_width"), py::arg("r_depth") = std::numeric_limits<double>::quiet_NaN())
@@ -271,6 +261,49 @@ void bind_label(py::module_& m) {
           py::arg("labels"), py::arg("a"), py::arg("b") = -2,
           "Ids of voxels labelled a with a 26-neighbour labelled b (b=-2: any other label).")
       .def(
+          "label_sphere",
+          [](const OccupancyGrid& g, py::array& labels, int select, int label,
+             const Eigen::Vector3d& center, double radius) {
+            Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
+            if (label == select) throw py::value_error("label: expected a label other than select");
+            Eigen::Vector3d centroid, neck;
+            bool has_neck = false;
+            std::vector<int> ids;
+            {
+              py::gil_scoped_release release;
+              ids =
+                  label_sphere(g, lab, select, label, center, radius, &centroid, &neck, &has_neck);
+            }
+            return py::make_tuple(to_array(ids), centroid,
+                                  has_neck ? py::cast(neck) : py::object(py::none()));
+          },
+          py::arg("labels"), py::arg("select"), py::arg("label"), py::arg("center"),
+          py::arg("radius"),
+          "Fig. 6c-d: selected voxels within radius (mm) of center become `label` (labels: "
+          "writable (M,) int32, in place). Returns (ids (K,) int32, their centroid (3,) mm, the "
+          "neck: centroid of those touching a voxel still selected, or None).")
+      .def(
+          "sphere_border_counts",
+          [](const OccupancyGrid& g, const LabelRef& labels, int select,
+             const Eigen::Ref<const Eigen::VectorXd>& d2, const std::vector<double>& thresholds) {
+            if (labels.size() != g.size() || d2.size() != g.size()) {
+              std::ostringstream msg;
+              msg << "labels, d2: expected " << g.size() << " entries each (one per voxel), got "
+                  << labels.size() << " and " << d2.size();
+              throw py::value_error(msg.str());
+            }
+            std::vector<int> counts;
+            {
+              py::gil_scoped_release release;
+              counts = sphere_border_counts(g, labels, select, d2, thresholds);
+            }
+            return to_array(counts);
+          },
+          py::arg("labels"), py::arg("select"), py::arg("d2"), py::arg("thresholds"),
+          "Fig. 6's head cut for several sphere sizes: per threshold t (mm^2) the number of "
+          "selected voxels with d2 <= t that have a selected 26-neighbour with d2 > t "
+          "(= touching(labels with HEAD where d2 <= t, HEAD, select).size).")
+      .def(
           "fit_template",
           [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& start,
              int max_iter,
@@ -357,6 +390,29 @@ void bind_label(py::module_& m) {
           "flat at the start, rounded (K,) at the end or flat. Returns (part (M,) int32, -1 "
           "unselected or beyond "
           "max_distance; best (M,) signed distance mm; second (M,) the runner-up's).")
+      .def(
+          "recenter_torso",
+          [](const OccupancyGrid& g, py::array& labels, int torso_label, int free_label,
+             const Eigen::Vector3d& t_head, const Eigen::Vector3d& up,
+             const Eigen::Vector3d& width_axis, const Eigen::Vector3d& neck_offset, double length,
+             double r_width, double r_depth, double core_halfwidth, double max_shift,
+             int iterations, int min_voxels) {
+            Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
+            if (!(up.norm() > 1e-12)) throw py::value_error("up: expected a non-zero vector");
+            if (iterations < 0)
+              throw py::value_error("iterations: expected >= 0, got " + std::to_string(iterations));
+            py::gil_scoped_release release;
+            return recenter_torso(g, lab, torso_label, free_label, t_head, up, width_axis,
+                                  neck_offset, length, r_width, r_depth, core_halfwidth, max_shift,
+                                  iterations, min_voxels);
+          },
+          py::arg("labels"), py::arg("torso_label"), py::arg("free_label"), py::arg("t_head"),
+          py::arg("up"), py::arg("width_axis"), py::arg("neck_offset"), py::arg("length"),
+          py::arg("r_width"), py::arg("r_depth"), py::arg("core_halfwidth"), py::arg("max_shift"),
+          py::arg("iterations"), py::arg("min_voxels"),
+          "Sec. 6.2 torso placement at the centroid of its core voxels, re-placed `iterations` "
+          "times (labeling.hpp recenter_torso); labels (writable (M,) int32) in place. Returns "
+          "the torso position (3,) mm.")
       .def(
           "label_by_chains",
           [](const OccupancyGrid& g, py::array& labels, int keep,

@@ -75,11 +75,14 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
   const RowMatrixX3d& centers = grid.centers();
   const double vs = grid.voxel_size();
 
-  // Part centroids (points 0..9).
+  // Part centroids (points 0..9), and each part's voxels in voxel order.
   std::array<Accumulator, PM::n_parts> part_sum;
+  std::array<std::vector<int>, PM::n_parts> ids;
   for (int v = 0; v < m; ++v) {
     const int l = labels[v];
-    if (l >= 0 && l < PM::n_parts) part_sum[static_cast<size_t>(l)].add(centers, v);
+    if (l < 0 || l >= PM::n_parts) continue;
+    part_sum[static_cast<size_t>(l)].add(centers, v);
+    ids[static_cast<size_t>(l)].push_back(v);
   }
   for (int p = 0; p < PM::n_parts; ++p) {
     const Accumulator& a = part_sum[static_cast<size_t>(p)];
@@ -96,8 +99,9 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
     out.valid[static_cast<size_t>(p)] = true;
   };
 
-  // Which parts each voxel's 26-neighbours belong to (bit p: part p), in one pass: every
-  // "voxels of part a touching part b" below is then a mask test (OccupancyGrid::touching).
+  // Which parts each voxel's 26-neighbours belong to (bit p: part p), for the limb voxels and
+  // the voxels next to them: every border below has a limb part on one side, and touching is
+  // symmetric. "Voxels of part a touching part b" is then a mask test (OccupancyGrid::touching).
   std::vector<std::uint16_t> near(static_cast<size_t>(m), 0);
   {
     static const std::array<Eigen::Vector3i, 26> nb = [] {
@@ -115,32 +119,32 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
     for (size_t n = 0; n < nb.size(); ++n) off[n] = (nb[n].x() * ny + nb[n].y()) * nz + nb[n].z();
     const std::vector<int>& cells = grid.cells();
     // The box has an empty layer round the voxels: every neighbour cell is inside it.
-    for (int v = 0; v < m; ++v) {
-      if (labels[v] < 0 || labels[v] >= PM::n_parts) continue;
-      const Eigen::Vector3i c = grid.indices().row(v).transpose() - lo;
-      const std::ptrdiff_t base = (c.x() * ny + c.y()) * nz + c.z();
-      std::uint16_t bits = 0;
-      for (const std::ptrdiff_t o : off) {
-        const int w = cells[static_cast<size_t>(base + o)];
-        if (w < 0) continue;
-        const int l = labels[w];
-        if (l >= 0 && l < PM::n_parts) bits |= static_cast<std::uint16_t>(1u << l);
+    for (int p = 2; p < PM::n_parts; ++p)
+      for (const int v : ids[static_cast<size_t>(p)]) {
+        const Eigen::Vector3i c = grid.indices().row(v).transpose() - lo;
+        const std::ptrdiff_t base = (c.x() * ny + c.y()) * nz + c.z();
+        std::uint16_t bits = 0;
+        for (const std::ptrdiff_t o : off) {
+          const int w = cells[static_cast<size_t>(base + o)];
+          if (w < 0) continue;
+          const int l = labels[w];
+          if (l < 0 || l >= PM::n_parts) continue;
+          bits |= static_cast<std::uint16_t>(1u << l);
+          near[static_cast<size_t>(w)] |= static_cast<std::uint16_t>(1u << p);
+        }
+        near[static_cast<size_t>(v)] |= bits;
       }
-      near[static_cast<size_t>(v)] = bits;
-    }
   }
   // Centroid of the voxels of a touching b, then those of b touching a (in voxel order each).
   auto border = [&](int a, int b) {
     Accumulator acc;
-    for (int v = 0; v < m; ++v)
-      if (labels[v] == a && (near[static_cast<size_t>(v)] >> b) & 1) acc.add(centers, v);
-    for (int v = 0; v < m; ++v)
-      if (labels[v] == b && (near[static_cast<size_t>(v)] >> a) & 1) acc.add(centers, v);
+    for (const int v : ids[static_cast<size_t>(a)])
+      if ((near[static_cast<size_t>(v)] >> b) & 1) acc.add(centers, v);
+    for (const int v : ids[static_cast<size_t>(b)])
+      if ((near[static_cast<size_t>(v)] >> a) & 1) acc.add(centers, v);
     return acc;
   };
 
-  std::vector<int> lower_ids;
-  lower_ids.reserve(static_cast<size_t>(m));
   for (size_t li = 0; li < limbs.size(); ++li) {
     const LimbPoints& L = limbs[li];
     if (joints && valid(kTorso)) {
@@ -154,9 +158,7 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
     if (knee.n == 0) continue;
     const Eigen::Vector3d mid = knee.mean();
     set_point(L.middle, mid);
-    lower_ids.clear();
-    for (int v = 0; v < m; ++v)
-      if (labels[v] == L.lower) lower_ids.push_back(v);
+    const std::vector<int>& lower_ids = ids[static_cast<size_t>(L.lower)];
     auto rel = [&](int v) {
       return Eigen::Vector3d(centers(v, 0) - mid.x(), centers(v, 1) - mid.y(),
                              centers(v, 2) - mid.z());
@@ -237,6 +239,120 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
     out.points.row(L.middle) = (0.5 * (J + s_ * u + c + t_ * w)).transpose();
   }
   return out;
+}
+
+std::vector<int> label_sphere(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, int select,
+                              int label, const Eigen::Vector3d& center, double radius,
+                              Eigen::Vector3d* centroid, Eigen::Vector3d* neck, bool* has_neck) {
+  if (labels.size() != grid.size()) {
+    std::ostringstream msg;
+    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
+    throw std::invalid_argument(msg.str());
+  }
+  if (label == select) throw std::invalid_argument("label: expected a label other than select");
+  const RowMatrixX3d& centers = grid.centers();
+  const double r2 = radius * radius;
+  std::vector<int> ids;
+  Accumulator inside;
+  for (int v = 0; v < grid.size(); ++v) {
+    if (labels[v] != select) continue;
+    const double dx = centers(v, 0) - center.x(), dy = centers(v, 1) - center.y(),
+                 dz = centers(v, 2) - center.z();
+    if (!(dx * dx + dy * dy + dz * dz <= r2)) continue;
+    ids.push_back(v);
+    inside.add(centers, v);
+  }
+  for (const int v : ids) labels[v] = label;
+  *centroid = ids.empty() ? Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN())
+                          : inside.mean();
+  // The neck: the head voxels next to the rest of the body (OccupancyGrid::touching).
+  Accumulator border;
+  const Eigen::Vector3i dims = grid.dense_shape(), lo = grid.box_lo();
+  const std::ptrdiff_t ny = dims.y(), nz = dims.z();
+  const std::vector<int>& cells = grid.cells();
+  for (const int v : ids) {
+    const Eigen::Vector3i c = grid.indices().row(v).transpose() - lo;
+    const std::ptrdiff_t base = (c.x() * ny + c.y()) * nz + c.z();
+    bool touches = false;
+    for (int i = -1; i <= 1 && !touches; ++i)
+      for (int j = -1; j <= 1 && !touches; ++j)
+        for (int k = -1; k <= 1 && !touches; ++k) {
+          const int w = cells[static_cast<size_t>(base + (i * ny + j) * nz + k)];
+          touches = w >= 0 && labels[w] == select;
+        }
+    if (touches) border.add(centers, v);
+  }
+  *has_neck = border.n > 0;
+  if (*has_neck) *neck = border.mean();
+  return ids;
+}
+
+Cylinder make_cylinder(const Eigen::Vector3d& anchor, const Eigen::Vector3d& axis,
+                       const Eigen::Vector3d& width_axis, double length, double r_width,
+                       double r_depth) {
+  if (!(axis.norm() > 1e-12)) throw std::invalid_argument("axis: expected a non-zero vector");
+  Cylinder c;
+  c.anchor = anchor;
+  c.axis = axis.normalized();
+  const Eigen::Vector3d w = width_axis - width_axis.dot(c.axis) * c.axis;
+  c.width_axis = w.norm() > 1e-9 ? Eigen::Vector3d(w.normalized()) : c.axis.unitOrthogonal();
+  c.length = length;
+  c.r_width = r_width;
+  c.r_depth = std::isnan(r_depth) ? r_width : r_depth;
+  return c;
+}
+
+Eigen::Vector3d recenter_torso(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels,
+                               int torso_label, int free_label, const Eigen::Vector3d& t_head,
+                               const Eigen::Vector3d& up, const Eigen::Vector3d& width_axis,
+                               const Eigen::Vector3d& neck_offset, double length, double r_width,
+                               double r_depth, double core_halfwidth, double max_shift,
+                               int iterations, int min_voxels) {
+  if (labels.size() != grid.size()) {
+    std::ostringstream msg;
+    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
+    throw std::invalid_argument(msg.str());
+  }
+  if (iterations < 0) throw std::invalid_argument("iterations: expected >= 0");
+  const int m = grid.size();
+  const RowMatrixX3d& centers = grid.centers();
+  Eigen::Vector3d t_new = t_head;
+  std::vector<int> torso;
+  torso.reserve(static_cast<size_t>(m));
+  for (int it = 0; it <= iterations; ++it) {
+    torso.clear();
+    Accumulator all;
+    for (int v = 0; v < m; ++v)
+      if (labels[v] == torso_label) {
+        torso.push_back(v);
+        all.add(centers, v);
+      }
+    if (static_cast<int>(torso.size()) < min_voxels || torso.empty()) break;
+    // Only the core across the width: arms against the body fall inside the template at
+    // its top and pulled the centroid up.
+    const Eigen::Vector3d mean = all.mean();
+    Accumulator core;
+    for (const int v : torso) {
+      const Eigen::Vector3d d(centers(v, 0) - mean.x(), centers(v, 1) - mean.y(),
+                              centers(v, 2) - mean.z());
+      if (std::abs(dot3(d, width_axis)) <= core_halfwidth) core.add(centers, v);
+    }
+    const Eigen::Vector3d t_c = (core.n >= min_voxels ? core : all).mean();
+    const Eigen::Vector3d rel = t_c - t_head;
+    const double along = dot3(rel, up);
+    const double shift = std::clamp(along, -max_shift, max_shift);
+    t_new = Eigen::Vector3d(t_c.x() - along * up.x() + shift * up.x(),
+                            t_c.y() - along * up.y() + shift * up.y(),
+                            t_c.z() - along * up.z() + shift * up.z());
+    if (it == iterations) break;
+    for (const int v : torso) labels[v] = free_label;
+    const Cylinder moved =
+        make_cylinder(t_new + neck_offset, -up, width_axis, length, r_width, r_depth);
+    for (int v = 0; v < m; ++v)
+      if (labels[v] == free_label && moved.contains(centers.row(v).transpose()))
+        labels[v] = torso_label;
+  }
+  return t_new;
 }
 
 }  // namespace voxmocap

@@ -267,14 +267,10 @@ def find_head(
         res = grid.find_head(labels, UNLABELED, hp)  # nothing near the prediction: search all
     if not res.found:
         return res, None, None, np.zeros(0, np.int64)
-    centers = grid.centers
-    c = np.asarray(res.center)
-    d2 = np.einsum("ij,ij->i", centers - c, centers - c)
-    ids = np.flatnonzero((labels == UNLABELED) & (d2 <= outer * outer))
-    labels[ids] = HEAD
-    touching = grid.touching(labels, HEAD, UNLABELED)
-    neck = centers[touching].mean(axis=0) if touching.size else None
-    return res, centers[ids].mean(axis=0), neck, ids
+    # Head voxels inside the larger sphere, their centre, and the neck where they touch the
+    # rest (one C++ pass).
+    ids, head_c, neck = grid.label_sphere(labels, UNLABELED, HEAD, np.asarray(res.center), outer)
+    return res, head_c, neck, ids.astype(np.int64)
 
 
 def state_with_torso_pose(state: np.ndarray, t0: np.ndarray, R0: np.ndarray) -> np.ndarray:
@@ -418,27 +414,19 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         # torso frame's origin (Table 2: the torso point is its centroid) to within ~10 mm.
         # The template truncated at the biased neck shifts its centroid by about half the
         # bias, so re-place it at the neck its centroid implies a few times (halving it).
-        for it in range(params.torso_recenter_iter + 1):
-            torso_ids = labels == TORSO
-            if torso_ids.sum() < params.min_part_voxels:
-                break
-            # Only the core across the width: arms against the body fall inside the template
-            # at its top and pulled the centroid up (carved walks: 40-60 mm).
-            tc = grid.centers[torso_ids]
-            across = np.abs((tc - tc.mean(axis=0)) @ R_new[:, 1])
-            core = tc[across <= params.torso_core * r_w]
-            t_c = (core if len(core) >= params.min_part_voxels else tc).mean(axis=0)
-            # Along the axis it may move from below the head's neck by a bounded amount only:
-            # hull excess at the crotch can pull the centroid down the legs (demo walk: 170 mm).
-            shift = float(np.clip((t_c - t_head) @ up_new, -params.torso_max_shift * L,
-                                  params.torso_max_shift * L))  # fmt: skip
-            t_new = t_c - ((t_c - t_head) @ up_new) * up_new + shift * up_new
-            if it == params.torso_recenter_iter:
-                break
-            labels[torso_ids] = UNLABELED
-            m = params.template_margin
-            moved = Template(t_new + R_new @ neck_local, -up_new, R_new[:, 1], L, r_w + m, r_d + m)
-            labels[grid.inside(labels, UNLABELED, moved)] = TORSO
+        # The placements run in C++ (OccupancyGrid.recenter_torso): the core across the
+        # width (arms against the body fall inside the template at its top and pulled the
+        # centroid up, carved walks: 40-60 mm), moved along the axis by at most
+        # torso_max_shift * L from below the head's neck (hull excess at the crotch pulled
+        # the centroid down the legs, demo walk: 170 mm).
+        mg = params.template_margin
+        t_new = np.asarray(
+            grid.recenter_torso(
+                labels, TORSO, UNLABELED, t_head, up_new, R_new[:, 1], R_new @ neck_local, L,
+                r_w + mg, r_d + mg, params.torso_core * r_w, params.torso_max_shift * L,
+                params.torso_recenter_iter, params.min_part_voxels,
+            )
+        )  # fmt: skip
     x_new = state_with_torso_pose(x_pred, t_new, R_new)
 
     # 3. Limbs: predicted limbs moved with the new torso (predicted joint angles kept).
