@@ -5,7 +5,13 @@ import pytest
 
 import voxmocap.synth as synth
 from voxmocap import BodyModel
-from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score, search_limb
+from voxmocap.limb_search import (
+    LIMB_ANGLES,
+    LimbSearchParams,
+    VoxelEvidence,
+    limb_score,
+    search_limb,
+)
 
 
 @pytest.fixture(scope="module")
@@ -246,7 +252,9 @@ def _reference_pool(evidence, model, x, limb):
     ]
     t = dims["torso"]
     local = (c - poses[0][:3, 3]) @ poses[0][:3, :3]
-    taken = (local[:, 0] / (0.5 * t["depth"])) ** 2 + (local[:, 1] / (0.5 * t["width"])) ** 2 <= 1
+    grow = LimbSearchParams().torso_margin * evidence.voxel_size  # the hull's shell is torso
+    a, b = 0.5 * t["depth"] + grow, 0.5 * t["width"] + grow
+    taken = (local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1
     taken &= np.abs(local[:, 2]) <= 0.5 * t["length"]
     head = max(float(dims["head"]["radius"]), 0.5 * float(dims["head"]["length"]))
     taken |= np.linalg.norm(c - P[1], axis=1) <= head
