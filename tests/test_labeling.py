@@ -85,3 +85,26 @@ def test_labels_on_the_cmu_walk_and_salsa(shared_data):
                            model, pf.state)  # fmt: skip
         assert lab.ok
         assert (lab.labels == part).mean() >= 0.84  # measured 0.864 (walk), 0.894 (salsa)
+
+
+def test_axis_centroid_of_a_cone_is_the_middle_of_its_extent():
+    from voxmocap.labeling import axis_centroid
+
+    # A cone along z from r = 100 (z = 0) to r = 20 (z = 400) on a 20 mm grid: its voxel
+    # centroid sits near the wide end, the centroid of its axis in the middle.
+    g = np.arange(-120.0, 121.0, 20.0)
+    x, y, z = np.meshgrid(g, g, np.arange(0.0, 401.0, 20.0), indexing="ij")
+    p = np.stack([x, y, z], -1).reshape(-1, 3)
+    p = p[np.hypot(p[:, 0], p[:, 1]) <= 100.0 - 0.2 * p[:, 2]]
+    assert p[:, 2].mean() < 140.0
+    c = axis_centroid(p, [0.0, 0.0, 2.0], 20.0, 1)
+    np.testing.assert_allclose(c, [0.0, 0.0, 200.0], atol=1e-9)
+    # Stray points in sparse slices do not move it; with none left it is the plain mean.
+    c = axis_centroid(np.vstack([p, [[0.0, 0.0, 1000.0]]]), [0.0, 0.0, 1.0], 20.0, 3)
+    np.testing.assert_allclose(c, [0.0, 0.0, 200.0], atol=1e-9)
+    q = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 100.0]])
+    np.testing.assert_allclose(axis_centroid(q, [0, 0, 1], 20.0, 3), [0.0, 0.0, 50.0])
+    with pytest.raises(ValueError, match="points"):
+        axis_centroid(np.zeros((0, 3)), [0, 0, 1], 20.0)
+    with pytest.raises(ValueError, match="slice_width"):
+        axis_centroid(p, [0, 0, 1], 0.0)

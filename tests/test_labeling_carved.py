@@ -94,3 +94,20 @@ def test_first_frame_head_with_arms_up():
         assert est.head_center is not None
         err = np.linalg.norm(est.head_center - mo.points[f][1])
         assert err < sm.dimensions["head"]["radius"], (f, err)
+
+
+def test_carved_torso_and_head_points_not_high(carved_walk):
+    # The labeled torso and head points against the truth, labeled from the TRUE state:
+    # their voxel centroids sat high (the chest and shoulders are wider than the waist, the
+    # head than the neck): torso +14.0 mm, head +35.9 mm (z, torso frame, mean of the 7
+    # frames). The axes' centroids (LabelingParams.axis_centroids): +2.8 and +24.0 mm.
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    bias = []
+    for f, (vox, _) in enumerate(frames):
+        lab = label_voxels(vox, model, mo.states[f])
+        assert lab.valid[:2].all()
+        R0 = np.asarray(model.part_poses(mo.states[f])[0][:3, :3])
+        bias.append(((lab.points[:2] - mo.points[f][:2]) @ R0)[:, 2])
+    torso_z, head_z = np.mean(bias, axis=0)
+    assert abs(torso_z) < 8.0 and abs(head_z) < 30.0, (torso_z, head_z)

@@ -37,6 +37,7 @@ __all__ = [
     "LIMBS",
     "Labels",
     "LabelingParams",
+    "axis_centroid",
     "label_voxels",
     "make_grid",
     "measure_points",
@@ -112,6 +113,12 @@ class LabelingParams:
         the torso's skip the later re-aiming passes.
     knee_min_sin : knees bent by more than asin(this) are measured where the thigh and calf
         axes meet (``measure_points``); None: always the border voxels' centroid.
+    axis_centroids : measure the torso and head points as the centroids of their axes (each
+        voxel-thick slice across the part's axis counts once, ``axis_centroid``) rather than
+        of their voxels: the model's parts have uniform cross-sections, so its centroid is
+        the middle of the part's extent (Sec. 5.2), while the real chest and shoulders are
+        wider than the waist and the head wider than the neck (carved studio frames, true
+        state: torso +19 mm, head +38 mm high; with the axis centroids +2 and +28).
     """
 
     head_search_radius: float = 350.0
@@ -119,6 +126,7 @@ class LabelingParams:
     joints_from_border: bool = True
     fixed_margin: float = 100.0
     knee_min_sin: float | None = 0.7
+    axis_centroids: bool = True
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -584,6 +592,20 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     pts, valid, counts, lengths, bend = measure_points(
         grid, labels, neck, joints, params.min_part_voxels, params.knee_min_sin
     )
+    if params.axis_centroids and R_new is not None:
+        # The torso along its fitted axis; the head along the model's head axis, from the
+        # neck through the head's voxels.
+        centers = grid.centers
+        for part, axis in ((TORSO, R_new[:, 2]), (HEAD, None)):
+            if not valid[part]:
+                continue
+            if axis is None:
+                if neck is None or not np.all(np.isfinite(neck)):
+                    continue
+                axis = _unit(pts[HEAD] - np.asarray(neck, float))
+            pts[part] = axis_centroid(
+                centers[labels == part], axis, grid.voxel_size, params.min_part_voxels
+            )
     return Labels(
         labels=labels,
         points=pts,
@@ -603,6 +625,41 @@ def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     n = np.linalg.norm(v)
     return v / n if n > 1e-12 else np.array([0.0, 0.0, -1.0])
+
+
+def axis_centroid(points, axis, slice_width: float, min_voxels: int = 3) -> np.ndarray:
+    """Centroid of a part's axis: the mean of the centroids of its slices across ``axis``.
+
+    Each slice (``slice_width`` thick, mm) with at least ``min_voxels`` points counts once,
+    whatever its area, so a part that tapers or widens along its axis has its centroid in the
+    middle of its extent, as the model's parts of uniform cross-section (Sec. 5.2) do.
+
+    Parameters
+    ----------
+    points : (N, 3) float64, mm, the part's voxel centres
+    axis : (3,) the part's axis (need not be unit)
+    slice_width : mm (the voxel size)
+    min_voxels : sparser slices are left out (stray voxels); none left: the plain centroid
+
+    Returns
+    -------
+    (3,) float64, mm
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if points.shape[0] == 0:
+        raise ValueError("points: expected at least one point, got shape (0, 3)")
+    if not slice_width > 0:
+        raise ValueError(f"slice_width: expected a positive width (mm), got {slice_width}")
+    a = _unit(axis)
+    k = np.floor(points @ a / slice_width).astype(np.int64)
+    _, slot, n = np.unique(k, return_inverse=True, return_counts=True)
+    keep = n >= max(int(min_voxels), 1)
+    if not keep.any():
+        return points.mean(axis=0)
+    sums = np.stack(
+        [np.bincount(slot, weights=points[:, c], minlength=n.size) for c in range(3)], 1
+    )
+    return (sums[keep] / n[keep, None]).mean(axis=0)
 
 
 def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3, knee_min_sin=None):
