@@ -96,18 +96,19 @@ def test_first_frame_head_with_arms_up():
         assert err < sm.dimensions["head"]["radius"], (f, err)
 
 
-def test_carved_torso_and_head_points_not_high(carved_walk):
-    # The labeled torso and head points against the truth, labeled from the TRUE state:
-    # their voxel centroids sat high (the chest and shoulders are wider than the waist, the
-    # head than the neck): torso +14.0 mm, head +35.9 mm (z, torso frame, mean of the 7
-    # frames). The axes' centroids (LabelingParams.axis_centroids): +2.8 and +24.0 mm.
+def test_carved_torso_head_and_neck_points_not_high(carved_walk):
+    # The labeled torso, head and neck points against the truth, labeled from the TRUE state:
+    # the voxel centroids sat high (chest and shoulders wider than the waist; the head sphere
+    # cuts the neck below the head, the neck was placed from the torso's centroid): torso
+    # +14.0, head +35.9, neck +25.1 mm (z, torso frame, mean of the 7 frames). From the axes
+    # (LabelingParams.axis_centroids): +2.8, +9.5, +2.7 mm.
     sm, mo, frames = carved_walk
     model = BodyModel(sm.dimensions)
     bias = []
     for f, (vox, _) in enumerate(frames):
         lab = label_voxels(vox, model, mo.states[f])
-        assert lab.valid[:2].all()
+        assert lab.valid[[0, 1, 10]].all()
         R0 = np.asarray(model.part_poses(mo.states[f])[0][:3, :3])
-        bias.append(((lab.points[:2] - mo.points[f][:2]) @ R0)[:, 2])
-    torso_z, head_z = np.mean(bias, axis=0)
-    assert abs(torso_z) < 8.0 and abs(head_z) < 30.0, (torso_z, head_z)
+        bias.append(((lab.points[[0, 1, 10]] - mo.points[f][[0, 1, 10]]) @ R0)[:, 2])
+    z = np.mean(bias, axis=0)
+    assert np.all(np.abs(z) < [8.0, 15.0, 8.0]), z

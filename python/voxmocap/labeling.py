@@ -113,12 +113,14 @@ class LabelingParams:
         the torso's skip the later re-aiming passes.
     knee_min_sin : knees bent by more than asin(this) are measured where the thigh and calf
         axes meet (``measure_points``); None: always the border voxels' centroid.
-    axis_centroids : measure the torso and head points as the centroids of their axes (each
-        voxel-thick slice across the part's axis counts once, ``axis_centroid``) rather than
-        of their voxels: the model's parts have uniform cross-sections, so its centroid is
-        the middle of the part's extent (Sec. 5.2), while the real chest and shoulders are
-        wider than the waist and the head wider than the neck (carved studio frames, true
-        state: torso +19 mm, head +38 mm high; with the axis centroids +2 and +28).
+    axis_centroids : measure the torso point as the centroid of its axis (each voxel-thick
+        slice across the fitted torso axis counts once, ``axis_centroid``) rather than of
+        its voxels, move the neck along the axis with it, and put the head point half way
+        from the neck to the vertex (the model's head, Sec. 5.2): the model's parts have
+        uniform cross-sections, the real chest and shoulders are wider than the waist, and
+        the head sphere reaches into the neck only to its cut (carved studio frames, true
+        state, ``bench/point_bias.py``: torso +16, head +38, neck +15 mm high; with the
+        axes +3, +9, +3 mm).
     """
 
     head_search_radius: float = 350.0
@@ -593,19 +595,9 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         grid, labels, neck, joints, params.min_part_voxels, params.knee_min_sin
     )
     if params.axis_centroids and R_new is not None:
-        # The torso along its fitted axis; the head along the model's head axis, from the
-        # neck through the head's voxels.
-        centers = grid.centers
-        for part, axis in ((TORSO, R_new[:, 2]), (HEAD, None)):
-            if not valid[part]:
-                continue
-            if axis is None:
-                if neck is None or not np.all(np.isfinite(neck)):
-                    continue
-                axis = _unit(pts[HEAD] - np.asarray(neck, float))
-            pts[part] = axis_centroid(
-                centers[labels == part], axis, grid.voxel_size, params.min_part_voxels
-            )
+        pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, params)
+        if valid[NECK]:
+            pts[NECK] = neck
     return Labels(
         labels=labels,
         points=pts,
@@ -619,6 +611,30 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         state=x_new if status == "ok" else None,
         head_score=float(res.score),
     )
+
+
+def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, params):
+    """The torso, neck and head points from the axes of the torso and head voxels
+    (``LabelingParams.axis_centroids``). Returns (points, neck)."""
+    centers, vs = grid.centers, grid.voxel_size
+    z = R_new[:, 2]
+    if valid[TORSO]:
+        c = axis_centroid(centers[labels == TORSO], z, vs, params.min_part_voxels)
+        if params.torso_from_centroid and neck is not None:
+            # The neck is the torso's top centre (Sec. 5.2), placed from the torso's voxel
+            # centroid: it moves with the axis centroid along the axis.
+            neck = np.asarray(neck, float) + ((c - t_new) @ z) * z
+        pts[TORSO] = c
+    if valid[HEAD] and neck is not None:
+        # The model's head runs from the neck to the vertex, its centroid half way; the head
+        # sphere's voxels reach from the vertex down into the neck only to the sphere's cut
+        # (their centroid sat 38 mm high, carved studio frames).
+        head = centers[labels == HEAD]
+        a = _unit(head.mean(axis=0) - neck)
+        c = axis_centroid(head, a, vs, params.min_part_voxels)
+        top = float(np.max((head - neck) @ a)) + 0.5 * vs
+        pts[HEAD] = c + (0.5 * top - (c - neck) @ a) * a
+    return pts, neck
 
 
 def _unit(v) -> np.ndarray:
