@@ -591,7 +591,8 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         grid, labels, neck, joints, params.min_part_voxels, params.knee_min_sin
     )
     if params.axis_centroids and R_new is not None:
-        pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, params)
+        r_head = _head_radii(model.dimensions)[0]
+        pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
         if valid[NECK]:
             pts[NECK] = neck
     return Labels(
@@ -609,7 +610,7 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     )
 
 
-def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, params):
+def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
     """The torso, neck and head points from the axes of the torso and head voxels
     (``LabelingParams.axis_centroids``). Returns (points, neck)."""
     centers, vs = grid.centers, grid.voxel_size
@@ -627,6 +628,13 @@ def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, params):
         # (their centroid sat 38 mm high, carved studio frames).
         head = centers[labels == HEAD]
         a = _unit(head.mean(axis=0) - neck)
+        # Only the voxels within the head's radius of its axis: hands raised beside the head
+        # fall inside the head sphere (jumping jack: the vertex at the hands).
+        rel = head - neck
+        radial = rel - np.outer(rel @ a, a)
+        near = np.einsum("ij,ij->i", radial, radial) <= (r_head + 0.5 * vs) ** 2
+        if near.sum() >= params.min_part_voxels:
+            head = head[near]
         c = axis_centroid(head, a, vs, params.min_part_voxels)
         top = float(np.max((head - neck) @ a)) + 0.5 * vs
         pts[HEAD] = c + (0.5 * top - (c - neck) @ a) * a
