@@ -14,9 +14,11 @@ measurement points of Table 2 are computed from the labeled voxels:
    knee) and every non-head voxel goes to the nearest predicted part surface (the torso
    cylinder or a limb segment with its radius; ``limb_assignment="mahalanobis"`` keeps the
    paper's assignment by Mahalanobis distance with upper parts fitted inside their limbs);
-4. measurements: part centroids, neck, shoulders and hips where each limb meets the torso,
-   elbows and knees (a clearly bent knee where the thigh and calf axes meet), fingertips (the
-   voxels farthest from the elbow), feet, each with a validity flag.
+4. measurements: part centroids (the torso's the centroid of its axis, the head half way from
+   the neck to the vertex: ``LabelingParams.axis_centroids``), neck, shoulders and hips where
+   each limb meets the torso, elbows and knees (a clearly bent knee where the thigh and calf
+   axes meet), fingertips (the voxels farthest from the elbow), feet, each with a validity
+   flag.
 
 The geometry runs in C++ (``voxmocap._core.OccupancyGrid``); this module orders the steps.
 Units: mm, world frame z up. Part indices follow Fig. 17 (0 torso, 1 head, 2/3 upper arm L/R,
