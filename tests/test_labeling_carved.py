@@ -94,3 +94,21 @@ def test_first_frame_head_with_arms_up():
         assert est.head_center is not None
         err = np.linalg.norm(est.head_center - mo.points[f][1])
         assert err < sm.dimensions["head"]["radius"], (f, err)
+
+
+def test_carved_torso_head_and_neck_points_not_high(carved_walk):
+    # The labeled torso, head and neck points against the truth, labeled from the TRUE state:
+    # the voxel centroids sat high (chest and shoulders wider than the waist; the head sphere
+    # cuts the neck below the head, the neck was placed from the torso's centroid): torso
+    # +14.0, head +35.9, neck +25.1 mm (z, torso frame, mean of the 7 frames). From the axes
+    # (LabelingParams.axis_centroids): +2.8, +9.5, +2.7 mm.
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    bias = []
+    for f, (vox, _) in enumerate(frames):
+        lab = label_voxels(vox, model, mo.states[f])
+        assert lab.valid[[0, 1, 10]].all()
+        R0 = np.asarray(model.part_poses(mo.states[f])[0][:3, :3])
+        bias.append(((lab.points[[0, 1, 10]] - mo.points[f][[0, 1, 10]]) @ R0)[:, 2])
+    z = np.mean(bias, axis=0)
+    assert np.all(np.abs(z) < [8.0, 15.0, 8.0]), z

@@ -14,9 +14,11 @@ measurement points of Table 2 are computed from the labeled voxels:
    knee) and every non-head voxel goes to the nearest predicted part surface (the torso
    cylinder or a limb segment with its radius; ``limb_assignment="mahalanobis"`` keeps the
    paper's assignment by Mahalanobis distance with upper parts fitted inside their limbs);
-4. measurements: part centroids, neck, shoulders and hips where each limb meets the torso,
-   elbows and knees (a clearly bent knee where the thigh and calf axes meet), fingertips (the
-   voxels farthest from the elbow), feet, each with a validity flag.
+4. measurements: part centroids (the torso's the centroid of its axis, the head half way from
+   the neck to the vertex: ``LabelingParams.axis_centroids``), neck, shoulders and hips where
+   each limb meets the torso, elbows and knees (a clearly bent knee where the thigh and calf
+   axes meet), fingertips (the voxels farthest from the elbow), feet, each with a validity
+   flag.
 
 The geometry runs in C++ (``voxmocap._core.OccupancyGrid``); this module orders the steps.
 Units: mm, world frame z up. Part indices follow Fig. 17 (0 torso, 1 head, 2/3 upper arm L/R,
@@ -37,6 +39,7 @@ __all__ = [
     "LIMBS",
     "Labels",
     "LabelingParams",
+    "axis_centroid",
     "label_voxels",
     "make_grid",
     "measure_points",
@@ -112,6 +115,14 @@ class LabelingParams:
         the torso's skip the later re-aiming passes.
     knee_min_sin : knees bent by more than asin(this) are measured where the thigh and calf
         axes meet (``measure_points``); None: always the border voxels' centroid.
+    axis_centroids : measure the torso point as the centroid of its axis (each voxel-thick
+        slice across the fitted torso axis counts once, ``axis_centroid``) rather than of
+        its voxels, move the neck along the axis with it, and put the head point half way
+        from the neck to the vertex (the model's head, Sec. 5.2): the model's parts have
+        uniform cross-sections, the real chest and shoulders are wider than the waist, and
+        the head sphere reaches into the neck only to its cut (carved studio frames, true
+        state, ``bench/point_bias.py``: torso +16, head +38, neck +15 mm high; with the
+        axes +3, +9, +3 mm).
     """
 
     head_search_radius: float = 350.0
@@ -119,6 +130,7 @@ class LabelingParams:
     joints_from_border: bool = True
     fixed_margin: float = 100.0
     knee_min_sin: float | None = 0.7
+    axis_centroids: bool = True
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -580,6 +592,11 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     pts, valid, counts, lengths, bend = measure_points(
         grid, labels, neck, joints, params.min_part_voxels, params.knee_min_sin
     )
+    if params.axis_centroids and R_new is not None:
+        r_head = _head_radii(model.dimensions)[0]
+        pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
+        if valid[NECK]:
+            pts[NECK] = neck
     return Labels(
         labels=labels,
         points=pts,
@@ -595,10 +612,76 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     )
 
 
+def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
+    """The torso, neck and head points from the axes of the torso and head voxels
+    (``LabelingParams.axis_centroids``). Returns (points, neck)."""
+    centers, vs = grid.centers, grid.voxel_size
+    z = R_new[:, 2]
+    if valid[TORSO]:
+        c = axis_centroid(centers[labels == TORSO], z, vs, params.min_part_voxels)
+        if params.torso_from_centroid and neck is not None:
+            # The neck is the torso's top centre (Sec. 5.2), placed from the torso's voxel
+            # centroid: it moves with the axis centroid along the axis.
+            neck = np.asarray(neck, float) + ((c - t_new) @ z) * z
+        pts[TORSO] = c
+    if valid[HEAD] and neck is not None:
+        # The model's head runs from the neck to the vertex, its centroid half way; the head
+        # sphere's voxels reach from the vertex down into the neck only to the sphere's cut
+        # (their centroid sat 38 mm high, carved studio frames).
+        head = centers[labels == HEAD]
+        a = _unit(head.mean(axis=0) - neck)
+        # Only the voxels within the head's radius of its axis: hands raised beside the head
+        # fall inside the head sphere (jumping jack: the vertex at the hands).
+        rel = head - neck
+        radial = rel - np.outer(rel @ a, a)
+        near = np.einsum("ij,ij->i", radial, radial) <= (r_head + 0.5 * vs) ** 2
+        if near.sum() >= params.min_part_voxels:
+            head = head[near]
+        c = axis_centroid(head, a, vs, params.min_part_voxels)
+        top = float(np.max((head - neck) @ a)) + 0.5 * vs
+        pts[HEAD] = c + (0.5 * top - (c - neck) @ a) * a
+    return pts, neck
+
+
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     n = np.linalg.norm(v)
     return v / n if n > 1e-12 else np.array([0.0, 0.0, -1.0])
+
+
+def axis_centroid(points, axis, slice_width: float, min_voxels: int = 3) -> np.ndarray:
+    """Centroid of a part's axis: the mean of the centroids of its slices across ``axis``.
+
+    Each slice (``slice_width`` thick, mm) with at least ``min_voxels`` points counts once,
+    whatever its area, so a part that tapers or widens along its axis has its centroid in the
+    middle of its extent, as the model's parts of uniform cross-section (Sec. 5.2) do.
+
+    Parameters
+    ----------
+    points : (N, 3) float64, mm, the part's voxel centres
+    axis : (3,) the part's axis (need not be unit)
+    slice_width : mm (the voxel size)
+    min_voxels : sparser slices are left out (stray voxels); none left: the plain centroid
+
+    Returns
+    -------
+    (3,) float64, mm
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if points.shape[0] == 0:
+        raise ValueError("points: expected at least one point, got shape (0, 3)")
+    if not slice_width > 0:
+        raise ValueError(f"slice_width: expected a positive width (mm), got {slice_width}")
+    a = _unit(axis)
+    k = np.floor(points @ a / slice_width).astype(np.int64)
+    _, slot, n = np.unique(k, return_inverse=True, return_counts=True)
+    keep = n >= max(int(min_voxels), 1)
+    if not keep.any():
+        return points.mean(axis=0)
+    sums = np.stack(
+        [np.bincount(slot, weights=points[:, c], minlength=n.size) for c in range(3)], 1
+    )
+    return (sums[keep] / n[keep, None]).mean(axis=0)
 
 
 def measure_points(grid, labels, neck, joints=None, min_voxels: int = 3, knee_min_sin=None):
