@@ -795,8 +795,13 @@ void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const 
     std::uint8_t& v = m[r * stride + c];
     if (v == mk.cand) {
       v = mk.queued;
-      queue.push_back(r * cols + c);
+      const int i = r * cols + c;
+      queue.push_back(i);
       queue.push_back(steps);
+      // The test runs when the queue reaches this pixel, long after: fetch its records now
+      // (they are read at random otherwise, one cache miss each; the test is memory-bound).
+      __builtin_prefetch(w.stats.pixels().data() + i);
+      __builtin_prefetch(stats.pixels().data() + i);
     }
   };
   auto push_neighbours = [&](int r, int c, int steps) {
