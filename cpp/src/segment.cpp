@@ -102,6 +102,14 @@ FrameView view_of(const Eigen::Ref<const ImageU8>& frame) {
 // the value box_filter writes for that pixel (integer sums, so the order does not matter).
 inline void box_mean(const FrameView& f, int r, int c, int radius, std::uint8_t out[3]) {
   unsigned sum[3] = {0, 0, 0};
+  if (radius == 1 && r > 0 && r + 1 < f.rows && c > 0 && c + 1 < f.cols) {
+    // 3x3 away from the edge (nearly every test): no clamping, the loops unrolled.
+    const std::uint8_t* p = f.data + (r - 1) * f.stride + 3 * (c - 1);
+    for (int dy = 0; dy < 3; ++dy, p += f.stride)
+      for (int k = 0; k < 3; ++k) sum[k] += p[k] + p[3 + k] + p[6 + k];
+    for (int k = 0; k < 3; ++k) out[k] = static_cast<std::uint8_t>((sum[k] + 4u) / 9u);
+    return;
+  }
   for (int dy = -radius; dy <= radius; ++dy) {
     const std::uint8_t* row = f.data + std::clamp(r + dy, 0, f.rows - 1) * f.stride;
     for (int dx = -radius; dx <= radius; ++dx) {
@@ -790,18 +798,24 @@ void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const 
                      std::uint8_t* m, Eigen::Index stride, const Markers& mk,
                      std::vector<int>& queue) {
   const int rows = f.rows, cols = f.cols;
-  queue.clear();  // pairs (pixel, steps from the foreground)
+  queue.clear();  // triples (row, column, steps from the foreground)
   auto push = [&](int r, int c, int steps) {
     std::uint8_t& v = m[r * stride + c];
     if (v == mk.cand) {
       v = mk.queued;
       const int i = r * cols + c;
-      queue.push_back(i);
+      queue.push_back(r);
+      queue.push_back(c);
       queue.push_back(steps);
       // The test runs when the queue reaches this pixel, long after: fetch its records now
       // (they are read at random otherwise, one cache miss each; the test is memory-bound).
-      __builtin_prefetch(w.stats.pixels().data() + i);
-      __builtin_prefetch(stats.pixels().data() + i);
+      // (36-byte records: both ends, which may lie in different cache lines).
+      const char* pw = reinterpret_cast<const char*>(w.stats.pixels().data() + i);
+      const char* pp = reinterpret_cast<const char*>(stats.pixels().data() + i);
+      __builtin_prefetch(pw);
+      __builtin_prefetch(pw + sizeof(Pixel) - 1);
+      __builtin_prefetch(pp);
+      __builtin_prefetch(pp + sizeof(Pixel) - 1);
     }
   };
   auto push_neighbours = [&](int r, int c, int steps) {
@@ -829,9 +843,8 @@ void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const 
     for (; c < cols; ++c)
       if (row[c] == mk.on) seed(r, c);
   }
-  for (std::size_t head = 0; head < queue.size(); head += 2) {
-    const int i = queue[head], steps = queue[head + 1];
-    const int r = i / cols, c = i % cols;
+  for (std::size_t head = 0; head < queue.size(); head += 3) {
+    const int r = queue[head], c = queue[head + 1], steps = queue[head + 2];
     if (window_foreground(w, stats, f, r, c)) {
       m[r * stride + c] = mk.on;
       if (steps < w.reach) push_neighbours(r, c, steps + 1);
