@@ -35,6 +35,9 @@ struct Scene {
         if (r > 100 && r < 400 && c > 3 * 250 && c < 3 * 400)
           v = (c % 3 == 2) ? 170.0f : 40.0f;                    // person
         if (r > 400 && c > 3 * 300 && c < 3 * 500) v *= 0.55f;  // shadow
+        // Skin-like strip beside the person: darker than the background and slightly off its
+        // chromaticity, shadow pixel by pixel (the window test's candidates).
+        if (r > 100 && r < 400 && c >= 3 * 400 && c < 3 * 440) v = v * 0.7f + (c % 3 == 0 ? 6 : 0);
         frame(r, c) = noisy(v);
       }
   }
@@ -121,6 +124,60 @@ VOXMOCAP_BENCH("segment/views 6 cameras 640x480") {
         "segment/views 6 cams, foreground + clean-up" + n,
         voxmocap::bench::median_us(
             [&] { voxmocap::segment_views(stats, th, frames, masks, &cleanup, ws); }, 30));
+  }
+  voxmocap::set_num_threads(0);
+}
+
+// The neighbourhood chromaticity test (ChromaWindow, radius 1, default candidates and reach)
+// against the per-pixel rule alone, one camera and six in one call, raw foreground.
+VOXMOCAP_BENCH("segment/window 640x480") {
+  const auto& s = scene();
+  const auto fit = voxmocap::fit_background(s.background_frames, kFrames);
+  const auto t = voxmocap::thresholds_for_rate(fit, 0.999);
+  voxmocap::ImageU8 filtered(kFrames * kRows, 3 * kCols);
+  for (int k = 0; k < kFrames; ++k) {
+    voxmocap::ImageU8 out(kRows, 3 * kCols);
+    voxmocap::box_filter(s.background_frames.middleRows(k * kRows, kRows), 1, out);
+    filtered.middleRows(k * kRows, kRows) = out;
+  }
+  voxmocap::BackgroundFitOptions o;
+  o.sigma_min = std::max(0.5f, o.sigma_min / 3);
+  const auto wfit = voxmocap::fit_background(filtered, kFrames, o);
+  voxmocap::ChromaWindow window;
+  window.radius = 1;
+  window.tau_cd = voxmocap::thresholds_for_rate(wfit, 0.999).tau_cd;
+  window.stats = wfit.stats;
+  constexpr int kCams = 6;
+  std::vector<const voxmocap::BackgroundStats*> stats(kCams, &fit.stats);
+  std::vector<voxmocap::Thresholds> th(kCams, t);
+  std::vector<Eigen::Map<const voxmocap::ImageU8>> frames;
+  std::vector<voxmocap::ImageU8> out(kCams, voxmocap::ImageU8(kRows, kCols));
+  std::vector<Eigen::Map<voxmocap::ImageU8>> masks;
+  for (int k = 0; k < kCams; ++k) {
+    frames.emplace_back(s.frame.data(), kRows, 3 * kCols);
+    masks.emplace_back(out[static_cast<std::size_t>(k)].data(), kRows, kCols);
+  }
+  const std::vector<const voxmocap::ChromaWindow*> none(kCams, nullptr), with(kCams, &window);
+  voxmocap::SegmentWorkspace ws;
+  voxmocap::ImageU8 mask(kRows, kCols);
+  for (int threads : {1, 2}) {
+    voxmocap::set_num_threads(threads);
+    const std::string n = ", threads=" + std::to_string(threads);
+    for (const voxmocap::ChromaWindow* w : {static_cast<const voxmocap::ChromaWindow*>(nullptr),
+                                            static_cast<const voxmocap::ChromaWindow*>(&window)}) {
+      const std::string what = w ? "window 1" : "no window";
+      voxmocap::bench::report(
+          "segment/window 1 cam, " + what + n,
+          voxmocap::bench::median_us(
+              [&] { voxmocap::foreground_mask(fit.stats, t, s.frame, mask, 255, w); }, 30));
+      voxmocap::bench::report("segment/window 6 cams raw, " + what + n,
+                              voxmocap::bench::median_us(
+                                  [&] {
+                                    voxmocap::segment_views(stats, th, frames, masks, nullptr, ws,
+                                                            w ? with : none);
+                                  },
+                                  30));
+    }
   }
   voxmocap::set_num_threads(0);
 }

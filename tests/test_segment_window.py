@@ -58,6 +58,37 @@ def test_window_keeps_the_person_and_not_the_shadow(studio):
     assert shadow1 < 0.01  # the floor shadows stay background
 
 
+def test_fast_window_sums_equal_the_general_path(studio):
+    """The unrolled 3x3 neighbourhood sums of the window test (``_core._window_fast``) give
+    the masks of the general loop that clamps at the frame's edge, on studio frames where the
+    test changes the mask (one camera and all cameras in one call)."""
+    background, frames, _ = studio
+    models = [BackgroundModel.fit(b, window=1) for b in background]
+    before = _core._window_fast()
+    try:
+        masks = {}
+        for fast in (True, False):
+            assert _core._window_fast(fast) == fast
+            masks[fast] = [segment(f, models[cam], None) for cam, f in frames]
+            by_frame = [[f for cam, f in frames if cam == k] for k in range(len(models))]
+            for imgs in zip(*by_frame, strict=True):
+                masks[fast] += segment_frames(list(imgs), models, None)
+    finally:
+        _core._window_fast(before)
+    plain = [m.window for m in models]
+    for m in models:
+        m.window = None
+    try:
+        no_window = [segment(f, models[cam], None) for cam, f in frames]
+    finally:
+        for m, w in zip(models, plain, strict=True):
+            m.window = w
+    changed = sum(int((a != b).sum()) for a, b in zip(masks[True], no_window, strict=False))
+    assert changed > 1000  # the window test has work to do on these frames
+    for a, b in zip(masks[True], masks[False], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_box_filter_matches_numpy():
     rng = np.random.default_rng(3)
     frames = rng.integers(0, 256, (2, 13, 17, 3), dtype=np.uint8)

@@ -138,6 +138,13 @@ void bind_segment(py::module_& m) {
       "Whether the foreground kernel uses AVX2 (enable=True/False asks for it; True is granted "
       "only on a CPU with AVX2). For tests and benchmarks: both give the same masks.");
 
+  m.def(
+      "_window_fast",
+      [](std::optional<bool> enable) { return enable ? set_window_fast(*enable) : window_fast(); },
+      py::arg("enable") = py::none(),
+      "Whether the window test uses its unrolled 3x3 sums (enable=True/False sets it). For "
+      "tests and benchmarks: both give the same masks.");
+
   m.def("ellipse_rows", &ellipse_rows, py::arg("radius"),
         "[begin, end) columns of each row of OpenCV's (2r+1)^2 elliptic structuring element.");
 

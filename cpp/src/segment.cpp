@@ -98,11 +98,16 @@ FrameView view_of(const Eigen::Ref<const ImageU8>& frame) {
           static_cast<int>(frame.cols() / 3)};
 }
 
+// Whether box_mean takes its unrolled 3x3 path inside the frame (set_window_fast; tests
+// compare it with the general loop).
+std::atomic<bool> use_fast_window{true};
+
 // Rounded mean colour of the (2 radius + 1)^2 pixels around (r, c), the edge replicated:
 // the value box_filter writes for that pixel (integer sums, so the order does not matter).
 inline void box_mean(const FrameView& f, int r, int c, int radius, std::uint8_t out[3]) {
   unsigned sum[3] = {0, 0, 0};
-  if (radius == 1 && r > 0 && r + 1 < f.rows && c > 0 && c + 1 < f.cols) {
+  if (radius == 1 && r > 0 && r + 1 < f.rows && c > 0 && c + 1 < f.cols &&
+      use_fast_window.load(std::memory_order_relaxed)) {
     // 3x3 away from the edge (nearly every test): no clamping, the loops unrolled.
     const std::uint8_t* p = f.data + (r - 1) * f.stride + 3 * (c - 1);
     for (int dy = 0; dy < 3; ++dy, p += f.stride)
@@ -906,6 +911,13 @@ bool set_foreground_avx2(bool enable) {
   (void)enable;
 #endif
   return foreground_avx2();
+}
+
+bool window_fast() { return use_fast_window.load(); }
+
+bool set_window_fast(bool enable) {
+  use_fast_window.store(enable);
+  return window_fast();
 }
 
 void segment_views(const std::vector<const BackgroundStats*>& stats,

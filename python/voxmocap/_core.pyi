@@ -1025,6 +1025,11 @@ def _foreground_avx2(enable: bool | None = None) -> bool:
     Whether the foreground kernel uses AVX2 (enable=True/False asks for it; True is granted only on a CPU with AVX2). For tests and benchmarks: both give the same masks.
     """
 
+def _window_fast(enable: bool | None = None) -> bool:
+    """
+    Whether the window test uses its unrolled 3x3 sums (enable=True/False sets it). For tests and benchmarks: both give the same masks.
+    """
+
 def body_default_dimensions(
     height_mm: typing.SupportsFloat | typing.SupportsIndex = 1750.0,
 ) -> tuple[

@@ -183,6 +183,11 @@ void foreground_mask(const BackgroundStats& stats, const Thresholds& thresholds,
 bool foreground_avx2();
 bool set_foreground_avx2(bool enable);
 
+// Whether the window test sums 3x3 neighbourhoods inside the frame with its unrolled loop
+// (default) or with the general one that clamps at the edge; the same masks (tests compare).
+bool window_fast();
+bool set_window_fast(bool enable);
+
 // Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
 // `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
 // parallel loop over blocks of rows of all cameras; a camera is cleaned by the thread that
