@@ -32,12 +32,19 @@ using Pixel = BackgroundStats::Pixel;
 // Brightness distortion alpha (Horprasert Eq. 3: the scale of the background colour closest
 // to I, each channel weighted by 1/s^2) and the squared chromaticity distortion CD^2 (Eq. 4:
 // distance of I from that scaled colour, in units of s).
+// 1 / sum_c u_c^2 (0 when the background is black), the denominator of Eq. 3.
+inline float inv_den_of(const Pixel& p) {
+  const float den = p.u[0] * p.u[0] + p.u[1] * p.u[1] + p.u[2] * p.u[2];
+  return den > 1e-12f ? 1.0f / den : 0.0f;
+}
+
 inline void distortion(const Pixel& p, const std::uint8_t* I, float& alpha, float& cd2) {
   const float x0 = static_cast<float>(I[0]) * p.w[0];
   const float x1 = static_cast<float>(I[1]) * p.w[1];
   const float x2 = static_cast<float>(I[2]) * p.w[2];
   // A black background has no brightness to scale (inv_den = 0): any change is chromatic.
-  alpha = p.inv_den > 0.0f ? (x0 * p.u[0] + x1 * p.u[1] + x2 * p.u[2]) * p.inv_den : 1.0f;
+  const float inv_den = inv_den_of(p);
+  alpha = inv_den > 0.0f ? (x0 * p.u[0] + x1 * p.u[1] + x2 * p.u[2]) * inv_den : 1.0f;
   const float d0 = x0 - alpha * p.u[0], d1 = x1 - alpha * p.u[1], d2 = x2 - alpha * p.u[2];
   cd2 = d0 * d0 + d1 * d1 + d2 * d2;
 }
@@ -236,14 +243,11 @@ BackgroundStats::BackgroundStats(int rows, int cols)
 void BackgroundStats::set_pixel(std::size_t i, const float mu[3], const float s[3], float a,
                                 float b) {
   Pixel& p = px_[i];
-  float den = 0.0f;
   for (int c = 0; c < 3; ++c) {
     mean_[3 * i + c] = mu[c];
     p.w[c] = 1.0f / s[c];
     p.u[c] = mu[c] / s[c];
-    den += p.u[c] * p.u[c];
   }
-  p.inv_den = den > 1e-12f ? 1.0f / den : 0.0f;
   p.inv_a = 1.0f / a;
   p.inv_b = 1.0f / b;
   const float fields[kFields] = {p.u[0], p.u[1], p.u[2], p.w[0], p.w[1], p.w[2], p.inv_a, p.inv_b};
@@ -365,7 +369,7 @@ BackgroundFit fit_background(const Eigen::Ref<const ImageU8>& frames, int n_fram
         mu[ch] = static_cast<float>(m);
         s[ch] = std::max(o.sigma_min, static_cast<float>(std::sqrt(var)));
       }
-      // Provisional a = b = 1; pass 2 below needs only u, w, inv_den.
+      // Provisional a = b = 1; pass 2 below needs only u and w.
       stats.set_pixel(static_cast<std::size_t>(r) * cols + c, mu, s, 1.0f, 1.0f);
     }
     double* sum2 = row_acc;  // reuse: [0] sum (alpha-1)^2, [1] sum CD^2
@@ -541,7 +545,7 @@ inline __m128 foreground4(const float* B, __m128 i0, __m128 i1, __m128 i2, const
   const __m128 x0 = _mm_mul_ps(i0, _mm_loadu_ps(B + 3 * L));
   const __m128 x1 = _mm_mul_ps(i1, _mm_loadu_ps(B + 4 * L));
   const __m128 x2 = _mm_mul_ps(i2, _mm_loadu_ps(B + 5 * L));
-  // inv_den as in set_pixel: 1 / sum u_c^2, 0 for a black background.
+  // inv_den as inv_den_of: 1 / sum u_c^2, 0 for a black background.
   const __m128 den =
       _mm_add_ps(_mm_add_ps(_mm_mul_ps(u0, u0), _mm_mul_ps(u1, u1)), _mm_mul_ps(u2, u2));
   const __m128 lit = _mm_cmpgt_ps(den, _mm_set1_ps(1e-12f));
@@ -760,11 +764,8 @@ void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I
       for (int q = 0; q < L; ++q) {
         Pixel p{{B[q], B[L + q], B[2 * L + q]},
                 {B[3 * L + q], B[4 * L + q], B[5 * L + q]},
-                0.0f,
                 B[6 * L + q],
                 B[7 * L + q]};
-        const float den = p.u[0] * p.u[0] + p.u[1] * p.u[1] + p.u[2] * p.u[2];
-        p.inv_den = den > 1e-12f ? 1.0f / den : 0.0f;
         const std::uint8_t px[3] = {static_cast<std::uint8_t>(f0[j + q]),
                                     static_cast<std::uint8_t>(f1[j + q]),
                                     static_cast<std::uint8_t>(f2[j + q])};
@@ -814,13 +815,9 @@ void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const 
       queue.push_back(steps);
       // The test runs when the queue reaches this pixel, long after: fetch its records now
       // (they are read at random otherwise, one cache miss each; the test is memory-bound).
-      // (36-byte records: both ends, which may lie in different cache lines).
-      const char* pw = reinterpret_cast<const char*>(w.stats.pixels().data() + i);
-      const char* pp = reinterpret_cast<const char*>(stats.pixels().data() + i);
-      __builtin_prefetch(pw);
-      __builtin_prefetch(pw + sizeof(Pixel) - 1);
-      __builtin_prefetch(pp);
-      __builtin_prefetch(pp + sizeof(Pixel) - 1);
+      // (one cache line each, see BackgroundStats::Pixel).
+      __builtin_prefetch(w.stats.pixels().data() + i);
+      __builtin_prefetch(stats.pixels().data() + i);
     }
   };
   auto push_neighbours = [&](int r, int c, int steps) {

@@ -75,21 +75,21 @@ class BackgroundStats {
   RowMatrixXf a() const;
   RowMatrixXf b() const;
 
-  // Per-pixel record read by the per-frame kernels: 9 floats, so that a 640x480 model is
-  // 11 MB and a frame costs one streaming pass over it (the kernels are memory-bound).
-  struct Pixel {
-    float u[3];     // mu_c / s_c
-    float w[3];     // 1 / s_c
-    float inv_den;  // 1 / sum_c (mu_c / s_c)^2 (0 when the background is black)
-    float inv_a;    // 1 / a_i
-    float inv_b;    // 1 / b_i
+  // Per-pixel record read by the window test (at random) and the per-pixel paths: 8 floats,
+  // aligned so that one record is one read of one cache line (36 bytes with 1 / sum u_c^2
+  // straddled two lines in half the pixels; that term is recomputed from u instead, exactly
+  // as set_pixel did, as the vectorised kernel does).
+  struct alignas(32) Pixel {
+    float u[3];   // mu_c / s_c
+    float w[3];   // 1 / s_c
+    float inv_a;  // 1 / a_i
+    float inv_b;  // 1 / b_i
   };
   const std::vector<Pixel>& pixels() const { return px_; }
   // The same terms in blocks of 4 pixels of one row, field by field (u0 u1 u2 w0 w1 w2 inv_a
   // inv_b, 4 lanes each: 128 bytes), for the vectorised foreground kernel: one stream in
-  // memory, 4 pixels per SSE instruction. inv_den is left out (the kernel recomputes it from
-  // u exactly as set_pixel does), so a frame reads 32 bytes per pixel instead of 36. Rows
-  // are padded to whole blocks with pixels that are never foreground.
+  // memory, 4 pixels per SSE instruction (1 / sum u_c^2 recomputed, as for Pixel: 32 bytes
+  // per pixel). Rows are padded to whole blocks with pixels that are never foreground.
   static constexpr int kLanes = 4, kFields = 8;
   int blocks_per_row() const { return (cols_ + kLanes - 1) / kLanes; }
   const float* block(int row, int b) const {
