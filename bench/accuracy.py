@@ -5,7 +5,7 @@ shared CMU clips (../shared/data/bvh: walk, forward jumps, salsa). Prints a Mark
 the acceptance measures (issue 7) and writes every run under --work.
 
     PYTHONPATH=python python bench/accuracy.py [--frames 60] [--work /tmp/voxmocap-accuracy]
-        [--motions walk,run,...] [--rgb]
+        [--motions walk,run,...] [--rgb] [--config FILE] [--seed N]
 
 ``--rgb`` runs from the studio's colour frames through segmentation instead of its
 silhouettes (the second acceptance line).
@@ -41,7 +41,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, default=Path("/tmp/voxmocap-accuracy"))
     parser.add_argument("--motions", help="comma-separated subset (default: all)")
     parser.add_argument("--rgb", action="store_true", help="from colour frames (segmentation)")
+    parser.add_argument("--config", type=Path, help="a run configuration (TOML)")
+    parser.add_argument("--seed", type=int, default=0, help="the studio's noise seed")
     args = parser.parse_args(argv)
+    from voxmocap.config import load_config
+
+    config = load_config(args.config) if args.config else None
 
     motions: dict[str, str] = {m: m for m in MOTIONS}
     for name, file in CLIPS.items():
@@ -61,13 +66,21 @@ def main(argv: list[str] | None = None) -> int:
     )
     rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
     for name, motion in motions.items():
-        seq = args.work / f"{name}{'_rgb' if args.rgb else ''}" / "sequence"
+        tag = f"{name}{'_rgb' if args.rgb else ''}{f'_seed{args.seed}' if args.seed else ''}"
+        seq = args.work / tag / "sequence"
         out = seq.parent / "run"
         t0 = time.perf_counter()
-        make_sequence(seq, motion=motion, frames=args.frames, noise="mild", rgb=args.rgb)
+        make_sequence(
+            seq, motion=motion, frames=args.frames, noise="mild", rgb=args.rgb, seed=args.seed
+        )
         t_synth = time.perf_counter() - t0
         summary = run_sequence(
-            seq, out, overwrite=True, progress=False, input="images" if args.rgb else "auto"
+            seq,
+            out,
+            config=config,
+            overwrite=True,
+            progress=False,
+            input="images" if args.rgb else "auto",
         )
         r = evaluate_run(out, seq)
         g = r.get("joints", {}).get("groups", {})
