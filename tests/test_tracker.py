@@ -142,16 +142,24 @@ def run_16(tmp_path_factory):
     return _true_sequence(tmp_path_factory, "run")
 
 
-def test_the_limb_search_brings_back_the_limbs_of_a_runner(run_16):
+def test_the_limb_search_brings_back_the_limbs_of_a_runner(run_16, monkeypatch):
     seq, dims = run_16
     cfg = default_config().replace(tracking={"relabel": 1, "limb_search": False})
     without, _, _ = _track_errors(seq, dims, cfg)
     cfg = default_config().replace(tracking={"relabel": 1, "limb_search": True})
     searched, _, tracker = _track_errors(seq, dims, cfg)
-    # relabel = 0 does not switch the search off silently: it brings its one pass along
+    # relabel = 0 does not switch the search off silently: a frame where it replaced a limb
+    # is labeled again from the new pose, the others only once
+    calls, tracked = [], []
+    label, track = Tracker._label, Tracker._track
+    monkeypatch.setattr(Tracker, "_label", lambda s, v, x: calls.append(1) or label(s, v, x))
+    monkeypatch.setattr(Tracker, "_track", lambda s, v, r: tracked.append(1) or track(s, v, r))
     cfg = default_config().replace(tracking={"relabel": 0, "limb_search": True})
     alone, _, _ = _track_errors(seq, dims, cfg)
-    np.testing.assert_allclose(alone, searched)
+    # measured: 16 label calls in 15 tracked frames; mean point error 20.1 mm (21.9 without
+    # the search, 19.8 with relabel = 1)
+    assert alone[1:].mean() < without[1:].mean(), (alone.mean(), without.mean())
+    assert len(tracked) < len(calls) < 2 * len(tracked), (len(calls), len(tracked))
     # legs and arms swing ~1 rad between frames at 10 Hz: labeled from the prediction they
     # stay behind. Measured, true dimensions: mean point error 74 mm without the search, 24
     # with it, when the prediction was re-centred on the labeled torso only just after the

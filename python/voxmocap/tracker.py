@@ -469,13 +469,18 @@ class Tracker:
             prior_mean = self._recenter(flt, predicted, labeled, prior)
             update = flt.update(labeled.points, labeled.valid)
         fitted = flt.state
-        # The limb search acts through a labeling pass: it brings one along when relabel is 0.
+        # The limb search acts through a labeling pass: with relabel = 0 it brings one along
+        # when it replaced a limb.
         for k in range(max(self.config.tracking.relabel, int(self.config.tracking.limb_search))):
             if k == 0 and self.config.tracking.limb_search:
                 with _Timer(t, "limb_search"):
-                    fitted, prior_mean, prior = self._search_limbs(
+                    searched = self._search_limbs(
                         voxels, labeled, update, fitted, prior_mean, prior
                     )
+                replaced = not np.array_equal(searched[0], fitted)
+                fitted, prior_mean, prior = searched
+                if self.config.tracking.relabel == 0 and not replaced:
+                    break
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
             with _Timer(t, "label"):
