@@ -48,6 +48,24 @@ const Scene& scene() {
   return s;
 }
 
+constexpr int kCams = 6;
+
+// The same frame seen by six cameras and a mask for each, as segment_views takes them (the
+// maps point into `out`, so the struct is not copied).
+struct SixViews {
+  std::vector<voxmocap::ImageU8> out;
+  std::vector<Eigen::Map<const voxmocap::ImageU8>> frames;
+  std::vector<Eigen::Map<voxmocap::ImageU8>> masks;
+  explicit SixViews(const voxmocap::ImageU8& frame) : out(kCams, voxmocap::ImageU8(kRows, kCols)) {
+    for (int k = 0; k < kCams; ++k) {
+      frames.emplace_back(frame.data(), kRows, 3 * kCols);
+      masks.emplace_back(out[static_cast<std::size_t>(k)].data(), kRows, kCols);
+    }
+  }
+  SixViews(const SixViews&) = delete;
+  SixViews& operator=(const SixViews&) = delete;
+};
+
 }  // namespace
 
 VOXMOCAP_BENCH("segment/fit 30 frames 640x480") {
@@ -93,16 +111,11 @@ VOXMOCAP_BENCH("segment/views 6 cameras 640x480") {
   const auto& s = scene();
   const auto fit = voxmocap::fit_background(s.background_frames, kFrames);
   const auto t = voxmocap::thresholds_for_rate(fit, 0.999);
-  constexpr int kCams = 6;
   std::vector<const voxmocap::BackgroundStats*> stats(kCams, &fit.stats);
   std::vector<voxmocap::Thresholds> th(kCams, t);
-  std::vector<Eigen::Map<const voxmocap::ImageU8>> frames;
-  std::vector<voxmocap::ImageU8> out(kCams, voxmocap::ImageU8(kRows, kCols));
-  std::vector<Eigen::Map<voxmocap::ImageU8>> masks;
-  for (int k = 0; k < kCams; ++k) {
-    frames.emplace_back(s.frame.data(), kRows, 3 * kCols);
-    masks.emplace_back(out[static_cast<std::size_t>(k)].data(), kRows, kCols);
-  }
+  SixViews views(s.frame);
+  auto& frames = views.frames;
+  auto& masks = views.masks;
   voxmocap::SegmentWorkspace ws;
   const voxmocap::CleanupOptions cleanup;
   voxmocap::ImageU8 classes(kRows, kCols);
@@ -147,16 +160,11 @@ VOXMOCAP_BENCH("segment/window 640x480") {
   window.radius = 1;
   window.tau_cd = voxmocap::thresholds_for_rate(wfit, 0.999).tau_cd;
   window.stats = wfit.stats;
-  constexpr int kCams = 6;
   std::vector<const voxmocap::BackgroundStats*> stats(kCams, &fit.stats);
   std::vector<voxmocap::Thresholds> th(kCams, t);
-  std::vector<Eigen::Map<const voxmocap::ImageU8>> frames;
-  std::vector<voxmocap::ImageU8> out(kCams, voxmocap::ImageU8(kRows, kCols));
-  std::vector<Eigen::Map<voxmocap::ImageU8>> masks;
-  for (int k = 0; k < kCams; ++k) {
-    frames.emplace_back(s.frame.data(), kRows, 3 * kCols);
-    masks.emplace_back(out[static_cast<std::size_t>(k)].data(), kRows, kCols);
-  }
+  SixViews views(s.frame);
+  auto& frames = views.frames;
+  auto& masks = views.masks;
   const std::vector<const voxmocap::ChromaWindow*> none(kCams, nullptr), with(kCams, &window);
   voxmocap::SegmentWorkspace ws;
   voxmocap::ImageU8 mask(kRows, kCols);

@@ -36,13 +36,13 @@ def voxels_of(sm, motion, f):
     return (np.round(centers / 25.0).astype(np.int32), np.zeros(3), 25.0), part.astype(int)
 
 
-def fit_state(model, points, start):
+def fit_state(model, points, start, iterations: int = 3):
     """The model pose closest to the true points of a frame (the 'previous frame' a good
     tracker would have produced)."""
     pf = PoseFilter(model)
     pf.reset(start, {"translation": 300.0, "orientation": 1.5, "neck": 2.0, "shoulder": 2.0,
                      "elbow": 2.0, "hip": 2.0, "knee": 2.0})  # fmt: skip
-    for _ in range(3):
+    for _ in range(iterations):
         pf.update(points)
         pf.reset(pf.state, {"translation": 100.0, "orientation": 0.5})
     return pf.state

@@ -12,29 +12,18 @@ torso frame (x forward, y left, z up) and its mean distance, over all frames of 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 
 import voxmocap
 import voxmocap.synth as synth
-from voxmocap import BodyModel, PoseFilter
+from accuracy import CLIPS  # bench/: run as a script, its folder is on the path
+from label_bench import BVH, fit_state
+from voxmocap import BodyModel
 from voxmocap.body import POINT_NAMES, make_state
 from voxmocap.carving import Carver
 from voxmocap.labeling import label_voxels
 from voxmocap.synth.rig import VOLUME
-
-_ROOT = Path(__file__).resolve().parents[1]
-BVH = next(
-    (p / "shared" / "data" / "bvh" for p in (_ROOT.parent, _ROOT.parent.parent)
-     if (p / "shared" / "data" / "bvh").is_dir()),
-    _ROOT.parent / "shared" / "data" / "bvh",
-)  # fmt: skip
-CLIPS = {
-    "cmu_walk": "cmu_131_01_walk_startstop.bvh",
-    "cmu_jumps": "cmu_01_01_forward_jumps.bvh",
-    "cmu_salsa": "cmu_60_10_salsa_dance.bvh",
-}
 
 
 def true_states(model: BodyModel, mo, points: np.ndarray) -> np.ndarray:
@@ -44,14 +33,8 @@ def true_states(model: BodyModel, mo, points: np.ndarray) -> np.ndarray:
         return np.asarray(mo.states)
     out, state = [], None
     for pts in points:
-        pf = PoseFilter(model)
         start = make_state(pts[0], np.eye(3), np.zeros(16)) if state is None else state
-        pf.reset(start, {"translation": 300.0, "orientation": 1.5, "neck": 2.0,
-                         "shoulder": 2.0, "elbow": 2.0, "hip": 2.0, "knee": 2.0})  # fmt: skip
-        for _ in range(4):
-            pf.update(pts)
-            pf.reset(pf.state, {"translation": 100.0, "orientation": 0.5})
-        state = pf.state
+        state = fit_state(model, pts, start, iterations=4)
         out.append(state)
     return np.array(out)
 

@@ -275,5 +275,5 @@ def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     with pytest.raises(ValueError, match="max_misses"):
         Carver(walk.cameras, 25.0, walk.volume, max_misses=6)
     # automatic: none, for colour frames (segmented by the tracker) and masks alike
-    assert _max_misses(-1, colour=True) == 0 and _max_misses(-1, colour=False) == 0
-    assert _max_misses(2, colour=True) == 2
+    assert _max_misses(-1) == 0  # colour frames and silhouettes alike
+    assert _max_misses(2) == 2

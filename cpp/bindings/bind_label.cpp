@@ -332,8 +332,7 @@ void bind_label(py::module_& m) {
       .def(
           "inside",
           [](const OccupancyGrid& g, const LabelRef& labels, int select, const Cylinder& c) {
-            if (labels.size() != g.size())
-              throw py::value_error("labels: expected one entry per voxel");
+            check_labels(g, labels);
             py::array_t<bool> a(g.size());
             auto w = a.mutable_unchecked<1>();
             for (int i = 0; i < g.size(); ++i)
@@ -370,8 +369,6 @@ void bind_label(py::module_& m) {
              const Eigen::Ref<const RowMatrixXd>& radii,
              const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded,
              double max_distance) {
-            if (labels.size() != g.size())
-              throw py::value_error("labels: expected one entry per voxel");
             const std::vector<PartShape> parts =
                 part_shapes(starts, ends, width_axes, radii, rounded);
             LabelVector out(g.size());
@@ -460,12 +457,6 @@ void bind_label(py::module_& m) {
              const Eigen::Ref<
                  const Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>& limbs,
              const std::optional<RowMatrixX3d>& joints, int min_voxels, double knee_min_sin) {
-            if (labels.size() != g.size()) {
-              std::ostringstream msg;
-              msg << "labels: expected " << g.size() << " entries (one per voxel), got "
-                  << labels.size();
-              throw py::value_error(msg.str());
-            }
             if (limbs.cols() != 6) {
               std::ostringstream msg;
               msg << "limbs: expected shape (L, 6) (upper, lower, joint, middle, end, arm), got ("

@@ -15,6 +15,14 @@
 
 namespace voxmocap {
 
+void check_labels(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels) {
+  if (labels.size() != grid.size()) {
+    std::ostringstream msg;
+    msg << "labels: expected one entry per voxel (" << grid.size() << "), got " << labels.size();
+    throw std::invalid_argument(msg.str());
+  }
+}
+
 namespace {
 
 // The 26 neighbour offsets; the first 6 are the face neighbours.
@@ -37,14 +45,6 @@ const std::array<Eigen::Vector3i, 26>& neighbour_offsets() {
     return o;
   }();
   return offsets;
-}
-
-void check_labels(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels) {
-  if (labels.size() != grid.size()) {
-    std::ostringstream msg;
-    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
-    throw std::invalid_argument(msg.str());
-  }
 }
 
 Eigen::Vector3d orthonormal_to(const Eigen::Vector3d& axis, const Eigen::Vector3d& hint) {

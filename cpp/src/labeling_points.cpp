@@ -51,11 +51,7 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
                                  const std::vector<LimbPoints>& limbs, const RowMatrixX3d* joints,
                                  int min_voxels, double knee_min_sin) {
   using PM = PointMeasurements;
-  if (labels.size() != grid.size()) {
-    std::ostringstream msg;
-    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
-    throw std::invalid_argument(msg.str());
-  }
+  check_labels(grid, labels);
   for (const LimbPoints& l : limbs) {
     const bool parts_ok = l.upper >= 2 && l.upper < PM::n_parts && l.lower >= 2 &&
                           l.lower < PM::n_parts && l.upper != l.lower;
@@ -244,11 +240,7 @@ PointMeasurements measure_points(const OccupancyGrid& grid,
 std::vector<int> label_sphere(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, int select,
                               int label, const Eigen::Vector3d& center, double radius,
                               Eigen::Vector3d* centroid, Eigen::Vector3d* neck, bool* has_neck) {
-  if (labels.size() != grid.size()) {
-    std::ostringstream msg;
-    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
-    throw std::invalid_argument(msg.str());
-  }
+  check_labels(grid, labels);
   if (label == select) throw std::invalid_argument("label: expected a label other than select");
   const RowMatrixX3d& centers = grid.centers();
   const double r2 = radius * radius;
@@ -308,11 +300,7 @@ Eigen::Vector3d recenter_torso(const OccupancyGrid& grid, Eigen::Ref<LabelVector
                                const Eigen::Vector3d& neck_offset, double length, double r_width,
                                double r_depth, double core_halfwidth, double max_shift,
                                int iterations, int min_voxels) {
-  if (labels.size() != grid.size()) {
-    std::ostringstream msg;
-    msg << "labels: expected " << grid.size() << " entries (one per voxel), got " << labels.size();
-    throw std::invalid_argument(msg.str());
-  }
+  check_labels(grid, labels);
   if (iterations < 0) throw std::invalid_argument("iterations: expected >= 0");
   const int m = grid.size();
   const RowMatrixX3d& centers = grid.centers();

@@ -314,17 +314,14 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
         gt_state = read_csv(gt_dir / "state.csv")
         ie, ig = _match_frames(poses.frame, gt_state.frame)
         sel = tracked[ie]
-        est_angles = poses.values[ie][:, 7:][sel]
+        est_angles = poses.values[ie][:, 7:]
         gt_angles = _state_angles(gt_state)[ig]
-        report["angles"] = angle_errors(est_angles, gt_angles[sel], names)
+        report["angles"] = angle_errors(est_angles[sel], gt_angles[sel], names)
         # The precision measure assumes the true motion is smooth over 2n + 1 frames; at 10 Hz
-        # a run or a jumping jack is not (its true angles score 10-30°). The truth's own score
+        # a run is not (its true angles score 12.8° on the studio run). The truth's own score
         # and the score of the error (the tracker's jitter) say how much of it is tracking.
-        frames_ok = tracked[ie]
-        report["precision_truth"] = precision(np.degrees(gt_angles), frames_ok, names=names)
-        report["jitter"] = precision(
-            np.degrees(_wrap(poses.values[ie][:, 7:] - gt_angles)), frames_ok, names=names
-        )
+        report["precision_truth"] = precision(np.degrees(gt_angles), sel, names=names)
+        report["jitter"] = precision(np.degrees(_wrap(est_angles - gt_angles)), sel, names=names)
         for group, value in report["angles"]["flexion"].items():
             acceptance[f"{group}_flexion_deg"] = (value, ACCEPTANCE["flexion_deg"])
     if (gt_dir / "body.json").is_file() and (out / BODY_JSON).is_file():

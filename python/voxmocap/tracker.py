@@ -180,7 +180,7 @@ class Tracker:
             samples=cfg.carve.samples,
             outside=cfg.carve.outside,
             min_views=cfg.carve.min_views,
-            max_misses=_max_misses(cfg.carve.max_misses, background is not None),
+            max_misses=_max_misses(cfg.carve.max_misses),
         )
         self._cleanup = None
         if cfg.segment.cleanup:
@@ -737,13 +737,12 @@ class Tracker:
         return labels
 
 
-def _max_misses(value: int, colour: bool) -> int:
+def _max_misses(value: int) -> int:
     """carve.max_misses, -1 resolved: 0, whether the tracker segments colour frames or not.
     One allowed miss was needed while the segmentation lost 4-5 % of the person (walk from
     colour: 376 -> 46 mm); with the neighbourhood test it loses ~1 % and the intersection is
     better on the whole (studio colour, 60 frames, MPJPE with 0 / 1 misses: walk 28.9 / 25.2,
     squat 31.6 / 31.2, turn 31.2 / 29.2, CMU walk 58.2 / 80.9 mm)."""
-    del colour  # kept so that the input can choose again
     return 0 if value < 0 else int(value)
 
 

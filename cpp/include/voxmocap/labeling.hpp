@@ -161,6 +161,9 @@ class OccupancyGrid {
   std::vector<std::uint8_t> surface_;
 };
 
+// std::invalid_argument unless labels holds one entry per voxel of the grid.
+void check_labels(const OccupancyGrid& grid, const Eigen::Ref<const LabelVector>& labels);
+
 // Connected components of the voxels with labels == select, with 6- or 26-connectivity.
 // Returns per-voxel component ids (-1 for voxels not selected), numbered by decreasing size
 // (0 = largest); `sizes` receives the size of each component.
