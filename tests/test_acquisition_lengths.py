@@ -101,20 +101,27 @@ def test_height_node_measurement_from_exact_voxels():
     assert np.isnan(h) and np.isnan(height)
 
 
-@pytest.mark.parametrize("subject", ["child", "adult_male"])
-def test_acquired_lengths_of_a_walking_subject_from_exact_voxels(subject):
-    # The whole Sec. 7 loop on exact body voxels: refinement stops within five frames and
-    # the five lengths land within two voxels of the truth (one on average).
+def _acquire_walking(subject: str, frames: int):
+    """The Sec. 7 loop on exact body voxels of a walking preset until it is done or the
+    frames run out: (subject model, last AcquisitionResult, last frame index)."""
     from voxmocap.acquisition import Acquirer
 
     sm = synth.SubjectModel(subject)
-    mo = synth.make_motion("walk", sm, fps=10.0, frames=8, seed=1)
+    mo = synth.make_motion("walk", sm, fps=10.0, frames=frames, seed=1)
     acq = Acquirer()
-    for f in range(8):
+    for f in range(frames):
         centers, _ = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
         r = acq.process((np.round(centers / VS).astype(np.int32), np.zeros(3), VS))
         if r.done:
             break
+    return sm, r, f
+
+
+@pytest.mark.parametrize("subject", ["child", "adult_male"])
+def test_acquired_lengths_of_a_walking_subject_from_exact_voxels(subject):
+    # The whole Sec. 7 loop on exact body voxels: refinement stops within five frames and
+    # the five lengths land within two voxels of the truth (one on average).
+    sm, r, f = _acquire_walking(subject, 8)
     assert r.done and f <= 4
     d = sm.dimensions
     err = [r.lengths[k] - d[k if k == "torso" else f"{k}_l"]["length"] for k in r.lengths]
@@ -128,18 +135,9 @@ def test_acquired_lengths_have_no_systematic_bias():
     # leg, which sets the hips' and knees' height above the feet when tracking. With the
     # Table 3 proportions (the thigh 0.9 of the torso) and the calves measured to the sole
     # from the thighs' principal axes they were torso -22, calf +30, thigh + calf +36 mm.
-    from voxmocap.acquisition import Acquirer
-
     errors = []
     for subject in synth.SUBJECTS:
-        sm = synth.SubjectModel(subject)
-        mo = synth.make_motion("walk", sm, fps=10.0, frames=6, seed=1)
-        acq = Acquirer()
-        for f in range(6):
-            centers, _ = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
-            r = acq.process((np.round(centers / VS).astype(np.int32), np.zeros(3), VS))
-            if r.done:
-                break
+        sm, r, _ = _acquire_walking(subject, 6)
         assert r.done
         d = sm.dimensions
         truth = (d["torso"]["length"], d["thigh_l"]["length"], d["calf_l"]["length"])
