@@ -277,3 +277,49 @@ def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     # automatic: none, for colour frames (segmented by the tracker) and masks alike
     assert _max_misses(-1) == 0  # colour frames and silhouettes alike
     assert _max_misses(2) == 2
+
+
+def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for(walk):
+    # The labeling confirms a wrong arm against the body (the torso voxels next to it are
+    # labeled arm), so the fit explains its points; its score against the voxels does not.
+    from types import SimpleNamespace
+
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("turn", sm, fps=10.0)
+    centers, _ = synth.body_voxels(sm.primitives(motion, 3), sm.surface.part)
+    voxels = SimpleNamespace(
+        indices=np.round(centers / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
+    )
+    evidence = VoxelEvidence.of(voxels)
+    model = BodyModel(sm.dimensions)
+    truth, points = motion.states[3], motion.points[3]
+    _, _, _, _, hand, up, lo = LIMB_ANGLES["arm_r"]
+    idx = 7 + np.array(up + lo)
+    # the forearm folded into the torso: of a few humeral rotations, the lowest-scoring one
+    wrong = []
+    for rotation in np.linspace(model.lower[lo[0]], model.upper[lo[0]], 7):
+        x = truth.copy()
+        x[idx[2:]] = rotation, min(1.6, model.upper[lo[1]])
+        wrong.append((limb_score(evidence, model, x, "arm_r"), x))
+    score, wrong = min(wrong, key=lambda w: w[0])
+    assert score < 20.0 and np.linalg.norm(model.points(wrong)[hand] - points[hand]) > 150.0
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.ones(23, bool))
+    prior = np.eye(22)
+    for threshold, moved in ((-1000.0, False), (40.0, True)):
+        tracker = Tracker(
+            walk.cameras, default_config().replace(tracking={"arm_search_score": threshold})
+        )
+        tracker.model = model
+        found, mean, cov = tracker._search_limbs(voxels, labeled, explained, wrong, wrong, prior)
+        off = np.linalg.norm(model.points(found)[hand] - points[hand])
+        if moved:
+            assert off < 80.0, off  # measured: 17 mm
+            assert cov[idx[0] - 1, idx[0] - 1] != 1.0  # the prediction's variance widened
+        else:
+            np.testing.assert_array_equal(found, wrong)
+            np.testing.assert_array_equal(cov, prior)

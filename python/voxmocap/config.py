@@ -394,6 +394,24 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_positive,
             ),
             Key(
+                "arm_search_score",
+                120.0,
+                "float",
+                "an arm is searched for also when its fitted configuration scores below this "
+                "(voxels, the limb search's score): an arm the fit explains but that runs "
+                "through the torso or empty space (a wrong arm the labeling keeps confirming); "
+                "-1000: never",
+            ),
+            Key(
+                "arm_search_margin",
+                60.0,
+                "float",
+                "an arm searched for only for its score (its points fitted well) is replaced "
+                "when the found configuration scores higher by this many voxels: the "
+                "measurements agree with it, the voxels must clearly not",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search_margin",
                 20.0,
                 "float",

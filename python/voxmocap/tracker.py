@@ -527,9 +527,11 @@ class Tracker:
 
     def _search_limbs(self, voxels, labeled, update, fitted, prior_mean, prior):
         """A limb whose measured points the fit does not explain (missing, gated out, or
-        farther than ``tracking.limb_search_residual`` on average) is searched for in the
-        voxels (voxmocap.limb_search); a configuration that explains them clearly better
-        replaces it in the pose the voxels are labeled from and in the prediction, whose
+        farther than ``tracking.limb_search_residual`` on average), or an arm whose fitted
+        configuration scores below ``tracking.arm_search_score`` against the voxels, is
+        searched for in the voxels (voxmocap.limb_search); a configuration that explains them
+        clearly better (by ``limb_search_margin``, or ``arm_search_margin`` for an arm whose
+        points the fit explains) replaces it in the pose the voxels are labeled from and in the prediction, whose
         variance for that limb is widened so the fit can take it.
 
         A limb whose measured points the gate threw out is also tried where those points
@@ -538,7 +540,7 @@ class Tracker:
         right by the labeling's re-aimed chains and gated out, and the grid search from the
         fit that ignored them can miss it (studio run: hand measured 20 mm from the truth,
         gated, fitted 630 mm off)."""
-        from .limb_search import LIMB_ANGLES, VoxelEvidence, search_limb
+        from .limb_search import LIMB_ANGLES, VoxelEvidence, limb_score, search_limb
 
         cfg = self.config.tracking
         evidence = None
@@ -548,10 +550,17 @@ class Tracker:
             rows = [upper, lower, middle, end]
             used = update.used[rows]
             res = np.linalg.norm(update.residual[rows][used], axis=1)
-            if used[2:].all() and res.mean() <= cfg.limb_search_residual:
+            explained = used[2:].all() and res.mean() <= cfg.limb_search_residual
+            if explained and not limb.startswith("arm"):
                 continue
             if evidence is None:
                 evidence = VoxelEvidence.of(voxels)
+            # An arm against the body is labeled from its prediction, and the torso voxels next
+            # to a wrong prediction confirm it: the fit explains its points, but the arm runs
+            # through the torso or empty space (CMU salsa, clasped hands: a forearm inside the
+            # torso for 28 frames, hand 250-800 mm off). Its score against the voxels tells.
+            if explained and limb_score(evidence, self.model, fitted, limb) >= cfg.arm_search_score:
+                continue
             idx = 7 + np.array(up_a + lo_a)
             candidates = []
             if (labeled.valid[rows] & ~used).any():
@@ -561,7 +570,8 @@ class Tracker:
             found, score, before = search_limb(
                 evidence, self.model, fitted, limb, candidates=candidates
             )
-            if score - before < cfg.limb_search_margin:
+            margin = cfg.arm_search_margin if explained else cfg.limb_search_margin
+            if score - before < margin:
                 continue
             fitted = found
             prior_mean[idx] = found[idx]
