@@ -112,3 +112,28 @@ def test_carved_torso_head_and_neck_points_not_high(carved_walk):
         bias.append(((lab.points[[0, 1, 10]] - mo.points[f][[0, 1, 10]]) @ R0)[:, 2])
     z = np.mean(bias, axis=0)
     assert np.all(np.abs(z) < [8.0, 15.0, 8.0]), z
+
+
+def test_a_forearm_beside_the_thigh_does_not_take_the_thighs_hull(carved_walk):
+    # The arms' surfaces are widened for the torso (hands held against it); against the
+    # thighs that gave a hanging forearm the thigh's hull excess. Measured over frames 1-6:
+    # 29 true thigh voxels labeled lower arm without the thigh check, 2 with it; no forearm
+    # voxel goes to a thigh, the fingertips are measured the same.
+    from voxmocap.labeling import LabelingParams
+
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    stolen, lost, tips = {}, {}, {}
+    for add in (0.0, 20.0):
+        stolen[add], lost[add], tips[add] = 0, 0, []
+        for f in range(1, len(frames)):
+            vox, part = frames[f]
+            params = LabelingParams(thigh_radius_add=add)
+            lab = label_voxels(vox, model, mo.states[f - 1], params)
+            arm, leg = np.isin(lab.labels, (6, 7)), np.isin(lab.labels, (4, 5))
+            stolen[add] += int(np.sum(np.isin(part, (4, 5)) & arm))
+            lost[add] += int(np.sum(np.isin(part, (6, 7)) & leg))
+            tips[add].append(np.linalg.norm(lab.points[17:19] - mo.points[f][17:19], axis=1))
+    assert stolen[0.0] >= 20 and stolen[20.0] <= stolen[0.0] // 5, stolen
+    assert lost[20.0] == lost[0.0] == 0, lost
+    assert np.max(tips[20.0]) < 30.0 and np.mean(tips[20.0]) <= np.mean(tips[0.0]) + 1.0, tips

@@ -111,6 +111,12 @@ class LabelingParams:
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
+    thigh_radius_add : mm added to the thigh radii when the lower arms' voxels are checked
+        against the thighs after the competition: a lower-arm voxel nearer to a thigh's
+        surface so widened than to its own (widened by ``limb_radius_add[0]``) is thigh. The
+        arms' extra radius is for the torso (hands held against it); against a thigh it gave
+        the forearm hanging beside it the thigh's hull (CMU walk: 30-160 thigh voxels in a
+        lower arm, the hand measured 150-250 mm low). 0: off.
     fixed_margin : torso voxels whose nearest limb surface is this much (mm) farther than
         the torso's skip the later re-aiming passes.
     knee_min_sin : knees bent by more than asin(this) are measured where the thigh and calf
@@ -157,6 +163,7 @@ class LabelingParams:
     chain_max_turn: float = np.deg2rad(90.0)
     surface_max_distance: float = 150.0
     limb_radius_add: tuple[float, float] = (20.0, 0.0)
+    thigh_radius_add: float = 20.0
 
 
 @dataclass
@@ -564,7 +571,7 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     limb_parts = [p for limb in LIMBS for p in (limb[1], limb[2])] + [TORSO]
     # The passes run in C++ (OccupancyGrid.label_by_chains; the numpy formulation it follows
     # is tests/label_reference.py): each is a sweep over all voxels.
-    grid.label_by_chains(
+    aimed_starts, aimed_ends = grid.label_by_chains(
         labels,
         HEAD,
         starts,
@@ -581,6 +588,40 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
         params.fixed_margin,
         params.surface_max_distance,
     )
+    if params.thigh_radius_add > 0:
+        _thigh_voxels_from_lower_arms(
+            grid, labels, np.asarray(aimed_starts), np.asarray(aimed_ends), radii,
+            radii[4:n_limb:2, 0] + params.thigh_radius_add - params.limb_radius_add[1],
+        )  # fmt: skip
+
+
+def _thigh_voxels_from_lower_arms(grid, labels, starts, ends, radii, thigh_radii) -> None:
+    """Lower-arm voxels nearer to a thigh's surface (its re-aimed segment, ``thigh_radii``)
+    than to their own lower arm's (rounded at the hand) become that thigh's, in place.
+    Rows of ``starts``/``ends``/``radii`` follow ``_label_limbs_by_surface`` (limb k's upper
+    part 2k, lower part 2k + 1)."""
+    centers = grid.centers
+    thighs = [(2 * k, LIMBS[k][1]) for k in (2, 3)]  # (chain row, part label)
+    for k in (0, 1):
+        row, part = 2 * k + 1, LIMBS[k][2]
+        ids = np.flatnonzero(labels == part)
+        if ids.size == 0:
+            continue
+        p = centers[ids]
+        a, b = starts[row], ends[row]
+        ab = b - a
+        t = (p - a) @ ab / max(float(ab @ ab), 1e-9)
+        # beyond the hand the distance to the end cap (the labeling's rounded end)
+        own = np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1) - radii[row, 0]
+        best, to = own, np.full(ids.size, part)
+        for (q, thigh), r in zip(thighs, thigh_radii, strict=True):
+            c, d = starts[q], ends[q]
+            cd = d - c
+            u = np.clip((p - c) @ cd / max(float(cd @ cd), 1e-9), 0.0, 1.0)
+            dist = np.linalg.norm(p - (c + u[:, None] * cd), axis=1) - r
+            nearer = dist < best
+            best, to = np.where(nearer, dist, best), np.where(nearer, thigh, to)
+        labels[ids] = to
 
 
 def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res, P_new=None):

@@ -531,8 +531,8 @@ class Tracker:
         configuration scores below ``tracking.arm_search_score`` against the voxels, is
         searched for in the voxels (voxmocap.limb_search); a configuration that explains them
         clearly better (by ``limb_search_margin``, or ``arm_search_margin`` for an arm whose
-        points the fit explains) replaces it in the pose the voxels are labeled from and in the prediction, whose
-        variance for that limb is widened so the fit can take it.
+        points the fit explains) replaces it in the pose the voxels are labeled from and in
+        the prediction, whose variance for that limb is widened so the fit can take it.
 
         A limb whose measured points the gate threw out is also tried where those points
         put it (the limb's angles fitted to them alone): a limb that moved farther than the
