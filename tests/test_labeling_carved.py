@@ -9,7 +9,7 @@ import voxmocap
 import voxmocap.synth as synth
 from voxmocap import BodyModel
 from voxmocap.acquisition import Acquirer
-from voxmocap.labeling import label_voxels
+from voxmocap.labeling import LabelingParams, label_voxels
 
 
 @pytest.fixture(scope="module")
@@ -112,3 +112,28 @@ def test_carved_torso_head_and_neck_points_not_high(carved_walk):
         bias.append(((lab.points[[0, 1, 10]] - mo.points[f][[0, 1, 10]]) @ R0)[:, 2])
     z = np.mean(bias, axis=0)
     assert np.all(np.abs(z) < [8.0, 15.0, 8.0]), z
+
+
+def test_feet_of_calves_kicked_back_from_the_shank_axis():
+    # Running (10 Hz, seed 0), a calf kicked back 80-100 degrees has its foot at right angles
+    # to it, hanging down: the calf voxels' far end along the axis from the knee through the
+    # calf's nearer half put the foot 45-85 mm off (20 mm voxels). Along the shank axis (two
+    # slices of the calf) the foot is found where the axis leaves the voxels.
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("run", sm, fps=10.0, frames=55, seed=0)
+    cams = synth.default_rig(6)
+    renderer = synth.Renderer(cams)
+    carver = voxmocap.Carver(cams, 20.0, ((-2500, -2500, 0), (2500, 2500, 2300)))
+    model = BodyModel(sm.dimensions)
+    old = LabelingParams(foot_from_shank=False)
+    errors, errors_old = [], []
+    for f in (40, 47, 48, 54):  # the right knee bent 79-100 degrees
+        assert np.degrees(mo.states[f][7 + 15]) > 75.0
+        vox = carver.carve(renderer.masks(sm.primitives(mo, f)))
+        for params, out in ((LabelingParams(), errors), (old, errors_old)):
+            lab = label_voxels(vox, model, mo.states[f], params)
+            assert lab.valid[22]
+            out.append(np.linalg.norm(lab.points[22] - mo.points[f][22]))
+    # measured: 5-30 mm (foot_from_shank) against 45-84 mm
+    assert max(errors) < 45.0, errors
+    assert np.mean(errors_old) > 2.0 * np.mean(errors), (errors, errors_old)

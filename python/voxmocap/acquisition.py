@@ -39,7 +39,9 @@ from .labeling import (
     TORSO,
     UNLABELED,
     LabelingParams,
+    _shank_line,
     label_voxels,
+    limb_end,
     make_grid,
     measure_points,
 )
@@ -313,34 +315,6 @@ def height_measurement(grid, labels, neck_fraction):
     return cut - sole - neck_fraction * height, height
 
 
-def limb_end(centers, start, axis, vs, radius=None):
-    """Where the line from ``start`` along ``axis`` leaves the voxels (mm, world).
-
-    The calf's length runs from the knee to the sole under the ankle along its axis: the
-    exit of the axis line from the body, not the voxel farthest along it (a foot at right
-    angles sticks out beyond the sole along a tilted shank). Voxel centres within ``radius``
-    (default one voxel) of the line are walked outward from ``start`` while consecutive ones
-    are at most two voxels apart (a single missing voxel is bridged); the last one is on
-    average half a voxel inside the surface (a voxel is full when most of it is inside,
-    Sec. 4), so half a voxel is added.
-
-    Returns
-    -------
-    (3,) mm, or None when no voxel lies on the line beyond ``start``.
-    """
-    axis = _unit(axis)
-    d = np.asarray(centers, float) - np.asarray(start, float)
-    s = d @ axis
-    rho2 = np.einsum("ij,ij->i", d, d) - s * s
-    r = vs if radius is None else radius
-    s = np.sort(s[(rho2 <= r * r) & (s > -vs)])
-    if s.size == 0:
-        return None
-    gaps = np.flatnonzero(np.diff(s) > 2.0 * vs)
-    last = s[gaps[0]] if gaps.size else s[-1]
-    return np.asarray(start, float) + axis * (max(float(last), 0.0) + 0.5 * vs)
-
-
 def _part_line(centers, labels, part, toward=None, min_voxels=6):
     """Principal axis of a part's voxels: (centroid, unit direction), or None; ``toward``
     (a point) orients the direction."""
@@ -353,30 +327,6 @@ def _part_line(centers, labels, part, toward=None, min_voxels=6):
     if toward is not None and d @ (np.asarray(toward, float) - c) < 0:
         d = -d
     return c, d
-
-
-def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), mid=(0.4, 0.6)):
-    """Axis of a lower arm or calf, pointing away from the elbow/knee ``middle``: the line
-    through the centroids of two slices of the part, at 10-30 % and 40-60 % of its extent
-    from the joint. The hand or the foot at right angles tilts the axis of the whole part,
-    the hull around the knee mixes thigh voxels into its first tenth, and the principal
-    axis of a slice of wide trousers is ill-defined (it was 70-90 degrees off).
-
-    ``near``, ``mid`` : the two slices (fractions of the extent from ``middle``); the thigh's
-    line (``_thigh_line``) uses other ones."""
-    pts = centers[labels == lower]
-    if len(pts) < min_voxels:
-        return None
-    axis = _unit(pts.mean(axis=0) - middle)
-    d = (pts - middle) @ axis
-    if d.max() <= 0:
-        return None
-    a = pts[(d >= near[0] * d.max()) & (d <= near[1] * d.max())]
-    b = pts[(d >= mid[0] * d.max()) & (d <= mid[1] * d.max())]
-    if len(a) < 2 or len(b) < 2:
-        return None
-    c0, c1 = a.mean(axis=0), b.mean(axis=0)
-    return c0, _unit(c1 - c0)
 
 
 def _thigh_line(centers, labels, upper, hip, min_voxels=6):

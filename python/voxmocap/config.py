@@ -367,6 +367,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "foot_from_shank",
+                True,
+                "bool",
+                "measure each foot where the calf's axis (through two slices of its voxels) "
+                "leaves the voxels, rather than at the calf voxels farthest from the knee: a "
+                "foot at right angles to a calf kicked back tilted that axis (studio run, seeds "
+                "0-3: feet 73 -> 47 mm, knee flexion 8.6 -> 4.9 degrees)",
+            ),
+            Key(
                 "recenter_distance",
                 150.0,
                 "float",

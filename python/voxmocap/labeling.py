@@ -123,6 +123,12 @@ class LabelingParams:
         the head sphere reaches into the neck only to its cut (carved studio frames, true
         state, ``bench/point_bias.py``: torso +16, head +38, neck +15 mm high; with the
         axes +3, +9, +3 mm).
+    foot_from_shank : measure each foot where the calf's shank axis (the line through two
+        slices of the calf, ``_shank_line``) leaves the voxels, less half a voxel (as the
+        acquisition measures the calf, ``limb_end``), instead of the calf voxels farthest
+        along the axis from the knee through the calf's nearer half: a foot at right angles
+        to a calf kicked back tilted that axis (studio run, true state: feet 90-130 mm off
+        at 80-100 degrees of knee flexion, the flexion fitted 5-6 degrees short).
     """
 
     head_search_radius: float = 350.0
@@ -131,6 +137,7 @@ class LabelingParams:
     fixed_margin: float = 100.0
     knee_min_sin: float | None = 0.7
     axis_centroids: bool = True
+    foot_from_shank: bool = True
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -592,6 +599,8 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     pts, valid, counts, lengths, bend = measure_points(
         grid, labels, neck, joints, params.min_part_voxels, params.knee_min_sin
     )
+    if params.foot_from_shank:
+        _feet_from_shanks(grid, labels, pts, valid, lengths, bend)
     if params.axis_centroids and R_new is not None:
         r_head = _head_radii(model.dimensions)[0]
         pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
@@ -610,6 +619,29 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         state=x_new if status == "ok" else None,
         head_score=float(res.score),
     )
+
+
+def _feet_from_shanks(grid, labels, pts, valid, lengths, bend) -> None:
+    """The foot points where each calf's shank axis leaves its voxels, half a voxel inside
+    (``LabelingParams.foot_from_shank``); the calf lengths and leg bends to match. In place."""
+    centers, vs = grid.centers, grid.voxel_size
+    for name, _, lower, joint, middle, end in LIMBS[2:]:
+        if not (valid[middle] and valid[end]):
+            continue
+        line = _shank_line(centers, labels, lower, pts[middle])
+        if line is None:
+            continue
+        exit_ = limb_end(centers, line[0], line[1], vs)
+        if exit_ is None:
+            continue
+        # The centre of the last voxel on the axis: like every measurement point the foot is
+        # inside the silhouettes (the studio's 12 mm above the sole).
+        pts[end] = exit_ - 0.5 * vs * line[1]
+        lower_dir = pts[end] - pts[middle]
+        lengths[_PART_NAMES[lower]] = float(np.linalg.norm(lower_dir))
+        if valid[joint]:
+            c = _unit(pts[middle] - pts[joint]) @ _unit(lower_dir)
+            bend[name] = float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
 def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
@@ -641,6 +673,58 @@ def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
         top = float(np.max((head - neck) @ a)) + 0.5 * vs
         pts[HEAD] = c + (0.5 * top - (c - neck) @ a) * a
     return pts, neck
+
+
+def limb_end(centers, start, axis, vs, radius=None):
+    """Where the line from ``start`` along ``axis`` leaves the voxels (mm, world).
+
+    The calf's length runs from the knee to the sole under the ankle along its axis: the
+    exit of the axis line from the body, not the voxel farthest along it (a foot at right
+    angles sticks out beyond the sole along a tilted shank). Voxel centres within ``radius``
+    (default one voxel) of the line are walked outward from ``start`` while consecutive ones
+    are at most two voxels apart (a single missing voxel is bridged); the last one is on
+    average half a voxel inside the surface (a voxel is full when most of it is inside,
+    Sec. 4), so half a voxel is added.
+
+    Returns
+    -------
+    (3,) mm, or None when no voxel lies on the line beyond ``start``.
+    """
+    axis = _unit(axis)
+    d = np.asarray(centers, float) - np.asarray(start, float)
+    s = d @ axis
+    rho2 = np.einsum("ij,ij->i", d, d) - s * s
+    r = vs if radius is None else radius
+    s = np.sort(s[(rho2 <= r * r) & (s > -vs)])
+    if s.size == 0:
+        return None
+    gaps = np.flatnonzero(np.diff(s) > 2.0 * vs)
+    last = s[gaps[0]] if gaps.size else s[-1]
+    return np.asarray(start, float) + axis * (max(float(last), 0.0) + 0.5 * vs)
+
+
+def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), mid=(0.4, 0.6)):
+    """Axis of a lower arm or calf, pointing away from the elbow/knee ``middle``: the line
+    through the centroids of two slices of the part, at 10-30 % and 40-60 % of its extent
+    from the joint. The hand or the foot at right angles tilts the axis of the whole part,
+    the hull around the knee mixes thigh voxels into its first tenth, and the principal
+    axis of a slice of wide trousers is ill-defined (it was 70-90 degrees off).
+
+    ``near``, ``mid`` : the two slices (fractions of the extent from ``middle``); the thigh's
+    line (``_thigh_line``) uses other ones."""
+    pts = centers[labels == lower]
+    if len(pts) < min_voxels:
+        return None
+    axis = _unit(pts.mean(axis=0) - middle)
+    d = (pts - middle) @ axis
+    if d.max() <= 0:
+        return None
+    a = pts[(d >= near[0] * d.max()) & (d <= near[1] * d.max())]
+    b = pts[(d >= mid[0] * d.max()) & (d <= mid[1] * d.max())]
+    if len(a) < 2 or len(b) < 2:
+        return None
+    c0, c1 = a.mean(axis=0), b.mean(axis=0)
+    return c0, _unit(c1 - c0)
 
 
 def _unit(v) -> np.ndarray:

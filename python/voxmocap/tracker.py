@@ -189,6 +189,7 @@ class Tracker:
             self._cleanup = Cleanup(
                 min_area=cfg.segment.min_area, max_hole_area=cfg.segment.max_hole_area
             )
+        self._labeling = self._labeling_params()
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
@@ -359,7 +360,13 @@ class Tracker:
             max_frames=a.max_frames,
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             bayes=BodyLengthParams(tolerance=a.convergence),
+            labeling=self._labeling,
         )
+
+    def _labeling_params(self) -> Any:
+        from .labeling import LabelingParams
+
+        return LabelingParams(foot_from_shank=self.config.tracking.foot_from_shank)
 
     def _acquire(self, voxels: Any, result: FrameResult) -> None:
         if self.dimensions_learned:
@@ -731,7 +738,7 @@ class Tracker:
             from .labeling import label_voxels
         except ImportError:
             raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)") from None
-        labels = label_voxels(voxels, self.model, predicted)
+        labels = label_voxels(voxels, self.model, predicted, self._labeling)
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
