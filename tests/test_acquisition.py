@@ -84,3 +84,29 @@ def test_acquirer_runs_to_the_end_on_a_walk():
     assert r.done
     assert r.orientation == 1
     assert set(r.lengths) == {"torso", "thigh", "calf", "upper_arm", "lower_arm"}
+
+
+def test_undecided_orientation_goes_to_the_better_fit_over_all_frames(tmp_path):
+    # The studio's jumping jack (seed 1, mild noise): neither assignment fits clearly better
+    # in any frame, so the decision is forced after acquisition.max_frames. The mirrored one
+    # (its limbs 400-660 mm off the person) fitted worse in every frame but the last, by 6 mm
+    # of 1380; the last frame's error alone took it, and the legs were tracked 560-990 mm off.
+    from voxmocap.body import POINT_NAMES
+    from voxmocap.outputs import read_joints
+    from voxmocap.sequence import Sequence
+    from voxmocap.tracker import Tracker
+
+    path = synth.make_sequence(tmp_path / "seq", motion="jumping_jack", frames=16, noise="mild",
+                               seed=1)  # fmt: skip
+    seq = Sequence(path)
+    _, names, truth = read_joints(path / "groundtruth" / "joints.csv")
+    tracker = Tracker(seq.cameras, volume=seq.volume)
+    legs = [POINT_NAMES.index(n) for n in ("knee_l", "knee_r", "foot_l", "foot_r")]
+    for f in range(seq.n_frames):
+        r = tracker.process(seq.masks(f), frame=f)
+        if r.status == "tracking":
+            break
+    assert r.status == "tracking", "not acquired"
+    true = truth[f][[names.index(POINT_NAMES[i]) for i in legs]]
+    err = np.linalg.norm(r.joints[legs] - true, axis=1)
+    assert err.max() < 150.0, err  # measured 20-56 mm

@@ -809,6 +809,7 @@ class Acquirer:
         self.orientation: int | None = None
         self._bend = 0.0
         self._errors: dict[int, float] = {}
+        self._error_sums: dict[int, float] = {}
         self._expected: dict[str, float] = {}
         self._measured: dict[str, list[float]] = {}
         self._used: dict[str, tuple[float, float]] = {}
@@ -966,6 +967,7 @@ class Acquirer:
 
     def _first_frame(self, voxels, grid) -> AcquisitionResult:
         self._errors = {}
+        self._error_sums = {}
         self._bend = 0.0
         if _touches_volume_boundary(voxels):
             return self._result("not_acquired", "partly_outside")
@@ -1035,6 +1037,7 @@ class Acquirer:
         z = np.where(lab.valid[:, None], lab.points, np.nan)
         for o, f in self.filters.items():
             self._errors[o] = f.update(z, lab.valid).fit_error
+            self._error_sums[o] = self._error_sums.get(o, 0.0) + self._errors[o]
         if self.orientation is None:
             self._add_bend_evidence(lab.points, lab.valid, lead.rotation)
             self.orientation = self._decide(self._errors, int(lab.valid.sum()))
@@ -1042,7 +1045,12 @@ class Acquirer:
         finished = self.network.converged and self.orientation is not None
         if not finished and self.frames >= self.params.max_frames:
             if self.orientation is None:
-                self.orientation = self._best()
+                # Undecided to the end: the assignment that fitted better over all the
+                # refinement frames, not in the last one alone (studio jumping jack: the
+                # wrong one, 500 mm off the person, lost every frame but the last by 6 mm
+                # of 1380 and was taken).
+                sums = self._error_sums
+                self.orientation = min(sums, key=sums.get) if sums else self._best()
                 self._keep_decided()
             finished = True
         if finished:
