@@ -129,6 +129,15 @@ class LabelingParams:
         along the axis from the knee through the calf's nearer half: a foot at right angles
         to a calf kicked back tilted that axis (studio run, true state: feet 90-130 mm off
         at 80-100 degrees of knee flexion, the flexion fitted 5-6 degrees short).
+    thigh_from_joints : the thigh's point (its centroid in Table 2) is the midpoint of the
+        measured hip and knee when both are valid: the thigh tapers from hip to knee and the
+        hull at the crotch and buttocks joins it, so its voxels' centroid sat 36 mm (true
+        pose) to 70 mm (tracking) above the model's and held the legs up.
+    shoulder_band : with ``joints_from_border``, each shoulder is the centroid of the
+        arm-torso border voxels within this many voxels of the border's farthest from the
+        elbow, rather than of the whole border (None): an arm hanging against the body
+        touches the torso down to the elbow, and the whole border's centroid sat 60-70 mm
+        below the joint (studio walk and run, true pose; with 2 voxels 0-7 mm).
     """
 
     head_search_radius: float = 350.0
@@ -138,6 +147,8 @@ class LabelingParams:
     knee_min_sin: float | None = 0.7
     axis_centroids: bool = True
     foot_from_shank: bool = True
+    thigh_from_joints: bool = True
+    shoulder_band: float | None = None
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -601,6 +612,12 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     )
     if params.foot_from_shank:
         _feet_from_shanks(grid, labels, pts, valid, lengths, bend)
+    if params.shoulder_band is not None and joints is None:
+        _shoulders_at_border_top(grid, labels, pts, valid, params.shoulder_band)
+    if params.thigh_from_joints:
+        for _, upper, _, joint, middle, _ in LIMBS[2:]:
+            if valid[upper] and valid[joint] and valid[middle]:
+                pts[upper] = 0.5 * (pts[joint] + pts[middle])
     if params.axis_centroids and R_new is not None:
         r_head = _head_radii(model.dimensions)[0]
         pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
@@ -619,6 +636,23 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         state=x_new if status == "ok" else None,
         head_score=float(res.score),
     )
+
+
+def _shoulders_at_border_top(grid, labels, pts, valid, band: float) -> None:
+    """Each shoulder at the centroid of the arm-torso border voxels within ``band`` voxels of
+    the border's farthest from the elbow (``LabelingParams.shoulder_band``). In place."""
+    centers, vs = grid.centers, grid.voxel_size
+    for _, upper, _, joint, middle, _ in LIMBS[:2]:
+        if not (valid[joint] and valid[middle]):
+            continue
+        ids = np.concatenate(
+            [grid.touching(labels, upper, TORSO), grid.touching(labels, TORSO, upper)]
+        )
+        if ids.size == 0:
+            continue
+        border = centers[ids]
+        d = np.linalg.norm(border - pts[middle], axis=1)
+        pts[joint] = border[d >= d.max() - band * vs].mean(axis=0)
 
 
 def _feet_from_shanks(grid, labels, pts, valid, lengths, bend) -> None:

@@ -366,7 +366,12 @@ class Tracker:
     def _labeling_params(self) -> Any:
         from .labeling import LabelingParams
 
-        return LabelingParams(foot_from_shank=self.config.tracking.foot_from_shank)
+        t = self.config.tracking
+        return LabelingParams(
+            foot_from_shank=t.foot_from_shank,
+            thigh_from_joints=t.thigh_from_joints,
+            shoulder_band=t.shoulder_band if t.shoulder_band > 0 else None,
+        )
 
     def _acquire(self, voxels: Any, result: FrameResult) -> None:
         if self.dimensions_learned:
