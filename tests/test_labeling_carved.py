@@ -139,20 +139,17 @@ def test_feet_of_calves_kicked_back_from_the_shank_axis():
     assert np.mean(errors_old) > 2.0 * np.mean(errors), (errors, errors_old)
 
 
-def test_shoulders_and_thighs_against_their_taper_and_the_hull(carved_walk):
-    # Arms hanging against a loose shirt touch the torso down to the elbow: the centroid of
-    # the whole arm-torso border put the shoulders 100-120 mm off (low); the border voxels
-    # farthest from the elbow 30-45 mm. The thighs' voxels (tapered, joined by the hull at the
-    # crotch) had their centroid 18-35 mm off; the hip-knee midpoint 2-21 mm.
+def test_thighs_against_their_taper_and_the_hull(carved_walk):
+    # The thighs' voxels (tapered, joined by the hull at the crotch) had their centroid
+    # 18-35 mm off the model's thigh point (loose trousers); the hip-knee midpoint 2-21 mm.
     sm, mo, frames = carved_walk
     model = BodyModel(sm.dimensions)
-    new, old = LabelingParams(shoulder_band=2.0), LabelingParams(thigh_from_joints=False)
+    old = LabelingParams(thigh_from_joints=False)
     for f, (vox, _) in enumerate(frames):
         new_err = np.linalg.norm(
-            label_voxels(vox, model, mo.states[f], new).points - mo.points[f], axis=1
+            label_voxels(vox, model, mo.states[f]).points - mo.points[f], axis=1
         )
         old_err = np.linalg.norm(
             label_voxels(vox, model, mo.states[f], old).points - mo.points[f], axis=1
         )
-        assert new_err[[11, 12]].max() < 60.0 and old_err[[11, 12]].min() > 90.0, (f, old_err)
         assert new_err[[4, 5]].max() < 30.0 and new_err[[4, 5]].mean() < old_err[[4, 5]].mean()

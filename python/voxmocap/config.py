@@ -383,16 +383,6 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high",
             ),
             Key(
-                "shoulder_band",
-                0.0,
-                "float",
-                "each shoulder is measured at the arm-torso border voxels within this many "
-                "voxels of the border's farthest from the elbow (0: the whole border's centroid, "
-                "60-70 mm low for an arm hanging against the body; 2 measures it within 0-7 mm "
-                "of the joint's height but tracked the elbows and hands worse, bench/README.md)",
-                check=_non_negative,
-            ),
-            Key(
                 "recenter_distance",
                 150.0,
                 "float",

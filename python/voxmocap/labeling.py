@@ -133,11 +133,6 @@ class LabelingParams:
         measured hip and knee when both are valid: the thigh tapers from hip to knee and the
         hull at the crotch and buttocks joins it, so its voxels' centroid sat 36 mm (true
         pose) to 70 mm (tracking) above the model's and held the legs up.
-    shoulder_band : with ``joints_from_border``, each shoulder is the centroid of the
-        arm-torso border voxels within this many voxels of the border's farthest from the
-        elbow, rather than of the whole border (None): an arm hanging against the body
-        touches the torso down to the elbow, and the whole border's centroid sat 60-70 mm
-        below the joint (studio walk and run, true pose; with 2 voxels 0-7 mm).
     """
 
     head_search_radius: float = 350.0
@@ -148,7 +143,6 @@ class LabelingParams:
     axis_centroids: bool = True
     foot_from_shank: bool = True
     thigh_from_joints: bool = True
-    shoulder_band: float | None = None
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -612,8 +606,6 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     )
     if params.foot_from_shank:
         _feet_from_shanks(grid, labels, pts, valid, lengths, bend)
-    if params.shoulder_band is not None and joints is None:
-        _shoulders_at_border_top(grid, labels, pts, valid, params.shoulder_band)
     if params.thigh_from_joints:
         for _, upper, _, joint, middle, _ in LIMBS[2:]:
             if valid[upper] and valid[joint] and valid[middle]:
@@ -636,23 +628,6 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         state=x_new if status == "ok" else None,
         head_score=float(res.score),
     )
-
-
-def _shoulders_at_border_top(grid, labels, pts, valid, band: float) -> None:
-    """Each shoulder at the centroid of the arm-torso border voxels within ``band`` voxels of
-    the border's farthest from the elbow (``LabelingParams.shoulder_band``). In place."""
-    centers, vs = grid.centers, grid.voxel_size
-    for _, upper, _, joint, middle, _ in LIMBS[:2]:
-        if not (valid[joint] and valid[middle]):
-            continue
-        ids = np.concatenate(
-            [grid.touching(labels, upper, TORSO), grid.touching(labels, TORSO, upper)]
-        )
-        if ids.size == 0:
-            continue
-        border = centers[ids]
-        d = np.linalg.norm(border - pts[middle], axis=1)
-        pts[joint] = border[d >= d.max() - band * vs].mean(axis=0)
 
 
 def _feet_from_shanks(grid, labels, pts, valid, lengths, bend) -> None:

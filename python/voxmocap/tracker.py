@@ -370,7 +370,6 @@ class Tracker:
         return LabelingParams(
             foot_from_shank=t.foot_from_shank,
             thigh_from_joints=t.thigh_from_joints,
-            shoulder_band=t.shoulder_band if t.shoulder_band > 0 else None,
         )
 
     def _acquire(self, voxels: Any, result: FrameResult) -> None:
