@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         r = evaluate_run(out, seq)
         g = r.get("joints", {}).get("groups", {})
-        fl = r.get("angles", {}).get("flexion", {})
+        fl = r.get("angles", {}).get("flexion") or r.get("flexion_from_joints", {})
         rows.append(
             f"| {name} | {r['frames']['total']} | {r['frames']['lost_after_acquisition']} "
             f"| {_f(g.get('elbows'))} | {_f(g.get('knees'))} | {_f(g.get('hands'))} "

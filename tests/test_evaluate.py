@@ -217,3 +217,66 @@ def test_evaluate_cli_exit_codes(tmp_path, capsys):
     assert main(["evaluate", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert "joints" not in report and report["precision"]["frames"] == 27
+
+
+def _bent_state(knee_deg, elbow_deg):
+    from voxmocap.body import ANGLE_NAMES, make_state
+
+    angles = np.zeros(16)
+    for side in "lr":
+        angles[ANGLE_NAMES.index(f"knee_flexion_{side}")] = np.radians(knee_deg)
+        angles[ANGLE_NAMES.index(f"elbow_flexion_{side}")] = np.radians(elbow_deg)
+        angles[ANGLE_NAMES.index(f"shoulder_abduction_{side}")] = np.radians(40)
+    return make_state([0.0, 0.0, 1000.0], ([0.3, 0.2, 0.9], 0.7), angles)
+
+
+def test_flexion_from_points_is_the_hinge_angle_of_the_model_and_the_synthetic_truth():
+    from voxmocap import BodyModel
+    from voxmocap.body import ANGLE_NAMES, POINT_NAMES
+    from voxmocap.evaluate import flexion_from_points
+    from voxmocap.synth.motions import make_motion
+    from voxmocap.synth.studio import SubjectModel
+
+    model = BodyModel()
+    state = _bent_state(40, 60)
+    fl = flexion_from_points(model.points(state)[None], POINT_NAMES)
+    theta = np.degrees(np.abs(state[7:]))
+    knees = [ANGLE_NAMES.index(f"knee_flexion_{s}") for s in "lr"]
+    elbows = [ANGLE_NAMES.index(f"elbow_flexion_{s}") for s in "lr"]
+    assert fl["knees"][0] == pytest.approx(theta[knees], abs=1e-6)
+    assert fl["elbows"][0] == pytest.approx(theta[elbows], abs=1e-6)
+    assert fl["knees"][0].min() > 30  # a bent knee, not the straight reference
+    subject = SubjectModel("adult_male")
+    run = make_motion("run", subject, frames=20)
+    fl = flexion_from_points(subject.points(run), POINT_NAMES)
+    theta = np.degrees(np.abs(run.states[:, 7:]))
+    assert np.abs(fl["knees"] - theta[:, knees]).max() < 1e-6
+    assert np.abs(fl["elbows"] - theta[:, elbows]).max() < 1e-6
+    assert fl["knees"].max() > 60
+    with pytest.raises(ValueError, match="points"):
+        flexion_from_points(np.zeros((3, 23)), POINT_NAMES)
+
+
+def test_evaluate_run_measures_flexion_from_joints_without_true_angles(tmp_path):
+    out, seq = _make_run(tmp_path)
+    (seq / "groundtruth" / "state.csv").unlink()
+    from voxmocap import BodyModel
+    from voxmocap.body import ANGLE_NAMES
+
+    model = BodyModel()
+    gt_state = _bent_state(0, 50)
+    est_state = gt_state.copy()
+    est_state[7 + ANGLE_NAMES.index("elbow_flexion_l")] += np.radians(4.0)
+    gt_pts, est_pts = model.points(gt_state), model.points(est_state)
+    header = "frame,time_s," + ",".join(f"{p}_{a}" for p in POINTS for a in "xyz")
+    rows = [f"{k},{k / 10}," + ",".join(f"{v:.6f}" for v in gt_pts.ravel()) for k in range(30)]
+    (seq / "groundtruth" / "joints.csv").write_text(header + "\n" + "\n".join(rows) + "\n")
+    with RunWriter(out, POINTS, ANGLES) as w:  # starts the files afresh
+        for k in range(30):
+            w.write_frame(k, k / 10, "acquiring" if k < 3 else "tracking", est_state, est_pts)
+    report = evaluate_run(out, seq)
+    assert "angles" not in report
+    assert report["flexion_from_joints"]["elbows"] == pytest.approx(2.0, abs=1e-3)  # (4 + 0) / 2
+    assert report["flexion_from_joints"]["knees"] == pytest.approx(0.0, abs=1e-3)
+    assert report["acceptance"]["elbows_flexion_deg"]["pass"]
+    assert "flexion error from the joints" in format_report(report)

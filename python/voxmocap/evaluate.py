@@ -6,7 +6,8 @@ is the mean absolute deviation of the tracked angle from it. The paper reports 3
 without the upper-arm twists θ7 and θ8 (undefined when the elbow is straight).
 
 With ``SEQ/groundtruth``: the error of every measurement point (MPJPE per joint, mm), the
-joint-angle error when ``groundtruth/state.csv`` exists, the body-part size error against
+joint-angle error when ``groundtruth/state.csv`` exists (else the elbow and knee flexion
+measured between the segments the true joints define), the body-part size error against
 ``groundtruth/body.json`` and the frames lost.
 """
 
@@ -28,6 +29,7 @@ __all__ = [
     "angle_errors",
     "body_size_errors",
     "evaluate_run",
+    "flexion_from_points",
     "format_report",
     "joint_errors",
     "precision",
@@ -41,6 +43,13 @@ POINT_GROUPS = {
     "feet": ("foot_l", "foot_r"),
 }
 FLEXION_ANGLES = {"elbows": (9, 10), "knees": (15, 16)}  # θ9/θ10 elbows, θ15/θ16 knees
+# The same hinges from Table 2 points: (joint above, hinge, centroid of the segment below). The
+# centroid lies on the lower segment's axis in the model and in the synthetic skeleton, so the
+# angle between the two segments is the flexion even where the hand or the foot is bent.
+FLEXION_POINTS = {
+    "elbows": (("shoulder_l", "elbow_l", "lower_arm_l"), ("shoulder_r", "elbow_r", "lower_arm_r")),
+    "knees": (("hip_l", "knee_l", "calf_l"), ("hip_r", "knee_r", "calf_r")),
+}
 ACCEPTANCE = {"limb_mm": 40.0, "flexion_deg": 5.0, "precision_deg": 4.0}
 
 
@@ -217,6 +226,40 @@ def angle_errors(est: np.ndarray, gt: np.ndarray, names: Sequence[str] | None = 
     }
 
 
+def flexion_from_points(points: np.ndarray, names: Sequence[str]) -> dict[str, np.ndarray]:
+    """Elbow and knee flexion from joint positions: the angle between a hinge's two segments.
+
+    Parameters
+    ----------
+    points : (N, P, 3) float, mm
+    names : P point names (Table 2); groups whose points are missing are left out
+
+    Returns
+    -------
+    dict {"elbows" | "knees": (N, 2) float degrees, left then right; 0 = straight}
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 3 or points.shape[2] != 3:
+        raise ValueError(f"points: expected shape (N, P, 3), got {points.shape}")
+    if len(names) != points.shape[1]:
+        raise ValueError(f"names: expected {points.shape[1]} names, got {len(names)}")
+    index = {n: i for i, n in enumerate(names)}
+    out = {}
+    for group, hinges in FLEXION_POINTS.items():
+        if not all(p in index for hinge in hinges for p in hinge):
+            continue
+        cols = []
+        for above, hinge, below in hinges:
+            upper = points[:, index[hinge]] - points[:, index[above]]
+            lower = points[:, index[below]] - points[:, index[hinge]]
+            cos = np.sum(upper * lower, axis=1) / (
+                np.linalg.norm(upper, axis=1) * np.linalg.norm(lower, axis=1)
+            )
+            cols.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+        out[group] = np.stack(cols, axis=1)
+    return out
+
+
 def body_size_errors(est_parts: dict, gt_parts: dict) -> dict[str, Any]:
     """Absolute error of every body-part dimension present in both (mm).
 
@@ -310,6 +353,20 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
         )
         for group, value in report["joints"]["groups"].items():
             acceptance[f"{group}_mm"] = (value, ACCEPTANCE["limb_mm"])
+        if not (gt_dir / "state.csv").is_file():
+            # No true angles (a BVH clip): the flexion criterion on the segments' angles.
+            on = est_status == "tracking"
+            est_flex = flexion_from_points(est_sel[on], common)
+            gt_flex = flexion_from_points(gt_sel[on], common)
+            flexion = {}
+            for group in est_flex:
+                err = np.abs(est_flex[group] - gt_flex[group])
+                err = err[np.isfinite(err).all(axis=1)]
+                flexion[group] = float(err.mean()) if len(err) else math.nan
+            report["flexion_from_joints"] = flexion
+            for group, value in flexion.items():
+                if math.isfinite(value):
+                    acceptance[f"{group}_flexion_deg"] = (value, ACCEPTANCE["flexion_deg"])
     if (gt_dir / "state.csv").is_file():
         gt_state = read_csv(gt_dir / "state.csv")
         ie, ig = _match_frames(poses.frame, gt_state.frame)
@@ -373,6 +430,9 @@ def format_report(report: dict[str, Any]) -> str:
             f"same frames; the error's own deviation (jitter): "
             f"{_f(report['jitter']['mean']).strip()} deg"
         )
+    if report.get("flexion_from_joints"):
+        txt = ", ".join(f"{g} {_f(v).strip()}" for g, v in report["flexion_from_joints"].items())
+        lines.append(f"flexion error from the joints (no true angles): {txt} deg")
     if "angles" in report:
         a = report["angles"]
         lines.append(f"joint angle error: {_f(a['mean']).strip()} deg mean")
