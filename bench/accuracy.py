@@ -65,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         "| lengths mm | frames/s |"
     )
     rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
+    notes = []
     for name, motion in motions.items():
         tag = f"{name}{'_rgb' if args.rgb else ''}{f'_seed{args.seed}' if args.seed else ''}"
         seq = args.work / tag / "sequence"
@@ -96,8 +97,14 @@ def main(argv: list[str] | None = None) -> int:
             f"| {_f(r.get('body', {}).get('mean_length'))} "
             f"| {_f(summary.fps)} |"
         )
+        if "precision_flexion" in r:  # no true angles: flexion measured from the joints
+            pf = r["precision_flexion"]
+            notes.append(
+                f"{name}: flexion from the joints; precision of the four flexion angles "
+                f"tracked {_f(pf['tracked'])}°, the true motion's own {_f(pf['truth'])}°"
+            )
         print(f"{name}: synth {t_synth:.0f} s, run {summary.seconds:.0f} s", file=sys.stderr)
-    print("\n".join(rows))
+    print("\n".join(rows + [""] + notes if notes else rows))
     return 0
 
 

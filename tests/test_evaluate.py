@@ -264,12 +264,16 @@ def test_evaluate_run_measures_flexion_from_joints_without_true_angles(tmp_path)
     from voxmocap.body import ANGLE_NAMES
 
     model = BodyModel()
-    gt_state = _bent_state(0, 50)
-    est_state = gt_state.copy()
+    knee_r = 7 + ANGLE_NAMES.index("knee_flexion_r")
+    est_state = _bent_state(30, 50)
     est_state[7 + ANGLE_NAMES.index("elbow_flexion_l")] += np.radians(4.0)
-    gt_pts, est_pts = model.points(gt_state), model.points(est_state)
+    gt_pts, est_pts = [], model.points(est_state)
+    for k in range(30):  # the true right knee jitters ±5° about the tracked 30°
+        gt_state = _bent_state(30, 50)
+        gt_state[knee_r] += np.radians(5.0) * (-1) ** k
+        gt_pts.append(model.points(gt_state))
     header = "frame,time_s," + ",".join(f"{p}_{a}" for p in POINTS for a in "xyz")
-    rows = [f"{k},{k / 10}," + ",".join(f"{v:.6f}" for v in gt_pts.ravel()) for k in range(30)]
+    rows = [f"{k},{k / 10}," + ",".join(f"{v:.6f}" for v in gt_pts[k].ravel()) for k in range(30)]
     (seq / "groundtruth" / "joints.csv").write_text(header + "\n" + "\n".join(rows) + "\n")
     with RunWriter(out, POINTS, ANGLES) as w:  # starts the files afresh
         for k in range(30):
@@ -277,6 +281,9 @@ def test_evaluate_run_measures_flexion_from_joints_without_true_angles(tmp_path)
     report = evaluate_run(out, seq)
     assert "angles" not in report
     assert report["flexion_from_joints"]["elbows"] == pytest.approx(2.0, abs=1e-3)  # (4 + 0) / 2
-    assert report["flexion_from_joints"]["knees"] == pytest.approx(0.0, abs=1e-3)
+    assert report["flexion_from_joints"]["knees"] == pytest.approx(2.5, abs=1e-3)  # (0 + 5) / 2
     assert report["acceptance"]["elbows_flexion_deg"]["pass"]
+    # the tracked angles are constant (zero deviation from a cubic), the true ones are not
+    assert report["precision_flexion"]["tracked"] == pytest.approx(0.0, abs=1e-6)
+    assert report["precision_flexion"]["truth"] > 0.5
     assert "flexion error from the joints" in format_report(report)

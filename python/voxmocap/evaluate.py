@@ -364,6 +364,15 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
                 err = err[np.isfinite(err).all(axis=1)]
                 flexion[group] = float(err.mean()) if len(err) else math.nan
             report["flexion_from_joints"] = flexion
+            # The precision measure on those four angles, tracked and true: whether the true
+            # motion is smooth enough over 2n + 1 frames for the 4° criterion to be reachable.
+            report["precision_flexion"] = {
+                who: precision(
+                    np.concatenate(list(flexion_from_points(pts, common).values()), axis=1),
+                    est_status == "tracking",
+                )["mean"]
+                for who, pts in (("tracked", est_sel), ("truth", gt_sel))
+            }
             for group, value in flexion.items():
                 if math.isfinite(value):
                     acceptance[f"{group}_flexion_deg"] = (value, ACCEPTANCE["flexion_deg"])
@@ -433,6 +442,11 @@ def format_report(report: dict[str, Any]) -> str:
     if report.get("flexion_from_joints"):
         txt = ", ".join(f"{g} {_f(v).strip()}" for g, v in report["flexion_from_joints"].items())
         lines.append(f"flexion error from the joints (no true angles): {txt} deg")
+        pf = report["precision_flexion"]
+        lines.append(
+            f"  precision of the four flexion angles: tracked {_f(pf['tracked']).strip()} deg, "
+            f"the true motion's own {_f(pf['truth']).strip()} deg"
+        )
     if "angles" in report:
         a = report["angles"]
         lines.append(f"joint angle error: {_f(a['mean']).strip()} deg mean")
