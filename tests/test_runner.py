@@ -117,6 +117,32 @@ def test_interrupted_run_resumes_to_the_same_outputs(tmp_path):
         run_sequence(seq, cut, load_config(other), progress=False, resume=True)
 
 
+def test_resume_during_the_body_acquisition_continues_as_the_uninterrupted_run(tmp_path):
+    from voxmocap.config import default_config
+    from voxmocap.synth import make_sequence
+
+    seq = make_sequence(tmp_path / "walk", motion="walk", frames=8, size=(320, 240), noise="mild")
+    cfg = default_config().replace(output={"plots": False, "overlay": False, "bvh": False})
+    full = tmp_path / "full"
+    run_sequence(seq, full, cfg, progress=False)
+    status = list(read_poses(full / "poses.csv").status)
+    assert status[:2] == ["acquiring", "acquiring"] and "tracking" in status
+
+    def stop_at_frame_1(result):
+        if result.frame == 1:
+            raise KeyboardInterrupt
+
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        run_sequence(seq, cut, cfg, progress=False, on_frame=stop_at_frame_1)
+    state = json.loads((cut / "run_state.json").read_text())
+    assert state["done"] == 2 and state["replay"]["done"] == 0  # acquiring since frame 0
+    run_sequence(seq, cut, cfg, progress=False, resume=True)
+    for name in ("poses.csv", "joints.csv", "body_model.json"):
+        assert (cut / name).read_text() == (full / name).read_text(), name
+    assert json.loads((cut / "run_state.json").read_text())["replay"] is None
+
+
 def test_output_voxels_writes_each_frames_voxels(tmp_path):
     from voxmocap.carving import load_voxels
     from voxmocap.config import default_config

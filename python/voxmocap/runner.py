@@ -217,7 +217,8 @@ def run_sequence(
                     "run again without --resume (and with --overwrite)"
                 )
         done = int(checkpoint["done"])
-        tracker.restore(checkpoint["tracker"])
+        replay = checkpoint.get("replay")
+        tracker.restore(checkpoint["tracker"] if replay is None else replay["tracker"])
     fps = float(getattr(seq, "fps", None) or 10.0)
     writer = RunWriter(out, resume_frames=done if resume else None)
     timings = _CsvStream(
@@ -249,6 +250,14 @@ def run_sequence(
             resume=resume,
             name=Path(seq_path).resolve().name,
         )
+    # A body acquisition in progress is not in the tracker's snapshot: the checkpoint keeps the
+    # snapshot from before its first frame, and a resumed run replays the frames since then
+    # (their outputs are already written), so it continues exactly as the uninterrupted run.
+    settled = (done, checkpoint["tracker"]) if checkpoint is not None else (0, tracker.snapshot())
+    if checkpoint is not None and checkpoint.get("replay") is not None:
+        settled = (int(checkpoint["replay"]["done"]), checkpoint["replay"]["tracker"])
+        for frame in selected[settled[0] : done]:
+            tracker.process(source.read(frame), frame=frame)
     started = time.perf_counter()
     totals: dict[str, float] = {}
     try:
@@ -269,8 +278,14 @@ def run_sequence(
             summary.frames += 1
             if recording is not None:  # before the checkpoint: a frame is never missing
                 recording.add(frame, time_s, result)
+            snapshot, replay = tracker.snapshot(), None
+            if tracker.acquiring_body:
+                replay = {"done": settled[0], "tracker": settled[1]}
+            else:
+                settled = (k + 1, snapshot)
             write_run_state(
-                out, {**identity, "done": k + 1, "tracker": tracker.snapshot(), **extra_state}
+                out,
+                {**identity, "done": k + 1, "tracker": snapshot, "replay": replay, **extra_state},
             )
             overlay.add(frame, images, result)
             if on_frame is not None:

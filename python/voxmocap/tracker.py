@@ -217,6 +217,12 @@ class Tracker:
         self._previous: np.ndarray | None = None
 
     @property
+    def acquiring_body(self) -> bool:
+        """True from the first to the last frame of a body acquisition (Sec. 7): the one state
+        :meth:`snapshot` does not hold (a resumed run replays those frames instead)."""
+        return self._acquirer is not None
+
+    @property
     def status(self) -> str:
         """The status the last frame had ("acquiring" before the first frame)."""
         return getattr(self, "_last_status", "acquiring")
@@ -665,7 +671,8 @@ class Tracker:
 
     # -- checkpoint ----------------------------------------------------------------------------
     def snapshot(self) -> dict:
-        """Everything needed to continue tracking later, as plain JSON-able values."""
+        """Everything needed to continue tracking later, as plain JSON-able values (except a
+        body acquisition in progress, see :attr:`acquiring_body`)."""
         snap: dict[str, Any] = {
             "frame_index": self.frame_index,
             "phase": self._phase,
@@ -675,7 +682,7 @@ class Tracker:
             "dimensions_learned": self.dimensions_learned,
             "dimensions": None if self.model is None else self.model.dimensions,
             "model_orientation": None if self.model is None else self.model.orientation,
-            "history": self.acquisition_history,
+            "history": [dict(h) for h in self.acquisition_history],  # a copy: it grows
             "last_status": self.status,
             "filter": None,
             "previous": None if self._previous is None else self._previous.tolist(),
