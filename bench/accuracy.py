@@ -5,10 +5,12 @@ shared CMU clips (../shared/data/bvh: walk, forward jumps, salsa). Prints a Mark
 the acceptance measures (issue 7) and writes every run under --work.
 
     PYTHONPATH=python python bench/accuracy.py [--frames 60] [--work /tmp/voxmocap-accuracy]
-        [--motions walk,run,...] [--rgb] [--config FILE] [--seed N]
+        [--motions walk,run,...] [--rgb] [--config FILE] [--seed N | --seeds 0,1,2,3]
 
 ``--rgb`` runs from the studio's colour frames through segmentation instead of its
-silhouettes (the second acceptance line).
+silhouettes (the second acceptance line). ``--seeds`` runs each sequence with several noise
+seeds and prints the MPJPE of each, their mean and the joint groups' means instead (single
+seeds swing by 10-40 mm on the walks: compare settings over several).
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import math
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 SHARED_BVH = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bvh"
 CLIPS = {
@@ -32,9 +36,7 @@ def _f(v: float | None, digits: int = 1) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from voxmocap.evaluate import evaluate_run
-    from voxmocap.runner import run_sequence
-    from voxmocap.synth import MOTIONS, make_sequence
+    from voxmocap.synth import MOTIONS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--frames", type=int, default=60)
@@ -43,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rgb", action="store_true", help="from colour frames (segmentation)")
     parser.add_argument("--config", type=Path, help="a run configuration (TOML)")
     parser.add_argument("--seed", type=int, default=0, help="the studio's noise seed")
+    parser.add_argument("--seeds", help="comma-separated seeds: the spread table")
     args = parser.parse_args(argv)
     from voxmocap.config import load_config
 
@@ -59,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"unknown motions {sorted(unknown)}; known: {sorted(motions)}")
         motions = {m: motions[m] for m in wanted}
 
+    if args.seeds:
+        return _spread(args, motions, config, [int(x) for x in args.seeds.split(",")])
     header = (
         "| sequence | frames | lost after acq. | elbows mm | knees mm | hands mm | feet mm "
         "| MPJPE mm | elbow flex ° | knee flex ° | precision ° | truth's precision ° | jitter ° "
@@ -67,23 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
     notes = []
     for name, motion in motions.items():
-        tag = f"{name}{'_rgb' if args.rgb else ''}{f'_seed{args.seed}' if args.seed else ''}"
-        seq = args.work / tag / "sequence"
-        out = seq.parent / "run"
-        t0 = time.perf_counter()
-        make_sequence(
-            seq, motion=motion, frames=args.frames, noise="mild", rgb=args.rgb, seed=args.seed
-        )
-        t_synth = time.perf_counter() - t0
-        summary = run_sequence(
-            seq,
-            out,
-            config=config,
-            overwrite=True,
-            progress=False,
-            input="images" if args.rgb else "auto",
-        )
-        r = evaluate_run(out, seq)
+        r, summary = _run(args, name, motion, args.seed, config)
         g = r.get("joints", {}).get("groups", {})
         fl = r.get("angles", {}).get("flexion") or r.get("flexion_from_joints", {})
         rows.append(
@@ -103,8 +92,77 @@ def main(argv: list[str] | None = None) -> int:
                 f"{name}: flexion from the joints; precision of the four flexion angles "
                 f"tracked {_f(pf['tracked'])}°, the true motion's own {_f(pf['truth'])}°"
             )
-        print(f"{name}: synth {t_synth:.0f} s, run {summary.seconds:.0f} s", file=sys.stderr)
     print("\n".join(rows + [""] + notes if notes else rows))
+    return 0
+
+
+def _run(args, name: str, motion: str, seed: int, config):
+    """Synthesise one studio sequence, run the pipeline on it and evaluate the run."""
+    from voxmocap.evaluate import evaluate_run
+    from voxmocap.runner import run_sequence
+    from voxmocap.synth import make_sequence
+
+    tag = f"{name}{'_rgb' if args.rgb else ''}{f'_seed{seed}' if seed else ''}"
+    seq = args.work / tag / "sequence"
+    out = seq.parent / "run"
+    t0 = time.perf_counter()
+    make_sequence(seq, motion=motion, frames=args.frames, noise="mild", rgb=args.rgb, seed=seed)
+    t_synth = time.perf_counter() - t0
+    summary = run_sequence(
+        seq,
+        out,
+        config=config,
+        overwrite=True,
+        progress=False,
+        input="images" if args.rgb else "auto",
+    )
+    print(
+        f"{name} seed {seed}: synth {t_synth:.0f} s, run {summary.seconds:.0f} s", file=sys.stderr
+    )
+    return evaluate_run(out, seq), summary
+
+
+def _spread(args, motions: dict, config, seeds: list[int]) -> int:
+    """MPJPE per seed and the means over the seeds of the MPJPE, the joint groups, the
+    flexion errors and the frames lost after acquisition (summed)."""
+    cols = [f"seed {s}" for s in seeds]
+    groups = ("elbows", "knees", "hands", "feet")
+    header = (
+        f"| sequence | {' | '.join(cols)} | MPJPE mean | "
+        + " | ".join(f"{g} mm" for g in groups)
+        + " | elbow flex ° | knee flex ° | lost |"
+    )
+    rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
+    for name, motion in motions.items():
+        reports = [_run(args, name, motion, seed, config)[0] for seed in seeds]
+        mpjpe = [r.get("joints", {}).get("mpjpe", math.nan) for r in reports]
+        mean = {
+            g: float(
+                np.mean([r.get("joints", {}).get("groups", {}).get(g, math.nan) for r in reports])
+            )
+            for g in groups
+        }
+        flex = {
+            g: float(
+                np.mean(
+                    [
+                        (
+                            r.get("angles", {}).get("flexion") or r.get("flexion_from_joints", {})
+                        ).get(g, math.nan)
+                        for r in reports
+                    ]
+                )
+            )
+            for g in ("elbows", "knees")
+        }
+        lost = sum(r["frames"]["lost_after_acquisition"] for r in reports)
+        rows.append(
+            f"| {name} | {' | '.join(_f(v) for v in mpjpe)} | {_f(float(np.mean(mpjpe)))} | "
+            + " | ".join(_f(mean[g]) for g in groups)
+            + f" | {_f(flex['elbows'])} | {_f(flex['knees'])} | {lost} |"
+        )
+        print("\n".join(rows), file=sys.stderr)
+    print("\n".join(rows))
     return 0
 
 
