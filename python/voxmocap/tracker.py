@@ -189,6 +189,7 @@ class Tracker:
             self._cleanup = Cleanup(
                 min_area=cfg.segment.min_area, max_hole_area=cfg.segment.max_hole_area
             )
+        self._labeling = self._labeling_params()
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
@@ -215,6 +216,12 @@ class Tracker:
         self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
         self._limb_fitter: Any = None  # a PoseFilter for _fit_limb_to
         self._previous: np.ndarray | None = None
+
+    @property
+    def acquiring_body(self) -> bool:
+        """True from the first to the last frame of a body acquisition (Sec. 7): the one state
+        :meth:`snapshot` does not hold (a resumed run replays those frames instead)."""
+        return self._acquirer is not None
 
     @property
     def status(self) -> str:
@@ -359,6 +366,16 @@ class Tracker:
             max_frames=a.max_frames,
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             bayes=BodyLengthParams(tolerance=a.convergence),
+            labeling=self._labeling,
+        )
+
+    def _labeling_params(self) -> Any:
+        from .labeling import LabelingParams
+
+        t = self.config.tracking
+        return LabelingParams(
+            foot_from_shank=t.foot_from_shank,
+            thigh_from_joints=t.thigh_from_joints,
         )
 
     def _acquire(self, voxels: Any, result: FrameResult) -> None:
@@ -675,7 +692,8 @@ class Tracker:
 
     # -- checkpoint ----------------------------------------------------------------------------
     def snapshot(self) -> dict:
-        """Everything needed to continue tracking later, as plain JSON-able values."""
+        """Everything needed to continue tracking later, as plain JSON-able values (except a
+        body acquisition in progress, see :attr:`acquiring_body`)."""
         snap: dict[str, Any] = {
             "frame_index": self.frame_index,
             "phase": self._phase,
@@ -685,7 +703,7 @@ class Tracker:
             "dimensions_learned": self.dimensions_learned,
             "dimensions": None if self.model is None else self.model.dimensions,
             "model_orientation": None if self.model is None else self.model.orientation,
-            "history": self.acquisition_history,
+            "history": [dict(h) for h in self.acquisition_history],  # a copy: it grows
             "last_status": self.status,
             "filter": None,
             "previous": None if self._previous is None else self._previous.tolist(),
@@ -741,7 +759,7 @@ class Tracker:
             from .labeling import label_voxels
         except ImportError:
             raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)") from None
-        labels = label_voxels(voxels, self.model, predicted)
+        labels = label_voxels(voxels, self.model, predicted, self._labeling)
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
