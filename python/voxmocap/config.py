@@ -377,6 +377,23 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "head_prior_above",
+                0.0,
+                "float",
+                "the head search near the predicted head prefers candidates near it; the part "
+                "of a candidate's distance that lies above the prediction along the predicted "
+                "torso axis counts this many times (1: all directions alike)",
+                check=_fraction,
+            ),
+            Key(
+                "head_top_margin",
+                0.1,
+                "float",
+                "of the head candidates whose score (with the prior) is within this of the best, "
+                "the highest along the predicted torso axis is the head (0: the best)",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search",
                 True,
                 "bool",

@@ -108,6 +108,15 @@ class LabelingParams:
     surface_max_distance : voxels farther than this (mm) outside every part stay unlabeled.
     head_prior_weight : the head crust search near the prediction prefers candidates near it
         (score minus weight * (distance / head_search_radius)²).
+    head_prior_above : the part of that distance along the predicted torso axis above the
+        predicted head counts this many times. In a jump the prediction lags the head by
+        100-300 mm up or down, and the crusts that score like a head near a low prediction
+        are below the head (shoulders beside a raised arm, the chest between the arms), so
+        a head above the prediction need not pay for the lag (the tracker uses 0,
+        ``tracking.head_prior_above``; 1: all directions alike, as the acquisition uses).
+    head_top_margin : of the candidates within this of the best prior score, the highest
+        along the predicted torso axis is the head (the head tops the torso; 0: the best;
+        the tracker uses ``tracking.head_top_margin``).
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
@@ -127,6 +136,8 @@ class LabelingParams:
 
     head_search_radius: float = 350.0
     head_prior_weight: float = 0.5
+    head_prior_above: float = 1.0
+    head_top_margin: float = 0.0
     joints_from_border: bool = True
     fixed_margin: float = 100.0
     knee_min_sin: float | None = 0.7
@@ -245,6 +256,9 @@ def find_head(
     search_radius: float = np.inf,
     band: float = 18.75,
     prior_weight: float = 0.0,
+    up=None,
+    above_weight: float = 1.0,
+    top_margin: float = 0.0,
 ):
     """Fig. 6: crust search, head voxels, recomputed centre and neck.
 
@@ -252,8 +266,11 @@ def find_head(
     (normalised crust fraction, all-round coverage, empty outer shell); the voxels inside the
     sphere of the head's larger dimension (``outer``) are the head. Writes HEAD into
     ``labels``. With a prediction ``center`` and ``prior_weight`` > 0 the candidate crusts
-    score less by prior_weight * (distance / search_radius)². Returns (search result, head
-    centre (3,) or None, neck (3,) or None, ids).
+    score less by prior_weight * (distance / search_radius)²; with the predicted torso axis
+    ``up`` (3,) the part of the distance along it above the prediction counts
+    ``above_weight`` times (``LabelingParams.head_prior_above``), and of the candidates
+    within ``top_margin`` of the best the highest along ``up`` is taken. Returns (search
+    result, head centre (3,) or None, neck (3,) or None, ids).
     """
     hp = HeadSearchParams()
     hp.radii = [float(crust_radius)]
@@ -268,11 +285,29 @@ def find_head(
             labels, UNLABELED, hp, 4, 150.0, np.asarray(center, float), search_radius
         )
 
-        def prior_score(c):
-            x = np.linalg.norm(np.asarray(c.center) - center) / search_radius
-            return c.score - prior_weight * x * x
+        up_k = None if up is None or above_weight == 1.0 else np.asarray(up, float)
 
-        res = max(cands, key=prior_score) if cands else grid.find_head(labels, UNLABELED, hp)
+        def prior_score(c):
+            d = np.asarray(c.center) - center
+            d2 = float(d @ d)
+            if up_k is not None:
+                h = float(d @ up_k)
+                if h > 0.0:  # above the predicted head along the torso axis
+                    d2 -= (1.0 - above_weight) * h * h
+            return c.score - prior_weight * d2 / (search_radius * search_radius)
+
+        if not cands:
+            res = grid.find_head(labels, UNLABELED, hp)
+        else:
+            scores = [prior_score(c) for c in cands]
+            res = cands[int(np.argmax(scores))]
+            if up is not None and top_margin > 0.0:
+                # The head tops the torso: of the crusts within top_margin of the best, the
+                # highest along the predicted torso axis.
+                u = np.asarray(up, float)
+                best = max(scores)
+                near = [c for c, sc in zip(cands, scores, strict=True) if sc >= best - top_margin]
+                res = max(near, key=lambda c: float(np.asarray(c.center) @ u))
     else:
         res = grid.find_head(labels, UNLABELED, hp, center, search_radius)
     if center is not None and not res.found:
@@ -381,6 +416,9 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         params.head_search_radius,
         max(params.crust_band, 0.5 * (outer - inner) if outer - inner < 2 * vs else 0.0),
         params.head_prior_weight,
+        poses_pred[TORSO][:3, 2],
+        params.head_prior_above,
+        params.head_top_margin,
     )
     if head_c is None:
         return _empty_labels(m, "no_head")

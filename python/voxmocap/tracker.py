@@ -192,6 +192,7 @@ class Tracker:
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
+        self._labeling = None  # LabelingParams, made on first use (_labeling_params)
         self.reset(forget_body=True)
 
     # -- state -----------------------------------------------------------------------------
@@ -731,10 +732,21 @@ class Tracker:
             from .labeling import label_voxels
         except ImportError:
             raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)") from None
-        labels = label_voxels(voxels, self.model, predicted)
+        labels = label_voxels(voxels, self.model, predicted, self._labeling_params())
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
+
+    def _labeling_params(self) -> Any:
+        """The tracking labeling's parameters (Sec. 6.2) from the configuration."""
+        if self._labeling is None:
+            from .labeling import LabelingParams
+
+            self._labeling = LabelingParams(
+                head_prior_above=self.config.tracking.head_prior_above,
+                head_top_margin=self.config.tracking.head_top_margin,
+            )
+        return self._labeling
 
 
 def _max_misses(value: int) -> int:
