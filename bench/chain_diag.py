@@ -2,6 +2,9 @@
 on a synthetic sequence with ground-truth labels: the predicted and re-aimed upper-arm
 directions against the true ones, how many true torso voxels the upper arms take, and (with
 ``--verbose``) what the voxels they take truly are and which head crust the search chose.
+``--heads`` prints, for every tracked frame, where the predicted head was against the true
+one (along the predicted torso axis and beside it) and which candidate crust the head search
+chose (its true part, its distance from the true head) against the one nearest the truth.
 
     PYTHONPATH=python python -c "from voxmocap.synth import make_sequence; \\
         make_sequence('/tmp/seq/jj', motion='jumping_jack', frames=60, noise='mild', labels=True)"
@@ -16,6 +19,7 @@ import json
 import numpy as np
 
 from voxmocap import _core
+from voxmocap import labeling as labeling_module
 from voxmocap.body import POINT_NAMES
 from voxmocap.config import default_config
 from voxmocap.sequence import Sequence
@@ -31,12 +35,34 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
+def _print_head_choice(f, status, true_head, searched, chosen, z) -> None:
+    """One line: the first labeling pass's head search in frame f."""
+    (center, cands), (_, up, pick) = searched, chosen
+    if not cands:
+        return
+    c = np.array([np.asarray(k.center) for k in cands])
+    part = label_points(z["primitives"], z["primitive_part"], c)
+    off = center - true_head
+    along = float(off @ up)
+    beside = float(np.sqrt(max(off @ off - along * along, 0.0)))
+    dist = np.linalg.norm(c - true_head, axis=1)
+    i = int(np.argmin(np.linalg.norm(c - pick, axis=1)))
+    j = int(np.argmin(dist))
+    other = "" if i == j else f", nearest part {part[j]} ({cands[j].score:.2f}) {dist[j]:4.0f} mm"
+    print(
+        f"frame {f:2d} {status}: predicted head {along:+5.0f} along the torso axis, "
+        f"{beside:4.0f} beside; chose part {part[i]} ({cands[i].score:.2f}) {dist[i]:4.0f} mm "
+        f"from the true head{other}"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("sequence")
     ap.add_argument("--min-stolen", type=int, default=50)
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--true-dims", action="store_true", help="skip acquisition (true body)")
+    ap.add_argument("--heads", action="store_true", help="the head search's choice per frame")
     args = ap.parse_args()
     seq = Sequence(args.sequence)
     gt = np.genfromtxt(f"{args.sequence}/groundtruth/joints.csv", delimiter=",", names=True)
@@ -63,15 +89,31 @@ def main() -> None:
         return out
 
     _core.OccupancyGrid.find_head_candidates = record_heads
+    chosen: list[tuple] = []  # (predicted head, predicted torso axis, chosen crust centre)
+    original_find_head = labeling_module.find_head
+
+    def record_find_head(grid, labels, crust, outer, center=None, *a, **kw):
+        out = original_find_head(grid, labels, crust, outer, center, *a, **kw)
+        up = a[3] if len(a) > 3 else kw.get("up")
+        if center is not None and up is not None and out[0].found:
+            chosen.append((np.asarray(center, float), np.asarray(up), np.asarray(out[0].center)))
+        return out
+
+    labeling_module.find_head = record_find_head
     total = 0
     for f in range(len(gt)):
         calls.clear()
         heads.clear()
+        chosen.clear()
         r = tracker.process(seq.masks(f))
         if r.labels is None or not calls:
             continue
         truth = np.stack([[gt[f"{p}_{a}"][f] for a in "xyz"] for p in POINT_NAMES])
         z = np.load(f"{args.sequence}/groundtruth/labels/{f:06d}.npz")
+        if args.heads and heads and chosen:
+            _print_head_choice(
+                f, r.status, truth[POINT_NAMES.index("head")], heads[0], chosen[0], z
+            )
         true = label_points(z["primitives"], z["primitive_part"], r.voxels.centers).astype(int)
         lab = r.labels.labels
         c = calls[-1]
