@@ -79,7 +79,9 @@ def test_tracker_passes_the_configured_head_prior():
     cfg = default_config()
     assert cfg.tracking.head_prior_above == 0.0 and cfg.tracking.head_top_margin == 0.1
     t = Tracker(default_rig(2), cfg.replace(tracking={"head_top_margin": 0.0}))
-    p = t._labeling_params()
+    p = t._track_labeling
     assert p.head_prior_above == 0.0 and p.head_top_margin == 0.0
+    # The acquisition keeps the symmetric prior.
+    assert t._labeling.head_prior_above == 1.0 and t._labeling.head_top_margin == 0.0
     with pytest.raises(ValueError, match="head_prior_above"):
         default_config().replace(tracking={"head_prior_above": 2.0})

@@ -367,6 +367,22 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "foot_from_shank",
+                True,
+                "bool",
+                "measure each foot where the calf's axis (through two slices of its voxels) "
+                "leaves the voxels, rather than at the calf voxels farthest from the knee: a "
+                "foot at right angles to a calf kicked back tilted that axis (studio run, seeds "
+                "0-3: feet 73 -> 47 mm, knee flexion 8.6 -> 4.9 degrees)",
+            ),
+            Key(
+                "thigh_from_joints",
+                True,
+                "bool",
+                "the thigh's point is the midpoint of the measured hip and knee, not its voxels' "
+                "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high",
+            ),
+            Key(
                 "recenter_distance",
                 150.0,
                 "float",
@@ -409,6 +425,24 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "exceeds this, or its elbow/knee or end point is missing",
                 unit="mm",
                 check=_positive,
+            ),
+            Key(
+                "arm_search_score",
+                120.0,
+                "float",
+                "an arm is searched for also when its fitted configuration scores below this "
+                "(voxels, the limb search's score): an arm the fit explains but that runs "
+                "through the torso or empty space (a wrong arm the labeling keeps confirming); "
+                "-1000: never",
+            ),
+            Key(
+                "arm_search_margin",
+                60.0,
+                "float",
+                "an arm searched for only for its score (its points fitted well) is replaced "
+                "when the found configuration scores higher by this many voxels: the "
+                "measurements agree with it, the voxels must clearly not",
+                check=_non_negative,
             ),
             Key(
                 "limb_search_margin",
