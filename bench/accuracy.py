@@ -9,8 +9,9 @@ the acceptance measures (issue 7) and writes every run under --work.
 
 ``--rgb`` runs from the studio's colour frames through segmentation instead of its
 silhouettes (the second acceptance line). ``--seeds`` runs each sequence with several noise
-seeds and prints the MPJPE of each, their mean and the joint groups' means instead (single
-seeds swing by 10-40 mm on the walks: compare settings over several).
+seeds and prints the first seed's table and then the MPJPE of each seed, their mean and the
+joint groups' means (single seeds swing by 10-40 mm on the walks: compare settings over
+several).
 """
 
 from __future__ import annotations
@@ -64,36 +65,48 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.seeds:
         return _spread(args, motions, config, [int(x) for x in args.seeds.split(",")])
+    rows, notes = _table_header(), []
+    for name, motion in motions.items():
+        r, summary = _run(args, name, motion, args.seed, config)
+        rows.append(_table_row(name, r, summary))
+        notes += _table_notes(name, r)
+    print("\n".join(rows + [""] + notes if notes else rows))
+    return 0
+
+
+def _table_header() -> list[str]:
     header = (
         "| sequence | frames | lost after acq. | elbows mm | knees mm | hands mm | feet mm "
         "| MPJPE mm | elbow flex ° | knee flex ° | precision ° | truth's precision ° | jitter ° "
         "| lengths mm | frames/s |"
     )
-    rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
-    notes = []
-    for name, motion in motions.items():
-        r, summary = _run(args, name, motion, args.seed, config)
-        g = r.get("joints", {}).get("groups", {})
-        fl = r.get("angles", {}).get("flexion") or r.get("flexion_from_joints", {})
-        rows.append(
-            f"| {name} | {r['frames']['total']} | {r['frames']['lost_after_acquisition']} "
-            f"| {_f(g.get('elbows'))} | {_f(g.get('knees'))} | {_f(g.get('hands'))} "
-            f"| {_f(g.get('feet'))} | {_f(r.get('joints', {}).get('mpjpe'))} "
-            f"| {_f(fl.get('elbows'))} | {_f(fl.get('knees'))} "
-            f"| {_f(r['precision']['mean'])} "
-            f"| {_f(r.get('precision_truth', {}).get('mean'))} "
-            f"| {_f(r.get('jitter', {}).get('mean'))} "
-            f"| {_f(r.get('body', {}).get('mean_length'))} "
-            f"| {_f(summary.fps)} |"
-        )
-        if "precision_flexion" in r:  # no true angles: flexion measured from the joints
-            pf = r["precision_flexion"]
-            notes.append(
-                f"{name}: flexion from the joints; precision of the four flexion angles "
-                f"tracked {_f(pf['tracked'])}°, the true motion's own {_f(pf['truth'])}°"
-            )
-    print("\n".join(rows + [""] + notes if notes else rows))
-    return 0
+    return [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
+
+
+def _table_row(name: str, r: dict, summary) -> str:
+    g = r.get("joints", {}).get("groups", {})
+    fl = r.get("angles", {}).get("flexion") or r.get("flexion_from_joints", {})
+    return (
+        f"| {name} | {r['frames']['total']} | {r['frames']['lost_after_acquisition']} "
+        f"| {_f(g.get('elbows'))} | {_f(g.get('knees'))} | {_f(g.get('hands'))} "
+        f"| {_f(g.get('feet'))} | {_f(r.get('joints', {}).get('mpjpe'))} "
+        f"| {_f(fl.get('elbows'))} | {_f(fl.get('knees'))} "
+        f"| {_f(r['precision']['mean'])} "
+        f"| {_f(r.get('precision_truth', {}).get('mean'))} "
+        f"| {_f(r.get('jitter', {}).get('mean'))} "
+        f"| {_f(r.get('body', {}).get('mean_length'))} "
+        f"| {_f(summary.fps)} |"
+    )
+
+
+def _table_notes(name: str, r: dict) -> list[str]:
+    if "precision_flexion" not in r:
+        return []
+    pf = r["precision_flexion"]  # no true angles: flexion measured from the joints
+    return [
+        f"{name}: flexion from the joints; precision of the four flexion angles "
+        f"tracked {_f(pf['tracked'])}°, the true motion's own {_f(pf['truth'])}°"
+    ]
 
 
 def _run(args, name: str, motion: str, seed: int, config):
@@ -133,8 +146,12 @@ def _spread(args, motions: dict, config, seeds: list[int]) -> int:
         + " | elbow flex ° | knee flex ° | lost |"
     )
     rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
+    first, notes = _table_header(), []  # the whole table of the first seed, too
     for name, motion in motions.items():
-        reports = [_run(args, name, motion, seed, config)[0] for seed in seeds]
+        runs = [_run(args, name, motion, seed, config) for seed in seeds]
+        first.append(_table_row(name, *runs[0]))
+        notes += _table_notes(name, runs[0][0])
+        reports = [r for r, _ in runs]
         mpjpe = [r.get("joints", {}).get("mpjpe", math.nan) for r in reports]
         mean = {
             g: float(
@@ -162,6 +179,9 @@ def _spread(args, motions: dict, config, seeds: list[int]) -> int:
             + f" | {_f(flex['elbows'])} | {_f(flex['knees'])} | {lost} |"
         )
         print("\n".join(rows), file=sys.stderr)
+    print(f"seed {seeds[0]}:")
+    print("\n".join(first + [""] + notes if notes else first))
+    print(f"\nseeds {', '.join(map(str, seeds))}:")
     print("\n".join(rows))
     return 0
 
