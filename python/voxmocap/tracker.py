@@ -14,6 +14,7 @@ enough voxels is acquired again, keeping the body dimensions already learned.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections.abc import Mapping, Sequence
@@ -190,6 +191,13 @@ class Tracker:
                 min_area=cfg.segment.min_area, max_hole_area=cfg.segment.max_hole_area
             )
         self._labeling = self._labeling_params()
+        # Tracking's head search: one-sided prior, highest of the near-best (the acquisition
+        # keeps the symmetric prior: the run's acquisition was worse with these).
+        self._track_labeling = dataclasses.replace(
+            self._labeling,
+            head_prior_above=cfg.tracking.head_prior_above,
+            head_top_margin=cfg.tracking.head_top_margin,
+        )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
@@ -759,7 +767,7 @@ class Tracker:
             from .labeling import label_voxels
         except ImportError:
             raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)") from None
-        labels = label_voxels(voxels, self.model, predicted, self._labeling)
+        labels = label_voxels(voxels, self.model, predicted, self._track_labeling)
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
