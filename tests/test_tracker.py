@@ -323,3 +323,10 @@ def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for
         else:
             np.testing.assert_array_equal(found, wrong)
             np.testing.assert_array_equal(cov, prior)
+
+
+def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
+    on = Tracker(walk.cameras)
+    off = Tracker(walk.cameras, default_config().replace(tracking={"thigh_radius_add": 0.0}))
+    assert on._track_labeling.thigh_radius_add == on._labeling.thigh_radius_add == 20.0
+    assert off._track_labeling.thigh_radius_add == off._labeling.thigh_radius_add == 0.0

@@ -383,6 +383,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high",
             ),
             Key(
+                "thigh_radius_add",
+                20.0,
+                "float",
+                "lower-arm voxels nearer to a thigh's surface widened by this than to their own "
+                "forearm's (widened as much for the torso) are the thigh's: a forearm hanging "
+                "beside the thigh took the thigh's hull (0: off)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "recenter_distance",
                 150.0,
                 "float",

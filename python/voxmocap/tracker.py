@@ -384,6 +384,7 @@ class Tracker:
         return LabelingParams(
             foot_from_shank=t.foot_from_shank,
             thigh_from_joints=t.thigh_from_joints,
+            thigh_radius_add=t.thigh_radius_add,
         )
 
     def _acquire(self, voxels: Any, result: FrameResult) -> None:
