@@ -3,6 +3,9 @@
 #include "voxmocap/segment.hpp"
 
 #include <omp.h>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -17,6 +20,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <sstream>
@@ -192,6 +196,22 @@ inline Thresholds candidate_thresholds(const ChromaWindow* w, const Thresholds& 
 
 }  // namespace
 
+void* allocate_pixel_table(std::size_t bytes) {
+  // Small tables: cache-line aligned (a Pixel record is 32-byte aligned), the size a multiple
+  // of the alignment as aligned_alloc requires.
+  constexpr std::size_t kLine = 64, kHuge = std::size_t{2} << 20;
+  if (bytes < kHuge)
+    return std::aligned_alloc(kLine, (std::max<std::size_t>(bytes, 1) + kLine - 1) / kLine * kLine);
+  const std::size_t size = (bytes + kHuge - 1) / kHuge * kHuge;
+  void* p = std::aligned_alloc(kHuge, size);
+#if defined(MADV_HUGEPAGE)
+  if (p) madvise(p, size, MADV_HUGEPAGE);  // before the first touch: faulted in as huge pages
+#endif
+  return p;
+}
+
+void free_pixel_table(void* p, std::size_t) { std::free(p); }
+
 void box_filter(const Eigen::Ref<const ImageU8>& frame, int radius, Eigen::Ref<ImageU8> out) {
   require(radius >= 1 && radius <= 7, "radius: expected 1..7, got " + std::to_string(radius));
   require(frame.rows() > 0 && frame.cols() > 0 && frame.cols() % 3 == 0,
@@ -302,7 +322,7 @@ RowMatrixXf BackgroundStats::sigma() const {
 
 namespace {
 // (rows, cols) image of 1 / (a per-pixel stored reciprocal), e.g. a_i from inv_a.
-RowMatrixXf reciprocal_image(const std::vector<BackgroundStats::Pixel>& px, int rows, int cols,
+RowMatrixXf reciprocal_image(const PixelTable<BackgroundStats::Pixel>& px, int rows, int cols,
                              float BackgroundStats::Pixel::* field) {
   RowMatrixXf m(rows, cols);
   for (int r = 0; r < rows; ++r)

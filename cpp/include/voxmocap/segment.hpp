@@ -12,12 +12,56 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <new>
 #include <vector>
 
 #include "voxmocap/mask_cleanup.hpp"
 #include "voxmocap/types.hpp"
 
 namespace voxmocap {
+
+// Allocator of the per-pixel tables of a background model (~10 MB each at 640x480): backed by
+// transparent huge pages where the system offers them on request (madvise), since the window
+// test reads the records of scattered pixels and on 4 KB pages nearly every read was also a
+// TLB miss (perf: a quarter of the test's time stalled at its prefetches). Falls back to the
+// ordinary heap for small tables; the contents are the same either way.
+template <class T>
+struct PixelTableAllocator {
+  using value_type = T;
+  PixelTableAllocator() = default;
+  template <class U>
+  PixelTableAllocator(const PixelTableAllocator<U>&) {}
+  T* allocate(std::size_t n);
+  void deallocate(T* p, std::size_t n);
+  template <class U>
+  bool operator==(const PixelTableAllocator<U>&) const {
+    return true;
+  }
+  template <class U>
+  bool operator!=(const PixelTableAllocator<U>&) const {
+    return false;
+  }
+};
+
+// Storage of `bytes` for a PixelTable, or nullptr: from 2 MB on, aligned to and rounded up
+// to 2 MB and advised as huge pages; release with free_pixel_table(p, bytes).
+void* allocate_pixel_table(std::size_t bytes);
+void free_pixel_table(void* p, std::size_t bytes);
+
+template <class T>
+T* PixelTableAllocator<T>::allocate(std::size_t n) {
+  void* p = allocate_pixel_table(n * sizeof(T));
+  if (!p) throw std::bad_alloc();
+  return static_cast<T*>(p);
+}
+
+template <class T>
+void PixelTableAllocator<T>::deallocate(T* p, std::size_t n) {
+  free_pixel_table(p, n * sizeof(T));
+}
+
+template <class T>
+using PixelTable = std::vector<T, PixelTableAllocator<T>>;
 
 // Pixel classes of Horprasert et al. (Sec. 4 of their paper), as stored in a class image.
 enum class PixelClass : std::uint8_t { Background = 0, Foreground = 1, Shadow = 2, Highlight = 3 };
@@ -85,7 +129,7 @@ class BackgroundStats {
     float inv_a;  // 1 / a_i
     float inv_b;  // 1 / b_i
   };
-  const std::vector<Pixel>& pixels() const { return px_; }
+  const PixelTable<Pixel>& pixels() const { return px_; }
   // The same terms in blocks of 4 pixels of one row, field by field (u0 u1 u2 w0 w1 w2 inv_a
   // inv_b, 4 lanes each: 128 bytes), for the vectorised foreground kernel: one stream in
   // memory, 4 pixels per SSE instruction (1 / sum u_c^2 recomputed, as for Pixel: 32 bytes
@@ -106,9 +150,9 @@ class BackgroundStats {
 
  private:
   int rows_ = 0, cols_ = 0;
-  std::vector<Pixel> px_;
-  std::vector<float> blocks_;  // see block()
-  std::vector<float> mean_;    // 3 per pixel, E_i exactly as fitted (for saving)
+  PixelTable<Pixel> px_;
+  PixelTable<float> blocks_;  // see block()
+  std::vector<float> mean_;   // 3 per pixel, E_i exactly as fitted (for saving)
 };
 
 // Result of fitting: statistics plus the histograms of the normalised distortions over the
