@@ -277,3 +277,60 @@ def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     # automatic: none, for colour frames (segmented by the tracker) and masks alike
     assert _max_misses(-1) == 0  # colour frames and silhouettes alike
     assert _max_misses(2) == 2
+
+
+def test_the_relabeling_pass_is_skipped_only_where_the_fit_keeps_to_the_chains(walk_16):
+    """``tracking.relabel_distance``: the second labeling pass is left out when the fitted
+    pose's limbs stay within the distance of the labeling's re-aimed chains and the fit took
+    every measured point; never with the distance 0 (the default before)."""
+    from types import SimpleNamespace
+
+    from voxmocap.labeling import LIMBS, state_with_torso_pose
+
+    seq, dims = walk_16
+    cfg = default_config().replace(tracking={"relabel_distance": 100.0})
+    _, states, tracker = _track_errors(seq, dims, cfg)
+    x = states[-1]
+    # A labeling whose chains are exactly the fitted pose's limbs (with the same torso).
+    moved = state_with_torso_pose(x, x[:3] + [5.0, 0.0, 0.0], np.eye(3))
+    P = tracker.model.points(moved)
+    chains = np.array([(P[j], P[m], P[m], P[e]) for _, _, _, j, m, e in LIMBS]).reshape(8, 2, 3)
+    valid = np.ones(23, bool)
+    labeled = SimpleNamespace(
+        chains=chains, torso_center=moved[:3], torso_rotation=np.eye(3), valid=valid
+    )
+    update = SimpleNamespace(used=np.ones(23, bool))
+    assert tracker._labels_hold(labeled, update, x)
+    # one hand 101 mm from where its chain ended: label again
+    far = chains.copy()
+    far[3, 1] += [0.0, 101.0, 0.0]
+    assert not tracker._labels_hold(SimpleNamespace(**{**vars(labeled), "chains": far}), update, x)
+    near = chains.copy()
+    near[3, 1] += [0.0, 99.0, 0.0]
+    assert tracker._labels_hold(SimpleNamespace(**{**vars(labeled), "chains": near}), update, x)
+    # a measured point the gate threw out: the fit did not follow the labels
+    gated = SimpleNamespace(used=np.r_[np.ones(22, bool), False])
+    assert not tracker._labels_hold(labeled, gated, x)
+    # ... unless it was not measured at all
+    unmeasured = SimpleNamespace(**{**vars(labeled), "valid": np.r_[np.ones(22, bool), False]})
+    assert tracker._labels_hold(unmeasured, gated, x)
+    tracker.config = default_config()  # relabel_distance 0: always label again
+    assert not tracker._labels_hold(labeled, update, x)
+
+
+def test_skipped_relabeling_passes_keep_the_walk_tracked(walk_16, monkeypatch):
+    seq, dims = walk_16
+    calls, tracked = [], []
+    label, track = Tracker._label, Tracker._track
+    monkeypatch.setattr(Tracker, "_label", lambda s, v, x: calls.append(1) or label(s, v, x))
+    monkeypatch.setattr(Tracker, "_track", lambda s, v, r: tracked.append(1) or track(s, v, r))
+    every, _, _ = _track_errors(seq, dims, default_config())
+    assert len(calls) == 2 * len(tracked)  # relabel_distance 0: two passes in every frame
+    calls.clear()
+    tracked.clear()
+    cfg = default_config().replace(tracking={"relabel_distance": 100.0})
+    gated, _, _ = _track_errors(seq, dims, cfg)
+    # measured: 15 label calls in 15 tracked frames (true dimensions); mean point error 13.2 mm
+    # with and without the second passes
+    assert len(calls) < 1.5 * len(tracked), (len(calls), len(tracked))
+    assert gated[1:].mean() < every[1:].mean() + 2.0, (gated.mean(), every.mean())

@@ -174,6 +174,9 @@ class Labels:
     torso_rotation, torso_center : the torso pose found from the voxels (R_world_torso, t).
     state : the predicted state with that torso pose (limbs kept at the predicted angles).
     head_score : score of the best crust (OccupancyGrid.find_head).
+    chains : (8, 2, 3) float64, mm, world, or None: the limb parts (upper and lower part of
+        each of LIMBS in order) as the surface assignment re-aimed them at their voxels,
+        (start, end) each; None with ``limb_assignment="mahalanobis"`` or before the limbs.
     """
 
     labels: np.ndarray
@@ -187,6 +190,7 @@ class Labels:
     torso_center: np.ndarray | None = None
     state: np.ndarray | None = None
     head_score: float = 0.0
+    chains: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -445,10 +449,12 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     poses = np.asarray(model.part_poses(x_new))
     P_new = np.asarray(model.points(x_new))
     if params.limb_assignment == "surface":
-        _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params)
+        chains = _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params)
         if params.torso_from_centroid:
             neck = P_new[NECK]
-        return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
+        out = _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
+        out.chains = chains
+        return out
     limb_parts = [p for limb in LIMBS for p in (limb[1], limb[2])]
     centers = poses[limb_parts, :3, 3]
     rotations = poses[limb_parts, :3, :3].reshape(len(limb_parts), 9)
@@ -531,7 +537,8 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     then the lower part's from the new elbow/knee through the centroid of its voxels
     (``chain_iter`` times, each turn at most ``chain_max_turn``), so that a forearm that
     swung since the prediction is found where it is rather than taken by the torso.
-    Writes part indices into ``labels`` in place.
+    Writes part indices into ``labels`` in place; returns the re-aimed limb parts, (8, 2, 3)
+    mm (start, end of each, in LIMBS order, upper part first).
     """
     torso = dims["torso"]
     L = float(torso["length"])
@@ -564,7 +571,7 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     limb_parts = [p for limb in LIMBS for p in (limb[1], limb[2])] + [TORSO]
     # The passes run in C++ (OccupancyGrid.label_by_chains; the numpy formulation it follows
     # is tests/label_reference.py): each is a sweep over all voxels.
-    grid.label_by_chains(
+    starts, ends = grid.label_by_chains(
         labels,
         HEAD,
         starts,
@@ -581,6 +588,7 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
         params.fixed_margin,
         params.surface_max_distance,
     )
+    return np.stack([starts[:n_limb], ends[:n_limb]], axis=1)
 
 
 def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res, P_new=None):

@@ -471,16 +471,18 @@ class Tracker:
         fitted = flt.state
         # The limb search acts through a labeling pass: with relabel = 0 it brings one along
         # when it replaced a limb.
-        for k in range(max(self.config.tracking.relabel, int(self.config.tracking.limb_search))):
-            if k == 0 and self.config.tracking.limb_search:
+        cfg = self.config.tracking
+        for k in range(max(cfg.relabel, int(cfg.limb_search))):
+            replaced = False
+            if k == 0 and cfg.limb_search:
                 with _Timer(t, "limb_search"):
                     searched = self._search_limbs(
                         voxels, labeled, update, fitted, prior_mean, prior
                     )
                 replaced = not np.array_equal(searched[0], fitted)
                 fitted, prior_mean, prior = searched
-                if self.config.tracking.relabel == 0 and not replaced:
-                    break
+            if not replaced and (cfg.relabel == 0 or self._labels_hold(labeled, update, fitted)):
+                break
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
             with _Timer(t, "label"):
@@ -497,6 +499,28 @@ class Tracker:
         if result.status == "lost":
             self._lose()
         self._remember(result)
+
+    def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
+        """Whether labeling again from the fitted pose would start where this labeling ended:
+        the fit took every measured point (none gated out), and every limb part of the fitted
+        pose (with the labeled torso, as the next pass places it) is within
+        ``tracking.relabel_distance`` of the part as the labeling's chains were re-aimed at
+        their voxels, at both ends. The chains, not the prediction, are what the labels came
+        from: the fit moves the feet 100-300 mm from the prediction in every frame of a walk,
+        and the chains had followed them (the labels of a second pass then differ in 0.1-1 %
+        of the voxels)."""
+        limit = self.config.tracking.relabel_distance
+        chains = getattr(labeled, "chains", None)
+        if limit <= 0 or chains is None or labeled.torso_center is None:
+            return False
+        if not np.all(update.used[labeled.valid]):
+            return False
+        from .labeling import LIMBS, state_with_torso_pose
+
+        x = state_with_torso_pose(fitted, labeled.torso_center, labeled.torso_rotation)
+        P = self.model.points(x)
+        ends = np.array([(P[j], P[m], P[m], P[e]) for _, _, _, j, m, e in LIMBS]).reshape(8, 2, 3)
+        return float(np.max(np.linalg.norm(ends - chains, axis=2))) <= limit
 
     def _recenter(self, flt: Any, predicted: np.ndarray, labeled: Any, prior: np.ndarray):
         """The prediction with the torso where the labeling found it, when the labeled torso
