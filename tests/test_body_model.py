@@ -339,3 +339,17 @@ def test_arrays_of_other_layouts_are_accepted(model):
     wide[:, ::2] = local
     np.testing.assert_allclose(model.points_on_part(3, wide[:, ::2], x), ref)
     np.testing.assert_allclose(model.points(list(x)), model.points(x))
+
+
+def test_dimensions_view_is_the_models_own_dimensions_uncopied():
+    model = BodyModel(default_dimensions())
+    view = model.dimensions_view
+    assert view == model.dimensions
+    assert model.dimensions_view is view  # no copy per call (the per-frame stages read it)
+    copied = model.dimensions
+    copied["torso"]["length"] += 100.0  # the copy is the caller's to change
+    assert (
+        model.dimensions_view["torso"]["length"]
+        == view["torso"]["length"]
+        != copied["torso"]["length"]
+    )

@@ -226,6 +226,12 @@ class BodyModel:
         return copy.deepcopy(self._dimensions)
 
     @property
+    def dimensions_view(self) -> dict[str, dict[str, float]]:
+        """The part dimensions without the deep copy of ``dimensions``, for the per-frame
+        stages that only read them (labeling, limb search: three copies a frame). Read only."""
+        return self._dimensions
+
+    @property
     def orientation(self) -> int:
         return self._core.orientation
 

@@ -375,7 +375,7 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     m = len(grid)
     if m == 0:
         return _empty_labels(0, "no_voxels")
-    dims = model.dimensions
+    dims = _dimensions_of(model)
     vs = grid.voxel_size
     labels = np.full(m, UNLABELED, np.int32)
     P_pred = np.asarray(model.points(x_pred))
@@ -610,7 +610,7 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     if params.foot_from_shank:
         _feet_from_shanks(grid, labels, pts, valid, lengths, bend)
     if params.axis_centroids and R_new is not None:
-        r_head = _head_radii(model.dimensions)[0]
+        r_head = _head_radii(_dimensions_of(model))[0]
         pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
         if valid[NECK]:
             pts[NECK] = neck
@@ -735,6 +735,12 @@ def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), m
     return c0, _unit(c1 - c0)
 
 
+def _dimensions_of(model) -> dict:
+    """The model's part dimensions, read only (``BodyModel.dimensions_view``: no copy)."""
+    view = getattr(model, "dimensions_view", None)
+    return view if view is not None else model.dimensions
+
+
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     n = np.linalg.norm(v)
@@ -766,7 +772,10 @@ def axis_centroid(points, axis, slice_width: float, min_voxels: int = 3) -> np.n
         raise ValueError(f"slice_width: expected a positive width (mm), got {slice_width}")
     a = _unit(axis)
     k = np.floor(points @ a / slice_width).astype(np.int64)
-    _, slot, n = np.unique(k, return_inverse=True, return_counts=True)
+    # Slices by offset from the lowest (empty ones have no voxels and are left out below): the
+    # same sums in the same order as np.unique's slots, without its sort.
+    slot = k - k.min()
+    n = np.bincount(slot)
     keep = n >= max(int(min_voxels), 1)
     if not keep.any():
         return points.mean(axis=0)

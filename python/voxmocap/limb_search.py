@@ -147,7 +147,7 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
     x = np.asarray(state, dtype=float).reshape(-1)
     if x.shape != (23,) or not np.all(np.isfinite(x)):
         raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
-    dims = model.dimensions
+    dims = model.dimensions_view  # read only
     r_up = float(dims[_PART_KEYS[upper]]["radius"])
     r_lo = float(dims[_PART_KEYS[lower]]["radius"])
     reach = float(dims[_PART_KEYS[upper]]["length"]) + float(dims[_PART_KEYS[lower]]["length"])
@@ -178,7 +178,7 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
             continue
         for part, a, b in ((up, j, m), (low, m, e)):
             r = float(dims[_PART_KEYS[part]]["radius"])
-            others.append(np.r_[P[a], P[b], r])
+            others.append(np.concatenate((P[a], P[b], [r])))
             # Only the voxels not taken yet and in the part's box can be within r of its axis.
             near = np.flatnonzero(~taken & _box_mask(c, P[a], P[b], r))
             taken[near] = _segment_distance(c[near], P[a], P[b]) <= r
