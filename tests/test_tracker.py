@@ -299,7 +299,7 @@ def test_the_relabeling_pass_is_skipped_only_where_the_fit_keeps_to_the_chains(w
     labeled = SimpleNamespace(
         chains=chains, torso_center=moved[:3], torso_rotation=np.eye(3), valid=valid
     )
-    update = SimpleNamespace(used=np.ones(23, bool))
+    update = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
     assert tracker._labels_hold(labeled, update, x)
     # one hand 101 mm from where its chain ended: label again
     far = chains.copy()
@@ -308,12 +308,22 @@ def test_the_relabeling_pass_is_skipped_only_where_the_fit_keeps_to_the_chains(w
     near = chains.copy()
     near[3, 1] += [0.0, 99.0, 0.0]
     assert tracker._labels_hold(SimpleNamespace(**{**vars(labeled), "chains": near}), update, x)
+    # a limb the fit does not explain (its points 60 mm off on average: the limb search's
+    # limb_search_residual is 50)
+    off = np.zeros((23, 3))
+    off[[5, 9, 20, 22], 0] = 60.0  # thigh, calf, knee and foot of the right leg
+    assert not tracker._labels_hold(labeled, SimpleNamespace(used=update.used, residual=off), x)
+    off[[5, 9, 20, 22], 0] = 40.0
+    assert tracker._labels_hold(labeled, SimpleNamespace(used=update.used, residual=off), x)
     # a measured point the gate threw out: the fit did not follow the labels
-    gated = SimpleNamespace(used=np.r_[np.ones(22, bool), False])
+    gated = SimpleNamespace(used=np.r_[np.ones(22, bool), False], residual=update.residual)
     assert not tracker._labels_hold(labeled, gated, x)
-    # ... unless it was not measured at all
-    unmeasured = SimpleNamespace(**{**vars(labeled), "valid": np.r_[np.ones(22, bool), False]})
-    assert tracker._labels_hold(unmeasured, gated, x)
+    # ... unless it was not measured at all (here the torso: a missing foot or hand leaves
+    # its limb unexplained)
+    unmeasured = SimpleNamespace(**{**vars(labeled), "valid": np.r_[False, np.ones(22, bool)]})
+    gated_torso = SimpleNamespace(used=np.r_[False, np.ones(22, bool)], residual=update.residual)
+    assert tracker._labels_hold(unmeasured, gated_torso, x)
+    assert not tracker._labels_hold(labeled, gated_torso, x)
     tracker.config = default_config()  # relabel_distance 0: always label again
     assert not tracker._labels_hold(labeled, update, x)
 

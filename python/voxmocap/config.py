@@ -370,10 +370,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "relabel_distance",
                 0.0,
                 "float",
-                "a relabeling pass is skipped in a frame where the limb search replaced no limb "
-                "and every limb part of the fitted pose lies within this distance (at both "
-                "ends) of the part as the labeling's chains were re-aimed at the voxels: the "
-                "labels would hardly change (0: always relabel)",
+                "a relabeling pass is skipped in a frame where the limb search replaced no "
+                "limb, the fit took every measured point and explains every limb "
+                "(limb_search_residual), and every limb part of the fitted pose lies within "
+                "this distance (at both ends) of the part as the labeling's chains were "
+                "re-aimed at the voxels: the labels would hardly change (0: always relabel)",
                 unit="mm",
                 check=_non_negative,
             ),

@@ -515,8 +515,10 @@ class Tracker:
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
-        the fit took every measured point (none gated out), and every limb part of the fitted
-        pose (with the labeled torso, as the next pass places it) is within
+        the fit took every measured point (none gated out) and explains every limb as the
+        limb search judges it (elbow/knee and end measured, the points within
+        ``limb_search_residual`` on average), and every limb part of the fitted pose (with
+        the labeled torso, as the next pass places it) is within
         ``tracking.relabel_distance`` of the part as the labeling's chains were re-aimed at
         their voxels, at both ends. The chains, not the prediction, are what the labels came
         from: the fit moves the feet 100-300 mm from the prediction in every frame of a walk,
@@ -529,6 +531,16 @@ class Tracker:
         if not np.all(update.used[labeled.valid]):
             return False
         from .labeling import LIMBS, state_with_torso_pose
+
+        # Every limb explained as the limb search judges it (its elbow/knee and end measured,
+        # its points within limb_search_residual of the fit on average).
+        for _, upper, lower, _, middle, end in LIMBS:
+            rows = [upper, lower, middle, end]
+            if not update.used[[middle, end]].all():
+                return False
+            res = np.linalg.norm(update.residual[rows][update.used[rows]], axis=1)
+            if res.mean() > self.config.tracking.limb_search_residual:
+                return False
 
         x = state_with_torso_pose(fitted, labeled.torso_center, labeled.torso_rotation)
         P = self.model.points(x)
@@ -568,8 +580,8 @@ class Tracker:
         configuration scores below ``tracking.arm_search_score`` against the voxels, is
         searched for in the voxels (voxmocap.limb_search); a configuration that explains them
         clearly better (by ``limb_search_margin``, or ``arm_search_margin`` for an arm whose
-        points the fit explains) replaces it in the pose the voxels are labeled from and in the prediction, whose
-        variance for that limb is widened so the fit can take it.
+        points the fit explains) replaces it in the pose the voxels are labeled from and in
+        the prediction, whose variance for that limb is widened so the fit can take it.
 
         A limb whose measured points the gate threw out is also tried where those points
         put it (the limb's angles fitted to them alone): a limb that moved farther than the
