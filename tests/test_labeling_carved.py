@@ -137,3 +137,42 @@ def test_feet_of_calves_kicked_back_from_the_shank_axis():
     # measured: 5-30 mm (foot_from_shank) against 45-84 mm
     assert max(errors) < 45.0, errors
     assert np.mean(errors_old) > 2.0 * np.mean(errors), (errors, errors_old)
+
+
+def test_thighs_against_their_taper_and_the_hull(carved_walk):
+    # The thighs' voxels (tapered, joined by the hull at the crotch) had their centroid
+    # 18-35 mm off the model's thigh point (loose trousers); the hip-knee midpoint 2-21 mm.
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    old = LabelingParams(thigh_from_joints=False)
+    for f, (vox, _) in enumerate(frames):
+        new_err = np.linalg.norm(
+            label_voxels(vox, model, mo.states[f]).points - mo.points[f], axis=1
+        )
+        old_err = np.linalg.norm(
+            label_voxels(vox, model, mo.states[f], old).points - mo.points[f], axis=1
+        )
+        assert new_err[[4, 5]].max() < 30.0 and new_err[[4, 5]].mean() < old_err[[4, 5]].mean()
+
+
+def test_a_forearm_beside_the_thigh_does_not_take_the_thighs_hull(carved_walk):
+    # The arms' surfaces are widened for the torso (hands held against it); against the
+    # thighs that gave a hanging forearm the thigh's hull excess. Measured over frames 1-6:
+    # 29 true thigh voxels labeled lower arm without the thigh check, 2 with it; no forearm
+    # voxel goes to a thigh, the fingertips are measured the same.
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    stolen, lost, tips = {}, {}, {}
+    for add in (0.0, 20.0):
+        stolen[add], lost[add], tips[add] = 0, 0, []
+        for f in range(1, len(frames)):
+            vox, part = frames[f]
+            params = LabelingParams(thigh_radius_add=add)
+            lab = label_voxels(vox, model, mo.states[f - 1], params)
+            arm, leg = np.isin(lab.labels, (6, 7)), np.isin(lab.labels, (4, 5))
+            stolen[add] += int(np.sum(np.isin(part, (4, 5)) & arm))
+            lost[add] += int(np.sum(np.isin(part, (6, 7)) & leg))
+            tips[add].append(np.linalg.norm(lab.points[17:19] - mo.points[f][17:19], axis=1))
+    assert stolen[0.0] >= 20 and stolen[20.0] <= stolen[0.0] // 5, stolen
+    assert lost[20.0] == lost[0.0] == 0, lost
+    assert np.max(tips[20.0]) < 30.0 and np.mean(tips[20.0]) <= np.mean(tips[0.0]) + 1.0, tips

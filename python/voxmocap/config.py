@@ -388,6 +388,13 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "0-3: feet 73 -> 47 mm, knee flexion 8.6 -> 4.9 degrees)",
             ),
             Key(
+                "thigh_from_joints",
+                True,
+                "bool",
+                "the thigh's point is the midpoint of the measured hip and knee, not its voxels' "
+                "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high",
+            ),
+            Key(
                 "recenter_distance",
                 150.0,
                 "float",
@@ -395,6 +402,23 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "motion estimate yet just after an acquisition, or one that lags a runner), "
                 "the prediction is moved there before the fit (0: never)",
                 unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "head_prior_above",
+                0.0,
+                "float",
+                "the head search near the predicted head prefers candidates near it; the part "
+                "of a candidate's distance that lies above the prediction along the predicted "
+                "torso axis counts this many times (1: all directions alike)",
+                check=_fraction,
+            ),
+            Key(
+                "head_top_margin",
+                0.1,
+                "float",
+                "of the head candidates whose score (with the prior) is within this of the best, "
+                "the highest along the predicted torso axis is the head (0: the best)",
                 check=_non_negative,
             ),
             Key(
