@@ -100,6 +100,57 @@ void bind_limb(py::module_& m) {
       py::arg("search") = true,
       "Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the "
       "given state only. See voxmocap.limb_search.");
+
+  m.def(
+      "near_grid",
+      [](const Eigen::Ref<const limbs::RowMatrixX3l>& indices) {
+        limbs::NearGrid g;
+        {
+          py::gil_scoped_release release;
+          g = limbs::near_grid(indices);
+        }
+        py::array_t<std::uint8_t> near({g.shape.x(), g.shape.y(), g.shape.z()});
+        std::copy(g.near.begin(), g.near.end(), near.mutable_data());
+        const Eigen::Matrix<std::int64_t, 3, 1> lo = g.lo;
+        return py::make_tuple(near, lo);
+      },
+      py::arg("indices"),
+      "(M, 3) int64 voxel indices -> (near (uint8 3-D), lo (3,)): their occupancy one cell "
+      "larger all round, dilated by the 3x3x3 cube (cell index = voxel index - lo). "
+      "ValueError when M = 0.");
+
+  m.def(
+      "limb_pool",
+      [](const Eigen::Ref<const RowMatrixX3d>& centers, const Eigen::Vector3d& joint, double reach,
+         const Eigen::Matrix4d& torso, double torso_a, double torso_b, double torso_half_length,
+         const Eigen::Vector3d& head, double head_reach,
+         const Eigen::Ref<const RowMatrixXd>& others) {
+        if (others.rows() > 0 && others.cols() != 7)
+          throw py::value_error("others: expected shape (K, 7): a (3), b (3), radius");
+        if (!(torso_a > 0.0 && torso_b > 0.0))
+          throw py::value_error("torso_a, torso_b: expected positive semi-axes");
+        limbs::PoolRegion region;
+        region.joint = joint;
+        region.reach = reach;
+        region.torso = torso;
+        region.torso_a = torso_a;
+        region.torso_b = torso_b;
+        region.torso_half_length = torso_half_length;
+        region.head = head;
+        region.head_reach = head_reach;
+        for (Eigen::Index k = 0; k < others.rows(); ++k)
+          region.limbs.push_back({others.block<1, 3>(k, 0).transpose(),
+                                  others.block<1, 3>(k, 3).transpose(), others(k, 6)});
+        py::gil_scoped_release release;
+        return limbs::limb_pool(centers, region);
+      },
+      py::arg("centers"), py::arg("joint"), py::arg("reach"), py::arg("torso"), py::arg("torso_a"),
+      py::arg("torso_b"), py::arg("torso_half_length"), py::arg("head"), py::arg("head_reach"),
+      py::arg("others"),
+      "The voxel centres (N, 3) mm a limb may explain, in their order: within reach of the "
+      "joint, outside the torso's elliptic cylinder (semi-axes torso_a, torso_b in its part "
+      "frame x, y; |z| <= torso_half_length), the head's sphere (head_reach) and the other "
+      "limbs' parts (others: (K, 7) rows a, b, radius). See voxmocap.limb_search.");
 }
 
 }  // namespace voxmocap::bindings

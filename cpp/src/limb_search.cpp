@@ -372,3 +372,81 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
 }
 
 }  // namespace voxmocap::limbs
+
+namespace voxmocap::limbs {
+
+NearGrid near_grid(const Eigen::Ref<const RowMatrixX3l>& indices) {
+  if (indices.rows() == 0) throw std::invalid_argument("voxels: no voxels to search against");
+  NearGrid g;
+  g.lo = indices.colwise().minCoeff().transpose().array() - 1;
+  g.shape = indices.colwise().maxCoeff().transpose() - g.lo;
+  g.shape.array() += 2;
+  g.near.assign(static_cast<std::size_t>(g.shape.prod()), 0);
+  const std::int64_t ny = g.shape.y(), nz = g.shape.z();
+  // Every voxel marks its 27 cells (the border cell all round keeps them inside the grid):
+  // the 3x3x3 dilation, thin parts carved in pieces read as present next to a voxel.
+  for (Eigen::Index v = 0; v < indices.rows(); ++v) {
+    const std::int64_t i = indices(v, 0) - g.lo.x(), j = indices(v, 1) - g.lo.y(),
+                       k = indices(v, 2) - g.lo.z();
+    for (std::int64_t di = -1; di <= 1; ++di)
+      for (std::int64_t dj = -1; dj <= 1; ++dj) {
+        std::uint8_t* row = g.near.data() + ((i + di) * ny + (j + dj)) * nz + k;
+        row[-1] = row[0] = row[1] = 1;
+      }
+  }
+  return g;
+}
+
+namespace {
+
+// Distance from p to the segment a-b, computed as numpy did before this moved to C++ (the
+// same operations in the same order, so the same voxels fall inside).
+double point_segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                              const Eigen::Vector3d& b) {
+  const double ab0 = b.x() - a.x(), ab1 = b.y() - a.y(), ab2 = b.z() - a.z();
+  const double l2 = std::max(ab0 * ab0 + ab1 * ab1 + ab2 * ab2, 1e-9);
+  const double d = (p.x() - a.x()) * ab0 + (p.y() - a.y()) * ab1 + (p.z() - a.z()) * ab2;
+  const double t = std::clamp(d / l2, 0.0, 1.0);
+  const double e0 = p.x() - (a.x() + t * ab0), e1 = p.y() - (a.y() + t * ab1),
+               e2 = p.z() - (a.z() + t * ab2);
+  return std::sqrt(e0 * e0 + e1 * e1 + e2 * e2);
+}
+
+double distance(const Eigen::Vector3d& p, const Eigen::Vector3d& q) {
+  const double d0 = p.x() - q.x(), d1 = p.y() - q.y(), d2 = p.z() - q.z();
+  return std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+}
+
+}  // namespace
+
+RowMatrixX3d limb_pool(const Eigen::Ref<const RowMatrixX3d>& centers, const PoolRegion& region) {
+  const Eigen::Matrix3d R = region.torso.topLeftCorner<3, 3>();
+  const Eigen::Vector3d t = region.torso.topRightCorner<3, 1>();
+  std::vector<Eigen::Index> keep;
+  keep.reserve(static_cast<std::size_t>(centers.rows()));
+  for (Eigen::Index v = 0; v < centers.rows(); ++v) {
+    const Eigen::Vector3d p = centers.row(v).transpose();
+    if (!(distance(p, region.joint) <= region.reach)) continue;
+    // the torso's frame: (p - t) R, as numpy's row vectors
+    const double d0 = p.x() - t.x(), d1 = p.y() - t.y(), d2 = p.z() - t.z();
+    const double lx = d0 * R(0, 0) + d1 * R(1, 0) + d2 * R(2, 0);
+    const double ly = d0 * R(0, 1) + d1 * R(1, 1) + d2 * R(2, 1);
+    const double lz = d0 * R(0, 2) + d1 * R(1, 2) + d2 * R(2, 2);
+    const double ex = lx / region.torso_a, ey = ly / region.torso_b;
+    if (ex * ex + ey * ey <= 1.0 && std::abs(lz) <= region.torso_half_length) continue;
+    if (distance(p, region.head) <= region.head_reach) continue;
+    bool taken = false;
+    for (const Segment& s : region.limbs)
+      if (point_segment_distance(p, s.a, s.b) <= s.radius) {
+        taken = true;
+        break;
+      }
+    if (!taken) keep.push_back(v);
+  }
+  RowMatrixX3d out(static_cast<Eigen::Index>(keep.size()), 3);
+  for (std::size_t i = 0; i < keep.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) = centers.row(keep[i]);
+  return out;
+}
+
+}  // namespace voxmocap::limbs

@@ -78,7 +78,7 @@ class VoxelEvidence:
     """
 
     def __init__(self, indices, origin, voxel_size: float):
-        idx = np.asarray(indices, dtype=np.int64).reshape(-1, 3)
+        idx = np.ascontiguousarray(np.asarray(indices, dtype=np.int64).reshape(-1, 3))
         if len(idx) == 0:
             raise ValueError("voxels: no voxels to search against")
         self.voxel_size = float(voxel_size)
@@ -86,14 +86,11 @@ class VoxelEvidence:
         # C++ lookup takes the corner of that voxel.
         self.origin = np.asarray(origin, dtype=float).reshape(3)
         self.corner = self.origin - 0.5 * self.voxel_size
-        self.lo = idx.min(axis=0) - 1
-        shape = idx.max(axis=0) - self.lo + 2
-        self.occ = np.zeros(shape, bool)
-        k = idx - self.lo
-        self.occ[k[:, 0], k[:, 1], k[:, 2]] = True
         # Thin parts (forearms, hands: 25-30 mm radius at 25 mm voxels) come out of the carving
-        # in pieces under calibration error; an axis sample next to a voxel is not "empty".
-        self.near = _dilate_3x3x3(self.occ).view(np.uint8)
+        # in pieces under calibration error; an axis sample next to a voxel is not "empty":
+        # the occupancy dilated by the 3x3x3 cube (in C++: numpy's took 1 ms a frame).
+        self.near, lo = _core.near_grid(idx)
+        self.lo = np.asarray(lo)
         self.centers = self.origin + idx * self.voxel_size
 
     @classmethod
@@ -102,51 +99,11 @@ class VoxelEvidence:
         return cls(voxels.indices, voxels.origin, voxels.voxel_size)
 
 
-def _dilate_3x3x3(occ: np.ndarray) -> np.ndarray:
-    """Binary dilation by the 3×3×3 cube (outside counts as empty), one axis at a time: the
-    cube is separable, and three passes of shifted ORs cost a fraction of a generic
-    dilation."""
-    out = occ.copy()
-    for axis in range(3):
-        src = out.copy()
-        lead = [slice(None)] * 3
-        lag = [slice(None)] * 3
-        lead[axis], lag[axis] = slice(1, None), slice(None, -1)
-        out[tuple(lead)] |= src[tuple(lag)]
-        out[tuple(lag)] |= src[tuple(lead)]
-    return out
-
-
-def _box_mask(p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
-    """(N,) bool: the points inside the box of segment a-b widened by r (and 1 um for
-    rounding), a superset of those within r of the segment."""
-    lo, hi = np.minimum(a, b) - (r + 1e-3), np.maximum(a, b) + (r + 1e-3)
-    x, y, z = p[:, 0], p[:, 1], p[:, 2]
-    return (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
-
-
-def _in_box(p: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
-    return p[_box_mask(p, a, b, r)]
-
-
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ab = b - a
-    t = np.clip((p - a) @ ab / max(float(ab @ ab), 1e-9), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
-
-
-def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSearchParams,
-          search: bool, candidates=()) -> tuple[np.ndarray, float, float]:  # fmt: skip
-    """The voxels the limb may explain and what it may not run through, from ``state``; then
-    the C++ search (or score) of ``voxmocap._core.search_limb``, and the scores of the
-    ``candidates`` (states that differ from ``state`` in this limb's angles only: the same
-    voxels and obstacles)."""
-    if limb not in LIMB_ANGLES:
-        raise ValueError(f"limb: expected one of {sorted(LIMB_ANGLES)}, got {limb!r}")
+def _inputs(evidence: VoxelEvidence, model: BodyModel, x: np.ndarray, limb: str,
+            p: LimbSearchParams) -> tuple:  # fmt: skip
+    """The arguments of ``voxmocap._core.search_limb`` after the model and the state: the
+    voxels the limb may explain (``[_POOL]``) and what it may not run through, from ``x``."""
     upper, lower, joint, middle, end, up_axes, lo_axes = LIMB_ANGLES[limb]
-    x = np.asarray(state, dtype=float).reshape(-1)
-    if x.shape != (23,) or not np.all(np.isfinite(x)):
-        raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
     dims = model.dimensions_view  # read only
     r_up = float(dims[_PART_KEYS[upper]]["radius"])
     r_lo = float(dims[_PART_KEYS[lower]]["radius"])
@@ -156,40 +113,53 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
     torso = dims["torso"]
     depth, width, length = (float(torso[k]) for k in ("depth", "width", "length"))
     # The voxels this limb may explain: within its reach of the joint, not inside the torso,
-    # the head or another limb where the estimate has them.
-    c = _in_box(evidence.centers, P[joint], P[joint], reach + 2 * r_up)  # fewer norms
-    c = c[np.linalg.norm(c - P[joint], axis=1) <= reach + 2 * r_up]
-    local = (c - poses[0][:3, 3]) @ poses[0][:3, :3]
+    # the head or another limb where the estimate has them (voxmocap._core.limb_pool).
     # The hull is fatter than the torso by about a voxel all round: that shell is the torso's,
     # not evidence for a limb hanging against it (studio run: a straight arm along the
     # torso covering its shell outscored the true bent arm, 185 voxels to 138).
     grow = p.torso_margin * evidence.voxel_size
-    a, b = 0.5 * depth + grow, 0.5 * width + grow
-    taken = ((local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0) & (
-        np.abs(local[:, 2]) <= 0.5 * length
-    )
     # The voxels around the head (half its length: hair, hull excess) are not an arm's to
     # explain; as an obstacle only its radius counts (arms overhead pass close beside it).
     head_r = float(dims["head"]["radius"])
-    taken |= np.linalg.norm(c - P[1], axis=1) <= max(head_r, 0.5 * float(dims["head"]["length"]))
     others = []
     for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
-        if name == limb:
-            continue
-        for part, a, b in ((up, j, m), (low, m, e)):
-            r = float(dims[_PART_KEYS[part]]["radius"])
-            others.append(np.concatenate((P[a], P[b], [r])))
-            # Only the voxels not taken yet and in the part's box can be within r of its axis.
-            near = np.flatnonzero(~taken & _box_mask(c, P[a], P[b], r))
-            taken[near] = _segment_distance(c[near], P[a], P[b]) <= r
+        if name != limb:
+            for part, a, b in ((up, j, m), (low, m, e)):
+                others.append(
+                    np.concatenate((P[a], P[b], [float(dims[_PART_KEYS[part]]["radius"])]))
+                )
+    others = np.array(others).reshape(-1, 7)
+    pool = _core.limb_pool(
+        evidence.centers, P[joint], reach + 2 * r_up, np.ascontiguousarray(poses[0]),
+        0.5 * depth + grow, 0.5 * width + grow, 0.5 * length,
+        P[1], max(head_r, 0.5 * float(dims["head"]["length"])), others,
+    )  # fmt: skip
     half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, 0.5 * length])
     args = (
         (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
         evidence.near, evidence.lo.astype(np.int32), evidence.corner, evidence.voxel_size,
-        np.ascontiguousarray(c[~taken]), np.ascontiguousarray(poses[0]), half, P[1], head_r,
-        np.array(others).reshape(-1, 7), p.empty_weight, p.torso_weight, p.grid, p.keep,
+        pool, np.ascontiguousarray(poses[0]), half, P[1], head_r,
+        others, p.empty_weight, p.torso_weight, p.grid, p.keep,
         p.stay_weight,
     )  # fmt: skip
+    return args
+
+
+_POOL = 8  # where _inputs has the voxels
+
+
+def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSearchParams,
+          search: bool, candidates=()) -> tuple[np.ndarray, float, float]:  # fmt: skip
+    """The C++ search (or score) of ``voxmocap._core.search_limb`` from ``state``, and the
+    scores of the ``candidates`` (states that differ from ``state`` in this limb's angles
+    only: the same voxels and obstacles)."""
+    if limb not in LIMB_ANGLES:
+        raise ValueError(f"limb: expected one of {sorted(LIMB_ANGLES)}, got {limb!r}")
+    up_axes, lo_axes = LIMB_ANGLES[limb][5:]
+    x = np.asarray(state, dtype=float).reshape(-1)
+    if x.shape != (23,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
+    args = _inputs(evidence, model, x, limb, p)
     found, score, start = _core.search_limb(model.core, x, *args, search)
     found, score = np.asarray(found), float(score)
     for cand in candidates:

@@ -79,4 +79,32 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
                          const Evidence& evidence, const RowMatrixX3d& pool,
                          const Obstacles& obstacles, const SearchParams& params);
 
+using RowMatrixX3l = Eigen::Matrix<std::int64_t, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+// The occupancy of voxel indices (M x 3, M > 0) as a dense grid one cell larger than their box
+// all round (lo = min - 1, shape = max - min + 3), dilated by the 3x3x3 cube: the `near` of an
+// Evidence. Throws std::invalid_argument when there are no voxels.
+struct NearGrid {
+  Eigen::Matrix<std::int64_t, 3, 1> lo = Eigen::Matrix<std::int64_t, 3, 1>::Zero();
+  Eigen::Matrix<std::int64_t, 3, 1> shape = Eigen::Matrix<std::int64_t, 3, 1>::Zero();
+  std::vector<std::uint8_t> near;  // row-major (x slowest)
+};
+NearGrid near_grid(const Eigen::Ref<const RowMatrixX3l>& indices);
+
+// Where a limb's voxels may be: within `reach` of its joint, and not inside the torso (an
+// elliptic cylinder in its part frame: semi-axes a along x, b along y, |z| <= half_length),
+// the head's sphere or another limb's part (a capsule of the part's radius).
+struct PoolRegion {
+  Eigen::Vector3d joint = Eigen::Vector3d::Zero();
+  double reach = 0.0;
+  Eigen::Matrix4d torso = Eigen::Matrix4d::Identity();
+  double torso_a = 1.0, torso_b = 1.0, torso_half_length = 0.0;
+  Eigen::Vector3d head = Eigen::Vector3d::Zero();
+  double head_reach = 0.0;
+  std::vector<Segment> limbs;
+};
+
+// The voxel centres (N x 3, mm) in the region, in their order.
+RowMatrixX3d limb_pool(const Eigen::Ref<const RowMatrixX3d>& centers, const PoolRegion& region);
+
 }  // namespace voxmocap::limbs
