@@ -77,10 +77,10 @@ def test_tracker_passes_the_configured_head_prior():
     from voxmocap.tracker import Tracker
 
     cfg = default_config()
-    assert cfg.tracking.head_prior_above == 0.0 and cfg.tracking.head_top_margin == 0.1
-    t = Tracker(default_rig(2), cfg.replace(tracking={"head_top_margin": 0.0}))
+    assert cfg.tracking.head_prior_above == 0.0 and cfg.tracking.head_top_margin == 0.0
+    t = Tracker(default_rig(2), cfg.replace(tracking={"head_top_margin": 0.1}))
     p = t._track_labeling
-    assert p.head_prior_above == 0.0 and p.head_top_margin == 0.0
+    assert p.head_prior_above == 0.0 and p.head_top_margin == 0.1
     # The acquisition keeps the symmetric prior.
     assert t._labeling.head_prior_above == 1.0 and t._labeling.head_top_margin == 0.0
     with pytest.raises(ValueError, match="head_prior_above"):

@@ -403,10 +403,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "head_top_margin",
-                0.1,
+                0.0,
                 "float",
                 "of the head candidates whose score (with the prior) is within this of the best, "
-                "the highest along the predicted torso axis is the head (0: the best)",
+                "the highest along the predicted torso axis is the head (0: the best; 0.1 "
+                "over seeds 0-3: jumping jack 41.5 -> 41.6 mm, better on seed 0, worse on 3)",
                 check=_non_negative,
             ),
             Key(

@@ -116,7 +116,8 @@ class LabelingParams:
         ``tracking.head_prior_above``; 1: all directions alike, as the acquisition uses).
     head_top_margin : of the candidates within this of the best prior score, the highest
         along the predicted torso axis is the head (the head tops the torso; 0: the best;
-        the tracker uses ``tracking.head_top_margin``).
+        the tracker uses ``tracking.head_top_margin``, off by default: it also takes a crust
+        over the head and raised hands).
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
