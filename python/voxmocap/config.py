@@ -367,6 +367,18 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "relabel_distance",
+                0.0,
+                "float",
+                "a relabeling pass is skipped in a frame where the limb search replaced no "
+                "limb, the fit took every measured point and explains every limb "
+                "(limb_search_residual), and every limb part of the fitted pose lies within "
+                "this distance (at both ends) of the part as the labeling's chains were "
+                "re-aimed at the voxels: the labels would hardly change (0: always relabel)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "foot_from_shank",
                 True,
                 "bool",
@@ -381,6 +393,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "bool",
                 "the thigh's point is the midpoint of the measured hip and knee, not its voxels' "
                 "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high",
+            ),
+            Key(
+                "thigh_radius_add",
+                20.0,
+                "float",
+                "lower-arm voxels nearer to a thigh's surface widened by this than to their own "
+                "forearm's (widened as much for the torso) are the thigh's: a forearm hanging "
+                "beside the thigh took the thigh's hull (0: off)",
+                unit="mm",
+                check=_non_negative,
             ),
             Key(
                 "recenter_distance",
