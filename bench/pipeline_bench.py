@@ -73,7 +73,11 @@ def main(argv: list[str] | None = None) -> int:
     for cam, size in zip(names, sizes, strict=True):
         with background_source(seq_path, cam) as src:
             frames_bg = read_background(src, 100, size)
-            backgrounds.append(BackgroundModel.fit(frames_bg, window=cfg.segment.window))
+            backgrounds.append(
+                BackgroundModel.fit(
+                    frames_bg, alpha_max=cfg.segment.alpha_max, window=cfg.segment.window
+                )
+            )
     w, h = sizes[0]
     print(
         f"{len(cams)} cameras {w}x{h}, {n} frames, 25 mm voxels, "

@@ -46,11 +46,19 @@ def main(argv: list[str] | None = None) -> int:
     sizes = [(c.width, c.height) for c in cams]
     with MultiCameraReader(raw_sources(args.seq, names, kind="images"), sizes=sizes) as reader:
         frames = [reader.read(k) for k in range(min(args.frames, reader.n_frames))]
+    config = load_config(args.config)
+    seg = config.segment
     backgrounds = []
     for cam, size in zip(names, sizes, strict=True):
         with background_source(args.seq, cam) as src:
-            backgrounds.append(BackgroundModel.fit(read_background(src, 100, size)))
-    config = load_config(args.config)
+            backgrounds.append(
+                BackgroundModel.fit(
+                    read_background(src, seg.background_frames, size),
+                    seg.detection_rate,
+                    alpha_max=seg.alpha_max,
+                    window=seg.window,
+                )
+            )
     n = len(frames)
     total = np.full(n, np.inf)
     stages: dict[str, np.ndarray] = {}

@@ -137,6 +137,42 @@ def test_without_dark_guard_trousers_become_shadow(scene):
     assert (classes[trousers] == SHADOW).mean() > 0.5
 
 
+def test_a_specular_spot_brighter_than_alpha_max_is_person(scene):
+    """A spot 1.8 times as bright as the background, of its chromaticity (the specular
+    highlight on hair or skin in front of a similar wall): person with the default alpha_max
+    (1.5), highlight under Horprasert's rule (no bound); the 1.25 highlight of the test above
+    stays highlight either way."""
+    bg, model, rng = scene
+    frame, person, _, highlight = render(bg, rng, cx=70, highlight=True)
+    spot = np.zeros((H, W), np.uint8)
+    cv2.circle(spot, (int(W * 0.85), int(H * 0.3)), int(H * 0.1), 1, -1)
+    spot = (spot > 0) & (bg.max(axis=-1) * 1.8 < 245)  # not saturated
+    assert spot.sum() > 200
+    bright = np.clip(np.rint(bg * 1.8 + rng.normal(0, 2.5, bg.shape)), 0, 255).astype(np.uint8)
+    frame[spot] = bright[spot]
+    assert model.thresholds.alpha_max == pytest.approx(1.5)
+    classes = model.classify(frame)
+    assert (classes[spot] == FOREGROUND).mean() > 0.97
+    assert (classes[highlight] == HIGHLIGHT).mean() > 0.97
+    old = model.thresholds.alpha_max
+    try:
+        model.thresholds.alpha_max = 1e30
+        classes = model.classify(frame)
+    finally:
+        model.thresholds.alpha_max = old
+    assert (classes[spot] == HIGHLIGHT).mean() > 0.97
+
+
+def test_segmenter_passes_alpha_max_on(training):
+    from voxmocap.segment import Segmenter
+
+    frames = training[3][:5]
+    assert Segmenter.fit([frames]).models[0].thresholds.alpha_max == pytest.approx(1.5)
+    seg = Segmenter.fit([frames], {"alpha_max": 2.5, "open_radius": 0})
+    assert seg.models[0].thresholds.alpha_max == pytest.approx(2.5)
+    assert seg.cleanup.open_radius == 0
+
+
 @pytest.mark.parametrize("cx", [40, 80, 115])
 def test_clean_silhouette_iou(scene, cx):
     bg, model, rng = scene

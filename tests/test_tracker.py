@@ -277,3 +277,29 @@ def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     # automatic: none, for colour frames (segmented by the tracker) and masks alike
     assert _max_misses(-1) == 0  # colour frames and silhouettes alike
     assert _max_misses(2) == 2
+
+
+def test_the_opening_radius_of_the_colour_clean_up_is_configurable(tmp_path):
+    """segment.open_radius reaches the tracker's clean-up: without the opening (the default)
+    the silhouettes keep more of the person (the thin ends of hands and feet) than with it."""
+    import cv2
+
+    from voxmocap.segment import BackgroundModel
+    from voxmocap.video import background_source, read_background
+
+    path = make_sequence(tmp_path / "rgb", motion="walk", frames=1, size=(320, 240), rgb=True)
+    seq = Sequence(path)
+    backgrounds = []
+    for cam in seq.cameras:
+        with background_source(path, cam.name) as src:
+            backgrounds.append(BackgroundModel.fit(read_background(src, 50, cam.size)))
+    images = [cv2.imread(str(path / "images" / c.name / "000000.png")) for c in seq.cameras]
+    true = [t > 0 for t in seq.masks(0)]  # no noise: the exact silhouettes
+    found = {}
+    for radius in (0, 1):
+        config = default_config().replace(segment={"open_radius": radius})
+        tracker = Tracker(seq.cameras, config, volume=seq.volume, background=backgrounds)
+        masks = [m.copy() for m in tracker._silhouettes(images, {})]
+        found[radius] = sum(np.count_nonzero((m > 0) & t) for m, t in zip(masks, true, strict=True))
+    assert default_config().segment.open_radius == 0
+    assert found[0] > found[1]

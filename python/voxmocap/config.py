@@ -107,6 +107,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=lambda v: None if v >= 2 else "must be >= 2",
             ),
             Key(
+                "alpha_max",
+                1.5,
+                "float",
+                "a pixel brighter than this ratio of the empty scene's brightness is person, "
+                "not highlight (the specular highlight on hair or skin in front of a dull "
+                "wall); a huge value (1e9) restores Horprasert's rule, where any brightening of "
+                "the same chromaticity is background",
+                check=lambda v: None if v > 1.0 else "must be > 1",
+            ),
+            Key(
                 "window",
                 1,
                 "int",
@@ -123,6 +133,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "bool",
                 "morphological clean-up of every mask (opening, closing, small blobs removed, "
                 "small holes filled)",
+            ),
+            Key(
+                "open_radius",
+                0,
+                "int",
+                "radius of the clean-up's opening, which removes speckle; 0 skips it (the "
+                "opening also cuts the thin ends of hands and feet)",
+                unit="px",
+                check=_non_negative,
             ),
             Key(
                 "min_area",

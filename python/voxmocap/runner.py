@@ -116,7 +116,10 @@ class _Input:
                 frames = read_background(src, config.segment.background_frames, size)
             self.background.append(
                 BackgroundModel.fit(
-                    frames, config.segment.detection_rate, window=config.segment.window
+                    frames,
+                    config.segment.detection_rate,
+                    alpha_max=config.segment.alpha_max,
+                    window=config.segment.window,
                 )
             )
             log.info("camera %s: background model from %d frames", cam, len(frames))

@@ -62,6 +62,12 @@ DEFAULT_DETECTION_RATE = 0.999
 # over the floor and grey cloth, which pixel by pixel look like shadow), IoU 0.944 -> 0.975;
 # 5x5 (tried as a blurred frame) missed less still but added twice the false border.
 DEFAULT_WINDOW = 1
+# Brightness ratio above which a brightening is person, not highlight (``BackgroundModel.fit``).
+# Studio walk (seed 0, 60 frames x 6 cameras): the empty room's "highlight" pixels (noise,
+# flicker) stay below 1.14 (99th percentile); the specular spot on the head is 1.2-5 (median
+# 1.9). Horprasert's rule (inf) cut the top of the head away, the acquisition found the head
+# too low and every leg 25 mm short (walk from colour: knees 38 mm, silhouettes 24 mm).
+DEFAULT_ALPHA_MAX = 1.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -305,7 +311,7 @@ class BackgroundModel:
         detection_rate: float = DEFAULT_DETECTION_RATE,
         *,
         alpha_min: float = 0.4,
-        alpha_max: float = float("inf"),
+        alpha_max: float = DEFAULT_ALPHA_MAX,
         tau_alpha_lo: float = float("-inf"),
         options: FitOptions | None = None,
         window: int = DEFAULT_WINDOW,
@@ -327,7 +333,10 @@ class BackgroundModel:
             A darkening below this brightness ratio is foreground, not shadow (dark clothing
             in front of a similarly coloured background); real shadows keep 40-90 % of the light.
         alpha_max : float
-            A brightening above this ratio is foreground, not highlight (default: never).
+            A brightening above this ratio is foreground, not highlight (``inf``: never).
+            Lighting does not brighten the empty scene by much (flicker, a lamp's drift),
+            while the specular highlight on skin or hair in front of a dull wall does:
+            Horprasert's highlight class would cut it out of the silhouette.
         tau_alpha_lo : float
             Horprasert's lower bound on the normalised brightness distortion (default off).
         options : FitOptions, optional
@@ -565,6 +574,7 @@ OPTION_KEYS = (
     "detection_rate",
     "background_frames",
     "alpha_min",
+    "alpha_max",
     "window",
     "cleanup",
     "open_radius",
@@ -605,13 +615,15 @@ class Segmenter:
             raise ValueError(f"segmentation options: unknown {unknown}; known: {list(OPTION_KEYS)}")
         rate = float(o.get("detection_rate", DEFAULT_DETECTION_RATE))
         alpha_min = float(o.get("alpha_min", 0.4))
+        alpha_max = float(o.get("alpha_max", DEFAULT_ALPHA_MAX))
         window = int(o.get("window", DEFAULT_WINDOW))
         cleanup = None
         if o.get("cleanup", True):
             fields = {f.name for f in dataclasses.fields(Cleanup)}
             cleanup = Cleanup(**{k: v for k, v in o.items() if k in fields})
         models = [
-            BackgroundModel.fit(b, rate, alpha_min=alpha_min, window=window) for b in backgrounds
+            BackgroundModel.fit(b, rate, alpha_min=alpha_min, alpha_max=alpha_max, window=window)
+            for b in backgrounds
         ]
         return cls(models, cleanup)
 

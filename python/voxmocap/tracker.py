@@ -187,7 +187,9 @@ class Tracker:
             from .segment import Cleanup
 
             self._cleanup = Cleanup(
-                min_area=cfg.segment.min_area, max_hole_area=cfg.segment.max_hole_area
+                open_radius=cfg.segment.open_radius,
+                min_area=cfg.segment.min_area,
+                max_hole_area=cfg.segment.max_hole_area,
             )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None

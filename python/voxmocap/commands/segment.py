@@ -90,6 +90,13 @@ def add_parser(subparsers) -> None:
         help="darker than this brightness ratio is foreground, not shadow (default 0.4)",
     )
     g.add_argument(
+        "--alpha-max",
+        type=float,
+        default=None,
+        help="brighter than this brightness ratio is foreground, not highlight (default: "
+        "voxmocap.segment.DEFAULT_ALPHA_MAX; inf: never)",
+    )
+    g.add_argument(
         "--window",
         type=int,
         default=1,
@@ -143,7 +150,13 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from .. import load_calibration
-    from ..segment import DEFAULT_DETECTION_RATE, FOREGROUND, BackgroundModel, class_image
+    from ..segment import (
+        DEFAULT_ALPHA_MAX,
+        DEFAULT_DETECTION_RATE,
+        FOREGROUND,
+        BackgroundModel,
+        class_image,
+    )
     from ..video import (
         FrameReadError,
         InputError,
@@ -168,6 +181,9 @@ def run(args) -> int:
     rate = DEFAULT_DETECTION_RATE if args.detection_rate is None else args.detection_rate
     if not 0 < rate < 1:
         raise UserError(f"--detection-rate: expected a value in (0, 1), got {rate}")
+    alpha_max = DEFAULT_ALPHA_MAX if args.alpha_max is None else args.alpha_max
+    if not alpha_max > 1.0:
+        raise UserError(f"--alpha-max: expected a brightness ratio > 1, got {alpha_max}")
     cleanup = cleanup_from_args(args)
 
     try:
@@ -184,7 +200,7 @@ def run(args) -> int:
                 f"{exc} (segmentation needs an empty-scene recording per camera)"
             ) from None
         models[cam] = BackgroundModel.fit(
-            frames, rate, alpha_min=args.alpha_min, window=args.window
+            frames, rate, alpha_min=args.alpha_min, alpha_max=alpha_max, window=args.window
         )
         log.debug(
             "camera %s: background from %d frames, %s", cam, len(frames), models[cam].thresholds
