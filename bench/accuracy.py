@@ -8,7 +8,9 @@ the acceptance measures (issue 7) and writes every run under --work.
         [--motions walk,run,...] [--rgb] [--config FILE] [--seed N]
 
 ``--rgb`` runs from the studio's colour frames through segmentation instead of its
-silhouettes (the second acceptance line).
+silhouettes (the second acceptance line); ``--rgb --silhouettes`` runs the same colour
+sequences from their silhouettes, the paired reference (same motion, seed, calibration error;
+the silhouette noise draws differ from those of a sequence made without ``--rgb``).
 """
 
 from __future__ import annotations
@@ -41,12 +43,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, default=Path("/tmp/voxmocap-accuracy"))
     parser.add_argument("--motions", help="comma-separated subset (default: all)")
     parser.add_argument("--rgb", action="store_true", help="from colour frames (segmentation)")
+    parser.add_argument(
+        "--silhouettes",
+        action="store_true",
+        help="with --rgb: run the colour sequences from their silhouettes (paired reference)",
+    )
     parser.add_argument("--config", type=Path, help="a run configuration (TOML)")
     parser.add_argument("--seed", type=int, default=0, help="the studio's noise seed")
     args = parser.parse_args(argv)
     from voxmocap.config import load_config
 
     config = load_config(args.config) if args.config else None
+    if args.silhouettes and not args.rgb:
+        parser.error("--silhouettes goes with --rgb (without it the silhouettes are the default)")
 
     motions: dict[str, str] = {m: m for m in MOTIONS}
     for name, file in CLIPS.items():
@@ -66,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
     for name, motion in motions.items():
-        tag = f"{name}{'_rgb' if args.rgb else ''}{f'_seed{args.seed}' if args.seed else ''}"
+        kind = "_rgb_sil" if args.silhouettes else "_rgb" if args.rgb else ""
+        tag = f"{name}{kind}{f'_seed{args.seed}' if args.seed else ''}"
         seq = args.work / tag / "sequence"
         out = seq.parent / "run"
         t0 = time.perf_counter()
@@ -80,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             config=config,
             overwrite=True,
             progress=False,
-            input="images" if args.rgb else "auto",
+            input="silhouettes" if args.silhouettes else "images" if args.rgb else "auto",
         )
         r = evaluate_run(out, seq)
         g = r.get("joints", {}).get("groups", {})

@@ -16,8 +16,9 @@ histograms of the normalised values over the training frames (each frame measure
 statistics of the others, leave-one-out, so that the rate holds for new frames). A pixel is
 *foreground* when its colour changed (``CD^ > tau_cd``) or it is too dark to be a shadow;
 otherwise *background* when its brightness is within ``(tau_alpha2, tau_alpha1)``, *shadow*
-when darker, *highlight* when brighter. The per-pixel kernels are in the C++ core
-(``cpp/src/segment.cpp``).
+when darker, *highlight* when brighter. A brightening beyond ``alpha_max`` (default 1.5) is
+foreground: lighting hardly brightens an empty room by half, the specular spot on hair or skin
+does. The per-pixel kernels are in the C++ core (``cpp/src/segment.cpp``).
 
 Our extension, the neighbourhood chromaticity test (``window``, see ``BackgroundModel.fit``):
 a pixel the per-pixel rule doubts about (shadow, highlight, or distortions beyond 0.35 of the
