@@ -9,7 +9,7 @@ import voxmocap
 import voxmocap.synth as synth
 from voxmocap import BodyModel
 from voxmocap.acquisition import Acquirer
-from voxmocap.labeling import label_voxels
+from voxmocap.labeling import LabelingParams, label_voxels
 
 
 @pytest.fixture(scope="module")
@@ -112,3 +112,67 @@ def test_carved_torso_head_and_neck_points_not_high(carved_walk):
         bias.append(((lab.points[[0, 1, 10]] - mo.points[f][[0, 1, 10]]) @ R0)[:, 2])
     z = np.mean(bias, axis=0)
     assert np.all(np.abs(z) < [8.0, 15.0, 8.0]), z
+
+
+def test_feet_of_calves_kicked_back_from_the_shank_axis():
+    # Running (10 Hz, seed 0), a calf kicked back 80-100 degrees has its foot at right angles
+    # to it, hanging down: the calf voxels' far end along the axis from the knee through the
+    # calf's nearer half put the foot 45-85 mm off (20 mm voxels). Along the shank axis (two
+    # slices of the calf) the foot is found where the axis leaves the voxels.
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("run", sm, fps=10.0, frames=55, seed=0)
+    cams = synth.default_rig(6)
+    renderer = synth.Renderer(cams)
+    carver = voxmocap.Carver(cams, 20.0, ((-2500, -2500, 0), (2500, 2500, 2300)))
+    model = BodyModel(sm.dimensions)
+    old = LabelingParams(foot_from_shank=False)
+    errors, errors_old = [], []
+    for f in (40, 47, 48, 54):  # the right knee bent 79-100 degrees
+        assert np.degrees(mo.states[f][7 + 15]) > 75.0
+        vox = carver.carve(renderer.masks(sm.primitives(mo, f)))
+        for params, out in ((LabelingParams(), errors), (old, errors_old)):
+            lab = label_voxels(vox, model, mo.states[f], params)
+            assert lab.valid[22]
+            out.append(np.linalg.norm(lab.points[22] - mo.points[f][22]))
+    # measured: 5-30 mm (foot_from_shank) against 45-84 mm
+    assert max(errors) < 45.0, errors
+    assert np.mean(errors_old) > 2.0 * np.mean(errors), (errors, errors_old)
+
+
+def test_thighs_against_their_taper_and_the_hull(carved_walk):
+    # The thighs' voxels (tapered, joined by the hull at the crotch) had their centroid
+    # 18-35 mm off the model's thigh point (loose trousers); the hip-knee midpoint 2-21 mm.
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    old = LabelingParams(thigh_from_joints=False)
+    for f, (vox, _) in enumerate(frames):
+        new_err = np.linalg.norm(
+            label_voxels(vox, model, mo.states[f]).points - mo.points[f], axis=1
+        )
+        old_err = np.linalg.norm(
+            label_voxels(vox, model, mo.states[f], old).points - mo.points[f], axis=1
+        )
+        assert new_err[[4, 5]].max() < 30.0 and new_err[[4, 5]].mean() < old_err[[4, 5]].mean()
+
+
+def test_a_forearm_beside_the_thigh_does_not_take_the_thighs_hull(carved_walk):
+    # The arms' surfaces are widened for the torso (hands held against it); against the
+    # thighs that gave a hanging forearm the thigh's hull excess. Measured over frames 1-6:
+    # 29 true thigh voxels labeled lower arm without the thigh check, 2 with it; no forearm
+    # voxel goes to a thigh, the fingertips are measured the same.
+    sm, mo, frames = carved_walk
+    model = BodyModel(sm.dimensions)
+    stolen, lost, tips = {}, {}, {}
+    for add in (0.0, 20.0):
+        stolen[add], lost[add], tips[add] = 0, 0, []
+        for f in range(1, len(frames)):
+            vox, part = frames[f]
+            params = LabelingParams(thigh_radius_add=add)
+            lab = label_voxels(vox, model, mo.states[f - 1], params)
+            arm, leg = np.isin(lab.labels, (6, 7)), np.isin(lab.labels, (4, 5))
+            stolen[add] += int(np.sum(np.isin(part, (4, 5)) & arm))
+            lost[add] += int(np.sum(np.isin(part, (6, 7)) & leg))
+            tips[add].append(np.linalg.norm(lab.points[17:19] - mo.points[f][17:19], axis=1))
+    assert stolen[0.0] >= 20 and stolen[20.0] <= stolen[0.0] // 5, stolen
+    assert lost[20.0] == lost[0.0] == 0, lost
+    assert np.max(tips[20.0]) < 30.0 and np.mean(tips[20.0]) <= np.mean(tips[0.0]) + 1.0, tips

@@ -108,9 +108,24 @@ class LabelingParams:
     surface_max_distance : voxels farther than this (mm) outside every part stay unlabeled.
     head_prior_weight : the head crust search near the prediction prefers candidates near it
         (score minus weight * (distance / head_search_radius)²).
+    head_prior_above : the part of that distance along the predicted torso axis above the
+        predicted head counts this many times. In a jump the prediction lags the head by
+        100-300 mm up or down, and the crusts that score like a head near a low prediction
+        are below the head (shoulders beside a raised arm, the chest between the arms), so
+        a head above the prediction need not pay for the lag (the tracker uses 0,
+        ``tracking.head_prior_above``; 1: all directions alike, as the acquisition uses).
+    head_top_margin : of the candidates within this of the best prior score, the highest
+        along the predicted torso axis is the head (the head tops the torso; 0: the best;
+        the tracker uses ``tracking.head_top_margin``).
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
+    thigh_radius_add : mm added to the thigh radii when the lower arms' voxels are checked
+        against the thighs after the competition: a lower-arm voxel nearer to a thigh's
+        surface so widened than to its own (widened by ``limb_radius_add[0]``) is thigh. The
+        arms' extra radius is for the torso (hands held against it); against a thigh it gave
+        the forearm hanging beside it the thigh's hull (CMU walk: 30-160 thigh voxels in a
+        lower arm, the hand measured 150-250 mm low). 0: off.
     fixed_margin : torso voxels whose nearest limb surface is this much (mm) farther than
         the torso's skip the later re-aiming passes.
     knee_min_sin : knees bent by more than asin(this) are measured where the thigh and calf
@@ -123,14 +138,28 @@ class LabelingParams:
         the head sphere reaches into the neck only to its cut (carved studio frames, true
         state, ``bench/point_bias.py``: torso +16, head +38, neck +15 mm high; with the
         axes +3, +9, +3 mm).
+    foot_from_shank : measure each foot where the calf's shank axis (the line through two
+        slices of the calf, ``_shank_line``) leaves the voxels, less half a voxel (as the
+        acquisition measures the calf, ``limb_end``), instead of the calf voxels farthest
+        along the axis from the knee through the calf's nearer half: a foot at right angles
+        to a calf kicked back tilted that axis (studio run, true state: feet 90-130 mm off
+        at 80-100 degrees of knee flexion, the flexion fitted 5-6 degrees short).
+    thigh_from_joints : the thigh's point (its centroid in Table 2) is the midpoint of the
+        measured hip and knee when both are valid: the thigh tapers from hip to knee and the
+        hull at the crotch and buttocks joins it, so its voxels' centroid sat 36 mm (true
+        pose) to 70 mm (tracking) above the model's and held the legs up.
     """
 
     head_search_radius: float = 350.0
     head_prior_weight: float = 0.5
+    head_prior_above: float = 1.0
+    head_top_margin: float = 0.0
     joints_from_border: bool = True
     fixed_margin: float = 100.0
     knee_min_sin: float | None = 0.7
     axis_centroids: bool = True
+    foot_from_shank: bool = True
+    thigh_from_joints: bool = True
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -157,6 +186,7 @@ class LabelingParams:
     chain_max_turn: float = np.deg2rad(90.0)
     surface_max_distance: float = 150.0
     limb_radius_add: tuple[float, float] = (20.0, 0.0)
+    thigh_radius_add: float = 20.0
 
 
 @dataclass
@@ -245,6 +275,9 @@ def find_head(
     search_radius: float = np.inf,
     band: float = 18.75,
     prior_weight: float = 0.0,
+    up=None,
+    above_weight: float = 1.0,
+    top_margin: float = 0.0,
 ):
     """Fig. 6: crust search, head voxels, recomputed centre and neck.
 
@@ -252,8 +285,11 @@ def find_head(
     (normalised crust fraction, all-round coverage, empty outer shell); the voxels inside the
     sphere of the head's larger dimension (``outer``) are the head. Writes HEAD into
     ``labels``. With a prediction ``center`` and ``prior_weight`` > 0 the candidate crusts
-    score less by prior_weight * (distance / search_radius)². Returns (search result, head
-    centre (3,) or None, neck (3,) or None, ids).
+    score less by prior_weight * (distance / search_radius)²; with the predicted torso axis
+    ``up`` (3,) the part of the distance along it above the prediction counts
+    ``above_weight`` times (``LabelingParams.head_prior_above``), and of the candidates
+    within ``top_margin`` of the best the highest along ``up`` is taken. Returns (search
+    result, head centre (3,) or None, neck (3,) or None, ids).
     """
     hp = HeadSearchParams()
     hp.radii = [float(crust_radius)]
@@ -268,11 +304,29 @@ def find_head(
             labels, UNLABELED, hp, 4, 150.0, np.asarray(center, float), search_radius
         )
 
-        def prior_score(c):
-            x = np.linalg.norm(np.asarray(c.center) - center) / search_radius
-            return c.score - prior_weight * x * x
+        up_k = None if up is None or above_weight == 1.0 else np.asarray(up, float)
 
-        res = max(cands, key=prior_score) if cands else grid.find_head(labels, UNLABELED, hp)
+        def prior_score(c):
+            d = np.asarray(c.center) - center
+            d2 = float(d @ d)
+            if up_k is not None:
+                h = float(d @ up_k)
+                if h > 0.0:  # above the predicted head along the torso axis
+                    d2 -= (1.0 - above_weight) * h * h
+            return c.score - prior_weight * d2 / (search_radius * search_radius)
+
+        if not cands:
+            res = grid.find_head(labels, UNLABELED, hp)
+        else:
+            scores = [prior_score(c) for c in cands]
+            res = cands[int(np.argmax(scores))]
+            if up is not None and top_margin > 0.0:
+                # The head tops the torso: of the crusts within top_margin of the best, the
+                # highest along the predicted torso axis.
+                u = np.asarray(up, float)
+                best = max(scores)
+                near = [c for c, sc in zip(cands, scores, strict=True) if sc >= best - top_margin]
+                res = max(near, key=lambda c: float(np.asarray(c.center) @ u))
     else:
         res = grid.find_head(labels, UNLABELED, hp, center, search_radius)
     if center is not None and not res.found:
@@ -381,6 +435,9 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         params.head_search_radius,
         max(params.crust_band, 0.5 * (outer - inner) if outer - inner < 2 * vs else 0.0),
         params.head_prior_weight,
+        poses_pred[TORSO][:3, 2],
+        params.head_prior_above,
+        params.head_top_margin,
     )
     if head_c is None:
         return _empty_labels(m, "no_head")
@@ -564,7 +621,7 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     limb_parts = [p for limb in LIMBS for p in (limb[1], limb[2])] + [TORSO]
     # The passes run in C++ (OccupancyGrid.label_by_chains; the numpy formulation it follows
     # is tests/label_reference.py): each is a sweep over all voxels.
-    grid.label_by_chains(
+    aimed_starts, aimed_ends = grid.label_by_chains(
         labels,
         HEAD,
         starts,
@@ -581,6 +638,40 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
         params.fixed_margin,
         params.surface_max_distance,
     )
+    if params.thigh_radius_add > 0:
+        _thigh_voxels_from_lower_arms(
+            grid, labels, np.asarray(aimed_starts), np.asarray(aimed_ends), radii,
+            radii[4:n_limb:2, 0] + params.thigh_radius_add - params.limb_radius_add[1],
+        )  # fmt: skip
+
+
+def _thigh_voxels_from_lower_arms(grid, labels, starts, ends, radii, thigh_radii) -> None:
+    """Lower-arm voxels nearer to a thigh's surface (its re-aimed segment, ``thigh_radii``)
+    than to their own lower arm's (rounded at the hand) become that thigh's, in place.
+    Rows of ``starts``/``ends``/``radii`` follow ``_label_limbs_by_surface`` (limb k's upper
+    part 2k, lower part 2k + 1)."""
+    centers = grid.centers
+    thighs = [(2 * k, LIMBS[k][1]) for k in (2, 3)]  # (chain row, part label)
+    for k in (0, 1):
+        row, part = 2 * k + 1, LIMBS[k][2]
+        ids = np.flatnonzero(labels == part)
+        if ids.size == 0:
+            continue
+        p = centers[ids]
+        a, b = starts[row], ends[row]
+        ab = b - a
+        t = (p - a) @ ab / max(float(ab @ ab), 1e-9)
+        # beyond the hand the distance to the end cap (the labeling's rounded end)
+        own = np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1) - radii[row, 0]
+        best, to = own, np.full(ids.size, part)
+        for (q, thigh), r in zip(thighs, thigh_radii, strict=True):
+            c, d = starts[q], ends[q]
+            cd = d - c
+            u = np.clip((p - c) @ cd / max(float(cd @ cd), 1e-9), 0.0, 1.0)
+            dist = np.linalg.norm(p - (c + u[:, None] * cd), axis=1) - r
+            nearer = dist < best
+            best, to = np.where(nearer, dist, best), np.where(nearer, thigh, to)
+        labels[ids] = to
 
 
 def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res, P_new=None):
@@ -592,6 +683,12 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
     pts, valid, counts, lengths, bend = measure_points(
         grid, labels, neck, joints, params.min_part_voxels, params.knee_min_sin
     )
+    if params.foot_from_shank:
+        _feet_from_shanks(grid, labels, pts, valid, lengths, bend)
+    if params.thigh_from_joints:
+        for _, upper, _, joint, middle, _ in LIMBS[2:]:
+            if valid[upper] and valid[joint] and valid[middle]:
+                pts[upper] = 0.5 * (pts[joint] + pts[middle])
     if params.axis_centroids and R_new is not None:
         r_head = _head_radii(model.dimensions)[0]
         pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
@@ -610,6 +707,29 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         state=x_new if status == "ok" else None,
         head_score=float(res.score),
     )
+
+
+def _feet_from_shanks(grid, labels, pts, valid, lengths, bend) -> None:
+    """The foot points where each calf's shank axis leaves its voxels, half a voxel inside
+    (``LabelingParams.foot_from_shank``); the calf lengths and leg bends to match. In place."""
+    centers, vs = grid.centers, grid.voxel_size
+    for name, _, lower, joint, middle, end in LIMBS[2:]:
+        if not (valid[middle] and valid[end]):
+            continue
+        line = _shank_line(centers, labels, lower, pts[middle])
+        if line is None:
+            continue
+        exit_ = limb_end(centers, line[0], line[1], vs)
+        if exit_ is None:
+            continue
+        # The centre of the last voxel on the axis: like every measurement point the foot is
+        # inside the silhouettes (the studio's 12 mm above the sole).
+        pts[end] = exit_ - 0.5 * vs * line[1]
+        lower_dir = pts[end] - pts[middle]
+        lengths[_PART_NAMES[lower]] = float(np.linalg.norm(lower_dir))
+        if valid[joint]:
+            c = _unit(pts[middle] - pts[joint]) @ _unit(lower_dir)
+            bend[name] = float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
 def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
@@ -641,6 +761,58 @@ def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
         top = float(np.max((head - neck) @ a)) + 0.5 * vs
         pts[HEAD] = c + (0.5 * top - (c - neck) @ a) * a
     return pts, neck
+
+
+def limb_end(centers, start, axis, vs, radius=None):
+    """Where the line from ``start`` along ``axis`` leaves the voxels (mm, world).
+
+    The calf's length runs from the knee to the sole under the ankle along its axis: the
+    exit of the axis line from the body, not the voxel farthest along it (a foot at right
+    angles sticks out beyond the sole along a tilted shank). Voxel centres within ``radius``
+    (default one voxel) of the line are walked outward from ``start`` while consecutive ones
+    are at most two voxels apart (a single missing voxel is bridged); the last one is on
+    average half a voxel inside the surface (a voxel is full when most of it is inside,
+    Sec. 4), so half a voxel is added.
+
+    Returns
+    -------
+    (3,) mm, or None when no voxel lies on the line beyond ``start``.
+    """
+    axis = _unit(axis)
+    d = np.asarray(centers, float) - np.asarray(start, float)
+    s = d @ axis
+    rho2 = np.einsum("ij,ij->i", d, d) - s * s
+    r = vs if radius is None else radius
+    s = np.sort(s[(rho2 <= r * r) & (s > -vs)])
+    if s.size == 0:
+        return None
+    gaps = np.flatnonzero(np.diff(s) > 2.0 * vs)
+    last = s[gaps[0]] if gaps.size else s[-1]
+    return np.asarray(start, float) + axis * (max(float(last), 0.0) + 0.5 * vs)
+
+
+def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), mid=(0.4, 0.6)):
+    """Axis of a lower arm or calf, pointing away from the elbow/knee ``middle``: the line
+    through the centroids of two slices of the part, at 10-30 % and 40-60 % of its extent
+    from the joint. The hand or the foot at right angles tilts the axis of the whole part,
+    the hull around the knee mixes thigh voxels into its first tenth, and the principal
+    axis of a slice of wide trousers is ill-defined (it was 70-90 degrees off).
+
+    ``near``, ``mid`` : the two slices (fractions of the extent from ``middle``); the thigh's
+    line (``_thigh_line``) uses other ones."""
+    pts = centers[labels == lower]
+    if len(pts) < min_voxels:
+        return None
+    axis = _unit(pts.mean(axis=0) - middle)
+    d = (pts - middle) @ axis
+    if d.max() <= 0:
+        return None
+    a = pts[(d >= near[0] * d.max()) & (d <= near[1] * d.max())]
+    b = pts[(d >= mid[0] * d.max()) & (d <= mid[1] * d.max())]
+    if len(a) < 2 or len(b) < 2:
+        return None
+    c0, c1 = a.mean(axis=0), b.mean(axis=0)
+    return c0, _unit(c1 - c0)
 
 
 def _unit(v) -> np.ndarray:

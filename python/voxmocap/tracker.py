@@ -14,6 +14,7 @@ enough voxels is acquired again, keeping the body dimensions already learned.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections.abc import Mapping, Sequence
@@ -191,6 +192,14 @@ class Tracker:
                 min_area=cfg.segment.min_area,
                 max_hole_area=cfg.segment.max_hole_area,
             )
+        self._labeling = self._labeling_params()
+        # Tracking's head search: one-sided prior, highest of the near-best (the acquisition
+        # keeps the symmetric prior: the run's acquisition was worse with these).
+        self._track_labeling = dataclasses.replace(
+            self._labeling,
+            head_prior_above=cfg.tracking.head_prior_above,
+            head_top_margin=cfg.tracking.head_top_margin,
+        )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
@@ -217,6 +226,12 @@ class Tracker:
         self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
         self._limb_fitter: Any = None  # a PoseFilter for _fit_limb_to
         self._previous: np.ndarray | None = None
+
+    @property
+    def acquiring_body(self) -> bool:
+        """True from the first to the last frame of a body acquisition (Sec. 7): the one state
+        :meth:`snapshot` does not hold (a resumed run replays those frames instead)."""
+        return self._acquirer is not None
 
     @property
     def status(self) -> str:
@@ -361,6 +376,17 @@ class Tracker:
             max_frames=a.max_frames,
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             bayes=BodyLengthParams(tolerance=a.convergence),
+            labeling=self._labeling,
+        )
+
+    def _labeling_params(self) -> Any:
+        from .labeling import LabelingParams
+
+        t = self.config.tracking
+        return LabelingParams(
+            foot_from_shank=t.foot_from_shank,
+            thigh_from_joints=t.thigh_from_joints,
+            thigh_radius_add=t.thigh_radius_add,
         )
 
     def _acquire(self, voxels: Any, result: FrameResult) -> None:
@@ -529,10 +555,12 @@ class Tracker:
 
     def _search_limbs(self, voxels, labeled, update, fitted, prior_mean, prior):
         """A limb whose measured points the fit does not explain (missing, gated out, or
-        farther than ``tracking.limb_search_residual`` on average) is searched for in the
-        voxels (voxmocap.limb_search); a configuration that explains them clearly better
-        replaces it in the pose the voxels are labeled from and in the prediction, whose
-        variance for that limb is widened so the fit can take it.
+        farther than ``tracking.limb_search_residual`` on average), or an arm whose fitted
+        configuration scores below ``tracking.arm_search_score`` against the voxels, is
+        searched for in the voxels (voxmocap.limb_search); a configuration that explains them
+        clearly better (by ``limb_search_margin``, or ``arm_search_margin`` for an arm whose
+        points the fit explains) replaces it in the pose the voxels are labeled from and in
+        the prediction, whose variance for that limb is widened so the fit can take it.
 
         A limb whose measured points the gate threw out is also tried where those points
         put it (the limb's angles fitted to them alone): a limb that moved farther than the
@@ -540,7 +568,7 @@ class Tracker:
         right by the labeling's re-aimed chains and gated out, and the grid search from the
         fit that ignored them can miss it (studio run: hand measured 20 mm from the truth,
         gated, fitted 630 mm off)."""
-        from .limb_search import LIMB_ANGLES, VoxelEvidence, search_limb
+        from .limb_search import LIMB_ANGLES, VoxelEvidence, limb_score, search_limb
 
         cfg = self.config.tracking
         evidence = None
@@ -550,10 +578,17 @@ class Tracker:
             rows = [upper, lower, middle, end]
             used = update.used[rows]
             res = np.linalg.norm(update.residual[rows][used], axis=1)
-            if used[2:].all() and res.mean() <= cfg.limb_search_residual:
+            explained = used[2:].all() and res.mean() <= cfg.limb_search_residual
+            if explained and not limb.startswith("arm"):
                 continue
             if evidence is None:
                 evidence = VoxelEvidence.of(voxels)
+            # An arm against the body is labeled from its prediction, and the torso voxels next
+            # to a wrong prediction confirm it: the fit explains its points, but the arm runs
+            # through the torso or empty space (CMU salsa, clasped hands: a forearm inside the
+            # torso for 28 frames, hand 250-800 mm off). Its score against the voxels tells.
+            if explained and limb_score(evidence, self.model, fitted, limb) >= cfg.arm_search_score:
+                continue
             idx = 7 + np.array(up_a + lo_a)
             candidates = []
             if (labeled.valid[rows] & ~used).any():
@@ -563,7 +598,8 @@ class Tracker:
             found, score, before = search_limb(
                 evidence, self.model, fitted, limb, candidates=candidates
             )
-            if score - before < cfg.limb_search_margin:
+            margin = cfg.arm_search_margin if explained else cfg.limb_search_margin
+            if score - before < margin:
                 continue
             fitted = found
             prior_mean[idx] = found[idx]
@@ -667,7 +703,8 @@ class Tracker:
 
     # -- checkpoint ----------------------------------------------------------------------------
     def snapshot(self) -> dict:
-        """Everything needed to continue tracking later, as plain JSON-able values."""
+        """Everything needed to continue tracking later, as plain JSON-able values (except a
+        body acquisition in progress, see :attr:`acquiring_body`)."""
         snap: dict[str, Any] = {
             "frame_index": self.frame_index,
             "phase": self._phase,
@@ -677,7 +714,7 @@ class Tracker:
             "dimensions_learned": self.dimensions_learned,
             "dimensions": None if self.model is None else self.model.dimensions,
             "model_orientation": None if self.model is None else self.model.orientation,
-            "history": self.acquisition_history,
+            "history": [dict(h) for h in self.acquisition_history],  # a copy: it grows
             "last_status": self.status,
             "filter": None,
             "previous": None if self._previous is None else self._previous.tolist(),
@@ -733,7 +770,7 @@ class Tracker:
             from .labeling import label_voxels
         except ImportError:
             raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)") from None
-        labels = label_voxels(voxels, self.model, predicted)
+        labels = label_voxels(voxels, self.model, predicted, self._track_labeling)
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
