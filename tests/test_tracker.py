@@ -333,8 +333,8 @@ def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
 
 
 def test_the_opening_radius_of_the_colour_clean_up_is_configurable(tmp_path):
-    """segment.open_radius reaches the tracker's clean-up: without the opening (the default)
-    the silhouettes keep more of the person (the thin ends of hands and feet) than with it."""
+    """segment.open_radius reaches the tracker's clean-up: without the opening the silhouettes
+    keep more of the person (the thin ends of hands and feet) than with it (the default)."""
     import cv2
 
     from voxmocap.segment import BackgroundModel
@@ -354,5 +354,5 @@ def test_the_opening_radius_of_the_colour_clean_up_is_configurable(tmp_path):
         tracker = Tracker(seq.cameras, config, volume=seq.volume, background=backgrounds)
         masks = [m.copy() for m in tracker._silhouettes(images, {})]
         found[radius] = sum(np.count_nonzero((m > 0) & t) for m, t in zip(masks, true, strict=True))
-    assert default_config().segment.open_radius == 0
+    assert default_config().segment.open_radius == 1
     assert found[0] > found[1]

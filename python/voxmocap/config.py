@@ -136,10 +136,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "open_radius",
-                0,
+                1,
                 "int",
-                "radius of the clean-up's opening, which removes speckle; 0 skips it (the "
-                "opening also cuts the thin ends of hands and feet)",
+                "radius of the clean-up's opening, which removes speckle; it also cuts the thin "
+                "ends of hands and feet, and 0 keeps them (studio, colour, seeds 0-3: walk, "
+                "squat, turn 9-15 % better, the CMU walk worse)",
                 unit="px",
                 check=_non_negative,
             ),
