@@ -8,8 +8,11 @@ the acceptance measures (issue 7) and writes every run under --work.
         [--motions walk,run,...] [--rgb] [--config FILE] [--seed N | --seeds 0,1,2,3]
 
 ``--rgb`` runs from the studio's colour frames through segmentation instead of its
-silhouettes (the second acceptance line). ``--seeds`` runs each sequence with several noise
-seeds and prints the first seed's table and then the MPJPE of each seed, their mean and the
+silhouettes (the second acceptance line); ``--rgb --silhouettes`` runs the same colour
+sequences from their silhouettes, the paired reference (same motion, seed, calibration error;
+the silhouette noise draws differ from those of a sequence made without ``--rgb``).
+``--seeds`` runs each sequence with several noise seeds and prints the first seed's table and
+then the MPJPE of each seed, their mean and the
 joint groups' means (single seeds swing by 10-40 mm on the walks: compare settings over
 several).
 """
@@ -44,6 +47,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, default=Path("/tmp/voxmocap-accuracy"))
     parser.add_argument("--motions", help="comma-separated subset (default: all)")
     parser.add_argument("--rgb", action="store_true", help="from colour frames (segmentation)")
+    parser.add_argument(
+        "--silhouettes",
+        action="store_true",
+        help="with --rgb: run the colour sequences from their silhouettes (paired reference)",
+    )
     parser.add_argument("--config", type=Path, help="a run configuration (TOML)")
     parser.add_argument("--seed", type=int, default=0, help="the studio's noise seed")
     parser.add_argument("--seeds", help="comma-separated seeds: the spread table")
@@ -51,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     from voxmocap.config import load_config
 
     config = load_config(args.config) if args.config else None
+    if args.silhouettes and not args.rgb:
+        parser.error("--silhouettes goes with --rgb (without it the silhouettes are the default)")
 
     motions: dict[str, str] = {m: m for m in MOTIONS}
     for name, file in CLIPS.items():
@@ -115,7 +125,8 @@ def _run(args, name: str, motion: str, seed: int, config):
     from voxmocap.runner import run_sequence
     from voxmocap.synth import make_sequence
 
-    tag = f"{name}{'_rgb' if args.rgb else ''}{f'_seed{seed}' if seed else ''}"
+    kind = "_rgb_sil" if args.silhouettes else "_rgb" if args.rgb else ""
+    tag = f"{name}{kind}{f'_seed{seed}' if seed else ''}"
     seq = args.work / tag / "sequence"
     out = seq.parent / "run"
     t0 = time.perf_counter()
@@ -127,7 +138,7 @@ def _run(args, name: str, motion: str, seed: int, config):
         config=config,
         overwrite=True,
         progress=False,
-        input="images" if args.rgb else "auto",
+        input="silhouettes" if args.silhouettes else "images" if args.rgb else "auto",
     )
     print(
         f"{name} seed {seed}: synth {t_synth:.0f} s, run {summary.seconds:.0f} s", file=sys.stderr

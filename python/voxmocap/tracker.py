@@ -188,7 +188,9 @@ class Tracker:
             from .segment import Cleanup
 
             self._cleanup = Cleanup(
-                min_area=cfg.segment.min_area, max_hole_area=cfg.segment.max_hole_area
+                open_radius=cfg.segment.open_radius,
+                min_area=cfg.segment.min_area,
+                max_hole_area=cfg.segment.max_hole_area,
             )
         self._labeling = self._labeling_params()
         # Tracking's head search: one-sided prior, highest of the near-best (the acquisition
