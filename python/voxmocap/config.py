@@ -107,6 +107,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=lambda v: None if v >= 2 else "must be >= 2",
             ),
             Key(
+                "alpha_max",
+                1.5,
+                "float",
+                "a pixel brighter than this ratio of the empty scene's brightness is person, "
+                "not highlight (the specular highlight on hair or skin in front of a dull "
+                "wall); a huge value (1e9) restores Horprasert's rule, where any brightening of "
+                "the same chromaticity is background",
+                check=lambda v: None if v > 1.0 else "must be > 1",
+            ),
+            Key(
                 "window",
                 1,
                 "int",
@@ -123,6 +133,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "bool",
                 "morphological clean-up of every mask (opening, closing, small blobs removed, "
                 "small holes filled)",
+            ),
+            Key(
+                "open_radius",
+                1,
+                "int",
+                "radius of the clean-up's opening, which removes speckle; it also cuts the thin "
+                "ends of hands and feet, and 0 keeps them (studio, colour, seeds 0-3: walk, "
+                "squat, turn 9-15 % better, the CMU walk worse)",
+                unit="px",
+                check=_non_negative,
             ),
             Key(
                 "min_area",
@@ -392,7 +412,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 True,
                 "bool",
                 "the thigh's point is the midpoint of the measured hip and knee, not its voxels' "
-                "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high",
+                "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high "
+                "(seeds 0-3, knees: walk 37 -> 31, turn 45 -> 41 mm; elbow flexion +0.3-0.6 "
+                "degrees, bench/README.md)",
             ),
             Key(
                 "thigh_radius_add",
@@ -425,10 +447,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "head_top_margin",
-                0.1,
+                0.0,
                 "float",
                 "of the head candidates whose score (with the prior) is within this of the best, "
-                "the highest along the predicted torso axis is the head (0: the best)",
+                "the highest along the predicted torso axis is the head (0: the best; 0.1 "
+                "over seeds 0-3: jumping jack 41.5 -> 41.6 mm, better on seed 0, worse on 3)",
                 check=_non_negative,
             ),
             Key(
