@@ -381,7 +381,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "bool",
                 "the thigh's point is the midpoint of the measured hip and knee, not its voxels' "
                 "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high "
-                "(seeds 0-3, knees: walk 37 -> 31, turn 45 -> 41 mm; elbow flexion +0.3-0.6 "
+                "(seeds 0-3, knees: walk 37 -> 31, turn 46 -> 41 mm; elbow flexion +0.3-0.5 "
                 "degrees, bench/README.md)",
             ),
             Key(
