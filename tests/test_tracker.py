@@ -279,6 +279,73 @@ def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     assert _max_misses(2) == 2
 
 
+def test_the_relabeling_pass_is_skipped_only_where_the_fit_keeps_to_the_chains(walk_16):
+    """``tracking.relabel_distance``: the second labeling pass is left out when the fitted
+    pose's limbs stay within the distance of the labeling's re-aimed chains and the fit took
+    every measured point; never with the distance 0 (the default before)."""
+    from types import SimpleNamespace
+
+    from voxmocap.labeling import LIMBS, state_with_torso_pose
+
+    seq, dims = walk_16
+    cfg = default_config().replace(tracking={"relabel_distance": 100.0})
+    _, states, tracker = _track_errors(seq, dims, cfg)
+    x = states[-1]
+    # A labeling whose chains are exactly the fitted pose's limbs (with the same torso).
+    moved = state_with_torso_pose(x, x[:3] + [5.0, 0.0, 0.0], np.eye(3))
+    P = tracker.model.points(moved)
+    chains = np.array([(P[j], P[m], P[m], P[e]) for _, _, _, j, m, e in LIMBS]).reshape(8, 2, 3)
+    valid = np.ones(23, bool)
+    labeled = SimpleNamespace(
+        chains=chains, torso_center=moved[:3], torso_rotation=np.eye(3), valid=valid
+    )
+    update = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    assert tracker._labels_hold(labeled, update, x)
+    # one hand 101 mm from where its chain ended: label again
+    far = chains.copy()
+    far[3, 1] += [0.0, 101.0, 0.0]
+    assert not tracker._labels_hold(SimpleNamespace(**{**vars(labeled), "chains": far}), update, x)
+    near = chains.copy()
+    near[3, 1] += [0.0, 99.0, 0.0]
+    assert tracker._labels_hold(SimpleNamespace(**{**vars(labeled), "chains": near}), update, x)
+    # a limb the fit does not explain (its points 60 mm off on average: the limb search's
+    # limb_search_residual is 50)
+    off = np.zeros((23, 3))
+    off[[5, 9, 20, 22], 0] = 60.0  # thigh, calf, knee and foot of the right leg
+    assert not tracker._labels_hold(labeled, SimpleNamespace(used=update.used, residual=off), x)
+    off[[5, 9, 20, 22], 0] = 40.0
+    assert tracker._labels_hold(labeled, SimpleNamespace(used=update.used, residual=off), x)
+    # a measured point the gate threw out: the fit did not follow the labels
+    gated = SimpleNamespace(used=np.r_[np.ones(22, bool), False], residual=update.residual)
+    assert not tracker._labels_hold(labeled, gated, x)
+    # ... unless it was not measured at all (here the torso: a missing foot or hand leaves
+    # its limb unexplained)
+    unmeasured = SimpleNamespace(**{**vars(labeled), "valid": np.r_[False, np.ones(22, bool)]})
+    gated_torso = SimpleNamespace(used=np.r_[False, np.ones(22, bool)], residual=update.residual)
+    assert tracker._labels_hold(unmeasured, gated_torso, x)
+    assert not tracker._labels_hold(labeled, gated_torso, x)
+    tracker.config = default_config()  # relabel_distance 0: always label again
+    assert not tracker._labels_hold(labeled, update, x)
+
+
+def test_skipped_relabeling_passes_keep_the_walk_tracked(walk_16, monkeypatch):
+    seq, dims = walk_16
+    calls, tracked = [], []
+    label, track = Tracker._label, Tracker._track
+    monkeypatch.setattr(Tracker, "_label", lambda s, v, x: calls.append(1) or label(s, v, x))
+    monkeypatch.setattr(Tracker, "_track", lambda s, v, r: tracked.append(1) or track(s, v, r))
+    every, _, _ = _track_errors(seq, dims, default_config())
+    assert len(calls) == 2 * len(tracked)  # relabel_distance 0: two passes in every frame
+    calls.clear()
+    tracked.clear()
+    cfg = default_config().replace(tracking={"relabel_distance": 100.0})
+    gated, _, _ = _track_errors(seq, dims, cfg)
+    # measured: 15 label calls in 15 tracked frames (true dimensions); mean point error 13.2 mm
+    # with and without the second passes
+    assert len(calls) < 1.5 * len(tracked), (len(calls), len(tracked))
+    assert gated[1:].mean() < every[1:].mean() + 2.0, (gated.mean(), every.mean())
+
+
 def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for(walk):
     # The labeling confirms a wrong arm against the body (the torso voxels next to it are
     # labeled arm), so the fit explains its points; its score against the voxels does not.
@@ -323,3 +390,36 @@ def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for
         else:
             np.testing.assert_array_equal(found, wrong)
             np.testing.assert_array_equal(cov, prior)
+
+
+def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
+    on = Tracker(walk.cameras)
+    off = Tracker(walk.cameras, default_config().replace(tracking={"thigh_radius_add": 0.0}))
+    assert on._track_labeling.thigh_radius_add == on._labeling.thigh_radius_add == 20.0
+    assert off._track_labeling.thigh_radius_add == off._labeling.thigh_radius_add == 0.0
+
+
+def test_the_opening_radius_of_the_colour_clean_up_is_configurable(tmp_path):
+    """segment.open_radius reaches the tracker's clean-up: without the opening the silhouettes
+    keep more of the person (the thin ends of hands and feet) than with it (the default)."""
+    import cv2
+
+    from voxmocap.segment import BackgroundModel
+    from voxmocap.video import background_source, read_background
+
+    path = make_sequence(tmp_path / "rgb", motion="walk", frames=1, size=(320, 240), rgb=True)
+    seq = Sequence(path)
+    backgrounds = []
+    for cam in seq.cameras:
+        with background_source(path, cam.name) as src:
+            backgrounds.append(BackgroundModel.fit(read_background(src, 50, cam.size)))
+    images = [cv2.imread(str(path / "images" / c.name / "000000.png")) for c in seq.cameras]
+    true = [t > 0 for t in seq.masks(0)]  # no noise: the exact silhouettes
+    found = {}
+    for radius in (0, 1):
+        config = default_config().replace(segment={"open_radius": radius})
+        tracker = Tracker(seq.cameras, config, volume=seq.volume, background=backgrounds)
+        masks = [m.copy() for m in tracker._silhouettes(images, {})]
+        found[radius] = sum(np.count_nonzero((m > 0) & t) for m, t in zip(masks, true, strict=True))
+    assert default_config().segment.open_radius == 1
+    assert found[0] > found[1]
