@@ -387,6 +387,18 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "relabel_distance",
+                0.0,
+                "float",
+                "a relabeling pass is skipped in a frame where the limb search replaced no "
+                "limb, the fit took every measured point and explains every limb "
+                "(limb_search_residual), and every limb part of the fitted pose lies within "
+                "this distance (at both ends) of the part as the labeling's chains were "
+                "re-aimed at the voxels: the labels would hardly change (0: always relabel)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "foot_from_shank",
                 True,
                 "bool",
@@ -400,7 +412,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 True,
                 "bool",
                 "the thigh's point is the midpoint of the measured hip and knee, not its voxels' "
-                "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high",
+                "centroid, which the thigh's taper and the hull at the crotch put 36-70 mm high "
+                "(seeds 0-3, knees: walk 37 -> 31, turn 45 -> 41 mm; elbow flexion +0.3-0.6 "
+                "degrees, bench/README.md)",
             ),
             Key(
                 "thigh_radius_add",
@@ -433,10 +447,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "head_top_margin",
-                0.1,
+                0.0,
                 "float",
                 "of the head candidates whose score (with the prior) is within this of the best, "
-                "the highest along the predicted torso axis is the head (0: the best)",
+                "the highest along the predicted torso axis is the head (0: the best; 0.1 "
+                "over seeds 0-3: jumping jack 41.5 -> 41.6 mm, better on seed 0, worse on 3)",
                 check=_non_negative,
             ),
             Key(

@@ -116,7 +116,8 @@ class LabelingParams:
         ``tracking.head_prior_above``; 1: all directions alike, as the acquisition uses).
     head_top_margin : of the candidates within this of the best prior score, the highest
         along the predicted torso axis is the head (the head tops the torso; 0: the best;
-        the tracker uses ``tracking.head_top_margin``).
+        the tracker uses ``tracking.head_top_margin``, off by default: it also takes a crust
+        over the head and raised hands).
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
@@ -204,6 +205,9 @@ class Labels:
     torso_rotation, torso_center : the torso pose found from the voxels (R_world_torso, t).
     state : the predicted state with that torso pose (limbs kept at the predicted angles).
     head_score : score of the best crust (OccupancyGrid.find_head).
+    chains : (8, 2, 3) float64, mm, world, or None: the limb parts (upper and lower part of
+        each of LIMBS in order) as the surface assignment re-aimed them at their voxels,
+        (start, end) each; None with ``limb_assignment="mahalanobis"`` or before the limbs.
     """
 
     labels: np.ndarray
@@ -217,6 +221,7 @@ class Labels:
     torso_center: np.ndarray | None = None
     state: np.ndarray | None = None
     head_score: float = 0.0
+    chains: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -418,7 +423,7 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     m = len(grid)
     if m == 0:
         return _empty_labels(0, "no_voxels")
-    dims = model.dimensions
+    dims = _dimensions_of(model)
     vs = grid.voxel_size
     labels = np.full(m, UNLABELED, np.int32)
     P_pred = np.asarray(model.points(x_pred))
@@ -502,10 +507,12 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     poses = np.asarray(model.part_poses(x_new))
     P_new = np.asarray(model.points(x_new))
     if params.limb_assignment == "surface":
-        _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params)
+        chains = _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params)
         if params.torso_from_centroid:
             neck = P_new[NECK]
-        return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
+        out = _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
+        out.chains = chains
+        return out
     limb_parts = [p for limb in LIMBS for p in (limb[1], limb[2])]
     centers = poses[limb_parts, :3, 3]
     rotations = poses[limb_parts, :3, :3].reshape(len(limb_parts), 9)
@@ -588,7 +595,8 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     then the lower part's from the new elbow/knee through the centroid of its voxels
     (``chain_iter`` times, each turn at most ``chain_max_turn``), so that a forearm that
     swung since the prediction is found where it is rather than taken by the torso.
-    Writes part indices into ``labels`` in place.
+    Writes part indices into ``labels`` in place; returns the re-aimed limb parts, (8, 2, 3)
+    mm (start, end of each, in LIMBS order, upper part first).
     """
     torso = dims["torso"]
     L = float(torso["length"])
@@ -643,6 +651,7 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
             grid, labels, np.asarray(aimed_starts), np.asarray(aimed_ends), radii,
             radii[4:n_limb:2, 0] + params.thigh_radius_add - params.limb_radius_add[1],
         )  # fmt: skip
+    return np.stack([aimed_starts[:n_limb], aimed_ends[:n_limb]], axis=1)
 
 
 def _thigh_voxels_from_lower_arms(grid, labels, starts, ends, radii, thigh_radii) -> None:
@@ -690,7 +699,7 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
             if valid[upper] and valid[joint] and valid[middle]:
                 pts[upper] = 0.5 * (pts[joint] + pts[middle])
     if params.axis_centroids and R_new is not None:
-        r_head = _head_radii(model.dimensions)[0]
+        r_head = _head_radii(_dimensions_of(model))[0]
         pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
         if valid[NECK]:
             pts[NECK] = neck
@@ -815,6 +824,12 @@ def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), m
     return c0, _unit(c1 - c0)
 
 
+def _dimensions_of(model) -> dict:
+    """The model's part dimensions, read only (``BodyModel.dimensions_view``: no copy)."""
+    view = getattr(model, "dimensions_view", None)
+    return view if view is not None else model.dimensions
+
+
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     n = np.linalg.norm(v)
@@ -846,7 +861,10 @@ def axis_centroid(points, axis, slice_width: float, min_voxels: int = 3) -> np.n
         raise ValueError(f"slice_width: expected a positive width (mm), got {slice_width}")
     a = _unit(axis)
     k = np.floor(points @ a / slice_width).astype(np.int64)
-    _, slot, n = np.unique(k, return_inverse=True, return_counts=True)
+    # Slices by offset from the lowest (empty ones have no voxels and are left out below): the
+    # same sums in the same order as np.unique's slots, without its sort.
+    slot = k - k.min()
+    n = np.bincount(slot)
     keep = n >= max(int(min_voxels), 1)
     if not keep.any():
         return points.mean(axis=0)
