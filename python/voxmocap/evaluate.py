@@ -356,22 +356,19 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
         if not (gt_dir / "state.csv").is_file():
             # No true angles (a BVH clip): the flexion criterion on the segments' angles.
             on = est_status == "tracking"
-            est_flex = flexion_from_points(est_sel[on], common)
-            gt_flex = flexion_from_points(gt_sel[on], common)
+            est_flex = flexion_from_points(est_sel, common)
+            gt_flex = flexion_from_points(gt_sel, common)
             flexion = {}
             for group in est_flex:
-                err = np.abs(est_flex[group] - gt_flex[group])
+                err = np.abs(est_flex[group] - gt_flex[group])[on]
                 err = err[np.isfinite(err).all(axis=1)]
                 flexion[group] = float(err.mean()) if len(err) else math.nan
             report["flexion_from_joints"] = flexion
             # The precision measure on those four angles, tracked and true: whether the true
             # motion is smooth enough over 2n + 1 frames for the 4° criterion to be reachable.
             report["precision_flexion"] = {
-                who: precision(
-                    np.concatenate(list(flexion_from_points(pts, common).values()), axis=1),
-                    est_status == "tracking",
-                )["mean"]
-                for who, pts in (("tracked", est_sel), ("truth", gt_sel))
+                who: precision(np.concatenate(list(flex.values()), axis=1), on)["mean"]
+                for who, flex in (("tracked", est_flex), ("truth", gt_flex))
             }
             for group, value in flexion.items():
                 if math.isfinite(value):

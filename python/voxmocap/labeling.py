@@ -654,6 +654,13 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     return np.stack([aimed_starts[:n_limb], aimed_ends[:n_limb]], axis=1)
 
 
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N,) distance of the points ``p`` (N, 3) from the segment a-b (mm)."""
+    ab = b - a
+    t = np.clip((p - a) @ ab / max(float(ab @ ab), 1e-9), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
 def _thigh_voxels_from_lower_arms(grid, labels, starts, ends, radii, thigh_radii) -> None:
     """Lower-arm voxels nearer to a thigh's surface (its re-aimed segment, ``thigh_radii``)
     than to their own lower arm's (rounded at the hand) become that thigh's, in place.
@@ -667,17 +674,11 @@ def _thigh_voxels_from_lower_arms(grid, labels, starts, ends, radii, thigh_radii
         if ids.size == 0:
             continue
         p = centers[ids]
-        a, b = starts[row], ends[row]
-        ab = b - a
-        t = (p - a) @ ab / max(float(ab @ ab), 1e-9)
         # beyond the hand the distance to the end cap (the labeling's rounded end)
-        own = np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1) - radii[row, 0]
+        own = _segment_distance(p, starts[row], ends[row]) - radii[row, 0]
         best, to = own, np.full(ids.size, part)
         for (q, thigh), r in zip(thighs, thigh_radii, strict=True):
-            c, d = starts[q], ends[q]
-            cd = d - c
-            u = np.clip((p - c) @ cd / max(float(cd @ cd), 1e-9), 0.0, 1.0)
-            dist = np.linalg.norm(p - (c + u[:, None] * cd), axis=1) - r
+            dist = _segment_distance(p, starts[q], ends[q]) - r
             nearer = dist < best
             best, to = np.where(nearer, dist, best), np.where(nearer, thigh, to)
         labels[ids] = to

@@ -547,15 +547,12 @@ class Tracker:
             return False
         from .labeling import LIMBS, state_with_torso_pose
 
-        # Every limb explained as the limb search judges it (its elbow/knee and end measured,
-        # its points within limb_search_residual of the fit on average).
-        for _, upper, lower, _, middle, end in LIMBS:
-            rows = [upper, lower, middle, end]
-            if not update.used[[middle, end]].all():
-                return False
-            res = np.linalg.norm(update.residual[rows][update.used[rows]], axis=1)
-            if res.mean() > self.config.tracking.limb_search_residual:
-                return False
+        limit_res = self.config.tracking.limb_search_residual
+        if not all(
+            _limb_explained(update, [upper, lower, middle, end], limit_res)
+            for _, upper, lower, _, middle, end in LIMBS
+        ):
+            return False
 
         x = state_with_torso_pose(fitted, labeled.torso_center, labeled.torso_rotation)
         P = self.model.points(x)
@@ -613,8 +610,7 @@ class Tracker:
         for limb, (upper, lower, _, middle, end, up_a, lo_a) in LIMB_ANGLES.items():
             rows = [upper, lower, middle, end]
             used = update.used[rows]
-            res = np.linalg.norm(update.residual[rows][used], axis=1)
-            explained = used[2:].all() and res.mean() <= cfg.limb_search_residual
+            explained = _limb_explained(update, rows, cfg.limb_search_residual)
             if explained and not limb.startswith("arm"):
                 continue
             if evidence is None:
@@ -810,6 +806,16 @@ class Tracker:
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
+
+
+def _limb_explained(update: Any, rows: list[int], residual: float) -> bool:
+    """Whether the fit explains a limb: its middle and end points (``rows`` = upper, lower,
+    middle, end, Table 2 indices) were used, and its used points lie within ``residual`` mm
+    of the fit on average (``tracking.limb_search_residual``)."""
+    used = update.used[rows]
+    if not used[2:].all():
+        return False
+    return float(np.linalg.norm(update.residual[rows][used], axis=1).mean()) <= residual
 
 
 def _max_misses(value: int) -> int:
