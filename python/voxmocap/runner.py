@@ -201,6 +201,7 @@ def run_sequence(
     volume = config.carve.volume or seq.volume
     tracker = Tracker(seq.cameras, config, volume=volume, background=source.background)
     done = 0
+    settled = None  # (frames done, tracker snapshot) with no body acquisition in progress
     if checkpoint is not None:
         for key, value in identity.items():
             if checkpoint.get(key) != value:
@@ -221,7 +222,10 @@ def run_sequence(
                 )
         done = int(checkpoint["done"])
         replay = checkpoint.get("replay")
-        tracker.restore(checkpoint["tracker"] if replay is None else replay["tracker"])
+        settled = (done, checkpoint["tracker"])
+        if replay is not None:
+            settled = (int(replay["done"]), replay["tracker"])
+        tracker.restore(settled[1])
     fps = float(getattr(seq, "fps", None) or 10.0)
     writer = RunWriter(out, resume_frames=done if resume else None)
     timings = _CsvStream(
@@ -256,11 +260,10 @@ def run_sequence(
     # A body acquisition in progress is not in the tracker's snapshot: the checkpoint keeps the
     # snapshot from before its first frame, and a resumed run replays the frames since then
     # (their outputs are already written), so it continues exactly as the uninterrupted run.
-    settled = (done, checkpoint["tracker"]) if checkpoint is not None else (0, tracker.snapshot())
-    if checkpoint is not None and checkpoint.get("replay") is not None:
-        settled = (int(checkpoint["replay"]["done"]), checkpoint["replay"]["tracker"])
-        for frame in selected[settled[0] : done]:
-            tracker.process(source.read(frame), frame=frame)
+    if settled is None:
+        settled = (0, tracker.snapshot())
+    for frame in selected[settled[0] : done]:  # none unless an acquisition was in progress
+        tracker.process(source.read(frame), frame=frame)
     started = time.perf_counter()
     totals: dict[str, float] = {}
     try:
