@@ -192,15 +192,24 @@ def _reference_score(args):
     return score - torso_w * (o_up * w[0] + o_lo * w[1]), int(covered.sum())
 
 
-def test_the_score_agrees_with_brute_force(posed, monkeypatch):
-    # The C++ scorer visits only the pool cells near the limb and the obstacles near each
-    # part: the same score as testing everything, over configurations all over the joint range.
+@pytest.fixture
+def core_calls(monkeypatch):
+    """The argument tuples of every ``_core.search_limb`` call the test makes (each call still
+    runs)."""
     import voxmocap.limb_search as ls
 
-    evidence, model, truth, _ = posed
-    captured = []
+    calls = []
     core = ls._core.search_limb
-    monkeypatch.setattr(ls._core, "search_limb", lambda *a: captured.append(a) or core(*a))
+    monkeypatch.setattr(ls._core, "search_limb", lambda *a: calls.append(a) or core(*a))
+    return calls
+
+
+def test_the_score_agrees_with_brute_force(posed, core_calls):
+    # The C++ scorer visits only the pool cells near the limb and the obstacles near each
+    # part: the same score as testing everything, over configurations all over the joint range.
+
+    evidence, model, truth, _ = posed
+    captured = core_calls
     rng = np.random.default_rng(7)
     n_covering = 0
     for limb, (*_, up, lo) in LIMB_ANGLES.items():
@@ -265,14 +274,11 @@ def _reference_pool(evidence, model, x, limb):
     return c[~taken]
 
 
-def test_the_pool_is_every_voxel_the_other_parts_do_not_hold(posed, monkeypatch):
+def test_the_pool_is_every_voxel_the_other_parts_do_not_hold(posed, core_calls):
     # The pool is built from box-filtered voxels: the same voxels as testing them all.
-    import voxmocap.limb_search as ls
 
     evidence, model, truth, _ = posed
-    captured = []
-    core = ls._core.search_limb
-    monkeypatch.setattr(ls._core, "search_limb", lambda *a: captured.append(a) or core(*a))
+    captured = core_calls
     rng = np.random.default_rng(11)
     for limb in LIMB_ANGLES:
         for _ in range(5):
