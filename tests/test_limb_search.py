@@ -241,8 +241,9 @@ def test_a_non_finite_pool_is_refused(posed, monkeypatch):
         search_limb(evidence, model, truth, "arm_l")
 
 
-def _reference_pool(evidence, model, x, limb):
-    """The voxels the limb may explain, every voxel tested against every part."""
+def _reference_pool(evidence, model, x, limb, skip=(), limb_grow=0.0):
+    """The voxels the limb may explain, every voxel tested against every part (but the parts
+    ``skip``; the other limbs' radii grown by ``limb_grow`` mm)."""
     from voxmocap.body import PART_NAMES
 
     upper, _, joint, *_ = LIMB_ANGLES[limb]
@@ -270,7 +271,9 @@ def _reference_pool(evidence, model, x, limb):
     for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
         if name != limb:
             for part, a, b in ((up, j, m), (low, m, e)):
-                taken |= dist(c, P[a], P[b]) <= float(dims[PART_NAMES[part]]["radius"])
+                if part not in skip:
+                    r = float(dims[PART_NAMES[part]]["radius"]) + limb_grow
+                    taken |= dist(c, P[a], P[b]) <= r
     return c[~taken]
 
 
@@ -288,3 +291,63 @@ def test_the_pool_is_every_voxel_the_other_parts_do_not_hold(posed, core_calls):
             want = _reference_pool(evidence, model, x, limb)
             assert len(want) > 0
             np.testing.assert_array_equal(captured[-1][10], want)
+
+
+def test_the_pool_with_crossing_forearms_and_a_limb_margin(posed, core_calls):
+    # forearms_cross: the other forearm neither holds voxels nor blocks; limb_margin: the
+    # other limbs hold the voxels of their hull excess too (brute force, as above).
+    from voxmocap.body import PART_NAMES
+
+    evidence, model, truth, _ = posed
+    dims = model.dimensions
+    rng = np.random.default_rng(5)
+    p = LimbSearchParams(forearms_cross=True, limb_margin=1.0)
+    n_freed = 0
+    for limb in ("arm_l", "arm_r"):
+        other_fore = 7 if limb == "arm_l" else 6
+        for _ in range(5):
+            x = truth.copy()
+            x[7:] = rng.uniform(model.lower, model.upper)
+            default = (limb_score(evidence, model, x, limb), captured_pool(core_calls))[1]
+            limb_score(evidence, model, x, limb, p)
+            got = captured_pool(core_calls)
+            others = core_calls[-1][15]
+            # the other forearm is no obstacle, every other part is (radius unchanged)
+            P = model.points(x)
+            fore = LIMB_ANGLES["arm_l" if limb == "arm_r" else "arm_r"]
+            assert not any(np.allclose(o[:6], np.r_[P[fore[3]], P[fore[4]]]) for o in others)
+            assert len(others) == 5
+            want = _reference_pool(evidence, model, x, limb, skip=(other_fore,), limb_grow=25.0)
+            np.testing.assert_array_equal(got, want)
+            r = float(dims[PART_NAMES[other_fore]]["radius"])
+            n_freed += len(got) > 0 and r > 0 and len(default) != len(got)
+    assert n_freed > 0  # the options changed the pool in some configurations
+
+
+def captured_pool(calls):
+    return np.array(calls[-1][10], copy=True)
+
+
+def test_keep_start_searches_under_the_upper_part_it_starts_from(posed):
+    # The upper arm right, the forearm swung 90 degrees away: on a coarse grid the straight-arm
+    # stage keeps other directions and the forearm is not found; searched under the start's
+    # upper direction too, it is (and the elbow stays).
+    evidence, model, truth, points = posed
+    for limb in ("arm_l", "arm_r"):
+        _, _, _, middle, end, _, lo = LIMB_ANGLES[limb]
+        idx = 7 + np.array(lo)
+        wrong = truth.copy()
+        wrong[idx] = np.clip(
+            truth[idx] + np.deg2rad(90.0), model.lower[idx - 7], model.upper[idx - 7]
+        )
+        assert np.linalg.norm(model.points(wrong)[end] - points[end]) > 300.0
+        rows = [middle, end]
+        plain, _, _ = search_limb(evidence, model, wrong, limb, LimbSearchParams(grid=7))
+        found, score, start = search_limb(
+            evidence, model, wrong, limb, LimbSearchParams(grid=7, keep_start=True)
+        )
+        err = np.linalg.norm(model.points(found)[rows] - points[rows], axis=1)
+        err_plain = np.linalg.norm(model.points(plain)[rows] - points[rows], axis=1)
+        assert score > start
+        assert err.max() < 40.0, (limb, err)
+        assert err_plain.max() > 300.0, (limb, err_plain)  # what keep_start adds

@@ -378,9 +378,11 @@ def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for
     labeled = SimpleNamespace(valid=np.ones(23, bool))
     prior = np.eye(22)
     for threshold, moved in ((-1000.0, False), (40.0, True)):
-        tracker = Tracker(
-            walk.cameras, default_config().replace(tracking={"arm_search_score": threshold})
+        # (no penalty on the found arm's distance from the prediction: that is the next test)
+        cfg = default_config().replace(
+            tracking={"arm_search_score": threshold, "arm_jump_weight": 0.0}
         )
+        tracker = Tracker(walk.cameras, cfg)
         tracker.model = model
         found, mean, cov = tracker._search_limbs(voxels, labeled, explained, wrong, wrong, prior)
         off = np.linalg.norm(model.points(found)[hand] - points[hand])
@@ -390,6 +392,57 @@ def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for
         else:
             np.testing.assert_array_equal(found, wrong)
             np.testing.assert_array_equal(cov, prior)
+
+
+def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher(walk):
+    # tracking.arm_jump_*: the elbow and hand of an arm the search found are compared with
+    # the prediction's and with the measured ones; far from both, the arm needs that much
+    # more score to replace the fitted one (not in the first frame after an acquisition).
+    from types import SimpleNamespace
+
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel
+    from voxmocap.limb_search import LIMB_ANGLES
+
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("turn", sm, fps=10.0)
+    centers, _ = synth.body_voxels(sm.primitives(motion, 3), sm.surface.part)
+    voxels = SimpleNamespace(
+        indices=np.round(centers / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
+    )
+    model = BodyModel(sm.dimensions)
+    truth, points = motion.states[3], motion.points[3]
+    _, _, _, elbow, hand, _, lo = LIMB_ANGLES["arm_r"]
+    wrong = truth.copy()
+    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
+    assert np.linalg.norm(model.points(wrong)[hand] - points[hand]) > 400.0
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    nowhere = np.full((23, 3), np.nan)
+    measured_right = np.where(np.isin(np.arange(23), [elbow, hand])[:, None], points, np.nan)
+    cases = (
+        (0.0, nowhere, True),  # no penalty: the search's arm replaces the wrong one
+        (0.5, nowhere, False),  # 300+ mm beyond the allowance: 150 voxels, more than it gains
+        (0.5, measured_right, True),  # ... unless the labeling measured the hand there
+    )
+    for weight, measured, moved in cases:
+        cfg = default_config().replace(
+            tracking={"arm_search_score": 1000.0, "arm_jump_weight": weight}
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        tracker._previous = wrong  # tracked there the frame before, standing still
+        labeled = SimpleNamespace(valid=~np.isnan(measured[:, 0]), points=measured)
+        found, _, _ = tracker._search_limbs(voxels, labeled, explained, wrong, wrong, np.eye(22))
+        off = np.linalg.norm(model.points(found)[hand] - points[hand])
+        if moved:
+            assert off < 80.0, (weight, off)
+        else:
+            np.testing.assert_array_equal(found, wrong)
+            tracker._previous = None  # no tracked frame before: nothing to keep to
+            found, _, _ = tracker._search_limbs(
+                voxels, labeled, explained, wrong, wrong, np.eye(22)
+            )
+            assert np.linalg.norm(model.points(found)[hand] - points[hand]) < 80.0
 
 
 def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):

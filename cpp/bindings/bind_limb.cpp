@@ -73,10 +73,11 @@ void bind_limb(py::module_& m) {
          const Eigen::Ref<const RowMatrixX3d>& pool, const Eigen::Matrix4d& torso,
          const Eigen::Vector3d& half, const Eigen::Vector3d& head, double head_radius,
          const Eigen::Ref<const RowMatrixXd>& others, double empty_weight, double torso_weight,
-         int grid, int keep, double stay_weight, bool search) {
+         int grid, int keep, double stay_weight, bool search, bool keep_start) {
         Inputs in = make_inputs(points, upper_axes, lower_axes, radii, near, lo, origin, voxel_size,
                                 torso, half, head, head_radius, others, empty_weight, torso_weight,
                                 grid, keep, stay_weight);
+        in.params.keep_start = keep_start;
         const RowMatrixX3d pool_copy = pool;
         limbs::SearchResult r;
         {
@@ -97,9 +98,10 @@ void bind_limb(py::module_& m) {
       py::arg("voxel_size"), py::arg("pool"), py::arg("torso"), py::arg("torso_half"),
       py::arg("head"), py::arg("head_radius"), py::arg("others"), py::arg("empty_weight"),
       py::arg("torso_weight"), py::arg("grid"), py::arg("keep"), py::arg("stay_weight"),
-      py::arg("search") = true,
+      py::arg("search") = true, py::arg("keep_start") = false,
       "Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the "
-      "given state only. See voxmocap.limb_search.");
+      "given state only; keep_start also searches the lower part under the start's upper "
+      "direction. See voxmocap.limb_search.");
 
   m.def(
       "near_grid",

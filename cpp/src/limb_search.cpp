@@ -311,12 +311,21 @@ SearchResult search_limb(const body::Model& model, const Eigen::VectorXd& x0, co
   std::partial_sort(order.begin(), order.begin() + static_cast<long>(keep), order.end(),
                     [&](size_t a, size_t b) { return s_up[a] > s_up[b]; });
 
-  // 2. The lower part's angles under the best directions.
+  // 2. The lower part's angles under the best directions (and the searched-from one).
+  std::vector<Eigen::VectorXd> tops;
+  tops.reserve(keep + 1);
+  for (size_t i = 0; i < keep; ++i) tops.push_back(ups[order[i]]);
+  if (params.keep_start) {
+    Eigen::VectorXd v(static_cast<Eigen::Index>(limb.upper_axes.size()));
+    for (size_t i = 0; i < limb.upper_axes.size(); ++i)
+      v(static_cast<Eigen::Index>(i)) = x0(7 + limb.upper_axes[i]);
+    tops.push_back(v);
+  }
   const auto lows = grid_values(model, limb.lower_axes, params.grid);
-  const long n2 = static_cast<long>(keep * lows.size());
+  const long n2 = static_cast<long>(tops.size() * lows.size());
   auto candidate = [&](long c) {
     Eigen::VectorXd y = x0;
-    set_axes(y, limb.upper_axes, ups[order[static_cast<size_t>(c) / lows.size()]]);
+    set_axes(y, limb.upper_axes, tops[static_cast<size_t>(c) / lows.size()]);
     set_axes(y, limb.lower_axes, lows[static_cast<size_t>(c) % lows.size()]);
     return y;
   };

@@ -499,6 +499,77 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "limb_search_keep_start",
+                True,
+                "bool",
+                "the limb search also tries the lower part's angles under the fitted upper "
+                "part's direction (an arm whose elbow is right and forearm wrong: CMU walk and "
+                "salsa, hand 400-700 mm off)",
+            ),
+            Key(
+                "arm_search_torso_shrink",
+                0.6,
+                "float",
+                "the limb search's torso obstacle for an arm: its ellipse as this fraction of "
+                "the torso's half width and depth (0.8 before: the CMU clips' forearms pass "
+                "through the torso's front, 0.5 of its ellipse, and lost to wrong ones)",
+                check=_positive,
+            ),
+            Key(
+                "arm_search_forearms_cross",
+                True,
+                "bool",
+                "the limb search lets an arm's parts cross the other forearm (neither an "
+                "obstacle nor keeping its voxels from this arm): arms crossed in front (CMU "
+                "salsa: the left forearm held half the right one's voxels)",
+            ),
+            Key(
+                "arm_search_limb_margin",
+                1.0,
+                "float",
+                "for the limb search of an arm, voxels within this many voxel edges outside "
+                "another limb's radius (its hull excess) are that limb's, not evidence for the "
+                "arm (a forearm hanging along the thigh's hull outscored the true one)",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_search_stay_weight",
+                10.0,
+                "float",
+                "score an arm found by the limb search loses per radian of its angles away "
+                "from the fitted ones (30 before: a forearm flipped back lost to staying put; "
+                "tracking.arm_jump_weight keeps the arm near its prediction instead)",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_jump_weight",
+                0.5,
+                "float",
+                "an arm the limb search found must gain this many voxels of score more per mm "
+                "that its elbow or hand lies beyond tracking.arm_jump_allow of both its "
+                "predicted and its measured place (0: none): the voxels alone can prefer a "
+                "wrong forearm far away",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_jump_allow",
+                200.0,
+                "float",
+                "distance an arm's elbow or hand may lie from its predicted (or measured) "
+                "place before tracking.arm_jump_weight counts, plus tracking.arm_jump_speed "
+                "times the point's predicted motion since the last frame",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_jump_speed",
+                1.0,
+                "float",
+                "the allowance of tracking.arm_jump_allow grows by this times the point's "
+                "predicted motion since the last frame (a fast arm may land farther)",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search_sigma",
                 0.3,
                 "float",

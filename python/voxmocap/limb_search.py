@@ -58,6 +58,12 @@ class LimbSearchParams:
         and depth (the arms rest against its side).
     torso_margin : voxels within this many voxel edges outside the torso's ellipse are the
         torso's too (the hull's excess around it), not evidence for a limb.
+    keep_start : also search the lower part's angles under the searched-from state's upper
+        direction (a bent arm whose elbow the fit has right, its forearm wrong).
+    forearms_cross : for an arm, the other forearm is no obstacle and keeps no voxels from it
+        (arms crossed in front: the forearms share voxels where they cross).
+    limb_margin : voxels within this many voxel edges outside another limb's radius are that
+        limb's (its hull excess), not evidence for this one.
     """
 
     empty_weight: float = 2.0
@@ -67,6 +73,9 @@ class LimbSearchParams:
     stay_weight: float = 30.0
     torso_shrink: float = 0.8
     torso_margin: float = 1.0
+    keep_start: bool = False
+    forearms_cross: bool = False
+    limb_margin: float = 0.0
 
 
 class VoxelEvidence:
@@ -125,14 +134,20 @@ def _inputs(evidence: VoxelEvidence, model: BodyModel, x: np.ndarray, limb: str,
     for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
         if name != limb:
             for part, a, b in ((up, j, m), (low, m, e)):
+                if p.forearms_cross and part in (6, 7) and limb.startswith("arm"):
+                    continue
                 others.append(
                     np.concatenate((P[a], P[b], [float(dims[_PART_KEYS[part]]["radius"])]))
                 )
     others = np.array(others).reshape(-1, 7)
+    taken = others
+    if p.limb_margin > 0:
+        taken = others.copy()
+        taken[:, 6] += p.limb_margin * evidence.voxel_size
     pool = _core.limb_pool(
         evidence.centers, P[joint], reach + 2 * r_up, np.ascontiguousarray(poses[0]),
         0.5 * depth + grow, 0.5 * width + grow, 0.5 * length,
-        P[1], max(head_r, 0.5 * float(dims["head"]["length"])), others,
+        P[1], max(head_r, 0.5 * float(dims["head"]["length"])), taken,
     )  # fmt: skip
     half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, 0.5 * length])
     args = (
@@ -160,7 +175,7 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
     if x.shape != (23,) or not np.all(np.isfinite(x)):
         raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
     args = _inputs(evidence, model, x, limb, p)
-    found, score, start = _core.search_limb(model.core, x, *args, search)
+    found, score, start = _core.search_limb(model.core, x, *args, search, p.keep_start)
     found, score = np.asarray(found), float(score)
     for cand in candidates:
         y = np.asarray(cand, dtype=float).reshape(-1)

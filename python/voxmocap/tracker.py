@@ -601,12 +601,27 @@ class Tracker:
         right by the labeling's re-aimed chains and gated out, and the grid search from the
         fit that ignored them can miss it (studio run: hand measured 20 mm from the truth,
         gated, fitted 630 mm off)."""
-        from .limb_search import LIMB_ANGLES, VoxelEvidence, limb_score, search_limb
+        from .limb_search import (
+            LIMB_ANGLES,
+            LimbSearchParams,
+            VoxelEvidence,
+            limb_score,
+            search_limb,
+        )
 
         cfg = self.config.tracking
+        arm_params = LimbSearchParams(
+            keep_start=cfg.limb_search_keep_start,
+            torso_shrink=cfg.arm_search_torso_shrink,
+            forearms_cross=cfg.arm_search_forearms_cross,
+            limb_margin=cfg.arm_search_limb_margin,
+            stay_weight=cfg.arm_search_stay_weight,
+        )
+        leg_params = LimbSearchParams(keep_start=cfg.limb_search_keep_start)
         evidence = None
         prior = np.array(prior, copy=True)
         prior_mean = np.array(prior_mean, copy=True)
+        jump = _ArmJump.of(self, prior_mean, labeled)
         for limb, (upper, lower, _, middle, end, up_a, lo_a) in LIMB_ANGLES.items():
             rows = [upper, lower, middle, end]
             used = update.used[rows]
@@ -619,7 +634,9 @@ class Tracker:
             # to a wrong prediction confirm it: the fit explains its points, but the arm runs
             # through the torso or empty space (CMU salsa, clasped hands: a forearm inside the
             # torso for 28 frames, hand 250-800 mm off). Its score against the voxels tells.
-            if explained and limb_score(evidence, self.model, fitted, limb) >= cfg.arm_search_score:
+            if explained and (
+                limb_score(evidence, self.model, fitted, limb, arm_params) >= cfg.arm_search_score
+            ):
                 continue
             idx = 7 + np.array(up_a + lo_a)
             candidates = []
@@ -628,10 +645,21 @@ class Tracker:
                 measured[idx] = self._fit_limb_to(labeled, fitted, rows, idx)[idx]
                 candidates.append(measured)
             found, score, before = search_limb(
-                evidence, self.model, fitted, limb, candidates=candidates
+                evidence,
+                self.model,
+                fitted,
+                limb,
+                arm_params if limb.startswith("arm") else leg_params,
+                candidates=candidates,
             )
             margin = cfg.arm_search_margin if explained else cfg.limb_search_margin
-            if score - before < margin:
+            gain = score - before
+            if jump is not None and limb.startswith("arm"):
+                # the voxels alone can prefer a wrong forearm: one far from both its predicted
+                # and its measured place must explain them by that much more
+                gain -= jump.penalty(self.model.points(found), limb)
+                gain += jump.penalty(self.model.points(fitted), limb)
+            if gain < margin:
                 continue
             fitted = found
             prior_mean[idx] = found[idx]
@@ -806,6 +834,45 @@ class Tracker:
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
+
+
+@dataclass
+class _ArmJump:
+    """The limb search's penalty on an arm placed far from where the prediction has it: the
+    voxels alone can prefer a wrong forearm (CMU salsa, arms crossed in front: a forearm
+    hanging along the thigh's hull covers more voxels than the true one through the torso's
+    front). Per mm that the elbow or the hand lies beyond ``allow`` from both its predicted
+    and its measured place (the labeling's point, when valid: the prediction can be the wrong
+    one), ``weight`` voxels of score are lost (``tracking.arm_jump_weight``); ``allow`` is
+    ``tracking.arm_jump_allow`` plus ``arm_jump_speed`` times the point's predicted motion
+    since the last frame."""
+
+    predicted: np.ndarray  # (23, 3) mm
+    measured: np.ndarray  # (23, 3) mm, NaN where the labeling measured nothing
+    allow: np.ndarray  # (23,) mm
+    weight: float
+
+    @classmethod
+    def of(cls, tracker: Any, predicted_state: np.ndarray, labeled: Any) -> _ArmJump | None:
+        cfg = tracker.config.tracking
+        # The first frame after an acquisition (or a bad frame) has no tracked arm to keep to.
+        if cfg.arm_jump_weight <= 0 or tracker._previous is None:
+            return None
+        P = np.asarray(tracker.model.points(predicted_state))
+        moved = np.linalg.norm(P - tracker.model.points(tracker._previous), axis=1)
+        allow = cfg.arm_jump_allow + cfg.arm_jump_speed * moved
+        measured = np.where(labeled.valid[:, None], labeled.points, np.nan)
+        return cls(P, measured, allow, cfg.arm_jump_weight)
+
+    def penalty(self, points: np.ndarray, limb: str) -> float:
+        from .limb_search import LIMB_ANGLES
+
+        rows = list(LIMB_ANGLES[limb][3:5])  # middle (elbow), end (hand)
+        p = np.asarray(points)[rows]
+        d = np.linalg.norm(p - self.predicted[rows], axis=1)
+        d_meas = np.linalg.norm(p - self.measured[rows], axis=1)
+        d = np.fmin(d, d_meas)
+        return self.weight * float(np.sum(np.maximum(d - self.allow[rows], 0.0)))
 
 
 def _limb_explained(update: Any, rows: list[int], residual: float) -> bool:

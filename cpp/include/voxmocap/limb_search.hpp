@@ -58,6 +58,11 @@ struct SearchParams {
   // configurations that explain the voxels equally (a straight arm's humeral rotation) the
   // nearest wins, instead of whichever the grid met first.
   double stay_weight = 30.0;
+  // Search the lower part's angles under the searched-from upper direction too, besides the
+  // `keep` best straight-limb directions: a bent arm whose upper part the fit has right (its
+  // elbow within 40 mm) but whose forearm points the wrong way (CMU walk and salsa: the hand
+  // 400-700 mm off) loses the straight-limb stage to directions that explain more voxels.
+  bool keep_start = false;
 };
 
 struct SearchResult {
