@@ -1143,9 +1143,10 @@ def search_limb(
     keep: typing.SupportsInt | typing.SupportsIndex,
     stay_weight: typing.SupportsFloat | typing.SupportsIndex,
     search: bool = True,
+    keep_start: bool = False,
 ) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], float, float]:
     """
-    Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the given state only. See voxmocap.limb_search.
+    Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the given state only; keep_start also searches the lower part under the start's upper direction. See voxmocap.limb_search.
     """
 
 def segment_views(
