@@ -126,8 +126,33 @@ void bind_segment(py::module_& m) {
 
   py::class_<SegmentWorkspace>(
       m, "SegmentWorkspace",
-      "Reusable clean-up buffers, one per camera (pass the same one every frame).")
-      .def(py::init<>());
+      "Reusable clean-up buffers, one per camera (pass the same one every frame), and what "
+      "the last segment_views call found.")
+      .def(py::init<>())
+      .def_property_readonly(
+          "boxes",
+          [](const SegmentWorkspace& ws) {
+            py::list out;
+            for (const auto& b : ws.boxes)
+              out.append(b.empty() ? py::object(py::none())
+                                   : py::make_tuple(b.r0, b.r1, b.c0, b.c1));
+            return out;
+          },
+          "Per camera of the last call: (r0, r1, c0, c1) half-open bounding box of its mask, or "
+          "None when the mask is empty.")
+      .def_property_readonly(
+          "rois",
+          [](const SegmentWorkspace& ws) {
+            py::list out;
+            for (const auto& b : ws.rois) out.append(py::make_tuple(b.r0, b.r1, b.c0, b.c1));
+            return out;
+          },
+          "Per camera of the last call: (r0, r1, c0, c1) the region it segmented (the whole "
+          "frame unless roi_margin > 0 found a previous box).")
+      .def_property_readonly(
+          "roi_fallbacks", [](const SegmentWorkspace& ws) { return ws.roi_fallbacks.load(); },
+          "Cameras of the last call whose mask reached the edge of their region and were "
+          "segmented again over the whole frame.");
 
   m.def(
       "_foreground_avx2",
@@ -175,7 +200,13 @@ void bind_segment(py::module_& m) {
       "segment_views",
       [](const py::sequence& stats, const py::sequence& thresholds, const py::sequence& frames,
          const py::object& out, const CleanupOptions* cleanup, SegmentWorkspace* workspace,
-         const py::object& windows) {
+         const py::object& windows, int roi_margin) {
+        if (roi_margin < 0)
+          throw py::value_error("roi_margin: expected >= 0 pixels, got " +
+                                std::to_string(roi_margin));
+        if (roi_margin > 0 && workspace == nullptr)
+          throw py::value_error(
+              "roi_margin: needs a workspace (the previous frame's masks are kept in it)");
         const std::size_t n = stats.size();
         if (thresholds.size() != n || frames.size() != n)
           throw py::value_error(
@@ -226,7 +257,9 @@ void bind_segment(py::module_& m) {
           std::unique_lock<std::mutex> lock;
           if (workspace) lock = std::unique_lock<std::mutex>(workspace->in_use, std::try_to_lock);
           SegmentWorkspace local;
-          segment_views(s, t, f, m_views, cleanup, lock.owns_lock() ? *workspace : local, w);
+          // Another thread's workspace holds its own previous masks: whole frames here.
+          segment_views(s, t, f, m_views, cleanup, lock.owns_lock() ? *workspace : local, w,
+                        lock.owns_lock() ? roi_margin : 0);
         }
         py::list result;
         for (auto& a : masks) result.append(a);
@@ -234,10 +267,13 @@ void bind_segment(py::module_& m) {
       },
       py::arg("stats"), py::arg("thresholds"), py::arg("frames"), py::arg("out") = py::none(),
       py::arg("cleanup") = py::none(), py::arg("workspace") = py::none(),
-      py::arg("windows") = py::none(),
+      py::arg("windows") = py::none(), py::arg("roi_margin") = 0,
       "Silhouettes of N cameras in one call: list of (H, W) uint8 masks (255 = person), written "
       "into `out` (list of (H, W) uint8 C-contiguous arrays) when given; `cleanup` None gives "
-      "the raw Horprasert foreground; `windows`: one ChromaWindow (or None) per camera.");
+      "the raw Horprasert foreground; `windows`: one ChromaWindow (or None) per camera. "
+      "roi_margin > 0 (pixels, needs `workspace`): each camera only inside the bounding box of "
+      "its previous mask in the workspace grown by the margin, the whole frame again when the "
+      "mask reaches the region's edge (see SegmentWorkspace.roi_fallbacks).");
 
   py::enum_<PixelClass>(m, "PixelClass", "Horprasert pixel classes as stored in a class image.")
       .value("BACKGROUND", PixelClass::Background)

@@ -640,12 +640,12 @@ inline void store16(const __m128i (&fg)[4], const __m128i (&changed)[4], __m128i
 // Whole steps of 16 pixels of a row; returns the first pixel not done.
 int foreground_row_sse2(const BackgroundStats& stats, int row, const std::uint8_t* I,
                         const Thresholds& t, const Thresholds& tc, std::uint8_t on,
-                        std::uint8_t cand, std::uint8_t* out) {
+                        std::uint8_t cand, std::uint8_t* out, int begin, int end) {
   constexpr int L = BackgroundStats::kLanes;
   const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
   const __m128i cand16 = _mm_set1_epi8(static_cast<char>(cand));
-  int c = 0;
-  for (; c + 16 <= stats.cols(); c += 16) {
+  int c = begin;
+  for (; c + 16 <= end; c += 16) {
     __m128 ch[4][3];
     deinterleave16(I + 3 * c, ch);
     __m128i fg[4], changed[4];
@@ -712,12 +712,12 @@ VMC_AVX2 inline __m256 foreground8(const float* B, __m256 i0, __m256 i1, __m256 
 
 VMC_AVX2 int foreground_row_avx2(const BackgroundStats& stats, int row, const std::uint8_t* I,
                                  const Thresholds& t, const Thresholds& tc, std::uint8_t on,
-                                 std::uint8_t cand, std::uint8_t* out) {
+                                 std::uint8_t cand, std::uint8_t* out, int begin, int end) {
   constexpr int L = BackgroundStats::kLanes;
   const __m128i on16 = _mm_set1_epi8(static_cast<char>(on));
   const __m128i cand16 = _mm_set1_epi8(static_cast<char>(cand));
-  int c = 0;
-  for (; c + 16 <= stats.cols(); c += 16) {
+  int c = begin;
+  for (; c + 16 <= end; c += 16) {
     __m128 ch[4][3];
     deinterleave16(I + 3 * c, ch);
     __m128i fg[4], changed[4];
@@ -744,19 +744,21 @@ VMC_AVX2 int foreground_row_avx2(const BackgroundStats& stats, int row, const st
 // pixels I; with `cand` != 0, pixels that are shadow or highlight get `cand` instead of 0 (for
 // the window test). 16 pixels per step with SSE2 or AVX2 (three 16-byte loads, de-interleaved
 // in registers, one 16-byte store); the rest of the row through a small buffer on the stack.
+// Only the columns [begin, end) are written (begin a multiple of the block width, 4; I and
+// out point at the row's column 0).
 void foreground_row(const BackgroundStats& stats, int row, const std::uint8_t* I,
                     const Thresholds& t, const Thresholds& tc, std::uint8_t on, std::uint8_t cand,
-                    std::uint8_t* out) {
+                    std::uint8_t* out, int begin, int end) {
   constexpr int L = BackgroundStats::kLanes;
-  const int n = stats.cols();
-  int c = 0;
+  const int n = end;
+  int c = begin;
 #if defined(__SSE2__)
 #if defined(VOXMOCAP_AVX2)
   if (use_avx2.load(std::memory_order_relaxed))
-    c = foreground_row_avx2(stats, row, I, t, tc, on, cand, out);
+    c = foreground_row_avx2(stats, row, I, t, tc, on, cand, out, begin, end);
   else
 #endif
-    c = foreground_row_sse2(stats, row, I, t, tc, on, cand, out);
+    c = foreground_row_sse2(stats, row, I, t, tc, on, cand, out, begin, end);
 #endif
   constexpr int kChunk = 256;  // pixels, a multiple of L
   alignas(16) float f0[kChunk], f1[kChunk], f2[kChunk];
@@ -820,9 +822,11 @@ inline Markers markers_for(std::uint8_t on) {
 // pass the test one after another must not carry the mask far (JPEG halo above a head, 9 px
 // at most in the MJPG test). Breadth first, so every pixel is reached by its shortest path
 // and the result does not depend on the order (each test reads only the frame).
+// Only the pixels of `box` (rows r0..r1, columns c0..c1, half-open) are scanned: every
+// candidate lies in it (segment_views' region of interest; the whole frame otherwise).
 void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const FrameView& f,
                      std::uint8_t* m, Eigen::Index stride, const Markers& mk,
-                     std::vector<int>& queue) {
+                     std::vector<int>& queue, const MaskBox& box) {
   const int rows = f.rows, cols = f.cols;
   queue.clear();  // triples (row, column, steps from the foreground)
   auto push = [&](int r, int c, int steps) {
@@ -848,12 +852,12 @@ void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const 
   };
   // Seeds: the candidates next to foreground.
   auto seed = [&](int r, int c) { push_neighbours(r, c, 1); };
-  for (int r = 0; r < rows; ++r) {
+  for (int r = box.r0; r < box.r1; ++r) {
     const std::uint8_t* row = m + r * stride;
-    int c = 0;
+    int c = box.c0;
 #if defined(__SSE2__)
     const __m128i on16 = _mm_set1_epi8(static_cast<char>(mk.on));
-    for (; c + 16 <= cols; c += 16) {
+    for (; c + 16 <= box.c1; c += 16) {
       int bits = _mm_movemask_epi8(
           _mm_cmpeq_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + c)), on16));
       while (bits) {
@@ -862,7 +866,7 @@ void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const 
       }
     }
 #endif
-    for (; c < cols; ++c)
+    for (; c < box.c1; ++c)
       if (row[c] == mk.on) seed(r, c);
   }
   for (std::size_t head = 0; head < queue.size(); head += 3) {
@@ -875,18 +879,18 @@ void grow_candidates(const ChromaWindow& w, const BackgroundStats& stats, const 
     }
   }
   // Candidates never reached stay background.
-  for (int r = 0; r < rows; ++r) {
+  for (int r = box.r0; r < box.r1; ++r) {
     std::uint8_t* row = m + r * stride;
-    int c = 0;
+    int c = box.c0;
 #if defined(__SSE2__)
     const __m128i on16 = _mm_set1_epi8(static_cast<char>(mk.on));
-    for (; c + 16 <= cols; c += 16) {
+    for (; c + 16 <= box.c1; c += 16) {
       __m128i* p = reinterpret_cast<__m128i*>(row + c);
       const __m128i v = _mm_loadu_si128(p);
       _mm_storeu_si128(p, _mm_and_si128(v, _mm_cmpeq_epi8(v, on16)));
     }
 #endif
-    for (; c < cols; ++c)
+    for (; c < box.c1; ++c)
       if (row[c] != mk.on) row[c] = 0;
   }
 }
@@ -906,10 +910,12 @@ void foreground_mask(const BackgroundStats& stats, const Thresholds& t,
 #pragma omp parallel for schedule(dynamic, 16)
   for (int r = 0; r < rows; ++r)
     foreground_row(stats, r, frame.data() + static_cast<Eigen::Index>(r) * frame.outerStride(), t,
-                   tc, on, cand, mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride());
+                   tc, on, cand, mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride(), 0,
+                   stats.cols());
   if (window) {
     std::vector<int> stack;
-    grow_candidates(*window, stats, view_of(frame), mask.data(), mask.outerStride(), mk, stack);
+    grow_candidates(*window, stats, view_of(frame), mask.data(), mask.outerStride(), mk, stack,
+                    {0, rows, 0, stats.cols()});
   }
 }
 
@@ -937,11 +943,56 @@ bool set_window_fast(bool enable) {
   return window_fast();
 }
 
+namespace {
+
+// Bounding box of the nonzero pixels of `mask` inside `region` (empty when there are none)
+// and their number.
+MaskBox mask_box(const Eigen::Map<ImageU8>& mask, const MaskBox& region, long& area) {
+  MaskBox b{region.r1, region.r0, region.c1, region.c0};
+  area = 0;
+  for (int r = region.r0; r < region.r1; ++r) {
+    const std::uint8_t* row = mask.data() + static_cast<Eigen::Index>(r) * mask.outerStride();
+    int c = region.c0;
+    while (c < region.c1 && !row[c]) ++c;
+    if (c == region.c1) continue;
+    int e = region.c1;
+    while (!row[e - 1]) --e;
+    for (int x = c; x < e; ++x) area += row[x] != 0;
+    b.r0 = std::min(b.r0, r);
+    b.r1 = r + 1;
+    b.c0 = std::min(b.c0, c);
+    b.c1 = std::max(b.c1, e);
+  }
+  return b.empty() ? MaskBox{} : b;
+}
+
+// The region segment_views works in for a camera: `box` grown by `margin`, columns widened
+// to multiples of 16 (the kernels' step; the model's blocks of 4 pixels need a multiple of 4).
+MaskBox roi_of(const MaskBox& box, int margin, int rows, int cols) {
+  MaskBox r;
+  r.r0 = std::max(0, box.r0 - margin);
+  r.r1 = std::min(rows, box.r1 + margin);
+  r.c0 = std::max(0, box.c0 - margin) / 16 * 16;
+  r.c1 = std::min(cols, (box.c1 + margin + 15) / 16 * 16);
+  return r;
+}
+
+// Whether `box` (the new mask's) comes within `band` pixels of a side of `roi` that is not
+// the image's edge.
+bool near_roi_edge(const MaskBox& box, const MaskBox& roi, int band, int rows, int cols) {
+  if (box.empty()) return false;
+  return (roi.r0 > 0 && box.r0 < roi.r0 + band) || (roi.r1 < rows && box.r1 > roi.r1 - band) ||
+         (roi.c0 > 0 && box.c0 < roi.c0 + band) || (roi.c1 < cols && box.c1 > roi.c1 - band);
+}
+
+}  // namespace
+
 void segment_views(const std::vector<const BackgroundStats*>& stats,
                    const std::vector<Thresholds>& thresholds,
                    const std::vector<Eigen::Map<const ImageU8>>& frames,
                    std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
-                   SegmentWorkspace& ws, const std::vector<const ChromaWindow*>& windows) {
+                   SegmentWorkspace& ws, const std::vector<const ChromaWindow*>& windows,
+                   int roi_margin) {
   const std::size_t n = stats.size();
   require(thresholds.size() == n && frames.size() == n && masks.size() == n,
           "segment_views: expected one model, thresholds, frame and mask per camera, got " +
@@ -961,13 +1012,32 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
   require(windows.empty() || windows.size() == n,
           "segment_views: expected no window or one per camera, got " +
               std::to_string(windows.size()) + " for " + std::to_string(n) + " cameras");
+  require(roi_margin >= 0, "roi_margin: expected >= 0 pixels, got " + std::to_string(roi_margin));
   if (cleanup) check_cleanup_options(*cleanup);  // clean_mask must not throw in the loop
   if (ws.cameras.size() < n) ws.cameras.resize(n);
   if (ws.stacks.size() < n) ws.stacks.resize(n);
+  if (ws.boxes.size() < n) {
+    ws.boxes.resize(n);
+    ws.areas.resize(n, 0);
+    ws.box_sizes.resize(n, {0, 0});
+  }
+  if (ws.rois.size() < n) ws.rois.resize(n);
   if (ws.n_counters < n) {
     ws.blocks_left.reset(new std::atomic<int>[n]);
     ws.n_counters = n;
   }
+  ws.roi_fallbacks = 0;
+  // The region of each camera: the previous mask's box grown by the margin, or the frame.
+  for (std::size_t k = 0; k < n; ++k) {
+    const int rows = stats[k]->rows(), cols = stats[k]->cols();
+    const MaskBox full{0, rows, 0, cols};
+    const bool known = !ws.boxes[k].empty() && ws.box_sizes[k] == std::array<int, 2>{rows, cols};
+    ws.rois[k] = roi_margin > 0 && known ? roi_of(ws.boxes[k], roi_margin, rows, cols) : full;
+  }
+  // Pixels within this band of the region's edge may differ from the whole frame's: the
+  // morphology reads pixels outside the region (open_radius + close_radius), the region
+  // growing stops at it.
+  const int band = (cleanup ? cleanup->open_radius + cleanup->close_radius : 0) + 2;
   // Blocks of rows of every camera in one dynamic loop (a thread that the shared machine
   // deschedules holds up one block, and one camera alone still uses every thread). The thread
   // that finishes a camera's last block cleans that camera's mask, with no barrier between
@@ -976,7 +1046,7 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
   std::vector<int>& first_block = ws.first_block;
   first_block.assign(n + 1, 0);
   for (std::size_t k = 0; k < n; ++k)
-    first_block[k + 1] = first_block[k] + (stats[k]->rows() + kBlock - 1) / kBlock;
+    first_block[k + 1] = first_block[k] + (ws.rois[k].r1 - ws.rois[k].r0 + kBlock - 1) / kBlock;
   std::atomic<int>* left = ws.blocks_left.get();
   for (std::size_t k = 0; k < n; ++k) left[k] = first_block[k + 1] - first_block[k];
   const int n_blocks = first_block[n];
@@ -985,22 +1055,57 @@ void segment_views(const std::vector<const BackgroundStats*>& stats,
     const auto k = static_cast<std::size_t>(
         std::upper_bound(first_block.begin(), first_block.end(), blk) - first_block.begin() - 1);
     const BackgroundStats& s = *stats[k];
-    const int r0 = (blk - first_block[k]) * kBlock, r1 = std::min(s.rows(), r0 + kBlock);
+    const MaskBox roi = ws.rois[k];
+    const int r0 = roi.r0 + (blk - first_block[k]) * kBlock, r1 = std::min(roi.r1, r0 + kBlock);
     const ChromaWindow* w = windows.empty() ? nullptr : windows[k];
     const Markers mk = markers_for(255);
     const std::uint8_t cand = w ? mk.cand : 0;
     const Thresholds tc = candidate_thresholds(w, thresholds[k]);
-    for (int r = r0; r < r1; ++r) {
-      std::uint8_t* out = masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride();
-      foreground_row(s, r,
-                     frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
-                     thresholds[k], tc, 255, cand, out);
+    const int cols = s.cols();
+    auto row_of = [&](int r) {
+      return masks[k].data() + static_cast<Eigen::Index>(r) * masks[k].outerStride();
+    };
+    auto segment_rows = [&](int ra, int rb, int ca, int cb) {
+      for (int r = ra; r < rb; ++r)
+        foreground_row(s, r,
+                       frames[k].data() + static_cast<Eigen::Index>(r) * frames[k].outerStride(),
+                       thresholds[k], tc, 255, cand, row_of(r), ca, cb);
+    };
+    for (int r = r0; r < r1; ++r) {  // outside the region's columns: background
+      std::memset(row_of(r), 0, static_cast<std::size_t>(roi.c0));
+      std::memset(row_of(r) + roi.c1, 0, static_cast<std::size_t>(cols - roi.c1));
     }
+    segment_rows(r0, r1, roi.c0, roi.c1);
     if (left[k].fetch_sub(1, std::memory_order_acq_rel) == 1) {
-      if (w)
-        grow_candidates(*w, s, view_of(frames[k]), masks[k].data(), masks[k].outerStride(), mk,
-                        ws.stacks[k]);
-      if (cleanup) clean_mask(*cleanup, masks[k], ws.cameras[k], /*binary=*/true);
+      const int rows = s.rows();
+      for (int r = 0; r < rows; ++r)
+        if (r < roi.r0 || r >= roi.r1) std::memset(row_of(r), 0, static_cast<std::size_t>(cols));
+      long area = 0;  // of the mask `finish` made
+      auto finish = [&](const MaskBox& region) {
+        if (w)
+          grow_candidates(*w, s, view_of(frames[k]), masks[k].data(), masks[k].outerStride(), mk,
+                          ws.stacks[k], region);
+        if (cleanup) {
+          Eigen::Ref<ImageU8> view =
+              masks[k].block(region.r0, region.c0, region.r1 - region.r0, region.c1 - region.c0);
+          clean_mask(*cleanup, view, ws.cameras[k], /*binary=*/true);
+        }
+        return mask_box(masks[k], region, area);
+      };
+      MaskBox box = finish(roi);
+      const MaskBox full{0, rows, 0, cols};
+      const bool partial = roi.r0 > 0 || roi.r1 < rows || roi.c0 > 0 || roi.c1 < cols;
+      // The person reaches the region's edge, or most of the silhouette is gone from it (a
+      // jump beyond the margin leaves the region empty or a stray piece): the whole frame.
+      if (partial && (near_roi_edge(box, roi, band, rows, cols) || 2 * area < ws.areas[k])) {
+        segment_rows(0, rows, 0, cols);
+        box = finish(full);
+        ws.rois[k] = full;
+        ws.roi_fallbacks.fetch_add(1, std::memory_order_relaxed);
+      }
+      ws.boxes[k] = box;
+      ws.areas[k] = area;
+      ws.box_sizes[k] = {rows, cols};
     }
   }
 }

@@ -48,6 +48,8 @@ __all__: list[str] = [
     "fit_background",
     "foreground_mask",
     "get_num_threads",
+    "limb_pool",
+    "near_grid",
     "nearest_primitive",
     "normalized_distortions",
     "occlusion",
@@ -397,9 +399,24 @@ class CleanupOptions:
 
 class SegmentWorkspace:
     """
-    Reusable clean-up buffers, one per camera (pass the same one every frame).
+    Reusable clean-up buffers, one per camera (pass the same one every frame), and what the last segment_views call found.
     """
     def __init__(self) -> None: ...
+    @property
+    def boxes(self) -> list:
+        """
+        Per camera of the last call: (r0, r1, c0, c1) half-open bounding box of its mask, or None when the mask is empty.
+        """
+    @property
+    def roi_fallbacks(self) -> int:
+        """
+        Cameras of the last call whose mask reached the edge of their region and were segmented again over the whole frame.
+        """
+    @property
+    def rois(self) -> list:
+        """
+        Per camera of the last call: (r0, r1, c0, c1) the region it segmented (the whole frame unless roi_margin > 0 found a previous box).
+        """
 
 class PixelClass:
     """
@@ -1096,6 +1113,31 @@ def foreground_mask(
     """
 
 def get_num_threads() -> int: ...
+def limb_pool(
+    centers: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"],
+    joint: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+    reach: typing.SupportsFloat | typing.SupportsIndex,
+    torso: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[4, 4]"],
+    torso_a: typing.SupportsFloat | typing.SupportsIndex,
+    torso_b: typing.SupportsFloat | typing.SupportsIndex,
+    torso_half_length: typing.SupportsFloat | typing.SupportsIndex,
+    head: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"],
+    head_reach: typing.SupportsFloat | typing.SupportsIndex,
+    others: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]", "flags.c_contiguous"],
+) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]:
+    """
+    The voxel centres (N, 3) mm a limb may explain, in their order: within reach of the joint, outside the torso's elliptic cylinder (semi-axes torso_a, torso_b in its part frame x, y; |z| <= torso_half_length), the head's sphere (head_reach) and the other limbs' parts (others: (K, 7) rows a, b, radius). See voxmocap.limb_search.
+    """
+
+def near_grid(
+    indices: typing.Annotated[numpy.typing.NDArray[numpy.int64], "[m, 3]", "flags.c_contiguous"],
+) -> tuple[
+    numpy.typing.NDArray[numpy.uint8], typing.Annotated[numpy.typing.NDArray[numpy.int64], "[3, 1]"]
+]:
+    """
+    (M, 3) int64 voxel indices -> (near (uint8 3-D), lo (3,)): their occupancy one cell larger all round, dilated by the 3x3x3 cube (cell index = voxel index - lo). ValueError when M = 0.
+    """
+
 def nearest_primitive(
     primitives: typing.Annotated[numpy.typing.ArrayLike, numpy.float64],
     points: typing.Annotated[numpy.typing.ArrayLike, numpy.float64],
@@ -1156,9 +1198,10 @@ def segment_views(
     cleanup: CleanupOptions = None,
     workspace: SegmentWorkspace = None,
     windows: typing.Any = None,
+    roi_margin: typing.SupportsInt | typing.SupportsIndex = 0,
 ) -> list:
     """
-    Silhouettes of N cameras in one call: list of (H, W) uint8 masks (255 = person), written into `out` (list of (H, W) uint8 C-contiguous arrays) when given; `cleanup` None gives the raw Horprasert foreground; `windows`: one ChromaWindow (or None) per camera.
+    Silhouettes of N cameras in one call: list of (H, W) uint8 masks (255 = person), written into `out` (list of (H, W) uint8 C-contiguous arrays) when given; `cleanup` None gives the raw Horprasert foreground; `windows`: one ChromaWindow (or None) per camera. roi_margin > 0 (pixels, needs `workspace`): each camera only inside the bounding box of its previous mask in the workspace grown by the margin, the whole frame again when the mask reaches the region's edge (see SegmentWorkspace.roi_fallbacks).
     """
 
 def set_num_threads(n: typing.SupportsInt | typing.SupportsIndex) -> None:

@@ -153,6 +153,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "roi_margin",
+                48,
+                "int",
+                "while tracking, each camera is segmented only inside the bounding box of its "
+                "previous silhouette grown by this margin, and over the whole frame again in "
+                "the same call when the silhouette reaches the region's edge (same masks; "
+                "studio walk and run, 48 px: 0 and 7 % of the camera-frames redone); acquiring, "
+                "after a lost or bad frame and every roi_full_every frames the whole frame is "
+                "segmented (a person entering elsewhere is found then); 0: always whole frames",
+                unit="px",
+                check=_non_negative,
+            ),
+            Key(
+                "roi_full_every",
+                10,
+                "int",
+                "while tracking with roi_margin, every this many frames one is segmented over "
+                "the whole frame (1: every frame, the region is never used)",
+                unit="frames",
+                check=lambda v: None if v >= 1 else "must be >= 1",
+            ),
+            Key(
                 "max_hole_area",
                 500,
                 "int",

@@ -525,6 +525,7 @@ def segment_frames(
     *,
     out: list[np.ndarray] | None = None,
     workspace: _core.SegmentWorkspace | None = None,
+    roi_margin: int = 0,
 ) -> list[np.ndarray]:
     """Silhouettes of one synchronized set of frames, all cameras in one C++ call.
 
@@ -540,6 +541,12 @@ def segment_frames(
         Written in place and returned (saves the allocation per frame).
     workspace : voxmocap._core.SegmentWorkspace, optional
         Clean-up buffers kept from one call to the next.
+    roi_margin : int, pixels (``segment.roi_margin``; 0: whole frames)
+        Segment each camera only inside the bounding box of its previous mask in
+        ``workspace`` grown by this margin (needs ``workspace``). A mask that reaches the
+        edge of its region is made again from the whole frame in the same call, so the
+        person's mask is the whole frame's; something that appears entirely outside the
+        region (a second person entering) is not seen: pass 0 to look at whole frames.
 
     Returns
     -------
@@ -557,6 +564,7 @@ def segment_frames(
         None if cleanup is None else _core_options(cleanup),
         workspace,
         [m.window for m in models],
+        int(roi_margin),
     )
 
 

@@ -203,6 +203,9 @@ class Tracker:
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
+        # Frames segmented in a row inside the previous silhouettes' regions (segment.roi_*)
+        # since the last whole-frame pass; None: the workspace holds no previous masks.
+        self._roi_frames: int | None = None
         self.reset(forget_body=True)
 
     # -- state -----------------------------------------------------------------------------
@@ -226,6 +229,7 @@ class Tracker:
         self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
         self._limb_fitter: Any = None  # a PoseFilter for _fit_limb_to
         self._previous: np.ndarray | None = None
+        self._roi_frames = None  # the next colour frame is segmented whole
 
     @property
     def acquiring_body(self) -> bool:
@@ -291,6 +295,7 @@ class Tracker:
             )
         first = np.asarray(images[0])
         if first.ndim == 2:
+            self._roi_frames = None  # the workspace's masks are no longer the last frame's
             return list(images)
         if first.ndim != 3 or first.shape[2] != 3:
             raise ValueError(
@@ -304,6 +309,8 @@ class Tracker:
             )
         from .segment import segment_frames
 
+        margin = self._roi_margin()
+        self._roi_frames = 0 if margin == 0 else self._roi_frames + 1
         with _Timer(timings, "segment"):
             # All cameras in one C++ call, into masks and clean-up buffers kept from the
             # previous frame (nothing outside the tracker holds on to them).
@@ -314,8 +321,28 @@ class Tracker:
                 out = [np.empty(np.shape(img)[:2], np.uint8) for img in images]
                 self._mask_buffers = out
             return segment_frames(
-                images, self.background, self._cleanup, out=out, workspace=self._workspace
+                images,
+                self.background,
+                self._cleanup,
+                out=out,
+                workspace=self._workspace,
+                roi_margin=margin,
             )
+
+    def _roi_margin(self) -> int:
+        """``segment.roi_margin`` while the last frame tracked well and the last whole-frame
+        pass is fewer than ``segment.roi_full_every`` frames back, else 0 (the whole frame:
+        acquiring, after a lost or bad frame, where a person may be anywhere)."""
+        seg = self.config.segment
+        if (
+            seg.roi_margin <= 0
+            or self._roi_frames is None
+            or self._phase != "track"
+            or self._bad_frames > 0
+            or self._roi_frames + 1 >= seg.roi_full_every
+        ):
+            return 0
+        return int(seg.roi_margin)
 
     def _drop_empty_views(self, masks: list) -> tuple[list, list[int]]:
         """A camera with an (almost) empty silhouette while most cameras see someone has
@@ -786,6 +813,7 @@ class Tracker:
             prev, vel = snap.get("previous"), snap.get("velocity")
             self._previous = None if prev is None else np.asarray(prev, dtype=float)
             self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
+            self._roi_frames = None  # the next colour frame is segmented whole
             # An acquisition in progress restarts at the next frame (its Bayesian network and
             # hypotheses are not part of the snapshot).
             self._acquirer = None

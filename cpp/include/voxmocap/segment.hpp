@@ -232,15 +232,21 @@ bool set_foreground_avx2(bool enable);
 bool window_fast();
 bool set_window_fast(bool enable);
 
-// Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
-// `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
-// parallel loop over blocks of rows of all cameras; a camera is cleaned by the thread that
-// finishes its last block. `windows` is empty or holds one ChromaWindow (or null) per camera.
-// Sizes are checked first; std::invalid_argument names the camera.
+// A rectangle of a mask: rows [r0, r1), columns [c0, c1); empty when r1 <= r0 or c1 <= c0.
+struct MaskBox {
+  int r0 = 0, r1 = 0, c0 = 0, c1 = 0;
+  bool empty() const { return r1 <= r0 || c1 <= c0; }
+};
+
 // Buffers of segment_views kept from one frame to the next (nothing is allocated per frame
-// once they have grown to the cameras' sizes).
+// once they have grown to the cameras' sizes), and what the last call found per camera.
 struct SegmentWorkspace {
   std::vector<CleanupWorkspace> cameras;
+  std::vector<MaskBox> boxes;  // per camera: bounding box of the last mask (empty: none)
+  std::vector<long> areas;     // per camera: foreground pixels of the last mask
+  std::vector<MaskBox> rois;   // per camera: the region the last call segmented
+  std::vector<std::array<int, 2>> box_sizes;        // per camera: (rows, cols) the box refers to
+  std::atomic<int> roi_fallbacks{0};                // cameras of the last call redone in full
   std::vector<std::vector<int>> stacks;             // per camera: the window test's region growing
   std::vector<int> first_block;                     // first row block of each camera (+ end)
   std::unique_ptr<std::atomic<int>[]> blocks_left;  // per camera, during the loop
@@ -248,11 +254,28 @@ struct SegmentWorkspace {
   std::mutex in_use;  // held by the call using the buffers (callers may share a workspace)
 };
 
+// Silhouettes of N cameras in one call (Sec. 4): the foreground of each frame, then (unless
+// `cleanup` is null) the clean-up of mask_cleanup.hpp, into `masks` (255 = person), in one
+// parallel loop over blocks of rows of all cameras; a camera is cleaned by the thread that
+// finishes its last block. `windows` is empty or holds one ChromaWindow (or null) per camera.
+// Sizes are checked first; std::invalid_argument names the camera.
+//
+// Region of interest (`roi_margin` > 0): a camera whose previous mask in this workspace had
+// a bounding box is segmented only inside that box grown by `roi_margin` pixels (columns
+// widened to multiples of 16); the rest of its mask is 0. When the new mask comes within
+// open_radius + close_radius + 2 pixels of a side of the region that is not the image's edge
+// (the person moved out of it), or holds less than half the previous mask's pixels (moved
+// beyond it), the camera is segmented again over the whole frame in the same call (counted
+// in workspace.roi_fallbacks). Away from the region's edge every step is
+// local or follows connected foreground, so the person's mask is the whole-frame one; what
+// lies entirely outside the region (a second person entering) is not seen: the caller runs
+// whole frames (roi_margin 0) whenever that matters. Cameras without a previous box, or
+// whose size changed, are segmented in full.
 void segment_views(const std::vector<const BackgroundStats*>& stats,
                    const std::vector<Thresholds>& thresholds,
                    const std::vector<Eigen::Map<const ImageU8>>& frames,
                    std::vector<Eigen::Map<ImageU8>>& masks, const CleanupOptions* cleanup,
                    SegmentWorkspace& workspace,
-                   const std::vector<const ChromaWindow*>& windows = {});
+                   const std::vector<const ChromaWindow*>& windows = {}, int roi_margin = 0);
 
 }  // namespace voxmocap
