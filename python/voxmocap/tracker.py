@@ -517,8 +517,11 @@ class Tracker:
             flt.predict()
             self._extrapolate(flt)
         predicted = flt.state
+        from .labeling import make_grid
+
         with _Timer(t, "label"):
-            labeled = self._label(voxels, predicted)
+            grid = make_grid(voxels)  # built once for every labeling pass of the frame
+            labeled = self._label(grid, predicted)
         with _Timer(t, "filter"):
             prior = flt.covariance
             prior_mean = self._recenter(flt, predicted, labeled, prior)
@@ -541,7 +544,7 @@ class Tracker:
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
             with _Timer(t, "label"):
-                labeled = self._label(voxels, fitted)
+                labeled = self._label(grid, fitted)
             with _Timer(t, "filter"):
                 flt.reset(prior_mean, prior)
                 update = flt.update(labeled.points, labeled.valid)
@@ -824,8 +827,8 @@ class Tracker:
 
     # -- the labeling and acquisition stages (Sec. 6.2, 7.1; voxmocap.labeling/acquisition) --
     def _label(self, voxels: Any, predicted: np.ndarray) -> Any:
-        """Sec. 6.2: voxels labeled from the prediction; ``.labels`` (M,), ``.points`` (23, 3)
-        and ``.valid`` (23,)."""
+        """Sec. 6.2: voxels (a VoxelSet or its OccupancyGrid) labeled from the prediction;
+        ``.labels`` (M,), ``.points`` (23, 3) and ``.valid`` (23,)."""
         try:
             from .labeling import label_voxels
         except ImportError:
