@@ -184,3 +184,63 @@ def test_whole_arm_with_the_tracking_labels(subject):
     assert np.isfinite(z["arm"]).all()
     for v in z["arm"]:
         assert v == pytest.approx(arm, abs=25.0)
+
+
+def _squat_voxels(sm, mo, f):
+    """Exact voxels of squat frame ``f`` and their true labels (grid order)."""
+    centers, part = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
+    idx = np.round(centers / VS).astype(np.int32)
+    grid = make_grid((idx, np.zeros(3), VS))
+    order = {tuple(i): k for k, i in enumerate(idx)}
+    gidx = np.round(grid.centers / VS).astype(int)
+    labels = np.array([part[order[tuple(i)]] for i in gidx], np.int32)
+    return (idx, np.zeros(3), VS), labels
+
+
+def _acquire_squatting(params, frames=40):
+    """The Sec. 7 loop on exact voxels of a squat that starts deep (seed 3: 84 % of the
+    way down), then ``standing_update`` with the true labels on the frames where the
+    person stands straight (hips and knees within 12 degrees): (subject, acquirer, the
+    lengths acquired, the frames given to standing_update)."""
+    from voxmocap.acquisition import Acquirer
+
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("squat", sm, fps=10.0, frames=frames, seed=3)
+    acq = Acquirer(params)
+    acquired, standing = None, 0
+    for f in range(frames):
+        voxels, labels = _squat_voxels(sm, mo, f)
+        if acquired is None:
+            r = acq.process(voxels)
+            if r.done:
+                acquired = dict(r.lengths)
+            continue
+        legs = np.abs(mo.states[f][7 + np.array([10, 11, 14, 15])])
+        if legs.max() < np.deg2rad(12.0):
+            acq.standing_update(voxels, labels)
+            standing += 1
+    return sm, acq, acquired, standing
+
+
+def test_a_crouched_start_is_seen_and_the_legs_come_right_once_standing():
+    # Acquired in a deep squat, the Height node measured the crouched body: legs (thigh +
+    # calf) 150-250 mm short and never corrected. With the crouch seen (the arms predict a
+    # much taller body), the legs come from the arms through the proportions, and the first
+    # standing frames' height settles the lengths.
+    sm, _, off, _ = _acquire_squatting(AcquisitionParams(crouch_margin=0.0, standing_gain=0.0))
+    d = sm.dimensions
+    leg = d["thigh_l"]["length"] + d["calf_l"]["length"]
+    assert off is not None and off["thigh"] + off["calf"] < leg - 100.0  # the failure
+    sm, acq, acquired, standing = _acquire_squatting(AcquisitionParams())
+    assert acquired is not None and acq._crouched_start
+    assert standing >= 3 and not acq.refines_standing  # refined to convergence
+    assert acquired["thigh"] + acquired["calf"] == pytest.approx(leg, abs=75.0)  # from the arms
+    lengths = acq.network.lengths
+    # With the true labels the standing Height node measures 1440 mm for 1516 (the true
+    # head part meets the body elsewhere than the labeling's neck cut): legs -36, torso -27.
+    assert lengths["thigh"] + lengths["calf"] == pytest.approx(leg, abs=45.0)
+    assert lengths["torso"] == pytest.approx(d["torso"]["length"], abs=40.0)
+    for k in ("thigh", "calf"):
+        assert acq.dims[f"{k}_l"]["length"] == pytest.approx(lengths[k])
+    assert lengths["thigh"] == pytest.approx(d["thigh_l"]["length"], abs=40.0)
+    assert lengths["calf"] == pytest.approx(d["calf_l"]["length"], abs=40.0)

@@ -238,3 +238,24 @@ def test_whole_limb_nodes_and_step_sigmas():
     with pytest.raises(ValueError, match="unknown"):
         bn.update({"arm": 700.0}, {"forearm": 10.0})
     assert set(bn.expected()) == {*LENGTH_PARTS, "arm", "leg"}
+
+
+def test_height_given_the_arms_and_a_cleared_height():
+    # The Height node's expectation from the arms alone follows the proportions: a body
+    # whose arm is 1.42 torsos (the default proportions) of 550 mm predicts torso + thigh +
+    # calf near 2.71 torsos, shrunk toward the prior by the network's part variances.
+    bn = BodyLengthNetwork()
+    p = ANTHROPOMETRIC_PROPORTIONS
+    arm = (p["upper_arm"] + p["lower_arm"]) * 550.0
+    h = bn.height_given({"arm": arm}, {"arm": 25.0})
+    tall = bn.height_given({"arm": arm + 100.0}, {"arm": 25.0})
+    assert (1.0 + p["thigh"] + p["calf"]) * 500.0 < h < (1.0 + p["thigh"] + p["calf"]) * 560.0
+    assert tall > h + 100.0
+    assert bn.height_given({"arm": None}) is None
+    assert bn.lengths is None and bn.height is None  # a question, not an update
+    # A cleared height is left out of the update, as if never set.
+    fresh = BodyLengthNetwork()
+    bn.set_height(1200.0)
+    bn.clear_height()
+    z = {"arm": arm, "calf": 500.0}
+    assert bn.update(z).lengths == pytest.approx(fresh.update(z).lengths)

@@ -127,6 +127,21 @@ class AcquisitionParams:
     min_spread : floor of the estimated scatter (mm), so that three equal values do not
         make a standard error of zero.
     max_frames : give up refining after this many frames (the model is used as it is).
+    crouch_margin : a frame's Height measurement more than this (mm) below what the measured
+        arms predict through the network's proportions (``BodyLengthNetwork.height_given``)
+        is of a crouched body (a squat's start): it is left out, and while no frame has been
+        measured standing the network has no Height node and no leg measurements (those of
+        a crouch are made with the crouched height's short legs: calves 200-250 mm short on
+        the studio squat); the legs come from the arms through the proportions, and the
+        height of the first standing frames during tracking corrects them
+        (``standing_update``). 0 turns the check off. Arms predict the Height node within
+        about 60 mm for the studio's subjects (4 % of it); a deep squat is 200-350 mm short.
+    standing_frames : frames measured standing, during tracking, before their Height
+        (the median) is used after a crouched acquisition.
+    standing_gain : after an acquisition not seen crouched, the standing frames' Height
+        (their median, as above) is used only if it is more than this (mm) above the
+        acquisition's Height node (a half-crouched start, below ``crouch_margin``); 0: not
+        at all.
     """
 
     head_radii: tuple[float, ...] = (70.0, 82.5, 95.0, 107.5, 120.0)
@@ -154,6 +169,9 @@ class AcquisitionParams:
     min_length_sigma: float = 25.0
     min_spread: float = 5.0
     max_frames: int = 15
+    crouch_margin: float = 150.0
+    standing_frames: int = 3
+    standing_gain: float = 40.0
     model_iterations: int = 3
     limbs_by_model: bool = True
     min_height: float = 1000.0
@@ -814,6 +832,12 @@ class Acquirer:
         self._measured: dict[str, list[float]] = {}
         self._used: dict[str, tuple[float, float]] = {}
         self._measured_sum: float | None = None
+        self._heights: list[float] = []  # every frame's Height measurement (crouched or not)
+        self.crouched = False  # no frame so far measured standing (see ``crouch_margin``)
+        self._crouch_seen = False
+        self._crouched_start = False  # acquired crouched: ``standing_update`` has work
+        self._standing_converged = False
+        self._standing_started = False
         self.flipped = False
         self.frames = 0
         self.history: list[AcquisitionResult] = []
@@ -912,22 +936,120 @@ class Acquirer:
     def _height_of(self, grid, labels) -> float:
         """The Height node's value after this frame's measurement (``height_measurement``)."""
         h, _ = height_measurement(grid, labels, self.params.neck_fraction)
-        used = self._accumulate("height", h)
+        if np.isfinite(h):
+            self._heights.append(float(h))
+        return self._standing_height()
+
+    def _standing_height(self) -> float:
+        """Median (``_accumulate``) of the Height measurements not from a crouched body (see
+        ``crouch_margin``): NaN, and ``crouched`` set, when there is none. The frames are
+        judged again with every frame's arms: the first frame has none."""
+        p = self.params
+        heights = self._heights
+        predicted = None
+        arm = self._used.get("arm")
+        if p.crouch_margin > 0 and arm is not None:
+            predicted = self.network.height_given({"arm": arm[0]}, {"arm": arm[1]})
+        if predicted is not None:
+            heights = [h for h in heights if h >= predicted - p.crouch_margin]
+        self.crouched = bool(self._heights) and not heights
+        self._crouch_seen |= self.crouched
+        self._measured["height"] = []
+        if not heights:
+            self._used.pop("height", None)
+            return float("nan")
+        used = self._accumulate("height", heights)
         return float("nan") if used is None else used[0]
 
-    def _update_lengths(self, z: dict) -> dict:
+    def _set_height(self, h: float) -> None:
+        """The Height node from ``_height_of``'s value, left out while ``crouched``."""
+        if self.crouched:
+            self.network.clear_height()
+        elif np.isfinite(h):
+            self.network.set_height(h, self._measured_sum)
+
+    def _update_lengths(self, z: dict, height_from=None) -> dict:
         """One Sec. 7.2 network step with this frame's measurements ``z`` (gated against the
-        height-based expectation; accumulated over the frames, see ``accumulate``)."""
+        height-based expectation; accumulated over the frames, see ``accumulate``) and, given
+        ``height_from`` (grid, labels), this frame's Height measurement (after the arms,
+        which judge whether it is of a crouched body)."""
         p = self.params
         z = _gated(z, self._expected, p.length_gate)
         if not p.accumulate:
+            if height_from is not None:
+                h = self._height_of(*height_from)
+                if np.isfinite(h):
+                    self.network.set_height(h, self._measured_sum)
             return self.network.update(z).lengths
         for k, v in z.items():
             self._accumulate(k, v)
-        used = {k: v for k, v in self._used.items() if k != "height"}
+        if height_from is not None:
+            self._set_height(self._height_of(*height_from))
+        # A crouch's leg measurements are made with the crouched height's legs.
+        skip = ("height", "calf", "thigh", "leg") if self.crouched else ("height",)
+        used = {k: v for k, v in self._used.items() if k not in skip}
         measured = {k: v[0] for k, v in used.items()}
         sigmas = {k: v[1] for k, v in used.items()}
         return self.network.update(measured, sigmas).lengths
+
+    @property
+    def refines_standing(self) -> bool:
+        """True after a crouched acquisition while ``standing_update`` still has work: the
+        Height node is missing or the lengths have not yet converged with it."""
+        if not self.done or self._standing_converged:
+            return False
+        return self._crouched_start or self.params.standing_gain > 0
+
+    def standing_update(self, voxels, labels) -> dict | None:
+        """One tracking frame, after a crouched acquisition (Sec. 7.2 carried on), of a
+        person the tracker finds standing: its Height measurement (``height_measurement``
+        from the tracking labels, judged by ``crouch_margin`` like the acquisition's); once
+        ``standing_frames`` of them are known, a network step with their median as the Height
+        node and the arms measured in the acquisition (not its legs: they were measured
+        crouched). Returns the new lengths (``LENGTH_PARTS``, mm) after such a step, else
+        None; ``refines_standing`` turns False once a step changes them by less than the
+        stopping rule.
+
+        Parameters
+        ----------
+        voxels : the frame's voxels (as ``make_grid`` takes them)
+        labels : (M,) int part per voxel, in ``make_grid(voxels)`` order
+        """
+        if not self.refines_standing:
+            return None
+        grid = make_grid(voxels)
+        h, _ = height_measurement(grid, np.asarray(labels), self.params.neck_fraction)
+        if not np.isfinite(h):
+            return None
+        # Only these frames' heights: the acquisition's last ones can be of a body rising.
+        arm = self._used.get("arm")
+        if arm is not None:
+            predicted = self.network.height_given({"arm": arm[0]}, {"arm": arm[1]})
+            if predicted is not None and h < predicted - self.params.crouch_margin:
+                return None
+        used = self._accumulate("standing_height", h)
+        if used is None or len(self._measured["standing_height"]) < self.params.standing_frames:
+            return None
+        if not (self._crouched_start or self._standing_started):
+            # Measured standing in the acquisition too: only a clearly taller body (one
+            # that was half crouched, not seen as such) is new evidence.
+            gain = used[0] - (self.network.height or used[0])
+            log.debug("standing height %.0f mm, %.0f above the acquisition's", used[0], gain)
+            if gain <= self.params.standing_gain:
+                self._standing_converged = True
+                return None
+            self._standing_started = True
+        self.network.set_height(used[0])
+        skip = ("height", "standing_height")
+        if self._crouched_start:
+            skip += ("calf", "thigh", "leg")
+        used = {k: v for k, v in self._used.items() if k not in skip}
+        est = self.network.update(
+            {k: v[0] for k, v in used.items()}, {k: v[1] for k, v in used.items()}
+        )
+        self._standing_converged = est.converged
+        self.dims = _dims_with_lengths(self.dims, est.lengths)
+        return dict(est.lengths)
 
     def _result(self, status, reason="", labels=None, fit_error=float("nan")):
         key = self.orientation if self.orientation is not None else self._best()
@@ -976,7 +1098,7 @@ class Acquirer:
             return self._result("not_acquired", est.status, est)
         dims = est.dimensions
         head = dims["head"]["length"]
-        self._measured, self._used = {}, {}
+        self._measured, self._used, self._heights = {}, {}, []
         if self.params.height_head == "neck_cut":
             h = self._height_of(grid, est.labels)
             head = est.height - h if np.isfinite(h) else head
@@ -1026,11 +1148,8 @@ class Acquirer:
             return self._result("refining", lab.status, lab)
         if not self.network.converged:
             z = limb_measurements(grid, lab, lead.model, self.params.split_min_bend)
-            if self.params.height_head == "neck_cut":
-                h = self._height_of(grid, lab.labels)
-                if np.isfinite(h):
-                    self.network.set_height(h, self._measured_sum)
-            b = self._update_lengths(z)
+            neck_cut = self.params.height_head == "neck_cut"
+            b = self._update_lengths(z, (grid, lab.labels) if neck_cut else None)
             self.dims = _dims_with_lengths(self.dims, b)
             for o, f in list(self.filters.items()):
                 self.filters[o] = self._filter(self.dims, o, f.state, f.covariance)
@@ -1063,6 +1182,7 @@ class Acquirer:
         right names are the person's own (BodyModel.flip_state); ``flipped`` records that
         the Sec. 7.3 decision was -1."""
         self.flipped = self.orientation == -1
+        self._crouched_start = self._crouch_seen
         if self.flipped:
             f = self.filters[-1]
             x = f.model.flip_state(f.state)

@@ -324,6 +324,39 @@ class BodyLengthNetwork:
         self.height = height
         return height
 
+    def clear_height(self) -> None:
+        """Leave the Height node out of the next updates (a crouched person's height is not
+        torso + thigh + calf); ``set_height`` puts it back."""
+        self.height = None
+
+    def height_given(
+        self,
+        measured: Mapping[str, float | Sequence[float] | None],
+        sigmas: Mapping[str, float] | None = None,
+    ) -> float | None:
+        """The Height node's expectation (mm) given only the measurements ``measured`` (as in
+        ``update``; no Height, no past measurements): what the proportions predict from,
+        say, the arms. None when nothing is measured."""
+        evidence = self._measurement_evidence(measured)
+        if not evidence:
+            return None
+        network = build_body_length_network(self.params, sigmas) if sigmas else self.network
+        names, mean, _ = network.posterior(evidence)
+        return float(mean[names.index("Height")])
+
+    def _measurement_evidence(self, measured: Mapping) -> dict[str, float]:
+        """Current-measurement node -> value for the finite entries of ``measured``."""
+        evidence: dict[str, float] = {}
+        for limb, (node, _) in _SUM_NODES.items():
+            value = _mean_of_sides(measured.get(limb))
+            if value is not None:
+                evidence[node] = value
+        for part, (_, current, _) in _LIMB_NODES.items():
+            value = _mean_of_sides(measured.get(part))
+            if value is not None:
+                evidence[current] = value
+        return evidence
+
     def expected(self) -> dict[str, float]:
         """The current length estimates (mm), or before the first update the network's
         expectation given the height alone (the prior if no height is set). Includes the
@@ -363,15 +396,8 @@ class BodyLengthNetwork:
         for k, v in (sigmas or {}).items():
             if not float(v) > 0:
                 raise ValueError(f"sigmas[{k!r}] must be > 0, got {v}")
-        evidence: dict[str, float] = {}
-        for limb, (node, _) in _SUM_NODES.items():
-            value = _mean_of_sides(measured.get(limb))
-            if value is not None:
-                evidence[node] = value
-        for part, (_, current, past) in _LIMB_NODES.items():
-            value = _mean_of_sides(measured.get(part))
-            if value is not None:
-                evidence[current] = value
+        evidence = self._measurement_evidence(measured)
+        for part, (_, _, past) in _LIMB_NODES.items():
             if self.lengths is not None:
                 # Past-measurement node: the previous posterior mean of its parent (weight 1).
                 evidence[past] = self.lengths[part]

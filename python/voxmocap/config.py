@@ -356,6 +356,37 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_positive,
             ),
             Key(
+                "crouch_margin",
+                150.0,
+                "float",
+                "a height measured more than this below what the measured arms predict through "
+                "the proportions is of a crouched body: it is not used for the legs, which come "
+                "from the arms until the person is seen standing during tracking (then the "
+                "standing height refines them); 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "standing_angle",
+                0.26,
+                "float",
+                "after an acquisition, a tracked person with hips and knees flexed less than "
+                "this and the torso within it of vertical is standing: the height measured "
+                "then refines the lengths (see crouch_margin, standing_gain)",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
+                "standing_gain",
+                40.0,
+                "float",
+                "after an acquisition not seen crouched, the height of the first standing "
+                "frames refines the lengths only if it is more than this above the acquisition's "
+                "(a half-crouched start); 0: only after a crouched acquisition",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "orientation_margin",
                 0.15,
                 "float",

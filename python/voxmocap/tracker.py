@@ -219,6 +219,8 @@ class Tracker:
             self.dimensions_learned = fixed is not None
             self.acquisition_history: list[dict] = []
         self._acquirer: Any = None
+        if forget_body:
+            self._standing_refiner: Any = None  # Acquirer after a crouched acquisition
         self._filter: Any = None
         self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
@@ -374,6 +376,8 @@ class Tracker:
         a = self.config.acquisition
         return AcquisitionParams(
             max_frames=a.max_frames,
+            crouch_margin=a.crouch_margin,
+            standing_gain=a.standing_gain,
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
@@ -428,6 +432,8 @@ class Tracker:
             self.model, self.orientation, self.dimensions_learned = model, 1, True
             self._filter = self._new_filter(model)
             self._filter.reset(state, lead.covariance)
+            crouched = self._acquirer.refines_standing
+            self._standing_refiner = self._acquirer if crouched else None
             self._acquirer = None
             self._phase = "track"
             log.info("frame %d: body model acquired (%s)", result.frame, model)
@@ -526,7 +532,36 @@ class Tracker:
         self._accept(update, result, acquiring=False, state=self._filter.state)
         if result.status == "lost":
             self._lose()
+        elif self._standing_refiner is not None and not result.reason:
+            self._refine_standing(voxels, labeled, result)
         self._remember(result)
+
+    def _refine_standing(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
+        """After a crouched acquisition (``acquisition.crouch_margin``): in frames where the
+        fitted person stands straight (hips and knees within ``acquisition.standing_angle``,
+        torso as near vertical), the Bayesian refinement of the lengths goes on with the
+        standing height (``Acquirer.standing_update``); new lengths replace the model's from
+        the next frame on (studio squat from a crouch: legs 180 mm short until then)."""
+        from .body import BodyModel, axis_angle_to_rotation
+
+        refiner = self._standing_refiner
+        x = np.asarray(result.state, dtype=float)
+        limit = self.config.acquisition.standing_angle
+        legs = np.abs(x[7 + np.array([10, 11, 14, 15])])  # hip flexion, knee (Table 1)
+        up = axis_angle_to_rotation(x[3:6], x[6])[2, 2]
+        if legs.max() > limit or up < np.cos(limit):
+            return
+        with _Timer(result.timings_ms, "acquire"):
+            lengths = refiner.standing_update(voxels, labeled.labels)
+        if lengths is not None:
+            dims = refiner.dims
+            self.model = BodyModel(dims, orientation=1)
+            flt = self._new_filter(self.model)
+            flt.reset(self._filter.state, self._filter.covariance)
+            self._filter = flt
+            log.info("frame %d: lengths refined standing (%s)", result.frame, lengths)
+        if not refiner.refines_standing:
+            self._standing_refiner = None
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
