@@ -423,3 +423,32 @@ def test_the_opening_radius_of_the_colour_clean_up_is_configurable(tmp_path):
         found[radius] = sum(np.count_nonzero((m > 0) & t) for m, t in zip(masks, true, strict=True))
     assert default_config().segment.open_radius == 1
     assert found[0] > found[1]
+
+
+def test_the_legs_of_a_crouched_start_come_right_once_the_person_stands(tmp_path):
+    # A squat that starts 84 % of the way down (seed 3) stands straight at frames 17-21:
+    # acquired crouched, the legs were 180 mm short for the whole run; now the acquisition
+    # sees the crouch and the standing frames' height refines the lengths in the tracking.
+    # Measured torso/thigh/calf 561/445/517 mm for 566/452/498 (without, crouch_margin = 0
+    # and standing_gain = 0: 502/435/326).
+    import json
+
+    path = tmp_path / "seq"
+    make_sequence(path, motion="squat", frames=24, size=(320, 240), seed=3)
+    seq = Sequence(path)
+    d = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    leg = d["thigh_l"]["length"] + d["calf_l"]["length"]
+    tracker = Tracker(seq.cameras, volume=seq.volume)
+    acquired = None
+    for k in seq.frames:
+        r = tracker.process(seq.masks(k))
+        assert r.status != "lost", (k, r.reason)
+        if acquired is None and tracker.dimensions_learned:
+            acquired = tracker.model.dimensions
+    assert acquired is not None
+    final = tracker.model.dimensions
+    assert final != acquired  # refined after the acquisition
+    got = final["thigh_l"]["length"] + final["calf_l"]["length"]
+    assert got == pytest.approx(leg, abs=40.0)
+    assert final["torso"]["length"] == pytest.approx(d["torso"]["length"], abs=40.0)
+    assert final["calf_r"] == final["calf_l"] and final["thigh_r"] == final["thigh_l"]
