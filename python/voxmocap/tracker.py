@@ -822,8 +822,10 @@ class Tracker:
             self._previous = None if prev is None else np.asarray(prev, dtype=float)
             self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
             # An acquisition in progress restarts at the next frame (its Bayesian network and
-            # hypotheses are not part of the snapshot).
+            # hypotheses are not part of the snapshot); the refinement of a crouched start's
+            # lengths while standing (``_refine_standing``) does not go on.
             self._acquirer = None
+            self._standing_refiner = None
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"snapshot: not a Tracker snapshot ({exc!r})") from None
         if self._phase not in ("acquire", "track"):
