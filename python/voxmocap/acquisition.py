@@ -136,6 +136,7 @@ class AcquisitionParams:
         height of the first standing frames during tracking corrects them
         (``standing_update``). 0 turns the check off. Arms predict the Height node within
         about 60 mm for the studio's subjects (4 % of it); a deep squat is 200-350 mm short.
+    crouch_hip : ... and with a hip of the pose fitted flexed at least this much (rad).
     standing_frames : frames measured standing, during tracking, before their Height
         (the median) is used after a crouched acquisition.
     standing_gain : after an acquisition not seen crouched, the standing frames' Height
@@ -170,6 +171,7 @@ class AcquisitionParams:
     min_spread: float = 5.0
     max_frames: int = 15
     crouch_margin: float = 150.0
+    crouch_hip: float = np.deg2rad(60.0)
     standing_frames: int = 3
     standing_gain: float = 40.0
     model_iterations: int = 3
@@ -833,6 +835,7 @@ class Acquirer:
         self._used: dict[str, tuple[float, float]] = {}
         self._measured_sum: float | None = None
         self._heights: list[float] = []  # every frame's Height measurement (crouched or not)
+        self._deep: list[bool] = []  # its frame's hips fitted flexed (``crouch_hip``)
         self.crouched = False  # no frame so far measured standing (see ``crouch_margin``)
         self._crouch_seen = False
         self._crouched_start = False  # acquired crouched: ``standing_update`` has work
@@ -933,11 +936,19 @@ class Acquirer:
             self._used[key] = used = (med, max(se, p.min_length_sigma))
         return used
 
-    def _height_of(self, grid, labels) -> float:
-        """The Height node's value after this frame's measurement (``height_measurement``)."""
+    def _height_of(self, grid, labels, state=None) -> float:
+        """The Height node's value after this frame's measurement (``height_measurement``);
+        ``state``: the pose the labels come from (its hips judge a crouch), None on the
+        first frame (judged by the next frame's)."""
         h, _ = height_measurement(grid, labels, self.params.neck_fraction)
+        if state is not None:
+            hips = np.asarray(state, float)[7 + np.array([10, 11])]
+            deep = bool(np.max(hips) >= self.params.crouch_hip)
+            self._deep += [deep] * (len(self._heights) - len(self._deep))
         if np.isfinite(h):
             self._heights.append(float(h))
+            if state is not None:
+                self._deep.append(deep)
         return self._standing_height()
 
     def _standing_height(self) -> float:
@@ -951,7 +962,11 @@ class Acquirer:
         if p.crouch_margin > 0 and arm is not None:
             predicted = self.network.height_given({"arm": arm[0]}, {"arm": arm[1]})
         if predicted is not None:
-            heights = [h for h in heights if h >= predicted - p.crouch_margin]
+            # Crouched: short against the arms and with the hips fitted flexed (CMU jumps
+            # seed 3, hips 40 deg: its arms were measured 180 mm long, not its height short).
+            deep = self._deep + [False] * (len(heights) - len(self._deep))
+            cut = predicted - p.crouch_margin
+            heights = [h for h, d in zip(heights, deep, strict=True) if not d or h >= cut]
         self.crouched = bool(self._heights) and not heights
         self._crouch_seen |= self.crouched
         self._measured["height"] = []
@@ -1098,7 +1113,7 @@ class Acquirer:
             return self._result("not_acquired", est.status, est)
         dims = est.dimensions
         head = dims["head"]["length"]
-        self._measured, self._used, self._heights = {}, {}, []
+        self._measured, self._used, self._heights, self._deep = {}, {}, [], []
         if self.params.height_head == "neck_cut":
             h = self._height_of(grid, est.labels)
             head = est.height - h if np.isfinite(h) else head
@@ -1149,7 +1164,7 @@ class Acquirer:
         if not self.network.converged:
             z = limb_measurements(grid, lab, lead.model, self.params.split_min_bend)
             neck_cut = self.params.height_head == "neck_cut"
-            b = self._update_lengths(z, (grid, lab.labels) if neck_cut else None)
+            b = self._update_lengths(z, (grid, lab.labels, lead.state) if neck_cut else None)
             self.dims = _dims_with_lengths(self.dims, b)
             for o, f in list(self.filters.items()):
                 self.filters[o] = self._filter(self.dims, o, f.state, f.covariance)
