@@ -245,3 +245,25 @@ def test_a_crouched_start_is_seen_and_the_legs_come_right_once_standing():
         assert acq.dims[f"{k}_l"]["length"] == pytest.approx(lengths[k])
     assert lengths["thigh"] == pytest.approx(d["thigh_l"]["length"], abs=40.0)
     assert lengths["calf"] == pytest.approx(d["calf_l"]["length"], abs=40.0)
+
+
+def test_pose_shortening_of_bent_knees_and_a_lean():
+    # The Height node's pose correction (height_pose_max): how much lower the neck stands
+    # above the lower foot than in the straight model. Knees bent 30 degrees with the
+    # thighs vertical lift the feet by calf (1 - cos 30); only the lower foot counts.
+    from voxmocap.acquisition import _pose_shortening
+    from voxmocap.body import default_dimensions, make_state
+
+    model = BodyModel(default_dimensions(1750.0))
+    knee = np.deg2rad(30.0)
+    straight = make_state(np.zeros(3), np.eye(3), np.zeros(16))
+    assert _pose_shortening(model, straight) == pytest.approx(0.0, abs=1e-9)
+    angles = np.zeros(16)
+    angles[14:16] = knee
+    p = np.asarray(model.points(straight))
+    calf = float(np.linalg.norm(p[19] - p[21]))
+    bent = make_state(np.zeros(3), np.eye(3), angles)
+    assert _pose_shortening(model, bent) == pytest.approx(calf * (1 - np.cos(knee)), rel=1e-6)
+    angles[15] = 0.0  # one leg straight: the neck stands as high above its foot as before
+    one = make_state(np.zeros(3), np.eye(3), angles)
+    assert _pose_shortening(model, one) == pytest.approx(0.0, abs=1e-6)

@@ -137,6 +137,10 @@ class AcquisitionParams:
         (``standing_update``). 0 turns the check off. Arms predict the Height node within
         about 60 mm for the studio's subjects (4 % of it); a deep squat is 200-350 mm short.
     crouch_hip : ... and with a hip of the pose fitted flexed at least this much (rad).
+    height_pose_max : a refinement frame's Height measurement is corrected by how much the
+        pose the labels come from shortens the body (``_pose_shortening``: neck above the
+        lower foot against the straight model) when that is at most this (mm; a larger one
+        is a crouch, whose fit is not to be trusted); 0: no correction.
     standing_frames : frames measured standing, during tracking, before their Height
         (the median) is used after a crouched acquisition.
     standing_gain : after an acquisition not seen crouched, the standing frames' Height
@@ -172,6 +176,7 @@ class AcquisitionParams:
     max_frames: int = 15
     crouch_margin: float = 150.0
     crouch_hip: float = np.deg2rad(60.0)
+    height_pose_max: float = 0.0
     standing_frames: int = 3
     standing_gain: float = 40.0
     model_iterations: int = 3
@@ -941,6 +946,10 @@ class Acquirer:
         ``state``: the pose the labels come from (its hips judge a crouch), None on the
         first frame (judged by the next frame's)."""
         h, _ = height_measurement(grid, labels, self.params.neck_fraction)
+        if state is not None and self.params.height_pose_max > 0 and np.isfinite(h):
+            short = _pose_shortening(self._lead_model(), state)
+            if short <= self.params.height_pose_max:
+                h += short
         if state is not None:
             hips = np.asarray(state, float)[7 + np.array([10, 11])]
             deep = bool(np.max(hips) >= self.params.crouch_hip)
@@ -975,6 +984,10 @@ class Acquirer:
             return float("nan")
         used = self._accumulate("height", heights)
         return float("nan") if used is None else used[0]
+
+    def _lead_model(self):
+        key = self.orientation if self.orientation is not None else self._best()
+        return self.filters[key].model
 
     def _set_height(self, h: float) -> None:
         """The Height node from ``_height_of``'s value, left out while ``crouched``."""
@@ -1145,6 +1158,12 @@ class Acquirer:
             res = self._fit(f, np.where(est.valid[:, None], est.points, np.nan), est.valid)
             self.filters[o] = f
             self._errors[o] = res.fit_error
+        if self.params.height_pose_max > 0 and len(self._heights) == 1:
+            # The first frame's height, measured before any fit, corrected from its fit.
+            f = self.filters[self._best()]
+            short = _pose_shortening(f.model, f.state)
+            if short <= self.params.height_pose_max:
+                self._heights[0] += short
         # No decision on the first frame: its labels come from the template growing, whose
         # limbs are much less reliable than the tracking labels of the next frames.
         return self._result("refining", "", est, self._errors[self._best()])
@@ -1204,6 +1223,19 @@ class Acquirer:
             self.filters = {1: self._filter(self.dims, 1, x)}
             self._errors = {1: self._errors[-1]}
         self.orientation = 1
+
+
+def _pose_shortening(model, state) -> float:
+    """How much lower (mm) the neck stands above the lower foot point in the pose ``state``
+    than in the model's straight reference pose: what a standing person's bent knees, a
+    stride and a lean take from the Height node's measurement (CMU walk: 56 mm)."""
+    from .body import make_state
+
+    def extent(x):
+        p = np.asarray(model.points(x))
+        return float(p[10, 2] - min(p[21, 2], p[22, 2]))
+
+    return max(extent(make_state(np.zeros(3), np.eye(3), np.zeros(16))) - extent(state), 0.0)
 
 
 def _gated(measured: dict, expected: dict, gate: float) -> dict:

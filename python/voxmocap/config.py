@@ -387,6 +387,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "height_pose_max",
+                0.0,
+                "float",
+                "the height measured in an acquisition frame is corrected by how much the "
+                "fitted pose (bent knees, stride, lean) lowers the neck above the feet, when "
+                "that is at most this; 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "orientation_margin",
                 0.15,
                 "float",

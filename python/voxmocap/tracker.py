@@ -378,6 +378,7 @@ class Tracker:
             max_frames=a.max_frames,
             crouch_margin=a.crouch_margin,
             standing_gain=a.standing_gain,
+            height_pose_max=a.height_pose_max,
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
