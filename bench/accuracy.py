@@ -154,7 +154,7 @@ def _spread(args, motions: dict, config, seeds: list[int]) -> int:
     header = (
         f"| sequence | {' | '.join(cols)} | MPJPE mean | "
         + " | ".join(f"{g} mm" for g in groups)
-        + " | elbow flex ° | knee flex ° | lost |"
+        + " | elbow flex ° | knee flex ° | lost | model check failed |"
     )
     rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
     first, notes = _table_header(), []  # the whole table of the first seed, too
@@ -184,10 +184,12 @@ def _spread(args, motions: dict, config, seeds: list[int]) -> int:
             for g in ("elbows", "knees")
         }
         lost = sum(r["frames"]["lost_after_acquisition"] for r in reports)
+        # Runs whose body model failed the check against the voxels (voxmocap.model_check).
+        failed = sum(1 for _, s in runs if s.warnings)
         rows.append(
             f"| {name} | {' | '.join(_f(v) for v in mpjpe)} | {_f(float(np.mean(mpjpe)))} | "
             + " | ".join(_f(mean[g]) for g in groups)
-            + f" | {_f(flex['elbows'])} | {_f(flex['knees'])} | {lost} |"
+            + f" | {_f(flex['elbows'])} | {_f(flex['knees'])} | {lost} | {failed} |"
         )
         print("\n".join(rows), file=sys.stderr)
     print(f"seed {seeds[0]}:")

@@ -100,6 +100,9 @@ class AcquisitionParams:
         ("average") or of the head voxels ("measured"). With "measured" the node was 30-64 mm
         long on the carved studio walks (hair and hull on the top of the head, the head voxels
         stopping at the chin), and the thighs took it.
+    height_from_head : the first frame's height is measured to the top of the head voxels
+        when other voxels reach more than two voxels above them (raised arms), not to the top
+        of all the voxels (``_standing_height``).
     neck_fraction : length of the neck between the model's neck joint and the head's border
         with the body, as a fraction of the height. 0.0475 is calibrated by
         ``bench/calibrate_acquisition.py`` on nine scaled variants of the presets in the other
@@ -158,6 +161,7 @@ class AcquisitionParams:
     limbs_by_model: bool = True
     min_height: float = 1000.0
     height_head: str = "neck_cut"
+    height_from_head: bool = True
     neck_fraction: float = 0.0475
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
@@ -288,6 +292,19 @@ def _head_dimensions(head_pts, head_c, vs, crust_radius) -> dict:
     return {"length": float(2 * semi[2]), "radius": float(crust_radius)}
 
 
+def _standing_height(centers, body, head_ids, vs, height):
+    """The person's height from the top of the head voxels when voxels reach more than two
+    voxels above them (arms raised above the head, Sec. 7.1's height is the person's). With
+    the top of all the voxels, jumping jack seed 5 (hands 590 mm above the head) measured
+    2150 mm for 1816, the average model of that height set the Height node through the
+    not-standing rule (Sec. 7.2), and the body was acquired 17 % too large."""
+    top = float(centers[head_ids, 2].max()) if len(head_ids) else float("nan")
+    z = centers[body, 2]
+    if not np.isfinite(top) or float(z.max()) - top <= 2.0 * vs:
+        return height
+    return top + 0.5 * vs - (float(z.min()) - 0.5 * vs)
+
+
 def height_measurement(grid, labels, neck_fraction):
     """The Height node's measurement of one frame (Sec. 7.2): torso + thigh + calf (mm).
 
@@ -311,6 +328,7 @@ def height_measurement(grid, labels, neck_fraction):
     z = c[body, 2]
     sole = float(z.min()) - 0.5 * vs
     height = float(z.max()) + 0.5 * vs - sole
+    height = _standing_height(c, body, np.flatnonzero(labels == HEAD), vs, height)
     cut = float(c[ids, 2].mean())
     return cut - sole - neck_fraction * height, height
 
@@ -591,6 +609,8 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         return InitialEstimate("no_head", labels, message="no head-shaped blob")
     _, cand, head_ids, head_c, neck, torso_fit = best
     labels[head_ids] = HEAD
+    if params.height_from_head:
+        height = _standing_height(centers, labels != _IGNORED, head_ids, vs, height)
 
     # Torso: shrink and grow from the fitted average template (Fig. 10).
     axis = np.asarray(torso_fit.template.axis)

@@ -372,6 +372,42 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 unit="mm",
                 check=_non_negative,
             ),
+            Key(
+                "height_from_head",
+                True,
+                "bool",
+                "the first frame's height is measured to the top of the head, not to the top "
+                "of the voxels, when voxels reach more than two voxels above the head (arms "
+                "raised: without it a jumping jack's start gave a body 17 % too large)",
+            ),
+            Key(
+                "check_frames",
+                10,
+                "int",
+                "after an acquisition, the body model is checked against the voxels over this "
+                "many tracked frames (voxmocap.model_check: a limb part sticking out of the "
+                "voxels means a wrong size); 0 turns the check off",
+                check=_non_negative,
+            ),
+            Key(
+                "check_outside",
+                0.2,
+                "float",
+                "the model fails the check when a limb part's axis lies outside the voxels "
+                "for more than this fraction of its length (median over check_frames)",
+                check=lambda v: None if 0.0 < v < 1.0 else "must be between 0 and 1 (exclusive)",
+            ),
+            Key(
+                "check_action",
+                "report",
+                "str",
+                "what a failed check does: 'report' (keep the model; the frame's reason, "
+                "body_model.json's model_check and the run summary say so) or 'reacquire' "
+                "(forget the body and acquire it again from the next frame, once; a second "
+                "failure is reported). 'report' is the default: on CMU jumps seed 3 the "
+                "second acquisition, mid-jump, was too small (MPJPE 98 against 72.5 mm)",
+                choices=("reacquire", "report"),
+            ),
         ),
     ),
     "tracking": (

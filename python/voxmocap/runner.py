@@ -55,6 +55,8 @@ class RunSummary:
     interrupted: bool = False
     files: list[Path] = field(default_factory=list)
     mean_timings_ms: dict[str, float] = field(default_factory=dict)
+    model_check: dict | None = None  # the Tracker's last check of its body model
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def fps(self) -> float:
@@ -314,8 +316,27 @@ def run_sequence(
         if recording is not None and (path := recording.close()) is not None:
             summary.files.append(path)
         summary.mean_timings_ms = {s: v / max(summary.frames, 1) for s, v in totals.items()}
+        summary.model_check = tracker.model_check
+        summary.warnings += _model_warnings(tracker.acquisition_history)
         summary.files += _finish(out, tracker, config, fps, seq_path, summary.interrupted)
     return summary
+
+
+def _model_warnings(history: list[dict]) -> list[str]:
+    """One sentence per body model that failed the check against the voxels
+    (voxmocap.model_check), saying what was done about it."""
+    out = []
+    for h in history:
+        check = h.get("model_check")
+        if h.get("status") != "rejected" or not check:
+            continue
+        done = (
+            "the body was acquired again"
+            if check.get("action") == "reacquired"
+            else "the model was kept: its poses may be wrong"
+        )
+        out.append(f"frame {h['frame']}: {check['message']}; {done}")
+    return out
 
 
 def _save_voxels(out: Path, frame: int, voxels: Any) -> None:
@@ -338,6 +359,7 @@ def _finish(out: Path, tracker: Any, config: Config, fps: float, seq_path, inter
                 tracker.model,
                 orientation=tracker.orientation,
                 history=tracker.acquisition_history,
+                extra={"model_check": tracker.model_check},
             )
         )
     poses = read_poses(out / POSES_CSV)

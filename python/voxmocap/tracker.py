@@ -218,7 +218,10 @@ class Tracker:
             self.orientation: int | None = None
             self.dimensions_learned = fixed is not None
             self.acquisition_history: list[dict] = []
+            self.model_check: dict | None = None  # the last ModelCheckResult.as_dict()
+            self._rejected_models = 0
         self._acquirer: Any = None
+        self._check: Any = None  # a ModelCheck while the new model's first frames are judged
         self._filter: Any = None
         self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
@@ -375,6 +378,7 @@ class Tracker:
         return AcquisitionParams(
             max_frames=a.max_frames,
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
+            height_from_head=a.height_from_head,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
         )
@@ -431,6 +435,51 @@ class Tracker:
             self._acquirer = None
             self._phase = "track"
             log.info("frame %d: body model acquired (%s)", result.frame, model)
+            self._start_check()
+
+    # -- the acquired model against the voxels (voxmocap.model_check) -----------------------
+    def _start_check(self) -> None:
+        a = self.config.acquisition
+        self._check = None
+        if a.check_frames > 0:
+            from .model_check import ModelCheck
+
+            self._check = ModelCheck(a.check_frames, a.check_outside)
+
+    def _judge_model(self, voxels: Any, result: FrameResult) -> None:
+        """Add a tracked frame to the check of a newly acquired model; when it has seen
+        ``acquisition.check_frames`` frames, judge the model: a failed check re-acquires the
+        body once (``check_action = "reacquire"``), otherwise it is reported."""
+        if self._check is None or result.status != "tracking" or result.joints is None:
+            return
+        self._check.add(voxels.centers, voxels.voxel_size, result.joints)
+        if not self._check.done:
+            return
+        verdict = self._check.result()
+        self._check = None
+        reacquire = (
+            not verdict.ok
+            and self.config.acquisition.check_action == "reacquire"
+            and self._rejected_models == 0
+        )
+        action = "" if verdict.ok else "reacquired" if reacquire else "reported"
+        check = {"frame": result.frame, **verdict.as_dict(), "action": action}
+        self.acquisition_history.append(
+            {"frame": result.frame, "status": "checked" if verdict.ok else "rejected",
+             "reason": verdict.message, "model_check": check}
+        )  # fmt: skip
+        self.model_check = check
+        if verdict.ok:
+            return
+        result.reason = verdict.message
+        if not reacquire:
+            log.warning("frame %d: %s", result.frame, verdict.message)
+            return
+        log.warning("frame %d: %s; acquiring the body again", result.frame, verdict.message)
+        history = self.acquisition_history
+        self.reset(forget_body=True)
+        self.frame_index = result.frame + 1
+        self.acquisition_history, self.model_check, self._rejected_models = history, check, 1
 
     def _reacquire(self, voxels: Any, result: FrameResult) -> None:
         """After a loss (or with known dimensions): Sec. 7.1 localisation for the pose, the
@@ -527,6 +576,7 @@ class Tracker:
         if result.status == "lost":
             self._lose()
         self._remember(result)
+        self._judge_model(voxels, result)
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
@@ -747,6 +797,9 @@ class Tracker:
             "dimensions": None if self.model is None else self.model.dimensions,
             "model_orientation": None if self.model is None else self.model.orientation,
             "history": [dict(h) for h in self.acquisition_history],  # a copy: it grows
+            "model_check": self.model_check,
+            "rejected_models": self._rejected_models,
+            "check": None if self._check is None else self._check.values(),
             "last_status": self.status,
             "filter": None,
             "previous": None if self._previous is None else self._previous.tolist(),
@@ -774,6 +827,13 @@ class Tracker:
             self.orientation = snap["orientation"]
             self.dimensions_learned = bool(snap["dimensions_learned"])
             self.acquisition_history = list(snap["history"])
+            self.model_check = snap.get("model_check")
+            self._rejected_models = int(snap.get("rejected_models", 0))
+            self._check = None
+            if snap.get("check") is not None:
+                self._start_check()
+                if self._check is not None:
+                    self._check.restore(snap["check"])
             self._last_status = snap["last_status"]
             dims = snap["dimensions"]
             self.model = None if dims is None else BodyModel(dims, int(snap["model_orientation"]))

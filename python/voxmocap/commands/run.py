@@ -81,6 +81,8 @@ def print_summary(summary, quiet: bool = False) -> None:
     counts = ", ".join(f"{v} {k}" for k, v in sorted(summary.counts.items()))
     if not summary.acquired:
         log.error("no frame was tracked (%s): is the person inside the volume?", counts or "0")
+    for warning in summary.warnings:  # even when quiet: the user must know
+        log.warning("%s", warning)
     if quiet:
         return
     log.info(

@@ -1,0 +1,147 @@
+"""A body model acquired wrong must not be a silent wrong answer (voxmocap.model_check): a model
+too large for the voxels is caught, the right one is not; the raised-arms start of the jumping
+jack measures the person's height, not the hands'."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from voxmocap.body import BodyModel, default_dimensions, make_state
+from voxmocap.model_check import ModelCheck, limb_outside
+
+VS = 25.0
+
+
+def _pose():
+    angles = np.zeros(16)
+    angles[2:4] = -np.pi / 2 + 0.3  # arms a little away from the sides
+    angles[6:8] = 0.4  # elbows bent
+    angles[10:12] = 0.2  # legs apart
+    angles[14:16] = 0.5  # knees bent
+    return make_state([0.0, 0.0, 1000.0], np.eye(3), angles)
+
+
+def _voxels_of(model, state):
+    """Voxel centres (25 mm grid) inside the model's limb and torso cylinders: a person whose
+    true body is ``model``."""
+    pts = np.asarray(model.points(state))
+    lo, hi = pts.min(0) - 150.0, pts.max(0) + 150.0
+    axes = [np.arange(a, b, VS) for a, b in zip(lo, hi, strict=True)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    keep = np.zeros(len(grid), bool)
+    segs = [(11, 15, 45), (15, 17, 35), (12, 16, 45), (16, 18, 35)]
+    segs += [(13, 19, 70), (19, 21, 50), (14, 20, 70), (20, 22, 50), (10, 0, 150)]
+    for a, b, r in segs:
+        pa, pb = pts[a], pts[b]
+        ab = pb - pa
+        t = np.clip((grid - pa) @ ab / (ab @ ab), 0.0, 1.0)
+        keep |= np.linalg.norm(grid - (pa + t[:, None] * ab), axis=1) <= r
+    return grid[keep]
+
+
+def test_a_model_too_large_is_outside_the_voxels_and_the_right_one_inside():
+    true = BodyModel(default_dimensions(1700.0))
+    state = _pose()
+    centers = _voxels_of(true, state)
+    right = limb_outside(centers, VS, true.points(state))
+    assert right.max() < 0.05, right
+    # Jumping jack seed 5's body was acquired 17 % too large: the legs reach through the floor.
+    large = BodyModel(default_dimensions(1.17 * 1700.0))
+    wrong = limb_outside(centers, VS, large.points(state))
+    assert wrong[[5, 7]].min() > 0.2, wrong  # the calves
+    assert wrong[[0, 2, 4, 6]].max() < 0.05, wrong  # upper arms and thighs: still inside
+    # No voxels at all: every part is outside.
+    assert (limb_outside(np.zeros((0, 3)), VS, true.points(state)) == 1.0).all()
+    with pytest.raises(ValueError, match="points"):
+        limb_outside(centers, VS, np.zeros((22, 3)))
+
+
+def test_the_check_judges_the_median_not_one_bad_frame():
+    true = BodyModel(default_dimensions(1700.0))
+    state = _pose()
+    centers = _voxels_of(true, state)
+    check = ModelCheck(frames=5, max_outside=0.2)
+    for k in range(5):
+        # One frame with the person's voxels gone: one bad frame does not condemn the model.
+        check.add(centers if k != 2 else centers[:10], VS, true.points(state))
+    assert check.done
+    verdict = check.result()
+    assert verdict.ok and verdict.frames == 5, verdict
+    dims = default_dimensions(1700.0)
+    for s in "lr":
+        dims[f"upper_arm_{s}"]["length"] += 150.0  # CMU jumps seed 3's arms: 154 mm long
+    long_arms = BodyModel(dims)
+    check = ModelCheck(frames=3)
+    restored = ModelCheck(frames=3)
+    for _ in range(3):
+        check.add(centers, VS, long_arms.points(state))
+    restored.restore(check.values()[:2])
+    restored.add(centers, VS, long_arms.points(state))
+    for c in (check, restored):
+        verdict = c.result()
+        assert not verdict.ok
+        assert verdict.worst.startswith(("upper_arm", "lower_arm")), verdict
+        assert "inconsistent" in verdict.message
+    with pytest.raises(ValueError, match="frames"):
+        ModelCheck(frames=0)
+    with pytest.raises(ValueError, match="max_outside"):
+        ModelCheck(max_outside=1.5)
+
+
+@pytest.fixture(scope="module")
+def jumping_jack5(tmp_path_factory):
+    """The studio's jumping jack, seed 5: it starts with the hands 590 mm above the head."""
+    from voxmocap.sequence import Sequence
+    from voxmocap.synth import make_sequence
+
+    path = tmp_path_factory.mktemp("jj5") / "seq"
+    make_sequence(path, motion="jumping_jack", frames=16, noise="mild", seed=5)
+    return Sequence(path)
+
+
+def test_raised_arms_do_not_make_the_person_taller(jumping_jack5):
+    from voxmocap.acquisition import AcquisitionParams, localize
+    from voxmocap.tracker import Tracker
+
+    seq = jumping_jack5
+    tracker = Tracker(seq.cameras, volume=seq.volume)
+    voxels = tracker._carver.carve(seq.masks(0))
+    found = localize(voxels, AcquisitionParams())
+    assert found.ok, found.status
+    assert abs(found.height - 1816.0) < 120.0, found.height  # the subject is 1816 mm tall
+    # Measured to the hands (what went wrong before); frame 1: frame 0 then failed (limbs
+    # missing). A camera lost the person in frame 1: the tracker carves without it.
+    masks, _ = tracker._drop_empty_views(seq.masks(1))
+    hands = localize(tracker._carver.carve(masks), AcquisitionParams(height_from_head=False))
+    assert hands.ok and hands.height > 2100.0, (hands.status, hands.height)
+
+
+def _track(seq, **acquisition):
+    from voxmocap.config import default_config
+    from voxmocap.tracker import Tracker
+
+    config = default_config().replace(acquisition={"check_frames": 5, **acquisition})
+    tracker = Tracker(seq.cameras, config, volume=seq.volume)
+    results = [tracker.process(seq.masks(f), frame=f) for f in range(seq.n_frames)]
+    return tracker, results
+
+
+def test_a_model_acquired_too_large_is_caught_and_the_right_one_is_not(jumping_jack5):
+    seq = jumping_jack5
+    # The right model (the height from the head) passes.
+    tracker, _ = _track(seq)
+    assert tracker.model_check is not None and tracker.model_check["ok"], tracker.model_check
+    # The body measured to the hands (17 % too large) is rejected, and reported...
+    tracker, results = _track(seq, height_from_head=False)
+    check = tracker.model_check
+    assert check is not None and not check["ok"], check
+    assert check["worst"].startswith("calf") and check["action"] == "reported", check
+    assert [r.reason for r in results if r.frame == check["frame"]] == [check["message"]]
+    assert tracker.model is not None and tracker.status == "tracking"  # the model is kept
+    # ... or acquired again from the next frame.
+    tracker, results = _track(seq, height_from_head=False, check_action="reacquire")
+    assert tracker.model_check["action"] == "reacquired"
+    after = [r.status for r in results if r.frame > tracker.model_check["frame"]]
+    assert after and after[0] == "acquiring", after
+    assert [h["status"] for h in tracker.acquisition_history].count("rejected") == 1
