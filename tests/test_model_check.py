@@ -133,15 +133,21 @@ def test_a_model_acquired_too_large_is_caught_and_the_right_one_is_not(jumping_j
     tracker, _ = _track(seq)
     assert tracker.model_check is not None and tracker.model_check["ok"], tracker.model_check
     # The body measured to the hands (17 % too large) is rejected, and reported...
-    tracker, results = _track(seq, height_from_head=False)
+    tracker, results = _track(seq, height_from_head=False, check_action="report")
     check = tracker.model_check
     assert check is not None and not check["ok"], check
     assert check["worst"].startswith("calf") and check["action"] == "reported", check
     assert [r.reason for r in results if r.frame == check["frame"]] == [check["message"]]
     assert tracker.model is not None and tracker.status == "tracking"  # the model is kept
-    # ... or acquired again from the next frame.
-    tracker, results = _track(seq, height_from_head=False, check_action="reacquire")
+    # ... or (the default) acquired again from the next frame, with the first acquisition's
+    # height measurements.
+    tracker, results = _track(seq, height_from_head=False)
     assert tracker.model_check["action"] == "reacquired"
     after = [r.status for r in results if r.frame > tracker.model_check["frame"]]
     assert after and after[0] == "acquiring", after
     assert [h["status"] for h in tracker.acquisition_history].count("rejected") == 1
+    # The kept Height node measurements are the person's (torso + thigh + calf: 1516 mm),
+    # not the 1800 mm the model measured to the hands was given.
+    kept = tracker._kept_heights
+    assert kept and all(1400.0 < h < 1600.0 for h in kept), kept
+    assert tracker._acquirer is None or tracker._acquirer.heights == kept

@@ -812,6 +812,12 @@ class Acquirer:
     params : AcquisitionParams
     filter_kwargs : keyword arguments for the ``PoseFilter`` built on each model (default
         ``measurement_sigma=50.0, gate=None``).
+
+    ``heights`` (attribute, a list of mm or None): the Height node's measurements
+    (``height_measurement``) to use instead of measuring them again, e.g. those of an earlier
+    acquisition of the same person whose model failed the check against the voxels: the neck
+    cut does not depend on the limbs, and a re-acquisition mid-jump measured the crouched
+    person (CMU jumps seed 3: torso 481, thigh 355, calf 417 mm for 566, 452, 498).
     """
 
     def __init__(self, params: AcquisitionParams | None = None, **filter_kwargs):
@@ -820,6 +826,7 @@ class Acquirer:
         # filter's default 20 mm and gate most are rejected and the model drifts away (seen on
         # the studio walks), so the acquisition filters are looser unless told otherwise.
         self.filter_kwargs = {"measurement_sigma": 50.0, "gate": None, **filter_kwargs}
+        self.heights: list[float] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -932,6 +939,9 @@ class Acquirer:
     def _height_of(self, grid, labels) -> float:
         """The Height node's value after this frame's measurement (``height_measurement``)."""
         h, _ = height_measurement(grid, labels, self.params.neck_fraction)
+        if self.heights:
+            self._measured["height"] = []
+            h = list(self.heights)
         used = self._accumulate("height", h)
         return float("nan") if used is None else used[0]
 

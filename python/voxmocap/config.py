@@ -399,13 +399,12 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "check_action",
-                "report",
+                "reacquire",
                 "str",
-                "what a failed check does: 'report' (keep the model; the frame's reason, "
-                "body_model.json's model_check and the run summary say so) or 'reacquire' "
-                "(forget the body and acquire it again from the next frame, once; a second "
-                "failure is reported). 'report' is the default: on CMU jumps seed 3 the "
-                "second acquisition, mid-jump, was too small (MPJPE 98 against 72.5 mm)",
+                "what a failed check does: 'reacquire' (forget the body and acquire it again "
+                "from the next frame, keeping the first acquisition's height measurements; once: "
+                "a second failure is reported) or 'report' (keep the model); either way the "
+                "frame's reason, body_model.json's model_check and the run summary say so",
                 choices=("reacquire", "report"),
             ),
         ),

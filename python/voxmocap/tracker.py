@@ -220,6 +220,8 @@ class Tracker:
             self.acquisition_history: list[dict] = []
             self.model_check: dict | None = None  # the last ModelCheckResult.as_dict()
             self._rejected_models = 0
+            self._heights: list[float] = []  # the Height node's measurements (Acquirer)
+            self._kept_heights: list[float] | None = None  # for acquiring again
         self._acquirer: Any = None
         self._check: Any = None  # a ModelCheck while the new model's first frames are judged
         self._filter: Any = None
@@ -407,6 +409,8 @@ class Tracker:
 
         if self._acquirer is None:
             self._acquirer = Acquirer(self._acquisition_params(), **self._filter_kwargs())
+            # Acquiring again after a failed check: the first acquisition's Height node.
+            self._acquirer.heights = self._kept_heights
         with _Timer(result.timings_ms, "acquire"):
             r = self._acquirer.process(voxels)
         result.status = "acquiring"
@@ -429,6 +433,7 @@ class Tracker:
         result.fit_error = r.fit_error / max(_n_valid(r.labels), 1)
         if r.done:
             lead = self._acquirer.filters[self._acquirer.orientation]
+            self._heights = list(self._acquirer._measured.get("height", []))
             self.model, self.orientation, self.dimensions_learned = model, 1, True
             self._filter = self._new_filter(model)
             self._filter.reset(state, lead.covariance)
@@ -476,10 +481,13 @@ class Tracker:
             log.warning("frame %d: %s", result.frame, verdict.message)
             return
         log.warning("frame %d: %s; acquiring the body again", result.frame, verdict.message)
-        history = self.acquisition_history
+        history, heights = self.acquisition_history, self._heights
         self.reset(forget_body=True)
         self.frame_index = result.frame + 1
         self.acquisition_history, self.model_check, self._rejected_models = history, check, 1
+        # The neck cut does not depend on the limbs that failed: the next acquisition keeps
+        # the Height node's measurements (``Acquirer.heights``).
+        self._kept_heights = heights or None
 
     def _reacquire(self, voxels: Any, result: FrameResult) -> None:
         """After a loss (or with known dimensions): Sec. 7.1 localisation for the pose, the
@@ -799,6 +807,8 @@ class Tracker:
             "history": [dict(h) for h in self.acquisition_history],  # a copy: it grows
             "model_check": self.model_check,
             "rejected_models": self._rejected_models,
+            "heights": list(self._heights),
+            "kept_heights": self._kept_heights,
             "check": None if self._check is None else self._check.values(),
             "last_status": self.status,
             "filter": None,
@@ -829,6 +839,9 @@ class Tracker:
             self.acquisition_history = list(snap["history"])
             self.model_check = snap.get("model_check")
             self._rejected_models = int(snap.get("rejected_models", 0))
+            self._heights = [float(h) for h in snap.get("heights", [])]
+            kept = snap.get("kept_heights")
+            self._kept_heights = None if kept is None else [float(h) for h in kept]
             self._check = None
             if snap.get("check") is not None:
                 self._start_check()
