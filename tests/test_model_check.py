@@ -151,3 +151,21 @@ def test_a_model_acquired_too_large_is_caught_and_the_right_one_is_not(jumping_j
     kept = tracker._kept_heights
     assert kept and all(1400.0 < h < 1600.0 for h in kept), kept
     assert tracker._acquirer is None or tracker._acquirer.heights == kept
+
+
+def test_the_run_summary_tells_the_user():
+    from voxmocap.runner import _model_warnings
+
+    check = {"ok": False, "message": "body model inconsistent with the voxels: calf_l 35 % "
+             "outside them", "action": "reported"}  # fmt: skip
+    history = [
+        {"frame": 4, "status": "acquired", "reason": ""},
+        {"frame": 14, "status": "rejected", "reason": check["message"], "model_check": check},
+        {"frame": 29, "status": "acquired", "reason": ""},
+        {"frame": 39, "status": "checked", "model_check": {"ok": True, "message": "consistent"}},
+    ]
+    (warning,) = _model_warnings(history)
+    assert warning.startswith("frame 14: body model inconsistent") and "may be wrong" in warning
+    history[1]["model_check"] = dict(check, action="reacquired")
+    assert "acquired again" in _model_warnings(history)[0]
+    assert _model_warnings(history[:1] + history[2:]) == []
