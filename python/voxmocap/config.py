@@ -632,11 +632,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_search_stay_weight",
-                10.0,
+                30.0,
                 "float",
                 "score an arm found by the limb search loses per radian of its angles away "
-                "from the fitted ones (30 before: a forearm flipped back lost to staying put; "
-                "tracking.arm_jump_weight keeps the arm near its prediction instead)",
+                "from the fitted ones (seeds 0-3 hands with 10 / 30: CMU walk 100 / 109, "
+                "jumps 119 / 99, salsa 61 / 61, jumping jack 54 / 46 mm)",
                 check=_non_negative,
             ),
             Key(
