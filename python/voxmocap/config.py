@@ -417,6 +417,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "degrees, bench/README.md)",
             ),
             Key(
+                "lower_arm_axis",
+                False,
+                "bool",
+                "the lower arm's point is the centroid of its axis from the elbow to the "
+                "fingertips (each voxel-thick slice counts once), not its voxels' centroid, "
+                "which the forearm's taper and the hull at the elbow put toward the elbow: the "
+                "fit bent the elbows 4-6 degrees too far (tracking labels only)",
+            ),
+            Key(
                 "thigh_radius_add",
                 20.0,
                 "float",

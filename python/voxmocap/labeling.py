@@ -149,6 +149,12 @@ class LabelingParams:
         measured hip and knee when both are valid: the thigh tapers from hip to knee and the
         hull at the crotch and buttocks joins it, so its voxels' centroid sat 36 mm (true
         pose) to 70 mm (tracking) above the model's and held the legs up.
+    lower_arm_axis : the lower arm's point (its centroid in Table 2) is the centroid of its
+        axis from the elbow to the fingertips (``axis_centroid``: each voxel-thick slice
+        counts once) when both are valid: the forearm is thicker at the elbow and the hull
+        joins it there, so its voxels' centroid sat 40-50 mm from the model's, toward the
+        elbow, and with the model's straight forearm the fit bent the elbow 4-6 degrees too
+        far (studio walk/run/turn, true state and body; with the axis 2-4).
     """
 
     head_search_radius: float = 350.0
@@ -161,6 +167,7 @@ class LabelingParams:
     axis_centroids: bool = True
     foot_from_shank: bool = True
     thigh_from_joints: bool = True
+    lower_arm_axis: bool = False
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -699,6 +706,8 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         for _, upper, _, joint, middle, _ in LIMBS[2:]:
             if valid[upper] and valid[joint] and valid[middle]:
                 pts[upper] = 0.5 * (pts[joint] + pts[middle])
+    if params.lower_arm_axis:
+        _lower_arm_axis_points(grid, labels, pts, valid)
     if params.axis_centroids and R_new is not None:
         r_head = _head_radii(_dimensions_of(model))[0]
         pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
@@ -717,6 +726,20 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         state=x_new if status == "ok" else None,
         head_score=float(res.score),
     )
+
+
+def _lower_arm_axis_points(grid, labels, pts, valid) -> None:
+    """Each lower arm's point at the centroid of its axis from the elbow to the fingertips
+    (``LabelingParams.lower_arm_axis``; one voxel per slice suffices: a forearm is one to
+    three voxels thick). In place."""
+    centers, vs = grid.centers, grid.voxel_size
+    for _, _, lower, _, middle, end in LIMBS[:2]:
+        if not (valid[lower] and valid[middle] and valid[end]):
+            continue
+        axis = pts[end] - pts[middle]
+        if np.linalg.norm(axis) < vs:
+            continue
+        pts[lower] = axis_centroid(centers[labels == lower], axis, vs, 1)
 
 
 def _feet_from_shanks(grid, labels, pts, valid, lengths, bend) -> None:

@@ -199,6 +199,7 @@ class Tracker:
             self._labeling,
             head_prior_above=cfg.tracking.head_prior_above,
             head_top_margin=cfg.tracking.head_top_margin,
+            lower_arm_axis=cfg.tracking.lower_arm_axis,
         )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
