@@ -426,6 +426,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "fit bent the elbows 4-6 degrees too far (tracking labels only)",
             ),
             Key(
+                "shoulder_from_arm",
+                False,
+                "bool",
+                "measure each shoulder at the proximal end of its upper arm's voxels (along "
+                "their principal axis), not at the centroid of the arm's border with the "
+                "torso, which runs down a hanging arm (55-70 mm low at the true pose)",
+            ),
+            Key(
                 "thigh_radius_add",
                 20.0,
                 "float",

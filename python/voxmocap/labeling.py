@@ -155,6 +155,11 @@ class LabelingParams:
         joins it there, so its voxels' centroid sat 40-50 mm from the model's, toward the
         elbow, and with the model's straight forearm the fit bent the elbow 4-6 degrees too
         far (studio walk/run/turn, true state and body; with the axis 2-4).
+    shoulder_from_arm : measure each shoulder at the proximal end of its upper arm's voxels
+        (the 2nd percentile along the principal axis of its voxels, oriented to the elbow)
+        rather than the centroid of its border with the torso: an arm hanging against the
+        body touches the torso down the whole upper arm, and the border's centroid sat
+        55-70 mm low and 25 mm inward (studio walk/run, true state; 17 mm off from the arm).
     """
 
     head_search_radius: float = 350.0
@@ -168,6 +173,7 @@ class LabelingParams:
     foot_from_shank: bool = True
     thigh_from_joints: bool = True
     lower_arm_axis: bool = False
+    shoulder_from_arm: bool = False
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -708,6 +714,8 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
                 pts[upper] = 0.5 * (pts[joint] + pts[middle])
     if params.lower_arm_axis:
         _lower_arm_axis_points(grid, labels, pts, valid)
+    if params.shoulder_from_arm:
+        _shoulders_from_arms(grid, labels, pts, valid)
     if params.axis_centroids and R_new is not None:
         r_head = _head_radii(_dimensions_of(model))[0]
         pts, neck = _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params)
@@ -740,6 +748,23 @@ def _lower_arm_axis_points(grid, labels, pts, valid) -> None:
         if np.linalg.norm(axis) < vs:
             continue
         pts[lower] = axis_centroid(centers[labels == lower], axis, vs, 1)
+
+
+def _shoulders_from_arms(grid, labels, pts, valid, min_voxels=6) -> None:
+    """Each shoulder at the proximal end of its upper arm's voxels along their principal axis
+    (``LabelingParams.shoulder_from_arm``; the 2nd percentile, not the extreme voxel, against
+    stray hull voxels). In place."""
+    centers = grid.centers
+    for _, upper, _, joint, middle, _ in LIMBS[:2]:
+        if not (valid[joint] and valid[middle]):
+            continue
+        arm = centers[labels == upper]
+        if len(arm) < min_voxels:
+            continue
+        c = arm.mean(axis=0)
+        _, v = np.linalg.eigh(np.cov((arm - c).T))
+        d = v[:, -1] if v[:, -1] @ (pts[middle] - c) >= 0 else -v[:, -1]
+        pts[joint] = c + float(np.percentile((arm - c) @ d, 2.0)) * d
 
 
 def _feet_from_shanks(grid, labels, pts, valid, lengths, bend) -> None:

@@ -200,6 +200,7 @@ class Tracker:
             head_prior_above=cfg.tracking.head_prior_above,
             head_top_margin=cfg.tracking.head_top_margin,
             lower_arm_axis=cfg.tracking.lower_arm_axis,
+            shoulder_from_arm=cfg.tracking.shoulder_from_arm,
         )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None

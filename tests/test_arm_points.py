@@ -1,5 +1,6 @@
-"""The lower arm's measured point against the forearm's taper (LabelingParams.lower_arm_axis),
-on carved studio frames labeled from the true state with the true body."""
+"""The arms' measured points on carved studio frames labeled from the true state with the true
+body: the lower arm's against the forearm's taper (LabelingParams.lower_arm_axis), the
+shoulders against the border of a hanging arm with the torso (shoulder_from_arm)."""
 
 import numpy as np
 import pytest
@@ -62,3 +63,24 @@ def test_lower_arm_point_is_its_axis_centroid(carved_run):
         axis = lab.points[tip] - lab.points[elbow]
         np.testing.assert_allclose(lab.points[lower], axis_centroid(pts, axis, 20.0, 1))
         assert np.linalg.norm(lab.points[lower] - pts.mean(axis=0)) > 1.0
+
+
+def test_shoulders_from_the_upper_arms(carved_run):
+    # The border of a hanging arm with the torso runs down the upper arm: its centroid sat low
+    # and inward. From the proximal end of the upper arm's voxels it is near the joint.
+    # Measured (adult_male walk, 7 frames, both sides): z -59.6 -> +9.2 mm, distance 64.6 ->
+    # 12.4 mm.
+    sm, mo, frames = carved_run
+    model = BodyModel(sm.dimensions)
+    errs = {False: [], True: []}
+    for f, vox in frames:
+        for on in (False, True):
+            lab = label_voxels(vox, model, mo.states[f], LabelingParams(shoulder_from_arm=on))
+            assert lab.valid[[11, 12]].all()
+            R0 = np.asarray(model.part_poses(mo.states[f])[0][:3, :3])
+            errs[on].append((lab.points[[11, 12]] - mo.points[f][[11, 12]]) @ R0)
+    old, new = np.array(errs[False]), np.array(errs[True])
+    z_old, z_new = old[..., 2].mean(), new[..., 2].mean()
+    d_old, d_new = np.linalg.norm(old, axis=2).mean(), np.linalg.norm(new, axis=2).mean()
+    assert z_old < -30.0 and abs(z_new) < 15.0, (z_old, z_new)
+    assert d_new < 0.5 * d_old, (d_old, d_new)
