@@ -449,12 +449,13 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "lower_arm_axis",
-                False,
+                True,
                 "bool",
                 "the lower arm's point is the centroid of its axis from the elbow to the "
                 "fingertips (each voxel-thick slice counts once), not its voxels' centroid, "
                 "which the forearm's taper and the hull at the elbow put toward the elbow: the "
-                "fit bent the elbows 4-6 degrees too far (tracking labels only)",
+                "fit bent the elbows too far (seeds 0-3, elbow flexion: walk 5.0 -> 3.5, run "
+                "5.6 -> 4.7, turn 5.1 -> 3.8, reach 4.7 -> 3.9 degrees; CMU salsa 16.6 -> 17.6)",
             ),
             Key(
                 "shoulder_from_arm",

@@ -154,12 +154,14 @@ class LabelingParams:
         counts once) when both are valid: the forearm is thicker at the elbow and the hull
         joins it there, so its voxels' centroid sat 40-50 mm from the model's, toward the
         elbow, and with the model's straight forearm the fit bent the elbow 4-6 degrees too
-        far (studio walk/run/turn, true state and body; with the axis 2-4).
+        far (studio walk/run/turn, true state and body; with the axis 2-4). The tracker
+        sets it from ``tracking.lower_arm_axis`` (on); the acquisition's labeling keeps it off.
     shoulder_from_arm : measure each shoulder at the proximal end of its upper arm's voxels
         (the 2nd percentile along the principal axis of its voxels, oriented to the elbow)
         rather than the centroid of its border with the torso: an arm hanging against the
         body touches the torso down the whole upper arm, and the border's centroid sat
         55-70 mm low and 25 mm inward (studio walk/run, true state; 17 mm off from the arm).
+        The tracker sets it from ``tracking.shoulder_from_arm`` (off).
     """
 
     head_search_radius: float = 350.0
