@@ -100,6 +100,9 @@ class AcquisitionParams:
         ("average") or of the head voxels ("measured"). With "measured" the node was 30-64 mm
         long on the carved studio walks (hair and hull on the top of the head, the head voxels
         stopping at the chin), and the thighs took it.
+    height_from_head : the first frame's height is measured to the top of the head voxels
+        when other voxels reach more than two voxels above them (raised arms), not to the top
+        of all the voxels (``_standing_height``).
     neck_fraction : length of the neck between the model's neck joint and the head's border
         with the body, as a fraction of the height. 0.0475 is calibrated by
         ``bench/calibrate_acquisition.py`` on nine scaled variants of the presets in the other
@@ -136,6 +139,11 @@ class AcquisitionParams:
         height of the first standing frames during tracking corrects them
         (``standing_update``). 0 turns the check off. Arms predict the Height node within
         about 60 mm for the studio's subjects (4 % of it); a deep squat is 200-350 mm short.
+    crouch_hip : ... and with a hip of the pose fitted flexed at least this much (rad).
+    height_pose_max : a refinement frame's Height measurement is corrected by how much the
+        pose the labels come from shortens the body (``_pose_shortening``: neck above the
+        lower foot against the straight model) when that is at most this (mm; a larger one
+        is a crouch, whose fit is not to be trusted); 0: no correction.
     standing_frames : frames measured standing, during tracking, before their Height
         (the median) is used after a crouched acquisition.
     standing_gain : after an acquisition not seen crouched, the standing frames' Height
@@ -170,12 +178,15 @@ class AcquisitionParams:
     min_spread: float = 5.0
     max_frames: int = 15
     crouch_margin: float = 150.0
+    crouch_hip: float = np.deg2rad(60.0)
+    height_pose_max: float = 0.0
     standing_frames: int = 3
     standing_gain: float = 40.0
     model_iterations: int = 3
     limbs_by_model: bool = True
     min_height: float = 1000.0
     height_head: str = "neck_cut"
+    height_from_head: bool = True
     neck_fraction: float = 0.0475
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
@@ -306,6 +317,19 @@ def _head_dimensions(head_pts, head_c, vs, crust_radius) -> dict:
     return {"length": float(2 * semi[2]), "radius": float(crust_radius)}
 
 
+def _standing_height(centers, body, head_ids, vs, height):
+    """The person's height from the top of the head voxels when voxels reach more than two
+    voxels above them (arms raised above the head, Sec. 7.1's height is the person's). With
+    the top of all the voxels, jumping jack seed 5 (hands 590 mm above the head) measured
+    2150 mm for 1816, the average model of that height set the Height node through the
+    not-standing rule (Sec. 7.2), and the body was acquired 17 % too large."""
+    top = float(centers[head_ids, 2].max()) if len(head_ids) else float("nan")
+    z = centers[body, 2]
+    if not np.isfinite(top) or float(z.max()) - top <= 2.0 * vs:
+        return height
+    return top + 0.5 * vs - (float(z.min()) - 0.5 * vs)
+
+
 def height_measurement(grid, labels, neck_fraction):
     """The Height node's measurement of one frame (Sec. 7.2): torso + thigh + calf (mm).
 
@@ -329,6 +353,7 @@ def height_measurement(grid, labels, neck_fraction):
     z = c[body, 2]
     sole = float(z.min()) - 0.5 * vs
     height = float(z.max()) + 0.5 * vs - sole
+    height = _standing_height(c, body, np.flatnonzero(labels == HEAD), vs, height)
     cut = float(c[ids, 2].mean())
     return cut - sole - neck_fraction * height, height
 
@@ -609,6 +634,8 @@ def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate
         return InitialEstimate("no_head", labels, message="no head-shaped blob")
     _, cand, head_ids, head_c, neck, torso_fit = best
     labels[head_ids] = HEAD
+    if params.height_from_head:
+        height = _standing_height(centers, labels != _IGNORED, head_ids, vs, height)
 
     # Torso: shrink and grow from the fitted average template (Fig. 10).
     axis = np.asarray(torso_fit.template.axis)
@@ -810,6 +837,12 @@ class Acquirer:
     params : AcquisitionParams
     filter_kwargs : keyword arguments for the ``PoseFilter`` built on each model (default
         ``measurement_sigma=50.0, gate=None``).
+
+    ``heights`` (attribute, a list of mm or None): the Height node's measurements
+    (``height_measurement``) to use instead of measuring them again, e.g. those of an earlier
+    acquisition of the same person whose model failed the check against the voxels: the neck
+    cut does not depend on the limbs, and a re-acquisition mid-jump measured the crouched
+    person (CMU jumps seed 3: torso 481, thigh 355, calf 417 mm for 566, 452, 498).
     """
 
     def __init__(self, params: AcquisitionParams | None = None, **filter_kwargs):
@@ -818,6 +851,7 @@ class Acquirer:
         # filter's default 20 mm and gate most are rejected and the model drifts away (seen on
         # the studio walks), so the acquisition filters are looser unless told otherwise.
         self.filter_kwargs = {"measurement_sigma": 50.0, "gate": None, **filter_kwargs}
+        self.heights: list[float] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -833,6 +867,7 @@ class Acquirer:
         self._used: dict[str, tuple[float, float]] = {}
         self._measured_sum: float | None = None
         self._heights: list[float] = []  # every frame's Height measurement (crouched or not)
+        self._deep: list[bool] = []  # its frame's hips fitted flexed (``crouch_hip``)
         self.crouched = False  # no frame so far measured standing (see ``crouch_margin``)
         self._crouch_seen = False
         self._crouched_start = False  # acquired crouched: ``standing_update`` has work
@@ -933,11 +968,27 @@ class Acquirer:
             self._used[key] = used = (med, max(se, p.min_length_sigma))
         return used
 
-    def _height_of(self, grid, labels) -> float:
-        """The Height node's value after this frame's measurement (``height_measurement``)."""
+    def _height_of(self, grid, labels, state=None) -> float:
+        """The Height node's value after this frame's measurement (``height_measurement``);
+        ``state``: the pose the labels come from (its hips judge a crouch), None on the
+        first frame (judged by the next frame's)."""
         h, _ = height_measurement(grid, labels, self.params.neck_fraction)
+        if self.heights:  # an earlier acquisition's standing ones (see the class docstring)
+            self._heights = [float(x) for x in self.heights]
+            self._deep = [False] * len(self._heights)
+            return self._standing_height()
+        if state is not None and self.params.height_pose_max > 0 and np.isfinite(h):
+            short = _pose_shortening(self._lead_model(), state)
+            if short <= self.params.height_pose_max:
+                h += short
+        if state is not None:
+            hips = np.asarray(state, float)[7 + np.array([10, 11])]
+            deep = bool(np.max(hips) >= self.params.crouch_hip)
+            self._deep += [deep] * (len(self._heights) - len(self._deep))
         if np.isfinite(h):
             self._heights.append(float(h))
+            if state is not None:
+                self._deep.append(deep)
         return self._standing_height()
 
     def _standing_height(self) -> float:
@@ -951,7 +1002,11 @@ class Acquirer:
         if p.crouch_margin > 0 and arm is not None:
             predicted = self.network.height_given({"arm": arm[0]}, {"arm": arm[1]})
         if predicted is not None:
-            heights = [h for h in heights if h >= predicted - p.crouch_margin]
+            # Crouched: short against the arms and with the hips fitted flexed (CMU jumps
+            # seed 3, hips 40 deg: its arms were measured 180 mm long, not its height short).
+            deep = self._deep + [False] * (len(heights) - len(self._deep))
+            cut = predicted - p.crouch_margin
+            heights = [h for h, d in zip(heights, deep, strict=True) if not d or h >= cut]
         self.crouched = bool(self._heights) and not heights
         self._crouch_seen |= self.crouched
         self._measured["height"] = []
@@ -960,6 +1015,10 @@ class Acquirer:
             return float("nan")
         used = self._accumulate("height", heights)
         return float("nan") if used is None else used[0]
+
+    def _lead_model(self):
+        key = self.orientation if self.orientation is not None else self._best()
+        return self.filters[key].model
 
     def _set_height(self, h: float) -> None:
         """The Height node from ``_height_of``'s value, left out while ``crouched``."""
@@ -1098,7 +1157,7 @@ class Acquirer:
             return self._result("not_acquired", est.status, est)
         dims = est.dimensions
         head = dims["head"]["length"]
-        self._measured, self._used, self._heights = {}, {}, []
+        self._measured, self._used, self._heights, self._deep = {}, {}, [], []
         if self.params.height_head == "neck_cut":
             h = self._height_of(grid, est.labels)
             head = est.height - h if np.isfinite(h) else head
@@ -1130,6 +1189,12 @@ class Acquirer:
             res = self._fit(f, np.where(est.valid[:, None], est.points, np.nan), est.valid)
             self.filters[o] = f
             self._errors[o] = res.fit_error
+        if self.params.height_pose_max > 0 and len(self._heights) == 1:
+            # The first frame's height, measured before any fit, corrected from its fit.
+            f = self.filters[self._best()]
+            short = _pose_shortening(f.model, f.state)
+            if short <= self.params.height_pose_max:
+                self._heights[0] += short
         # No decision on the first frame: its labels come from the template growing, whose
         # limbs are much less reliable than the tracking labels of the next frames.
         return self._result("refining", "", est, self._errors[self._best()])
@@ -1149,7 +1214,7 @@ class Acquirer:
         if not self.network.converged:
             z = limb_measurements(grid, lab, lead.model, self.params.split_min_bend)
             neck_cut = self.params.height_head == "neck_cut"
-            b = self._update_lengths(z, (grid, lab.labels) if neck_cut else None)
+            b = self._update_lengths(z, (grid, lab.labels, lead.state) if neck_cut else None)
             self.dims = _dims_with_lengths(self.dims, b)
             for o, f in list(self.filters.items()):
                 self.filters[o] = self._filter(self.dims, o, f.state, f.covariance)
@@ -1189,6 +1254,19 @@ class Acquirer:
             self.filters = {1: self._filter(self.dims, 1, x)}
             self._errors = {1: self._errors[-1]}
         self.orientation = 1
+
+
+def _pose_shortening(model, state) -> float:
+    """How much lower (mm) the neck stands above the lower foot point in the pose ``state``
+    than in the model's straight reference pose: what a standing person's bent knees, a
+    stride and a lean take from the Height node's measurement (CMU walk: 56 mm)."""
+    from .body import make_state
+
+    def extent(x):
+        p = np.asarray(model.points(x))
+        return float(p[10, 2] - min(p[21, 2], p[22, 2]))
+
+    return max(extent(make_state(np.zeros(3), np.eye(3), np.zeros(16))) - extent(state), 0.0)
 
 
 def _gated(measured: dict, expected: dict, gate: float) -> dict:

@@ -153,6 +153,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "roi_margin",
+                48,
+                "int",
+                "while tracking, each camera is segmented only inside the bounding box of its "
+                "previous silhouette grown by this margin, and over the whole frame again in "
+                "the same call when the silhouette reaches the region's edge (same masks; "
+                "studio walk and run, 48 px: 0 and 7 % of the camera-frames redone); acquiring, "
+                "after a lost or bad frame and every roi_full_every frames the whole frame is "
+                "segmented (a person entering elsewhere is found then); 0: always whole frames",
+                unit="px",
+                check=_non_negative,
+            ),
+            Key(
+                "roi_full_every",
+                10,
+                "int",
+                "while tracking with roi_margin, every this many frames one is segmented over "
+                "the whole frame (1: every frame, the region is never used)",
+                unit="frames",
+                check=lambda v: None if v >= 1 else "must be >= 1",
+            ),
+            Key(
                 "max_hole_area",
                 500,
                 "int",
@@ -387,6 +409,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "height_pose_max",
+                0.0,
+                "float",
+                "the height measured in an acquisition frame is corrected by how much the "
+                "fitted pose (bent knees, stride, lean) lowers the neck above the feet, when "
+                "that is at most this; 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "orientation_margin",
                 0.15,
                 "float",
@@ -402,6 +434,41 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "see orientation_margin",
                 unit="mm",
                 check=_non_negative,
+            ),
+            Key(
+                "height_from_head",
+                True,
+                "bool",
+                "the first frame's height is measured to the top of the head, not to the top "
+                "of the voxels, when voxels reach more than two voxels above the head (arms "
+                "raised: without it a jumping jack's start gave a body 17 % too large)",
+            ),
+            Key(
+                "check_frames",
+                10,
+                "int",
+                "after an acquisition, the body model is checked against the voxels over this "
+                "many tracked frames (voxmocap.model_check: a limb part sticking out of the "
+                "voxels means a wrong size); 0 turns the check off",
+                check=_non_negative,
+            ),
+            Key(
+                "check_outside",
+                0.2,
+                "float",
+                "the model fails the check when a limb part's axis lies outside the voxels "
+                "for more than this fraction of its length (median over check_frames)",
+                check=lambda v: None if 0.0 < v < 1.0 else "must be between 0 and 1 (exclusive)",
+            ),
+            Key(
+                "check_action",
+                "reacquire",
+                "str",
+                "what a failed check does: 'reacquire' (forget the body and acquire it again "
+                "from the next frame, keeping the first acquisition's height measurements; once: "
+                "a second failure is reported) or 'report' (keep the model); either way the "
+                "frame's reason, body_model.json's model_check and the run summary say so",
+                choices=("reacquire", "report"),
             ),
         ),
     ),

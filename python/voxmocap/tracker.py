@@ -205,6 +205,9 @@ class Tracker:
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
+        # Frames segmented in a row inside the previous silhouettes' regions (segment.roi_*)
+        # since the last whole-frame pass; None: the workspace holds no previous masks.
+        self._roi_frames: int | None = None
         self.reset(forget_body=True)
 
     # -- state -----------------------------------------------------------------------------
@@ -220,7 +223,12 @@ class Tracker:
             self.orientation: int | None = None
             self.dimensions_learned = fixed is not None
             self.acquisition_history: list[dict] = []
+            self.model_check: dict | None = None  # the last ModelCheckResult.as_dict()
+            self._rejected_models = 0
+            self._heights: list[float] = []  # the Height node's measurements (Acquirer)
+            self._kept_heights: list[float] | None = None  # for acquiring again
         self._acquirer: Any = None
+        self._check: Any = None  # a ModelCheck while the new model's first frames are judged
         if forget_body:
             self._standing_refiner: Any = None  # Acquirer after a crouched acquisition
         self._filter: Any = None
@@ -230,6 +238,7 @@ class Tracker:
         self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
         self._limb_fitter: Any = None  # a PoseFilter for _fit_limb_to
         self._previous: np.ndarray | None = None
+        self._roi_frames = None  # the next colour frame is segmented whole
 
     @property
     def acquiring_body(self) -> bool:
@@ -295,6 +304,7 @@ class Tracker:
             )
         first = np.asarray(images[0])
         if first.ndim == 2:
+            self._roi_frames = None  # the workspace's masks are no longer the last frame's
             return list(images)
         if first.ndim != 3 or first.shape[2] != 3:
             raise ValueError(
@@ -308,6 +318,8 @@ class Tracker:
             )
         from .segment import segment_frames
 
+        margin = self._roi_margin()
+        self._roi_frames = 0 if margin == 0 else self._roi_frames + 1
         with _Timer(timings, "segment"):
             # All cameras in one C++ call, into masks and clean-up buffers kept from the
             # previous frame (nothing outside the tracker holds on to them).
@@ -318,8 +330,28 @@ class Tracker:
                 out = [np.empty(np.shape(img)[:2], np.uint8) for img in images]
                 self._mask_buffers = out
             return segment_frames(
-                images, self.background, self._cleanup, out=out, workspace=self._workspace
+                images,
+                self.background,
+                self._cleanup,
+                out=out,
+                workspace=self._workspace,
+                roi_margin=margin,
             )
+
+    def _roi_margin(self) -> int:
+        """``segment.roi_margin`` while the last frame tracked well and the last whole-frame
+        pass is fewer than ``segment.roi_full_every`` frames back, else 0 (the whole frame:
+        acquiring, after a lost or bad frame, where a person may be anywhere)."""
+        seg = self.config.segment
+        if (
+            seg.roi_margin <= 0
+            or self._roi_frames is None
+            or self._phase != "track"
+            or self._bad_frames > 0
+            or self._roi_frames + 1 >= seg.roi_full_every
+        ):
+            return 0
+        return int(seg.roi_margin)
 
     def _drop_empty_views(self, masks: list) -> tuple[list, list[int]]:
         """A camera with an (almost) empty silhouette while most cameras see someone has
@@ -380,7 +412,9 @@ class Tracker:
             max_frames=a.max_frames,
             crouch_margin=a.crouch_margin,
             standing_gain=a.standing_gain,
+            height_pose_max=a.height_pose_max,
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
+            height_from_head=a.height_from_head,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
         )
@@ -409,6 +443,8 @@ class Tracker:
 
         if self._acquirer is None:
             self._acquirer = Acquirer(self._acquisition_params(), **self._filter_kwargs())
+            # Acquiring again after a failed check: the first acquisition's Height node.
+            self._acquirer.heights = self._kept_heights
         with _Timer(result.timings_ms, "acquire"):
             r = self._acquirer.process(voxels)
         result.status = "acquiring"
@@ -431,6 +467,7 @@ class Tracker:
         result.fit_error = r.fit_error / max(_n_valid(r.labels), 1)
         if r.done:
             lead = self._acquirer.filters[self._acquirer.orientation]
+            self._heights = list(self._acquirer._measured.get("height", []))
             self.model, self.orientation, self.dimensions_learned = model, 1, True
             self._filter = self._new_filter(model)
             self._filter.reset(state, lead.covariance)
@@ -439,6 +476,54 @@ class Tracker:
             self._acquirer = None
             self._phase = "track"
             log.info("frame %d: body model acquired (%s)", result.frame, model)
+            self._start_check()
+
+    # -- the acquired model against the voxels (voxmocap.model_check) -----------------------
+    def _start_check(self) -> None:
+        a = self.config.acquisition
+        self._check = None
+        if a.check_frames > 0:
+            from .model_check import ModelCheck
+
+            self._check = ModelCheck(a.check_frames, a.check_outside)
+
+    def _judge_model(self, voxels: Any, result: FrameResult) -> None:
+        """Add a tracked frame to the check of a newly acquired model; when it has seen
+        ``acquisition.check_frames`` frames, judge the model: a failed check re-acquires the
+        body once (``check_action = "reacquire"``), otherwise it is reported."""
+        if self._check is None or result.status != "tracking" or result.joints is None:
+            return
+        self._check.add(voxels.centers, voxels.voxel_size, result.joints)
+        if not self._check.done:
+            return
+        verdict = self._check.result()
+        self._check = None
+        reacquire = (
+            not verdict.ok
+            and self.config.acquisition.check_action == "reacquire"
+            and self._rejected_models == 0
+        )
+        action = "" if verdict.ok else "reacquired" if reacquire else "reported"
+        check = {"frame": result.frame, **verdict.as_dict(), "action": action}
+        self.acquisition_history.append(
+            {"frame": result.frame, "status": "checked" if verdict.ok else "rejected",
+             "reason": verdict.message, "model_check": check}
+        )  # fmt: skip
+        self.model_check = check
+        if verdict.ok:
+            return
+        result.reason = verdict.message
+        if not reacquire:
+            log.warning("frame %d: %s", result.frame, verdict.message)
+            return
+        log.warning("frame %d: %s; acquiring the body again", result.frame, verdict.message)
+        history, heights = self.acquisition_history, self._heights
+        self.reset(forget_body=True)
+        self.frame_index = result.frame + 1
+        self.acquisition_history, self.model_check, self._rejected_models = history, check, 1
+        # The neck cut does not depend on the limbs that failed: the next acquisition keeps
+        # the Height node's measurements (``Acquirer.heights``).
+        self._kept_heights = heights or None
 
     def _reacquire(self, voxels: Any, result: FrameResult) -> None:
         """After a loss (or with known dimensions): Sec. 7.1 localisation for the pose, the
@@ -498,8 +583,11 @@ class Tracker:
             flt.predict()
             self._extrapolate(flt)
         predicted = flt.state
+        from .labeling import make_grid
+
         with _Timer(t, "label"):
-            labeled = self._label(voxels, predicted)
+            grid = make_grid(voxels)  # built once for every labeling pass of the frame
+            labeled = self._label(grid, predicted)
         with _Timer(t, "filter"):
             prior = flt.covariance
             prior_mean = self._recenter(flt, predicted, labeled, prior)
@@ -522,7 +610,7 @@ class Tracker:
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
             with _Timer(t, "label"):
-                labeled = self._label(voxels, fitted)
+                labeled = self._label(grid, fitted)
             with _Timer(t, "filter"):
                 flt.reset(prior_mean, prior)
                 update = flt.update(labeled.points, labeled.valid)
@@ -537,6 +625,7 @@ class Tracker:
         elif self._standing_refiner is not None and not result.reason:
             self._refine_standing(voxels, labeled, result)
         self._remember(result)
+        self._judge_model(voxels, result)
 
     def _refine_standing(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
         """After a crouched acquisition (``acquisition.crouch_margin``): in frames where the
@@ -784,6 +873,11 @@ class Tracker:
             "dimensions": None if self.model is None else self.model.dimensions,
             "model_orientation": None if self.model is None else self.model.orientation,
             "history": [dict(h) for h in self.acquisition_history],  # a copy: it grows
+            "model_check": self.model_check,
+            "rejected_models": self._rejected_models,
+            "heights": list(self._heights),
+            "kept_heights": self._kept_heights,
+            "check": None if self._check is None else self._check.values(),
             "last_status": self.status,
             "filter": None,
             "previous": None if self._previous is None else self._previous.tolist(),
@@ -811,6 +905,16 @@ class Tracker:
             self.orientation = snap["orientation"]
             self.dimensions_learned = bool(snap["dimensions_learned"])
             self.acquisition_history = list(snap["history"])
+            self.model_check = snap.get("model_check")
+            self._rejected_models = int(snap.get("rejected_models", 0))
+            self._heights = [float(h) for h in snap.get("heights", [])]
+            kept = snap.get("kept_heights")
+            self._kept_heights = None if kept is None else [float(h) for h in kept]
+            self._check = None
+            if snap.get("check") is not None:
+                self._start_check()
+                if self._check is not None:
+                    self._check.restore(snap["check"])
             self._last_status = snap["last_status"]
             dims = snap["dimensions"]
             self.model = None if dims is None else BodyModel(dims, int(snap["model_orientation"]))
@@ -823,6 +927,7 @@ class Tracker:
             prev, vel = snap.get("previous"), snap.get("velocity")
             self._previous = None if prev is None else np.asarray(prev, dtype=float)
             self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
+            self._roi_frames = None  # the next colour frame is segmented whole
             # An acquisition in progress restarts at the next frame (its Bayesian network and
             # hypotheses are not part of the snapshot); the refinement of a crouched start's
             # lengths while standing (``_refine_standing``) does not go on.
@@ -835,8 +940,8 @@ class Tracker:
 
     # -- the labeling and acquisition stages (Sec. 6.2, 7.1; voxmocap.labeling/acquisition) --
     def _label(self, voxels: Any, predicted: np.ndarray) -> Any:
-        """Sec. 6.2: voxels labeled from the prediction; ``.labels`` (M,), ``.points`` (23, 3)
-        and ``.valid`` (23,)."""
+        """Sec. 6.2: voxels (a VoxelSet or its OccupancyGrid) labeled from the prediction;
+        ``.labels`` (M,), ``.points`` (23, 3) and ``.valid`` (23,)."""
         try:
             from .labeling import label_voxels
         except ImportError:
