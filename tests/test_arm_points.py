@@ -84,3 +84,18 @@ def test_shoulders_from_the_upper_arms(carved_run):
     d_old, d_new = np.linalg.norm(old, axis=2).mean(), np.linalg.norm(new, axis=2).mean()
     assert z_old < -30.0 and abs(z_new) < 15.0, (z_old, z_new)
     assert d_new < 0.5 * d_old, (d_old, d_new)
+
+
+def test_tracker_labels_with_the_tracking_keys():
+    # tracking.lower_arm_axis / shoulder_from_arm reach the tracking labeling only (the
+    # acquisition's labeling keeps the voxel centroid and the border shoulders).
+    from voxmocap.config import default_config
+    from voxmocap.tracker import Tracker
+
+    cams = synth.default_rig(6)
+    on = Tracker(cams, default_config())
+    assert on._track_labeling.lower_arm_axis and not on._track_labeling.shoulder_from_arm
+    assert not on._labeling.lower_arm_axis
+    cfg = default_config().replace(tracking={"lower_arm_axis": False, "shoulder_from_arm": True})
+    off = Tracker(cams, cfg)
+    assert not off._track_labeling.lower_arm_axis and off._track_labeling.shoulder_from_arm
