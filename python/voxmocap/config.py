@@ -515,6 +515,24 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "degrees, bench/README.md)",
             ),
             Key(
+                "lower_arm_axis",
+                True,
+                "bool",
+                "the lower arm's point is the centroid of its axis from the elbow to the "
+                "fingertips (each voxel-thick slice counts once), not its voxels' centroid, "
+                "which the forearm's taper and the hull at the elbow put toward the elbow: the "
+                "fit bent the elbows too far (seeds 0-3, elbow flexion: walk 5.0 -> 3.5, run "
+                "5.6 -> 4.7, turn 5.1 -> 3.8, reach 4.7 -> 3.9 degrees; CMU salsa 16.6 -> 17.6)",
+            ),
+            Key(
+                "shoulder_from_arm",
+                False,
+                "bool",
+                "measure each shoulder at the proximal end of its upper arm's voxels (along "
+                "their principal axis), not at the centroid of the arm's border with the "
+                "torso, which runs down a hanging arm (55-70 mm low at the true pose)",
+            ),
+            Key(
                 "thigh_radius_add",
                 20.0,
                 "float",
