@@ -1,5 +1,7 @@
 """Tracker stages that need a person in the scene (a small synthetic sequence)."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -283,8 +285,6 @@ def test_the_relabeling_pass_is_skipped_only_where_the_fit_keeps_to_the_chains(w
     """``tracking.relabel_distance``: the second labeling pass is left out when the fitted
     pose's limbs stay within the distance of the labeling's re-aimed chains and the fit took
     every measured point; never with the distance 0 (the default before)."""
-    from types import SimpleNamespace
-
     from voxmocap.labeling import LIMBS, state_with_torso_pose
 
     seq, dims = walk_16
@@ -346,14 +346,11 @@ def test_skipped_relabeling_passes_keep_the_walk_tracked(walk_16, monkeypatch):
     assert gated[1:].mean() < every[1:].mean() + 2.0, (gated.mean(), every.mean())
 
 
-def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for(walk):
-    # The labeling confirms a wrong arm against the body (the torso voxels next to it are
-    # labeled arm), so the fit explains its points; its score against the voxels does not.
-    from types import SimpleNamespace
-
+@pytest.fixture(scope="module")
+def turn_frame():
+    """Frame 3 of the true turn's body voxels (25 mm), its body model, true state and points."""
     import voxmocap.synth as synth
     from voxmocap import BodyModel
-    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
 
     sm = synth.SubjectModel("adult_male")
     motion = synth.make_motion("turn", sm, fps=10.0)
@@ -361,9 +358,16 @@ def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for
     voxels = SimpleNamespace(
         indices=np.round(centers / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
     )
+    return voxels, BodyModel(sm.dimensions), motion.states[3], motion.points[3]
+
+
+def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for(walk, turn_frame):
+    # The labeling confirms a wrong arm against the body (the torso voxels next to it are
+    # labeled arm), so the fit explains its points; its score against the voxels does not.
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+
+    voxels, model, truth, points = turn_frame
     evidence = VoxelEvidence.of(voxels)
-    model = BodyModel(sm.dimensions)
-    truth, points = motion.states[3], motion.points[3]
     _, _, _, _, hand, up, lo = LIMB_ANGLES["arm_r"]
     idx = 7 + np.array(up + lo)
     # the forearm folded into the torso: of a few humeral rotations, the lowest-scoring one
@@ -394,24 +398,13 @@ def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for
             np.testing.assert_array_equal(cov, prior)
 
 
-def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher(walk):
+def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher(walk, turn_frame):
     # tracking.arm_jump_*: the elbow and hand of an arm the search found are compared with
     # the prediction's and with the measured ones; far from both, the arm needs that much
     # more score to replace the fitted one (not in the first frame after an acquisition).
-    from types import SimpleNamespace
-
-    import voxmocap.synth as synth
-    from voxmocap import BodyModel
     from voxmocap.limb_search import LIMB_ANGLES
 
-    sm = synth.SubjectModel("adult_male")
-    motion = synth.make_motion("turn", sm, fps=10.0)
-    centers, _ = synth.body_voxels(sm.primitives(motion, 3), sm.surface.part)
-    voxels = SimpleNamespace(
-        indices=np.round(centers / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
-    )
-    model = BodyModel(sm.dimensions)
-    truth, points = motion.states[3], motion.points[3]
+    voxels, model, truth, points = turn_frame
     _, _, _, elbow, hand, _, lo = LIMB_ANGLES["arm_r"]
     wrong = truth.copy()
     wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
