@@ -66,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, file in CLIPS.items():
         if (SHARED_BVH / file).is_file():
             motions[name] = str(SHARED_BVH / file)
+        elif not args.motions:
+            print(f"{name}: left out, {SHARED_BVH / file} not found", file=sys.stderr)
     if args.motions:
         wanted = args.motions.split(",")
         unknown = set(wanted) - set(motions)
