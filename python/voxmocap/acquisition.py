@@ -854,6 +854,12 @@ class Acquirer:
         self.heights: list[float] | None = None
         self.reset()
 
+    @property
+    def used_heights(self) -> list[float]:
+        """The Height node's measurements the network used (mm; the crouch filter's
+        survivors), to hand to a later acquisition as its ``heights``."""
+        return list(self._measured.get("height", []))
+
     def reset(self) -> None:
         self.network = BodyLengthNetwork(self.params.bayes)
         self.dims: dict | None = None

@@ -467,7 +467,7 @@ class Tracker:
         result.fit_error = r.fit_error / max(_n_valid(r.labels), 1)
         if r.done:
             lead = self._acquirer.filters[self._acquirer.orientation]
-            self._heights = list(self._acquirer._measured.get("height", []))
+            self._heights = self._acquirer.used_heights
             self.model, self.orientation, self.dimensions_learned = model, 1, True
             self._filter = self._new_filter(model)
             self._filter.reset(state, lead.covariance)
