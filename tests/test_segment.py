@@ -123,16 +123,24 @@ def test_shadow_is_shadow_not_person(scene):
     assert iou(segment(frame, model) > 0, person) >= 0.95
 
 
+def _classify_with(model, frame, **thresholds):
+    """``model.classify(frame)`` with some thresholds changed for the call (the module's
+    shared model keeps its own)."""
+    old = {k: getattr(model.thresholds, k) for k in thresholds}
+    try:
+        for k, v in thresholds.items():
+            setattr(model.thresholds, k, v)
+        return model.classify(frame)
+    finally:
+        for k, v in old.items():
+            setattr(model.thresholds, k, v)
+
+
 def test_without_dark_guard_trousers_become_shadow(scene):
     """The alpha_min guard is what keeps dark clothing: without it the test above would fail."""
     bg, model, rng = scene
     frame, person, _, _ = render(bg, rng, cx=70)
-    old = model.thresholds.alpha_min
-    try:
-        model.thresholds.alpha_min = 0.0
-        classes = model.classify(frame)
-    finally:
-        model.thresholds.alpha_min = old
+    classes = _classify_with(model, frame, alpha_min=0.0)
     trousers = person_parts(70) == 3
     assert (classes[trousers] == SHADOW).mean() > 0.5
 
@@ -154,12 +162,7 @@ def test_a_specular_spot_brighter_than_alpha_max_is_person(scene):
     classes = model.classify(frame)
     assert (classes[spot] == FOREGROUND).mean() > 0.97
     assert (classes[highlight] == HIGHLIGHT).mean() > 0.97
-    old = model.thresholds.alpha_max
-    try:
-        model.thresholds.alpha_max = 1e30
-        classes = model.classify(frame)
-    finally:
-        model.thresholds.alpha_max = old
+    classes = _classify_with(model, frame, alpha_max=1e30)
     assert (classes[spot] == HIGHLIGHT).mean() > 0.97
 
 
