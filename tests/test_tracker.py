@@ -288,7 +288,7 @@ def test_the_relabeling_pass_is_skipped_only_where_the_fit_keeps_to_the_chains(w
     from voxmocap.labeling import LIMBS, state_with_torso_pose
 
     seq, dims = walk_16
-    cfg = default_config().replace(tracking={"relabel_distance": 100.0})
+    cfg = default_config().replace(tracking={"relabel": 1, "relabel_distance": 100.0})
     _, states, tracker = _track_errors(seq, dims, cfg)
     x = states[-1]
     # A labeling whose chains are exactly the fitted pose's limbs (with the same torso).
@@ -324,7 +324,7 @@ def test_the_relabeling_pass_is_skipped_only_where_the_fit_keeps_to_the_chains(w
     gated_torso = SimpleNamespace(used=np.r_[False, np.ones(22, bool)], residual=update.residual)
     assert tracker._labels_hold(unmeasured, gated_torso, x)
     assert not tracker._labels_hold(labeled, gated_torso, x)
-    tracker.config = default_config()  # relabel_distance 0: always label again
+    tracker.config = default_config().replace(tracking={"relabel": 1})  # distance 0: label again
     assert not tracker._labels_hold(labeled, update, x)
 
 
@@ -334,11 +334,11 @@ def test_skipped_relabeling_passes_keep_the_walk_tracked(walk_16, monkeypatch):
     label, track = Tracker._label, Tracker._track
     monkeypatch.setattr(Tracker, "_label", lambda s, v, x: calls.append(1) or label(s, v, x))
     monkeypatch.setattr(Tracker, "_track", lambda s, v, r: tracked.append(1) or track(s, v, r))
-    every, _, _ = _track_errors(seq, dims, default_config())
+    every, _, _ = _track_errors(seq, dims, default_config().replace(tracking={"relabel": 1}))
     assert len(calls) == 2 * len(tracked)  # relabel_distance 0: two passes in every frame
     calls.clear()
     tracked.clear()
-    cfg = default_config().replace(tracking={"relabel_distance": 100.0})
+    cfg = default_config().replace(tracking={"relabel": 1, "relabel_distance": 100.0})
     gated, _, _ = _track_errors(seq, dims, cfg)
     # measured: 15 label calls in 15 tracked frames (true dimensions); mean point error 13.2 mm
     # with and without the second passes
