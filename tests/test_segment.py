@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from voxmocap import _core
+from voxmocap.config import default_config
 from voxmocap.segment import (
     BACKGROUND,
     FOREGROUND,
@@ -279,6 +280,25 @@ def test_cleanup_steps():
     assert Cleanup(max_hole_area=100).apply(ring)[30, 30] == 0
     assert Cleanup(max_hole_area=None).apply(ring)[30, 30] == 255
     assert Cleanup(keep_largest=1, min_area=0, open_radius=0).apply(mask)[53, 51] == 0
+
+
+def test_default_cleanup_keeps_the_gap_between_arm_and_torso():
+    # An arm hanging beside the torso, the hand touching the hip: the background between them
+    # is a closed gap of 4 x 30 px, as in the studio's CMU walk; a missed pixel patch inside
+    # the torso is a 12 px pinhole. The default fills the pinhole and keeps the gap open (a
+    # limit of 500 px closed it and fattened the carved arm).
+    mask = np.zeros((120, 100), np.uint8)
+    mask[20:100, 30:60] = 255  # torso
+    mask[20:95, 64:72] = 255  # arm, 4 px from the torso
+    mask[55:62, 60:64] = 255  # the arm touches the torso at the elbow ...
+    mask[88:95, 60:64] = 255  # ... and the hand at the hip
+    gap = (slice(64, 86), slice(60, 64))  # of the 104 px enclosed (closing rounds the corners)
+    mask[50:53, 40:44] = 0  # pinhole
+    out = Cleanup().apply(mask)
+    assert np.all(out[gap] == 0)
+    assert np.all(out[50:53, 40:44] == 255)
+    assert np.all(Cleanup(max_hole_area=500).apply(mask)[gap] == 255)  # the old default
+    assert default_config().segment.max_hole_area == Cleanup().max_hole_area
     with pytest.raises(ValueError, match="min_area"):
         Cleanup(min_area=-1)
     with pytest.raises(ValueError, match="unknown"):

@@ -176,10 +176,12 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "max_hole_area",
-                500,
+                50,
                 "int",
                 "clean-up fills holes up to this size (not larger: the gap between an arm and "
-                "the body is a real hole)",
+                "the body is a real hole; studio CMU walk from colour, seeds 0-3: of the holes "
+                "of 50-500 px 2-5 % of the pixels are person, and 500 made the MPJPE 51.6 mm "
+                "against 44.9 with 50)",
                 unit="px",
                 check=_non_negative,
             ),

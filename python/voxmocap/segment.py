@@ -82,14 +82,17 @@ class Cleanup:
     regions (4-connected, not touching the image border) smaller than ``max_hole_area`` are
     filled (``None``: fill every hole; 0: fill none). The hole limit matters: the gap between
     an arm held against the hip and the torso is a genuine hole that a full fill would close.
-    A radius of 0 skips that step.
+    A radius of 0 skips that step. The default hole limit, 50 px: in the studio's colour
+    frames the holes left in a mask below 20 px are mostly person (missed pixels), those
+    above 50 px almost never (2-5 %: gaps between the arms, legs and torso), and filling
+    those gaps fattened the arms in the carving (CMU walk from colour: hands 130 -> 103 mm).
     """
 
     open_radius: int = 1
     close_radius: int = 1
     min_area: int = 100
     keep_largest: int = 0
-    max_hole_area: int | None = 500
+    max_hole_area: int | None = 50
 
     def __post_init__(self) -> None:
         for name in ("open_radius", "close_radius", "min_area", "keep_largest"):

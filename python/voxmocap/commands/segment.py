@@ -122,7 +122,7 @@ def add_parser(subparsers) -> None:
         "--max-hole-area",
         type=int,
         default=None,
-        help="fill holes up to this area; -1 fills all (default 500)",
+        help="fill holes up to this area; -1 fills all (default 50)",
     )
     c.add_argument("--no-cleanup", action="store_true", help="write the raw Horprasert foreground")
     p.set_defaults(func=run)
