@@ -241,9 +241,10 @@ def test_a_non_finite_pool_is_refused(posed, monkeypatch):
         search_limb(evidence, model, truth, "arm_l")
 
 
-def _reference_pool(evidence, model, x, limb, skip=(), limb_grow=0.0):
+def _reference_pool(evidence, model, x, limb, skip=(), limb_grow=0.0, extend=0.0):
     """The voxels the limb may explain, every voxel tested against every part (but the parts
-    ``skip``; the other limbs' radii grown by ``limb_grow`` mm)."""
+    ``skip``; the other limbs' radii grown by ``limb_grow`` mm; the torso reaching ``extend``
+    mm below its bottom)."""
     from voxmocap.body import PART_NAMES
 
     upper, _, joint, *_ = LIMB_ANGLES[limb]
@@ -265,7 +266,7 @@ def _reference_pool(evidence, model, x, limb, skip=(), limb_grow=0.0):
     grow = LimbSearchParams().torso_margin * evidence.voxel_size  # the hull's shell is torso
     a, b = 0.5 * t["depth"] + grow, 0.5 * t["width"] + grow
     taken = (local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1
-    taken &= np.abs(local[:, 2]) <= 0.5 * t["length"]
+    taken &= (local[:, 2] <= 0.5 * t["length"]) & (local[:, 2] >= -0.5 * t["length"] - extend)
     head = max(float(dims["head"]["radius"]), 0.5 * float(dims["head"]["length"]))
     taken |= np.linalg.norm(c - P[1], axis=1) <= head
     for name, (up, low, j, m, e, *_) in LIMB_ANGLES.items():
@@ -322,6 +323,37 @@ def test_the_pool_with_crossing_forearms_and_a_limb_margin(posed, core_calls):
             r = float(dims[PART_NAMES[other_fore]]["radius"])
             n_freed += len(got) > 0 and r > 0 and len(default) != len(got)
     assert n_freed > 0  # the options changed the pool in some configurations
+
+
+def test_the_torso_reaches_below_its_bottom_with_torso_extend(posed, core_calls):
+    # torso_extend: the voxels within the torso's ellipse down to that far below its bottom
+    # (the hull's crotch) are the torso's, in the pool and in the penalty (brute force).
+    evidence, model, truth, _ = posed
+    rng = np.random.default_rng(7)
+    ext = 150.0
+    p = LimbSearchParams(torso_extend=ext)
+    L = float(model.dimensions["torso"]["length"])
+    pose = np.asarray(model.part_poses(truth))[0]
+    n_fewer = 0
+    for limb in ("arm_l", "arm_r"):
+        for k in range(5):
+            x = truth.copy()
+            if k:
+                x[7:] = rng.uniform(model.lower, model.upper)
+            limb_score(evidence, model, x, limb)
+            default = captured_pool(core_calls)
+            limb_score(evidence, model, x, limb, p)
+            got = captured_pool(core_calls)
+            np.testing.assert_array_equal(
+                got, _reference_pool(evidence, model, x, limb, extend=ext)
+            )
+            n_fewer += len(got) < len(default)
+            # the penalty's torso: lengthened by ext, its top where it was
+            torso, half = core_calls[-1][11], core_calls[-1][12]
+            assert half[2] == pytest.approx(0.5 * (L + ext))
+            top = torso[:3, 3] + half[2] * torso[:3, 2]
+            np.testing.assert_allclose(top, pose[:3, 3] + 0.5 * L * pose[:3, 2], atol=1e-9)
+    assert n_fewer > 0  # the hips' and thighs' tops lie there: some voxels left the pool
 
 
 def captured_pool(calls):

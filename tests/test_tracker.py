@@ -438,6 +438,53 @@ def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher
             assert np.linalg.norm(model.points(found)[hand] - points[hand]) < 80.0
 
 
+def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(walk, turn_frame):
+    # tracking.arm_lost_*: the jump penalty and the stay weight keep the search near a wrong
+    # arm the frames before confirmed; after arm_lost_frames bad scores in a row the arm is
+    # searched for again ignoring where it was, and that arm is taken when it scores at least
+    # arm_lost_accept.
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+
+    voxels, model, truth, points = turn_frame
+    _, _, _, _, hand, _, lo = LIMB_ANGLES["arm_r"]
+    wrong = truth.copy()
+    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
+    bad = limb_score(VoxelEvidence.of(voxels), model, wrong, "arm_r")
+    good = limb_score(VoxelEvidence.of(voxels), model, truth, "arm_r")
+    assert bad < good
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+
+    def run(frames, **keys):
+        cfg = default_config().replace(
+            tracking={"arm_search_score": 1000.0, "arm_jump_weight": 0.5, **keys}
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        tracker._previous = wrong  # tracked there the frame before, standing still
+        offs = []
+        for _ in range(frames):
+            found, _, _ = tracker._search_limbs(
+                voxels, labeled, explained, wrong, wrong, np.eye(22)
+            )
+            offs.append(np.linalg.norm(model.points(found)[hand] - points[hand]))
+        return np.array(offs), tracker
+
+    lost = {"arm_lost_score": 0.5 * (bad + good), "arm_lost_frames": 2, "arm_lost_accept": 0.0}
+    offs, _ = run(3)  # the default: never lost, the wrong arm kept
+    assert np.all(offs > 400.0), offs
+    offs, tracker = run(3, **lost)
+    assert offs[0] > 400.0 and np.all(offs[1:] < 80.0), offs  # lost from the second frame
+    assert tracker._arm_bad_frames == {"arm_l": 0, "arm_r": 3}
+    restored = Tracker(walk.cameras, tracker.config)
+    restored.restore(tracker.snapshot())
+    assert restored._arm_bad_frames == tracker._arm_bad_frames
+    offs, _ = run(3, **{**lost, "arm_lost_accept": good + 1.0})  # found, but not good enough
+    assert np.all(offs > 400.0), offs
+    offs, _ = run(3, **{**lost, "arm_lost_score": bad - 1.0})  # the wrong arm is not bad enough
+    assert np.all(offs > 400.0), offs
+
+
 def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
     on = Tracker(walk.cameras)
     off = Tracker(walk.cameras, default_config().replace(tracking={"thigh_radius_add": 0.0}))

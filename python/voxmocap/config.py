@@ -651,6 +651,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_torso_extend",
+                0.0,
+                "float",
+                "for the limb search of an arm, the torso reaches this far below its bottom "
+                "(along its axis): the hull fills the crotch between the thighs' tops, which "
+                "no part explains, and a forearm through it outscored the true one in front "
+                "of the body (0: off)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_search_stay_weight",
                 30.0,
                 "float",
@@ -686,6 +697,31 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "the allowance of tracking.arm_jump_allow grows by this times the point's "
                 "predicted motion since the last frame (a fast arm may land farther)",
                 check=_non_negative,
+            ),
+            Key(
+                "arm_lost_score",
+                -1000.0,
+                "float",
+                "an arm whose fitted configuration scored below this (voxels, the limb "
+                "search's score) in tracking.arm_lost_frames frames in a row is lost: it is "
+                "also searched for ignoring where it was (no arm_search_stay_weight, no "
+                "arm_jump_weight; CMU jumps: the true arm 600 mm away outscored the one found "
+                "near the fitted one), see arm_lost_accept; -1000: never",
+            ),
+            Key(
+                "arm_lost_frames",
+                2,
+                "int",
+                "see tracking.arm_lost_score",
+                check=_positive,
+            ),
+            Key(
+                "arm_lost_accept",
+                120.0,
+                "float",
+                "a lost arm (tracking.arm_lost_score) is searched for again ignoring where it "
+                "was, and that arm replaces it when it scores at least this (voxels) and gains "
+                "more than the search near the fitted arm",
             ),
             Key(
                 "limb_search_sigma",

@@ -64,6 +64,9 @@ class LimbSearchParams:
         (arms crossed in front: the forearms share voxels where they cross).
     limb_margin : voxels within this many voxel edges outside another limb's radius are that
         limb's (its hull excess), not evidence for this one.
+    torso_extend : mm below the torso's bottom (along its axis) that count as the torso, in
+        the pool and the penalty: the hull fills the crotch between the thighs' tops, which
+        no part of the model explains, and a forearm through it scored well.
     """
 
     empty_weight: float = 2.0
@@ -76,6 +79,7 @@ class LimbSearchParams:
     keep_start: bool = False
     forearms_cross: bool = False
     limb_margin: float = 0.0
+    torso_extend: float = 0.0
 
 
 class VoxelEvidence:
@@ -144,16 +148,20 @@ def _inputs(evidence: VoxelEvidence, model: BodyModel, x: np.ndarray, limb: str,
     if p.limb_margin > 0:
         taken = others.copy()
         taken[:, 6] += p.limb_margin * evidence.voxel_size
+    # The torso lengthened downward by torso_extend: its centre moves down by half of it.
+    torso_pose = np.array(poses[0])
+    torso_pose[:3, 3] -= 0.5 * p.torso_extend * torso_pose[:3, 2]
+    half_length = 0.5 * (length + p.torso_extend)
     pool = _core.limb_pool(
-        evidence.centers, P[joint], reach + 2 * r_up, np.ascontiguousarray(poses[0]),
-        0.5 * depth + grow, 0.5 * width + grow, 0.5 * length,
+        evidence.centers, P[joint], reach + 2 * r_up, torso_pose,
+        0.5 * depth + grow, 0.5 * width + grow, half_length,
         P[1], max(head_r, 0.5 * float(dims["head"]["length"])), taken,
     )  # fmt: skip
-    half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, 0.5 * length])
+    half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, half_length])
     args = (
         (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
         evidence.near, evidence.lo.astype(np.int32), evidence.corner, evidence.voxel_size,
-        pool, np.ascontiguousarray(poses[0]), half, P[1], head_r,
+        pool, torso_pose, half, P[1], head_r,
         others, p.empty_weight, p.torso_weight, p.grid, p.keep,
         p.stay_weight,
     )  # fmt: skip

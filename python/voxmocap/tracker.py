@@ -238,6 +238,8 @@ class Tracker:
         self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
         self._limb_fitter: Any = None  # a PoseFilter for _fit_limb_to
         self._previous: np.ndarray | None = None
+        # frames in a row each arm's fitted configuration scored below tracking.arm_lost_score
+        self._arm_bad_frames = {"arm_l": 0, "arm_r": 0}
         self._roi_frames = None  # the next colour frame is segmented whole
 
     @property
@@ -742,7 +744,11 @@ class Tracker:
             forearms_cross=cfg.arm_search_forearms_cross,
             limb_margin=cfg.arm_search_limb_margin,
             stay_weight=cfg.arm_search_stay_weight,
+            torso_extend=cfg.arm_search_torso_extend,
         )
+        # An arm that has scored badly for a while is lost: where it was is no guide (CMU
+        # jumps: the true arm 600 mm away outscored the one found near the fitted one).
+        lost_params = dataclasses.replace(arm_params, stay_weight=0.0)
         leg_params = LimbSearchParams(keep_start=cfg.limb_search_keep_start)
         evidence = None
         prior = np.array(prior, copy=True)
@@ -760,10 +766,15 @@ class Tracker:
             # to a wrong prediction confirm it: the fit explains its points, but the arm runs
             # through the torso or empty space (CMU salsa, clasped hands: a forearm inside the
             # torso for 28 frames, hand 250-800 mm off). Its score against the voxels tells.
-            if explained and (
-                limb_score(evidence, self.model, fitted, limb, arm_params) >= cfg.arm_search_score
-            ):
-                continue
+            arm = limb.startswith("arm")
+            lost = False
+            if arm:
+                start = limb_score(evidence, self.model, fitted, limb, arm_params)
+                bad = start < cfg.arm_lost_score
+                self._arm_bad_frames[limb] = self._arm_bad_frames[limb] + 1 if bad else 0
+                lost = self._arm_bad_frames[limb] >= cfg.arm_lost_frames
+                if explained and start >= cfg.arm_search_score:
+                    continue
             idx = 7 + np.array(up_a + lo_a)
             candidates = []
             if (labeled.valid[rows] & ~used).any():
@@ -775,16 +786,25 @@ class Tracker:
                 self.model,
                 fitted,
                 limb,
-                arm_params if limb.startswith("arm") else leg_params,
+                arm_params if arm else leg_params,
                 candidates=candidates,
             )
             margin = cfg.arm_search_margin if explained else cfg.limb_search_margin
             gain = score - before
-            if jump is not None and limb.startswith("arm"):
+            if jump is not None and arm:
                 # the voxels alone can prefer a wrong forearm: one far from both its predicted
                 # and its measured place must explain them by that much more
                 gain -= jump.penalty(self.model.points(found), limb)
                 gain += jump.penalty(self.model.points(fitted), limb)
+            if lost:
+                # searched again ignoring where it was; taken when it scores as well as an arm
+                # the fit explains needs to (the CMU walk's true arms against the body score
+                # below 0 too, and a free search then prefers wrong ones)
+                free, free_score, _ = search_limb(
+                    evidence, self.model, fitted, limb, lost_params, candidates=candidates
+                )
+                if free_score >= cfg.arm_lost_accept and free_score - before > gain:
+                    found, score, gain = free, free_score, free_score - before
             if gain < margin:
                 continue
             fitted = found
@@ -909,6 +929,7 @@ class Tracker:
             "last_status": self.status,
             "filter": None,
             "previous": None if self._previous is None else self._previous.tolist(),
+            "arm_bad_frames": dict(self._arm_bad_frames),
             "velocity": None
             if self._velocity is None
             else [np.asarray(v).tolist() for v in self._velocity],
@@ -954,6 +975,8 @@ class Tracker:
                 )
             prev, vel = snap.get("previous"), snap.get("velocity")
             self._previous = None if prev is None else np.asarray(prev, dtype=float)
+            bad = snap.get("arm_bad_frames") or {}
+            self._arm_bad_frames = {k: int(bad.get(k, 0)) for k in ("arm_l", "arm_r")}
             self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
             self._roi_frames = None  # the next colour frame is segmented whole
             # An acquisition in progress restarts at the next frame (its Bayesian network and
