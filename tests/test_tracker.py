@@ -485,6 +485,27 @@ def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(w
     assert np.all(offs > 400.0), offs
 
 
+def test_the_arms_search_takes_the_torso_extension_from_the_configuration(
+    walk, turn_frame, monkeypatch
+):
+    import voxmocap.limb_search as ls
+
+    voxels, model, truth, _ = turn_frame
+    seen = []
+    score = ls.limb_score
+    monkeypatch.setattr(ls, "limb_score", lambda *a: seen.append(a[4]) or score(*a))
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    for value in (150.0, 0.0):
+        cfg = default_config().replace(tracking={"arm_search_torso_extend": value})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        seen.clear()
+        tracker._search_limbs(voxels, labeled, explained, truth, truth, np.eye(22))
+        assert [p.torso_extend for p in seen] == [value, value]  # both arms scored
+    assert default_config().tracking.arm_search_torso_extend == 150.0
+
+
 def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
     on = Tracker(walk.cameras)
     off = Tracker(walk.cameras, default_config().replace(tracking={"thigh_radius_add": 0.0}))

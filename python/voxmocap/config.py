@@ -652,12 +652,13 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_search_torso_extend",
-                0.0,
+                150.0,
                 "float",
                 "for the limb search of an arm, the torso reaches this far below its bottom "
                 "(along its axis): the hull fills the crotch between the thighs' tops, which "
                 "no part explains, and a forearm through it outscored the true one in front "
-                "of the body (0: off)",
+                "of the body (seeds 0-3, hands with 0 / 150: CMU walk 98.9 / 81.5, jumps "
+                "79.1 / 69.6, salsa 81.7 / 78.6 mm; walk, turn, reach, jumping jack the same)",
                 unit="mm",
                 check=_non_negative,
             ),
