@@ -441,8 +441,8 @@ def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher
 def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(walk, turn_frame):
     # tracking.arm_lost_*: the jump penalty and the stay weight keep the search near a wrong
     # arm the frames before confirmed; after arm_lost_frames bad scores in a row the arm is
-    # searched for again ignoring where it was, and that arm is taken when it scores at least
-    # arm_lost_accept.
+    # searched for again ignoring where it was, and an arm found that scores at least
+    # arm_lost_accept pays no jump penalty.
     from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
 
     voxels, model, truth, points = turn_frame
@@ -471,7 +471,7 @@ def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(w
         return np.array(offs), tracker
 
     lost = {"arm_lost_score": 0.5 * (bad + good), "arm_lost_frames": 2, "arm_lost_accept": 0.0}
-    offs, _ = run(3)  # the default: never lost, the wrong arm kept
+    offs, _ = run(3, arm_lost_score=-1000.0)  # never lost: the wrong arm kept
     assert np.all(offs > 400.0), offs
     offs, tracker = run(3, **lost)
     assert offs[0] > 400.0 and np.all(offs[1:] < 80.0), offs  # lost from the second frame

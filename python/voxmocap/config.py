@@ -701,13 +701,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_lost_score",
-                -1000.0,
+                60.0,
                 "float",
                 "an arm whose fitted configuration scored below this (voxels, the limb "
                 "search's score) in tracking.arm_lost_frames frames in a row is lost: it is "
-                "also searched for ignoring where it was (no arm_search_stay_weight, no "
-                "arm_jump_weight; CMU jumps: the true arm 600 mm away outscored the one found "
-                "near the fitted one), see arm_lost_accept; -1000: never",
+                "also searched for ignoring where it was (no arm_search_stay_weight; CMU "
+                "jumps: the true arm 600 mm away outscored the one found near the fitted one), "
+                "see arm_lost_accept (seeds 0-3, hands with -1000 / 60: CMU walk 81.5 / 78.6, "
+                "jumps 69.6 / 66.6, salsa 78.6 / 64.8 mm, salsa elbows 36.7 / 38.6; walk, "
+                "turn, reach, jumping jack the same); -1000: never",
             ),
             Key(
                 "arm_lost_frames",
@@ -718,11 +720,13 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_lost_accept",
-                120.0,
+                100.0,
                 "float",
-                "a lost arm (tracking.arm_lost_score) is searched for again ignoring where it "
-                "was, and that arm replaces it when it scores at least this (voxels) and gains "
-                "more than the search near the fitted arm",
+                "the arm the search of a lost arm (tracking.arm_lost_score) found ignoring "
+                "where it was is taken when it scores at least this (voxels) and by "
+                "limb_search_margin more than the one found near the fitted arm; either found "
+                "arm scoring at least this pays no arm_jump_weight (the CMU walk's true arms "
+                "against the body score below 0 too: a free search alone preferred wrong ones)",
             ),
             Key(
                 "limb_search_sigma",

@@ -767,13 +767,10 @@ class Tracker:
             # through the torso or empty space (CMU salsa, clasped hands: a forearm inside the
             # torso for 28 frames, hand 250-800 mm off). Its score against the voxels tells.
             arm = limb.startswith("arm")
-            lost = False
-            if arm:
+            if arm and explained:
                 start = limb_score(evidence, self.model, fitted, limb, arm_params)
-                bad = start < cfg.arm_lost_score
-                self._arm_bad_frames[limb] = self._arm_bad_frames[limb] + 1 if bad else 0
-                lost = self._arm_bad_frames[limb] >= cfg.arm_lost_frames
-                if explained and start >= cfg.arm_search_score:
+                if start >= cfg.arm_search_score:
+                    self._arm_lost(limb, start)
                     continue
             idx = 7 + np.array(up_a + lo_a)
             candidates = []
@@ -791,20 +788,29 @@ class Tracker:
             )
             margin = cfg.arm_search_margin if explained else cfg.limb_search_margin
             gain = score - before
+            lost = arm and self._arm_lost(limb, before)
             if jump is not None and arm:
                 # the voxels alone can prefer a wrong forearm: one far from both its predicted
                 # and its measured place must explain them by that much more
                 gain -= jump.penalty(self.model.points(found), limb)
                 gain += jump.penalty(self.model.points(fitted), limb)
             if lost:
-                # searched again ignoring where it was; taken when it scores as well as an arm
-                # the fit explains needs to (the CMU walk's true arms against the body score
-                # below 0 too, and a free search then prefers wrong ones)
+                # searched again ignoring where it was; taken only when it scores well
+                # (arm_lost_accept: the CMU walk's true arms against the body score below 0
+                # too, and a free search alone preferred wrong ones)
                 free, free_score, _ = search_limb(
                     evidence, self.model, fitted, limb, lost_params, candidates=candidates
                 )
-                if free_score >= cfg.arm_lost_accept and free_score - before > gain:
-                    found, score, gain = free, free_score, free_score - before
+                # ... and by limb_search_margin more than the arm found near the fitted one
+                # (CMU salsa: that one right, a free one 500 mm off 4 voxels better); either
+                # pays no jump penalty then
+                if (
+                    free_score >= cfg.arm_lost_accept
+                    and free_score - score >= cfg.limb_search_margin
+                ):
+                    found, score = free, free_score
+                if score >= cfg.arm_lost_accept:
+                    gain = score - before
             if gain < margin:
                 continue
             fitted = found
@@ -815,6 +821,15 @@ class Tracker:
             prior[e, e] = cfg.limb_search_sigma**2
             log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
         return fitted, prior_mean, prior
+
+    def _arm_lost(self, limb: str, score: float) -> bool:
+        """Count the frames in a row the arm's fitted configuration scored below
+        ``tracking.arm_lost_score`` (with this frame's ``score``); whether it is lost (that
+        for ``tracking.arm_lost_frames`` frames)."""
+        cfg = self.config.tracking
+        bad = score < cfg.arm_lost_score
+        self._arm_bad_frames[limb] = self._arm_bad_frames[limb] + 1 if bad else 0
+        return self._arm_bad_frames[limb] >= cfg.arm_lost_frames
 
     def _fit_limb_to(self, labeled, state, rows, idx) -> np.ndarray:
         """``state`` with only the limb's angles (``idx``, Eq. 15 indices) fitted to the
