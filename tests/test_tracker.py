@@ -438,7 +438,9 @@ def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher
             assert np.linalg.norm(model.points(found)[hand] - points[hand]) < 80.0
 
 
-def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(walk, turn_frame):
+def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(
+    walk, turn_frame, monkeypatch
+):
     # tracking.arm_lost_*: the jump penalty and the stay weight keep the search near a wrong
     # arm the frames before confirmed; after arm_lost_frames bad scores in a row the arm is
     # searched for again ignoring where it was, and an arm found that scores at least
@@ -479,6 +481,15 @@ def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(w
     restored = Tracker(walk.cameras, tracker.config)
     restored.restore(tracker.snapshot())
     assert restored._arm_bad_frames == tracker._arm_bad_frames
+    import voxmocap.limb_search as ls
+
+    grids = []
+    search = ls.search_limb
+    with monkeypatch.context() as m:
+        m.setattr(ls, "search_limb", lambda *a, **k: grids.append(a[4].grid) or search(*a, **k))
+        run(2, **lost, arm_lost_grid=9)
+    # both arms searched each frame; the lost right arm's second search on its own grid
+    assert grids == [13, 13, 13, 13, 9]
     offs, _ = run(3, **{**lost, "arm_lost_accept": good + 1.0})  # found, but not good enough
     assert np.all(offs > 400.0), offs
     offs, _ = run(3, **{**lost, "arm_lost_score": bad - 1.0})  # the wrong arm is not bad enough

@@ -709,13 +709,21 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "jumps: the true arm 600 mm away outscored the one found near the fitted one), "
                 "see arm_lost_accept (seeds 0-3, hands with -1000 / 60: CMU walk 81.5 / 78.6, "
                 "jumps 69.6 / 66.6, salsa 78.6 / 64.8 mm, salsa elbows 36.7 / 38.6; walk, "
-                "turn, reach, jumping jack the same); -1000: never",
+                "turn, reach, run, squat, jumping jack the same); -1000: never",
             ),
             Key(
                 "arm_lost_frames",
                 2,
                 "int",
                 "see tracking.arm_lost_score",
+                check=_positive,
+            ),
+            Key(
+                "arm_lost_grid",
+                13,
+                "int",
+                "steps per angle of the search of a lost arm (tracking.arm_lost_score; the "
+                "search's grid is 13)",
                 check=_positive,
             ),
             Key(

@@ -748,7 +748,7 @@ class Tracker:
         )
         # An arm that has scored badly for a while is lost: where it was is no guide (CMU
         # jumps: the true arm 600 mm away outscored the one found near the fitted one).
-        lost_params = dataclasses.replace(arm_params, stay_weight=0.0)
+        lost_params = dataclasses.replace(arm_params, stay_weight=0.0, grid=cfg.arm_lost_grid)
         leg_params = LimbSearchParams(keep_start=cfg.limb_search_keep_start)
         evidence = None
         prior = np.array(prior, copy=True)
