@@ -723,7 +723,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 13,
                 "int",
                 "steps per angle of the search of a lost arm (tracking.arm_lost_score; the "
-                "search's grid is 13)",
+                "search's grid is 13; seeds 0-3 with 19: jumping jack hands 55.2 -> 53.1 mm, "
+                "CMU salsa elbows 38.6 -> 40.8, CMU walk hands 78.6 -> 79.5)",
                 check=_positive,
             ),
             Key(
