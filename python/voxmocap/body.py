@@ -21,6 +21,7 @@ torso rotation ``R0 = exp(theta0 * hat(omega0))`` (Eq. 9).
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -132,14 +133,110 @@ def _as_state(state) -> np.ndarray:
     return _as_array(state, (STATE_SIZE,), "state")
 
 
+def _orthonormal(m: list) -> bool:
+    """Whether the rows of the 3×3 ``m`` (nested lists) are orthonormal with det > 0 well
+    inside the tolerances of every check downstream: scipy's ``from_matrix`` skips its SVD
+    when ``np.isclose(R @ R.T, I, atol=1e-12)`` (its default rtol 1e-5 on the diagonal);
+    half those bounds leave room for any summation order of the Gramian's three products."""
+    for a in range(3):
+        for b in range(a, 3):
+            g = m[a][0] * m[b][0] + m[a][1] * m[b][1] + m[a][2] * m[b][2]
+            if not (abs(g - 1.0) <= 0.5e-5 if a == b else abs(g) <= 0.5e-12):
+                return False
+    det = (
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    )
+    return det > 0.5
+
+
+def _rotvec_from_matrix(R: np.ndarray) -> np.ndarray:
+    """``Rotation.from_matrix(R).as_rotvec()`` for an orthonormal R (3, 3), bitwise: the
+    same operations in the same order as scipy's Cython code (quaternion from the largest of
+    the trace and the diagonal, normalised, canonical sign, 2 atan2), in Python floats, at a
+    twentieth of its ~100 µs per call (the tracker converts a few rotations a frame). Any
+    other R goes to scipy itself (which orthogonalises it by SVD first)."""
+    R = np.asarray(R, dtype=float)
+    m = R.tolist()
+    if R.shape != (3, 3) or not _orthonormal(m):
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_matrix(R).as_rotvec()
+    d = (m[0][0], m[1][1], m[2][2], m[0][0] + m[1][1] + m[2][2])
+    choice = 0
+    for c in (1, 2, 3):
+        if d[c] > d[choice]:
+            choice = c
+    q = [0.0, 0.0, 0.0, 0.0]
+    if choice != 3:
+        i = choice
+        j = (i + 1) % 3
+        k = (j + 1) % 3
+        q[i] = 1 - d[3] + 2 * m[i][i]
+        q[j] = m[j][i] + m[i][j]
+        q[k] = m[k][i] + m[i][k]
+        q[3] = m[k][j] - m[j][k]
+    else:
+        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1 + d[3]]
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    q = [q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm]
+    if (
+        q[3] < 0
+        or (q[3] == 0 and q[0] < 0)
+        or (q[3] == 0 and q[0] == 0 and q[1] < 0)
+        or (q[3] == 0 and q[0] == 0 and q[1] == 0 and q[2] < 0)
+    ):
+        q = [-q[0], -q[1], -q[2], -q[3]]
+    angle = 2 * math.atan2(math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), q[3])
+    if angle <= 1e-3:  # scipy's Taylor series
+        a2 = angle * angle
+        scale = 2 + a2 / 12 + 7 * a2 * a2 / 2880
+    else:
+        scale = angle / math.sin(angle / 2)
+    return np.array([scale * q[0], scale * q[1], scale * q[2]])
+
+
+def _matrix_from_rotvec(phi: np.ndarray) -> np.ndarray:
+    """``Rotation.from_rotvec(phi).as_matrix()`` for phi (3,), bitwise (scipy's
+    Cython operations in the same order, Python floats; see :func:`_rotvec_from_matrix`)."""
+    phi = np.asarray(phi, dtype=float)
+    if phi.shape != (3,):
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_rotvec(phi).as_matrix()
+    v0, v1, v2 = phi.tolist()
+    angle = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    if not math.isfinite(angle):
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_rotvec(phi).as_matrix()
+    if angle <= 1e-3:  # scipy's Taylor series
+        a2 = angle * angle
+        scale = 0.5 - a2 / 48 + a2 * a2 / 3840
+    else:
+        scale = math.sin(angle / 2) / angle
+    x, y, z, w = scale * v0, scale * v1, scale * v2, math.cos(angle / 2)
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return np.array(
+        [
+            [x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw)],
+            [2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw)],
+            [2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2],
+        ]
+    )
+
+
 def rotation_to_axis_angle(R) -> tuple[np.ndarray, float]:
     """Unit axis omega0 (3,) and angle theta0 in [0, pi] of a rotation matrix (3, 3)."""
     R = _as_array(R, (3, 3), "R0")
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+    # An R that passes _orthonormal passes these checks too (far inside their tolerances).
+    if not _orthonormal(R.tolist()) and (
+        not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0
+    ):
         raise ValueError("R0: expected a rotation matrix (orthonormal, det +1)")
-    from scipy.spatial.transform import Rotation
-
-    phi = Rotation.from_matrix(R).as_rotvec()
+    phi = _rotvec_from_matrix(R)
     theta = float(np.linalg.norm(phi))
     axis = phi / theta if theta > 1e-12 else np.array([0.0, 0.0, 1.0])
     return axis, theta
@@ -147,10 +244,8 @@ def rotation_to_axis_angle(R) -> tuple[np.ndarray, float]:
 
 def axis_angle_to_rotation(omega, theta: float) -> np.ndarray:
     """Eq. (9): rotation matrix exp(theta * hat(omega)) (omega need not be unit)."""
-    from scipy.spatial.transform import Rotation
-
     phi = float(theta) * _as_array(omega, (3,), "omega0")
-    return Rotation.from_rotvec(phi).as_matrix()
+    return _matrix_from_rotvec(phi)
 
 
 def make_state(t0, rotation=None, angles=None) -> np.ndarray:

@@ -30,10 +30,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ._core import HeadSearchParams, OccupancyGrid, Template
-from .body import PART_NAMES
+from .body import PART_NAMES, _matrix_from_rotvec, _rotvec_from_matrix
 
 __all__ = [
     "LIMBS",
@@ -362,7 +361,7 @@ def find_head(
 def state_with_torso_pose(state: np.ndarray, t0: np.ndarray, R0: np.ndarray) -> np.ndarray:
     """``state`` (23,) with the torso pose replaced (Eq. 15: t0, unit omega0, theta0)."""
     out = np.array(state, dtype=float, copy=True)
-    rotvec = Rotation.from_matrix(R0).as_rotvec()
+    rotvec = _rotvec_from_matrix(R0)  # = Rotation.from_matrix(R0).as_rotvec(), bitwise
     theta = float(np.linalg.norm(rotvec))
     out[0:3] = t0
     out[3:6] = rotvec / theta if theta > 1e-12 else (0.0, 0.0, 1.0)
@@ -389,8 +388,8 @@ def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         p = _cross(a, [1.0, 0.0, 0.0])
         if np.linalg.norm(p) < 1e-6:
             p = _cross(a, [0.0, 1.0, 0.0])
-        return Rotation.from_rotvec(np.pi * p / np.linalg.norm(p)).as_matrix()
-    return Rotation.from_rotvec(v / s * np.arctan2(s, c)).as_matrix()
+        return _matrix_from_rotvec(np.pi * p / np.linalg.norm(p))
+    return _matrix_from_rotvec(v / s * np.arctan2(s, c))  # = scipy's, bitwise
 
 
 def _twist_from_voxels(
@@ -412,7 +411,7 @@ def _twist_from_voxels(
     angle = -np.arctan2(e[1], e[0])  # rotate y (u) onto e; w = x is the other in-plane axis
     if abs(angle) > params.twist_max_change:
         return R_new
-    return Rotation.from_rotvec(z * angle).as_matrix() @ R_new
+    return _matrix_from_rotvec(z * angle) @ R_new
 
 
 def label_voxels(voxels, model, predicted_state, params: LabelingParams | None = None) -> Labels:
