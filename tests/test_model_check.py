@@ -172,3 +172,25 @@ def test_the_run_summary_tells_the_user():
     history[1]["model_check"] = dict(check, action="reacquired")
     assert "acquired again" in _model_warnings(history)[0]
     assert _model_warnings(history[:1] + history[2:]) == []
+
+
+def test_limb_outside_is_the_brute_force_fraction():
+    # The one-query, unbalanced k-d tree against every voxel centre's distance, on a person
+    # whose limbs are partly off the voxels (a model 15 % too long, a random pose offset).
+    from voxmocap.model_check import _SEGMENTS
+
+    model = BodyModel(default_dimensions())
+    big = BodyModel(default_dimensions(1.15 * 1750.0))
+    centers = _voxels_of(model, _pose())
+    rng = np.random.default_rng(3)
+    for trial in range(4):
+        pts = np.asarray(big.points(_pose())) + rng.normal(scale=30.0 * trial, size=(23, 3))
+        want = []
+        for _, a, b in _SEGMENTS:
+            n = max(int(np.linalg.norm(pts[b] - pts[a]) / (0.5 * VS)), 2)
+            s = pts[a] + (pts[b] - pts[a]) * np.linspace(0.0, 1.0, n)[:, None]
+            d = np.sqrt(((s[:, None, :] - centers[None]) ** 2).sum(-1)).min(1)
+            want.append(np.mean(d >= 1.5 * VS))
+        got = limb_outside(centers, VS, pts)
+        np.testing.assert_array_equal(got, want)
+        assert 0.0 < got.max() and got.min() < 1.0  # the test sees both sides

@@ -65,13 +65,19 @@ def limb_outside(centers: np.ndarray, voxel_size: float, points: np.ndarray) -> 
     out = np.ones(len(_SEGMENTS))
     if len(centers) == 0 or not np.isfinite(points).all():
         return out
-    tree = cKDTree(centers)
-    for k, (_, a, b) in enumerate(_SEGMENTS):
+    parts = []
+    for _, a, b in _SEGMENTS:
         pa, pb = points[a], points[b]
         n = max(int(np.linalg.norm(pb - pa) / (0.5 * voxel_size)), 2)
-        samples = pa + (pb - pa) * np.linspace(0.0, 1.0, n)[:, None]
-        d, _ = tree.query(samples, distance_upper_bound=1.5 * voxel_size)
-        out[k] = float(np.mean(~np.isfinite(d)))
+        parts.append(pa + (pb - pa) * np.linspace(0.0, 1.0, n)[:, None])
+    # Every sample in one query. The unbalanced tree (sliding midpoint) builds in half the
+    # time of the default's and finds the same neighbours: the search is exact either way.
+    tree = cKDTree(centers, balanced_tree=False, compact_nodes=False)
+    d, _ = tree.query(np.concatenate(parts), distance_upper_bound=1.5 * voxel_size)
+    start = 0
+    for k, part in enumerate(parts):
+        out[k] = float(np.mean(~np.isfinite(d[start : start + len(part)])))
+        start += len(part)
     return out
 
 
