@@ -321,6 +321,22 @@ def test_mask_layouts_give_the_same_result(small_scene):
     assert same(np.stack(masks))
 
 
+def test_carved_set_is_the_constructors(small_scene):
+    # Carver.carve builds its VoxelSet without the constructor's checks: the same set.
+    cams, masks, _ = small_scene
+    carver = Carver(cams, 50.0)
+    vox = carver.carve(masks)
+    r = carver._core.carve(masks)
+    ref = VoxelSet(r["indices"], r["origin"], 50.0, r["shape"], r["surface"], r["stats"])
+    assert len(vox) > 50
+    for name in ("indices", "origin", "surface", "centers"):
+        a, b = getattr(vox, name), getattr(ref, name)
+        assert a.dtype == b.dtype and np.array_equal(a, b) and not a.flags.writeable
+    assert vox.grid_shape == ref.grid_shape and vox.voxel_size == ref.voxel_size
+    assert vox.stats.keys() == ref.stats.keys()
+    assert np.array_equal(vox.dense(), ref.dense())
+
+
 def test_mask_errors(small_scene):
     cams, masks, _ = small_scene
     with pytest.raises(ValueError, match="2 masks for 3 cameras"):

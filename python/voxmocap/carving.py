@@ -94,6 +94,21 @@ class VoxelSet:
         self.stats = dict(stats or {})
 
     @classmethod
+    def _of_carve(cls, r: dict, voxel_size: float) -> VoxelSet:
+        """The set of a ``_core.Carver.carve`` result, whose arrays are already what the
+        constructor makes of its arguments (int32 C-ordered indices inside ``shape``, a finite
+        origin, a bool surface per voxel): the same set without its per-frame checks."""
+        self = cls.__new__(cls)
+        self._indices = _readonly(r["indices"])
+        self._origin = _readonly(r["origin"])
+        self._voxel_size = float(voxel_size)
+        self._grid_shape = tuple(int(g) for g in r["shape"])
+        self._surface = _readonly(r["surface"])
+        self._centers = None
+        self.stats = dict(r["stats"])
+        return self
+
+    @classmethod
     def from_indices(cls, indices: np.ndarray, origin: Any, voxel_size: float) -> VoxelSet:
         """A set from grid indices (M, 3), the centre of voxel (0, 0, 0) (mm) and the size (mm)."""
         return cls(indices, origin, voxel_size)
@@ -324,6 +339,13 @@ class Carver:
                 f"masks: expected a list of (H, W) uint8 arrays, got {type(masks).__name__}"
             )
         r = self._core.carve(masks)
+        if (
+            r["indices"].dtype == np.int32
+            and r["indices"].flags.c_contiguous
+            and r["surface"].dtype == np.bool_
+            and r["surface"].shape == (len(r["indices"]),)
+        ):
+            return VoxelSet._of_carve(r, self.voxel_size)
         return VoxelSet(
             r["indices"],
             r["origin"],
