@@ -267,3 +267,42 @@ def test_pose_shortening_of_bent_knees_and_a_lean():
     angles[15] = 0.0  # one leg straight: the neck stands as high above its foot as before
     one = make_state(np.zeros(3), np.eye(3), angles)
     assert _pose_shortening(model, one) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_pose_corrected_height_after_the_acquisition_lengthens_torso_and_legs_only():
+    # Jumping jack seed 1 on exact voxels: legs apart, the neck stands 48-71 mm lower above
+    # the feet than in the straight model, and the acquired torso and thighs came out about
+    # 20 mm short. ``height_pose_final`` raises the Height node by each frame's shortening
+    # once the lengths are acquired; the arms keep their acquired lengths exactly.
+    from voxmocap.acquisition import Acquirer
+
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("jumping_jack", sm, fps=10.0, frames=16, seed=1)
+    voxels = [_squat_voxels(sm, mo, f)[0] for f in range(16)]
+    d = sm.dimensions
+
+    def acquire(**kw):
+        acq = Acquirer(AcquisitionParams(**kw))
+        for v in voxels:
+            if acq.process(v).done:
+                return acq
+        raise AssertionError("not acquired in 16 frames")
+
+    off, on = acquire(), acquire(height_pose_final=100.0)
+    short = np.median(np.asarray(on._shorts)[np.asarray(on._standing_heights())])
+    assert short > 30.0  # the legs-apart pose is measurably shorter
+    assert on.network.height == pytest.approx(off.network.height + short, abs=15.0)
+    a, b = off.network.lengths, on.network.lengths
+    for k in ("torso", "thigh"):
+        true = d[k if k == "torso" else f"{k}_l"]["length"]
+        assert a[k] < true - 12.0  # the failure
+        assert abs(b[k] - true) < abs(a[k] - true) - 10.0
+    for k in ("upper_arm", "lower_arm"):
+        assert b[k] == a[k]
+        assert on.dims[f"{k}_l"]["length"] == a[k]
+    assert on.dims["thigh_l"]["length"] == pytest.approx(b["thigh"])
+    assert on.history[-1].model.dimensions_view["torso"]["length"] == pytest.approx(b["torso"])
+    # Only the thighs and calves with "legs"; the torso too is as acquired.
+    legs = acquire(height_pose_final=100.0, height_pose_parts=("thigh", "calf"))
+    assert legs.network.lengths["torso"] == a["torso"]
+    assert legs.network.lengths["thigh"] > a["thigh"] + 10.0

@@ -59,6 +59,13 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+# ``acquisition.height_pose_parts`` -> the lengths ``height_pose_final`` refines.
+HEIGHT_POSE_PARTS = {
+    "legs": ("thigh", "calf"),
+    "torso_legs": ("torso", "thigh", "calf"),
+    "all": ("torso", "thigh", "calf", "upper_arm", "lower_arm"),
+}
+
 _IGNORED = -3  # voxels of other blobs, left out of the acquisition
 _PART = PART_NAMES  # Fig. 17 order
 
@@ -144,6 +151,13 @@ class AcquisitionParams:
         pose the labels come from shortens the body (``_pose_shortening``: neck above the
         lower foot against the straight model) when that is at most this (mm; a larger one
         is a crouch, whose fit is not to be trusted); 0: no correction.
+    height_pose_final : the same correction (at most this, mm) applied once the lengths are
+        acquired, not in the refinement frames: their Height measurements, each corrected by
+        its frame's fitted pose, set the Height node again and the network's steps with the
+        acquisition's measurements refine the parts ``height_pose_parts`` (the others, the
+        arms, keep their acquired lengths). The refinement frames' labels, and with them the
+        arms they measure, are those of the uncorrected model; 0: off.
+    height_pose_parts : see ``height_pose_final``.
     standing_frames : frames measured standing, during tracking, before their Height
         (the median) is used after a crouched acquisition.
     standing_gain : after an acquisition not seen crouched, the standing frames' Height
@@ -180,6 +194,8 @@ class AcquisitionParams:
     crouch_margin: float = 150.0
     crouch_hip: float = np.deg2rad(60.0)
     height_pose_max: float = 0.0
+    height_pose_final: float = 0.0
+    height_pose_parts: tuple[str, ...] = ("torso", "thigh", "calf")
     standing_frames: int = 3
     standing_gain: float = 40.0
     model_iterations: int = 3
@@ -873,6 +889,7 @@ class Acquirer:
         self._used: dict[str, tuple[float, float]] = {}
         self._measured_sum: float | None = None
         self._heights: list[float] = []  # every frame's Height measurement (crouched or not)
+        self._shorts: list[float] = []  # its frame's pose shortening (``height_pose_final``)
         self._deep: list[bool] = []  # its frame's hips fitted flexed (``crouch_hip``)
         self.crouched = False  # no frame so far measured standing (see ``crouch_margin``)
         self._crouch_seen = False
@@ -982,9 +999,13 @@ class Acquirer:
         if self.heights:  # an earlier acquisition's standing ones (see the class docstring)
             self._heights = [float(x) for x in self.heights]
             self._deep = [False] * len(self._heights)
+            self._shorts = [0.0] * len(self._heights)
             return self._standing_height()
-        if state is not None and self.params.height_pose_max > 0 and np.isfinite(h):
+        final = self.params.height_pose_final
+        short = 0.0
+        if state is not None and (self.params.height_pose_max > 0 or final > 0):
             short = _pose_shortening(self._lead_model(), state)
+        if self.params.height_pose_max > 0 and np.isfinite(h):
             if short <= self.params.height_pose_max:
                 h += short
         if state is not None:
@@ -993,26 +1014,34 @@ class Acquirer:
             self._deep += [deep] * (len(self._heights) - len(self._deep))
         if np.isfinite(h):
             self._heights.append(float(h))
+            self._shorts.append(short if short <= final else 0.0)
             if state is not None:
                 self._deep.append(deep)
         return self._standing_height()
 
-    def _standing_height(self) -> float:
-        """Median (``_accumulate``) of the Height measurements not from a crouched body (see
-        ``crouch_margin``): NaN, and ``crouched`` set, when there is none. The frames are
-        judged again with every frame's arms: the first frame has none."""
+    def _standing_heights(self) -> list[bool]:
+        """Which of the Height measurements are not from a crouched body (see
+        ``crouch_margin``), judged with the arms measured so far (the first frame has none)."""
         p = self.params
-        heights = self._heights
-        predicted = None
+        keep = [True] * len(self._heights)
         arm = self._used.get("arm")
         if p.crouch_margin > 0 and arm is not None:
             predicted = self.network.height_given({"arm": arm[0]}, {"arm": arm[1]})
-        if predicted is not None:
-            # Crouched: short against the arms and with the hips fitted flexed (CMU jumps
-            # seed 3, hips 40 deg: its arms were measured 180 mm long, not its height short).
-            deep = self._deep + [False] * (len(heights) - len(self._deep))
-            cut = predicted - p.crouch_margin
-            heights = [h for h, d in zip(heights, deep, strict=True) if not d or h >= cut]
+            if predicted is not None:
+                # Crouched: short against the arms and with the hips fitted flexed (CMU jumps
+                # seed 3, hips 40 deg: its arms were measured 180 mm long, not its height
+                # short).
+                deep = self._deep + [False] * (len(keep) - len(self._deep))
+                cut = predicted - p.crouch_margin
+                keep = [not d or h >= cut for h, d in zip(self._heights, deep, strict=True)]
+        return keep
+
+    def _standing_height(self) -> float:
+        """Median (``_accumulate``) of the Height measurements not from a crouched body (see
+        ``crouch_margin``): NaN, and ``crouched`` set, when there is none. The frames are
+        judged again with every frame's arms."""
+        keep = self._standing_heights()
+        heights = [h for h, k in zip(self._heights, keep, strict=True) if k]
         self.crouched = bool(self._heights) and not heights
         self._crouch_seen |= self.crouched
         self._measured["height"] = []
@@ -1164,6 +1193,7 @@ class Acquirer:
         dims = est.dimensions
         head = dims["head"]["length"]
         self._measured, self._used, self._heights, self._deep = {}, {}, [], []
+        self._shorts = []
         if self.params.height_head == "neck_cut":
             h = self._height_of(grid, est.labels)
             head = est.height - h if np.isfinite(h) else head
@@ -1195,12 +1225,14 @@ class Acquirer:
             res = self._fit(f, np.where(est.valid[:, None], est.points, np.nan), est.valid)
             self.filters[o] = f
             self._errors[o] = res.fit_error
-        if self.params.height_pose_max > 0 and len(self._heights) == 1:
+        p = self.params
+        if (p.height_pose_max > 0 or p.height_pose_final > 0) and len(self._heights) == 1:
             # The first frame's height, measured before any fit, corrected from its fit.
             f = self.filters[self._best()]
             short = _pose_shortening(f.model, f.state)
-            if short <= self.params.height_pose_max:
+            if short <= p.height_pose_max:
                 self._heights[0] += short
+            self._shorts[0] = short if short <= p.height_pose_final else 0.0
         # No decision on the first frame: its labels come from the template growing, whose
         # limbs are much less reliable than the tracking labels of the next frames.
         return self._result("refining", "", est, self._errors[self._best()])
@@ -1254,12 +1286,41 @@ class Acquirer:
         the Sec. 7.3 decision was -1."""
         self.flipped = self.orientation == -1
         self._crouched_start = self._crouch_seen
-        if self.flipped:
-            f = self.filters[-1]
-            x = f.model.flip_state(f.state)
-            self.filters = {1: self._filter(self.dims, 1, x)}
-            self._errors = {1: self._errors[-1]}
+        if self.params.height_pose_final > 0 and not self._crouch_seen:
+            self._correct_for_pose()
+        f = self.filters[self.orientation]
+        x = f.model.flip_state(f.state) if self.flipped else f.state
+        if self.flipped or self.params.height_pose_final > 0:
+            P = None if self.flipped else f.covariance
+            self.filters = {1: self._filter(self.dims, 1, x, P)}
+            self._errors = {1: self._errors[self.orientation]}
         self.orientation = 1
+
+    def _correct_for_pose(self) -> None:
+        """``height_pose_final``: the Height node from the standing refinement frames'
+        measurements, each raised by its frame's pose shortening, and the network's steps
+        (the acquisition's measurements, at most ``max_frames``) to convergence; only the
+        parts ``height_pose_parts`` take the new lengths."""
+        keep = self._standing_heights()
+        corrected = [h + s for h, s, k in zip(self._heights, self._shorts, keep, strict=True) if k]
+        if not corrected or self.network.height is None or self.network.lengths is None:
+            return
+        h = float(np.median(corrected))
+        log.debug("Height node %.0f mm, %.0f with the pose", self.network.height, h)
+        if h <= self.network.height:
+            return
+        before = dict(self.network.lengths)
+        self.network.set_height(h)
+        used = {k: v for k, v in self._used.items() if k != "height"}
+        measured = {k: v[0] for k, v in used.items()}
+        sigmas = {k: v[1] for k, v in used.items()}
+        for _ in range(self.params.max_frames):
+            if self.network.update(measured, sigmas).converged:
+                break
+        parts = self.params.height_pose_parts
+        lengths = {k: (v if k in parts else before[k]) for k, v in self.network.lengths.items()}
+        self.network.lengths = lengths
+        self.dims = _dims_with_lengths(self.dims, lengths)
 
 
 def _pose_shortening(model, state) -> float:

@@ -419,6 +419,26 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "height_pose_final",
+                0.0,
+                "float",
+                "the same correction (each frame's Height measurement raised by how much its "
+                "fitted pose lowers the neck above the feet, when at most this) applied once "
+                "the lengths are acquired: the corrected Height node refines the parts "
+                "height_pose_parts, the acquisition's labels (and the arms they measure) stay "
+                "those of the uncorrected model; 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "height_pose_parts",
+                "torso_legs",
+                "str",
+                "the lengths height_pose_final refines: 'legs' (thigh, calf), 'torso_legs' "
+                "(torso, thigh, calf) or 'all' (the arms too)",
+                choices=("legs", "torso_legs", "all"),
+            ),
+            Key(
                 "orientation_margin",
                 0.15,
                 "float",

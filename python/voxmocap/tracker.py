@@ -402,7 +402,7 @@ class Tracker:
 
     def _acquisition_params(self) -> Any:
         try:
-            from .acquisition import AcquisitionParams
+            from .acquisition import HEIGHT_POSE_PARTS, AcquisitionParams
         except ImportError:
             raise _missing_stage("model acquisition (voxmocap.acquisition, Sec. 7)") from None
         from .bayes import BodyLengthParams
@@ -413,6 +413,8 @@ class Tracker:
             crouch_margin=a.crouch_margin,
             standing_gain=a.standing_gain,
             height_pose_max=a.height_pose_max,
+            height_pose_final=a.height_pose_final,
+            height_pose_parts=HEIGHT_POSE_PARTS[a.height_pose_parts],
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             height_from_head=a.height_from_head,
             bayes=BodyLengthParams(tolerance=a.convergence),
