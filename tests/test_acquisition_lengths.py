@@ -289,7 +289,7 @@ def test_pose_corrected_height_after_the_acquisition_lengthens_torso_and_legs_on
         raise AssertionError("not acquired in 16 frames")
 
     off, on = acquire(), acquire(height_pose_final=100.0)
-    short = np.median(np.asarray(on._shorts)[np.asarray(on._standing_heights())])
+    short = np.nanmedian(np.asarray(on._shorts)[np.asarray(on._standing_heights())])
     assert short > 30.0  # the legs-apart pose is measurably shorter
     assert on.network.height == pytest.approx(off.network.height + short, abs=15.0)
     a, b = off.network.lengths, on.network.lengths
@@ -302,6 +302,14 @@ def test_pose_corrected_height_after_the_acquisition_lengthens_torso_and_legs_on
         assert on.dims[f"{k}_l"]["length"] == a[k]
     assert on.dims["thigh_l"]["length"] == pytest.approx(b["thigh"])
     assert on.history[-1].model.dimensions_view["torso"]["length"] == pytest.approx(b["torso"])
+    # A frame whose pose shortens the body by more than height_pose_final is left out, not
+    # taken uncorrected: with 50 mm the node is the median of the frames within it.
+    half = acquire(height_pose_final=50.0)
+    shorts, heights = np.asarray(half._shorts), np.asarray(half._heights)
+    within = np.isfinite(shorts)
+    assert 0 < within.sum() < len(shorts) and np.all(shorts[within] <= 50.0)
+    expected = np.median(heights[within] + shorts[within])
+    assert half.network.height == pytest.approx(expected)
     # Only the thighs and calves with "legs"; the torso too is as acquired.
     legs = acquire(height_pose_final=100.0, height_pose_parts=("thigh", "calf"))
     assert legs.network.lengths["torso"] == a["torso"]

@@ -63,6 +63,7 @@ log = logging.getLogger(__name__)
 HEIGHT_POSE_PARTS = {
     "legs": ("thigh", "calf"),
     "torso_legs": ("torso", "thigh", "calf"),
+    "torso_thigh": ("torso", "thigh"),
     "all": ("torso", "thigh", "calf", "upper_arm", "lower_arm"),
 }
 
@@ -1014,7 +1015,7 @@ class Acquirer:
             self._deep += [deep] * (len(self._heights) - len(self._deep))
         if np.isfinite(h):
             self._heights.append(float(h))
-            self._shorts.append(short if short <= final else 0.0)
+            self._shorts.append(short if short <= final else np.nan)
             if state is not None:
                 self._deep.append(deep)
         return self._standing_height()
@@ -1232,7 +1233,7 @@ class Acquirer:
             short = _pose_shortening(f.model, f.state)
             if short <= p.height_pose_max:
                 self._heights[0] += short
-            self._shorts[0] = short if short <= p.height_pose_final else 0.0
+            self._shorts[0] = short if short <= p.height_pose_final else np.nan
         # No decision on the first frame: its labels come from the template growing, whose
         # limbs are much less reliable than the tracking labels of the next frames.
         return self._result("refining", "", est, self._errors[self._best()])
@@ -1300,9 +1301,17 @@ class Acquirer:
         """``height_pose_final``: the Height node from the standing refinement frames'
         measurements, each raised by its frame's pose shortening, and the network's steps
         (the acquisition's measurements, at most ``max_frames``) to convergence; only the
-        parts ``height_pose_parts`` take the new lengths."""
+        parts ``height_pose_parts`` take the new lengths. A frame whose pose shortens the
+        body by more than ``height_pose_final`` is left out (its raw measurement is short
+        and its fit not trusted: the run's high knees, seeds 0-3 knees 25.8 -> 21.4 mm).
+        Nothing changes when the corrected median is not above the node (whose value may
+        come from Sec. 7.2's not-standing rule)."""
         keep = self._standing_heights()
-        corrected = [h + s for h, s, k in zip(self._heights, self._shorts, keep, strict=True) if k]
+        corrected = [
+            h + s
+            for h, s, k in zip(self._heights, self._shorts, keep, strict=True)
+            if k and np.isfinite(s)
+        ]
         if not corrected or self.network.height is None or self.network.lengths is None:
             return
         h = float(np.median(corrected))

@@ -436,7 +436,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "str",
                 "the lengths height_pose_final refines: 'legs' (thigh, calf), 'torso_legs' "
                 "(torso, thigh, calf) or 'all' (the arms too)",
-                choices=("legs", "torso_legs", "all"),
+                choices=("legs", "torso_legs", "torso_thigh", "all"),
             ),
             Key(
                 "orientation_margin",
