@@ -288,7 +288,7 @@ def test_pose_corrected_height_after_the_acquisition_lengthens_torso_and_legs_on
                 return acq
         raise AssertionError("not acquired in 16 frames")
 
-    off, on = acquire(), acquire(height_pose_final=100.0)
+    off, on = acquire(height_pose_final=0.0), acquire(height_pose_final=100.0)
     short = np.nanmedian(np.asarray(on._shorts)[np.asarray(on._standing_heights())])
     assert short > 30.0  # the legs-apart pose is measurably shorter
     assert on.network.height == pytest.approx(off.network.height + short, abs=15.0)

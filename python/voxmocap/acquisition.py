@@ -195,7 +195,7 @@ class AcquisitionParams:
     crouch_margin: float = 150.0
     crouch_hip: float = np.deg2rad(60.0)
     height_pose_max: float = 0.0
-    height_pose_final: float = 0.0
+    height_pose_final: float = 100.0
     height_pose_parts: tuple[str, ...] = ("torso", "thigh", "calf")
     standing_frames: int = 3
     standing_gain: float = 40.0
