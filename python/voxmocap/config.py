@@ -673,6 +673,18 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_torso_extend",
+                150.0,
+                "float",
+                "for the limb search of an arm, the torso reaches this far below its bottom "
+                "(along its axis): the hull fills the crotch between the thighs' tops, which "
+                "no part explains, and a forearm through it outscored the true one in front "
+                "of the body (seeds 0-3, hands with 0 / 150: CMU walk 98.9 / 81.5, jumps "
+                "79.1 / 69.6, salsa 81.7 / 78.6 mm; walk, turn, reach, jumping jack the same)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_search_stay_weight",
                 30.0,
                 "float",
@@ -708,6 +720,35 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "the allowance of tracking.arm_jump_allow grows by this times the point's "
                 "predicted motion since the last frame (a fast arm may land farther)",
                 check=_non_negative,
+            ),
+            Key(
+                "arm_lost_score",
+                60.0,
+                "float",
+                "an arm whose fitted configuration scored below this (voxels, the limb "
+                "search's score) in tracking.arm_lost_frames frames in a row is lost: it is "
+                "also searched for ignoring where it was (no arm_search_stay_weight; CMU "
+                "jumps: the true arm 600 mm away outscored the one found near the fitted one), "
+                "see arm_lost_accept (seeds 0-3, hands with -1000 / 60: CMU walk 81.5 / 78.6, "
+                "jumps 69.6 / 66.6, salsa 78.6 / 64.8 mm, salsa elbows 36.7 / 38.6; walk, "
+                "turn, reach, jumping jack the same); -1000: never",
+            ),
+            Key(
+                "arm_lost_frames",
+                2,
+                "int",
+                "see tracking.arm_lost_score",
+                check=_positive,
+            ),
+            Key(
+                "arm_lost_accept",
+                100.0,
+                "float",
+                "the arm the search of a lost arm (tracking.arm_lost_score) found ignoring "
+                "where it was is taken when it scores at least this (voxels) and by "
+                "limb_search_margin more than the one found near the fitted arm; either found "
+                "arm scoring at least this pays no arm_jump_weight (the CMU walk's true arms "
+                "against the body score below 0 too: a free search alone preferred wrong ones)",
             ),
             Key(
                 "limb_search_sigma",
