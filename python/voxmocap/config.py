@@ -421,6 +421,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "height_pose_final",
+                100.0,
+                "float",
+                "the same correction (each frame's Height measurement raised by how much its "
+                "fitted pose lowers the neck above the feet; frames lowered more are left "
+                "out) applied once the lengths are acquired: the corrected Height node refines "
+                "the parts height_pose_parts, the acquisition's labels (and the arms they "
+                "measure) stay those of the uncorrected model (seeds 0-3, MPJPE: walk 21.6 -> "
+                "18.6, run 25.5 -> 20.8, jumping jack 39.4 -> 35.4, CMU walk 43.9 -> 41.2, "
+                "salsa 35.1 -> 31.4 mm); 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "height_pose_parts",
+                "torso_legs",
+                "str",
+                "the lengths height_pose_final refines: 'legs' (thigh, calf), 'torso_legs' "
+                "(torso, thigh, calf) or 'all' (the arms too)",
+                choices=("legs", "torso_legs", "torso_thigh", "all"),
+            ),
+            Key(
                 "orientation_margin",
                 0.15,
                 "float",
