@@ -176,10 +176,12 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "max_hole_area",
-                500,
+                50,
                 "int",
                 "clean-up fills holes up to this size (not larger: the gap between an arm and "
-                "the body is a real hole)",
+                "the body is a real hole; studio CMU walk from colour, seeds 0-3: of the holes "
+                "of 50-500 px 2-5 % of the pixels are person, and 500 made the MPJPE 51.6 mm "
+                "against 44.9 with 50)",
                 unit="px",
                 check=_non_negative,
             ),
@@ -417,6 +419,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "that is at most this; 0: off",
                 unit="mm",
                 check=_non_negative,
+            ),
+            Key(
+                "height_pose_final",
+                100.0,
+                "float",
+                "the same correction (each frame's Height measurement raised by how much its "
+                "fitted pose lowers the neck above the feet; frames lowered more are left "
+                "out) applied once the lengths are acquired: the corrected Height node refines "
+                "the parts height_pose_parts, the acquisition's labels (and the arms they "
+                "measure) stay those of the uncorrected model (seeds 0-3, MPJPE: walk 21.6 -> "
+                "18.6, run 25.5 -> 20.8, jumping jack 39.4 -> 35.4, CMU walk 43.9 -> 41.2, "
+                "salsa 35.1 -> 31.4 mm); 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "height_pose_parts",
+                "torso_legs",
+                "str",
+                "the lengths height_pose_final refines: 'legs' (thigh, calf), 'torso_legs' "
+                "(torso, thigh, calf) or 'all' (the arms too)",
+                choices=("legs", "torso_legs", "torso_thigh", "all"),
             ),
             Key(
                 "orientation_margin",
