@@ -1,6 +1,9 @@
-"""The body module's rotation conversions give scipy's results bit for bit (they replace
+"""The body module's rotation conversions give scipy's results (they replace
 ``Rotation.from_matrix(R).as_rotvec()`` and ``Rotation.from_rotvec(phi).as_matrix()`` in the
-tracker's per-frame path for speed; the tracked poses must not change)."""
+tracker's per-frame path for speed; the tracked poses must not change). With scipy 1.17.1 they
+are equal bit for bit (measured); the tests allow a few ulps so that another scipy release,
+which may order its arithmetic differently, does not fail them, and compare the rotations
+themselves where a half turn leaves the sign of the rotation vector to rounding."""
 
 import numpy as np
 import pytest
@@ -12,6 +15,19 @@ from voxmocap.body import (
     axis_angle_to_rotation,
     rotation_to_axis_angle,
 )
+
+
+def _same_matrix(a, b):
+    return np.allclose(a, b, rtol=0.0, atol=1e-14)
+
+
+def _same_rotvec(a, b):
+    near_half_turn = np.linalg.norm(b) > np.pi - 1e-5
+    if near_half_turn:  # phi and -phi' may both be right: compare the rotations
+        return _same_matrix(
+            Rotation.from_rotvec(a).as_matrix(), Rotation.from_rotvec(b).as_matrix()
+        )
+    return np.allclose(a, b, rtol=1e-14, atol=1e-15)
 
 
 def _rotvecs(rng, n):
@@ -31,13 +47,13 @@ def _rotvecs(rng, n):
     )
 
 
-def test_matrix_from_rotvec_is_scipys_bitwise():
+def test_matrix_from_rotvec_is_scipys():
     rng = np.random.default_rng(7)
     for v in _rotvecs(rng, 3000):
-        assert np.array_equal(_matrix_from_rotvec(v), Rotation.from_rotvec(v).as_matrix()), v
+        assert _same_matrix(_matrix_from_rotvec(v), Rotation.from_rotvec(v).as_matrix()), v
 
 
-def test_rotvec_from_matrix_is_scipys_bitwise():
+def test_rotvec_from_matrix_is_scipys():
     rng = np.random.default_rng(8)
     V = _rotvecs(rng, 3000)
     mats = list(Rotation.from_rotvec(V).as_matrix())
@@ -45,7 +61,7 @@ def test_rotvec_from_matrix_is_scipys_bitwise():
     mats += list(mats[i] @ mats[-1 - i] for i in range(2000))
     mats += [np.eye(3), np.diag([-1.0, -1.0, 1.0]), np.diag([1.0, -1.0, -1.0])]
     for R in mats:
-        assert np.array_equal(_rotvec_from_matrix(R), Rotation.from_matrix(R).as_rotvec()), R
+        assert _same_rotvec(_rotvec_from_matrix(R), Rotation.from_matrix(R).as_rotvec()), R
 
 
 def test_not_quite_orthonormal_goes_to_scipy():
@@ -53,7 +69,7 @@ def test_not_quite_orthonormal_goes_to_scipy():
     R = Rotation.from_rotvec([0.3, -0.2, 0.9]).as_matrix()
     for eps in (1e-11, 1e-7, 1e-3):
         S = R + eps * np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-        assert np.array_equal(_rotvec_from_matrix(S), Rotation.from_matrix(S).as_rotvec())
+        assert _same_rotvec(_rotvec_from_matrix(S), Rotation.from_matrix(S).as_rotvec())
 
 
 def test_public_conversions_round_trip_and_check_input():
