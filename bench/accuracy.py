@@ -5,12 +5,17 @@ shared CMU clips (../shared/data/bvh: walk, forward jumps, salsa). Prints a Mark
 the acceptance measures (issue 7) and writes every run under --work.
 
     PYTHONPATH=python python bench/accuracy.py [--frames 60] [--work /tmp/voxmocap-accuracy]
-        [--motions walk,run,...] [--rgb] [--config FILE] [--seed N | --seeds 0,1,2,3]
+        [--motions walk,run,...] [--rgb [--silhouettes | --pair]] [--config FILE]
+        [--seed N | --seeds 0,1,2,3]
 
 ``--rgb`` runs from the studio's colour frames through segmentation instead of its
 silhouettes (the second acceptance line); ``--rgb --silhouettes`` runs the same colour
 sequences from their silhouettes, the paired reference (same motion, seed, calibration error;
-the silhouette noise draws differ from those of a sequence made without ``--rgb``).
+the silhouette noise draws differ from those of a sequence made without ``--rgb``);
+``--rgb --pair`` synthesises each colour sequence once, runs it both ways and prints both
+tables and the colour run's excess over the paired silhouettes per measure (the acceptance's
+"within 10 %"), in half the time of the two separate commands (rendering the colour frames is
+most of it).
 ``--seeds`` runs each sequence with several noise seeds and prints the first seed's table and
 then the MPJPE of each seed, their mean and the
 joint groups' means (single seeds swing by 10-40 mm on the walks: compare settings over
@@ -52,6 +57,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="with --rgb: run the colour sequences from their silhouettes (paired reference)",
     )
+    parser.add_argument(
+        "--pair",
+        action="store_true",
+        help="with --rgb: run each colour sequence from its frames and from its silhouettes",
+    )
     parser.add_argument("--config", type=Path, help="a run configuration (TOML)")
     parser.add_argument("--seed", type=int, default=0, help="the studio's noise seed")
     parser.add_argument("--seeds", help="comma-separated seeds: the spread table")
@@ -61,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     config = load_config(args.config) if args.config else None
     if args.silhouettes and not args.rgb:
         parser.error("--silhouettes goes with --rgb (without it the silhouettes are the default)")
+    if args.pair and (not args.rgb or args.silhouettes):
+        parser.error("--pair goes with --rgb and runs the silhouettes too (not --silhouettes)")
 
     motions: dict[str, str] = {m: m for m in MOTIONS}
     for name, file in CLIPS.items():
@@ -77,9 +89,11 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.seeds:
         return _spread(args, motions, config, [int(x) for x in args.seeds.split(",")])
+    if args.pair:
+        return _spread(args, motions, config, [args.seed])
     rows, notes = _table_header(), []
     for name, motion in motions.items():
-        r, summary = _run(args, name, motion, args.seed, config)
+        ((r, summary),) = _run(args, name, motion, args.seed, config)
         rows.append(_table_row(name, r, summary))
         notes += _table_notes(name, r)
     print("\n".join(rows + [""] + notes if notes else rows))
@@ -121,83 +135,118 @@ def _table_notes(name: str, r: dict) -> list[str]:
     ]
 
 
-def _run(args, name: str, motion: str, seed: int, config):
-    """Synthesise one studio sequence, run the pipeline on it and evaluate the run."""
+def _run(args, name: str, motion: str, seed: int, config) -> list[tuple[dict, object]]:
+    """Synthesise one studio sequence, run the pipeline on it and evaluate the run: one
+    (report, summary) pair, or two with ``--pair`` (from the colour frames, then from the same
+    sequence's silhouettes)."""
     from voxmocap.evaluate import evaluate_run
     from voxmocap.runner import run_sequence
     from voxmocap.synth import make_sequence
 
-    kind = "_rgb_sil" if args.silhouettes else "_rgb" if args.rgb else ""
-    tag = f"{name}{kind}{f'_seed{seed}' if seed else ''}"
-    seq = args.work / tag / "sequence"
-    out = seq.parent / "run"
+    seq = args.work / f"{name}{'_rgb' if args.rgb else ''}{f'_seed{seed}' if seed else ''}"
+    seq = seq / "sequence"
     t0 = time.perf_counter()
     make_sequence(seq, motion=motion, frames=args.frames, noise="mild", rgb=args.rgb, seed=seed)
     t_synth = time.perf_counter() - t0
-    summary = run_sequence(
-        seq,
-        out,
-        config=config,
-        overwrite=True,
-        progress=False,
-        input="silhouettes" if args.silhouettes else "images" if args.rgb else "auto",
+    if args.pair:
+        inputs = ["images", "silhouettes"]
+    else:
+        inputs = ["silhouettes" if args.silhouettes else "images" if args.rgb else "auto"]
+    results = []
+    for kind in inputs:
+        out = seq.parent / ("run_silhouettes" if kind == "silhouettes" and args.rgb else "run")
+        summary = run_sequence(seq, out, config=config, overwrite=True, progress=False, input=kind)
+        print(
+            f"{name} seed {seed} ({kind}): synth {t_synth:.0f} s, run {summary.seconds:.0f} s",
+            file=sys.stderr,
+        )
+        results.append((evaluate_run(out, seq), summary))
+    return results
+
+
+GROUPS = ("elbows", "knees", "hands", "feet")
+
+
+def _spread_row(name: str, runs: list[tuple[dict, object]]) -> tuple[str, dict]:
+    """The spread table's row of one sequence over its seeds, and its means by measure."""
+    reports = [r for r, _ in runs]
+    mpjpe = [r.get("joints", {}).get("mpjpe", math.nan) for r in reports]
+    mean = {"MPJPE": float(np.mean(mpjpe))}
+    for g in GROUPS:
+        mean[g] = float(
+            np.mean([r.get("joints", {}).get("groups", {}).get(g, math.nan) for r in reports])
+        )
+    for g in ("elbows", "knees"):
+        mean[f"{g[:-1]} flex"] = float(
+            np.mean(
+                [
+                    (r.get("angles", {}).get("flexion") or r.get("flexion_from_joints", {})).get(
+                        g, math.nan
+                    )
+                    for r in reports
+                ]
+            )
+        )
+    lost = sum(r["frames"]["lost_after_acquisition"] for r in reports)
+    # Runs whose body model failed the check against the voxels (voxmocap.model_check).
+    failed = sum(1 for _, s in runs if s.warnings)
+    row = (
+        f"| {name} | {' | '.join(_f(v) for v in mpjpe)} | {_f(mean['MPJPE'])} | "
+        + " | ".join(_f(mean[g]) for g in GROUPS)
+        + f" | {_f(mean['elbow flex'])} | {_f(mean['knee flex'])} | {lost} | {failed} |"
     )
-    print(
-        f"{name} seed {seed}: synth {t_synth:.0f} s, run {summary.seconds:.0f} s", file=sys.stderr
-    )
-    return evaluate_run(out, seq), summary
+    return row, mean
+
+
+def _excess(colour: dict, paired: dict) -> str:
+    """The colour run's means against the paired silhouettes', one table cell per measure."""
+    cells = []
+    for k in ("MPJPE", *GROUPS, "elbow flex", "knee flex"):
+        a, b = colour[k], paired[k]
+        pct = 100.0 * (a - b) / b if b > 0 else math.nan
+        cells.append(f"{_f(a)} / {_f(b)} ({'+' if pct >= 0 else ''}{_f(pct, 0)} %)")
+    return " | ".join(cells)
 
 
 def _spread(args, motions: dict, config, seeds: list[int]) -> int:
     """MPJPE per seed and the means over the seeds of the MPJPE, the joint groups, the
-    flexion errors and the frames lost after acquisition (summed)."""
+    flexion errors and the frames lost after acquisition (summed); with ``--pair`` the same
+    for the paired silhouettes and the colour runs' excess over them."""
     cols = [f"seed {s}" for s in seeds]
-    groups = ("elbows", "knees", "hands", "feet")
     header = (
         f"| sequence | {' | '.join(cols)} | MPJPE mean | "
-        + " | ".join(f"{g} mm" for g in groups)
+        + " | ".join(f"{g} mm" for g in GROUPS)
         + " | elbow flex ° | knee flex ° | lost | model check failed |"
     )
-    rows = [header, "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"]
+    rule = "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"
+    rows, paired_rows = [header, rule], [header, rule]
+    excess = [
+        "| sequence | MPJPE mm | "
+        + " | ".join(f"{g} mm" for g in GROUPS)
+        + " | elbow flex ° | knee flex ° |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     first, notes = _table_header(), []  # the whole table of the first seed, too
     for name, motion in motions.items():
         runs = [_run(args, name, motion, seed, config) for seed in seeds]
-        first.append(_table_row(name, *runs[0]))
-        notes += _table_notes(name, runs[0][0])
-        reports = [r for r, _ in runs]
-        mpjpe = [r.get("joints", {}).get("mpjpe", math.nan) for r in reports]
-        mean = {
-            g: float(
-                np.mean([r.get("joints", {}).get("groups", {}).get(g, math.nan) for r in reports])
-            )
-            for g in groups
-        }
-        flex = {
-            g: float(
-                np.mean(
-                    [
-                        (
-                            r.get("angles", {}).get("flexion") or r.get("flexion_from_joints", {})
-                        ).get(g, math.nan)
-                        for r in reports
-                    ]
-                )
-            )
-            for g in ("elbows", "knees")
-        }
-        lost = sum(r["frames"]["lost_after_acquisition"] for r in reports)
-        # Runs whose body model failed the check against the voxels (voxmocap.model_check).
-        failed = sum(1 for _, s in runs if s.warnings)
-        rows.append(
-            f"| {name} | {' | '.join(_f(v) for v in mpjpe)} | {_f(float(np.mean(mpjpe)))} | "
-            + " | ".join(_f(mean[g]) for g in groups)
-            + f" | {_f(flex['elbows'])} | {_f(flex['knees'])} | {lost} | {failed} |"
-        )
+        first.append(_table_row(name, *runs[0][0]))
+        notes += _table_notes(name, runs[0][0][0])
+        row, mean = _spread_row(name, [r[0] for r in runs])
+        rows.append(row)
+        if args.pair:
+            paired_row, paired = _spread_row(name, [r[1] for r in runs])
+            paired_rows.append(paired_row)
+            excess.append(f"| {name} | {_excess(mean, paired)} |")
         print("\n".join(rows), file=sys.stderr)
     print(f"seed {seeds[0]}:")
     print("\n".join(first + [""] + notes if notes else first))
-    print(f"\nseeds {', '.join(map(str, seeds))}:")
+    print(f"\nseeds {', '.join(map(str, seeds))}{' (colour)' if args.pair else ''}:")
     print("\n".join(rows))
+    if args.pair:
+        print("\nthe same sequences from their silhouettes:")
+        print("\n".join(paired_rows))
+        print("\ncolour / silhouettes, means over the seeds:")
+        print("\n".join(excess))
     return 0
 
 
