@@ -314,3 +314,46 @@ def test_pose_corrected_height_after_the_acquisition_lengthens_torso_and_legs_on
     legs = acquire(height_pose_final=100.0, height_pose_parts=("thigh", "calf"))
     assert legs.network.lengths["torso"] == a["torso"]
     assert legs.network.lengths["thigh"] > a["thigh"] + 10.0
+
+
+def test_a_raised_elbow_does_not_decide_the_orientation():
+    """``elbow_evidence_angle``: the bend evidence of Sec. 7.3 (knees backward, elbows
+    forward) counts an elbow only while its upper arm hangs; a raised arm's elbow bends any
+    way about the torso's forward axis (the colour jumping jack's seed 1 was decided
+    mirrored by one raised elbow in its first refinement frame)."""
+    from voxmocap.acquisition import Acquirer, AcquisitionParams
+    from voxmocap.labeling import LIMBS
+
+    def evidence(upper_arm, angle):
+        acq = Acquirer(AcquisitionParams(elbow_evidence_angle=angle))
+        acq._bend = 0.0
+        points = np.zeros((23, 3))
+        valid = np.zeros(23, bool)
+        _, _, _, joint, middle, end = LIMBS[0]  # arm_l: shoulder, elbow, hand
+        points[joint] = [0.0, 200.0, 1400.0]
+        points[middle] = points[joint] + 300.0 * np.asarray(upper_arm, float)
+        points[end] = points[middle] + [-250.0, 0.0, 0.0] + 150.0 * np.asarray(upper_arm)
+        valid[[joint, middle, end]] = True
+        acq._add_bend_evidence(points, valid, np.eye(3))
+        return acq._bend
+
+    hanging, raised = [0.0, 0.0, -1.0], [0.0, 0.6, 0.8]
+    # the forearm bent backward (-x): evidence for the mirrored body, from a hanging arm ...
+    assert evidence(hanging, np.pi) < -0.2
+    assert evidence(hanging, np.deg2rad(45.0)) == pytest.approx(evidence(hanging, np.pi))
+    # ... and from a raised one only when every elbow counts
+    assert evidence(raised, np.pi) < -0.2
+    assert evidence(raised, np.deg2rad(45.0)) == 0.0
+
+
+def test_the_tracker_passes_the_elbow_evidence_angle(tmp_path):
+    from voxmocap.config import default_config
+    from voxmocap.sequence import Sequence
+    from voxmocap.tracker import Tracker
+
+    synth.make_sequence(tmp_path / "seq", motion="walk", frames=1, noise="none")
+    cams = Sequence(tmp_path / "seq").cameras
+    config = default_config().replace(acquisition={"elbow_evidence_angle": 45.0})
+    params = Tracker(cams, config)._acquisition_params()
+    assert params.elbow_evidence_angle == pytest.approx(np.deg2rad(45.0))
+    assert Tracker(cams)._acquisition_params().elbow_evidence_angle == pytest.approx(np.pi)

@@ -119,6 +119,11 @@ class AcquisitionParams:
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
     bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
+    elbow_evidence_angle : an elbow counts toward that evidence only while its upper arm is
+        within this angle (rad) of the torso's downward axis: a raised arm's elbow bends in
+        any direction about the torso's forward axis (studio jumping jack from colour, seed
+        1: one raised elbow decided the mirrored body on the first refinement frame); pi:
+        every elbow.
     length_gate : a length measurement farther than this (mm) from what the person's
         height and the network's proportions lead one to expect is a labeling failure (a
         hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
@@ -186,6 +191,7 @@ class AcquisitionParams:
     split_min_bend: float = np.deg2rad(30.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
+    elbow_evidence_angle: float = np.pi
     length_gate: float = 250.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
@@ -951,7 +957,7 @@ class Acquirer:
     def _add_bend_evidence(self, points, valid, R_torso):
         """Knees bend backward and elbows forward (Sec. 7.3's knee range): the signed bend
         directions along the +1 hypothesis' forward axis, weighted by how bent they are."""
-        x = R_torso[:, 0]
+        x, down = R_torso[:, 0], -R_torso[:, 2]
         s = 0.0
         for name, _, _, joint, middle, end in LIMBS:
             if not (valid[joint] and valid[middle] and valid[end]):
@@ -959,6 +965,9 @@ class Acquirer:
             u, w = _unit(points[middle] - points[joint]), _unit(points[end] - points[middle])
             if np.arccos(np.clip(u @ w, -1.0, 1.0)) < self.params.min_bend:
                 continue  # too straight for its bend direction to mean anything
+            raised = np.arccos(np.clip(u @ down, -1.0, 1.0)) > self.params.elbow_evidence_angle
+            if name.startswith("arm") and raised:
+                continue  # a raised arm's elbow need not bend forward
             b = w - u
             s += (-1.0 if name.startswith("leg") else 0.5) * float(b @ x)
         self._bend += s

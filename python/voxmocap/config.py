@@ -452,6 +452,19 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_fraction,
             ),
             Key(
+                "elbow_evidence_angle",
+                180.0,
+                "float",
+                "an elbow's bend counts toward the orientation decision (Sec. 7.3: knees bend "
+                "backward, elbows forward) only while its upper arm is within this angle of "
+                "the torso's downward axis; a raised arm's elbow bends any way (45: the colour "
+                "jumping jack's seed 1, tracked facing backwards at 497.7 mm, is 24.4, seeds "
+                "0-3 from silhouettes the same on the other eight motions, but the jumping "
+                "jack of seed 5, arms raised, is acquired in 15 frames instead of 4; 180: "
+                "every elbow)",
+                unit="deg",
+            ),
+            Key(
                 "orientation_margin_mm",
                 5.0,
                 "float",
