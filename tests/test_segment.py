@@ -280,6 +280,12 @@ def test_cleanup_steps():
     assert Cleanup(max_hole_area=100).apply(ring)[30, 30] == 0
     assert Cleanup(max_hole_area=None).apply(ring)[30, 30] == 255
     assert Cleanup(keep_largest=1, min_area=0, open_radius=0).apply(mask)[53, 51] == 0
+    with pytest.raises(ValueError, match="min_area"):
+        Cleanup(min_area=-1)
+    with pytest.raises(ValueError, match="unknown"):
+        Cleanup.from_dict({"radius": 3})
+    with pytest.raises(ValueError, match="mask"):
+        Cleanup().apply(np.zeros((4, 4, 3), np.uint8))
 
 
 def test_default_cleanup_keeps_the_gap_between_arm_and_torso():
@@ -299,12 +305,6 @@ def test_default_cleanup_keeps_the_gap_between_arm_and_torso():
     assert np.all(out[50:53, 40:44] == 255)
     assert np.all(Cleanup(max_hole_area=500).apply(mask)[gap] == 255)  # the old default
     assert default_config().segment.max_hole_area == Cleanup().max_hole_area
-    with pytest.raises(ValueError, match="min_area"):
-        Cleanup(min_area=-1)
-    with pytest.raises(ValueError, match="unknown"):
-        Cleanup.from_dict({"radius": 3})
-    with pytest.raises(ValueError, match="mask"):
-        Cleanup().apply(np.zeros((4, 4, 3), np.uint8))
 
 
 def test_class_image_colours():
