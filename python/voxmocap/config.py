@@ -614,8 +614,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 True,
                 "bool",
                 "search the voxels for a limb the fit does not explain (voxmocap.limb_search) "
-                "before the first relabeling pass (with relabel = 0 it brings one pass along in "
-                "the frames where it replaced a limb: the real-time setting, bench/README.md)",
+                "before the first relabeling pass (with relabel = 0, the default, it brings "
+                "one pass along in the frames where it replaced a limb)",
             ),
             Key(
                 "limb_search_residual",
