@@ -515,6 +515,13 @@ def test_the_arms_search_takes_the_torso_extension_from_the_configuration(
         tracker._search_limbs(voxels, labeled, explained, truth, truth, np.eye(22))
         assert [p.torso_extend for p in seen] == [value, value]  # both arms scored
     assert default_config().tracking.arm_search_torso_extend == 150.0
+    for value in (2.0, 1.0):
+        cfg = default_config().replace(tracking={"arm_search_torso_margin": value})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        seen.clear()
+        tracker._search_limbs(voxels, labeled, explained, truth, truth, np.eye(22))
+        assert [p.torso_margin for p in seen] == [value, value]
 
 
 def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
@@ -576,3 +583,46 @@ def test_the_legs_of_a_crouched_start_come_right_once_the_person_stands(tmp_path
     assert got == pytest.approx(leg, abs=90.0)
     assert final["torso"]["length"] == pytest.approx(d["torso"]["length"], abs=60.0)
     assert final["calf_r"] == final["calf_l"] and final["thigh_r"] == final["thigh_l"]
+
+
+def test_a_lost_arm_takes_the_free_search_by_arm_lost_margin(walk, turn_frame, monkeypatch):
+    # tracking.arm_lost_margin: a lost arm is searched for near the fitted one and again
+    # anywhere; the free search's arm replaces the near one when it scores that much more
+    # (CMU walk seed 1 frame 30: the free arm 57 mm off the hand, 16 voxels above the near
+    # one 390 mm off; CMU salsa: a free arm 500 mm off only 4 above the right one).
+    import voxmocap.limb_search as ls
+
+    voxels, model, truth, points = turn_frame
+    arm = ls.LIMB_ANGLES["arm_r"]
+    _, _, _, _, hand, up, lo = arm
+    idx = 7 + np.array(up + lo)
+    near = truth.copy()
+    near[idx[-1]] = model.upper[lo[1]]  # the forearm folded up: 400+ mm off
+    assert np.linalg.norm(model.points(near)[hand] - points[hand]) > 400.0
+    scores = {"near": 100.0, "free": 116.0, "fitted": -80.0}
+
+    def search(evidence, m, state, limb, params, candidates=()):
+        if limb != "arm_r":
+            return state, 0.0, 0.0
+        if params.stay_weight > 0.0:  # near the fitted arm
+            return near, scores["near"], scores["fitted"]
+        return truth, scores["free"], scores["fitted"]  # the lost arm's free search
+
+    monkeypatch.setattr(ls, "search_limb", search)
+    monkeypatch.setattr(ls, "limb_score", lambda *a, **k: -80.0 if a[3] == "arm_r" else 500.0)
+    used = np.ones(23, bool)
+    used[list(arm[:5])] = False  # the right arm's points unexplained
+    unexplained = SimpleNamespace(used=used, residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    for margin, taken in ((20.0, near), (10.0, truth), (16.0, truth), (16.5, near)):
+        cfg = default_config().replace(
+            tracking={"arm_lost_margin": margin, "arm_lost_score": 0.0, "arm_lost_frames": 1}
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        fitted = truth.copy()
+        fitted[idx[0]] = model.lower[up[0]]
+        found, _, _ = tracker._search_limbs(
+            voxels, labeled, unexplained, fitted, fitted, np.eye(22)
+        )
+        np.testing.assert_array_equal(found[idx], taken[idx])

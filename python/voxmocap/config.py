@@ -700,6 +700,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_torso_margin",
+                1.0,
+                "float",
+                "for the limb search of an arm, voxels within this many voxel edges outside "
+                "the torso's ellipse are the torso's (its hull excess), not evidence for the arm",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_search_stay_weight",
                 30.0,
                 "float",
@@ -770,9 +778,18 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "float",
                 "the arm the search of a lost arm (tracking.arm_lost_score) found ignoring "
                 "where it was is taken when it scores at least this (voxels) and by "
-                "limb_search_margin more than the one found near the fitted arm; either found "
+                "arm_lost_margin more than the one found near the fitted arm; either found "
                 "arm scoring at least this pays no arm_jump_weight (the CMU walk's true arms "
                 "against the body score below 0 too: a free search alone preferred wrong ones)",
+            ),
+            Key(
+                "arm_lost_margin",
+                20.0,
+                "float",
+                "the arm the search of a lost arm found ignoring where it was replaces the one "
+                "found near the fitted arm when it scores this much more (voxels; CMU salsa: a "
+                "free arm 500 mm off scored 4 more than the right one near)",
+                check=_non_negative,
             ),
             Key(
                 "limb_search_sigma",

@@ -748,6 +748,7 @@ class Tracker:
             limb_margin=cfg.arm_search_limb_margin,
             stay_weight=cfg.arm_search_stay_weight,
             torso_extend=cfg.arm_search_torso_extend,
+            torso_margin=cfg.arm_search_torso_margin,
         )
         # An arm that has scored badly for a while is lost: where it was is no guide (CMU
         # jumps: the true arm 600 mm away outscored the one found near the fitted one).
@@ -804,13 +805,10 @@ class Tracker:
                 free, free_score, _ = search_limb(
                     evidence, self.model, fitted, limb, lost_params, candidates=candidates
                 )
-                # ... and by limb_search_margin more than the arm found near the fitted one
+                # ... and by arm_lost_margin more than the arm found near the fitted one
                 # (CMU salsa: that one right, a free one 500 mm off 4 voxels better); either
                 # pays no jump penalty then
-                if (
-                    free_score >= cfg.arm_lost_accept
-                    and free_score - score >= cfg.limb_search_margin
-                ):
+                if free_score >= cfg.arm_lost_accept and free_score - score >= cfg.arm_lost_margin:
                     found, score = free, free_score
                 if score >= cfg.arm_lost_accept:
                     gain = score - before
