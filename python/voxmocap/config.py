@@ -778,18 +778,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "float",
                 "the arm the search of a lost arm (tracking.arm_lost_score) found ignoring "
                 "where it was is taken when it scores at least this (voxels) and by "
-                "arm_lost_margin more than the one found near the fitted arm; either found "
+                "limb_search_margin more than the one found near the fitted arm; either found "
                 "arm scoring at least this pays no arm_jump_weight (the CMU walk's true arms "
                 "against the body score below 0 too: a free search alone preferred wrong ones)",
-            ),
-            Key(
-                "arm_lost_margin",
-                20.0,
-                "float",
-                "the arm the search of a lost arm found ignoring where it was replaces the one "
-                "found near the fitted arm when it scores this much more (voxels; CMU salsa: a "
-                "free arm 500 mm off scored 4 more than the right one near)",
-                check=_non_negative,
             ),
             Key(
                 "limb_search_sigma",

@@ -805,10 +805,13 @@ class Tracker:
                 free, free_score, _ = search_limb(
                     evidence, self.model, fitted, limb, lost_params, candidates=candidates
                 )
-                # ... and by arm_lost_margin more than the arm found near the fitted one
+                # ... and by limb_search_margin more than the arm found near the fitted one
                 # (CMU salsa: that one right, a free one 500 mm off 4 voxels better); either
                 # pays no jump penalty then
-                if free_score >= cfg.arm_lost_accept and free_score - score >= cfg.arm_lost_margin:
+                if (
+                    free_score >= cfg.arm_lost_accept
+                    and free_score - score >= cfg.limb_search_margin
+                ):
                     found, score = free, free_score
                 if score >= cfg.arm_lost_accept:
                     gain = score - before
