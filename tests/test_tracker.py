@@ -445,14 +445,16 @@ def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(
     # arm the frames before confirmed; after arm_lost_frames bad scores in a row the arm is
     # searched for again ignoring where it was, and an arm found that scores at least
     # arm_lost_accept pays no jump penalty.
-    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+    from voxmocap.limb_search import LIMB_ANGLES, LimbSearchParams, VoxelEvidence, limb_score
 
     voxels, model, truth, points = turn_frame
     _, _, _, _, hand, _, lo = LIMB_ANGLES["arm_r"]
     wrong = truth.copy()
     wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
-    bad = limb_score(VoxelEvidence.of(voxels), model, wrong, "arm_r")
-    good = limb_score(VoxelEvidence.of(voxels), model, truth, "arm_r")
+    # scored as the tracker's arm search scores them (its hull margin around the torso)
+    p = LimbSearchParams(torso_margin=default_config().tracking.arm_search_torso_margin)
+    bad = limb_score(VoxelEvidence.of(voxels), model, wrong, "arm_r", p)
+    good = limb_score(VoxelEvidence.of(voxels), model, truth, "arm_r", p)
     assert bad < good
     explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
     labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))

@@ -701,10 +701,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_search_torso_margin",
-                1.0,
+                2.0,
                 "float",
                 "for the limb search of an arm, voxels within this many voxel edges outside "
-                "the torso's ellipse are the torso's (its hull excess), not evidence for the arm",
+                "the torso's ellipse are the torso's (its hull excess), not evidence for the "
+                "arm: the CMU clips' hull lies up to two voxels outside the chest and back, and "
+                "a wrong forearm laid along it outscored the true one (seeds 0-3, hands with 1 "
+                "/ 2: CMU walk 96.4 / 83.1, salsa 60.7 / 57.6, jumps 68.6 / 73.0 mm, 47.7 / "
+                "41.7 without seed 3's frames 5-14, whose body model fails its check; the "
+                "procedural motions the same or better)",
                 check=_non_negative,
             ),
             Key(
