@@ -209,6 +209,14 @@ def test_the_prediction_carries_on_the_last_motion(walk_16):
     tracker._filter.predict()
     tracker._extrapolate(tracker._filter)
     np.testing.assert_allclose(tracker._filter.state, states[-1], atol=1e-9)
+    # nobody in the volume: the lost frame forgets the motion and the arms' counts of bad
+    # frames, so a re-acquired track does not start from the old velocity or place
+    tracker._arm_bad_frames["arm_l"] = 1
+    assert tracker._velocity is not None and tracker._previous is not None
+    lost = tracker.process([np.zeros_like(m) for m in seq.masks(seq.frames[0])])
+    assert lost.status == "lost"
+    assert tracker._velocity is None and tracker._previous is None
+    assert tracker._arm_bad_frames == {"arm_l": 0, "arm_r": 0}
 
 
 def test_the_first_tracked_frame_of_a_runner_follows_the_labeled_torso(tmp_path):

@@ -378,6 +378,10 @@ class Tracker:
         self._phase = "acquire"
         self._filter = None
         self._bad_frames = 0
+        # The motion and the arms' bad frames belong to the lost track (a frame with nobody in
+        # the volume does not pass through _remember).
+        self._velocity, self._previous = None, None
+        self._arm_bad_frames = {"arm_l": 0, "arm_r": 0}
 
     # -- acquisition (Sec. 7) ----------------------------------------------------------------
     def _filter_kwargs(self) -> dict[str, Any]:
