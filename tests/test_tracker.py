@@ -459,9 +459,12 @@ def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(
     _, _, _, _, hand, _, lo = LIMB_ANGLES["arm_r"]
     wrong = truth.copy()
     wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
-    # scored as the tracker's arm search scores them (its hull margin around the torso)
-    p = LimbSearchParams(torso_margin=default_config().tracking.arm_search_torso_margin)
+    # scored as the tracker judges a lost arm (the hull margin around the torso of its
+    # trigger), and as its search scores the found one
+    t = default_config().tracking
+    p = LimbSearchParams(torso_margin=t.arm_trigger_torso_margin)
     bad = limb_score(VoxelEvidence.of(voxels), model, wrong, "arm_r", p)
+    p = LimbSearchParams(torso_margin=t.arm_search_torso_margin)
     good = limb_score(VoxelEvidence.of(voxels), model, truth, "arm_r", p)
     assert bad < good
     explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
@@ -525,8 +528,10 @@ def test_the_arms_search_takes_the_torso_extension_from_the_configuration(
         tracker._search_limbs(voxels, labeled, explained, truth, truth, np.eye(22))
         assert [p.torso_extend for p in seen] == [value, value]  # both arms scored
     assert default_config().tracking.arm_search_torso_extend == 150.0
-    for value in (2.0, 1.0):
-        cfg = default_config().replace(tracking={"arm_search_torso_margin": value})
+    for value in (2.0, 0.5):
+        cfg = default_config().replace(
+            tracking={"arm_search_torso_margin": value, "arm_trigger_torso_margin": value}
+        )
         tracker = Tracker(walk.cameras, cfg)
         tracker.model = model
         seen.clear()
@@ -593,3 +598,55 @@ def test_the_legs_of_a_crouched_start_come_right_once_the_person_stands(tmp_path
     assert got == pytest.approx(leg, abs=90.0)
     assert final["torso"]["length"] == pytest.approx(d["torso"]["length"], abs=60.0)
     assert final["calf_r"] == final["calf_l"] and final["thigh_r"] == final["thigh_l"]
+
+
+def test_whether_an_arm_is_searched_for_is_judged_with_the_trigger_margin(
+    walk, turn_frame, monkeypatch
+):
+    # tracking.arm_trigger_torso_margin: the search leaves more of the torso's hull to the
+    # torso (arm_search_torso_margin), which lowers every arm's score; whether an arm is
+    # searched for at all (arm_search_score) keeps the margin that threshold was set with.
+    import dataclasses
+
+    import voxmocap.limb_search as ls
+
+    voxels, model, truth, _ = turn_frame
+    evidence = ls.VoxelEvidence.of(voxels)
+    t = default_config().tracking
+    p = ls.LimbSearchParams(
+        keep_start=t.limb_search_keep_start,
+        torso_shrink=t.arm_search_torso_shrink,
+        forearms_cross=t.arm_search_forearms_cross,
+        limb_margin=t.arm_search_limb_margin,
+        stay_weight=t.arm_search_stay_weight,
+        torso_extend=t.arm_search_torso_extend,
+    )
+    wide = {
+        m: ls.limb_score(evidence, model, truth, "arm_r", dataclasses.replace(p, torso_margin=m))
+        for m in (1.0, 2.0)
+    }
+    assert wide[2.0] < wide[1.0] - 5.0, wide  # the wider margin scores the same arm lower
+    searched = []
+    search = ls.search_limb
+
+    def recorded(*a, **k):
+        searched.append((a[3], a[4].torso_margin))  # limb, the search's hull margin
+        return search(*a, **k)
+
+    monkeypatch.setattr(ls, "search_limb", recorded)
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    threshold = 0.5 * (wide[1.0] + wide[2.0])
+    for trigger, expected in ((1.0, False), (2.0, True)):
+        cfg = default_config().replace(
+            tracking={
+                "arm_search_torso_margin": 2.0,
+                "arm_trigger_torso_margin": trigger,
+                "arm_search_score": threshold,
+            }
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        searched.clear()
+        tracker._search_limbs(voxels, labeled, explained, truth, truth, np.eye(22))
+        assert (("arm_r", 2.0) in searched) == expected, (trigger, searched)

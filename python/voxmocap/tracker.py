@@ -754,6 +754,13 @@ class Tracker:
             torso_extend=cfg.arm_search_torso_extend,
             torso_margin=cfg.arm_search_torso_margin,
         )
+        # Whether an arm is searched for or lost is judged with the hull margin the thresholds
+        # were set with (arm_search_score, arm_lost_score; tracking.arm_trigger_torso_margin).
+        trigger_params = arm_params
+        if cfg.arm_trigger_torso_margin != cfg.arm_search_torso_margin:
+            trigger_params = dataclasses.replace(
+                arm_params, torso_margin=cfg.arm_trigger_torso_margin
+            )
         # An arm that has scored badly for a while is lost: where it was is no guide (CMU
         # jumps: the true arm 600 mm away outscored the one found near the fitted one).
         lost_params = dataclasses.replace(arm_params, stay_weight=0.0, grid=cfg.arm_lost_grid)
@@ -776,10 +783,12 @@ class Tracker:
             # torso for 28 frames, hand 250-800 mm off). Its score against the voxels tells.
             arm = limb.startswith("arm")
             if arm and explained:
-                start = limb_score(evidence, self.model, fitted, limb, arm_params)
+                start = limb_score(evidence, self.model, fitted, limb, trigger_params)
                 if start >= cfg.arm_search_score:
                     self._arm_lost(limb, start)
                     continue
+            elif arm and trigger_params is not arm_params:
+                start = limb_score(evidence, self.model, fitted, limb, trigger_params)
             idx = 7 + np.array(up_a + lo_a)
             candidates = []
             if (labeled.valid[rows] & ~used).any():
@@ -796,7 +805,7 @@ class Tracker:
             )
             margin = cfg.arm_search_margin if explained else cfg.limb_search_margin
             gain = score - before
-            lost = arm and self._arm_lost(limb, before)
+            lost = arm and self._arm_lost(limb, before if trigger_params is arm_params else start)
             if jump is not None and arm:
                 # the voxels alone can prefer a wrong forearm: one far from both its predicted
                 # and its measured place must explain them by that much more
