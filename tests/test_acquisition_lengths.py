@@ -353,7 +353,37 @@ def test_the_tracker_passes_the_elbow_evidence_angle(tmp_path):
 
     synth.make_sequence(tmp_path / "seq", motion="walk", frames=1, noise="none")
     cams = Sequence(tmp_path / "seq").cameras
-    config = default_config().replace(acquisition={"elbow_evidence_angle": 45.0})
+    config = default_config().replace(
+        acquisition={"elbow_evidence_angle": 180.0, "orientation_frames": 0}
+    )
     params = Tracker(cams, config)._acquisition_params()
-    assert params.elbow_evidence_angle == pytest.approx(np.deg2rad(45.0))
-    assert Tracker(cams)._acquisition_params().elbow_evidence_angle == pytest.approx(np.pi)
+    assert params.elbow_evidence_angle == pytest.approx(np.pi)
+    assert params.orientation_frames == 0
+    default = Tracker(cams)._acquisition_params()
+    assert default.elbow_evidence_angle == pytest.approx(np.deg2rad(45.0))
+    assert default.orientation_frames == 3
+
+
+def test_summed_fit_errors_decide_without_bend_evidence():
+    """``orientation_frames``: with no usable bend evidence the refinement frames' summed fit
+    errors decide once there are enough frames and they differ by ``orientation_margin``; a
+    single frame's clear difference still needs the bend evidence to lean its way, and clear
+    bend evidence against the sums still waits."""
+    from voxmocap.acquisition import Acquirer, AcquisitionParams
+
+    def decide(errors, sums, frames, bend=0.0, **params):
+        acq = Acquirer(AcquisitionParams(**params))
+        acq._bend, acq._error_sums, acq._summed = bend, sums, (frames, 23 * frames)
+        return acq._decide(errors, 23)
+
+    one = {1: 1900.0, -1: 1200.0}  # -1 clearly better in this frame (37 %)
+    sums = {1: 6800.0, -1: 4800.0}  # ... and over three frames (29 %)
+    assert decide(one, sums, frames=2) is None  # too few frames
+    assert decide(one, sums, frames=3) == -1
+    assert decide(one, {1: 4800.0, -1: 6800.0}, frames=3) == 1  # the sums, not the frame
+    assert decide(one, {1: 5000.0, -1: 4800.0}, frames=3) is None  # 4 %: not clear
+    assert decide(one, sums, frames=3, orientation_frames=0) is None  # off: wait
+    assert decide(one, sums, frames=3, bend=0.15) is None  # some evidence for +1
+    assert decide(one, sums, frames=3, bend=-0.15) == -1  # the frame and the bend agree
+    assert decide(one, sums, frames=3, bend=0.6) is None  # clear bend against the fit
+    assert decide({1: 1300.0, -1: 1200.0}, sums, frames=9, bend=0.6) == 1  # bend decides

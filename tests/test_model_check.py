@@ -156,6 +156,32 @@ def test_a_model_acquired_too_large_is_caught_and_the_right_one_is_not(jumping_j
     assert tracker._acquirer is None or tracker._acquirer.heights == kept
 
 
+def test_arms_raised_at_the_start_do_not_hold_up_the_orientation(jumping_jack5):
+    """Sec. 7.3 with no usable bend evidence (straight knees, raised arms: their elbows do not
+    count, ``elbow_evidence_angle``): the refinement frames' summed fit errors decide the
+    orientation after ``orientation_frames`` frames, not ``max_frames``; and rightly: the
+    person is tracked facing the right way."""
+    from voxmocap.outputs import read_joints
+
+    seq = jumping_jack5
+    _, _, truth = read_joints(seq.path / "groundtruth" / "joints.csv")
+
+    def first_tracked(**acquisition):
+        _, results = _track(seq, **acquisition)
+        first = next((r.frame for r in results if r.status == "tracking"), None)
+        assert first is not None, [r.status for r in results]
+        later = [r for r in results if r.frame >= first + 2 and r.joints is not None]
+        error = np.mean([np.linalg.norm(r.joints - truth[r.frame], axis=1).mean() for r in later])
+        return first, error
+
+    first, error = first_tracked()
+    assert first <= 5 and error < 60.0, (first, error)  # frame 4, 21-28 mm
+    # Waiting for max_frames (orientation_frames = 0) the lead turned to the mirrored body,
+    # whose labels then fit it better: acquired at the last frame, facing backwards.
+    first, error = first_tracked(orientation_frames=0, max_frames=12)
+    assert first == 12 and error > 200.0, (first, error)
+
+
 def test_the_run_summary_tells_the_user():
     from voxmocap.runner import _model_warnings
 

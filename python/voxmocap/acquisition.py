@@ -124,6 +124,13 @@ class AcquisitionParams:
         any direction about the torso's forward axis (studio jumping jack from colour, seed
         1: one raised elbow decided the mirrored body on the first refinement frame); pi:
         every elbow.
+    orientation_frames : with no usable bend evidence (below a fifth of ``bend_evidence``:
+        straight knees, raised arms), the fit errors summed over the refinement frames decide
+        once there are at least this many and they differ by ``orientation_margin`` (per
+        point: the summed points), instead of waiting for ``max_frames`` (studio jumping
+        jack, seed 5, arms raised: frame 4 instead of 15). Not the first frame's errors:
+        its labels come from the template growing (seed 5: they favoured the mirrored body,
+        3508 against 4677). 0: wait for ``max_frames``.
     length_gate : a length measurement farther than this (mm) from what the person's
         height and the network's proportions lead one to expect is a labeling failure (a
         hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
@@ -191,7 +198,8 @@ class AcquisitionParams:
     split_min_bend: float = np.deg2rad(30.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
-    elbow_evidence_angle: float = np.pi
+    elbow_evidence_angle: float = np.deg2rad(45.0)
+    orientation_frames: int = 3
     length_gate: float = 250.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
@@ -891,6 +899,7 @@ class Acquirer:
         self._bend = 0.0
         self._errors: dict[int, float] = {}
         self._error_sums: dict[int, float] = {}
+        self._summed = (0, 0)  # (refinement frames, valid points) in ``_error_sums``
         self._expected: dict[str, float] = {}
         self._measured: dict[str, list[float]] = {}
         self._used: dict[str, tuple[float, float]] = {}
@@ -937,14 +946,10 @@ class Acquirer:
         fit decision that contradicts clear bend evidence waits; with no clear fit
         difference, clear bend evidence decides. On our synthetic walks the fit errors of
         the two assignments differ by less than the labeling noise in most frames, so a
-        fit decision also needs the bend evidence to lean its way.
+        fit decision also needs the bend evidence to lean its way; with none to speak of,
+        the errors summed over ``orientation_frames`` refinement frames or more decide.
         """
-        fit_choice = None
-        if len(errors) == 2:
-            (a, ea), (b, eb) = sorted(errors.items(), key=lambda kv: kv[1])
-            per_point, rel = self.params.orientation_margin
-            if eb - ea > max(per_point * n_valid, rel * eb):
-                fit_choice = a
+        fit_choice = self._clear(errors, n_valid)
         thr = self.params.bend_evidence
         bend_choice = None if abs(self._bend) < thr else (1 if self._bend > 0 else -1)
         if bend_choice is not None:
@@ -952,7 +957,18 @@ class Acquirer:
         # Weak bend evidence: the fit decides only when it agrees with its sign.
         if fit_choice is not None and fit_choice * self._bend > 0.2 * thr:
             return fit_choice
+        frames, points = self._summed
+        if abs(self._bend) <= 0.2 * thr and 0 < self.params.orientation_frames <= frames:
+            return self._clear(self._error_sums, points)
         return None
+
+    def _clear(self, errors: dict[int, float], n_valid: int) -> int | None:
+        """The orientation whose fit error is lower by ``orientation_margin``, else None."""
+        if len(errors) != 2:
+            return None
+        (a, ea), (_, eb) = sorted(errors.items(), key=lambda kv: kv[1])
+        per_point, rel = self.params.orientation_margin
+        return a if eb - ea > max(per_point * n_valid, rel * eb) else None
 
     def _add_bend_evidence(self, points, valid, R_torso):
         """Knees bend backward and elbows forward (Sec. 7.3's knee range): the signed bend
@@ -1194,6 +1210,7 @@ class Acquirer:
     def _first_frame(self, voxels, grid) -> AcquisitionResult:
         self._errors = {}
         self._error_sums = {}
+        self._summed = (0, 0)
         self._bend = 0.0
         if _touches_volume_boundary(voxels):
             return self._result("not_acquired", "partly_outside")
@@ -1270,6 +1287,7 @@ class Acquirer:
         for o, f in self.filters.items():
             self._errors[o] = f.update(z, lab.valid).fit_error
             self._error_sums[o] = self._error_sums.get(o, 0.0) + self._errors[o]
+        self._summed = (self._summed[0] + 1, self._summed[1] + int(lab.valid.sum()))
         if self.orientation is None:
             self._add_bend_evidence(lab.points, lab.valid, lead.rotation)
             self.orientation = self._decide(self._errors, int(lab.valid.sum()))

@@ -453,16 +453,24 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "elbow_evidence_angle",
-                180.0,
+                45.0,
                 "float",
                 "an elbow's bend counts toward the orientation decision (Sec. 7.3: knees bend "
                 "backward, elbows forward) only while its upper arm is within this angle of "
-                "the torso's downward axis; a raised arm's elbow bends any way (45: the colour "
-                "jumping jack's seed 1, tracked facing backwards at 497.7 mm, is 24.4, seeds "
-                "0-3 from silhouettes the same on the other eight motions, but the jumping "
-                "jack of seed 5, arms raised, is acquired in 15 frames instead of 4; 180: "
-                "every elbow)",
+                "the torso's downward axis; a raised arm's elbow bends any way (180: every "
+                "elbow; the colour jumping jack's seed 1 was then decided mirrored by one "
+                "raised elbow and tracked facing backwards, 497.7 mm)",
                 unit="deg",
+            ),
+            Key(
+                "orientation_frames",
+                3,
+                "int",
+                "with no usable bend evidence (straight knees, raised arms) the fit errors "
+                "summed over at least this many refinement frames decide the orientation when "
+                "they differ by orientation_margin, instead of waiting for max_frames (a "
+                "jumping jack starting with the arms raised); 0: wait",
+                check=_non_negative,
             ),
             Key(
                 "orientation_margin_mm",

@@ -419,6 +419,7 @@ class Tracker:
             height_pose_parts=HEIGHT_POSE_PARTS[a.height_pose_parts],
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             elbow_evidence_angle=np.deg2rad(a.elbow_evidence_angle),
+            orientation_frames=a.orientation_frames,
             height_from_head=a.height_from_head,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
