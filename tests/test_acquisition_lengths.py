@@ -362,6 +362,7 @@ def test_the_tracker_passes_the_elbow_evidence_angle(tmp_path):
     default = Tracker(cams)._acquisition_params()
     assert default.elbow_evidence_angle == pytest.approx(np.deg2rad(45.0))
     assert default.orientation_frames == 3
+    assert default.knee_evidence == pytest.approx(np.deg2rad(30.0))
 
 
 def test_summed_fit_errors_decide_without_bend_evidence():
@@ -371,9 +372,10 @@ def test_summed_fit_errors_decide_without_bend_evidence():
     bend evidence against the sums still waits."""
     from voxmocap.acquisition import Acquirer, AcquisitionParams
 
-    def decide(errors, sums, frames, bend=0.0, **params):
+    def decide(errors, sums, frames, bend=0.0, knees=0.0, **params):
         acq = Acquirer(AcquisitionParams(**params))
         acq._bend, acq._error_sums, acq._summed = bend, sums, (frames, 23 * frames)
+        acq._knees = knees
         return acq._decide(errors, 23)
 
     one = {1: 1900.0, -1: 1200.0}  # -1 clearly better in this frame (37 %)
@@ -387,3 +389,11 @@ def test_summed_fit_errors_decide_without_bend_evidence():
     assert decide(one, sums, frames=3, bend=-0.15) == -1  # the frame and the bend agree
     assert decide(one, sums, frames=3, bend=0.6) is None  # clear bend against the fit
     assert decide({1: 1300.0, -1: 1200.0}, sums, frames=9, bend=0.6) == 1  # bend decides
+    # ``knee_evidence``: the two fits' knees come before the summed errors ...
+    k = np.deg2rad(30.0)
+    assert decide(one, sums, frames=3, knees=1.2 * k) == 1
+    assert decide(one, sums, frames=1, knees=-1.2 * k) == -1
+    assert decide(one, sums, frames=3, knees=0.8 * k) == -1  # not enough: the sums
+    assert decide(one, sums, frames=3, knees=1.2 * k, knee_evidence=0.0) == -1  # off
+    # ... and not before clear bend evidence
+    assert decide({1: 1300.0, -1: 1200.0}, sums, frames=3, bend=-0.6, knees=2 * k) == -1

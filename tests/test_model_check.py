@@ -157,10 +157,10 @@ def test_a_model_acquired_too_large_is_caught_and_the_right_one_is_not(jumping_j
 
 
 def test_arms_raised_at_the_start_do_not_hold_up_the_orientation(jumping_jack5):
-    """Sec. 7.3 with no usable bend evidence (straight knees, raised arms: their elbows do not
-    count, ``elbow_evidence_angle``): the refinement frames' summed fit errors decide the
-    orientation after ``orientation_frames`` frames, not ``max_frames``; and rightly: the
-    person is tracked facing the right way."""
+    """Sec. 7.3 with no usable bend evidence (raised arms: their elbows do not count,
+    ``elbow_evidence_angle``): the two fits' knees (``knee_evidence``) or else the refinement
+    frames' summed fit errors (``orientation_frames``) decide the orientation in a few
+    frames, not ``max_frames``; and rightly: the person is tracked facing the right way."""
     from voxmocap.outputs import read_joints
 
     seq = jumping_jack5
@@ -175,10 +175,12 @@ def test_arms_raised_at_the_start_do_not_hold_up_the_orientation(jumping_jack5):
         return first, error
 
     first, error = first_tracked()
-    assert first <= 5 and error < 60.0, (first, error)  # frame 4, 21-28 mm
-    # Waiting for max_frames (orientation_frames = 0) the lead turned to the mirrored body,
-    # whose labels then fit it better: acquired at the last frame, facing backwards.
-    first, error = first_tracked(orientation_frames=0, max_frames=12)
+    assert first == 3 and error < 60.0, (first, error)  # by the knees, 20-33 mm
+    first, error = first_tracked(knee_evidence=0.0)
+    assert first == 4 and error < 60.0, (first, error)  # by the summed fit errors
+    # Waiting for max_frames the lead turned to the mirrored body, whose labels then fit it
+    # better: acquired at the last frame, facing backwards.
+    first, error = first_tracked(knee_evidence=0.0, orientation_frames=0, max_frames=12)
     assert first == 12 and error > 200.0, (first, error)
 
 

@@ -131,6 +131,13 @@ class AcquisitionParams:
         jack, seed 5, arms raised: frame 4 instead of 15). Not the first frame's errors:
         its labels come from the template growing (seed 5: they favoured the mirrored body,
         3508 against 4677). 0: wait for ``max_frames``.
+    knee_evidence : with no usable bend evidence, the knees of the two fitted hypotheses
+        decide first: the wrong one's knee limits (Sec. 7.3) hold its knees straight while
+        the right one's bend (studio jumping jack, knees bent 5-20 deg: the wrong one's at
+        0-5 deg). The summed difference of the two hypotheses' knee flexions (both knees,
+        every refinement frame; rad) decides once it exceeds this. It is checked before
+        the fit errors: those favoured the mirrored body while the arms were raised (colour
+        jumping jack, seed 2: 1062 against 2192). 0: off.
     length_gate : a length measurement farther than this (mm) from what the person's
         height and the network's proportions lead one to expect is a labeling failure (a
         hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
@@ -200,6 +207,7 @@ class AcquisitionParams:
     bend_evidence: float = 0.5
     elbow_evidence_angle: float = np.deg2rad(45.0)
     orientation_frames: int = 3
+    knee_evidence: float = np.deg2rad(30.0)
     length_gate: float = 250.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
@@ -897,6 +905,7 @@ class Acquirer:
         self.filters: dict[int, object] = {}
         self.orientation: int | None = None
         self._bend = 0.0
+        self._knees = 0.0  # summed knee flexion of the +1 fit less that of the -1 fit (rad)
         self._errors: dict[int, float] = {}
         self._error_sums: dict[int, float] = {}
         self._summed = (0, 0)  # (refinement frames, valid points) in ``_error_sums``
@@ -946,8 +955,10 @@ class Acquirer:
         fit decision that contradicts clear bend evidence waits; with no clear fit
         difference, clear bend evidence decides. On our synthetic walks the fit errors of
         the two assignments differ by less than the labeling noise in most frames, so a
-        fit decision also needs the bend evidence to lean its way; with none to speak of,
-        the errors summed over ``orientation_frames`` refinement frames or more decide.
+        fit decision also needs the bend evidence to lean its way. With none to speak of,
+        the two fits' knees decide (``knee_evidence``: the wrong one's limits hold them
+        straight), else the errors summed over ``orientation_frames`` refinement frames or
+        more.
         """
         fit_choice = self._clear(errors, n_valid)
         thr = self.params.bend_evidence
@@ -957,8 +968,13 @@ class Acquirer:
         # Weak bend evidence: the fit decides only when it agrees with its sign.
         if fit_choice is not None and fit_choice * self._bend > 0.2 * thr:
             return fit_choice
+        if abs(self._bend) > 0.2 * thr:
+            return None
+        knees = self.params.knee_evidence
+        if knees > 0 and abs(self._knees) > knees:
+            return 1 if self._knees > 0 else -1
         frames, points = self._summed
-        if abs(self._bend) <= 0.2 * thr and 0 < self.params.orientation_frames <= frames:
+        if 0 < self.params.orientation_frames <= frames:
             return self._clear(self._error_sums, points)
         return None
 
@@ -1212,6 +1228,7 @@ class Acquirer:
         self._error_sums = {}
         self._summed = (0, 0)
         self._bend = 0.0
+        self._knees = 0.0
         if _touches_volume_boundary(voxels):
             return self._result("not_acquired", "partly_outside")
         est = localize(grid, self.params)
@@ -1290,6 +1307,9 @@ class Acquirer:
         self._summed = (self._summed[0] + 1, self._summed[1] + int(lab.valid.sum()))
         if self.orientation is None:
             self._add_bend_evidence(lab.points, lab.valid, lead.rotation)
+            knees = 7 + np.array([14, 15])  # knee flexion in the state (Table 1)
+            for o, f in self.filters.items():
+                self._knees += o * float(np.abs(f.state[knees]).sum())
             self.orientation = self._decide(self._errors, int(lab.valid.sum()))
             self._keep_decided()
         finished = self.network.converged and self.orientation is not None

@@ -473,6 +473,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "knee_evidence",
+                30.0,
+                "float",
+                "with no usable bend evidence the knees of the two fitted orientations decide "
+                "first (Sec. 7.3: the wrong one's knee limits hold its knees straight while "
+                "the right one's bend): their flexions' difference, summed over both knees "
+                "and the refinement frames, decides once it exceeds this; 0: off",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
                 "orientation_margin_mm",
                 5.0,
                 "float",

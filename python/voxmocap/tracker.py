@@ -420,6 +420,7 @@ class Tracker:
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             elbow_evidence_angle=np.deg2rad(a.elbow_evidence_angle),
             orientation_frames=a.orientation_frames,
+            knee_evidence=np.deg2rad(a.knee_evidence),
             height_from_head=a.height_from_head,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
