@@ -354,11 +354,12 @@ def test_the_tracker_passes_the_elbow_evidence_angle(tmp_path):
     synth.make_sequence(tmp_path / "seq", motion="walk", frames=1, noise="none")
     cams = Sequence(tmp_path / "seq").cameras
     config = default_config().replace(
-        acquisition={"elbow_evidence_angle": 180.0, "orientation_frames": 0}
+        acquisition={"elbow_evidence_angle": 180.0, "orientation_frames": 0, "knee_evidence": 0.0}
     )
     params = Tracker(cams, config)._acquisition_params()
     assert params.elbow_evidence_angle == pytest.approx(np.pi)
     assert params.orientation_frames == 0
+    assert params.knee_evidence == 0.0
     default = Tracker(cams)._acquisition_params()
     assert default.elbow_evidence_angle == pytest.approx(np.deg2rad(45.0))
     assert default.orientation_frames == 3
