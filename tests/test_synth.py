@@ -521,3 +521,24 @@ def test_the_arms_never_pass_through_the_head(motion):
             t = np.clip(np.sum((c - pa) * ab, 1) / np.sum(ab * ab, 1), 0.0, 1.0)
             d = np.linalg.norm(pa + t[:, None] * ab - c, axis=1)
             assert d.min() > r, (motion, side, int(np.argmin(d)), float(d.min()))
+
+
+@pytest.mark.parametrize("clip_name", CLIPS[:2])
+def test_bvh_rest_pose_feet_roll_with_the_calves(shared_data, clip_name):
+    # These CMU rest poses splay the legs 20 degrees. In the clip's rest pose (every channel
+    # zero) each foot must keep the calf's roll and turn only by the small angle between the
+    # reference and rest foot bones: a correction of the foot alone left it rolled about 20
+    # degrees against the calf, and the walking feet stood 10-17 degrees on their edges.
+    from dataclasses import replace
+
+    clip = read_bvh(shared_data / "bvh" / clip_name)
+    rest = replace(clip, motion=np.zeros((2, clip.motion.shape[1])))
+    mot = retarget(rest, get_subject("adult_male"), fps=10.0, frames=1)
+    R = mot.rotations[0]
+    for side in "lr":
+        rel = R[SEGMENT_INDEX[f"calf_{side}"]].T @ R[SEGMENT_INDEX[f"foot_{side}"]]
+        angle = np.degrees(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1, 1)))
+        assert angle < 8.0, (side, angle)
+        # The point under the ankle stays under it along the calf (within a few mm).
+        sole = rel @ np.array([0.0, 0.0, -66.0]) - np.array([0.0, 0.0, -66.0])
+        assert abs(sole[1]) < 5.0, (side, sole)

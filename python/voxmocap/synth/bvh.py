@@ -22,7 +22,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from .skeleton import Motion, lowest_z, pivots_world, pose_surface, rotation_between
-from .subjects import SEGMENTS, Skeleton, SubjectSpec, body_surface, reference_skeleton
+from .subjects import (
+    SEGMENT_PARENT,
+    SEGMENTS,
+    Skeleton,
+    SubjectSpec,
+    body_surface,
+    reference_skeleton,
+)
 
 log = logging.getLogger(__name__)
 
@@ -345,6 +352,18 @@ def _reference_direction(sk: Skeleton, seg: str, spec: SubjectSpec) -> np.ndarra
     return np.array([0.0, 0.0, 1.0])
 
 
+def _roll_like(C: np.ndarray, C_parent: np.ndarray, bone: np.ndarray) -> np.ndarray:
+    """``C`` turned about ``bone`` so that its y axis (the segment's left) lies as near the
+    parent's ``C_parent`` y axis as the bone allows: the same roll as the parent, the bone's
+    direction unchanged ((3, 3) each, ``bone`` (3,))."""
+    b = bone / np.linalg.norm(bone)
+    y, y_parent = C[:, 1] - (C[:, 1] @ b) * b, C_parent[:, 1] - (C_parent[:, 1] @ b) * b
+    if np.linalg.norm(y) < 1e-9 or np.linalg.norm(y_parent) < 1e-9:
+        return C
+    angle = np.arctan2(np.cross(y, y_parent) @ b, y @ y_parent)
+    return Rotation.from_rotvec(angle * b).as_matrix() @ C
+
+
 def retarget(
     clip: BvhClip,
     spec: SubjectSpec,
@@ -400,7 +419,13 @@ def retarget(
             d_rest = M @ (_bone_end(clip, j, target, rest) - rest[j])
         if np.linalg.norm(d_rest) < 1e-9:
             raise ValueError(f"BVH {name}: joint {jname} has a zero-length bone")
-        C.append(rotation_between(_reference_direction(sk, seg, spec), d_rest))
+        Cs = rotation_between(_reference_direction(sk, seg, spec), d_rest)
+        if seg.startswith("foot"):
+            # The foot's roll about its own bone is not in its direction: it follows the
+            # calf's (CMU rest poses splay the legs 20 degrees; the smallest rotation of the
+            # foot alone stood the walking feet 10-17 degrees on their outer edges).
+            Cs = _roll_like(Cs, C[SEGMENTS.index(SEGMENT_PARENT[seg])], d_rest)
+        C.append(Cs)
     C = np.array(C)
 
     # Output times, clamped to the clip.
