@@ -545,6 +545,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "0-3: feet 73 -> 47 mm, knee flexion 8.6 -> 4.9 degrees)",
             ),
             Key(
+                "foot_under_ankle",
+                False,
+                "bool",
+                "with foot_from_shank: a foot whose sole is level (the calf's lowest voxel layer "
+                "long along the floor) is measured straight below the ankle (on the shank's axis "
+                "at the anthropometric ankle height), not where the leaning shank's axis leaves "
+                "the sole",
+            ),
+            Key(
                 "thigh_from_joints",
                 True,
                 "bool",

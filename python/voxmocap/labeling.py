@@ -144,6 +144,10 @@ class LabelingParams:
         along the axis from the knee through the calf's nearer half: a foot at right angles
         to a calf kicked back tilted that axis (studio run, true state: feet 90-130 mm off
         at 80-100 degrees of knee flexion, the flexion fitted 5-6 degrees short).
+    foot_under_ankle : with ``foot_from_shank``, a foot whose sole is level (the calf part's
+        lowest voxel layer long along the floor) is measured straight below the ankle, not
+        where the leaning shank's axis leaves the sole (``_foot_under_ankle``). The tracker
+        sets it from ``tracking.foot_under_ankle``.
     thigh_from_joints : the thigh's point (its centroid in Table 2) is the midpoint of the
         measured hip and knee when both are valid: the thigh tapers from hip to knee and the
         hull at the crotch and buttocks joins it, so its voxels' centroid sat 36 mm (true
@@ -172,6 +176,7 @@ class LabelingParams:
     knee_min_sin: float | None = 0.7
     axis_centroids: bool = True
     foot_from_shank: bool = True
+    foot_under_ankle: bool = False
     thigh_from_joints: bool = True
     lower_arm_axis: bool = False
     shoulder_from_arm: bool = False
@@ -708,7 +713,7 @@ def _finish(grid, labels, model, x_new, neck, R_new, t_new, params, status, res,
         grid, labels, neck, joints, params.min_part_voxels, params.knee_min_sin
     )
     if params.foot_from_shank:
-        _feet_from_shanks(grid, labels, pts, valid, lengths, bend)
+        _feet_from_shanks(grid, labels, pts, valid, lengths, bend, params.foot_under_ankle)
     if params.thigh_from_joints:
         for _, upper, _, joint, middle, _ in LIMBS[2:]:
             if valid[upper] and valid[joint] and valid[middle]:
@@ -768,9 +773,11 @@ def _shoulders_from_arms(grid, labels, pts, valid, min_voxels=6) -> None:
         pts[joint] = c + float(np.percentile((arm - c) @ d, 2.0)) * d
 
 
-def _feet_from_shanks(grid, labels, pts, valid, lengths, bend) -> None:
+def _feet_from_shanks(grid, labels, pts, valid, lengths, bend, under_ankle=False) -> None:
     """The foot points where each calf's shank axis leaves its voxels, half a voxel inside
-    (``LabelingParams.foot_from_shank``); the calf lengths and leg bends to match. In place."""
+    (``LabelingParams.foot_from_shank``), or below the ankle on a flat foot
+    (``under_ankle``, ``_foot_under_ankle``); the calf lengths and leg bends to match. In
+    place."""
     centers, vs = grid.centers, grid.voxel_size
     for name, _, lower, joint, middle, end in LIMBS[2:]:
         if not (valid[middle] and valid[end]):
@@ -784,11 +791,66 @@ def _feet_from_shanks(grid, labels, pts, valid, lengths, bend) -> None:
         # The centre of the last voxel on the axis: like every measurement point the foot is
         # inside the silhouettes (the studio's 12 mm above the sole).
         pts[end] = exit_ - 0.5 * vs * line[1]
+        if under_ankle:
+            pts[end] = _foot_under_ankle(centers[labels == lower], pts[end], line[1],
+                                         pts[middle], vs)  # fmt: skip
         lower_dir = pts[end] - pts[middle]
         lengths[_PART_NAMES[lower]] = float(np.linalg.norm(lower_dir))
         if valid[joint]:
             c = _unit(pts[middle] - pts[joint]) @ _unit(lower_dir)
             bend[name] = float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+# Ankle height over knee height, 0.039 H / 0.285 H (Drillis & Contini as tabulated in Winter,
+# "Biomechanics and Motor Control of Human Movement", Fig. 4.1; bayes.py uses the same table).
+_ANKLE_OVER_KNEE = 0.039 / 0.285
+# A shank leaning more than this over a level foot is not a stance (kneeling, a fall).
+_MAX_LEAN = np.deg2rad(40.0)
+
+
+def _foot_under_ankle(calf, foot, axis, knee, vs, min_span=0.3, max_lean=_MAX_LEAN):
+    """The foot point below the ankle when the foot's sole is level, else ``foot``.
+
+    The model's calf ends at the sole under the ankle (rigid with the foot, Sec. 5.2); the
+    shank's axis meets the sole there only when the foot is at right angles to it. A leaning
+    shank over a level foot (stance: the ankle flexed) leaves the sole h·tan(lean) behind or
+    beside the point under the ankle (h: the ankle's height). The sole is taken as level when
+    the calf part's lowest layer of voxels spans at least ``min_span`` of the calf's length
+    along the floor (a foot is about 0.5 of it; one tilted 20 degrees puts a patch of a few
+    voxels in its lowest layer) and the axis's exit is in that layer's reach (two voxels); the
+    ankle is on the axis at the anthropometric height above the foot point (``foot``, half a
+    voxel inside the sole), and the point moves level with it to straight below the ankle.
+
+    Parameters
+    ----------
+    calf : (N, 3) mm, the calf part's voxel centres (the foot is labelled calf)
+    foot : (3,) mm, the foot point where the shank's axis leaves the voxels
+    axis : (3,) unit, the shank's axis from the knee toward the foot
+    knee : (3,) mm, the measured knee
+    vs : voxel size, mm
+
+    Returns
+    -------
+    (3,) mm
+    """
+    cos_lean = -float(axis[2])
+    if len(calf) < 2 or cos_lean < np.cos(max_lean):
+        return foot
+    z0 = float(calf[:, 2].min())
+    if foot[2] > z0 + 2.0 * vs:
+        return foot  # the sole is not where the axis leaves the voxels
+    length = float(np.linalg.norm(foot - knee))
+    low = calf[calf[:, 2] <= z0 + 0.5 * vs, :2]
+    low = low[np.linalg.norm(low - foot[:2], axis=1) <= 0.6 * length]
+    if len(low) < 2:
+        return foot
+    c = low - low.mean(axis=0)
+    _, v = np.linalg.eigh(c.T @ c)
+    if np.ptp(c @ v[:, -1]) + vs < min_span * length:
+        return foot
+    # h: the ankle above the foot point (the calf runs knee to sole: calf + inset = knee height).
+    h = _ANKLE_OVER_KNEE * (length + 0.5 * vs) - 0.5 * vs
+    return foot - (h / cos_lean) * np.asarray(axis, float) - np.array([0.0, 0.0, h])
 
 
 def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):

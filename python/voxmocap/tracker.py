@@ -430,6 +430,7 @@ class Tracker:
         t = self.config.tracking
         return LabelingParams(
             foot_from_shank=t.foot_from_shank,
+            foot_under_ankle=t.foot_under_ankle,
             thigh_from_joints=t.thigh_from_joints,
             thigh_radius_add=t.thigh_radius_add,
         )
