@@ -10,7 +10,7 @@ VS = 20.0
 CALF, KNEE, FOOT = 9, 20, 22  # calf_r, knee_r, foot_r (Table 2)
 
 
-def _leg(lean_deg: float, foot_tilt_deg: float):
+def _leg(lean_deg: float, foot_tilt_deg: float, sideways: bool = False):
     """Voxel centres (20 mm grid) of a shank 60 mm thick from the knee to the ankle, leaning
     ``lean_deg`` forward (knee ahead of the ankle), and a foot box 260 x 100 x 80 mm under
     the ankle, its sole level (0) or turned with the shank by ``foot_tilt_deg`` about the
@@ -18,7 +18,8 @@ def _leg(lean_deg: float, foot_tilt_deg: float):
     knee, ankle)."""
     ankle = np.array([0.0, 0.0, 80.0 if foot_tilt_deg == 0 else 240.0])
     lean = np.deg2rad(lean_deg)
-    knee = ankle + 440.0 * np.array([np.sin(lean), 0.0, np.cos(lean)])
+    tilt = [0.0, np.sin(lean), np.cos(lean)] if sideways else [np.sin(lean), 0.0, np.cos(lean)]
+    knee = ankle + 440.0 * np.array(tilt)
     g = np.arange(-400.0, 1001.0, VS) + 0.5 * VS
     x, y, z = np.meshgrid(g, np.arange(-100.0, 101.0, VS) + 0.5 * VS, g[g > 0], indexing="ij")
     p = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
@@ -65,6 +66,16 @@ def test_a_foot_turned_with_the_shank_keeps_the_axis_exit():
     old, _ = _measure(centres, knee, False)
     new, _ = _measure(centres, knee, True)
     assert np.allclose(new, old)
+
+
+def test_a_shank_leaning_across_the_sole_is_not_moved_across_it():
+    # The level test sees the sole's length, not its width: a shank leaning 15 degrees to the
+    # side of a level foot keeps its axis exit (the move is along the sole's length only).
+    centres, knee, _ = _leg(15.0, 0.0, sideways=True)
+    old, _ = _measure(centres, knee, False)
+    new, _ = _measure(centres, knee, True)
+    assert old[1] < -5.0, old  # the axis leaves the sole beside the point under the ankle
+    assert abs(new[1] - old[1]) < 3.0 and abs(new[0] - old[0]) < 3.0, (new, old)
 
 
 def test_upright_shank_is_unchanged():

@@ -819,7 +819,7 @@ def _foot_under_ankle(calf, foot, axis, knee, vs, min_span=0.3, max_lean=_MAX_LE
     along the floor (a foot is about 0.5 of it; one tilted 20 degrees puts a patch of a few
     voxels in its lowest layer) and the axis's exit is in that layer's reach (two voxels); the
     ankle is on the axis at the anthropometric height above the foot point (``foot``, half a
-    voxel inside the sole), and the point moves level with it to straight below the ankle.
+    voxel inside the sole), and the point moves level, along the sole's length, to below it.
 
     Parameters
     ----------
@@ -846,11 +846,18 @@ def _foot_under_ankle(calf, foot, axis, knee, vs, min_span=0.3, max_lean=_MAX_LE
         return foot
     c = low - low.mean(axis=0)
     _, v = np.linalg.eigh(c.T @ c)
-    if np.ptp(c @ v[:, -1]) + vs < min_span * length:
+    along = v[:, -1]  # the sole's length on the floor
+    if np.ptp(c @ along) + vs < min_span * length:
         return foot
     # h: the ankle above the foot point (the calf runs knee to sole: calf + inset = knee height).
+    # Straight below the ankle is h/cos(lean) up the axis and h down; only the part of that
+    # move along the sole's length is taken: the level test sees the sole's length, not its
+    # width (a foot rolled across it keeps one voxel layer).
     h = _ANKLE_OVER_KNEE * (length + 0.5 * vs) - 0.5 * vs
-    return foot - (h / cos_lean) * np.asarray(axis, float) - np.array([0.0, 0.0, h])
+    move = -(h / cos_lean) * np.asarray(axis, float)[:2]
+    out = np.array(foot, dtype=float)
+    out[:2] += (move @ along) * along
+    return out
 
 
 def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
