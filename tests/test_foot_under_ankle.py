@@ -86,5 +86,10 @@ def test_upright_shank_is_unchanged():
     assert abs(new[0] - ankle[0]) < 12.0
 
 
-def test_default_is_off():
+def test_the_tracker_turns_it_on():
+    from voxmocap.synth import default_rig
+    from voxmocap.tracker import Tracker
+
+    # The acquisition's labeling (LabelingParams' default) keeps it off, tracking turns it on.
     assert LabelingParams().foot_under_ankle is False
+    assert Tracker(default_rig(2))._labeling_params().foot_under_ankle is True

@@ -546,12 +546,13 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "foot_under_ankle",
-                False,
+                True,
                 "bool",
                 "with foot_from_shank: a foot whose sole is level (the calf's lowest voxel layer "
-                "long along the floor) is measured straight below the ankle (on the shank's axis "
-                "at the anthropometric ankle height), not where the leaning shank's axis leaves "
-                "the sole",
+                "long along the floor) is measured below the ankle (on the shank's axis at the "
+                "anthropometric ankle height), not where the leaning shank's axis leaves the "
+                "sole (seeds 0-3, feet: CMU walk 40.4 -> 39.4, jumps 38.0 -> 34.3, salsa "
+                "38.7 -> 35.7 mm; studio motions within 0.4 mm)",
             ),
             Key(
                 "thigh_from_joints",

@@ -147,7 +147,8 @@ class LabelingParams:
     foot_under_ankle : with ``foot_from_shank``, a foot whose sole is level (the calf part's
         lowest voxel layer long along the floor) is measured straight below the ankle, not
         where the leaning shank's axis leaves the sole (``_foot_under_ankle``). The tracker
-        sets it from ``tracking.foot_under_ankle``.
+        sets it from ``tracking.foot_under_ankle`` (on); the acquisition's labeling keeps it
+        off.
     thigh_from_joints : the thigh's point (its centroid in Table 2) is the midpoint of the
         measured hip and knee when both are valid: the thigh tapers from hip to knee and the
         hull at the crotch and buttocks joins it, so its voxels' centroid sat 36 mm (true
