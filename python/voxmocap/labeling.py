@@ -783,7 +783,8 @@ def _feet_from_shanks(grid, labels, pts, valid, lengths, bend, under_ankle=False
     for name, _, lower, joint, middle, end in LIMBS[2:]:
         if not (valid[middle] and valid[end]):
             continue
-        line = _shank_line(centers, labels, lower, pts[middle])
+        calf = centers[labels == lower]
+        line = _shank_line(calf, None, lower, pts[middle])
         if line is None:
             continue
         exit_ = limb_end(centers, line[0], line[1], vs)
@@ -793,8 +794,7 @@ def _feet_from_shanks(grid, labels, pts, valid, lengths, bend, under_ankle=False
         # inside the silhouettes (the studio's 12 mm above the sole).
         pts[end] = exit_ - 0.5 * vs * line[1]
         if under_ankle:
-            pts[end] = _foot_under_ankle(centers[labels == lower], pts[end], line[1],
-                                         pts[middle], vs)  # fmt: skip
+            pts[end] = _foot_under_ankle(calf, pts[end], line[1], pts[middle], vs)
         lower_dir = pts[end] - pts[middle]
         lengths[_PART_NAMES[lower]] = float(np.linalg.norm(lower_dir))
         if valid[joint]:
@@ -928,8 +928,8 @@ def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), m
     axis of a slice of wide trousers is ill-defined (it was 70-90 degrees off).
 
     ``near``, ``mid`` : the two slices (fractions of the extent from ``middle``); the thigh's
-    line (``_thigh_line``) uses other ones."""
-    pts = centers[labels == lower]
+    line (``_thigh_line``) uses other ones. ``labels`` None: ``centers`` are the part's own."""
+    pts = centers if labels is None else centers[labels == lower]
     if len(pts) < min_voxels:
         return None
     axis = _unit(pts.mean(axis=0) - middle)
