@@ -423,6 +423,8 @@ class Tracker:
             height_pose_parts=HEIGHT_POSE_PARTS[a.height_pose_parts],
             orientation_margin=(a.orientation_margin_mm, a.orientation_margin),
             elbow_evidence_angle=np.deg2rad(a.elbow_evidence_angle),
+            orientation_frames=a.orientation_frames,
+            knee_evidence=np.deg2rad(a.knee_evidence),
             height_from_head=a.height_from_head,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
@@ -434,6 +436,7 @@ class Tracker:
         t = self.config.tracking
         return LabelingParams(
             foot_from_shank=t.foot_from_shank,
+            foot_under_ankle=t.foot_under_ankle,
             thigh_from_joints=t.thigh_from_joints,
             thigh_radius_add=t.thigh_radius_add,
         )
