@@ -730,15 +730,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_search_torso_margin",
-                2.0,
+                1.0,
                 "float",
                 "for the limb search of an arm, voxels within this many voxel edges outside "
                 "the torso's ellipse are the torso's (its hull excess), not evidence for the "
                 "arm: the CMU clips' hull lies up to two voxels outside the chest and back, and "
-                "a wrong forearm laid along it outscored the true one (seeds 0-3, hands with 1 "
-                "/ 2: CMU walk 96.4 / 83.1, salsa 60.7 / 58.8, jumps 68.6 / 73.0 mm, 47.7 / "
-                "41.7 without seed 3's frames 5-14, whose body model fails its check; the "
-                "procedural motions the same or better)",
+                "a wrong forearm laid along it outscored the true one. Seeds 0-3, hands with 1 "
+                "/ 2 on main 6695d8e: CMU walk 96.4 / 83.1, salsa 60.7 / 58.8, jumps 68.6 / "
+                "73.0 mm (47.7 / 41.7 without seed 3's frames 5-14, whose body model fails its "
+                "check), the procedural motions the same or better; on main cee3b42: CMU walk "
+                "88.3 / 77.6, salsa 65.6 / 67.7 (elbows 40.7 / 47.4), jumps 67.7 / 76.2 mm: "
+                "left at 1",
                 check=_non_negative,
             ),
             Key(
@@ -748,8 +750,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "the hull margin (voxel edges, as tracking.arm_search_torso_margin) of the "
                 "arm's score that decides whether it is searched for (arm_search_score) and "
                 "whether it is lost (arm_lost_score), the margin those thresholds were set "
-                "with: with 2 (the search's) the procedural walk searched 70 arms in 60 frames, "
-                "not 29 (seeds 0-3 the same but CMU salsa hands 57.6, not 58.8 mm)",
+                "with: with arm_search_torso_margin and this at 2 the procedural walk searched 70 "
+                "arms in 60 frames, not 29 (seeds 0-3 the same but CMU salsa hands 57.6, not "
+                "58.8 mm, main 6695d8e)",
                 check=_non_negative,
             ),
             Key(
