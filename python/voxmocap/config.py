@@ -572,6 +572,35 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "torso, which runs down a hanging arm (55-70 mm low at the true pose)",
             ),
             Key(
+                "neck_from_vertex",
+                False,
+                "bool",
+                "in a frame whose prediction has an elbow above its shoulder, place the neck "
+                "below the top of the head by the head's top-to-neck distance measured in the "
+                "frames with the arms down, not at the head's border with the rest, and leave "
+                "the torso voxels above it out of the torso's point: the hull fills between "
+                "raised arms and the head, the border rose to the shoulders and the torso took "
+                "the hull (jumping jack, true pose: torso 60-120 mm high)",
+            ),
+            Key(
+                "arm_length_frames",
+                0,
+                "int",
+                "after this many tracked frames' measurements of each arm (fitted shoulder, "
+                "measured elbow and fingertips, the fit explaining the arm), the model's arms are "
+                "scaled to their median length plus tracking.arm_length_add: acquired arms 30-80 "
+                "mm too long bent the fitted elbows 5-15 degrees too far (0: off)",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_length_add",
+                20.0,
+                "float",
+                "added to the arms' measured length (tracking.arm_length_frames): the measured "
+                "fingertips sit this far inside the hand along the forearm (jumping jack, true "
+                "pose and body: 20 mm) [mm]",
+            ),
+            Key(
                 "thigh_radius_add",
                 20.0,
                 "float",

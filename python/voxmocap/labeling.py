@@ -161,6 +161,13 @@ class LabelingParams:
         body touches the torso down the whole upper arm, and the border's centroid sat
         55-70 mm low and 25 mm inward (studio walk/run, true state; 17 mm off from the arm).
         The tracker sets it from ``tracking.shoulder_from_arm`` (off).
+    vertex_neck_length : when > 0 (mm), the neck is placed this far below the top of the head
+        (``_head_vertex``, along the predicted torso axis) instead of at the head voxels'
+        border with the rest, and the torso voxels above the neck are left out of the torso
+        point: with the arms raised the hull fills between them and the head, the border rose
+        to the shoulders and the torso took the hull (jumping jack, true pose: torso 60-120 mm
+        high). The tracker sets it in frames with an arm raised (``tracking.neck_from_vertex``)
+        to the head's top-to-neck distance its labeling measured with the arms down. 0: off.
     """
 
     head_search_radius: float = 350.0
@@ -175,6 +182,7 @@ class LabelingParams:
     thigh_from_joints: bool = True
     lower_arm_axis: bool = False
     shoulder_from_arm: bool = False
+    vertex_neck_length: float = 0.0
     crust_band: float = 18.75
     crust_margin: float = 12.5
     torso_max_iter: int = 30
@@ -358,6 +366,22 @@ def find_head(
     return res, head_c, neck, ids.astype(np.int64)
 
 
+def _head_vertex(grid, labels, center, up, radius):
+    """The top of the head (mm, world): the head voxel farthest along the predicted torso axis
+    ``up`` among those within ``radius`` (the head's smaller radius) plus half a voxel of the
+    axis line through the crust centre ``center``, plus half a voxel; None without any."""
+    vs = grid.voxel_size
+    head = grid.centers[labels == HEAD]
+    up = _unit(up)
+    rel = head - np.asarray(center, float)
+    along = rel @ up
+    radial2 = np.einsum("ij,ij->i", rel, rel) - along * along
+    near = radial2 <= (radius + 0.5 * vs) ** 2
+    if not near.any():
+        return None
+    return np.asarray(center, float) + (float(along[near].max()) + 0.5 * vs) * up
+
+
 def state_with_torso_pose(state: np.ndarray, t0: np.ndarray, R0: np.ndarray) -> np.ndarray:
     """``state`` (23,) with the torso pose replaced (Eq. 15: t0, unit omega0, theta0)."""
     out = np.array(state, dtype=float, copy=True)
@@ -460,6 +484,13 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     )
     if head_c is None:
         return _empty_labels(m, "no_head")
+    if params.vertex_neck_length > 0.0:
+        # Arms raised: the hull fills between them and the head, and the head's border with
+        # the rest rises to the shoulders (jumping jack, true pose: 130 mm above the neck,
+        # the torso 60-120 mm high); the top of the head stays where it is.
+        top = _head_vertex(grid, labels, res.center, poses_pred[TORSO][:3, 2], inner)
+        if top is not None:
+            neck = top - params.vertex_neck_length * poses_pred[TORSO][:3, 2]
     if neck is None:
         # The head touches nothing: put the neck where the prediction has it relative to the head.
         neck = head_c + (P_pred[NECK] - P_pred[HEAD])
@@ -797,7 +828,13 @@ def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
     centers, vs = grid.centers, grid.voxel_size
     z = R_new[:, 2]
     if valid[TORSO]:
-        c = axis_centroid(centers[labels == TORSO], z, vs, params.min_part_voxels)
+        torso = centers[labels == TORSO]
+        if params.vertex_neck_length > 0.0 and neck is not None:
+            # Hull between raised arms and the head is labeled torso above the neck.
+            below = (torso - neck) @ z <= 0.5 * vs
+            if below.sum() >= params.min_part_voxels:
+                torso = torso[below]
+        c = axis_centroid(torso, z, vs, params.min_part_voxels)
         if params.torso_from_centroid and neck is not None:
             # The neck is the torso's top centre (Sec. 5.2), placed from the torso's voxel
             # centroid: it moves with the axis centroid along the axis.

@@ -33,6 +33,15 @@ __all__ = ["FrameResult", "StageUnavailable", "Tracker"]
 STATUSES = ("acquiring", "tracking", "lost")
 # A silhouette with fewer foreground pixels than this counts as empty (a dropped view).
 EMPTY_VIEW_PIXELS = 50
+# Table 2 rows of the torso, head and neck points.
+_TORSO, _HEAD, _NECK = 0, 1, 10
+# frames with the arms down whose head top-to-neck distance is measured before
+# tracking.neck_from_vertex acts
+_HEAD_TOP_FRAMES = 3
+# sine of the elevation (15 degrees) above which an upper arm counts as raised for
+# tracking.neck_from_vertex (jumping jack seeds 0-3 MPJPE with 0 / 15 degrees: 30.0 / 29.1 mm;
+# a reach's arm just above the horizontal got a torso 10-20 mm low)
+_RAISED_SIN = 0.26
 
 
 @dataclass
@@ -202,6 +211,7 @@ class Tracker:
             lower_arm_axis=cfg.tracking.lower_arm_axis,
             shoulder_from_arm=cfg.tracking.shoulder_from_arm,
         )
+        self._frame_params: Any = None  # this frame's labeling parameters (_frame_labeling)
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
@@ -227,6 +237,9 @@ class Tracker:
             self._rejected_models = 0
             self._heights: list[float] = []  # the Height node's measurements (Acquirer)
             self._kept_heights: list[float] | None = None  # for acquiring again
+            # sum and number of the head's top-to-neck distances measured with the arms down
+            # (tracking.neck_from_vertex)
+            self._head_top = [0.0, 0]
         self._acquirer: Any = None
         self._check: Any = None  # a ModelCheck while the new model's first frames are judged
         if forget_body:
@@ -240,6 +253,8 @@ class Tracker:
         self._previous: np.ndarray | None = None
         # frames in a row each arm's fitted configuration scored below tracking.arm_lost_score
         self._arm_bad_frames = {"arm_l": 0, "arm_r": 0}
+        # the arms' measured lengths so far (tracking.arm_length_frames); None: refined
+        self._arm_paths: list[float] | None = []
         self._roi_frames = None  # the next colour frame is segmented whole
 
     @property
@@ -592,6 +607,7 @@ class Tracker:
 
         with _Timer(t, "label"):
             grid = make_grid(voxels)  # built once for every labeling pass of the frame
+            params = self._frame_params = self._frame_labeling(predicted)
             labeled = self._label(grid, predicted)
         with _Timer(t, "filter"):
             prior = flt.covariance
@@ -621,10 +637,13 @@ class Tracker:
                 update = flt.update(labeled.points, labeled.valid)
             fitted = flt.state
         result.labels = labeled
+        self._learn_head_top(labeled, params)
         with _Timer(t, "filter"):
             if self.orientation is None:
                 update = self._try_other_orientation(predicted, labeled, update)
         self._accept(update, result, acquiring=False, state=self._filter.state)
+        if result.status == "tracking" and not result.reason:
+            self._refine_arms(labeled, update, result.joints)
         if result.status == "lost":
             self._lose()
         elif self._standing_refiner is not None and not result.reason:
@@ -658,6 +677,45 @@ class Tracker:
             log.info("frame %d: lengths refined standing (%s)", result.frame, lengths)
         if not refiner.refines_standing:
             self._standing_refiner = None
+
+    def _refine_arms(self, labeled: Any, update: Any, joints: np.ndarray) -> None:
+        """``tracking.arm_length_frames``: the arms' lengths from the tracked frames. Each arm
+        whose elbow and fingertips the fit explains (``_limb_explained``) measures its length
+        from the fitted shoulder through the measured elbow to the measured fingertips (the
+        model's shoulder: the border's runs down a hanging arm); once both arms together have
+        measured twice ``arm_length_frames`` times, the model's upper and lower arms are
+        scaled (their ratio kept) to the median plus ``tracking.arm_length_add``. An acquired
+        arm 30-80 mm too long bent the fitted elbows 5-15 degrees too far to reach the measured
+        hands (jumping jack, CMU walk)."""
+        cfg = self.config.tracking
+        if cfg.arm_length_frames <= 0 or self._arm_paths is None or self._fixed_dimensions:
+            return
+        from .body import BodyModel
+        from .labeling import LIMBS
+
+        P, valid = labeled.points, labeled.valid
+        for _, upper, lower, joint, middle, end in LIMBS[:2]:
+            rows = [upper, lower, middle, end]
+            if not (valid[middle] and valid[end]):
+                continue
+            if not _limb_explained(update, rows, cfg.limb_search_residual):
+                continue
+            path = np.linalg.norm(P[middle] - joints[joint]) + np.linalg.norm(P[end] - P[middle])
+            self._arm_paths.append(float(path))
+        if len(self._arm_paths) < 2 * cfg.arm_length_frames:
+            return
+        target = float(np.median(self._arm_paths)) + cfg.arm_length_add
+        self._arm_paths = None
+        dims = self.model.dimensions
+        for side in "lr":
+            u, lo = dims[f"upper_arm_{side}"], dims[f"lower_arm_{side}"]
+            scale = target / (u["length"] + lo["length"])
+            u["length"], lo["length"] = scale * u["length"], scale * lo["length"]
+        self.model = BodyModel(dims, orientation=self.model.orientation)
+        flt = self._new_filter(self.model)
+        flt.reset(self._filter.state, self._filter.covariance)
+        self._filter = flt
+        log.info("arms' lengths from tracking: %.0f mm", target)
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
@@ -948,6 +1006,8 @@ class Tracker:
             "filter": None,
             "previous": None if self._previous is None else self._previous.tolist(),
             "arm_bad_frames": dict(self._arm_bad_frames),
+            "head_top": list(self._head_top),
+            "arm_paths": None if self._arm_paths is None else list(self._arm_paths),
             "velocity": None
             if self._velocity is None
             else [np.asarray(v).tolist() for v in self._velocity],
@@ -995,6 +1055,10 @@ class Tracker:
             self._previous = None if prev is None else np.asarray(prev, dtype=float)
             bad = snap.get("arm_bad_frames") or {}
             self._arm_bad_frames = {k: int(bad.get(k, 0)) for k in ("arm_l", "arm_r")}
+            total, count = snap.get("head_top", (0.0, 0))
+            self._head_top = [float(total), int(count)]
+            paths = snap.get("arm_paths", [])
+            self._arm_paths = None if paths is None else [float(p) for p in paths]
             self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
             self._roi_frames = None  # the next colour frame is segmented whole
             # An acquisition in progress restarts at the next frame (its Bayesian network and
@@ -1008,14 +1072,63 @@ class Tracker:
             raise ValueError(f"snapshot: unknown phase {self._phase!r}")
 
     # -- the labeling and acquisition stages (Sec. 6.2, 7.1; voxmocap.labeling/acquisition) --
+    def _frame_labeling(self, predicted: np.ndarray) -> Any:
+        """The labeling's parameters for a frame predicted at ``predicted``: with
+        ``tracking.neck_from_vertex``, an upper arm of the prediction raised above the
+        horizontal (along the torso axis) and the head's top-to-neck distance measured in
+        earlier frames with the arms down, the neck is placed that far below the top of the
+        head (``LabelingParams.vertex_neck_length``)."""
+        total, n = self._head_top
+        if not self.config.tracking.neck_from_vertex or n < _HEAD_TOP_FRAMES:
+            return self._track_labeling
+        if not self._arm_raised(predicted):
+            return self._track_labeling
+        return dataclasses.replace(self._track_labeling, vertex_neck_length=total / n)
+
+    def _arm_elevations(self, state: np.ndarray) -> list[tuple[float, float]]:
+        """Per arm of ``state``: the sines of its upper arm's elevation above the horizontal
+        and of its angle out of the torso's frontal plane (forward or back)."""
+        from .body import POINT_NAMES
+
+        P = self.model.points(state)
+        R = self.model.part_poses(state)[_TORSO][:3, :3]
+        out = []
+        for s in "lr":
+            d = R.T @ (P[POINT_NAMES.index(f"elbow_{s}")] - P[POINT_NAMES.index(f"shoulder_{s}")])
+            n = max(float(np.linalg.norm(d)), 1e-9)
+            out.append((float(d[2]) / n, abs(float(d[0])) / n))
+        return out
+
+    def _arm_raised(self, state: np.ndarray) -> bool:
+        """Whether an upper arm of ``state`` points over 15 degrees above the horizontal and
+        less than 30 degrees out of the torso's frontal plane: an arm raised beside (or over)
+        the head, whose hull joins the head's. Raised in front (squat, reach) the border neck
+        was right and the torso from the vertex 10-20 mm low."""
+        return any(up > _RAISED_SIN and out < 0.5 for up, out in self._arm_elevations(state))
+
+    def _learn_head_top(self, labeled: Any, params: Any) -> None:
+        """Add the head's top-to-neck distance of a frame labeled with the head's border
+        (arms down): twice the distance of the head point from the neck
+        (``LabelingParams.axis_centroids``: the head point is half way to the top)."""
+        if not self.config.tracking.neck_from_vertex or params.vertex_neck_length > 0.0:
+            return
+        if any(up > 0.0 for up, _ in self._arm_elevations(self._filter.state)):
+            return  # only with both elbows below the shoulders
+        if not (labeled.valid[_HEAD] and labeled.valid[_NECK]):
+            return
+        top = 2.0 * float(np.linalg.norm(labeled.points[_HEAD] - labeled.points[_NECK]))
+        self._head_top = [self._head_top[0] + top, self._head_top[1] + 1]
+
     def _label(self, voxels: Any, predicted: np.ndarray) -> Any:
-        """Sec. 6.2: voxels (a VoxelSet or its OccupancyGrid) labeled from the prediction;
-        ``.labels`` (M,), ``.points`` (23, 3) and ``.valid`` (23,)."""
+        """Sec. 6.2: voxels (a VoxelSet or its OccupancyGrid) labeled from the prediction
+        with the frame's parameters (``_frame_labeling``); ``.labels`` (M,), ``.points``
+        (23, 3) and ``.valid`` (23,)."""
         try:
             from .labeling import label_voxels
         except ImportError:
             raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)") from None
-        labels = label_voxels(voxels, self.model, predicted, self._track_labeling)
+        params = self._frame_params or self._track_labeling
+        labels = label_voxels(voxels, self.model, predicted, params)
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
