@@ -58,8 +58,7 @@ def test_tracker_neck_from_vertex_only_with_an_arm_raised(raised_arms):
 
     sm, mo, _ = raised_arms
     cfg = default_config()
-    assert cfg.tracking.neck_from_vertex is False
-    cfg.tracking.neck_from_vertex = True
+    assert cfg.tracking.neck_from_vertex is True  # the default
     t = Tracker(synth.default_rig(6), cfg, dimensions=sm.dimensions)
     raised = int(np.argmax(mo.points[:, 15, 2] - mo.points[:, 11, 2]))  # overhead
     down = next(f for f in range(mo.n_frames) if mo.points[f][15, 2] < mo.points[f][11, 2] - 200)

@@ -573,32 +573,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "neck_from_vertex",
-                False,
+                True,
                 "bool",
-                "in a frame whose prediction has an elbow above its shoulder, place the neck "
-                "below the top of the head by the head's top-to-neck distance measured in the "
-                "frames with the arms down, not at the head's border with the rest, and leave "
+                "in a frame whose prediction has an upper arm raised over 15 degrees beside the "
+                "head, place the neck below the top of the head by the head's top-to-neck distance "
+                "measured with the arms down, not at the head's border with the rest, and leave "
                 "the torso voxels above it out of the torso's point: the hull fills between "
-                "raised arms and the head, the border rose to the shoulders and the torso took "
-                "the hull (jumping jack, true pose: torso 60-120 mm high)",
-            ),
-            Key(
-                "arm_length_frames",
-                0,
-                "int",
-                "after this many tracked frames' measurements of each arm (fitted shoulder, "
-                "measured elbow and fingertips, the fit explaining the arm), the model's arms are "
-                "scaled to their median length plus tracking.arm_length_add: acquired arms 30-80 "
-                "mm too long bent the fitted elbows 5-15 degrees too far (0: off)",
-                check=_non_negative,
-            ),
-            Key(
-                "arm_length_add",
-                20.0,
-                "float",
-                "added to the arms' measured length (tracking.arm_length_frames): the measured "
-                "fingertips sit this far inside the hand along the forearm (jumping jack, true "
-                "pose and body: 20 mm) [mm]",
+                "raised arms and the head and the whole body was fitted 25-80 mm high (seeds 0-3, "
+                "jumping jack: MPJPE 35.4 -> 29.1, elbows 40.2 -> 34.1, knees 39.5 -> 31.9, hands "
+                "55.7 -> 49.7 mm; CMU walk 41.1 -> 41.5; the other motions the same)",
             ),
             Key(
                 "thigh_radius_add",

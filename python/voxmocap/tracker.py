@@ -253,8 +253,6 @@ class Tracker:
         self._previous: np.ndarray | None = None
         # frames in a row each arm's fitted configuration scored below tracking.arm_lost_score
         self._arm_bad_frames = {"arm_l": 0, "arm_r": 0}
-        # the arms' measured lengths so far (tracking.arm_length_frames); None: refined
-        self._arm_paths: list[float] | None = []
         self._roi_frames = None  # the next colour frame is segmented whole
 
     @property
@@ -646,8 +644,6 @@ class Tracker:
             if self.orientation is None:
                 update = self._try_other_orientation(predicted, labeled, update)
         self._accept(update, result, acquiring=False, state=self._filter.state)
-        if result.status == "tracking" and not result.reason:
-            self._refine_arms(labeled, update, result.joints)
         if result.status == "lost":
             self._lose()
         elif self._standing_refiner is not None and not result.reason:
@@ -681,45 +677,6 @@ class Tracker:
             log.info("frame %d: lengths refined standing (%s)", result.frame, lengths)
         if not refiner.refines_standing:
             self._standing_refiner = None
-
-    def _refine_arms(self, labeled: Any, update: Any, joints: np.ndarray) -> None:
-        """``tracking.arm_length_frames``: the arms' lengths from the tracked frames. Each arm
-        whose elbow and fingertips the fit explains (``_limb_explained``) measures its length
-        from the fitted shoulder through the measured elbow to the measured fingertips (the
-        model's shoulder: the border's runs down a hanging arm); once both arms together have
-        measured twice ``arm_length_frames`` times, the model's upper and lower arms are
-        scaled (their ratio kept) to the median plus ``tracking.arm_length_add``. An acquired
-        arm 30-80 mm too long bent the fitted elbows 5-15 degrees too far to reach the measured
-        hands (jumping jack, CMU walk)."""
-        cfg = self.config.tracking
-        if cfg.arm_length_frames <= 0 or self._arm_paths is None or self._fixed_dimensions:
-            return
-        from .body import BodyModel
-        from .labeling import LIMBS
-
-        P, valid = labeled.points, labeled.valid
-        for _, upper, lower, joint, middle, end in LIMBS[:2]:
-            rows = [upper, lower, middle, end]
-            if not (valid[middle] and valid[end]):
-                continue
-            if not _limb_explained(update, rows, cfg.limb_search_residual):
-                continue
-            path = np.linalg.norm(P[middle] - joints[joint]) + np.linalg.norm(P[end] - P[middle])
-            self._arm_paths.append(float(path))
-        if len(self._arm_paths) < 2 * cfg.arm_length_frames:
-            return
-        target = float(np.median(self._arm_paths)) + cfg.arm_length_add
-        self._arm_paths = None
-        dims = self.model.dimensions
-        for side in "lr":
-            u, lo = dims[f"upper_arm_{side}"], dims[f"lower_arm_{side}"]
-            scale = target / (u["length"] + lo["length"])
-            u["length"], lo["length"] = scale * u["length"], scale * lo["length"]
-        self.model = BodyModel(dims, orientation=self.model.orientation)
-        flt = self._new_filter(self.model)
-        flt.reset(self._filter.state, self._filter.covariance)
-        self._filter = flt
-        log.info("arms' lengths from tracking: %.0f mm", target)
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
@@ -1011,7 +968,6 @@ class Tracker:
             "previous": None if self._previous is None else self._previous.tolist(),
             "arm_bad_frames": dict(self._arm_bad_frames),
             "head_top": list(self._head_top),
-            "arm_paths": None if self._arm_paths is None else list(self._arm_paths),
             "velocity": None
             if self._velocity is None
             else [np.asarray(v).tolist() for v in self._velocity],
@@ -1061,8 +1017,6 @@ class Tracker:
             self._arm_bad_frames = {k: int(bad.get(k, 0)) for k in ("arm_l", "arm_r")}
             total, count = snap.get("head_top", (0.0, 0))
             self._head_top = [float(total), int(count)]
-            paths = snap.get("arm_paths", [])
-            self._arm_paths = None if paths is None else [float(p) for p in paths]
             self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
             self._roi_frames = None  # the next colour frame is segmented whole
             # An acquisition in progress restarts at the next frame (its Bayesian network and
