@@ -609,9 +609,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "measured with the arms down, not at the head's border with the rest, and leave "
                 "the torso voxels above it out of the torso's point: the hull fills between "
                 "raised arms and the head and the whole body was fitted 25-80 mm high (seeds 0-3, "
-                "jumping jack: MPJPE 37.3 -> 33.7, elbows 40.1 -> 37.2, knees 39.6 -> 32.9 mm, "
-                "hands 69.4 -> 75.0 with a forearm lost in one seed; CMU walk 41.1 -> 41.5; the "
-                "other motions the same)",
+                "jumping jack: MPJPE 39.9 -> 35.2, elbows 41.2 -> 39.5, knees 39.5 -> 33.0, hands "
+                "88.0 -> 80.9 mm; CMU walk 41.1 -> 41.5; the other motions the same)",
             ),
             Key(
                 "thigh_radius_add",
