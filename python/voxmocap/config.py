@@ -601,6 +601,18 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "torso, which runs down a hanging arm (55-70 mm low at the true pose)",
             ),
             Key(
+                "neck_from_vertex",
+                True,
+                "bool",
+                "in a frame whose prediction has an upper arm raised over 15 degrees beside the "
+                "head, place the neck below the top of the head by the head's top-to-neck distance "
+                "measured with the arms down, not at the head's border with the rest, and leave "
+                "the torso voxels above it out of the torso's point: the hull fills between "
+                "raised arms and the head and the whole body was fitted 25-80 mm high (seeds 0-3, "
+                "jumping jack: MPJPE 39.9 -> 35.2, elbows 41.2 -> 39.5, knees 39.5 -> 33.0, hands "
+                "88.0 -> 80.9 mm; CMU walk 41.1 -> 41.5; the other motions the same)",
+            ),
+            Key(
                 "thigh_radius_add",
                 20.0,
                 "float",
