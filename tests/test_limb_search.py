@@ -94,9 +94,9 @@ def test_the_search_is_the_same_on_one_thread_and_on_two(posed):
     assert one[1:] == two[1:]
 
 
-def test_the_hull_shell_around_the_torso_is_no_evidence_for_a_limb(posed):
-    # Carving leaves about a voxel of hull around the torso; an arm hanging straight along
-    # it "explained" that shell and outscored the true bent arm (studio run, learned body).
+def _shell_gains(posed, thickness: float, margins: tuple[float, float]) -> dict:
+    """Per arm and ``torso_margin``: how much a hanging arm's score gains when the voxels get
+    a hull shell ``thickness`` mm thick around the torso's ellipse (the truth's torso)."""
     from voxmocap.limb_search import LimbSearchParams
 
     evidence, model, truth, _ = posed
@@ -107,20 +107,28 @@ def test_the_hull_shell_around_the_torso_is_no_evidence_for_a_limb(posed):
     grid = lo + np.stack(np.meshgrid(*[np.arange(33)] * 3, indexing="ij"), -1).reshape(-1, 3)
     local = (grid * 25.0 - pose[:3, 3]) @ pose[:3, :3]
     e_in = (local[:, 0] / hd) ** 2 + (local[:, 1] / hw) ** 2
-    e_out = (local[:, 0] / (hd + 20.0)) ** 2 + (local[:, 1] / (hw + 20.0)) ** 2
+    e_out = (local[:, 0] / (hd + thickness)) ** 2 + (local[:, 1] / (hw + thickness)) ** 2
     shell = grid[(e_in > 1.0) & (e_out <= 1.0) & (np.abs(local[:, 2]) <= hl)].astype(np.int64)
     have = np.round(evidence.centers / 25.0).astype(np.int64)
     fat = VoxelEvidence(np.unique(np.vstack([have, shell]), axis=0), np.zeros(3), 25.0)
+    gains = {}
     for limb in ("arm_l", "arm_r"):
         _, _, _, _, _, up, lo_a = LIMB_ANGLES[limb]
         hanging = truth.copy()
         hanging[7 + np.array(up + lo_a)] = np.deg2rad([-90.0, 0.0, 0.0, 0.0])
-        gain = {}
-        for margin in (0.0, 1.0):
+        gains[limb] = {}
+        for margin in margins:
             p = LimbSearchParams(torso_margin=margin)
-            gain[margin] = limb_score(fat, model, hanging, limb, p) - limb_score(
+            gains[limb][margin] = limb_score(fat, model, hanging, limb, p) - limb_score(
                 evidence, model, hanging, limb, p
             )
+    return gains
+
+
+def test_the_hull_shell_around_the_torso_is_no_evidence_for_a_limb(posed):
+    # Carving leaves about a voxel of hull around the torso; an arm hanging straight along
+    # it "explained" that shell and outscored the true bent arm (studio run, learned body).
+    for limb, gain in _shell_gains(posed, 20.0, (0.0, 1.0)).items():
         # (the shell also fills axis samples that were empty: that part of the gain stays)
         assert gain[1.0] < gain[0.0] - 40.0, (limb, gain)
 
@@ -130,30 +138,7 @@ def test_a_thicker_hull_shell_is_left_to_the_torso_with_a_wider_margin(posed):
     # torso's ellipse (chest, back); a forearm laid across it, not the true one in front,
     # covered it. With a margin of two voxel edges the outer voxel of the shell is the
     # torso's too.
-    from voxmocap.limb_search import LimbSearchParams
-
-    evidence, model, truth, _ = posed
-    pose = np.asarray(model.part_poses(truth))[0]
-    torso = model.dimensions["torso"]
-    hd, hw, hl = (0.5 * float(torso[k]) for k in ("depth", "width", "length"))
-    lo = np.floor((pose[:3, 3] - 400.0) / 25.0)
-    grid = lo + np.stack(np.meshgrid(*[np.arange(33)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    local = (grid * 25.0 - pose[:3, 3]) @ pose[:3, :3]
-    e_in = (local[:, 0] / hd) ** 2 + (local[:, 1] / hw) ** 2
-    e_out = (local[:, 0] / (hd + 45.0)) ** 2 + (local[:, 1] / (hw + 45.0)) ** 2
-    shell = grid[(e_in > 1.0) & (e_out <= 1.0) & (np.abs(local[:, 2]) <= hl)].astype(np.int64)
-    have = np.round(evidence.centers / 25.0).astype(np.int64)
-    fat = VoxelEvidence(np.unique(np.vstack([have, shell]), axis=0), np.zeros(3), 25.0)
-    for limb in ("arm_l", "arm_r"):
-        _, _, _, _, _, up, lo_a = LIMB_ANGLES[limb]
-        hanging = truth.copy()
-        hanging[7 + np.array(up + lo_a)] = np.deg2rad([-90.0, 0.0, 0.0, 0.0])
-        gain = {}
-        for margin in (1.0, 2.0):
-            p = LimbSearchParams(torso_margin=margin)
-            gain[margin] = limb_score(fat, model, hanging, limb, p) - limb_score(
-                evidence, model, hanging, limb, p
-            )
+    for limb, gain in _shell_gains(posed, 45.0, (1.0, 2.0)).items():
         assert gain[2.0] < gain[1.0] - 25.0, (limb, gain)  # measured: 38 voxels less
 
 

@@ -612,15 +612,9 @@ def test_whether_an_arm_is_searched_for_is_judged_with_the_trigger_margin(
 
     voxels, model, truth, _ = turn_frame
     evidence = ls.VoxelEvidence.of(voxels)
-    t = default_config().tracking
-    p = ls.LimbSearchParams(
-        keep_start=t.limb_search_keep_start,
-        torso_shrink=t.arm_search_torso_shrink,
-        forearms_cross=t.arm_search_forearms_cross,
-        limb_margin=t.arm_search_limb_margin,
-        stay_weight=t.arm_search_stay_weight,
-        torso_extend=t.arm_search_torso_extend,
-    )
+    from voxmocap.tracker import _arm_search_params
+
+    p = _arm_search_params(default_config().tracking)  # as the tracker searches
     wide = {
         m: ls.limb_score(evidence, model, truth, "arm_r", dataclasses.replace(p, torso_margin=m))
         for m in (1.0, 2.0)

@@ -763,15 +763,7 @@ class Tracker:
         )
 
         cfg = self.config.tracking
-        arm_params = LimbSearchParams(
-            keep_start=cfg.limb_search_keep_start,
-            torso_shrink=cfg.arm_search_torso_shrink,
-            forearms_cross=cfg.arm_search_forearms_cross,
-            limb_margin=cfg.arm_search_limb_margin,
-            stay_weight=cfg.arm_search_stay_weight,
-            torso_extend=cfg.arm_search_torso_extend,
-            torso_margin=cfg.arm_search_torso_margin,
-        )
+        arm_params = _arm_search_params(cfg)
         # Whether an arm is searched for or lost is judged with the hull margin the thresholds
         # were set with (arm_search_score, arm_lost_score; tracking.arm_trigger_torso_margin).
         trigger_params = arm_params
@@ -1103,6 +1095,21 @@ class Tracker:
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
+
+
+def _arm_search_params(cfg: Any) -> Any:
+    """The arms' LimbSearchParams from the ``tracking`` section ``cfg``."""
+    from .limb_search import LimbSearchParams
+
+    return LimbSearchParams(
+        keep_start=cfg.limb_search_keep_start,
+        torso_shrink=cfg.arm_search_torso_shrink,
+        forearms_cross=cfg.arm_search_forearms_cross,
+        limb_margin=cfg.arm_search_limb_margin,
+        stay_weight=cfg.arm_search_stay_weight,
+        torso_extend=cfg.arm_search_torso_extend,
+        torso_margin=cfg.arm_search_torso_margin,
+    )
 
 
 @dataclass
