@@ -63,6 +63,11 @@ def main(argv: list[str] | None = None) -> int:
         help="with --rgb: run each colour sequence from its frames and from its silhouettes",
     )
     parser.add_argument("--config", type=Path, help="a run configuration (TOML)")
+    parser.add_argument(
+        "--skip-reference-pose",
+        action="store_true",
+        help="the BVH motions start after a leading reference pose (CMU jumps' T-pose)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="the studio's noise seed")
     parser.add_argument("--seeds", help="comma-separated seeds: the spread table")
     args = parser.parse_args(argv)
@@ -146,7 +151,15 @@ def _run(args, name: str, motion: str, seed: int, config) -> list[tuple[dict, ob
     seq = args.work / f"{name}{'_rgb' if args.rgb else ''}{f'_seed{seed}' if seed else ''}"
     seq = seq / "sequence"
     t0 = time.perf_counter()
-    make_sequence(seq, motion=motion, frames=args.frames, noise="mild", rgb=args.rgb, seed=seed)
+    make_sequence(
+        seq,
+        motion=motion,
+        frames=args.frames,
+        noise="mild",
+        rgb=args.rgb,
+        seed=seed,
+        skip_reference_pose=args.skip_reference_pose,
+    )
     t_synth = time.perf_counter() - t0
     if args.pair:
         inputs = ["images", "silhouettes"]

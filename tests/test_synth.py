@@ -342,6 +342,98 @@ def test_bvh_reader_and_errors(tmp_path):
         retarget(clip, get_subject("adult_male"))
 
 
+_BVH_3 = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Chest
+  {
+    OFFSET 0 5 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT Head
+    {
+      OFFSET 0 5 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      End Site
+      {
+        OFFSET 0 2 0
+      }
+    }
+  }
+}
+"""
+
+
+def _bvh_clip(tmp_path, chest_deg, root_x=None):
+    """A three-joint clip at 120 Hz, one frame per entry of ``chest_deg`` (its Z rotation)."""
+    root_x = np.zeros(len(chest_deg)) if root_x is None else root_x
+    rows = "\n".join(
+        f"{x:.3f} 10 0 0 0 0 {a:.3f} 0 0 0 0 0" for x, a in zip(root_x, chest_deg, strict=True)
+    )
+    text = _BVH_3 + f"MOTION\nFrames: {len(chest_deg)}\nFrame Time: 0.0083333\n{rows}\n"
+    path = tmp_path / f"clip{len(list(tmp_path.iterdir()))}.bvh"
+    path.write_text(text)
+    return read_bvh(path)
+
+
+def test_a_leading_reference_pose_is_found(tmp_path):
+    from voxmocap.synth.bvh import leading_pose_frames
+
+    smooth = np.linspace(0.0, 30.0, 200)  # 0.15 deg per frame
+    assert leading_pose_frames(_bvh_clip(tmp_path, smooth)) == 0
+    tpose = smooth.copy()
+    tpose[0] = 90.0  # the chest leaps 90 deg into the recording
+    assert leading_pose_frames(_bvh_clip(tmp_path, tpose)) == 1
+    later = smooth.copy()
+    later[100:] += 90.0  # a leap later in the clip is the clip's own
+    assert leading_pose_frames(_bvh_clip(tmp_path, later)) == 0
+    # the whole body moving (a jump, a walk) is not a change of shape
+    assert (
+        leading_pose_frames(_bvh_clip(tmp_path, smooth, root_x=np.r_[0.0, np.full(199, 50.0)])) == 0
+    )
+
+
+def test_the_jump_clips_leading_t_pose_is_left_out(shared_data, tmp_path):
+    from voxmocap.synth.bvh import leading_pose_frames
+
+    clips = {name: read_bvh(shared_data / "bvh" / name) for name in CLIPS}
+    assert {n: leading_pose_frames(c) for n, c in clips.items()} == {
+        "cmu_131_01_walk_startstop.bvh": 0,
+        "cmu_01_01_forward_jumps.bvh": 1,
+        "cmu_60_10_salsa_dance.bvh": 0,
+    }
+    clip, spec = clips["cmu_01_01_forward_jumps.bvh"], get_subject("adult_male")
+    subject = SubjectModel(spec)
+    auto = subject.points(retarget(clip, spec, fps=10.0, frames=3, skip_reference_pose=True))
+    after = subject.points(retarget(clip, spec, fps=10.0, frames=3, start=clip.frame_time))
+    np.testing.assert_allclose(auto, after, atol=1e-9)
+    kept = subject.points(retarget(clip, spec, fps=10.0, frames=3))  # the default keeps it
+    # the T-pose: the hands ~0.5-1 m from where the recording has them a tenth of a second on
+    hands = [POINT_NAMES.index(f"fingertips_{s}") for s in "lr"]
+    assert np.linalg.norm(kept[0, hands] - kept[1, hands], axis=1).min() > 400.0
+    assert np.linalg.norm(auto[0, hands] - auto[1, hands], axis=1).max() < 150.0
+    walk = clips["cmu_131_01_walk_startstop.bvh"]
+    np.testing.assert_array_equal(
+        subject.points(retarget(walk, spec, fps=10.0, frames=3, skip_reference_pose=True)),
+        subject.points(retarget(walk, spec, fps=10.0, frames=3)),
+    )
+    # the studio passes the option on (voxmocap synth --skip-reference-pose)
+    from voxmocap.outputs import read_joints
+
+    hands_at = {}
+    for skip in (False, True):
+        seq = make_sequence(
+            tmp_path / f"skip{skip}",
+            motion=shared_data / "bvh" / "cmu_01_01_forward_jumps.bvh",
+            frames=2,
+            size=(80, 60),
+            skip_reference_pose=skip,
+        )
+        hands_at[skip] = read_joints(seq / "groundtruth" / "joints.csv")[2][0, hands]
+    assert np.linalg.norm(hands_at[True] - hands_at[False], axis=1).min() > 400.0
+
+
 @pytest.mark.parametrize("clip_name", CLIPS)
 def test_bvh_clips_retarget_onto_subject_bone_lengths(shared_data, clip_name):
     clip = read_bvh(shared_data / "bvh" / clip_name)

@@ -58,6 +58,12 @@ def add_parser(subparsers) -> None:
         "--noise", choices=("none", "mild", "strong"), default="none", help="silhouette noise"
     )
     p.add_argument("--labels", action="store_true", help="write per-voxel part labels")
+    p.add_argument(
+        "--skip-reference-pose",
+        action="store_true",
+        help="a BVH motion starts after a leading reference pose (a T-pose the recording jumps "
+        "out of, as the cgspeed CMU 01_01 clip's first frame)",
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--out", required=True, metavar="SEQ", help="sequence folder to write")
     p.set_defaults(func=run)
@@ -94,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
         size=tuple(args.size),
         clothing=args.clothing,
         progress=logging.getLogger().isEnabledFor(logging.INFO),
+        skip_reference_pose=args.skip_reference_pose,
     )
     log.info("wrote %s in %.1f s", out, time.perf_counter() - t)
     return 0

@@ -364,6 +364,27 @@ def _roll_like(C: np.ndarray, C_parent: np.ndarray, bone: np.ndarray) -> np.ndar
     return Rotation.from_rotvec(angle * b).as_matrix() @ C
 
 
+# A leading clip frame is a reference pose, not motion, when the body's shape changes from it
+# to the next frame by this many times the clip's 99th-percentile frame-to-frame change.
+LEADING_POSE_JUMP = 10.0
+
+
+def leading_pose_frames(clip: BvhClip) -> int:
+    """How many of the clip's first frames are a reference pose the recording jumps away
+    from (0 or 1): the cgspeed conversion of CMU 01_01 starts with a T-pose from which the
+    limbs move ~0.7 m in 1/120 s, 28 times the clip's 99th-percentile change (the other
+    shared clips: at most 2.2 times, anywhere). The change is the largest displacement of a
+    joint relative to the root between consecutive frames, so walking or jumping is not
+    one."""
+    if clip.n_frames < 3:
+        return 0
+    _, p = forward_kinematics(clip)
+    rel = p - p[:, :1]
+    step = np.linalg.norm(rel[1:] - rel[:-1], axis=-1).max(axis=-1)
+    typical = np.percentile(step, 99)
+    return int(step[0] > LEADING_POSE_JUMP * max(typical, 1e-12))
+
+
 def retarget(
     clip: BvhClip,
     spec: SubjectSpec,
@@ -371,6 +392,7 @@ def retarget(
     frames: int | None = None,
     start: float = 0.0,
     center: bool = True,
+    skip_reference_pose: bool = False,
 ) -> Motion:
     """The clip's motion on the subject's skeleton, resampled to ``fps``.
 
@@ -382,6 +404,9 @@ def retarget(
     frames : number of output frames (default: the whole clip)
     start : clip time (s) of the first output frame
     center : move the trajectory's horizontal mid-range to the world origin
+    skip_reference_pose : start after a leading reference pose (``leading_pose_frames``: the
+        cgspeed CMU 01_01 clip's T-pose, which a real person does not leave in 1/120 s); off
+        by default, as the studio tables were measured (bench/README.md, "Session 7 on main")
 
     Returns
     -------
@@ -430,6 +455,9 @@ def retarget(
 
     # Output times, clamped to the clip.
     duration = (clip.n_frames - 1) * clip.frame_time
+    if skip_reference_pose and start == 0.0 and leading_pose_frames(clip):
+        log.info("BVH %s: its first frame is a reference pose, left out", name)
+        start = clip.frame_time
     if start < 0 or start > duration:
         raise ValueError(f"start: must be within the clip (0..{duration:.2f} s), got {start}")
     n_out = int(np.floor((duration - start) * fps + 1e-9)) + 1 if frames is None else int(frames)

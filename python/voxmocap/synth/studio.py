@@ -74,9 +74,15 @@ class SubjectModel:
 
 
 def load_motion(
-    motion: str | Path, subject: SubjectModel, fps: float, frames: int | None, seed: int
+    motion: str | Path,
+    subject: SubjectModel,
+    fps: float,
+    frames: int | None,
+    seed: int,
+    skip_reference_pose: bool = False,
 ) -> Motion:
-    """A procedural motion by name (``MOTIONS``) or a BVH file retargeted onto the subject."""
+    """A procedural motion by name (``MOTIONS``) or a BVH file retargeted onto the subject
+    (``skip_reference_pose``: see ``retarget``)."""
     if isinstance(motion, str) and motion in motions_mod.MOTIONS:
         return motions_mod.make_motion(motion, subject, fps=fps, frames=frames, seed=seed)
     path = Path(motion)
@@ -86,7 +92,13 @@ def load_motion(
         )
     if not path.is_file():
         raise FileNotFoundError(f"motion: BVH file not found: {path}")
-    return retarget(read_bvh(path), subject.spec, fps=fps, frames=frames)
+    return retarget(
+        read_bvh(path),
+        subject.spec,
+        fps=fps,
+        frames=frames,
+        skip_reference_pose=skip_reference_pose,
+    )
 
 
 def make_sequence(
@@ -103,6 +115,7 @@ def make_sequence(
     size: tuple[int, int] = (640, 480),
     clothing: str | None = None,
     progress: bool = False,
+    skip_reference_pose: bool = False,
 ) -> Path:
     """Write a synthetic sequence folder with ground truth.
 
@@ -122,6 +135,8 @@ def make_sequence(
     size : (width, height) of the default rig's images
     clothing : None (the preset's), "tight" or "loose"
     progress : show a progress bar
+    skip_reference_pose : a BVH motion starts after its leading reference pose, if it has one
+        (``retarget``; the CMU 01_01 jumps clip's T-pose)
 
     Returns
     -------
@@ -138,7 +153,7 @@ def make_sequence(
     cams = default_rig(int(cameras), size) if isinstance(cameras, (int, np.integer)) else cameras
     cams = list(cams)
     model = SubjectModel(subject, clothing)
-    mot = load_motion(motion, model, fps, frames, seed)
+    mot = load_motion(motion, model, fps, frames, seed, skip_reference_pose)
     rng = np.random.default_rng(seed)
     renderer = Renderer(cams)
     names = [c.name for c in cams]
