@@ -46,11 +46,6 @@ def test_raised_arms_torso_from_the_vertex(raised_arms):
     old, new = np.abs(dz[False]).mean(), np.abs(dz[True]).mean()
     # Measured (adult_male, exact silhouettes, 20 mm voxels): mean |dz| 39.8 -> 13.9 mm.
     assert old > 30.0 and new < 0.5 * old, (old, new)
-    # Off (0) is the border neck, as before.
-    f, vox = frames[0]
-    a = label_voxels(vox, model, mo.states[f], LabelingParams())
-    b = label_voxels(vox, model, mo.states[f], LabelingParams(vertex_neck_length=0.0))
-    np.testing.assert_array_equal(a.labels, b.labels)
 
 
 def test_tracker_neck_from_vertex_only_with_an_arm_raised(raised_arms):

@@ -342,27 +342,13 @@ def test_bvh_reader_and_errors(tmp_path):
         retarget(clip, get_subject("adult_male"))
 
 
-_BVH_3 = """HIERARCHY
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Chest
-  {
-    OFFSET 0 5 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    JOINT Head
-    {
-      OFFSET 0 5 0
-      CHANNELS 3 Zrotation Xrotation Yrotation
-      End Site
-      {
-        OFFSET 0 2 0
-      }
-    }
-  }
-}
-"""
+# _BVH with a head on the chest: the clip's joint positions (forward_kinematics) have no end
+# sites, so only with a joint beyond it does the chest's rotation change the body's shape.
+_BVH_3 = _BVH.split("MOTION")[0].replace(
+    "    End Site\n    {\n      OFFSET 0 5 0\n    }\n",
+    "    JOINT Head\n    {\n      OFFSET 0 5 0\n      CHANNELS 3 Zrotation Xrotation Yrotation\n"
+    "      End Site\n      {\n        OFFSET 0 2 0\n      }\n    }\n",
+)
 
 
 def _bvh_clip(tmp_path, chest_deg, root_x=None):

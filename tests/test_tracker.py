@@ -154,7 +154,7 @@ def test_the_limb_search_brings_back_the_limbs_of_a_runner(run_16, monkeypatch):
     # is labeled again from the new pose, the others only once
     calls, tracked = [], []
     label, track = Tracker._label, Tracker._track
-    monkeypatch.setattr(Tracker, "_label", lambda s, v, x: calls.append(1) or label(s, v, x))
+    monkeypatch.setattr(Tracker, "_label", lambda s, *a: calls.append(1) or label(s, *a))
     monkeypatch.setattr(Tracker, "_track", lambda s, v, r: tracked.append(1) or track(s, v, r))
     cfg = default_config().replace(tracking={"relabel": 0, "limb_search": True})
     alone, _, _ = _track_errors(seq, dims, cfg)
@@ -340,7 +340,7 @@ def test_skipped_relabeling_passes_keep_the_walk_tracked(walk_16, monkeypatch):
     seq, dims = walk_16
     calls, tracked = [], []
     label, track = Tracker._label, Tracker._track
-    monkeypatch.setattr(Tracker, "_label", lambda s, v, x: calls.append(1) or label(s, v, x))
+    monkeypatch.setattr(Tracker, "_label", lambda s, *a: calls.append(1) or label(s, *a))
     monkeypatch.setattr(Tracker, "_track", lambda s, v, r: tracked.append(1) or track(s, v, r))
     every, _, _ = _track_errors(seq, dims, default_config().replace(tracking={"relabel": 1}))
     assert len(calls) == 2 * len(tracked)  # relabel_distance 0: two passes in every frame

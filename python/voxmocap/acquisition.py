@@ -1123,10 +1123,13 @@ class Acquirer:
             self._set_height(self._height_of(*height_from))
         # A crouch's leg measurements are made with the crouched height's legs.
         skip = ("height", "calf", "thigh", "leg") if self.crouched else ("height",)
+        return self.network.update(*self._network_evidence(skip)).lengths
+
+    def _network_evidence(self, skip: tuple[str, ...]) -> tuple[dict, dict]:
+        """The accumulated measurements (``_used``) but the nodes ``skip``, as the network's
+        ``update`` takes them: (values, sigmas), mm."""
         used = {k: v for k, v in self._used.items() if k not in skip}
-        measured = {k: v[0] for k, v in used.items()}
-        sigmas = {k: v[1] for k, v in used.items()}
-        return self.network.update(measured, sigmas).lengths
+        return {k: v[0] for k, v in used.items()}, {k: v[1] for k, v in used.items()}
 
     @property
     def refines_standing(self) -> bool:
@@ -1367,9 +1370,7 @@ class Acquirer:
             return
         before = dict(self.network.lengths)
         self.network.set_height(h)
-        used = {k: v for k, v in self._used.items() if k != "height"}
-        measured = {k: v[0] for k, v in used.items()}
-        sigmas = {k: v[1] for k, v in used.items()}
+        measured, sigmas = self._network_evidence(("height",))
         for _ in range(self.params.max_frames):
             if self.network.update(measured, sigmas).converged:
                 break

@@ -439,7 +439,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "torso_legs",
                 "str",
                 "the lengths height_pose_final refines: 'legs' (thigh, calf), 'torso_legs' "
-                "(torso, thigh, calf) or 'all' (the arms too)",
+                "(torso, thigh, calf), 'torso_thigh' (torso, thigh) or 'all' (the arms too)",
                 choices=("legs", "torso_legs", "torso_thigh", "all"),
             ),
             Key(

@@ -211,7 +211,6 @@ class Tracker:
             lower_arm_axis=cfg.tracking.lower_arm_axis,
             shoulder_from_arm=cfg.tracking.shoulder_from_arm,
         )
-        self._frame_params: Any = None  # this frame's labeling parameters (_frame_labeling)
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
         self._workspace = _core.SegmentWorkspace()
@@ -612,8 +611,8 @@ class Tracker:
 
         with _Timer(t, "label"):
             grid = make_grid(voxels)  # built once for every labeling pass of the frame
-            params = self._frame_params = self._frame_labeling(predicted)
-            labeled = self._label(grid, predicted)
+            params = self._frame_labeling(predicted)
+            labeled = self._label(grid, predicted, params)
         with _Timer(t, "filter"):
             prior = flt.covariance
             prior_mean = self._recenter(flt, predicted, labeled, prior)
@@ -636,7 +635,7 @@ class Tracker:
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
             with _Timer(t, "label"):
-                labeled = self._label(grid, fitted)
+                labeled = self._label(grid, fitted, params)
             with _Timer(t, "filter"):
                 flt.reset(prior_mean, prior)
                 update = flt.update(labeled.points, labeled.valid)
@@ -1082,15 +1081,14 @@ class Tracker:
         top = 2.0 * float(np.linalg.norm(labeled.points[_HEAD] - labeled.points[_NECK]))
         self._head_top = [self._head_top[0] + top, self._head_top[1] + 1]
 
-    def _label(self, voxels: Any, predicted: np.ndarray) -> Any:
+    def _label(self, voxels: Any, predicted: np.ndarray, params: Any) -> Any:
         """Sec. 6.2: voxels (a VoxelSet or its OccupancyGrid) labeled from the prediction
-        with the frame's parameters (``_frame_labeling``); ``.labels`` (M,), ``.points``
-        (23, 3) and ``.valid`` (23,)."""
+        with the frame's LabelingParams ``params`` (``_frame_labeling``); ``.labels`` (M,),
+        ``.points`` (23, 3) and ``.valid`` (23,)."""
         try:
             from .labeling import label_voxels
         except ImportError:
             raise _missing_stage("voxel labeling (voxmocap.labeling, Sec. 6.2)") from None
-        params = self._frame_params or self._track_labeling
         labels = label_voxels(voxels, self.model, predicted, params)
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
