@@ -644,3 +644,69 @@ def test_whether_an_arm_is_searched_for_is_judged_with_the_trigger_margin(
         searched.clear()
         tracker._search_limbs(voxels, labeled, explained, truth, truth, np.eye(22))
         assert (("arm_r", 2.0) in searched) == expected, (trigger, searched)
+
+
+@pytest.fixture(scope="module")
+def jack_frame():
+    """Frame 11 of the true jumping jack's body voxels (25 mm), arms coming down beside the
+    head, and the same voxels without the right forearm's (a silhouette that missed it)."""
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel
+
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("jumping_jack", sm, fps=10.0)
+    centers, parts = synth.body_voxels(sm.primitives(motion, 11), sm.surface.part)
+
+    def voxels(c):
+        return SimpleNamespace(
+            indices=np.round(c / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
+        )
+
+    lower_arm_r = 7  # Fig. 17
+    lost = voxels(centers[parts != lower_arm_r])
+    return voxels(centers), lost, BodyModel(sm.dimensions), motion.states[11], motion.points[11]
+
+
+def test_a_forearm_the_carving_lost_is_not_folded_over_the_chest(walk, jack_frame):
+    # tracking.arm_search_lower_support: with the right forearm missing from the voxels every
+    # straight forearm lies in empty space, and the search (without the check) folds it across
+    # the hull of the chest, where it pays nothing (measured: hand 853 mm off); a found arm
+    # whose forearm explains too few voxels of its own does not replace the fitted one.
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, lower_part_support
+
+    full, lost, model, truth, points = jack_frame
+    hand = LIMB_ANGLES["arm_r"][4]
+    # measured: 1.0 with the forearm's voxels, 0.0 without
+    assert lower_part_support(VoxelEvidence.of(full), model, truth, "arm_r") > 0.8
+    assert lower_part_support(VoxelEvidence.of(lost), model, truth, "arm_r") < 0.05
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.ones(23, bool), points=points)
+    for support, voxels, folded in ((0.0, lost, True), (0.25, lost, False), (0.25, full, False)):
+        cfg = default_config().replace(
+            tracking={
+                "arm_search_score": 1000.0,  # every arm searched for
+                "arm_jump_weight": 0.0,
+                "arm_search_lower_support": support,
+            }
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        found, _, _ = tracker._search_limbs(voxels, labeled, explained, truth, truth, np.eye(22))
+        off = np.linalg.norm(model.points(found)[hand] - points[hand])
+        if folded:
+            assert off > 300.0, off
+        else:
+            assert off < 40.0, (support, off)
+
+
+def test_lower_part_support_checks_its_arguments(jack_frame):
+    from voxmocap.limb_search import VoxelEvidence, lower_part_support
+
+    full, _, model, truth, _ = jack_frame
+    evidence = VoxelEvidence.of(full)
+    with pytest.raises(ValueError, match="limb"):
+        lower_part_support(evidence, model, truth, "arm_x")
+    with pytest.raises(ValueError, match="state"):
+        lower_part_support(evidence, model, truth[:20], "arm_r")
+    # a limb's lower part is the leg's calf too: the true voxels hold it
+    assert lower_part_support(evidence, model, truth, "leg_l") > 0.5

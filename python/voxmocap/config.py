@@ -843,6 +843,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "against the body score below 0 too: a free search alone preferred wrong ones)",
             ),
             Key(
+                "arm_search_lower_support",
+                0.25,
+                "float",
+                "an arm the limb search found replaces the fitted one only when the voxels that "
+                "its forearm alone explains (not the torso, head, other limbs or its own upper "
+                "arm) fill at least this fraction of the forearm's volume "
+                "(voxmocap.limb_search.lower_part_support): a forearm the carving lost was "
+                "folded over the chest's hull instead (0: no such check)",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search_sigma",
                 0.3,
                 "float",

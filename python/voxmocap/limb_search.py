@@ -28,7 +28,14 @@ from . import _core
 from .body import PART_NAMES, BodyModel
 from .labeling import LIMBS
 
-__all__ = ["LIMB_ANGLES", "LimbSearchParams", "VoxelEvidence", "search_limb", "limb_score"]
+__all__ = [
+    "LIMB_ANGLES",
+    "LimbSearchParams",
+    "VoxelEvidence",
+    "limb_score",
+    "lower_part_support",
+    "search_limb",
+]
 
 # The angles (theta index, 0-based) that direct each limb's upper part, and its lower part's.
 _LIMB_AXES = {
@@ -240,3 +247,46 @@ def search_limb(
         search=True,
         candidates=candidates,
     )
+
+
+def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N,) mm: distances of the points ``q`` (N, 3) from the segment a-b."""
+    ab = b - a
+    t = np.clip((q - a) @ ab / max(float(ab @ ab), 1e-9), 0.0, 1.0)
+    return np.linalg.norm(q - (a + t[:, None] * ab), axis=1)
+
+
+def lower_part_support(evidence: VoxelEvidence, model: BodyModel, state, limb: str,
+                       params: LimbSearchParams | None = None) -> float:  # fmt: skip
+    """The voxels that only the limb's lower part of ``state`` explains, as a fraction of its
+    volume in voxels: the voxels the score counts for the limb (not the torso's, the head's or
+    another limb's) within reach of the lower part's axis and out of reach of the upper
+    part's, over pi r^2 L / voxel_size^3 of the lower part (radius r, length L).
+
+    A forearm the carving lost (a silhouette that missed it) leaves every configuration of
+    it in empty space but one laid over voxels that something else explains: folded across
+    the hull in front of the chest it pays no empty penalty and scores best with ~0.15 of
+    its volume of voxels of its own (studio jumping jack, seed 3 frames 11 and 35), where
+    the true forearm, carved, has 0.4-0.7.
+    """
+    p = params or LimbSearchParams()
+    if limb not in LIMB_ANGLES:
+        raise ValueError(f"limb: expected one of {sorted(LIMB_ANGLES)}, got {limb!r}")
+    x = np.asarray(state, dtype=float).reshape(-1)
+    if x.shape != (23,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
+    upper, lower, joint, middle, end, *_ = LIMB_ANGLES[limb]
+    pool = np.asarray(_inputs(evidence, model, x, limb, p)[_POOL]).reshape(-1, 3)
+    dims = model.dimensions_view
+    r_up = float(dims[_PART_KEYS[upper]]["radius"])
+    r_lo = float(dims[_PART_KEYS[lower]]["radius"])
+    P = np.asarray(model.points(x))
+    vs = evidence.voxel_size
+    volume = np.pi * r_lo**2 * float(np.linalg.norm(P[end] - P[middle])) / vs**3
+    if len(pool) == 0 or volume <= 0.0:
+        return 0.0
+    # the reach of the score's count (Scorer in limb_search.cpp): radius plus half a voxel
+    own = (_segment_distance(pool, P[middle], P[end]) <= r_lo + 0.5 * vs) & (
+        _segment_distance(pool, P[joint], P[middle]) > r_up + 0.5 * vs
+    )
+    return float(np.count_nonzero(own)) / volume

@@ -839,6 +839,8 @@ class Tracker:
                     gain = score - before
             if gain < margin:
                 continue
+            if arm and not self._forearm_supported(evidence, found, limb, arm_params):
+                continue
             fitted = found
             prior_mean[idx] = found[idx]
             e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
@@ -847,6 +849,24 @@ class Tracker:
             prior[e, e] = cfg.limb_search_sigma**2
             log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
         return fitted, prior_mean, prior
+
+    def _forearm_supported(self, evidence: Any, found: np.ndarray, limb: str, params) -> bool:
+        """Whether the limb search's arm ``found`` has voxels of its own along its forearm:
+        at least ``tracking.arm_search_lower_support`` of the forearm's volume
+        (voxmocap.limb_search.lower_part_support). A forearm the carving lost scores badly
+        anywhere but folded over voxels the torso or its upper arm explain (studio jumping
+        jack, seed 3: a forearm folded across the chest for 12 frames, hand 800-980 mm off);
+        the fit's arm is kept then."""
+        limit = self.config.tracking.arm_search_lower_support
+        if limit <= 0:
+            return True
+        from .limb_search import lower_part_support
+
+        support = lower_part_support(evidence, self.model, found, limb, params)
+        if support >= limit:
+            return True
+        log.debug("limb search: %s found with forearm support %.2f, not taken", limb, support)
+        return False
 
     def _arm_lost(self, limb: str, score: float) -> bool:
         """Count the frames in a row the arm's fitted configuration scored below
