@@ -136,9 +136,10 @@ def test_a_model_acquired_too_large_is_caught_and_the_right_one_is_not(jumping_j
     tracker, results = _track(seq, height_from_head=False, check_action="report")
     check = tracker.model_check
     assert check is not None and not check["ok"], check
-    # the worst part: a calf (114 mm too long), or a forearm the arms' search put where the
-    # too-large model's arm does not fit (tracking.arm_search_*: lower_arm_r 33 % outside)
-    assert check["worst"].startswith(("calf", "lower_arm")), check
+    # the worst part: a calf (114 mm too long), or an arm where the too-large model's arm does
+    # not fit (tracking.arm_search_*: lower_arm_r 33 % outside; with the search's found arms
+    # kept to forearms with voxels of their own, arm_search_lower_support: upper_arm_r 43 %)
+    assert check["worst"].startswith(("calf", "lower_arm", "upper_arm")), check
     assert check["action"] == "reported", check
     assert [r.reason for r in results if r.frame == check["frame"]] == [check["message"]]
     assert tracker.model is not None and tracker.status == "tracking"  # the model is kept

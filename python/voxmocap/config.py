@@ -851,9 +851,10 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "arm) fill at least this fraction of the forearm's volume "
                 "(voxmocap.limb_search.lower_part_support): a forearm the carving lost was "
                 "folded over the chest's hull instead (supports 0.05-0.09; taken arms 0.15-0.85). "
-                "Seeds 0-3, jumping jack MPJPE / hands with 0 / 0.15 / 0.25: 35.2 / 80.9, "
-                "34.3 / 69.5, 32.4 / 60.8 mm; CMU walk hands 88.9 -> 83.8 with 0.25; walk, run, "
-                "squat, turn, reach, CMU jumps and salsa the same (0: no such check)",
+                "Seeds 0-3, jumping jack MPJPE / hands with 0 / 0.15 / 0.2 / 0.25 / 0.3: 35.2 / "
+                "80.9, 34.3 / 69.5, 32.6 / 59.6, 32.4 / 60.8, 40.4 / 85.9 mm; with 0.25 CMU walk "
+                "hands 88.9 -> 83.8, the other seven motions the same (0.2: CMU salsa elbows "
+                "40.7 -> 41.6). 0: no such check",
                 check=_non_negative,
             ),
             Key(
