@@ -85,3 +85,31 @@ def test_tracker_passes_the_configured_head_prior():
     assert t._labeling.head_prior_above == 1.0 and t._labeling.head_top_margin == 0.0
     with pytest.raises(ValueError, match="head_prior_above"):
         default_config().replace(tracking={"head_prior_above": 2.0})
+
+
+def test_with_an_arm_raised_the_tracker_takes_the_highest_of_the_near_best_heads():
+    # tracking.head_top_margin_raised (0.1): with an upper arm raised beside the head, a
+    # prediction lagging the jump sits between the head above it and the shoulder beside the
+    # raised arm, whose crust scored best (jumping jack seeds 0 and 1: head 185-205 mm off).
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel
+    from voxmocap.synth import default_rig
+    from voxmocap.tracker import Tracker
+
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("jumping_jack", sm, fps=10.0)
+    down, raised = motion.states[0], motion.states[5]  # arms at the sides / overhead
+    head, shoulder = (0.0, 150.0, 1700.0), (0.0, -120.0, 1450.0)
+    grid = _balls(head, shoulder)
+    pred = (0.0, 0.0, 1450.0)  # the head 250 mm above and 150 mm beside, the shoulder nearer
+    for margin in (0.1, 0.0):
+        cfg = default_config().replace(tracking={"head_top_margin_raised": margin})
+        tracker = Tracker(default_rig(2), cfg)
+        tracker.model = BodyModel(sm.dimensions)
+        for state, want in ((down, shoulder), (raised, head if margin > 0 else shoulder)):
+            p = tracker._frame_labeling(state)
+            assert p.head_top_margin == (margin if state is raised else 0.0)
+            found = _search(
+                grid, pred, above_weight=p.head_prior_above, top_margin=p.head_top_margin
+            )
+            assert np.linalg.norm(found - np.asarray(want)) <= VS, (margin, found)

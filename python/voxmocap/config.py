@@ -651,6 +651,21 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "head_top_margin_raised",
+                0.0,
+                "float",
+                "tracking.head_top_margin in frames whose prediction has an upper arm raised "
+                "beside the head (over 15 degrees above the horizontal, within 30 degrees of "
+                "the frontal plane, as tracking.neck_from_vertex): the shoulder beside a raised "
+                "arm scored like the head below a prediction that lagged the jump (0: "
+                "head_top_margin in every frame). Seeds 0-3 with 0.1: jumping jack MPJPE 32.4 -> "
+                "30.6, elbows 38.3 -> 34.8, hands 60.8 -> 55.7 mm, CMU jumps 31.8 -> 31.6, but "
+                "CMU salsa 33.2 -> 33.5 (elbows 40.7 -> 41.5, hands 65.6 -> 67.2: seed 0 frame "
+                "39, a raised hand's crust taken); walk, run, squat, turn, reach, CMU walk the "
+                "same (head_top_margin 0.1 in every frame: the same numbers)",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search",
                 True,
                 "bool",

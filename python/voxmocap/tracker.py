@@ -1059,13 +1059,24 @@ class Tracker:
         ``tracking.neck_from_vertex``, an upper arm of the prediction raised above the
         horizontal (along the torso axis) and the head's top-to-neck distance measured in
         earlier frames with the arms down, the neck is placed that far below the top of the
-        head (``LabelingParams.vertex_neck_length``)."""
+        head (``LabelingParams.vertex_neck_length``). With an arm so raised, the head search
+        also takes the highest of the candidates within ``tracking.head_top_margin_raised``
+        of the best (``LabelingParams.head_top_margin``; off by default): a prediction
+        lagging the jump sits between the head above and the shoulder beside a raised arm,
+        whose crust won (jumping jack seeds 0 and 1, frames 31 and 27: head 185-205 mm off,
+        the body after it)."""
+        t = self.config.tracking
         total, n = self._head_top
-        if not self.config.tracking.neck_from_vertex or n < _HEAD_TOP_FRAMES:
+        vertex = t.neck_from_vertex and n >= _HEAD_TOP_FRAMES
+        raised_margin = t.head_top_margin_raised > 0.0
+        if not (vertex or raised_margin) or not self._arm_raised(predicted):
             return self._track_labeling
-        if not self._arm_raised(predicted):
-            return self._track_labeling
-        return dataclasses.replace(self._track_labeling, vertex_neck_length=total / n)
+        changes: dict[str, float] = {}
+        if vertex:
+            changes["vertex_neck_length"] = total / n
+        if raised_margin:
+            changes["head_top_margin"] = t.head_top_margin_raised
+        return dataclasses.replace(self._track_labeling, **changes)
 
     def _arm_elevations(self, state: np.ndarray) -> list[tuple[float, float]]:
         """Per arm of ``state``: the sines of its upper arm's elevation above the horizontal
