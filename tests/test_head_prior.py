@@ -113,3 +113,33 @@ def test_with_an_arm_raised_the_tracker_takes_the_highest_of_the_near_best_heads
                 grid, pred, above_weight=p.head_prior_above, top_margin=p.head_top_margin
             )
             assert np.linalg.norm(found - np.asarray(want)) <= VS, (margin, found)
+
+
+def test_top_margin_passes_over_a_crust_on_a_predicted_forearm():
+    # tracking.head_top_arm_distance: a hand raised over the head has a head-sized crust, the
+    # highest of the near-best; one on a predicted forearm is not the head unless it scores best.
+    head, hand = (0.0, 0.0, 1700.0), (0.0, 175.0, 1875.0)
+    grid = _balls(head, hand)
+    pred = (0.0, 0.0, 1650.0)  # the head 50 mm above; the hand 175 mm beside, free above
+    forearm = np.array([[[0.0, 175.0, 1550.0], [0.0, 175.0, 1950.0]]])  # elbow, fingertips
+    kw = dict(above_weight=0.0, top_margin=0.15, arm_segments=forearm)
+    assert np.linalg.norm(_search(grid, pred, **kw) - np.asarray(hand)) <= VS  # off
+    assert np.linalg.norm(_search(grid, pred, arm_distance=100.0, **kw) - np.asarray(head)) <= VS
+    # A forearm 150 mm from the hand's centre leaves it alone.
+    far = forearm + np.array([0.0, 150.0, 0.0])
+    kw["arm_segments"] = far
+    assert np.linalg.norm(_search(grid, pred, arm_distance=100.0, **kw) - np.asarray(hand)) <= VS
+    # Without a margin the best (the head) is taken anyway.
+    assert np.linalg.norm(_search(grid, pred, above_weight=0.0) - np.asarray(head)) <= VS
+
+
+def test_tracker_passes_the_head_top_arm_distance():
+    from voxmocap.synth import default_rig
+    from voxmocap.tracker import Tracker
+
+    assert default_config().tracking.head_top_arm_distance == 0.0
+    cfg = default_config().replace(tracking={"head_top_arm_distance": 100.0})
+    assert Tracker(default_rig(2), cfg)._track_labeling.head_top_arm_distance == 100.0
+    assert Tracker(default_rig(2), default_config())._labeling.head_top_arm_distance == 0.0
+    with pytest.raises(ValueError, match="head_top_arm_distance"):
+        default_config().replace(tracking={"head_top_arm_distance": -1.0})

@@ -666,6 +666,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "head_top_arm_distance",
+                0.0,
+                "float",
+                "with a head_top_margin in force, a head candidate whose centre is within this "
+                "of a predicted forearm (elbow to fingertips) is not taken as the highest unless "
+                "it also scored best: a raised hand's crust is head-sized (CMU salsa seed 0 "
+                "frame 39 with head_top_margin_raised 0.1). 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search",
                 True,
                 "bool",

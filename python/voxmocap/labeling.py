@@ -56,6 +56,8 @@ LIMBS = (
 )
 NECK = 10
 N_POINTS = 23
+# The forearms as (elbow, fingertips) point pairs (the head search's arm check).
+_FOREARMS = np.array([[limb[4], limb[5]] for limb in LIMBS[:2]])
 _PART_NAMES = PART_NAMES  # Fig. 17 order
 # Temporary labels for the four limbs before upper/lower are told apart.
 _LIMB_LABEL0 = 100
@@ -117,6 +119,11 @@ class LabelingParams:
         along the predicted torso axis is the head (the head tops the torso; 0: the best;
         the tracker uses ``tracking.head_top_margin``, off by default: it also takes a crust
         over the head and raised hands).
+    head_top_arm_distance : with ``head_top_margin``, a candidate whose centre lies within
+        this (mm) of a predicted forearm (the segment elbow to fingertips) is not taken as
+        the highest unless it is also the best: a hand raised over the head has a head-sized
+        crust (CMU salsa seed 0 frame 39). 0: off; the tracker uses
+        ``tracking.head_top_arm_distance``.
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
@@ -179,6 +186,7 @@ class LabelingParams:
     head_prior_weight: float = 0.5
     head_prior_above: float = 1.0
     head_top_margin: float = 0.0
+    head_top_arm_distance: float = 0.0
     joints_from_border: bool = True
     fixed_margin: float = 100.0
     knee_min_sin: float | None = 0.7
@@ -311,6 +319,8 @@ def find_head(
     up=None,
     above_weight: float = 1.0,
     top_margin: float = 0.0,
+    arm_segments=None,
+    arm_distance: float = 0.0,
 ):
     """Fig. 6: crust search, head voxels, recomputed centre and neck.
 
@@ -321,8 +331,10 @@ def find_head(
     score less by prior_weight * (distance / search_radius)²; with the predicted torso axis
     ``up`` (3,) the part of the distance along it above the prediction counts
     ``above_weight`` times (``LabelingParams.head_prior_above``), and of the candidates
-    within ``top_margin`` of the best the highest along ``up`` is taken. Returns (search
-    result, head centre (3,) or None, neck (3,) or None, ids).
+    within ``top_margin`` of the best the highest along ``up`` is taken, leaving out those
+    within ``arm_distance`` (mm) of one of ``arm_segments`` (K, 2, 3) mm, the predicted
+    forearms (``LabelingParams.head_top_arm_distance``). Returns (search result, head
+    centre (3,) or None, neck (3,) or None, ids).
     """
     hp = HeadSearchParams()
     hp.radii = [float(crust_radius)]
@@ -359,6 +371,15 @@ def find_head(
                 u = np.asarray(up, float)
                 best = max(scores)
                 near = [c for c, sc in zip(cands, scores, strict=True) if sc >= best - top_margin]
+                if arm_segments is not None and arm_distance > 0.0:
+                    # A raised hand's crust is head-sized and above the head: not the
+                    # highest unless it scored best too.
+                    near = [
+                        c
+                        for c in near
+                        if c is res
+                        or _segments_distance(np.asarray(c.center), arm_segments) > arm_distance
+                    ]
                 res = max(near, key=lambda c: float(np.asarray(c.center) @ u))
     else:
         res = grid.find_head(labels, UNLABELED, hp, center, search_radius)
@@ -370,6 +391,16 @@ def find_head(
     # rest (one C++ pass).
     ids, head_c, neck = grid.label_sphere(labels, UNLABELED, HEAD, np.asarray(res.center), outer)
     return res, head_c, neck, ids.astype(np.int64)
+
+
+def _segments_distance(p: np.ndarray, segments) -> float:
+    """The distance (mm) of point ``p`` (3,) from the nearest of ``segments`` (K, 2, 3)."""
+    seg = np.asarray(segments, float).reshape(-1, 2, 3)
+    a, d = seg[:, 0], seg[:, 1] - seg[:, 0]
+    t = np.clip(
+        np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1
+    )
+    return float(np.min(np.linalg.norm(a + t[:, None] * d - p, axis=1)))
 
 
 def _head_vertex(grid, labels, center, up, radius):
@@ -487,6 +518,8 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         poses_pred[TORSO][:3, 2],
         params.head_prior_above,
         params.head_top_margin,
+        P_pred[_FOREARMS],
+        params.head_top_arm_distance,
     )
     if head_c is None:
         return _empty_labels(m, "no_head")
