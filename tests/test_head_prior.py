@@ -102,8 +102,12 @@ def test_with_an_arm_raised_the_tracker_takes_the_highest_of_the_near_best_heads
     head, shoulder = (0.0, 150.0, 1700.0), (0.0, -120.0, 1450.0)
     grid = _balls(head, shoulder)
     pred = (0.0, 0.0, 1450.0)  # the head 250 mm above and 150 mm beside, the shoulder nearer
-    for margin in (0.1, 0.0):
-        cfg = default_config().replace(tracking={"head_top_margin_raised": margin})
+    for margin in (None, 0.1, 0.0):  # None: the default (0.1)
+        cfg = default_config()
+        if margin is None:
+            margin = 0.1
+        else:
+            cfg = cfg.replace(tracking={"head_top_margin_raised": margin})
         tracker = Tracker(default_rig(2), cfg)
         tracker.model = BodyModel(sm.dimensions)
         for state, want in ((down, shoulder), (raised, head if margin > 0 else shoulder)):

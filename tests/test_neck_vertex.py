@@ -58,8 +58,9 @@ def test_tracker_neck_from_vertex_only_with_an_arm_raised(raised_arms):
     raised = int(np.argmax(mo.points[:, 15, 2] - mo.points[:, 11, 2]))  # overhead
     down = next(f for f in range(mo.n_frames) if mo.points[f][15, 2] < mo.points[f][11, 2] - 200)
     assert t._arm_raised(mo.states[raised]) and not t._arm_raised(mo.states[down])
-    # Nothing learned yet: the border neck.
-    assert t._frame_labeling(mo.states[raised]) is t._track_labeling
+    # Nothing learned yet: the border neck (the raised arm's head top margin, on by default).
+    assert t._frame_labeling(mo.states[raised]).vertex_neck_length == 0.0
+    assert t._frame_labeling(mo.states[raised]).head_top_margin == pytest.approx(0.1)
     t._head_top = [3 * 290.0, 3]
     assert t._frame_labeling(mo.states[raised]).vertex_neck_length == pytest.approx(290.0)
     assert t._frame_labeling(mo.states[down]) is t._track_labeling
@@ -70,7 +71,7 @@ def test_tracker_neck_from_vertex_only_with_an_arm_raised(raised_arms):
     cfg.tracking.neck_from_vertex = False
     t3 = Tracker(synth.default_rig(6), cfg, dimensions=sm.dimensions)
     t3._head_top = [3 * 290.0, 3]
-    assert t3._frame_labeling(mo.states[raised]) is t3._track_labeling
+    assert t3._frame_labeling(mo.states[raised]).vertex_neck_length == 0.0
 
 
 def test_tracker_learns_the_head_top_with_the_arms_down(raised_arms):

@@ -652,17 +652,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "head_top_margin_raised",
-                0.0,
+                0.1,
                 "float",
                 "tracking.head_top_margin in frames whose prediction has an upper arm raised "
                 "beside the head (over 15 degrees above the horizontal, within 30 degrees of "
                 "the frontal plane, as tracking.neck_from_vertex): the shoulder beside a raised "
-                "arm scored like the head below a prediction that lagged the jump (0: "
-                "head_top_margin in every frame). Seeds 0-3 with 0.1: jumping jack MPJPE 32.4 -> "
-                "30.6, elbows 38.3 -> 34.8, hands 60.8 -> 55.7 mm, CMU jumps 31.8 -> 31.6, but "
-                "CMU salsa 33.2 -> 33.5 (elbows 40.7 -> 41.5, hands 65.6 -> 67.2: seed 0 frame "
-                "39, a raised hand's crust taken); walk, run, squat, turn, reach, CMU walk the "
-                "same (head_top_margin 0.1 in every frame: the same numbers)",
+                "arm scored like the head below a prediction that lagged the jump (jumping jack "
+                "seeds 0/1 frames 31-33/27-28; 0: head_top_margin in every frame). Seeds 0-3, "
+                "0 -> 0.1: jumping jack MPJPE 32.4 -> 30.6, elbows 38.3 -> 34.8, hands 60.8 -> "
+                "55.7 mm; CMU salsa, CMU jumps, CMU walk, walk, run, squat, turn, reach the same "
+                "per seed (salsa's seed 0 frame 39 left hand, 438 mm off, is main's too)",
                 check=_non_negative,
             ),
             Key(
@@ -671,8 +670,10 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "float",
                 "with a head_top_margin in force, a head candidate whose centre is within this "
                 "of a predicted forearm (elbow to fingertips) is not taken as the highest unless "
-                "it also scored best: a raised hand's crust is head-sized (CMU salsa seed 0 "
-                "frame 39 with head_top_margin_raised 0.1). 0: off",
+                "it also scored best: a hand raised over the head has a head-sized crust (0: "
+                "off). Seeds 0-3 with 100: jumping jack MPJPE 30.6 -> "
+                "30.7 (elbows 34.8 -> 35.3, hands 55.7 -> 55.1 mm; its head crust lay 130 mm "
+                "from the predicted forearm), CMU salsa the same: off",
                 unit="mm",
                 check=_non_negative,
             ),

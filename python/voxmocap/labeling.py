@@ -122,7 +122,7 @@ class LabelingParams:
     head_top_arm_distance : with ``head_top_margin``, a candidate whose centre lies within
         this (mm) of a predicted forearm (the segment elbow to fingertips) is not taken as
         the highest unless it is also the best: a hand raised over the head has a head-sized
-        crust (CMU salsa seed 0 frame 39). 0: off; the tracker uses
+        crust. 0: off; the tracker uses
         ``tracking.head_top_arm_distance``.
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.

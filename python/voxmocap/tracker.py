@@ -1062,7 +1062,7 @@ class Tracker:
         earlier frames with the arms down, the neck is placed that far below the top of the
         head (``LabelingParams.vertex_neck_length``). With an arm so raised, the head search
         also takes the highest of the candidates within ``tracking.head_top_margin_raised``
-        of the best (``LabelingParams.head_top_margin``; off by default): a prediction
+        of the best (``LabelingParams.head_top_margin``; 0.1 by default): a prediction
         lagging the jump sits between the head above and the shoulder beside a raised arm,
         whose crust won (jumping jack seeds 0 and 1, frames 31 and 27: head 185-205 mm off,
         the body after it)."""
