@@ -398,3 +398,102 @@ def test_summed_fit_errors_decide_without_bend_evidence():
     assert decide(one, sums, frames=3, knees=1.2 * k, knee_evidence=0.0) == -1  # off
     # ... and not before clear bend evidence
     assert decide({1: 1300.0, -1: 1200.0}, sums, frames=3, bend=-0.6, knees=2 * k) == -1
+
+
+def _exact_motion(motion, frame, subject="adult_male", seed=2):
+    """Exact voxels of ``motion``'s frame ``frame`` with their true labels."""
+    sm = synth.SubjectModel(subject)
+    mo = synth.make_motion(motion, sm, fps=10.0, frames=frame + 1, seed=seed)
+    centers, part = synth.body_voxels(sm.primitives(mo, frame), sm.surface.part)
+    idx = np.round(centers / VS).astype(np.int32)
+    grid = make_grid((idx, np.zeros(3), VS))
+    order = {tuple(i): k for k, i in enumerate(idx)}
+    gidx = np.round(grid.centers / VS).astype(int)
+    labels = np.array([part[order[tuple(i)]] for i in gidx], np.int32)
+    return sm, mo, grid, labels
+
+
+def test_raised_arms_are_not_measured_from_the_torso_pose():
+    # Jumping jack frame 0: both arms straight up. Measured from a torso fitted 80 mm high
+    # (what the raised arms' voxels did to the fit on the studio jumping jack, seed 1) the
+    # arms come out that much short; with arm_raised_angle a raised arm is not measured.
+    sm, mo, grid, labels = _exact_motion("jumping_jack", 0)
+    d = sm.dimensions
+    arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
+    model = BodyModel(d)
+    state = np.array(mo.states[0], float)
+    lab = SimpleNamespace(labels=labels, points=mo.points[0], valid=np.ones(23, bool))
+    lab.state = state
+    off = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_raised_angle=np.pi)
+    for v in off["arm"]:
+        assert v == pytest.approx(arm, abs=25.0)  # from the true torso pose: right
+    lab.state = state + np.eye(23)[2] * 80.0
+    off = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_raised_angle=np.pi)
+    assert all(v < arm - 50.0 for v in off["arm"])
+    raised = np.deg2rad(100.0)
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_raised_angle=raised)
+    assert np.isnan(z["arm"]).all()
+    # Hanging arms (frame 4) are measured with the default.
+    sm, mo, grid, labels = _exact_motion("jumping_jack", 4)
+    lab = SimpleNamespace(labels=labels, points=mo.points[4], valid=np.ones(23, bool))
+    lab.state = np.array(mo.states[4], float)
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_raised_angle=raised)
+    for v in z["arm"]:
+        assert v == pytest.approx(arm, abs=25.0)
+
+
+def test_an_arm_off_its_shoulder_is_not_measured():
+    # Walk frame 4 labeled with a torso pose 120 mm behind the true one (the
+    # turned torso of the studio jumping jack, seed 2, had shoulders 100-140 mm off the arms'
+    # axes): the model's shoulders lie off the upper arms' voxel axes and the arms are
+    # dropped; the true pose's are measured.
+    sm, mo, grid, labels = _exact()
+    d = sm.dimensions
+    model = BodyModel(d)
+    gap = AcquisitionParams().arm_shoulder_gap
+    assert gap > 0
+    lab = SimpleNamespace(labels=labels, points=mo.points[4], valid=np.ones(23, bool))
+    lab.state = np.array(mo.states[4], float)
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_shoulder_gap=gap)
+    assert np.isfinite(z["arm"]).all()
+    lab.state = lab.state - np.eye(23)[0] * 120.0  # the torso 120 mm behind
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_shoulder_gap=gap)
+    assert np.isnan(z["arm"]).all()
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0))
+    assert np.isfinite(z["arm"]).all()
+
+
+def test_arm_measurement_keys_reach_the_acquirer():
+    from voxmocap.config import default_config, load_config
+    from voxmocap.tracker import Tracker
+
+    assert default_config().acquisition.arm_shoulder_gap == AcquisitionParams().arm_shoulder_gap
+    off = {"acquisition": {"arm_raised_angle": 180.0, "arm_shoulder_gap": 0.0}}
+    cfg = load_config(overrides=off)
+    p = Tracker._acquisition_params(SimpleNamespace(config=cfg, _labeling=None))
+    assert p.arm_raised_angle == pytest.approx(np.pi)
+    assert p.arm_shoulder_gap == 0.0
+    on = {"acquisition": {"arm_raised_angle": 100.0, "arm_end_radius": 60.0}}
+    p = Tracker._acquisition_params(
+        SimpleNamespace(config=load_config(overrides=on), _labeling=None)
+    )
+    assert p.arm_raised_angle == pytest.approx(np.deg2rad(100.0))
+    assert p.arm_end_radius == 60.0
+
+
+def test_arm_end_within_the_forearm_radius():
+    # A forearm bar along -z from the elbow at the origin (tip centre at -400) and, farther
+    # from the elbow, a blob 150 mm beside its line (a hand merged with the thigh's hull):
+    # all voxels give the blob; within 60 mm of the forearm's axis, the bar's end.
+    from voxmocap.acquisition import _arm_end
+
+    z = -np.arange(0.0, 401.0, VS)
+    bar = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
+    blob = np.array([[150.0, 0.0, -500.0], [150.0, 0.0, -525.0], [175.0, 0.0, -525.0]])
+    pts = np.vstack([bar, blob])
+    mask = np.ones(len(pts), bool)
+    line = (np.zeros(3), np.array([0.0, 0.0, -1.0]))
+    far = _arm_end(pts, mask, np.zeros(3), VS)
+    assert np.linalg.norm(far[:2]) > 100.0
+    e = _arm_end(pts, mask, np.zeros(3), VS, line, 60.0)
+    np.testing.assert_allclose(e, [0.0, 0.0, -412.5], atol=1e-6)

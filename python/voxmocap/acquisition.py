@@ -144,6 +144,21 @@ class AcquisitionParams:
         Wider than the proportions' own error: Table 3's arms (1.3 x torso) were 130 mm short
         for the tall preset (1.46; the default anthropometric ones are 1.42); 150 mm rejected
         its good measurements.
+    arm_end_radius : an arm's fingertips are its lower arm's voxels farthest from the elbow
+        within this distance (mm) of the forearm's axis (``_shank_line``); 0: all of them.
+        Off: on the CMU walk the lower arms' labels run into the hull beside the thigh, their
+        farthest voxels 150-300 mm off the true fingertips, and with 60 mm the arms came out
+        30-44 mm short (one seed 129 long): the slices' axis runs into it too.
+    arm_shoulder_gap : an arm whose model shoulder (at the labeled torso pose) lies farther
+        than this (mm) from the axis of its upper arm's voxels is not measured: the torso
+        pose is wrong (studio jumping jack seed 2: turned, shoulders 100-140 mm off the
+        axes, the arms measured 60-110 mm long; acquired +78 -> -16 mm). Right poses: up to
+        60 mm. 0: off.
+    arm_raised_angle : an arm more than this (rad) from the torso's downward axis is not
+        measured (its shoulder at a fitted torso pose is not to be trusted: studio jumping
+        jack seed 1, arms raised, torsos fitted 60-100 mm high and the arms 25-107 mm short).
+        Off (pi) by default: at 100 degrees seed 1 was acquired right (-68 -> -1 mm) but its
+        tracking broke in frames 15-18 (MPJPE 37.7 -> 48.1 mm).
     accumulate : the network's current-measurement nodes carry the median of all the
         frames' accepted measurements so far (both sides), with its standard error, instead
         of this frame's value with the fixed sigma of Table 3. Measurements that are not
@@ -209,6 +224,9 @@ class AcquisitionParams:
     orientation_frames: int = 3
     knee_evidence: float = np.deg2rad(30.0)
     length_gate: float = 250.0
+    arm_end_radius: float = 0.0
+    arm_shoulder_gap: float = 75.0
+    arm_raised_angle: float = np.pi
     accumulate: bool = True
     frame_length_sigma: float = 50.0
     min_length_sigma: float = 25.0
@@ -421,11 +439,17 @@ def _thigh_line(centers, labels, upper, hip, min_voxels=6):
     return _shank_line(centers, labels, upper, hip, min_voxels, (0.3, 0.5), (0.6, 0.8))
 
 
-def _arm_end(centers, mask, start, vs):
+def _arm_end(centers, mask, start, vs, line=None, radius=0.0):
     """Fingertips: the voxels in ``mask`` farthest from ``start`` (elbow or shoulder), plus
     half a voxel (the centres' inset), the hand continuing the forearm. A forearm is about
-    one voxel thick, too thin for its axis line to stay inside it."""
+    one voxel thick, too thin for its axis line to stay inside it. ``line`` (c, d), the
+    forearm's axis, and ``radius`` > 0 (mm): only the voxels within ``radius`` of it count
+    (``AcquisitionParams.arm_end_radius``)."""
     pts = centers[mask]
+    if line is not None and radius > 0 and len(pts):
+        w = pts - line[0]
+        off = np.linalg.norm(w - np.outer(w @ line[1], line[1]), axis=1)
+        pts = pts[off <= radius]
     if len(pts) == 0:
         return None
     dist = np.linalg.norm(pts - start, axis=1)
@@ -445,6 +469,19 @@ def _arm_end(centers, mask, start, vs):
     return e
 
 
+def _limbs(grid, lab, model, params):
+    """``limb_measurements`` with the ``AcquisitionParams``' settings."""
+    return limb_measurements(
+        grid,
+        lab,
+        model,
+        params.split_min_bend,
+        arm_end_radius=params.arm_end_radius,
+        arm_shoulder_gap=params.arm_shoulder_gap,
+        arm_raised_angle=params.arm_raised_angle,
+    )
+
+
 def _closest_point(line_a, line_b):
     """Midpoint of the closest points of two lines (c, d), and the angle between them."""
     (pa, da), (pb, db) = line_a, line_b
@@ -459,7 +496,16 @@ def _closest_point(line_a, line_b):
 
 
 def limb_measurements(
-    grid, lab, model, min_bend, max_joint_shift=None, split_arms=False, side_tolerance=100.0
+    grid,
+    lab,
+    model,
+    min_bend,
+    max_joint_shift=None,
+    split_arms=False,
+    side_tolerance=100.0,
+    arm_end_radius=0.0,
+    arm_shoulder_gap=0.0,
+    arm_raised_angle=np.pi,
 ):
     """Limb-part lengths measured from the voxels of one labeled frame (Sec. 7.2 leaf nodes).
 
@@ -490,6 +536,8 @@ def limb_measurements(
         degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
         the network's proportions split it better.
     side_tolerance : left and right values further apart than this (mm) are both dropped.
+    arm_end_radius, arm_shoulder_gap, arm_raised_angle : see ``AcquisitionParams`` (0, 0
+        and pi: off).
 
     Returns
     -------
@@ -505,6 +553,10 @@ def limb_measurements(
     # (studio walks). Without a state (given points), the points' own joints.
     state = getattr(lab, "state", None)
     joints = points if state is None else np.asarray(model.points(state))
+    if state is None:
+        up = np.array([0.0, 0.0, 1.0])
+    else:
+        up = np.asarray(model.part_poses(state))[0, :3, 2]
     out = {k: [np.nan, np.nan] for k in ("upper_arm", "lower_arm", "calf", "arm")}
     for name, upper, lower, joint, middle, _ in LIMBS:
         kind, side = name.split("_")
@@ -523,7 +575,14 @@ def limb_measurements(
         bent = knee is not None and bend >= min_bend and np.linalg.norm(knee - border) <= shift
         m = knee if bent else border
         if kind == "arm":
-            e = _arm_end(centers, labels == lower, m, vs)
+            if arm_shoulder_gap > 0 and thigh is not None:
+                # The model's shoulder off its upper arm's axis: the labeled torso pose is
+                # wrong (studio jumping jack seed 2: turned, shoulders 100-140 mm off the
+                # arms' axes and 60-110 mm inside along them; the arms measured 60-110 long).
+                w = j - thigh[0]
+                if np.linalg.norm(w - (w @ thigh[1]) * thigh[1]) > arm_shoulder_gap:
+                    continue
+            e = _arm_end(centers, labels == lower, m, vs, shank, arm_end_radius)
         else:
             # Walked from the shank's own centroid, which is inside the part. The calf ends
             # at the foot point, which is inside the foot (like every measurement point it is
@@ -539,6 +598,12 @@ def limb_measurements(
             # (an arm bent 30-110 degrees in front of the body measured 250 mm short).
             cosang = _unit(border - j) @ _unit(e - border)
             if np.arccos(np.clip(cosang, -1.0, 1.0)) >= min_bend:
+                continue
+        if kind == "arm" and arm_raised_angle < np.pi:
+            # A raised arm: the shoulder at the labeled torso pose is not to be trusted
+            # (studio jumping jack seed 1, arms raised: torsos fitted 60-100 mm high, the
+            # shoulders with them, the arms measured 25-107 mm short).
+            if np.arccos(np.clip(_unit(e - j) @ -up, -1.0, 1.0)) > arm_raised_angle:
                 continue
         if kind == "leg":
             if bent:
@@ -608,7 +673,7 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             v = lab.lengths.get(_PART[part], np.nan)
             lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
     R = np.asarray(model.part_poses(state))[0, :3, :3]
-    limbs = limb_measurements(grid, lab, model, params.split_min_bend)
+    limbs = _limbs(grid, lab, model, params)
     return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs,
                            head_center=head_c, neck=neck, torso_rotation=R,
                            torso_center=np.asarray(state[:3], float),
@@ -1297,7 +1362,7 @@ class Acquirer:
         if not lab.ok:
             return self._result("refining", lab.status, lab)
         if not self.network.converged:
-            z = limb_measurements(grid, lab, lead.model, self.params.split_min_bend)
+            z = _limbs(grid, lab, lead.model, self.params)
             neck_cut = self.params.height_head == "neck_cut"
             b = self._update_lengths(z, (grid, lab.labels, lead.state) if neck_cut else None)
             self.dims = _dims_with_lengths(self.dims, b)

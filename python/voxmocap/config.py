@@ -463,6 +463,40 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 unit="deg",
             ),
             Key(
+                "arm_end_radius",
+                0.0,
+                "float",
+                "an arm's measured fingertips are its lower arm's voxels farthest from the "
+                "elbow within this distance of the forearm's axis (a hand beside the thigh "
+                "merges with it in the hull: CMU walk, arms measured 40-260 mm long); 0: all "
+                "of its voxels",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_shoulder_gap",
+                75.0,
+                "float",
+                "an arm is not measured in an acquisition frame whose model shoulder lies "
+                "farther than this from the axis of the arm's upper-arm voxels (the torso "
+                "pose is wrong: studio jumping jack seed 2, arms measured 60-110 mm long, "
+                "acquired +78 -> -16 mm); 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_raised_angle",
+                180.0,
+                "float",
+                "an arm more than this from the torso's downward axis (raised) is not measured "
+                "in an acquisition frame: its shoulder at the fitted torso pose is not to be "
+                "trusted (studio jumping jack seed 1: torsos fitted 60-100 mm high, the arms "
+                "measured 25-107 mm short; at 100 acquired right, -68 -> -1 mm, but its "
+                "tracking then broke in frames 15-18, MPJPE 37.7 -> 48.1 mm); 180: off",
+                unit="deg",
+                check=_positive,
+            ),
+            Key(
                 "orientation_frames",
                 3,
                 "int",
