@@ -473,27 +473,32 @@ def test_arm_measurement_keys_reach_the_acquirer():
     p = Tracker._acquisition_params(SimpleNamespace(config=cfg, _labeling=None))
     assert p.arm_raised_angle == pytest.approx(np.pi)
     assert p.arm_shoulder_gap == 0.0
-    on = {"acquisition": {"arm_raised_angle": 100.0, "arm_end_radius": 60.0}}
+    on = {"acquisition": {"arm_raised_angle": 100.0, "arm_min_sigma": 150.0}}
     p = Tracker._acquisition_params(
         SimpleNamespace(config=load_config(overrides=on), _labeling=None)
     )
     assert p.arm_raised_angle == pytest.approx(np.deg2rad(100.0))
-    assert p.arm_end_radius == 60.0
+    assert p.arm_min_sigma == 150.0
 
 
-def test_arm_end_within_the_forearm_radius():
-    # A forearm bar along -z from the elbow at the origin (tip centre at -400) and, farther
-    # from the elbow, a blob 150 mm beside its line (a hand merged with the thigh's hull):
-    # all voxels give the blob; within 60 mm of the forearm's axis, the bar's end.
-    from voxmocap.acquisition import _arm_end
+def test_arm_min_sigma_weighs_the_arm_measurements_against_the_proportions():
+    # Three frames' arms 110 mm longer than the height's proportions predict (the CMU walk's
+    # lower-arm labels that took in thigh voxels, seed 3): with the default floor the
+    # network follows them; with arm_min_sigma the proportions keep most of their say.
+    from voxmocap.acquisition import Acquirer
 
-    z = -np.arange(0.0, 401.0, VS)
-    bar = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
-    blob = np.array([[150.0, 0.0, -500.0], [150.0, 0.0, -525.0], [175.0, 0.0, -525.0]])
-    pts = np.vstack([bar, blob])
-    mask = np.ones(len(pts), bool)
-    line = (np.zeros(3), np.array([0.0, 0.0, -1.0]))
-    far = _arm_end(pts, mask, np.zeros(3), VS)
-    assert np.linalg.norm(far[:2]) > 100.0
-    e = _arm_end(pts, mask, np.zeros(3), VS, line, 60.0)
-    np.testing.assert_allclose(e, [0.0, 0.0, -412.5], atol=1e-6)
+    def acquired(sigma):
+        acq = Acquirer(AcquisitionParams(arm_min_sigma=sigma))
+        acq.network.set_height(1250.0)
+        expected = acq.network.expected()["arm"]
+        used = acq._accumulate("arm", [expected + 105.0, expected + 110.0, expected + 115.0])
+        assert used[1] == pytest.approx(max(25.0, sigma))
+        lengths = acq.network.update(*acq._network_evidence(("height",))).lengths
+        return lengths["upper_arm"] + lengths["lower_arm"] - expected
+
+    follow, weighed = acquired(0.0), acquired(150.0)
+    assert follow > 80.0
+    assert weighed < 0.7 * follow
+    # Other measurements keep their floor.
+    acq = Acquirer(AcquisitionParams(arm_min_sigma=150.0))
+    assert acq._accumulate("calf", [400.0, 401.0, 402.0])[1] == pytest.approx(25.0)

@@ -144,11 +144,6 @@ class AcquisitionParams:
         Wider than the proportions' own error: Table 3's arms (1.3 x torso) were 130 mm short
         for the tall preset (1.46; the default anthropometric ones are 1.42); 150 mm rejected
         its good measurements.
-    arm_end_radius : an arm's fingertips are its lower arm's voxels farthest from the elbow
-        within this distance (mm) of the forearm's axis (``_shank_line``); 0: all of them.
-        Off: on the CMU walk the lower arms' labels run into the hull beside the thigh, their
-        farthest voxels 150-300 mm off the true fingertips, and with 60 mm the arms came out
-        30-44 mm short (one seed 129 long): the slices' axis runs into it too.
     arm_shoulder_gap : an arm whose model shoulder (at the labeled torso pose) lies farther
         than this (mm) from the axis of its upper arm's voxels is not measured: the torso
         pose is wrong (studio jumping jack seed 2: turned, shoulders 100-140 mm off the
@@ -159,6 +154,13 @@ class AcquisitionParams:
         jack seed 1, arms raised, torsos fitted 60-100 mm high and the arms 25-107 mm short).
         Off (pi) by default: at 100 degrees seed 1 was acquired right (-68 -> -1 mm) but its
         tracking broke in frames 15-18 (MPJPE 37.7 -> 48.1 mm).
+    arm_min_sigma : floor (mm) of the accumulated whole-arm measurement's standard deviation
+        in the network (above ``min_length_sigma``): the arms' errors are systematic, the
+        model's shoulder at an acquisition frame's labeled pose (torsos 20-50 mm high on most
+        motions, hanging arms measured that much long) and lower-arm labels that take in
+        the thigh beside the hand (CMU walk seed 3: +80..+190 mm every frame), which the
+        frames' median does not remove; the proportions from the Height node predict the
+        studio subjects' arms within 3-19 mm. 0: ``min_length_sigma``.
     accumulate : the network's current-measurement nodes carry the median of all the
         frames' accepted measurements so far (both sides), with its standard error, instead
         of this frame's value with the fixed sigma of Table 3. Measurements that are not
@@ -224,9 +226,9 @@ class AcquisitionParams:
     orientation_frames: int = 3
     knee_evidence: float = np.deg2rad(30.0)
     length_gate: float = 250.0
-    arm_end_radius: float = 0.0
     arm_shoulder_gap: float = 75.0
     arm_raised_angle: float = np.pi
+    arm_min_sigma: float = 0.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
     min_length_sigma: float = 25.0
@@ -439,17 +441,11 @@ def _thigh_line(centers, labels, upper, hip, min_voxels=6):
     return _shank_line(centers, labels, upper, hip, min_voxels, (0.3, 0.5), (0.6, 0.8))
 
 
-def _arm_end(centers, mask, start, vs, line=None, radius=0.0):
+def _arm_end(centers, mask, start, vs):
     """Fingertips: the voxels in ``mask`` farthest from ``start`` (elbow or shoulder), plus
     half a voxel (the centres' inset), the hand continuing the forearm. A forearm is about
-    one voxel thick, too thin for its axis line to stay inside it. ``line`` (c, d), the
-    forearm's axis, and ``radius`` > 0 (mm): only the voxels within ``radius`` of it count
-    (``AcquisitionParams.arm_end_radius``)."""
+    one voxel thick, too thin for its axis line to stay inside it."""
     pts = centers[mask]
-    if line is not None and radius > 0 and len(pts):
-        w = pts - line[0]
-        off = np.linalg.norm(w - np.outer(w @ line[1], line[1]), axis=1)
-        pts = pts[off <= radius]
     if len(pts) == 0:
         return None
     dist = np.linalg.norm(pts - start, axis=1)
@@ -476,7 +472,6 @@ def _limbs(grid, lab, model, params):
         lab,
         model,
         params.split_min_bend,
-        arm_end_radius=params.arm_end_radius,
         arm_shoulder_gap=params.arm_shoulder_gap,
         arm_raised_angle=params.arm_raised_angle,
     )
@@ -503,7 +498,6 @@ def limb_measurements(
     max_joint_shift=None,
     split_arms=False,
     side_tolerance=100.0,
-    arm_end_radius=0.0,
     arm_shoulder_gap=0.0,
     arm_raised_angle=np.pi,
 ):
@@ -536,8 +530,7 @@ def limb_measurements(
         degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
         the network's proportions split it better.
     side_tolerance : left and right values further apart than this (mm) are both dropped.
-    arm_end_radius, arm_shoulder_gap, arm_raised_angle : see ``AcquisitionParams`` (0, 0
-        and pi: off).
+    arm_shoulder_gap, arm_raised_angle : see ``AcquisitionParams`` (0 and pi: off).
 
     Returns
     -------
@@ -582,7 +575,7 @@ def limb_measurements(
                 w = j - thigh[0]
                 if np.linalg.norm(w - (w @ thigh[1]) * thigh[1]) > arm_shoulder_gap:
                     continue
-            e = _arm_end(centers, labels == lower, m, vs, shank, arm_end_radius)
+            e = _arm_end(centers, labels == lower, m, vs)
         else:
             # Walked from the shank's own centroid, which is inside the part. The calf ends
             # at the foot point, which is inside the foot (like every measurement point it is
@@ -1094,8 +1087,9 @@ class Acquirer:
             spread = p.frame_length_sigma
         se = 1.2533 * spread / np.sqrt(a.size)
         used = self._used.get(key)
+        floor = max(p.min_length_sigma, p.arm_min_sigma) if key == "arm" else p.min_length_sigma
         if used is None or a.size < 3 or abs(med - used[0]) > used[1]:
-            self._used[key] = used = (med, max(se, p.min_length_sigma))
+            self._used[key] = used = (med, max(se, floor))
         return used
 
     def _height_of(self, grid, labels, state=None) -> float:

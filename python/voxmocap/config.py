@@ -463,13 +463,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 unit="deg",
             ),
             Key(
-                "arm_end_radius",
+                "arm_min_sigma",
                 0.0,
                 "float",
-                "an arm's measured fingertips are its lower arm's voxels farthest from the "
-                "elbow within this distance of the forearm's axis (a hand beside the thigh "
-                "merges with it in the hull: CMU walk, arms measured 40-260 mm long); 0: all "
-                "of its voxels",
+                "floor of the standard deviation the network gives the accumulated whole-arm "
+                "measurement",
                 unit="mm",
                 check=_non_negative,
             ),

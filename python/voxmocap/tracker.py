@@ -438,9 +438,9 @@ class Tracker:
             orientation_frames=a.orientation_frames,
             knee_evidence=np.deg2rad(a.knee_evidence),
             height_from_head=a.height_from_head,
-            arm_end_radius=a.arm_end_radius,
             arm_shoulder_gap=a.arm_shoulder_gap,
             arm_raised_angle=np.deg2rad(a.arm_raised_angle),
+            arm_min_sigma=a.arm_min_sigma,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
         )
