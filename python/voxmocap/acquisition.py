@@ -148,7 +148,9 @@ class AcquisitionParams:
         than this (mm) from the axis of its upper arm's voxels is not measured: the torso
         pose is wrong (studio jumping jack seed 2: turned, shoulders 100-140 mm off the
         axes, the arms measured 60-110 mm long; acquired +78 -> -16 mm). Right poses: up to
-        60 mm. 0: off.
+        70 mm. At 75 the run's seed 3 lost a bad frame (91 mm, arm -83 mm) that had offset
+        its other frames' long ones (acquired +15 -> +34 mm, run MPJPE 20.8 -> 21.6 mm over
+        seeds 0-3). 0: off.
     arm_raised_angle : an arm more than this (rad) from the torso's downward axis is not
         measured (its shoulder at a fitted torso pose is not to be trusted: studio jumping
         jack seed 1, arms raised, torsos fitted 60-100 mm high and the arms 25-107 mm short).
@@ -160,7 +162,10 @@ class AcquisitionParams:
         motions, hanging arms measured that much long) and lower-arm labels that take in
         the thigh beside the hand (CMU walk seed 3: +80..+190 mm every frame), which the
         frames' median does not remove; the proportions from the Height node predict the
-        studio subjects' arms within 3-19 mm. 0: ``min_length_sigma``.
+        studio subjects' arms within 3-19 mm. Off: at 150 mm the acquired arms' mean error
+        over 36 studio sequences fell from 23.8 to 15.1 mm, but the jumping jack and the
+        run tracked worse (a few frames' failures, MPJPE 33.0 -> 38.3, 21.6 -> 24.7 mm).
+        0: ``min_length_sigma``.
     accumulate : the network's current-measurement nodes carry the median of all the
         frames' accepted measurements so far (both sides), with its standard error, instead
         of this frame's value with the fixed sigma of Table 3. Measurements that are not
@@ -226,7 +231,7 @@ class AcquisitionParams:
     orientation_frames: int = 3
     knee_evidence: float = np.deg2rad(30.0)
     length_gate: float = 250.0
-    arm_shoulder_gap: float = 75.0
+    arm_shoulder_gap: float = 100.0
     arm_raised_angle: float = np.pi
     arm_min_sigma: float = 0.0
     accumulate: bool = True

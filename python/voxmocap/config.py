@@ -467,18 +467,22 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 0.0,
                 "float",
                 "floor of the standard deviation the network gives the accumulated whole-arm "
-                "measurement",
+                "measurement, so that the height's proportions weigh against arms measured "
+                "long (at 150, seeds 0-3 MPJPE: CMU walk 39.1 -> 37.2, jumps 31.8 -> 29.1, "
+                "walk 18.6 -> 17.4 mm, but jumping jack 33.0 -> 38.3 and run 21.6 -> 24.7 "
+                "from a few frames' tracking failures); 0: acquisition's own floor",
                 unit="mm",
                 check=_non_negative,
             ),
             Key(
                 "arm_shoulder_gap",
-                75.0,
+                100.0,
                 "float",
                 "an arm is not measured in an acquisition frame whose model shoulder lies "
                 "farther than this from the axis of the arm's upper-arm voxels (the torso "
                 "pose is wrong: studio jumping jack seed 2, arms measured 60-110 mm long, "
-                "acquired +78 -> -16 mm); 0: off",
+                "acquired +78 -> -16 mm; seeds 0-3 MPJPE 35.2 -> 33.0 mm, elbow flexion "
+                "12.3 -> 10.5 deg, the other motions unchanged); 0: off",
                 unit="mm",
                 check=_non_negative,
             ),
