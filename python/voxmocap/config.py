@@ -470,7 +470,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "measurement, so that the height's proportions weigh against arms measured "
                 "long (at 150, seeds 0-3 MPJPE: CMU walk 39.1 -> 37.2, jumps 31.8 -> 29.1, "
                 "walk 18.6 -> 17.4 mm, but jumping jack 33.0 -> 38.3 and run 21.6 -> 24.7 "
-                "from a few frames' tracking failures); 0: acquisition's own floor",
+                "from a few frames' tracking failures; at 75 the run 20.8 -> 21.6); 0: "
+                "acquisition's own floor",
                 unit="mm",
                 check=_non_negative,
             ),
