@@ -688,6 +688,21 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "head_top_margin_raised",
+                0.0,
+                "float",
+                "tracking.head_top_margin in frames whose prediction has an upper arm raised "
+                "beside the head (over 15 degrees above the horizontal, within 30 degrees of "
+                "the frontal plane, as tracking.neck_from_vertex): the shoulder beside a raised "
+                "arm scored like the head below a prediction that lagged the jump (0: "
+                "head_top_margin in every frame). Seeds 0-3 with 0.1: jumping jack MPJPE 32.4 -> "
+                "30.6, elbows 38.3 -> 34.8, hands 60.8 -> 55.7 mm, CMU jumps 31.8 -> 31.6, but "
+                "CMU salsa 33.2 -> 33.5 (elbows 40.7 -> 41.5, hands 65.6 -> 67.2: seed 0 frame "
+                "39, a raised hand's crust taken); walk, run, squat, turn, reach, CMU walk the "
+                "same (head_top_margin 0.1 in every frame: the same numbers)",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search",
                 True,
                 "bool",
@@ -878,6 +893,21 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "limb_search_margin more than the one found near the fitted arm; either found "
                 "arm scoring at least this pays no arm_jump_weight (the CMU walk's true arms "
                 "against the body score below 0 too: a free search alone preferred wrong ones)",
+            ),
+            Key(
+                "arm_search_lower_support",
+                0.25,
+                "float",
+                "an arm the limb search found replaces the fitted one only when the voxels that "
+                "its forearm alone explains (not the torso, head, other limbs or its own upper "
+                "arm) fill at least this fraction of the forearm's volume "
+                "(voxmocap.limb_search.lower_part_support): a forearm the carving lost was "
+                "folded over the chest's hull instead (supports 0.05-0.09; taken arms 0.15-0.85). "
+                "Seeds 0-3, jumping jack MPJPE / hands with 0 / 0.15 / 0.2 / 0.25 / 0.3: 35.2 / "
+                "80.9, 34.3 / 69.5, 32.6 / 59.6, 32.4 / 60.8, 40.4 / 85.9 mm; with 0.25 CMU walk "
+                "hands 88.9 -> 83.8, the other seven motions the same (0.2: CMU salsa elbows "
+                "40.7 -> 41.6). 0: no such check",
+                check=_non_negative,
             ),
             Key(
                 "limb_search_sigma",
