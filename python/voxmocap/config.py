@@ -482,8 +482,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "an arm is not measured in an acquisition frame whose model shoulder lies "
                 "farther than this from the axis of the arm's upper-arm voxels (the torso "
                 "pose is wrong: studio jumping jack seed 2, arms measured 60-110 mm long, "
-                "acquired +78 -> -16 mm; seeds 0-3 MPJPE 35.2 -> 33.0 mm, elbow flexion "
-                "12.3 -> 10.5 deg, the other motions unchanged); 0: off",
+                "acquired +78 -> -16 mm; seeds 0-3 jumping jack MPJPE 32.4 -> 30.2 mm, elbow "
+                "flexion 8.4 -> 6.8 deg, the other motions unchanged); 0: off",
                 unit="mm",
                 check=_non_negative,
             ),
