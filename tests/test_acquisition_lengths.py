@@ -80,6 +80,80 @@ def test_whole_arm_and_bent_calf_from_exact_voxels(subject):
     assert np.isnan(z["upper_arm"]).all()
 
 
+def _bent_leg(bend_deg, arm=0.0, hole=False, thigh=450.0, calf=500.0):
+    """Voxels of a leg bent ``bend_deg`` at the knee (a round-ended thigh of radius 65 mm, a
+    calf of radius 45 mm cut flat at the foot point) with their labels, and the labels'
+    points (hip, the border 60 mm up the thigh as with a short model thigh, foot). ``arm``:
+    a forearm against the back of the thigh takes that many mm of it (labeled lower arm)
+    between 30 and 85 % of its length, as in the CMU jumps' start crouch; ``hole``: the
+    calf's axis line is broken for four voxels low on the shank, the voxels around it kept.
+    """
+    b = np.deg2rad(bend_deg)
+    knee = np.array([0.0, 0.0, 550.0])
+    hip = knee + thigh * np.array([-np.sin(b / 2), 0.0, np.cos(b / 2)])
+    foot = knee + calf * np.array([-np.sin(b / 2), 0.0, -np.cos(b / 2)])
+    g = np.mgrid[-30:31, -10:11, -2:45].reshape(3, -1).T * VS
+
+    def dist(a, c, cap=True):
+        t = (g - a) @ (c - a) / ((c - a) @ (c - a))
+        d = np.linalg.norm(g - (a + np.clip(t, 0.0, 1.0)[:, None] * (c - a)), axis=1)
+        return d if cap else np.where(t > 1.0, np.inf, d)
+
+    dt, dc = dist(hip, knee), dist(knee, foot, cap=False)
+    inside = (dt <= 65.0) | (dc <= 45.0)
+    pts, labels = g[inside], np.where(dt <= dc, 4, 8)[inside].astype(np.int32)
+    if arm:
+        u, n = (knee - hip) / thigh, -np.array([np.cos(b / 2), 0.0, np.sin(b / 2)])
+        s, off = (pts - hip) @ u, (pts - hip) @ n
+        labels[(labels == 4) & (s > 0.3 * thigh) & (s < 0.85 * thigh) & (off > 65.0 - arm)] = 6
+    if hole:
+        u = (foot - knee) / calf
+        s = (pts - knee) @ u
+        r = np.linalg.norm(pts - knee - np.outer(s, u), axis=1)
+        keep = ~((s > 0.7 * calf) & (s < 0.7 * calf + 4 * VS) & (r < 1.2 * VS))
+        pts, labels = pts[keep], labels[keep]
+    idx = np.round(pts / VS).astype(np.int32)
+    grid = make_grid((idx, np.zeros(3), VS))
+    order = {tuple(i): k for k, i in enumerate(idx)}
+    gidx = np.round(grid.centers / VS).astype(int)
+    points, valid = np.zeros((23, 3)), np.zeros(23, bool)
+    points[13], points[19], points[21] = hip, knee + 60.0 * (hip - knee) / thigh, foot
+    valid[[13, 19, 21]] = True
+    labels = np.array([labels[order[tuple(i)]] for i in gidx], np.int32)
+    return grid, SimpleNamespace(labels=labels, points=points, valid=valid)
+
+
+def _calf(grid, lab, **kw):
+    return limb_measurements(grid, lab, None, np.deg2rad(30.0), **kw)["calf"][0]
+
+
+def test_calf_of_a_crouch_with_a_forearm_against_the_thigh():
+    # Knee bent 30 degrees, a forearm taking the back of the thigh: the thigh's line tilts and
+    # the knee, where it meets the shank's, slides 60 mm up the shank (CMU jumps' start
+    # crouch: calves 545-571 mm for 498). The 30-degree rule measures it, 40 does not.
+    from voxmocap.acquisition import _leg_checks
+
+    legs = _leg_checks(AcquisitionParams(knee_min_bend=np.deg2rad(40.0)))
+    grid, lab = _bent_leg(30.0, arm=70.0)
+    assert _calf(grid, lab, **_leg_checks(AcquisitionParams())) > 540.0
+    assert np.isnan(_calf(grid, lab, **legs))
+    # Bent 60 degrees the same forearm moves the knee little: measured, within 15 mm.
+    grid, lab = _bent_leg(60.0, arm=70.0)
+    assert _calf(grid, lab, **legs) == pytest.approx(500.0, abs=15.0)
+    grid, lab = _bent_leg(60.0)
+    assert _calf(grid, lab, **legs) == pytest.approx(500.0, abs=15.0)
+
+
+def test_calf_whose_axis_leaves_its_voxels_early_is_not_measured():
+    # The walk down the shank's axis stops at a break in it while the calf goes on around
+    # it: the foot point is 150 mm short (CMU salsa: a calf of 391 mm for 498).
+    grid, lab = _bent_leg(60.0, hole=True)
+    assert _calf(grid, lab) < 400.0
+    assert np.isnan(_calf(grid, lab, calf_overrun=AcquisitionParams().calf_overrun))
+    grid, lab = _bent_leg(60.0)
+    assert np.isfinite(_calf(grid, lab, calf_overrun=AcquisitionParams().calf_overrun))
+
+
 def test_height_node_measurement_from_exact_voxels():
     # The neck cut (the head's border with the body) less the calibrated neck length is
     # torso + thigh + calf; the top of the head (hair) does not enter.

@@ -94,6 +94,17 @@ class AcquisitionParams:
     split_min_bend : the same for ``limb_measurements`` (the elbow or knee where the part
         axes meet): below 30 degrees the meeting point slid 50-70 mm along the limb on the
         carved studio walks.
+    knee_min_bend : the same for the legs (the calf node). At 30-40 degrees between the
+        axes the knee slid up to 95 mm along the shank: in the CMU jumps' start crouch
+        (knees bent 24 degrees) a forearm against the thigh takes some of its voxels and tilts
+        its line, and the 30-degree rule then kept just those frames (calves 10-24 % long).
+        40 fixes those (seeds 0-3 from the clip's real start: knees 51.5 -> 38.8 mm) but
+        leaves the calves of other motions to the proportions more often (turn seed 3:
+        knees 24.4 -> 38.8 mm), hence 30.
+    calf_overrun : a calf whose labeled voxels reach farther than this (mm) beyond its foot
+        point along the shank's axis is not measured: the axis left the calf through its
+        side, so the foot point is short (CMU salsa: 83 mm short, a calf of 391 against
+        498); correct foot points had at most 30 mm. 0: no check.
     limbs_by_model : label the first frame's limbs with the average model (below) always,
         not only when the components do not give four separate limbs: on carved studio walks
         the component split, when it succeeded, gave worse labels (tall_male: 57 % against
@@ -203,6 +214,8 @@ class AcquisitionParams:
     several_people_ratio: float = 0.3
     min_bend: float = np.deg2rad(20.0)
     split_min_bend: float = np.deg2rad(30.0)
+    knee_min_bend: float = np.deg2rad(30.0)
+    calf_overrun: float = 50.0
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
     elbow_evidence_angle: float = np.deg2rad(45.0)
@@ -459,7 +472,15 @@ def _closest_point(line_a, line_b):
 
 
 def limb_measurements(
-    grid, lab, model, min_bend, max_joint_shift=None, split_arms=False, side_tolerance=100.0
+    grid,
+    lab,
+    model,
+    min_bend,
+    max_joint_shift=None,
+    split_arms=False,
+    side_tolerance=100.0,
+    knee_min_bend=None,
+    calf_overrun=0.0,
 ):
     """Limb-part lengths measured from the voxels of one labeled frame (Sec. 7.2 leaf nodes).
 
@@ -468,8 +489,8 @@ def limb_measurements(
     the upper-part template of the model's own length ends, so it repeats the model (a
     thigh's axis from its middle slices, ``_thigh_line``). A calf ends at the foot point,
     the centre of the last voxel on its shank's axis (``limb_end`` less half a voxel), a
-    lower arm at its voxels farthest from the elbow. A leg bent at least ``min_bend`` gives
-    the calf (knee to the end: data only); an arm, bent or straight, its whole length (model
+    lower arm at its voxels farthest from the elbow. A leg bent at least ``knee_min_bend``
+    gives the calf (knee to the end: data only); an arm, bent or straight, its whole length (model
     shoulder, through the elbow when bent, to the fingertips: the ``arm`` node). A limb
     whose elbow or knee is not found is measured only if the labels' border lies on its
     joint-end line. Thighs are not measured: the model's hip sits on a torso placed with the
@@ -483,6 +504,9 @@ def limb_measurements(
     lab : Labels (``labels``, ``points``, ``valid``)
     model : BodyModel the labels were made with
     min_bend : rad
+    knee_min_bend : the legs' ``min_bend`` (rad; default ``min_bend``)
+    calf_overrun : a calf whose labeled voxels reach farther than this (mm) beyond the foot
+        point along the shank's axis is not measured (0: no check)
     max_joint_shift : an intersection farther than this (mm) from the labels' border point
         is a bad fit and is not used (default: four voxels).
     split_arms : also measure upper and lower arm of a bent arm. Off by default: on the
@@ -520,7 +544,8 @@ def limb_measurements(
         if shank is None:
             continue
         knee, bend = (None, 0.0) if thigh is None else _closest_point(thigh, shank)
-        bent = knee is not None and bend >= min_bend and np.linalg.norm(knee - border) <= shift
+        least = knee_min_bend if kind == "leg" and knee_min_bend is not None else min_bend
+        bent = knee is not None and bend >= least and np.linalg.norm(knee - border) <= shift
         m = knee if bent else border
         if kind == "arm":
             e = _arm_end(centers, labels == lower, m, vs)
@@ -532,6 +557,10 @@ def limb_measurements(
             # up. To the sole the calves measured 13-17 mm long on true labels (carved walks).
             e = limb_end(centers, shank[0], shank[1], vs)
             e = None if e is None else e - 0.5 * vs * shank[1]
+            if e is not None and calf_overrun > 0:
+                # The calf goes on beyond where its axis left the voxels: through its side.
+                over = float(np.max((centers[labels == lower] - e) @ shank[1]))
+                e = None if over > calf_overrun else e
         if e is None:
             continue
         if not bent:
@@ -557,6 +586,11 @@ def limb_measurements(
         if np.isfinite(left) and np.isfinite(right) and abs(left - right) > side_tolerance:
             out[k] = [np.nan, np.nan]
     return {k: tuple(v) for k, v in out.items()}
+
+
+def _leg_checks(params) -> dict:
+    """``limb_measurements``' leg arguments from ``AcquisitionParams``."""
+    return {"knee_min_bend": params.knee_min_bend, "calf_overrun": params.calf_overrun}
 
 
 def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why, crust_radius):
@@ -608,7 +642,7 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             v = lab.lengths.get(_PART[part], np.nan)
             lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
     R = np.asarray(model.part_poses(state))[0, :3, :3]
-    limbs = limb_measurements(grid, lab, model, params.split_min_bend)
+    limbs = limb_measurements(grid, lab, model, params.split_min_bend, **_leg_checks(params))
     return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs,
                            head_center=head_c, neck=neck, torso_rotation=R,
                            torso_center=np.asarray(state[:3], float),
@@ -1297,7 +1331,8 @@ class Acquirer:
         if not lab.ok:
             return self._result("refining", lab.status, lab)
         if not self.network.converged:
-            z = limb_measurements(grid, lab, lead.model, self.params.split_min_bend)
+            p = self.params
+            z = limb_measurements(grid, lab, lead.model, p.split_min_bend, **_leg_checks(p))
             neck_cut = self.params.height_head == "neck_cut"
             b = self._update_lengths(z, (grid, lab.labels, lead.state) if neck_cut else None)
             self.dims = _dims_with_lengths(self.dims, b)

@@ -500,6 +500,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "raised: without it a jumping jack's start gave a body 17 % too large)",
             ),
             Key(
+                "knee_min_bend",
+                30.0,
+                "float",
+                "a knee measures the calf (from where the thigh's and the shank's axes meet) "
+                "only when the axes are at least this far from parallel: nearer parallel the "
+                "meeting point slides along the shank (CMU jumps from its real start, knees bent "
+                "24 deg: calves 10-24 % long at 30 deg, right at 40, seeds 0-3 knees 51.5 -> "
+                "38.8 mm; but the turn's 35.5 -> 38.7 mm, its calves then from the proportions)",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "calf_overrun",
+                50.0,
+                "float",
+                "a calf whose voxels reach farther than this beyond its foot point along the "
+                "shank's axis is not measured (the axis left the calf through its side, the "
+                "foot point is short); 0: no check",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "check_frames",
                 10,
                 "int",

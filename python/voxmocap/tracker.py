@@ -438,6 +438,8 @@ class Tracker:
             orientation_frames=a.orientation_frames,
             knee_evidence=np.deg2rad(a.knee_evidence),
             height_from_head=a.height_from_head,
+            knee_min_bend=np.deg2rad(a.knee_min_bend),
+            calf_overrun=a.calf_overrun,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
         )
