@@ -472,3 +472,61 @@ def test_summed_fit_errors_decide_without_bend_evidence():
     assert decide(one, sums, frames=3, knees=1.2 * k, knee_evidence=0.0) == -1  # off
     # ... and not before clear bend evidence
     assert decide({1: 1300.0, -1: 1200.0}, sums, frames=3, bend=-0.6, knees=2 * k) == -1
+
+
+def test_calves_measured_tracking_after_an_acquisition_without_bent_knees():
+    # A squat from standing: the acquisition sees straight knees only, so its calf comes
+    # from the proportions; the tracked frames going down (true labels of exact voxels)
+    # measure the calves (calf_frames), and the thigh and calf take the network's new
+    # lengths while the arms and the torso keep theirs. (Here, knees bent 40-50 degrees,
+    # the calves measured 517-521 mm for 498: the proportions had given 506.)
+    from voxmocap.acquisition import Acquirer
+
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("squat", sm, fps=10.0, frames=30, seed=0)
+    params = AcquisitionParams()
+    assert params.calf_frames == 3
+    acq = Acquirer(params)
+    assert not acq.refines_calf
+    f = 0
+    while not acq.done:
+        acq.process(_squat_voxels(sm, mo, f)[0])
+        f += 1
+    assert acq.refines_calf and not acq._measured.get("calf")
+    before = {k: v["length"] for k, v in acq.dims.items()}
+    lengths = None
+    while lengths is None and f < 30:
+        voxels, labels = _squat_voxels(sm, mo, f)
+        lab = SimpleNamespace(labels=labels, points=mo.points[f], valid=np.ones(23, bool))
+        lengths = acq.calf_update(voxels, lab)
+        f += 1
+    assert lengths is not None and not acq.refines_calf
+    assert acq.calf_update(voxels, lab) is None  # done
+    d = sm.dimensions
+    assert lengths["calf"] == pytest.approx(d["calf_l"]["length"], abs=25.0)
+    for k in ("calf_l", "calf_r", "thigh_l"):
+        assert acq.dims[k]["length"] == pytest.approx(lengths[k[:-2]])
+    for k in ("torso", "upper_arm_l", "lower_arm_r"):
+        assert acq.dims[k]["length"] == pytest.approx(before[k])
+    # Off (calf_frames 0): nothing to do after the same acquisition.
+    acq = Acquirer(AcquisitionParams(calf_frames=0))
+    f = 0
+    while not acq.done:
+        acq.process(_squat_voxels(sm, mo, f)[0])
+        f += 1
+    assert not acq.refines_calf
+
+
+def test_weak_calf_is_a_knee_bent_less_than_calf_frame_bend():
+    # The acquisition's calf from a knee whose axes meet at 30 degrees (the forearm's tilted
+    # thigh line, 557 mm for 500) is weak: tracked frames with knees bent 40 replace it.
+    from voxmocap.acquisition import _weak_calf
+
+    params = AcquisitionParams()
+    grid, lab = _bent_leg(30.0, arm=70.0)
+    z = limb_measurements(grid, lab, None, params.split_min_bend)
+    assert np.isfinite(z["calf"][0]) and _weak_calf(grid, lab, None, params, z)
+    assert not _weak_calf(grid, lab, None, AcquisitionParams(calf_frames=0), z)
+    grid, lab = _bent_leg(60.0, arm=70.0)
+    z = limb_measurements(grid, lab, None, params.split_min_bend)
+    assert np.isfinite(z["calf"][0]) and not _weak_calf(grid, lab, None, params, z)

@@ -100,7 +100,14 @@ class AcquisitionParams:
         its line, and the 30-degree rule then kept just those frames (calves 10-24 % long).
         40 fixes those (seeds 0-3 from the clip's real start: knees 51.5 -> 38.8 mm) but
         leaves the calves of other motions to the proportions more often (turn seed 3:
-        knees 24.4 -> 38.8 mm), hence 30.
+        knees 24.4 -> 38.8 mm), hence 30 and ``calf_frames``.
+    calf_frames, calf_frame_bend : when the acquisition's calves came only from knees whose
+        axes were less than ``calf_frame_bend`` from parallel (or it measured none), the
+        calves of the first tracked frames with knees bent that much (``calf_update``, the
+        tracking labels) replace them once there are ``calf_frames`` values (both sides
+        count), and the thigh and the calf are refined with them; 0: off. CMU jumps from
+        its real start (knees bent 24 degrees in the acquisition, a forearm against the
+        thigh tilting its line: calves 545-571 mm for 498): seeds 0-3 knees 51.5 -> 35.7 mm.
     calf_overrun : a calf whose labeled voxels reach farther than this (mm) beyond its foot
         point along the shank's axis is not measured: the axis left the calf through its
         side, so the foot point is short (CMU salsa: 83 mm short, a calf of 391 against
@@ -216,6 +223,8 @@ class AcquisitionParams:
     split_min_bend: float = np.deg2rad(30.0)
     knee_min_bend: float = np.deg2rad(30.0)
     calf_overrun: float = 50.0
+    calf_frames: int = 3
+    calf_frame_bend: float = np.deg2rad(40.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
     elbow_evidence_angle: float = np.deg2rad(45.0)
@@ -269,6 +278,7 @@ class InitialEstimate:
     lengths: dict = field(default_factory=dict)
     height: float = float("nan")
     limbs: dict = field(default_factory=dict)
+    weak_calf: bool = False
     head_center: np.ndarray | None = None
     neck: np.ndarray | None = None
     torso_rotation: np.ndarray | None = None
@@ -588,6 +598,17 @@ def limb_measurements(
     return {k: tuple(v) for k, v in out.items()}
 
 
+def _weak_calf(grid, lab, model, params, z) -> bool:
+    """Whether a calf of ``z`` (``limb_measurements``) is from a knee bent less than
+    ``calf_frame_bend`` (only asked when ``calf_frames`` is on)."""
+    calf = np.isfinite(z.get("calf", (np.nan, np.nan)))
+    if params.calf_frames <= 0 or not calf.any():
+        return False
+    legs = {**_leg_checks(params), "knee_min_bend": params.calf_frame_bend}
+    strong = np.isfinite(limb_measurements(grid, lab, model, params.split_min_bend, **legs)["calf"])
+    return bool(np.any(calf & ~strong))
+
+
 def _leg_checks(params) -> dict:
     """``limb_measurements``' leg arguments from ``AcquisitionParams``."""
     return {"knee_min_bend": params.knee_min_bend, "calf_overrun": params.calf_overrun}
@@ -643,7 +664,8 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
     R = np.asarray(model.part_poses(state))[0, :3, :3]
     limbs = limb_measurements(grid, lab, model, params.split_min_bend, **_leg_checks(params))
-    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs,
+    weak = _weak_calf(grid, lab, model, params, limbs)
+    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs, weak,
                            head_center=head_c, neck=neck, torso_rotation=R,
                            torso_center=np.asarray(state[:3], float),
                            message=f"limbs labeled with an average model ({why})")  # fmt: skip
@@ -955,6 +977,9 @@ class Acquirer:
         self._crouched_start = False  # acquired crouched: ``standing_update`` has work
         self._standing_converged = False
         self._standing_started = False
+        self._calf_pending = False  # ``calf_update`` has work (see ``calf_frames``)
+        self._weak_calf = False  # a calf measured from a knee bent under ``calf_frame_bend``
+        self._tracked_calves = 0
         self.flipped = False
         self.frames = 0
         self.history: list[AcquisitionResult] = []
@@ -1224,6 +1249,61 @@ class Acquirer:
         self.dims = _dims_with_lengths(self.dims, est.lengths)
         return dict(est.lengths)
 
+    @property
+    def refines_calf(self) -> bool:
+        """True after an acquisition whose calves were weak or missing (``calf_frames``)
+        while ``calf_update`` has work."""
+        return self.done and self._calf_pending
+
+    def calf_update(self, voxels, labels, model=None) -> dict | None:
+        """One tracking frame after an acquisition whose calves came from knees bent less
+        than ``calf_frame_bend`` or that measured none (``calf_frames``): its calves from
+        knees bent that much (``limb_measurements`` of the tracking labels, gated as the
+        acquisition's) replace the acquisition's; once ``calf_frames`` values are known,
+        the network's steps with them
+        and the acquisition's measurements to convergence, and only the thigh and the calf
+        take the new lengths (the arms and the torso stay, as the tracked model has them).
+        Returns the new lengths (mm) after that step, else None; ``refines_calf`` is then
+        False.
+
+        Parameters
+        ----------
+        voxels : the frame's voxels (as ``make_grid`` takes them)
+        labels : the frame's ``Labels`` (``labels`` in ``make_grid(voxels)`` order,
+            ``points``, ``valid``, optionally ``state``)
+        model : the BodyModel the labels were made with (default: the acquired one)
+        """
+        if not self.refines_calf or self.network.lengths is None:
+            return None
+        p = self.params
+        grid = make_grid(voxels)
+        model = self.filters[self.orientation].model if model is None else model
+        legs = {**_leg_checks(p), "knee_min_bend": p.calf_frame_bend}
+        z = limb_measurements(grid, labels, model, p.split_min_bend, **legs)
+        z = _gated({"calf": z["calf"]}, self._expected, p.length_gate)
+        if not np.isfinite(z["calf"]).any():
+            return None
+        if self._tracked_calves == 0:
+            self._measured["calf"] = []  # the acquisition's (weak or none) are replaced
+            self._used.pop("calf", None)
+        self._tracked_calves += int(np.isfinite(z["calf"]).sum())
+        self._accumulate("calf", z["calf"])
+        if self._tracked_calves < p.calf_frames:
+            return None
+        self._calf_pending = False
+        before = dict(self.network.lengths)
+        measured, sigmas = self._network_evidence(("height", "standing_height"))
+        for _ in range(p.max_frames):
+            if self.network.update(measured, sigmas).converged:
+                break
+        lengths = {
+            k: (v if k in ("thigh", "calf") else before[k]) for k, v in self.network.lengths.items()
+        }
+        self.network.lengths = lengths
+        self.dims = _dims_with_lengths(self.dims, lengths)
+        log.debug("calves measured tracking: %s", lengths)
+        return dict(lengths)
+
     def _result(self, status, reason="", labels=None, fit_error=float("nan")):
         key = self.orientation if self.orientation is not None else self._best()
         f = self.filters.get(key) if key is not None else None
@@ -1274,6 +1354,7 @@ class Acquirer:
         dims = est.dimensions
         head = dims["head"]["length"]
         self._measured, self._used, self._heights, self._deep = {}, {}, [], []
+        self._weak_calf, self._tracked_calves = est.weak_calf, 0
         self._shorts = []
         if self.params.height_head == "neck_cut":
             h = self._height_of(grid, est.labels)
@@ -1333,6 +1414,7 @@ class Acquirer:
         if not self.network.converged:
             p = self.params
             z = limb_measurements(grid, lab, lead.model, p.split_min_bend, **_leg_checks(p))
+            self._weak_calf |= _weak_calf(grid, lab, lead.model, p, z)
             neck_cut = self.params.height_head == "neck_cut"
             b = self._update_lengths(z, (grid, lab.labels, lead.state) if neck_cut else None)
             self.dims = _dims_with_lengths(self.dims, b)
@@ -1372,6 +1454,8 @@ class Acquirer:
         the Sec. 7.3 decision was -1."""
         self.flipped = self.orientation == -1
         self._crouched_start = self._crouch_seen
+        calves = self._measured.get("calf")
+        self._calf_pending = self.params.calf_frames > 0 and (not calves or self._weak_calf)
         if self.params.height_pose_final > 0 and not self._crouch_seen:
             self._correct_for_pose()
         f = self.filters[self.orientation]

@@ -506,8 +506,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "a knee measures the calf (from where the thigh's and the shank's axes meet) "
                 "only when the axes are at least this far from parallel: nearer parallel the "
                 "meeting point slides along the shank (CMU jumps from its real start, knees bent "
-                "24 deg: calves 10-24 % long at 30 deg, right at 40, seeds 0-3 knees 51.5 -> "
-                "38.8 mm; but the turn's 35.5 -> 38.7 mm, its calves then from the proportions)",
+                "24 deg: calves 10-24 % long at 30 deg, right at 40; but 40 left the turn's "
+                "calves to the proportions, knees 35.5 -> 38.7 mm: see calf_frames)",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "calf_frames",
+                3,
+                "int",
+                "when the acquisition's calves came only from knees bent less than "
+                "calf_frame_bend (or it measured none), the calves of the first tracked frames "
+                "with knees bent that much replace them once there are this many values (both "
+                "legs count) and refine the thigh and the calf (CMU jumps from its real start: "
+                "seeds 0-3 knees 51.5 -> 35.7 mm); 0: off",
+                check=_non_negative,
+            ),
+            Key(
+                "calf_frame_bend",
+                40.0,
+                "float",
+                "see calf_frames: the angle between the thigh's and the shank's axes that a "
+                "knee needs for its calf to count",
                 unit="deg",
                 check=_non_negative,
             ),

@@ -243,6 +243,7 @@ class Tracker:
         self._check: Any = None  # a ModelCheck while the new model's first frames are judged
         if forget_body:
             self._standing_refiner: Any = None  # Acquirer after a crouched acquisition
+            self._calf_refiner: Any = None  # Acquirer after one that measured no calf
         self._filter: Any = None
         self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
@@ -439,6 +440,8 @@ class Tracker:
             knee_evidence=np.deg2rad(a.knee_evidence),
             height_from_head=a.height_from_head,
             knee_min_bend=np.deg2rad(a.knee_min_bend),
+            calf_frames=a.calf_frames,
+            calf_frame_bend=np.deg2rad(a.calf_frame_bend),
             calf_overrun=a.calf_overrun,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
@@ -499,6 +502,7 @@ class Tracker:
             self._filter.reset(state, lead.covariance)
             crouched = self._acquirer.refines_standing
             self._standing_refiner = self._acquirer if crouched else None
+            self._calf_refiner = self._acquirer if self._acquirer.refines_calf else None
             self._acquirer = None
             self._phase = "track"
             log.info("frame %d: body model acquired (%s)", result.frame, model)
@@ -650,8 +654,11 @@ class Tracker:
         self._accept(update, result, acquiring=False, state=self._filter.state)
         if result.status == "lost":
             self._lose()
-        elif self._standing_refiner is not None and not result.reason:
-            self._refine_standing(voxels, labeled, result)
+        else:
+            if self._standing_refiner is not None and not result.reason:
+                self._refine_standing(voxels, labeled, result)
+            if self._calf_refiner is not None and not result.reason:
+                self._refine_calf(voxels, labeled, result)
         self._remember(result)
         self._judge_model(voxels, result)
 
@@ -681,6 +688,28 @@ class Tracker:
             log.info("frame %d: lengths refined standing (%s)", result.frame, lengths)
         if not refiner.refines_standing:
             self._standing_refiner = None
+
+    def _refine_calf(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
+        """After an acquisition that measured no calf (``acquisition.calf_frames``): the
+        calves of tracked frames with a knee bent enough (``Acquirer.calf_update``) refine
+        the thigh and the calf; the new lengths replace the model's from the next frame on
+        (CMU jumps from its real start: no knee bent 40 degrees in the acquisition)."""
+        from .body import BodyModel
+
+        refiner = self._calf_refiner
+        knees = np.abs(np.asarray(result.state, dtype=float)[7 + np.array([14, 15])])
+        if knees.max() < refiner.params.calf_frame_bend - np.deg2rad(10.0):
+            return  # no knee bent enough for its axes to meet at calf_frame_bend (~2 ms saved)
+        with _Timer(result.timings_ms, "acquire"):
+            lengths = refiner.calf_update(voxels, labeled, self.model)
+        if lengths is not None:
+            self.model = BodyModel(refiner.dims, orientation=1)
+            flt = self._new_filter(self.model)
+            flt.reset(self._filter.state, self._filter.covariance)
+            self._filter = flt
+            log.info("frame %d: calves measured tracking (%s)", result.frame, lengths)
+        if not refiner.refines_calf:
+            self._calf_refiner = None
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
@@ -1030,6 +1059,7 @@ class Tracker:
             # lengths while standing (``_refine_standing``) does not go on.
             self._acquirer = None
             self._standing_refiner = None
+            self._calf_refiner = None
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"snapshot: not a Tracker snapshot ({exc!r})") from None
         if self._phase not in ("acquire", "track"):
