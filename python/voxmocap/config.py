@@ -463,6 +463,43 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 unit="deg",
             ),
             Key(
+                "arm_min_sigma",
+                0.0,
+                "float",
+                "floor of the standard deviation the network gives the accumulated whole-arm "
+                "measurement, so that the height's proportions weigh against arms measured "
+                "long (at 150, seeds 0-3 MPJPE: CMU walk 39.1 -> 37.2, jumps 31.8 -> 29.1, "
+                "walk 18.6 -> 17.4 mm, but jumping jack 33.0 -> 38.3 and run 21.6 -> 24.7 "
+                "from a few frames' tracking failures; at 75 the run 20.8 -> 21.6); 0: "
+                "acquisition's own floor",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_shoulder_gap",
+                100.0,
+                "float",
+                "an arm is not measured in an acquisition frame whose model shoulder lies "
+                "farther than this from the axis of the arm's upper-arm voxels (the torso "
+                "pose is wrong: studio jumping jack seed 2, arms measured 60-110 mm long, "
+                "acquired +78 -> -16 mm; seeds 0-3 jumping jack MPJPE 32.4 -> 30.2 mm, elbow "
+                "flexion 8.4 -> 6.8 deg, the other motions unchanged); 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_raised_angle",
+                180.0,
+                "float",
+                "an arm more than this from the torso's downward axis (raised) is not measured "
+                "in an acquisition frame: its shoulder at the fitted torso pose is not to be "
+                "trusted (studio jumping jack seed 1: torsos fitted 60-100 mm high, the arms "
+                "measured 25-107 mm short; at 100 acquired right, -68 -> -1 mm, but its "
+                "tracking then broke in frames 15-18, MPJPE 37.7 -> 48.1 mm); 180: off",
+                unit="deg",
+                check=_positive,
+            ),
+            Key(
                 "orientation_frames",
                 3,
                 "int",
@@ -498,6 +535,48 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "the first frame's height is measured to the top of the head, not to the top "
                 "of the voxels, when voxels reach more than two voxels above the head (arms "
                 "raised: without it a jumping jack's start gave a body 17 % too large)",
+            ),
+            Key(
+                "knee_min_bend",
+                30.0,
+                "float",
+                "a knee measures the calf (from where the thigh's and the shank's axes meet) "
+                "only when the axes are at least this far from parallel: nearer parallel the "
+                "meeting point slides along the shank (CMU jumps from its real start, knees bent "
+                "24 deg: calves 10-24 % long at 30 deg, right at 40; but 40 left the turn's "
+                "calves to the proportions, knees 35.5 -> 38.7 mm: see calf_frames)",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "calf_frames",
+                3,
+                "int",
+                "when the acquisition's calves came only from knees bent less than "
+                "calf_frame_bend (or it measured none), the calves of the first tracked frames "
+                "with knees bent that much replace them once there are this many values (both "
+                "legs count) and refine the thigh and the calf (CMU jumps from its real start: "
+                "seeds 0-3 knees 51.5 -> 35.7 mm); 0: off",
+                check=_non_negative,
+            ),
+            Key(
+                "calf_frame_bend",
+                40.0,
+                "float",
+                "see calf_frames: the angle between the thigh's and the shank's axes that a "
+                "knee needs for its calf to count",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "calf_overrun",
+                50.0,
+                "float",
+                "a calf whose voxels reach farther than this beyond its foot point along the "
+                "shank's axis is not measured (the axis left the calf through its side, the "
+                "foot point is short); 0: no check",
+                unit="mm",
+                check=_non_negative,
             ),
             Key(
                 "check_frames",
