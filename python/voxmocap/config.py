@@ -740,7 +740,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "seeds 0/1 frames 31-33/27-28; 0: head_top_margin in every frame). Seeds 0-3, "
                 "0 -> 0.1: jumping jack MPJPE 32.4 -> 30.6, elbows 38.3 -> 34.8, hands 60.8 -> "
                 "55.7 mm; CMU salsa, CMU jumps, CMU walk, walk, run, squat, turn, reach the same "
-                "per seed (salsa's seed 0 frame 39 left hand, 438 mm off, is main's too)",
+                "per seed (salsa's seed 0 frame 39 left hand, 438 mm off, is main's too); after "
+                "main 72f1278: jumping jack 30.2 -> 28.3, elbows 34.3 -> 30.7, hands 51.6 -> "
+                "46.5, the other eight the same per seed",
                 check=_non_negative,
             ),
             Key(
