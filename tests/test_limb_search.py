@@ -171,6 +171,7 @@ def _reference_score(args):
     pool voxel against both axes, every axis sample against every obstacle."""
     (model, x, (joint, middle, end), _, _, radii, near, lo, corner, vs, pool, torso, half,
      head, head_r, others, empty_w, torso_w) = args[:18]  # fmt: skip
+    torso_empty = args[23] if len(args) > 23 else 0.0
     P = model.points(x)
     J, M, E = P[joint], P[middle], P[end]
 
@@ -183,7 +184,7 @@ def _reference_score(args):
     reach = radii + 0.5 * vs
     covered = (dist2(pool, J, M) <= reach[0] ** 2) | (dist2(pool, M, E) <= reach[1] ** 2)
 
-    def axis(a, b, start):
+    def axis(a, b, start, by_torso):
         L = np.linalg.norm(b - a)
         n = max(int(L / step), 1)
         s0 = min(start / max(L, 1e-9), 1.0)
@@ -191,8 +192,8 @@ def _reference_score(args):
         p = a + t[:, None] * (b - a)
         cell = np.floor((p - corner) / vs).astype(int) - lo
         ok = np.all((cell >= 0) & (cell < near.shape), axis=1)
-        is_near = np.zeros(n, bool)
-        is_near[ok] = near[tuple(cell[ok].T)] != 0
+        value = np.zeros(n, np.uint8)
+        value[ok] = near[tuple(cell[ok].T)]
         loc = (p - torso[:3, 3]) @ torso[:3, :3]
         inside = ((loc[:, 0] / half[0]) ** 2 + (loc[:, 1] / half[1]) ** 2 <= 1.0) & (
             np.abs(loc[:, 2]) <= half[2]
@@ -201,10 +202,11 @@ def _reference_score(args):
         for o in others:
             inside |= dist2(p, o[:3], o[3:6]) <= 0.64 * o[6] ** 2
         per = (L / step) / n
-        return (~is_near).sum() * per, inside.sum() * per
+        empty = (value == 0).sum() + by_torso * (value == 2).sum()
+        return empty * per, inside.sum() * per
 
     w = np.pi * radii**2 * step / vs**3
-    (e_up, o_up), (e_lo, o_lo) = axis(J, M, radii[0]), axis(M, E, 0.0)
+    (e_up, o_up), (e_lo, o_lo) = axis(J, M, radii[0], 0.0), axis(M, E, 0.0, torso_empty)
     score = covered.sum() - empty_w * (e_up * w[0] + e_lo * w[1])
     return score - torso_w * (o_up * w[0] + o_lo * w[1]), int(covered.sum())
 
@@ -400,3 +402,119 @@ def test_keep_start_searches_under_the_upper_part_it_starts_from(posed):
         assert score > start
         assert err.max() < 40.0, (limb, err)
         assert err_plain.max() > 300.0, (limb, err_plain)  # what keep_start adds
+
+
+def _chest_scene(hand_kept: float = 0.55):
+    """Voxels of a body whose right forearm points forward and up from an elbow held just in
+    front of the torso, its distal part (the thin hand) carved away; the torso with a hull
+    shell one voxel thick (inside tracking.arm_search_torso_margin's zone). Returns (evidence,
+    model, the arm's true state, a function from the right arm's angles to a state)."""
+    from voxmocap.body import POINT_NAMES, make_state
+
+    model = BodyModel()
+
+    def state(arm_r):
+        angles = np.zeros(16)
+        angles[[2, 3]] = -np.pi / 2
+        angles[[3, 5, 7, 9]] = arm_r
+        return make_state(np.array([0.0, 0.0, 1000.0]), np.eye(3), angles)
+
+    truth = state([-np.pi / 2, 0.35, 0.0, 1.9])
+    P = model.points(truth)
+    idx = np.stack(
+        np.meshgrid(np.arange(-30, 31), np.arange(-30, 31), np.arange(10, 70), indexing="ij"), -1
+    ).reshape(-1, 3)
+    c = idx * 25.0
+
+    def near(a, b, r):
+        ab = b - a
+        t = np.clip((c - a) @ ab / (ab @ ab), 0.0, 1.0)
+        return np.linalg.norm(c - (a + t[:, None] * ab), axis=1) <= r
+
+    torso = model.dimensions["torso"]
+    local = c - np.array([0.0, 0.0, 1000.0])
+    a, b = 0.5 * torso["depth"] + 25.0, 0.5 * torso["width"] + 25.0
+    body = ((local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0) & (
+        np.abs(local[:, 2]) <= 0.5 * torso["length"]
+    )
+    body |= np.linalg.norm(c - P[1], axis=1) <= 100.0
+    n = POINT_NAMES.index
+    for s in "lr":
+        body |= near(P[n(f"shoulder_{s}")], P[n(f"elbow_{s}")], 45.0)
+    body |= near(P[n("elbow_l")], P[n("fingertips_l")], 35.0)
+    elbow, tip = P[n("elbow_r")], P[n("fingertips_r")]
+    body |= near(elbow, elbow + hand_kept * (tip - elbow), 35.0)
+    return VoxelEvidence(idx[body], np.zeros(3), 25.0), model, truth, state
+
+
+def test_near_torso_only_marks_the_cells_next_to_torso_voxels_alone():
+    # brute force: a cell is 2 when the voxels of its 3x3x3 neighbourhood are all inside the
+    # torso's ellipse, 1 when any is outside, 0 without voxels
+    evidence, model, truth, _ = _chest_scene()
+    pose = np.asarray(model.part_poses(truth))[0]
+    torso = model.dimensions["torso"]
+    a, b, h = 0.5 * torso["depth"] + 25.0, 0.5 * torso["width"] + 25.0, 0.5 * torso["length"]
+    got = evidence.near_torso_only(pose, a, b, h)
+    local = (evidence.centers - pose[:3, 3]) @ pose[:3, :3]
+    inside = ((local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0) & (np.abs(local[:, 2]) <= h)
+    n_in, n_out = np.zeros(got.shape, int), np.zeros(got.shape, int)
+    for ijk, ins in zip(evidence.indices - evidence.lo, inside, strict=True):
+        box = tuple(slice(k - 1, k + 2) for k in ijk)
+        (n_in if ins else n_out)[box] += 1
+    want = np.where(n_out > 0, 1, np.where(n_in > 0, 2, 0))
+    np.testing.assert_array_equal(got, want)
+    assert (got == 2).sum() > 100 and (got == 1).sum() > 100
+
+
+def test_a_forearm_laid_along_the_chest_hull_loses_to_the_true_one_with_torso_empty():
+    # tracking.arm_search_torso_empty: CMU walk frames 28-30, the true forearm raised in front
+    # (its hand carved away) against one laid across the chest's hull, which covered voxels no
+    # other part did with no empty axis sample and won; its samples there count as empty now.
+    evidence, model, truth, state = _chest_scene()
+    from voxmocap.body import POINT_NAMES
+
+    tip = POINT_NAMES.index("fingertips_r")
+    wrong = state([-np.pi / 2, 0.35, 0.98, 2.34])  # the hand across the chest, 360 mm off
+    assert np.linalg.norm(model.points(wrong)[tip] - model.points(truth)[tip]) > 300.0
+    base = dict(torso_shrink=0.6, keep_start=True, forearms_cross=True, limb_margin=1.0)
+    off, on = LimbSearchParams(**base), LimbSearchParams(**base, torso_empty=0.5)
+    assert limb_score(evidence, model, wrong, "arm_r", off) > limb_score(
+        evidence, model, truth, "arm_r", off
+    )
+    assert (
+        limb_score(evidence, model, wrong, "arm_r", on)
+        < limb_score(evidence, model, truth, "arm_r", on) - 30.0
+    )
+    # the true forearm's own score does not change: none of its samples lie by the torso only
+    assert limb_score(evidence, model, truth, "arm_r", on) == limb_score(
+        evidence, model, truth, "arm_r", off
+    )
+    for params, right in ((off, False), (on, True)):
+        found, _, _ = search_limb(evidence, model, wrong, "arm_r", params)
+        err = np.linalg.norm(model.points(found)[tip] - model.points(truth)[tip])
+        assert (err < 80.0) == right, (params.torso_empty, err)
+
+
+def test_the_score_with_torso_empty_agrees_with_brute_force(core_calls):
+    # the lower part's samples in cells of value 2 count torso_empty as empty, the upper
+    # part's not at all (near_torso_only's grid passed to the C++ scorer)
+    evidence, model, truth, _ = _chest_scene()
+    rng = np.random.default_rng(3)
+    p = LimbSearchParams(torso_empty=0.5)
+    idx = 7 + np.array(LIMB_ANGLES["arm_r"][5] + LIMB_ANGLES["arm_r"][6])
+    n_by_torso = 0
+    for _ in range(80):
+        x = truth.copy()
+        x[idx] = rng.uniform(model.lower[idx - 7], model.upper[idx - 7])
+        got = limb_score(evidence, model, x, "arm_r", p)
+        assert core_calls[-1][23] == 0.5
+        want, _ = _reference_score(core_calls[-1])
+        assert got == pytest.approx(want, abs=1e-9)
+        n_by_torso += got != limb_score(evidence, model, x, "arm_r")
+    assert n_by_torso > 5  # configurations with samples by the torso only
+
+
+def test_torso_empty_must_not_be_negative():
+    evidence, model, truth, _ = _chest_scene()
+    with pytest.raises(ValueError, match="torso_empty"):
+        limb_score(evidence, model, truth, "arm_r", LimbSearchParams(torso_empty=-1.0))

@@ -539,6 +539,34 @@ def test_the_arms_search_takes_the_torso_extension_from_the_configuration(
         assert [p.torso_margin for p in seen] == [value, value]
 
 
+def test_the_arms_search_takes_torso_empty_from_the_configuration(walk, turn_frame, monkeypatch):
+    # tracking.arm_search_torso_empty reaches the arms' search (and its trigger scores), the
+    # legs' search keeps 0
+    import voxmocap.limb_search as ls
+
+    voxels, model, truth, _ = turn_frame
+    seen = []
+    score, search = ls.limb_score, ls.search_limb
+    monkeypatch.setattr(ls, "limb_score", lambda *a: seen.append((a[3], a[4])) or score(*a))
+    monkeypatch.setattr(
+        ls, "search_limb", lambda *a, **k: seen.append((a[3], a[4])) or search(*a, **k)
+    )
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    missing = SimpleNamespace(used=np.zeros(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    assert default_config().tracking.arm_search_torso_empty == 0.5
+    for value in (0.5, 0.0):
+        cfg = default_config().replace(tracking={"arm_search_torso_empty": value})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        for update in (explained, missing):
+            seen.clear()
+            tracker._search_limbs(voxels, labeled, update, truth, truth, np.eye(22))
+            assert {limb for limb, _ in seen} >= ({"arm_l", "arm_r"})
+            for limb, p in seen:
+                assert p.torso_empty == (value if limb.startswith("arm") else 0.0), limb
+
+
 def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
     on = Tracker(walk.cameras)
     off = Tracker(walk.cameras, default_config().replace(tracking={"thigh_radius_add": 0.0}))

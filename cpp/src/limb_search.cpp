@@ -10,14 +10,16 @@
 
 namespace voxmocap::limbs {
 
-bool Evidence::near_at(const Eigen::Vector3d& p) const {
+std::uint8_t Evidence::value_at(const Eigen::Vector3d& p) const {
   const Eigen::Vector3d q = (p - origin) / voxel_size;
   const int i = static_cast<int>(std::floor(q.x())) - lo.x();
   const int j = static_cast<int>(std::floor(q.y())) - lo.y();
   const int k = static_cast<int>(std::floor(q.z())) - lo.z();
-  if (i < 0 || j < 0 || k < 0 || i >= shape.x() || j >= shape.y() || k >= shape.z()) return false;
-  return near[(static_cast<size_t>(i) * shape.y() + j) * shape.z() + k] != 0;
+  if (i < 0 || j < 0 || k < 0 || i >= shape.x() || j >= shape.y() || k >= shape.z()) return 0;
+  return near[(static_cast<size_t>(i) * shape.y() + j) * shape.z() + k];
 }
+
+bool Evidence::near_at(const Eigen::Vector3d& p) const { return value_at(p) != 0; }
 
 namespace {
 
@@ -59,12 +61,13 @@ bool Obstacles::inside(const Eigen::Vector3d& p) const {
 namespace {
 
 // Samples along a -> b (from `start` mm past a): (empty, inside obstacles) weighted to the
-// part's length in half-voxel steps. `near_limbs` (workspace) gets the obstacle limbs whose
+// part's length in half-voxel steps; a sample next to the torso's hull only (cell value 2)
+// counts `torso_empty` as empty. `near_limbs` (workspace) gets the obstacle limbs whose
 // bounding sphere meets the segment's: the others cannot hold a sample, so the answer is
 // Obstacles::inside's with fewer tests.
 void axis_terms(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double start, double step,
                 const Evidence& ev, const Obstacles& ob, std::vector<const Segment*>& near_limbs,
-                double& empty, double& blocked) {
+                double torso_empty, double& empty, double& blocked) {
   const double L = (b - a).norm();
   const int n = std::max(static_cast<int>(L / step), 1);
   const double s0 = std::min(start / std::max(L, 1e-9), 1.0);
@@ -75,11 +78,16 @@ void axis_terms(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double start
     const double reach = 0.5 * L + 0.5 * (s.b - s.a).norm() + 0.8 * s.radius + 1e-6;
     if ((0.5 * (s.a + s.b) - mid).squaredNorm() <= reach * reach) near_limbs.push_back(&s);
   }
-  int e = 0, o = 0;
+  double e = 0.0;
+  int o = 0;
   for (int i = 0; i < n; ++i) {
     const double t = n == 1 ? 1.0 : s0 + (1.0 - s0) * i / (n - 1);
     const Eigen::Vector3d p = a + t * (b - a);
-    if (!ev.near_at(p)) ++e;
+    const std::uint8_t v = ev.value_at(p);
+    if (v == 0)
+      e += 1.0;
+    else if (v == 2)
+      e += torso_empty;
     if (ob.inside(p, near_limbs)) ++o;
   }
   empty = e * per;
@@ -171,8 +179,8 @@ struct Scorer {
     const Eigen::Vector3d M = data.points.row(limb.middle).transpose();
     const Eigen::Vector3d E = data.points.row(limb.end).transpose();
     double e_up, o_up, e_lo = 0.0, o_lo = 0.0;
-    axis_terms(J, M, limb.upper_radius, step, ev, ob, near_limbs, e_up, o_up);
-    if (with_lower) axis_terms(M, E, 0.0, step, ev, ob, near_limbs, e_lo, o_lo);
+    axis_terms(J, M, limb.upper_radius, step, ev, ob, near_limbs, 0.0, e_up, o_up);
+    if (with_lower) axis_terms(M, E, 0.0, step, ev, ob, near_limbs, p.torso_empty, e_lo, o_lo);
     const Eigen::Vector3d ab_up = M - J, ab_lo = E - M;
     const double l2_up = ab_up.squaredNorm(), l2_lo = ab_lo.squaredNorm();
     const double r2_up = reach_up * reach_up, r2_lo = reach_lo * reach_lo;
@@ -237,6 +245,7 @@ void check(const body::Model& model, const Eigen::VectorXd& x, const LimbSpec& l
   if (ev.near == nullptr || (ev.shape.array() <= 0).any())
     throw std::invalid_argument("evidence: empty occupancy grid");
   if (!(ev.voxel_size > 0.0)) throw std::invalid_argument("evidence: voxel_size must be > 0");
+  if (!(p.torso_empty >= 0.0)) throw std::invalid_argument("params: torso_empty must be >= 0");
   if (!pool.allFinite()) throw std::invalid_argument("pool: voxel centres must be finite");
   if (p.grid < 2 || p.keep < 1) throw std::invalid_argument("params: grid >= 2 and keep >= 1");
 }

@@ -756,6 +756,20 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_torso_empty",
+                0.5,
+                "float",
+                "for the limb search of an arm, how much an axis sample of the forearm whose "
+                "only voxels nearby are the torso's hull (those tracking.arm_search_torso_margin "
+                "leaves to the torso) counts as empty (0: not at all, 1: as an empty one): a "
+                "forearm laid across the chest had no empty samples and outscored the true one "
+                "raised in front, whose thin hand the carving had partly lost (CMU walk frames "
+                "28-30). Seeds 0-3, hands with 0 / 0.5 / 1: CMU walk 88.9 / 81.3 / 74.0, salsa "
+                "65.6 / 62.7 / 72.5 mm (elbows: walk 45.3 / 44.7, salsa 40.7 / 37.2); 0 / 0.5: "
+                "CMU jumps 67.7 / 53.5, jumping jack 80.9 / 74.4 mm, walk the same",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_trigger_torso_margin",
                 1.0,
                 "float",

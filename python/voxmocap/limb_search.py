@@ -67,6 +67,11 @@ class LimbSearchParams:
     torso_extend : mm below the torso's bottom (along its axis) that count as the torso, in
         the pool and the penalty: the hull fills the crotch between the thighs' tops, which
         no part of the model explains, and a forearm through it scored well.
+    torso_empty : how much an axis sample of the lower part next to voxels only of the
+        torso's hull (those the pool leaves to the torso: its ellipse grown by
+        ``torso_margin``) counts as empty (0: not at all, 1: fully): a forearm laid along the
+        chest's hull had no empty samples and outscored the true one, whose thin hand the
+        carving had partly lost.
     """
 
     empty_weight: float = 2.0
@@ -80,6 +85,7 @@ class LimbSearchParams:
     forearms_cross: bool = False
     limb_margin: float = 0.0
     torso_extend: float = 0.0
+    torso_empty: float = 0.0
 
 
 class VoxelEvidence:
@@ -104,7 +110,34 @@ class VoxelEvidence:
         # the occupancy dilated by the 3x3x3 cube (in C++: numpy's took 1 ms a frame).
         self.near, lo = _core.near_grid(idx)
         self.lo = np.asarray(lo)
+        self.indices = idx
         self.centers = self.origin + idx * self.voxel_size
+
+    def near_torso_only(self, torso_pose, a: float, b: float, half_length: float) -> np.ndarray:
+        """:attr:`near` (same ``lo`` and shape) with 2 in the cells that are next to voxels
+        inside the torso's elliptic cylinder only (``torso_pose`` (4, 4), half axes ``a``
+        along its x and ``b`` along its y, ``half_length`` along its z; mm): where a limb's
+        axis has only the torso's hull around it."""
+        T = np.asarray(torso_pose, dtype=float)
+        local = (self.centers - T[:3, 3]) @ T[:3, :3]
+        inside = ((local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0) & (
+            np.abs(local[:, 2]) <= half_length
+        )
+        out = np.array(self.near, copy=True)
+        if not inside.any():
+            return out
+        if inside.all():
+            out[out != 0] = 2
+            return out
+        # the other voxels' cells, placed in this grid (their grid lies inside it)
+        other, lo = _core.near_grid(self.indices[~inside])
+        other = np.asarray(other)
+        o = np.asarray(lo) - self.lo
+        only = np.ones(out.shape, bool)
+        box = tuple(slice(k, k + n) for k, n in zip(o, other.shape, strict=True))
+        only[box] = other == 0
+        out[(out != 0) & only] = 2
+        return out
 
     @classmethod
     def of(cls, voxels) -> VoxelEvidence:
@@ -158,9 +191,14 @@ def _inputs(evidence: VoxelEvidence, model: BodyModel, x: np.ndarray, limb: str,
         P[1], max(head_r, 0.5 * float(dims["head"]["length"])), taken,
     )  # fmt: skip
     half = np.array([p.torso_shrink * 0.5 * depth, p.torso_shrink * 0.5 * width, half_length])
+    near = evidence.near
+    if p.torso_empty > 0:
+        near = evidence.near_torso_only(
+            torso_pose, 0.5 * depth + grow, 0.5 * width + grow, half_length
+        )
     args = (
         (joint, middle, end), list(up_axes), list(lo_axes), np.array([r_up, r_lo]),
-        evidence.near, evidence.lo.astype(np.int32), evidence.corner, evidence.voxel_size,
+        near, evidence.lo.astype(np.int32), evidence.corner, evidence.voxel_size,
         pool, torso_pose, half, P[1], head_r,
         others, p.empty_weight, p.torso_weight, p.grid, p.keep,
         p.stay_weight,
@@ -183,7 +221,9 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
     if x.shape != (23,) or not np.all(np.isfinite(x)):
         raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
     args = _inputs(evidence, model, x, limb, p)
-    found, score, start = _core.search_limb(model.core, x, *args, search, p.keep_start)
+    found, score, start = _core.search_limb(
+        model.core, x, *args, search, p.keep_start, p.torso_empty
+    )
     found, score = np.asarray(found), float(score)
     for cand in candidates:
         y = np.asarray(cand, dtype=float).reshape(-1)
@@ -193,7 +233,7 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
         others_moved[7 + np.array(up_axes + lo_axes)] = False
         if not np.array_equal(y[others_moved], x[others_moved]):
             raise ValueError(f"candidates: may differ from state in the angles of {limb} only")
-        s_y = float(_core.search_limb(model.core, y, *args, False)[1])
+        s_y = float(_core.search_limb(model.core, y, *args, False, False, p.torso_empty)[1])
         if s_y > score:
             found, score = y, s_y
     return found, score, float(start)

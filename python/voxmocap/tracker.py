@@ -1107,6 +1107,7 @@ def _arm_search_params(cfg: Any) -> Any:
         stay_weight=cfg.arm_search_stay_weight,
         torso_extend=cfg.arm_search_torso_extend,
         torso_margin=cfg.arm_search_torso_margin,
+        torso_empty=cfg.arm_search_torso_empty,
     )
 
 

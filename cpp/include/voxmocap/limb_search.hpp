@@ -18,9 +18,12 @@ struct Evidence {
   double voxel_size = 25.0;
   Eigen::Vector3i lo = Eigen::Vector3i::Zero();
   Eigen::Vector3i shape = Eigen::Vector3i::Zero();
-  const std::uint8_t* near = nullptr;  // shape.prod() cells, not owned
+  const std::uint8_t* near = nullptr;  // shape.prod() cells, not owned: 0 empty, 1 near a
+                                       // voxel, 2 near only the torso's hull (see value_at)
 
   bool near_at(const Eigen::Vector3d& p) const;
+  // The cell's value at p (0 outside the grid).
+  std::uint8_t value_at(const Eigen::Vector3d& p) const;
 };
 
 struct Segment {
@@ -63,6 +66,11 @@ struct SearchParams {
   // elbow within 40 mm) but whose forearm points the wrong way (CMU walk and salsa: the hand
   // 400-700 mm off) loses the straight-limb stage to directions that explain more voxels.
   bool keep_start = false;
+  // An axis sample of the lower part in a cell of value 2 (next to voxels of the torso's
+  // hull only) counts this much as empty: a forearm laid along the chest's hull explained
+  // voxels no other part did without any empty sample (CMU walk), and outscored the true
+  // forearm whose thin hand the carving had partly lost.
+  double torso_empty = 0.0;
 };
 
 struct SearchResult {
