@@ -766,7 +766,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "raised in front, whose thin hand the carving had partly lost (CMU walk frames "
                 "28-30). Seeds 0-3, hands with 0 / 0.5 / 1: CMU walk 88.9 / 81.3 / 74.0, salsa "
                 "65.6 / 62.7 / 72.5 mm (elbows: walk 45.3 / 44.7, salsa 40.7 / 37.2); 0 / 0.5: "
-                "CMU jumps 67.7 / 53.5, jumping jack 80.9 / 74.4 mm, walk the same",
+                "CMU jumps 67.7 / 53.5, jumping jack 80.9 / 74.4 mm; walk, run, squat, turn, reach "
+                "the same",
                 check=_non_negative,
             ),
             Key(

@@ -112,6 +112,7 @@ class VoxelEvidence:
         self.lo = np.asarray(lo)
         self.indices = idx
         self.centers = self.origin + idx * self.voxel_size
+        self._torso_only: tuple | None = None  # (key, grid) of the last near_torso_only
 
     def near_torso_only(self, torso_pose, a: float, b: float, half_length: float) -> np.ndarray:
         """:attr:`near` (same ``lo`` and shape) with 2 in the cells that are next to voxels
@@ -119,6 +120,16 @@ class VoxelEvidence:
         along its x and ``b`` along its y, ``half_length`` along its z; mm): where a limb's
         axis has only the torso's hull around it."""
         T = np.asarray(torso_pose, dtype=float)
+        # the arms' scores and searches of a frame share the torso: one grid for them all
+        key = (T.tobytes(), float(a), float(b), float(half_length))
+        if self._torso_only is not None and self._torso_only[0] == key:
+            return self._torso_only[1]
+        out = self._near_torso_only(T, a, b, half_length)
+        out.setflags(write=False)
+        self._torso_only = (key, out)
+        return out
+
+    def _near_torso_only(self, T: np.ndarray, a: float, b: float, half_length: float):
         local = (self.centers - T[:3, 3]) @ T[:3, :3]
         inside = ((local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0) & (
             np.abs(local[:, 2]) <= half_length
