@@ -839,6 +839,8 @@ class Tracker:
                     gain = score - before
             if gain < margin:
                 continue
+            if arm and not self._forearm_supported(evidence, found, limb, arm_params):
+                continue
             fitted = found
             prior_mean[idx] = found[idx]
             e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
@@ -847,6 +849,24 @@ class Tracker:
             prior[e, e] = cfg.limb_search_sigma**2
             log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
         return fitted, prior_mean, prior
+
+    def _forearm_supported(self, evidence: Any, found: np.ndarray, limb: str, params) -> bool:
+        """Whether the limb search's arm ``found`` has voxels of its own along its forearm:
+        at least ``tracking.arm_search_lower_support`` of the forearm's volume
+        (voxmocap.limb_search.lower_part_support). A forearm the carving lost scores badly
+        anywhere but folded over voxels the torso or its upper arm explain (studio jumping
+        jack, seed 3: a forearm folded across the chest for 12 frames, hand 800-980 mm off);
+        the fit's arm is kept then."""
+        limit = self.config.tracking.arm_search_lower_support
+        if limit <= 0:
+            return True
+        from .limb_search import lower_part_support
+
+        support = lower_part_support(evidence, self.model, found, limb, params)
+        if support >= limit:
+            return True
+        log.debug("limb search: %s found with forearm support %.2f, not taken", limb, support)
+        return False
 
     def _arm_lost(self, limb: str, score: float) -> bool:
         """Count the frames in a row the arm's fitted configuration scored below
@@ -1039,13 +1059,24 @@ class Tracker:
         ``tracking.neck_from_vertex``, an upper arm of the prediction raised above the
         horizontal (along the torso axis) and the head's top-to-neck distance measured in
         earlier frames with the arms down, the neck is placed that far below the top of the
-        head (``LabelingParams.vertex_neck_length``)."""
+        head (``LabelingParams.vertex_neck_length``). With an arm so raised, the head search
+        also takes the highest of the candidates within ``tracking.head_top_margin_raised``
+        of the best (``LabelingParams.head_top_margin``; off by default): a prediction
+        lagging the jump sits between the head above and the shoulder beside a raised arm,
+        whose crust won (jumping jack seeds 0 and 1, frames 31 and 27: head 185-205 mm off,
+        the body after it)."""
+        t = self.config.tracking
         total, n = self._head_top
-        if not self.config.tracking.neck_from_vertex or n < _HEAD_TOP_FRAMES:
+        vertex = t.neck_from_vertex and n >= _HEAD_TOP_FRAMES
+        raised_margin = t.head_top_margin_raised > 0.0
+        if not (vertex or raised_margin) or not self._arm_raised(predicted):
             return self._track_labeling
-        if not self._arm_raised(predicted):
-            return self._track_labeling
-        return dataclasses.replace(self._track_labeling, vertex_neck_length=total / n)
+        changes: dict[str, float] = {}
+        if vertex:
+            changes["vertex_neck_length"] = total / n
+        if raised_margin:
+            changes["head_top_margin"] = t.head_top_margin_raised
+        return dataclasses.replace(self._track_labeling, **changes)
 
     def _arm_elevations(self, state: np.ndarray) -> list[tuple[float, float]]:
         """Per arm of ``state``: the sines of its upper arm's elevation above the horizontal
