@@ -779,10 +779,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "leaves to the torso) counts as empty (0: not at all, 1: as an empty one): a "
                 "forearm laid across the chest had no empty samples and outscored the true one "
                 "raised in front, whose thin hand the carving had partly lost (CMU walk frames "
-                "28-30). Seeds 0-3, hands with 0 / 0.5 / 1: CMU walk 88.9 / 81.3 / 74.0, salsa "
-                "65.6 / 62.7 / 72.5 mm (elbows: walk 45.3 / 44.7, salsa 40.7 / 37.2); 0 / 0.5: "
-                "CMU jumps 67.7 / 53.5, jumping jack 80.9 / 74.4 mm; walk, run, squat, turn, reach "
-                "the same",
+                "28-30). Seeds 0-3 on main b9b8333 (with arm_search_lower_support), hands with 0 / "
+                "0.5: CMU walk 83.8 / 78.8, salsa 67.2 / 65.3, jumps 65.7 / 45.7, jumping jack "
+                "60.8 / 64.9 mm (seed 0 frames 33-34: the best arm found fails "
+                "arm_search_lower_support); elbows CMU walk 45.6 / 44.9, salsa 41.5 / 38.7; 1 "
+                "(before that key): CMU walk 74.0 but salsa 72.5",
                 check=_non_negative,
             ),
             Key(
