@@ -94,6 +94,24 @@ class AcquisitionParams:
     split_min_bend : the same for ``limb_measurements`` (the elbow or knee where the part
         axes meet): below 30 degrees the meeting point slid 50-70 mm along the limb on the
         carved studio walks.
+    knee_min_bend : the same for the legs (the calf node). At 30-40 degrees between the
+        axes the knee slid up to 95 mm along the shank: in the CMU jumps' start crouch
+        (knees bent 24 degrees) a forearm against the thigh takes some of its voxels and tilts
+        its line, and the 30-degree rule then kept just those frames (calves 10-24 % long).
+        40 fixes those (seeds 0-3 from the clip's real start: knees 51.5 -> 38.8 mm) but
+        leaves the calves of other motions to the proportions more often (turn seed 3:
+        knees 24.4 -> 38.8 mm), hence 30 and ``calf_frames``.
+    calf_frames, calf_frame_bend : when the acquisition's calves came only from knees whose
+        axes were less than ``calf_frame_bend`` from parallel (or it measured none), the
+        calves of the first tracked frames with knees bent that much (``calf_update``, the
+        tracking labels) replace them once there are ``calf_frames`` values (both sides
+        count), and the thigh and the calf are refined with them; 0: off. CMU jumps from
+        its real start (knees bent 24 degrees in the acquisition, a forearm against the
+        thigh tilting its line: calves 545-571 mm for 498): seeds 0-3 knees 51.5 -> 35.7 mm.
+    calf_overrun : a calf whose labeled voxels reach farther than this (mm) beyond its foot
+        point along the shank's axis is not measured: the axis left the calf through its
+        side, so the foot point is short (CMU salsa: 83 mm short, a calf of 391 against
+        498); correct foot points had at most 30 mm. 0: no check.
     limbs_by_model : label the first frame's limbs with the average model (below) always,
         not only when the components do not give four separate limbs: on carved studio walks
         the component split, when it succeeded, gave worse labels (tall_male: 57 % against
@@ -144,6 +162,28 @@ class AcquisitionParams:
         Wider than the proportions' own error: Table 3's arms (1.3 x torso) were 130 mm short
         for the tall preset (1.46; the default anthropometric ones are 1.42); 150 mm rejected
         its good measurements.
+    arm_shoulder_gap : an arm whose model shoulder (at the labeled torso pose) lies farther
+        than this (mm) from the axis of its upper arm's voxels is not measured: the torso
+        pose is wrong (studio jumping jack seed 2: turned, shoulders 100-140 mm off the
+        axes, the arms measured 60-110 mm long; acquired +78 -> -16 mm). Right poses: up to
+        70 mm. At 75 the run's seed 3 lost a bad frame (91 mm, arm -83 mm) that had offset
+        its other frames' long ones (acquired +15 -> +34 mm, run MPJPE 20.8 -> 21.6 mm over
+        seeds 0-3). 0: off.
+    arm_raised_angle : an arm more than this (rad) from the torso's downward axis is not
+        measured (its shoulder at a fitted torso pose is not to be trusted: studio jumping
+        jack seed 1, arms raised, torsos fitted 60-100 mm high and the arms 25-107 mm short).
+        Off (pi) by default: at 100 degrees seed 1 was acquired right (-68 -> -1 mm) but its
+        tracking broke in frames 15-18 (MPJPE 37.7 -> 48.1 mm).
+    arm_min_sigma : floor (mm) of the accumulated whole-arm measurement's standard deviation
+        in the network (above ``min_length_sigma``): the arms' errors are systematic, the
+        model's shoulder at an acquisition frame's labeled pose (torsos 20-50 mm high on most
+        motions, hanging arms measured that much long) and lower-arm labels that take in
+        the thigh beside the hand (CMU walk seed 3: +80..+190 mm every frame), which the
+        frames' median does not remove; the proportions from the Height node predict the
+        studio subjects' arms within 3-19 mm. Off: at 150 mm the acquired arms' mean error
+        over 36 studio sequences fell from 23.8 to 15.1 mm, but the jumping jack and the
+        run tracked worse (a few frames' failures, MPJPE 33.0 -> 38.3, 21.6 -> 24.7 mm).
+        0: ``min_length_sigma``.
     accumulate : the network's current-measurement nodes carry the median of all the
         frames' accepted measurements so far (both sides), with its standard error, instead
         of this frame's value with the fixed sigma of Table 3. Measurements that are not
@@ -203,12 +243,19 @@ class AcquisitionParams:
     several_people_ratio: float = 0.3
     min_bend: float = np.deg2rad(20.0)
     split_min_bend: float = np.deg2rad(30.0)
+    knee_min_bend: float = np.deg2rad(30.0)
+    calf_overrun: float = 50.0
+    calf_frames: int = 3
+    calf_frame_bend: float = np.deg2rad(40.0)
     orientation_margin: tuple[float, float] = (5.0, 0.15)
     bend_evidence: float = 0.5
     elbow_evidence_angle: float = np.deg2rad(45.0)
     orientation_frames: int = 3
     knee_evidence: float = np.deg2rad(30.0)
     length_gate: float = 250.0
+    arm_shoulder_gap: float = 100.0
+    arm_raised_angle: float = np.pi
+    arm_min_sigma: float = 0.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
     min_length_sigma: float = 25.0
@@ -256,6 +303,7 @@ class InitialEstimate:
     lengths: dict = field(default_factory=dict)
     height: float = float("nan")
     limbs: dict = field(default_factory=dict)
+    weak_calf: bool = False
     head_center: np.ndarray | None = None
     neck: np.ndarray | None = None
     torso_rotation: np.ndarray | None = None
@@ -445,6 +493,19 @@ def _arm_end(centers, mask, start, vs):
     return e
 
 
+def _limbs(grid, lab, model, params):
+    """``limb_measurements`` with the ``AcquisitionParams``' settings."""
+    return limb_measurements(
+        grid,
+        lab,
+        model,
+        params.split_min_bend,
+        arm_shoulder_gap=params.arm_shoulder_gap,
+        arm_raised_angle=params.arm_raised_angle,
+        **_leg_checks(params),
+    )
+
+
 def _closest_point(line_a, line_b):
     """Midpoint of the closest points of two lines (c, d), and the angle between them."""
     (pa, da), (pb, db) = line_a, line_b
@@ -459,7 +520,17 @@ def _closest_point(line_a, line_b):
 
 
 def limb_measurements(
-    grid, lab, model, min_bend, max_joint_shift=None, split_arms=False, side_tolerance=100.0
+    grid,
+    lab,
+    model,
+    min_bend,
+    max_joint_shift=None,
+    split_arms=False,
+    side_tolerance=100.0,
+    arm_shoulder_gap=0.0,
+    arm_raised_angle=np.pi,
+    knee_min_bend=None,
+    calf_overrun=0.0,
 ):
     """Limb-part lengths measured from the voxels of one labeled frame (Sec. 7.2 leaf nodes).
 
@@ -468,8 +539,8 @@ def limb_measurements(
     the upper-part template of the model's own length ends, so it repeats the model (a
     thigh's axis from its middle slices, ``_thigh_line``). A calf ends at the foot point,
     the centre of the last voxel on its shank's axis (``limb_end`` less half a voxel), a
-    lower arm at its voxels farthest from the elbow. A leg bent at least ``min_bend`` gives
-    the calf (knee to the end: data only); an arm, bent or straight, its whole length (model
+    lower arm at its voxels farthest from the elbow. A leg bent at least ``knee_min_bend``
+    gives the calf (knee to the end: data only); an arm, bent or straight, its whole length (model
     shoulder, through the elbow when bent, to the fingertips: the ``arm`` node). A limb
     whose elbow or knee is not found is measured only if the labels' border lies on its
     joint-end line. Thighs are not measured: the model's hip sits on a torso placed with the
@@ -483,6 +554,9 @@ def limb_measurements(
     lab : Labels (``labels``, ``points``, ``valid``)
     model : BodyModel the labels were made with
     min_bend : rad
+    knee_min_bend : the legs' ``min_bend`` (rad; default ``min_bend``)
+    calf_overrun : a calf whose labeled voxels reach farther than this (mm) beyond the foot
+        point along the shank's axis is not measured (0: no check)
     max_joint_shift : an intersection farther than this (mm) from the labels' border point
         is a bad fit and is not used (default: four voxels).
     split_arms : also measure upper and lower arm of a bent arm. Off by default: on the
@@ -490,6 +564,7 @@ def limb_measurements(
         degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
         the network's proportions split it better.
     side_tolerance : left and right values further apart than this (mm) are both dropped.
+    arm_shoulder_gap, arm_raised_angle : see ``AcquisitionParams`` (0 and pi: off).
 
     Returns
     -------
@@ -505,6 +580,10 @@ def limb_measurements(
     # (studio walks). Without a state (given points), the points' own joints.
     state = getattr(lab, "state", None)
     joints = points if state is None else np.asarray(model.points(state))
+    if state is None:
+        up = np.array([0.0, 0.0, 1.0])
+    else:
+        up = np.asarray(model.part_poses(state))[0, :3, 2]
     out = {k: [np.nan, np.nan] for k in ("upper_arm", "lower_arm", "calf", "arm")}
     for name, upper, lower, joint, middle, _ in LIMBS:
         kind, side = name.split("_")
@@ -520,9 +599,17 @@ def limb_measurements(
         if shank is None:
             continue
         knee, bend = (None, 0.0) if thigh is None else _closest_point(thigh, shank)
-        bent = knee is not None and bend >= min_bend and np.linalg.norm(knee - border) <= shift
+        least = knee_min_bend if kind == "leg" and knee_min_bend is not None else min_bend
+        bent = knee is not None and bend >= least and np.linalg.norm(knee - border) <= shift
         m = knee if bent else border
         if kind == "arm":
+            if arm_shoulder_gap > 0 and thigh is not None:
+                # The model's shoulder off its upper arm's axis: the labeled torso pose is
+                # wrong (studio jumping jack seed 2: turned, shoulders 100-140 mm off the
+                # arms' axes and 60-110 mm inside along them; the arms measured 60-110 long).
+                w = j - thigh[0]
+                if np.linalg.norm(w - (w @ thigh[1]) * thigh[1]) > arm_shoulder_gap:
+                    continue
             e = _arm_end(centers, labels == lower, m, vs)
         else:
             # Walked from the shank's own centroid, which is inside the part. The calf ends
@@ -532,6 +619,10 @@ def limb_measurements(
             # up. To the sole the calves measured 13-17 mm long on true labels (carved walks).
             e = limb_end(centers, shank[0], shank[1], vs)
             e = None if e is None else e - 0.5 * vs * shank[1]
+            if e is not None and calf_overrun > 0:
+                # The calf goes on beyond where its axis left the voxels: through its side.
+                over = float(np.max((centers[labels == lower] - e) @ shank[1]))
+                e = None if over > calf_overrun else e
         if e is None:
             continue
         if not bent:
@@ -539,6 +630,12 @@ def limb_measurements(
             # (an arm bent 30-110 degrees in front of the body measured 250 mm short).
             cosang = _unit(border - j) @ _unit(e - border)
             if np.arccos(np.clip(cosang, -1.0, 1.0)) >= min_bend:
+                continue
+        if kind == "arm" and arm_raised_angle < np.pi:
+            # A raised arm: the shoulder at the labeled torso pose is not to be trusted
+            # (studio jumping jack seed 1, arms raised: torsos fitted 60-100 mm high, the
+            # shoulders with them, the arms measured 25-107 mm short).
+            if np.arccos(np.clip(_unit(e - j) @ -up, -1.0, 1.0)) > arm_raised_angle:
                 continue
         if kind == "leg":
             if bent:
@@ -557,6 +654,22 @@ def limb_measurements(
         if np.isfinite(left) and np.isfinite(right) and abs(left - right) > side_tolerance:
             out[k] = [np.nan, np.nan]
     return {k: tuple(v) for k, v in out.items()}
+
+
+def _weak_calf(grid, lab, model, params, z) -> bool:
+    """Whether a calf of ``z`` (``limb_measurements``) is from a knee bent less than
+    ``calf_frame_bend`` (only asked when ``calf_frames`` is on)."""
+    calf = np.isfinite(z.get("calf", (np.nan, np.nan)))
+    if params.calf_frames <= 0 or not calf.any():
+        return False
+    legs = {**_leg_checks(params), "knee_min_bend": params.calf_frame_bend}
+    strong = np.isfinite(limb_measurements(grid, lab, model, params.split_min_bend, **legs)["calf"])
+    return bool(np.any(calf & ~strong))
+
+
+def _leg_checks(params) -> dict:
+    """``limb_measurements``' leg arguments from ``AcquisitionParams``."""
+    return {"knee_min_bend": params.knee_min_bend, "calf_overrun": params.calf_overrun}
 
 
 def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why, crust_radius):
@@ -608,8 +721,9 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             v = lab.lengths.get(_PART[part], np.nan)
             lengths[_PART[part]] = v if np.isfinite(b) and b >= params.min_bend else np.nan
     R = np.asarray(model.part_poses(state))[0, :3, :3]
-    limbs = limb_measurements(grid, lab, model, params.split_min_bend)
-    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs,
+    limbs = _limbs(grid, lab, model, params)
+    weak = _weak_calf(grid, lab, model, params, limbs)
+    return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs, weak,
                            head_center=head_c, neck=neck, torso_rotation=R,
                            torso_center=np.asarray(state[:3], float),
                            message=f"limbs labeled with an average model ({why})")  # fmt: skip
@@ -921,6 +1035,9 @@ class Acquirer:
         self._crouched_start = False  # acquired crouched: ``standing_update`` has work
         self._standing_converged = False
         self._standing_started = False
+        self._calf_pending = False  # ``calf_update`` has work (see ``calf_frames``)
+        self._weak_calf = False  # a calf measured from a knee bent under ``calf_frame_bend``
+        self._tracked_calves = 0
         self.flipped = False
         self.frames = 0
         self.history: list[AcquisitionResult] = []
@@ -1029,8 +1146,9 @@ class Acquirer:
             spread = p.frame_length_sigma
         se = 1.2533 * spread / np.sqrt(a.size)
         used = self._used.get(key)
+        floor = max(p.min_length_sigma, p.arm_min_sigma) if key == "arm" else p.min_length_sigma
         if used is None or a.size < 3 or abs(med - used[0]) > used[1]:
-            self._used[key] = used = (med, max(se, p.min_length_sigma))
+            self._used[key] = used = (med, max(se, floor))
         return used
 
     def _height_of(self, grid, labels, state=None) -> float:
@@ -1190,6 +1308,61 @@ class Acquirer:
         self.dims = _dims_with_lengths(self.dims, est.lengths)
         return dict(est.lengths)
 
+    @property
+    def refines_calf(self) -> bool:
+        """True after an acquisition whose calves were weak or missing (``calf_frames``)
+        while ``calf_update`` has work."""
+        return self.done and self._calf_pending
+
+    def calf_update(self, voxels, labels, model=None) -> dict | None:
+        """One tracking frame after an acquisition whose calves came from knees bent less
+        than ``calf_frame_bend`` or that measured none (``calf_frames``): its calves from
+        knees bent that much (``limb_measurements`` of the tracking labels, gated as the
+        acquisition's) replace the acquisition's; once ``calf_frames`` values are known,
+        the network's steps with them
+        and the acquisition's measurements to convergence, and only the thigh and the calf
+        take the new lengths (the arms and the torso stay, as the tracked model has them).
+        Returns the new lengths (mm) after that step, else None; ``refines_calf`` is then
+        False.
+
+        Parameters
+        ----------
+        voxels : the frame's voxels (as ``make_grid`` takes them)
+        labels : the frame's ``Labels`` (``labels`` in ``make_grid(voxels)`` order,
+            ``points``, ``valid``, optionally ``state``)
+        model : the BodyModel the labels were made with (default: the acquired one)
+        """
+        if not self.refines_calf or self.network.lengths is None:
+            return None
+        p = self.params
+        grid = make_grid(voxels)
+        model = self.filters[self.orientation].model if model is None else model
+        legs = {**_leg_checks(p), "knee_min_bend": p.calf_frame_bend}
+        z = limb_measurements(grid, labels, model, p.split_min_bend, **legs)
+        z = _gated({"calf": z["calf"]}, self._expected, p.length_gate)
+        if not np.isfinite(z["calf"]).any():
+            return None
+        if self._tracked_calves == 0:
+            self._measured["calf"] = []  # the acquisition's (weak or none) are replaced
+            self._used.pop("calf", None)
+        self._tracked_calves += int(np.isfinite(z["calf"]).sum())
+        self._accumulate("calf", z["calf"])
+        if self._tracked_calves < p.calf_frames:
+            return None
+        self._calf_pending = False
+        before = dict(self.network.lengths)
+        measured, sigmas = self._network_evidence(("height", "standing_height"))
+        for _ in range(p.max_frames):
+            if self.network.update(measured, sigmas).converged:
+                break
+        lengths = {
+            k: (v if k in ("thigh", "calf") else before[k]) for k, v in self.network.lengths.items()
+        }
+        self.network.lengths = lengths
+        self.dims = _dims_with_lengths(self.dims, lengths)
+        log.debug("calves measured tracking: %s", lengths)
+        return dict(lengths)
+
     def _result(self, status, reason="", labels=None, fit_error=float("nan")):
         key = self.orientation if self.orientation is not None else self._best()
         f = self.filters.get(key) if key is not None else None
@@ -1240,6 +1413,7 @@ class Acquirer:
         dims = est.dimensions
         head = dims["head"]["length"]
         self._measured, self._used, self._heights, self._deep = {}, {}, [], []
+        self._weak_calf, self._tracked_calves = est.weak_calf, 0
         self._shorts = []
         if self.params.height_head == "neck_cut":
             h = self._height_of(grid, est.labels)
@@ -1297,7 +1471,8 @@ class Acquirer:
         if not lab.ok:
             return self._result("refining", lab.status, lab)
         if not self.network.converged:
-            z = limb_measurements(grid, lab, lead.model, self.params.split_min_bend)
+            z = _limbs(grid, lab, lead.model, self.params)
+            self._weak_calf |= _weak_calf(grid, lab, lead.model, self.params, z)
             neck_cut = self.params.height_head == "neck_cut"
             b = self._update_lengths(z, (grid, lab.labels, lead.state) if neck_cut else None)
             self.dims = _dims_with_lengths(self.dims, b)
@@ -1337,6 +1512,8 @@ class Acquirer:
         the Sec. 7.3 decision was -1."""
         self.flipped = self.orientation == -1
         self._crouched_start = self._crouch_seen
+        calves = self._measured.get("calf")
+        self._calf_pending = self.params.calf_frames > 0 and (not calves or self._weak_calf)
         if self.params.height_pose_final > 0 and not self._crouch_seen:
             self._correct_for_pose()
         f = self.filters[self.orientation]
