@@ -853,16 +853,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "arm_search_torso_empty",
                 0.5,
                 "float",
-                "for the limb search of an arm, how much an axis sample of the forearm whose "
-                "only voxels nearby are the torso's hull (those tracking.arm_search_torso_margin "
+                "for the limb search of an arm, how much an axis sample of the forearm whose only"
+                " voxels nearby are the torso's hull (those tracking.arm_search_torso_margin "
                 "leaves to the torso) counts as empty (0: not at all, 1: as an empty one): a "
                 "forearm laid across the chest had no empty samples and outscored the true one "
                 "raised in front, whose thin hand the carving had partly lost (CMU walk frames "
-                "28-30). Seeds 0-3 on main b9b8333 (with arm_search_lower_support), hands with 0 / "
-                "0.5: CMU walk 83.8 / 78.8, salsa 67.2 / 65.3, jumps 65.7 / 45.7, jumping jack "
-                "60.8 / 64.9 mm (seed 0 frames 33-34: the best arm found fails "
-                "arm_search_lower_support); elbows CMU walk 45.6 / 44.9, salsa 41.5 / 38.7; 1 "
-                "(before that key): CMU walk 74.0 but salsa 72.5",
+                "28-30). Seeds 0-3 on main 72f1278, hands with 0 / 0.5: CMU walk 91.3 / 77.3, "
+                "salsa 63.7 / 62.5, jumps 65.5 / 45.5, but jumping jack 51.6 / 57.0 mm (seed 0 "
+                "frames 33-34: the best arm found fails arm_search_lower_support); elbows CMU "
+                "walk 45.9 / 44.8, salsa 40.0 / 38.4; the procedural motions the same; 1 (before "
+                "arm_search_lower_support): CMU walk 74.0 but salsa 72.5",
                 check=_non_negative,
             ),
             Key(
