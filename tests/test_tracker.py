@@ -710,3 +710,40 @@ def test_lower_part_support_checks_its_arguments(jack_frame):
         lower_part_support(evidence, model, truth[:20], "arm_r")
     # a limb's lower part is the leg's calf too: the true voxels hold it
     assert lower_part_support(evidence, model, truth, "leg_l") > 0.5
+
+
+def test_arms_acquired_long_are_measured_again_from_the_tracked_pose(walk_16, monkeypatch):
+    # The acquisition's arm measurements made 100 mm long (as the CMU walk's forearm labels
+    # that took thigh voxels, at a torso predicted high): with acquisition.track_arm_frames
+    # the first tracking frames measure the hanging arms again from the fitted shoulders
+    # and replace the model's; without, the long arms stay.
+    from voxmocap import acquisition
+
+    seq, dims = walk_16
+    true_arm = dims["upper_arm_l"]["length"] + dims["lower_arm_l"]["length"]
+    limbs = acquisition._limbs
+
+    def long_arms(*args):
+        out = dict(limbs(*args))
+        out["arm"] = tuple(v + 100.0 for v in out["arm"])
+        return out
+
+    monkeypatch.setattr(acquisition, "_limbs", long_arms)
+
+    def arms(config):
+        tracker = Tracker(seq.cameras, config, volume=seq.volume)
+        acquired = None
+        for k in seq.frames:
+            r = tracker.process(seq.masks(k))
+            assert r.status != "lost", (k, r.reason)
+            if acquired is None and tracker.dimensions_learned:
+                acquired = tracker.model.dimensions
+        final = tracker.model.dimensions
+        assert final["upper_arm_l"] == final["upper_arm_r"]
+        return [d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"] for d in (acquired, final)]
+
+    off_acquired, off_final = arms(default_config())
+    assert off_acquired - true_arm > 50.0 and off_final == off_acquired
+    on_acquired, on_final = arms(default_config().replace(acquisition={"track_arm_frames": 10}))
+    assert on_acquired == pytest.approx(off_acquired)
+    assert on_final == pytest.approx(true_arm, abs=25.0), (on_acquired, on_final, true_arm)

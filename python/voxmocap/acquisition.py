@@ -446,10 +446,11 @@ def _thigh_line(centers, labels, upper, hip, min_voxels=6):
     return _shank_line(centers, labels, upper, hip, min_voxels, (0.3, 0.5), (0.6, 0.8))
 
 
-def _arm_end(centers, mask, start, vs):
+def _arm_end(centers, mask, start, vs, extend=True):
     """Fingertips: the voxels in ``mask`` farthest from ``start`` (elbow or shoulder), plus
     half a voxel (the centres' inset), the hand continuing the forearm. A forearm is about
-    one voxel thick, too thin for its axis line to stay inside it."""
+    one voxel thick, too thin for its axis line to stay inside it. ``extend``: on along the
+    voxels past the labels (below)."""
     pts = centers[mask]
     if len(pts) == 0:
         return None
@@ -465,7 +466,7 @@ def _arm_end(centers, mask, start, vs):
     # against 0.254 of the height in the anthropometric tables): farther, the line has run
     # into the body (an arm bent in front of it).
     reach = float((e - start) @ axis)
-    if on is not None and reach < (on - start) @ axis:
+    if extend and on is not None and reach < (on - start) @ axis:
         e = start + axis * min(float((on - start) @ axis), 2.0 * reach)
     return e
 
@@ -505,6 +506,7 @@ def limb_measurements(
     side_tolerance=100.0,
     arm_shoulder_gap=0.0,
     arm_raised_angle=np.pi,
+    arm_extend=True,
 ):
     """Limb-part lengths measured from the voxels of one labeled frame (Sec. 7.2 leaf nodes).
 
@@ -536,6 +538,10 @@ def limb_measurements(
         the network's proportions split it better.
     side_tolerance : left and right values further apart than this (mm) are both dropped.
     arm_shoulder_gap, arm_raised_angle : see ``AcquisitionParams`` (0 and pi: off).
+    arm_extend : a lower arm's fingertips go on along its voxels past its labels
+        (``_arm_end``; for labels of a model whose arm may be short). Off for labels of a
+        tracked pose (``acquisition.track_arm_frames``): with it the hanging arms of the
+        CMU walk measured 30-80 mm long, running on into the thigh.
 
     Returns
     -------
@@ -580,7 +586,7 @@ def limb_measurements(
                 w = j - thigh[0]
                 if np.linalg.norm(w - (w @ thigh[1]) * thigh[1]) > arm_shoulder_gap:
                     continue
-            e = _arm_end(centers, labels == lower, m, vs)
+            e = _arm_end(centers, labels == lower, m, vs, arm_extend)
         else:
             # Walked from the shank's own centroid, which is inside the part. The calf ends
             # at the foot point, which is inside the foot (like every measurement point it is

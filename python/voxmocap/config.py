@@ -401,6 +401,51 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_positive,
             ),
             Key(
+                "track_arm_frames",
+                0,
+                "int",
+                "the first this many tracking frames after an acquisition measure the arms "
+                "again (shoulder at the fitted pose to the forearm voxels' fingertips) where "
+                "the fit is good, the arm hangs (within track_arm_angle of the torso's "
+                "downward axis) and its forearm labels lie within the fitted forearm's "
+                "radius; when at least track_arm_count measurements agree within "
+                "track_arm_spread their median replaces the model's arms (the acquisition "
+                "measured them at the filter's predicted torso, 30-100 mm high); 0: off",
+                check=_non_negative,
+            ),
+            Key(
+                "track_arm_count",
+                4,
+                "int",
+                "measurements (both sides counted) needed by track_arm_frames",
+                check=_positive,
+            ),
+            Key(
+                "track_arm_spread",
+                25.0,
+                "float",
+                "track_arm_frames' measurements agree when their median absolute deviation "
+                "from their median is at most this",
+                unit="mm",
+                check=_positive,
+            ),
+            Key(
+                "track_arm_angle",
+                0.79,
+                "float",
+                "track_arm_frames measures only arms within this of the torso's downward axis",
+                unit="rad",
+                check=_positive,
+            ),
+            Key(
+                "track_arm_clean",
+                0.95,
+                "float",
+                "track_arm_frames measures an arm only when at least this fraction of its "
+                "forearm voxels lie within the fitted forearm's radius plus a voxel",
+                check=_fraction,
+            ),
+            Key(
                 "standing_gain",
                 40.0,
                 "float",

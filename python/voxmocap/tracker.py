@@ -244,6 +244,8 @@ class Tracker:
         if forget_body:
             self._standing_refiner: Any = None  # Acquirer after a crouched acquisition
         self._filter: Any = None
+        self._arm_frames = 0  # tracking frames left to measure the arms in (_refine_arms)
+        self._arm_values: list[float] = []
         self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
         self._undecided_frames = 0
@@ -500,6 +502,8 @@ class Tracker:
             self._filter.reset(state, lead.covariance)
             crouched = self._acquirer.refines_standing
             self._standing_refiner = self._acquirer if crouched else None
+            self._arm_frames = self.config.acquisition.track_arm_frames
+            self._arm_values = []
             self._acquirer = None
             self._phase = "track"
             log.info("frame %d: body model acquired (%s)", result.frame, model)
@@ -653,6 +657,8 @@ class Tracker:
             self._lose()
         elif self._standing_refiner is not None and not result.reason:
             self._refine_standing(voxels, labeled, result)
+        if result.status != "lost" and self._arm_frames > 0:
+            self._refine_arms(voxels, labeled, result)
         self._remember(result)
         self._judge_model(voxels, result)
 
@@ -682,6 +688,82 @@ class Tracker:
             log.info("frame %d: lengths refined standing (%s)", result.frame, lengths)
         if not refiner.refines_standing:
             self._standing_refiner = None
+
+    def _refine_arms(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
+        """In the first ``acquisition.track_arm_frames`` tracking frames: the whole arms
+        measured again as the acquisition does (``limb_measurements``, Sec. 7.2), but with
+        the shoulders of the fitted pose, not of the filter's prediction (which placed the
+        torso 30-100 mm high in the acquisition frames), and only for a hanging arm whose
+        forearm labels lie along the fitted forearm (on the CMU walk the acquisition's
+        forearm labels took thigh voxels). Once ``track_arm_count`` measurements agree
+        within ``track_arm_spread`` (median absolute deviation), their median scales the
+        model's upper and lower arms, the filter keeping its state."""
+        from types import SimpleNamespace
+
+        from .acquisition import limb_measurements
+        from .body import BodyModel
+        from .labeling import LIMBS, make_grid
+
+        self._arm_frames -= 1
+        a = self.config.acquisition
+        if not result.reason:
+            x = np.asarray(self._filter.state, dtype=float)
+            grid = make_grid(voxels)
+            labels = np.asarray(labeled.labels)
+            lab = SimpleNamespace(
+                labels=labels, points=labeled.points, valid=labeled.valid, state=x
+            )
+            measured = limb_measurements(
+                grid,
+                lab,
+                self.model,
+                self._acquisition_params().split_min_bend,
+                arm_extend=False,
+            )["arm"]
+            P = np.asarray(self.model.points(x))
+            down = -np.asarray(self.model.part_poses(x))[0, :3, 2]
+            centers, vs = grid.centers, grid.voxel_size
+            dims = self.model.dimensions
+            for (name, _, lower, joint, middle, end), value in zip(
+                LIMBS[:2], measured, strict=True
+            ):
+                pts = centers[labels == lower]
+                if not np.isfinite(value) or len(pts) == 0:
+                    continue
+                arm = P[end] - P[joint]
+                if np.arccos(np.clip(arm @ down / np.linalg.norm(arm), -1, 1)) > a.track_arm_angle:
+                    continue
+                # The forearm voxels' distance from the fitted elbow-fingertip segment.
+                e, d = P[middle], P[end] - P[middle]
+                t = np.clip((pts - e) @ d / (d @ d), 0.0, 1.0)
+                off = np.linalg.norm(pts - e - t[:, None] * d, axis=1)
+                radius = dims[f"lower_arm_{name[-1]}"]["radius"] + vs
+                if np.mean(off <= radius) >= a.track_arm_clean:
+                    log.debug("frame %d: %s measured %.0f mm", result.frame, name, value)
+                    self._arm_values.append(float(value))
+        values = np.array(self._arm_values)
+        if len(values) >= a.track_arm_count:
+            med = float(np.median(values))
+            if float(np.median(np.abs(values - med))) <= a.track_arm_spread:
+                dims = self.model.dimensions
+                for s in "lr":
+                    up, low = dims[f"upper_arm_{s}"], dims[f"lower_arm_{s}"]
+                    scale = med / (up["length"] + low["length"])
+                    up["length"] *= scale
+                    low["length"] *= scale
+                log.info(
+                    "frame %d: arms measured tracked %.0f mm (%d values)",
+                    result.frame,
+                    med,
+                    len(values),
+                )
+                self.model = BodyModel(dims, orientation=1)
+                flt = self._new_filter(self.model)
+                flt.reset(self._filter.state, self._filter.covariance)
+                self._filter = flt
+                self._arm_frames = 0
+        if self._arm_frames == 0:
+            self._arm_values = []
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
@@ -1051,6 +1133,7 @@ class Tracker:
             # lengths while standing (``_refine_standing``) does not go on.
             self._acquirer = None
             self._standing_refiner = None
+            self._arm_frames, self._arm_values = 0, []  # nor the arms' (``_refine_arms``)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"snapshot: not a Tracker snapshot ({exc!r})") from None
         if self._phase not in ("acquire", "track"):
