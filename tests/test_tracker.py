@@ -744,6 +744,6 @@ def test_arms_acquired_long_are_measured_again_from_the_tracked_pose(walk_16, mo
 
     off_acquired, off_final = arms(default_config())
     assert off_acquired - true_arm > 50.0 and off_final == off_acquired
-    on_acquired, on_final = arms(default_config().replace(acquisition={"track_arm_frames": 10}))
+    on_acquired, on_final = arms(default_config().replace(acquisition={"track_arm_frames": 20}))
     assert on_acquired == pytest.approx(off_acquired)
     assert on_final == pytest.approx(true_arm, abs=25.0), (on_acquired, on_final, true_arm)

@@ -410,12 +410,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "downward axis) and its forearm labels lie within the fitted forearm's "
                 "radius; when at least track_arm_count measurements agree within "
                 "track_arm_spread their median replaces the model's arms (the acquisition "
-                "measured them at the filter's predicted torso, 30-100 mm high); 0: off",
+                "measured them at the filter's predicted torso, 30-100 mm high). At 20 the "
+                "acquired arms' mean |error| over seeds 0-3 of five motions 27.9 -> 14.5 mm, "
+                "MPJPE walk 18.6 -> 18.3, run 20.8 -> 20.2, CMU walk 38.8 -> 38.6, but the "
+                "jumping jack 30.2 -> 39.5 (seed 1, arms now right, loses its arms in frames "
+                "15-46, as with arm_raised_angle); 0: off",
                 check=_non_negative,
             ),
             Key(
                 "track_arm_count",
-                4,
+                6,
                 "int",
                 "measurements (both sides counted) needed by track_arm_frames",
                 check=_positive,
