@@ -243,6 +243,7 @@ class Tracker:
         self._check: Any = None  # a ModelCheck while the new model's first frames are judged
         if forget_body:
             self._standing_refiner: Any = None  # Acquirer after a crouched acquisition
+            self._calf_refiner: Any = None  # Acquirer after one that measured no calf
         self._filter: Any = None
         self._arm_frames = 0  # tracking frames left to measure the arms in (_refine_arms)
         self._arm_values: list[float] = []
@@ -443,6 +444,10 @@ class Tracker:
             arm_shoulder_gap=a.arm_shoulder_gap,
             arm_raised_angle=np.deg2rad(a.arm_raised_angle),
             arm_min_sigma=a.arm_min_sigma,
+            knee_min_bend=np.deg2rad(a.knee_min_bend),
+            calf_frames=a.calf_frames,
+            calf_frame_bend=np.deg2rad(a.calf_frame_bend),
+            calf_overrun=a.calf_overrun,
             bayes=BodyLengthParams(tolerance=a.convergence),
             labeling=self._labeling,
         )
@@ -502,6 +507,7 @@ class Tracker:
             self._filter.reset(state, lead.covariance)
             crouched = self._acquirer.refines_standing
             self._standing_refiner = self._acquirer if crouched else None
+            self._calf_refiner = self._acquirer if self._acquirer.refines_calf else None
             self._arm_frames = self.config.acquisition.track_arm_frames
             self._arm_values = []
             self._acquirer = None
@@ -655,10 +661,13 @@ class Tracker:
         self._accept(update, result, acquiring=False, state=self._filter.state)
         if result.status == "lost":
             self._lose()
-        elif self._standing_refiner is not None and not result.reason:
-            self._refine_standing(voxels, labeled, result)
-        if result.status != "lost" and self._arm_frames > 0:
-            self._refine_arms(voxels, labeled, result)
+        else:
+            if self._standing_refiner is not None and not result.reason:
+                self._refine_standing(voxels, labeled, result)
+            if self._calf_refiner is not None and not result.reason:
+                self._refine_calf(voxels, labeled, result)
+            if self._arm_frames > 0:
+                self._refine_arms(voxels, labeled, result)
         self._remember(result)
         self._judge_model(voxels, result)
 
@@ -764,6 +773,28 @@ class Tracker:
                 self._arm_frames = 0
         if self._arm_frames == 0:
             self._arm_values = []
+
+    def _refine_calf(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
+        """After an acquisition that measured no calf (``acquisition.calf_frames``): the
+        calves of tracked frames with a knee bent enough (``Acquirer.calf_update``) refine
+        the thigh and the calf; the new lengths replace the model's from the next frame on
+        (CMU jumps from its real start: no knee bent 40 degrees in the acquisition)."""
+        from .body import BodyModel
+
+        refiner = self._calf_refiner
+        knees = np.abs(np.asarray(result.state, dtype=float)[7 + np.array([14, 15])])
+        if knees.max() < refiner.params.calf_frame_bend - np.deg2rad(10.0):
+            return  # no knee bent enough for its axes to meet at calf_frame_bend (~2 ms saved)
+        with _Timer(result.timings_ms, "acquire"):
+            lengths = refiner.calf_update(voxels, labeled, self.model)
+        if lengths is not None:
+            self.model = BodyModel(refiner.dims, orientation=1)
+            flt = self._new_filter(self.model)
+            flt.reset(self._filter.state, self._filter.covariance)
+            self._filter = flt
+            log.info("frame %d: calves measured tracking (%s)", result.frame, lengths)
+        if not refiner.refines_calf:
+            self._calf_refiner = None
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
@@ -1133,6 +1164,7 @@ class Tracker:
             # lengths while standing (``_refine_standing``) does not go on.
             self._acquirer = None
             self._standing_refiner = None
+            self._calf_refiner = None
             self._arm_frames, self._arm_values = 0, []  # nor the arms' (``_refine_arms``)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"snapshot: not a Tracker snapshot ({exc!r})") from None
