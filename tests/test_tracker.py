@@ -539,6 +539,34 @@ def test_the_arms_search_takes_the_torso_extension_from_the_configuration(
         assert [p.torso_margin for p in seen] == [value, value]
 
 
+def test_the_arms_search_takes_torso_empty_from_the_configuration(walk, turn_frame, monkeypatch):
+    # tracking.arm_search_torso_empty reaches the arms' search (and its trigger scores), the
+    # legs' search keeps 0
+    import voxmocap.limb_search as ls
+
+    voxels, model, truth, _ = turn_frame
+    seen = []
+    score, search = ls.limb_score, ls.search_limb
+    monkeypatch.setattr(ls, "limb_score", lambda *a: seen.append((a[3], a[4])) or score(*a))
+    monkeypatch.setattr(
+        ls, "search_limb", lambda *a, **k: seen.append((a[3], a[4])) or search(*a, **k)
+    )
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    missing = SimpleNamespace(used=np.zeros(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    assert default_config().tracking.arm_search_torso_empty == 0.5
+    for value in (0.5, 0.0):
+        cfg = default_config().replace(tracking={"arm_search_torso_empty": value})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        for update in (explained, missing):
+            seen.clear()
+            tracker._search_limbs(voxels, labeled, update, truth, truth, np.eye(22))
+            assert {limb for limb, _ in seen} >= ({"arm_l", "arm_r"})
+            for limb, p in seen:
+                assert p.torso_empty == (value if limb.startswith("arm") else 0.0), limb
+
+
 def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
     on = Tracker(walk.cameras)
     off = Tracker(walk.cameras, default_config().replace(tracking={"thigh_radius_add": 0.0}))
@@ -681,12 +709,17 @@ def test_a_forearm_the_carving_lost_is_not_folded_over_the_chest(walk, jack_fram
     assert lower_part_support(VoxelEvidence.of(lost), model, truth, "arm_r") < 0.05
     explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
     labeled = SimpleNamespace(valid=np.ones(23, bool), points=points)
-    for support, voxels, folded in ((0.0, lost, True), (0.25, lost, False), (0.25, full, False)):
+    # (tracking.arm_search_torso_empty off: at its default the folded forearm's samples by the
+    # chest's hull count half as empty, and it is not folded without the check either)
+    cases = ((0.0, lost, True, 0.0), (0.25, lost, False, 0.0), (0.25, full, False, 0.0),
+             (0.0, lost, False, 0.5))  # fmt: skip
+    for support, voxels, folded, torso_empty in cases:
         cfg = default_config().replace(
             tracking={
                 "arm_search_score": 1000.0,  # every arm searched for
                 "arm_jump_weight": 0.0,
                 "arm_search_lower_support": support,
+                "arm_search_torso_empty": torso_empty,
             }
         )
         tracker = Tracker(walk.cameras, cfg)
@@ -710,3 +743,40 @@ def test_lower_part_support_checks_its_arguments(jack_frame):
         lower_part_support(evidence, model, truth[:20], "arm_r")
     # a limb's lower part is the leg's calf too: the true voxels hold it
     assert lower_part_support(evidence, model, truth, "leg_l") > 0.5
+
+
+def test_arms_acquired_long_are_measured_again_from_the_tracked_pose(walk_16, monkeypatch):
+    # The acquisition's arm measurements made 100 mm long (as the CMU walk's forearm labels
+    # that took thigh voxels, at a torso predicted high): with acquisition.track_arm_frames
+    # the first tracking frames measure the hanging arms again from the fitted shoulders
+    # and replace the model's; without, the long arms stay.
+    from voxmocap import acquisition
+
+    seq, dims = walk_16
+    true_arm = dims["upper_arm_l"]["length"] + dims["lower_arm_l"]["length"]
+    limbs = acquisition._limbs
+
+    def long_arms(*args):
+        out = dict(limbs(*args))
+        out["arm"] = tuple(v + 100.0 for v in out["arm"])
+        return out
+
+    monkeypatch.setattr(acquisition, "_limbs", long_arms)
+
+    def arms(config):
+        tracker = Tracker(seq.cameras, config, volume=seq.volume)
+        acquired = None
+        for k in seq.frames:
+            r = tracker.process(seq.masks(k))
+            assert r.status != "lost", (k, r.reason)
+            if acquired is None and tracker.dimensions_learned:
+                acquired = tracker.model.dimensions
+        final = tracker.model.dimensions
+        assert final["upper_arm_l"] == final["upper_arm_r"]
+        return [d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"] for d in (acquired, final)]
+
+    off_acquired, off_final = arms(default_config())
+    assert off_acquired - true_arm > 50.0 and off_final == off_acquired
+    on_acquired, on_final = arms(default_config().replace(acquisition={"track_arm_frames": 20}))
+    assert on_acquired == pytest.approx(off_acquired)
+    assert on_final == pytest.approx(true_arm, abs=25.0), (on_acquired, on_final, true_arm)
