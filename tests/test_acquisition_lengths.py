@@ -46,16 +46,7 @@ def test_limb_end_of_a_bar_and_of_a_shank_with_a_foot():
 
 def _exact(subject="adult_male", frame=4):
     """Exact body voxels (centre inside the surface) of a walk frame with its true labels."""
-    sm = synth.SubjectModel(subject)
-    mo = synth.make_motion("walk", sm, fps=10.0, frames=frame + 1, seed=2)
-    centers, part = synth.body_voxels(sm.primitives(mo, frame), sm.surface.part)
-    idx = np.round(centers / VS).astype(np.int32)
-    grid = make_grid((idx, np.zeros(3), VS))
-    # The grid's centres are the voxels' own: look the true labels up by index.
-    order = {tuple(i): k for k, i in enumerate(idx)}
-    gidx = np.round(grid.centers / VS).astype(int)
-    labels = np.array([part[order[tuple(i)]] for i in gidx], np.int32)
-    return sm, mo, grid, labels
+    return _exact_motion("walk", frame, subject)
 
 
 @pytest.mark.parametrize("subject", ["child", "adult_male", "tall_male"])
@@ -481,6 +472,7 @@ def _exact_motion(motion, frame, subject="adult_male", seed=2):
     centers, part = synth.body_voxels(sm.primitives(mo, frame), sm.surface.part)
     idx = np.round(centers / VS).astype(np.int32)
     grid = make_grid((idx, np.zeros(3), VS))
+    # The grid's centres are the voxels' own: look the true labels up by index.
     order = {tuple(i): k for k, i in enumerate(idx)}
     gidx = np.round(grid.centers / VS).astype(int)
     labels = np.array([part[order[tuple(i)]] for i in gidx], np.int32)

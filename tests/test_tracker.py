@@ -600,6 +600,18 @@ def test_the_opening_radius_of_the_colour_clean_up_is_configurable(tmp_path):
     assert found[0] > found[1]
 
 
+def _track_dimensions(tracker, seq):
+    """Track every frame of ``seq`` (none lost); the model's dimensions when first learned
+    and at the end."""
+    acquired = None
+    for k in seq.frames:
+        r = tracker.process(seq.masks(k))
+        assert r.status != "lost", (k, r.reason)
+        if acquired is None and tracker.dimensions_learned:
+            acquired = tracker.model.dimensions
+    return acquired, tracker.model.dimensions
+
+
 def test_the_legs_of_a_crouched_start_come_right_once_the_person_stands(tmp_path):
     # A squat that starts 84 % of the way down (seed 3) stands straight at frames 17-21:
     # acquired crouched, the legs were 180 mm short for the whole run; now the acquisition
@@ -612,15 +624,8 @@ def test_the_legs_of_a_crouched_start_come_right_once_the_person_stands(tmp_path
     seq = Sequence(path)
     d = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
     leg = d["thigh_l"]["length"] + d["calf_l"]["length"]
-    tracker = Tracker(seq.cameras, volume=seq.volume)
-    acquired = None
-    for k in seq.frames:
-        r = tracker.process(seq.masks(k))
-        assert r.status != "lost", (k, r.reason)
-        if acquired is None and tracker.dimensions_learned:
-            acquired = tracker.model.dimensions
+    acquired, final = _track_dimensions(Tracker(seq.cameras, volume=seq.volume), seq)
     assert acquired is not None
-    final = tracker.model.dimensions
     assert final != acquired  # refined after the acquisition
     got = final["thigh_l"]["length"] + final["calf_l"]["length"]
     assert got == pytest.approx(leg, abs=90.0)
@@ -764,14 +769,7 @@ def test_arms_acquired_long_are_measured_again_from_the_tracked_pose(walk_16, mo
     monkeypatch.setattr(acquisition, "_limbs", long_arms)
 
     def arms(config):
-        tracker = Tracker(seq.cameras, config, volume=seq.volume)
-        acquired = None
-        for k in seq.frames:
-            r = tracker.process(seq.masks(k))
-            assert r.status != "lost", (k, r.reason)
-            if acquired is None and tracker.dimensions_learned:
-                acquired = tracker.model.dimensions
-        final = tracker.model.dimensions
+        acquired, final = _track_dimensions(Tracker(seq.cameras, config, volume=seq.volume), seq)
         assert final["upper_arm_l"] == final["upper_arm_r"]
         return [d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"] for d in (acquired, final)]
 

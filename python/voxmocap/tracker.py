@@ -678,7 +678,7 @@ class Tracker:
         torso as near vertical), the Bayesian refinement of the lengths goes on with the
         standing height (``Acquirer.standing_update``); new lengths replace the model's from
         the next frame on (studio squat from a crouch: legs 180 mm short until then)."""
-        from .body import BodyModel, axis_angle_to_rotation
+        from .body import axis_angle_to_rotation
 
         refiner = self._standing_refiner
         x = np.asarray(result.state, dtype=float)
@@ -690,14 +690,20 @@ class Tracker:
         with _Timer(result.timings_ms, "acquire"):
             lengths = refiner.standing_update(voxels, labeled.labels)
         if lengths is not None:
-            dims = refiner.dims
-            self.model = BodyModel(dims, orientation=1)
-            flt = self._new_filter(self.model)
-            flt.reset(self._filter.state, self._filter.covariance)
-            self._filter = flt
+            self._replace_model(refiner.dims)
             log.info("frame %d: lengths refined standing (%s)", result.frame, lengths)
         if not refiner.refines_standing:
             self._standing_refiner = None
+
+    def _replace_model(self, dims: dict) -> None:
+        """The model with new part dimensions, the filter keeping its state and covariance
+        (the lengths refined while tracking)."""
+        from .body import BodyModel
+
+        self.model = BodyModel(dims, orientation=1)
+        flt = self._new_filter(self.model)
+        flt.reset(self._filter.state, self._filter.covariance)
+        self._filter = flt
 
     def _refine_arms(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
         """In the first ``acquisition.track_arm_frames`` tracking frames: the whole arms
@@ -711,7 +717,6 @@ class Tracker:
         from types import SimpleNamespace
 
         from .acquisition import limb_measurements
-        from .body import BodyModel
         from .labeling import LIMBS, make_grid
 
         self._arm_frames -= 1
@@ -767,10 +772,7 @@ class Tracker:
                     med,
                     len(values),
                 )
-                self.model = BodyModel(dims, orientation=1)
-                flt = self._new_filter(self.model)
-                flt.reset(self._filter.state, self._filter.covariance)
-                self._filter = flt
+                self._replace_model(dims)
                 self._arm_frames = 0
         if self._arm_frames == 0:
             self._arm_values = []
@@ -780,8 +782,6 @@ class Tracker:
         calves of tracked frames with a knee bent enough (``Acquirer.calf_update``) refine
         the thigh and the calf; the new lengths replace the model's from the next frame on
         (CMU jumps from its real start: no knee bent 40 degrees in the acquisition)."""
-        from .body import BodyModel
-
         refiner = self._calf_refiner
         knees = np.abs(np.asarray(result.state, dtype=float)[7 + np.array([14, 15])])
         if knees.max() < refiner.params.calf_frame_bend - np.deg2rad(10.0):
@@ -789,10 +789,7 @@ class Tracker:
         with _Timer(result.timings_ms, "acquire"):
             lengths = refiner.calf_update(voxels, labeled, self.model)
         if lengths is not None:
-            self.model = BodyModel(refiner.dims, orientation=1)
-            flt = self._new_filter(self.model)
-            flt.reset(self._filter.state, self._filter.covariance)
-            self._filter = flt
+            self._replace_model(refiner.dims)
             log.info("frame %d: calves measured tracking (%s)", result.frame, lengths)
         if not refiner.refines_calf:
             self._calf_refiner = None
