@@ -539,6 +539,34 @@ def test_the_arms_search_takes_the_torso_extension_from_the_configuration(
         assert [p.torso_margin for p in seen] == [value, value]
 
 
+def test_the_arms_search_takes_torso_empty_from_the_configuration(walk, turn_frame, monkeypatch):
+    # tracking.arm_search_torso_empty reaches the arms' search (and its trigger scores), the
+    # legs' search keeps 0
+    import voxmocap.limb_search as ls
+
+    voxels, model, truth, _ = turn_frame
+    seen = []
+    score, search = ls.limb_score, ls.search_limb
+    monkeypatch.setattr(ls, "limb_score", lambda *a: seen.append((a[3], a[4])) or score(*a))
+    monkeypatch.setattr(
+        ls, "search_limb", lambda *a, **k: seen.append((a[3], a[4])) or search(*a, **k)
+    )
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    missing = SimpleNamespace(used=np.zeros(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    assert default_config().tracking.arm_search_torso_empty == 0.5
+    for value in (0.5, 0.0):
+        cfg = default_config().replace(tracking={"arm_search_torso_empty": value})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        for update in (explained, missing):
+            seen.clear()
+            tracker._search_limbs(voxels, labeled, update, truth, truth, np.eye(22))
+            assert {limb for limb, _ in seen} >= ({"arm_l", "arm_r"})
+            for limb, p in seen:
+                assert p.torso_empty == (value if limb.startswith("arm") else 0.0), limb
+
+
 def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):
     on = Tracker(walk.cameras)
     off = Tracker(walk.cameras, default_config().replace(tracking={"thigh_radius_add": 0.0}))
@@ -681,12 +709,17 @@ def test_a_forearm_the_carving_lost_is_not_folded_over_the_chest(walk, jack_fram
     assert lower_part_support(VoxelEvidence.of(lost), model, truth, "arm_r") < 0.05
     explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
     labeled = SimpleNamespace(valid=np.ones(23, bool), points=points)
-    for support, voxels, folded in ((0.0, lost, True), (0.25, lost, False), (0.25, full, False)):
+    # (tracking.arm_search_torso_empty off: at its default the folded forearm's samples by the
+    # chest's hull count half as empty, and it is not folded without the check either)
+    cases = ((0.0, lost, True, 0.0), (0.25, lost, False, 0.0), (0.25, full, False, 0.0),
+             (0.0, lost, False, 0.5))  # fmt: skip
+    for support, voxels, folded, torso_empty in cases:
         cfg = default_config().replace(
             tracking={
                 "arm_search_score": 1000.0,  # every arm searched for
                 "arm_jump_weight": 0.0,
                 "arm_search_lower_support": support,
+                "arm_search_torso_empty": torso_empty,
             }
         )
         tracker = Tracker(walk.cameras, cfg)

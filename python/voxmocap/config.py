@@ -905,6 +905,22 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_torso_empty",
+                0.5,
+                "float",
+                "for the limb search of an arm, how much an axis sample of the forearm whose only"
+                " voxels nearby are the torso's hull (those tracking.arm_search_torso_margin "
+                "leaves to the torso) counts as empty (0: not at all, 1: as an empty one): a "
+                "forearm laid across the chest had no empty samples and outscored the true one "
+                "raised in front, whose thin hand the carving had partly lost (CMU walk frames "
+                "28-30). Seeds 0-3 on main 72f1278, hands with 0 / 0.5: CMU walk 91.3 / 77.3, "
+                "salsa 63.7 / 62.5, jumps 65.5 / 45.5, but jumping jack 51.6 / 57.0 mm (seed 0 "
+                "frames 33-34: the best arm found fails arm_search_lower_support); elbows CMU "
+                "walk 45.9 / 44.8, salsa 40.0 / 38.4; the procedural motions the same; 1 (before "
+                "arm_search_lower_support): CMU walk 74.0 but salsa 72.5",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_trigger_torso_margin",
                 1.0,
                 "float",
