@@ -415,9 +415,10 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "MPJPE walk 18.6 -> 18.3, run 20.8 -> 20.2, CMU walk 38.8 -> 38.6, but the "
                 "jumping jack 30.2 -> 39.5 (seed 1, arms now right, loses its arms in frames "
                 "15-46, as with arm_raised_angle: the head search's failure that "
-                "tracking.head_top_margin_raised fixes; with both, seeds 0-3: jumping jack "
-                "30.2 -> 26.8, walk 18.5 -> 18.7, run 21.0 -> 20.4, CMU walk 40.0 -> 39.3, "
-                "CMU salsa 32.3 -> 32.3); 0: off",
+                "tracking.head_top_margin_raised fixes; with both, seeds 0-3, main 95839d1: "
+                "jumping jack 30.2 -> 26.8, walk 18.5 -> 18.7, run 21.0 -> 20.4, CMU walk "
+                "40.0 -> 39.3, CMU salsa 32.3 -> 32.3; de804d0: jumping jack 31.1 -> 28.0, "
+                "bench/README.md, why the right arms break seed 1); 0: off",
                 check=_non_negative,
             ),
             Key(
@@ -793,10 +794,10 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "30.6, elbows 38.3 -> 34.8, hands 60.8 -> 55.7 mm, CMU jumps 31.8 -> 31.6, but "
                 "CMU salsa 33.2 -> 33.5 (elbows 40.7 -> 41.5, hands 65.6 -> 67.2: seed 0 frame "
                 "39, a raised hand's crust taken); walk, run, squat, turn, reach, CMU walk the "
-                "same (head_top_margin 0.1 in every frame: the same numbers). Main 95839d1: "
-                "jumping jack 30.2 -> 28.3; with acquisition.track_arm_frames 20 (the arms "
-                "right) 39.5 -> 26.8 (seed 1 77.5 -> 32.4: the longer arms' prediction at the "
-                "jump's top lags more and the shoulder's crust is taken in frame 15)",
+                "same (head_top_margin 0.1 in every frame: the same numbers). Main de804d0: "
+                "jumping jack 31.1 -> 28.6; with acquisition.track_arm_frames 20 (the arms "
+                "right) 33.4 -> 28.0 (seed 1 52.8 -> 37.1: the shoulder's crust no longer taken "
+                "in frames 15 and 27, but a raised arm's crust above the head in frame 38)",
                 check=_non_negative,
             ),
             Key(
