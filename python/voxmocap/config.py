@@ -414,7 +414,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "acquired arms' mean |error| over seeds 0-3 of five motions 27.9 -> 14.5 mm, "
                 "MPJPE walk 18.6 -> 18.3, run 20.8 -> 20.2, CMU walk 38.8 -> 38.6, but the "
                 "jumping jack 30.2 -> 39.5 (seed 1, arms now right, loses its arms in frames "
-                "15-46, as with arm_raised_angle); 0: off",
+                "15-46, as with arm_raised_angle: the head search took the shoulder's crust). "
+                "With tracking.head_top_margin_raised 0.1 as well (now the default), seeds "
+                "0-3, main de804d0: jumping jack 31.1 -> 28.0 (seed 1 loses frames 38-40), "
+                "walk 18.5 -> 18.7, run 20.8 -> 20.2, CMU walk 37.8 -> 38.3 (hands 77.3 -> "
+                "82.6), CMU salsa the same (bench/README.md); 0: off",
                 check=_non_negative,
             ),
             Key(
@@ -791,7 +795,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "55.7 mm; CMU salsa, CMU jumps, CMU walk, walk, run, squat, turn, reach the same "
                 "per seed (salsa's seed 0 frame 39 left hand, 438 mm off, is main's too); after "
                 "main 72f1278: jumping jack 30.2 -> 28.3, elbows 34.3 -> 30.7, hands 51.6 -> "
-                "46.5, the other eight the same per seed",
+                "46.5, the other eight the same per seed; main de804d0 31.1 -> 28.6; with "
+                "acquisition.track_arm_frames 20 (the arms right) 33.4 -> 28.0 (seed 1 52.8 -> "
+                "37.1: a raised arm's crust above the head taken in frame 38)",
                 check=_non_negative,
             ),
             Key(
