@@ -251,14 +251,22 @@ def test_whole_arm_with_the_tracking_labels(subject):
         assert v == pytest.approx(arm, abs=25.0)
 
 
-def _squat_voxels(sm, mo, f):
-    """Exact voxels of squat frame ``f`` and their true labels (grid order)."""
+def _true_voxels(sm, mo, f):
+    """Exact voxels (centre inside the surface) of frame ``f`` of motion ``mo``: their
+    indices, the labeling grid and the true labels in grid order."""
     centers, part = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
     idx = np.round(centers / VS).astype(np.int32)
     grid = make_grid((idx, np.zeros(3), VS))
+    # The grid's centres are the voxels' own: look the true labels up by index.
     order = {tuple(i): k for k, i in enumerate(idx)}
     gidx = np.round(grid.centers / VS).astype(int)
     labels = np.array([part[order[tuple(i)]] for i in gidx], np.int32)
+    return idx, grid, labels
+
+
+def _squat_voxels(sm, mo, f):
+    """Exact voxels of squat frame ``f`` and their true labels (grid order)."""
+    idx, _, labels = _true_voxels(sm, mo, f)
     return (idx, np.zeros(3), VS), labels
 
 
@@ -469,13 +477,7 @@ def _exact_motion(motion, frame, subject="adult_male", seed=2):
     """Exact voxels of ``motion``'s frame ``frame`` with their true labels."""
     sm = synth.SubjectModel(subject)
     mo = synth.make_motion(motion, sm, fps=10.0, frames=frame + 1, seed=seed)
-    centers, part = synth.body_voxels(sm.primitives(mo, frame), sm.surface.part)
-    idx = np.round(centers / VS).astype(np.int32)
-    grid = make_grid((idx, np.zeros(3), VS))
-    # The grid's centres are the voxels' own: look the true labels up by index.
-    order = {tuple(i): k for k, i in enumerate(idx)}
-    gidx = np.round(grid.centers / VS).astype(int)
-    labels = np.array([part[order[tuple(i)]] for i in gidx], np.int32)
+    _, grid, labels = _true_voxels(sm, mo, frame)
     return sm, mo, grid, labels
 
 
