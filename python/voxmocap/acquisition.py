@@ -32,7 +32,7 @@ import numpy as np
 
 from ._core import GrowParams, HeadSearchParams, Template
 from .bayes import BodyLengthNetwork, BodyLengthParams
-from .body import PART_NAMES
+from .body import KNEE_FLEXION, PART_NAMES
 from .labeling import (
     HEAD,
     LIMBS,
@@ -668,14 +668,16 @@ def _weak_calf(grid, lab, model, params, z) -> bool:
     calf = np.isfinite(z.get("calf", (np.nan, np.nan)))
     if params.calf_frames <= 0 or not calf.any():
         return False
-    legs = {**_leg_checks(params), "knee_min_bend": params.calf_frame_bend}
+    legs = _leg_checks(params, params.calf_frame_bend)
     strong = np.isfinite(limb_measurements(grid, lab, model, params.split_min_bend, **legs)["calf"])
     return bool(np.any(calf & ~strong))
 
 
-def _leg_checks(params) -> dict:
-    """``limb_measurements``' leg arguments from ``AcquisitionParams``."""
-    return {"knee_min_bend": params.knee_min_bend, "calf_overrun": params.calf_overrun}
+def _leg_checks(params, knee_min_bend=None) -> dict:
+    """``limb_measurements``' leg arguments from ``AcquisitionParams`` (``knee_min_bend``
+    other than its own: the calves of knees bent ``calf_frame_bend``)."""
+    bend = params.knee_min_bend if knee_min_bend is None else knee_min_bend
+    return {"knee_min_bend": bend, "calf_overrun": params.calf_overrun}
 
 
 def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, why, crust_radius):
@@ -1343,8 +1345,9 @@ class Acquirer:
         p = self.params
         grid = make_grid(voxels)
         model = self.filters[self.orientation].model if model is None else model
-        legs = {**_leg_checks(p), "knee_min_bend": p.calf_frame_bend}
-        z = limb_measurements(grid, labels, model, p.split_min_bend, **legs)
+        z = limb_measurements(
+            grid, labels, model, p.split_min_bend, **_leg_checks(p, p.calf_frame_bend)
+        )
         z = _gated({"calf": z["calf"]}, self._expected, p.length_gate)
         if not np.isfinite(z["calf"]).any():
             return None
@@ -1491,9 +1494,8 @@ class Acquirer:
         self._summed = (self._summed[0] + 1, self._summed[1] + int(lab.valid.sum()))
         if self.orientation is None:
             self._add_bend_evidence(lab.points, lab.valid, lead.rotation)
-            knees = 7 + np.array([14, 15])  # knee flexion in the state (Table 1)
             for o, f in self.filters.items():
-                self._knees += o * float(np.abs(f.state[knees]).sum())
+                self._knees += o * float(np.abs(f.state[list(KNEE_FLEXION)]).sum())
             self.orientation = self._decide(self._errors, int(lab.valid.sum()))
             self._keep_decided()
         finished = self.network.converged and self.orientation is not None

@@ -53,6 +53,8 @@ STATE_NAMES: tuple[str, ...] = (
     "omega0_z",
     "theta0",
 ) + ANGLE_NAMES
+KNEE_FLEXION: tuple[int, ...] = tuple(STATE_NAMES.index(f"knee_flexion_{s}") for s in "lr")
+"""State indices of the left and right knee flexion (theta15, theta16)."""
 
 _TORSO_KEYS = ("length", "width", "depth")
 _LIMB_KEYS = ("length", "radius")
@@ -432,6 +434,7 @@ __all__ = [
     "AXIS_LIMITS_DEG",
     "AXIS_OMEGA",
     "JOINT_NAMES",
+    "KNEE_FLEXION",
     "PART_NAMES",
     "POINT_NAMES",
     "STATE_NAMES",

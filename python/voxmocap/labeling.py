@@ -395,12 +395,9 @@ def find_head(
 
 def _segments_distance(p: np.ndarray, segments) -> float:
     """The distance (mm) of point ``p`` (3,) from the nearest of ``segments`` (K, 2, 3)."""
+    q = np.asarray(p, float).reshape(1, 3)
     seg = np.asarray(segments, float).reshape(-1, 2, 3)
-    a, d = seg[:, 0], seg[:, 1] - seg[:, 0]
-    t = np.clip(
-        np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1
-    )
-    return float(np.min(np.linalg.norm(a + t[:, None] * d - p, axis=1)))
+    return float(min(_segment_distance(q, a, b)[0] for a, b in seg))
 
 
 def _head_vertex(grid, labels, center, up, radius):

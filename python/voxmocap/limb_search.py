@@ -26,7 +26,7 @@ import numpy as np
 
 from . import _core
 from .body import PART_NAMES, BodyModel
-from .labeling import LIMBS
+from .labeling import LIMBS, _segment_distance
 
 __all__ = [
     "LIMB_ANGLES",
@@ -298,13 +298,6 @@ def search_limb(
         search=True,
         candidates=candidates,
     )
-
-
-def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N,) mm: distances of the points ``q`` (N, 3) from the segment a-b."""
-    ab = b - a
-    t = np.clip((q - a) @ ab / max(float(ab @ ab), 1e-9), 0.0, 1.0)
-    return np.linalg.norm(q - (a + t[:, None] * ab), axis=1)
 
 
 def lower_part_support(evidence: VoxelEvidence, model: BodyModel, state, limb: str,

@@ -663,16 +663,17 @@ class Tracker:
         if result.status == "lost":
             self._lose()
         else:
+            # the frame's grid: the refinements' make_grid takes it as it is
             if self._standing_refiner is not None and not result.reason:
-                self._refine_standing(voxels, labeled, result)
+                self._refine_standing(grid, labeled, result)
             if self._calf_refiner is not None and not result.reason:
-                self._refine_calf(voxels, labeled, result)
+                self._refine_calf(grid, labeled, result)
             if self._arm_frames > 0:
-                self._refine_arms(voxels, labeled, result)
+                self._refine_arms(grid, labeled, result)
         self._remember(result)
         self._judge_model(voxels, result)
 
-    def _refine_standing(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
+    def _refine_standing(self, grid: Any, labeled: Any, result: FrameResult) -> None:
         """After a crouched acquisition (``acquisition.crouch_margin``): in frames where the
         fitted person stands straight (hips and knees within ``acquisition.standing_angle``,
         torso as near vertical), the Bayesian refinement of the lengths goes on with the
@@ -688,7 +689,7 @@ class Tracker:
         if legs.max() > limit or up < np.cos(limit):
             return
         with _Timer(result.timings_ms, "acquire"):
-            lengths = refiner.standing_update(voxels, labeled.labels)
+            lengths = refiner.standing_update(grid, labeled.labels)
         if lengths is not None:
             self._replace_model(refiner.dims)
             log.info("frame %d: lengths refined standing (%s)", result.frame, lengths)
@@ -705,7 +706,7 @@ class Tracker:
         flt.reset(self._filter.state, self._filter.covariance)
         self._filter = flt
 
-    def _refine_arms(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
+    def _refine_arms(self, grid: Any, labeled: Any, result: FrameResult) -> None:
         """In the first ``acquisition.track_arm_frames`` tracking frames: the whole arms
         measured again as the acquisition does (``limb_measurements``, Sec. 7.2), but with
         the shoulders of the fitted pose, not of the filter's prediction (which placed the
@@ -717,13 +718,12 @@ class Tracker:
         from types import SimpleNamespace
 
         from .acquisition import limb_measurements
-        from .labeling import LIMBS, make_grid
+        from .labeling import LIMBS, _segment_distance
 
         self._arm_frames -= 1
         a = self.config.acquisition
         if not result.reason:
             x = np.asarray(self._filter.state, dtype=float)
-            grid = make_grid(voxels)
             labels = np.asarray(labeled.labels)
             lab = SimpleNamespace(
                 labels=labels, points=labeled.points, valid=labeled.valid, state=x
@@ -749,9 +749,7 @@ class Tracker:
                 if np.arccos(np.clip(arm @ down / np.linalg.norm(arm), -1, 1)) > a.track_arm_angle:
                     continue
                 # The forearm voxels' distance from the fitted elbow-fingertip segment.
-                e, d = P[middle], P[end] - P[middle]
-                t = np.clip((pts - e) @ d / (d @ d), 0.0, 1.0)
-                off = np.linalg.norm(pts - e - t[:, None] * d, axis=1)
+                off = _segment_distance(pts, P[middle], P[end])
                 radius = dims[f"lower_arm_{name[-1]}"]["radius"] + vs
                 if np.mean(off <= radius) >= a.track_arm_clean:
                     log.debug("frame %d: %s measured %.0f mm", result.frame, name, value)
@@ -777,17 +775,19 @@ class Tracker:
         if self._arm_frames == 0:
             self._arm_values = []
 
-    def _refine_calf(self, voxels: Any, labeled: Any, result: FrameResult) -> None:
+    def _refine_calf(self, grid: Any, labeled: Any, result: FrameResult) -> None:
         """After an acquisition that measured no calf (``acquisition.calf_frames``): the
         calves of tracked frames with a knee bent enough (``Acquirer.calf_update``) refine
         the thigh and the calf; the new lengths replace the model's from the next frame on
         (CMU jumps from its real start: no knee bent 40 degrees in the acquisition)."""
+        from .body import KNEE_FLEXION
+
         refiner = self._calf_refiner
-        knees = np.abs(np.asarray(result.state, dtype=float)[7 + np.array([14, 15])])
+        knees = np.abs(np.asarray(result.state, dtype=float)[list(KNEE_FLEXION)])
         if knees.max() < refiner.params.calf_frame_bend - np.deg2rad(10.0):
             return  # no knee bent enough for its axes to meet at calf_frame_bend (~2 ms saved)
         with _Timer(result.timings_ms, "acquire"):
-            lengths = refiner.calf_update(voxels, labeled, self.model)
+            lengths = refiner.calf_update(grid, labeled, self.model)
         if lengths is not None:
             self._replace_model(refiner.dims)
             log.info("frame %d: calves measured tracking (%s)", result.frame, lengths)
