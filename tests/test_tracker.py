@@ -266,6 +266,65 @@ def test_a_prediction_the_runner_outran_follows_the_labeled_torso(tmp_path):
     assert errors[150.0] < 50.0 and errors[0.0] > 1.5 * errors[150.0], errors
 
 
+def test_a_torso_labeled_upside_down_far_from_the_prediction_is_labeled_again(run_16):
+    # A prediction far from the person with its head where the person's hips are (here 800
+    # mm low) labels the legs as the head: the torso comes out upside down, and re-centring
+    # on it is refused. Labeled again from the prediction moved to that torso the head is
+    # found and the frame is fitted (measured, frame 3 of the run: joints 11 mm off; refused,
+    # 800 mm). The colour run's seed 3 handed over 690 mm behind the runner: 40.2 -> 17.0 mm.
+    from voxmocap.body import axis_angle_to_rotation
+    from voxmocap.outputs import read_joints
+
+    seq, dims = run_16
+    _, _, truth = read_joints(seq.path / "groundtruth" / "joints.csv")
+    states = np.loadtxt(seq.path / "groundtruth" / "state.csv", delimiter=",", skiprows=1)
+    errors, ups = {}, {}
+    for relabel in (False, True):
+        cfg = default_config().replace(tracking={"recenter_relabel": relabel})
+        tracker = Tracker(seq.cameras, cfg, volume=seq.volume, dimensions=dims)
+        for k in range(3):
+            tracker.process(seq.masks(k))
+        low = states[3, 2:25].copy()
+        low[2] -= 800.0
+        tracker._filter.reset(low, tracker._filter.covariance)
+        tracker._velocity = None  # predicted where it was put
+        r = tracker.process(seq.masks(3))
+        errors[relabel] = np.linalg.norm(r.joints - truth[3], axis=1).mean()
+        ups[relabel] = axis_angle_to_rotation(r.state[3:6], r.state[6])[2, 2]
+    assert errors[True] < 40.0 and ups[True] > 0.9, (errors, ups)
+    assert errors[False] > 150.0, errors  # the refused re-centre: the lagging prediction
+
+
+def test_a_torso_turned_again_after_labeling_again_is_not_recentred_on(walk_16, monkeypatch):
+    # Labeled again and still turned against the prediction (a person upside down, or a
+    # labeling that fails twice): the prediction stays, with the first labeling.
+    from types import SimpleNamespace
+
+    from voxmocap.body import make_state
+
+    seq, dims = walk_16
+    tracker = Tracker(seq.cameras, volume=seq.volume, dimensions=dims)
+    tracker.process(seq.masks(0))
+    predicted = tracker._filter.state.copy()
+    flipped = np.diag([1.0, -1.0, -1.0])  # 180 degrees about x: upside down
+    turned = make_state(predicted[:3] + [600.0, 0.0, 0.0], flipped, predicted[7:])
+    first = SimpleNamespace(state=turned)
+    calls = []
+    monkeypatch.setattr(
+        Tracker,
+        "_label",
+        lambda self, g, x, p: calls.append(x.copy()) or SimpleNamespace(state=turned),
+    )
+    prior = tracker._filter.covariance
+    out, labels = tracker._recenter(tracker._filter, predicted, first, prior, None, None)
+    assert labels is first and np.array_equal(out, predicted)
+    np.testing.assert_array_equal(tracker._filter.state, predicted)
+    # labeled again once, from the prediction moved to the turned torso's centre
+    assert len(calls) == 1
+    np.testing.assert_allclose(calls[0][:3], turned[:3])
+    np.testing.assert_allclose(calls[0][3:], predicted[3:])
+
+
 def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     from voxmocap.carving import Carver
     from voxmocap.tracker import _max_misses

@@ -765,6 +765,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "recenter_relabel",
+                True,
+                "bool",
+                "when the labeled torso is far from the prediction and turned more than 45 deg "
+                "against it (re-centring refused), label the frame again from the prediction "
+                "moved to the labeled torso and re-centre on that labeling's torso if it stands "
+                "as the prediction does (a head search that started too far behind a runner)",
+            ),
+            Key(
                 "head_prior_above",
                 0.0,
                 "float",

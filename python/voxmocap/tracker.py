@@ -629,7 +629,7 @@ class Tracker:
             labeled = self._label(grid, predicted, params)
         with _Timer(t, "filter"):
             prior = flt.covariance
-            prior_mean = self._recenter(flt, predicted, labeled, prior)
+            prior_mean, labeled = self._recenter(flt, predicted, labeled, prior, grid, params)
             update = flt.update(labeled.points, labeled.valid)
         fitted = flt.state
         # The limb search acts through a labeling pass: with relabel = 0 it brings one along
@@ -825,7 +825,7 @@ class Tracker:
         ends = np.array([(P[j], P[m], P[m], P[e]) for _, _, _, j, m, e in LIMBS]).reshape(8, 2, 3)
         return float(np.max(np.linalg.norm(ends - chains, axis=2))) <= limit
 
-    def _recenter(self, flt: Any, predicted: np.ndarray, labeled: Any, prior: np.ndarray):
+    def _recenter(self, flt, predicted, labeled, prior, grid, params) -> tuple[np.ndarray, Any]:
         """The prediction with the torso where the labeling found it, when the labeled torso
         is farther than ``tracking.recenter_distance`` from the predicted one: a running
         person at 10 Hz moves 400 mm a frame with no motion estimate yet (the first frames
@@ -834,23 +834,33 @@ class Tracker:
         template searches, not from the prediction, but the filter's gate would reject them
         as too far from the prediction, and with them the limbs that follow (studio run: all
         but four of the 23 points, measured within 10-80 mm of the truth, gated out; the
-        fit 100-400 mm off). Sets the filter's mean; returns it."""
+        fit 100-400 mm off). Sets the filter's mean; returns it and the frame's labels."""
         limit = self.config.tracking.recenter_distance
         if labeled.state is None or limit <= 0:
-            return predicted
+            return predicted, labeled
         if np.linalg.norm(labeled.state[:3] - predicted[:3]) <= limit:
-            return predicted
+            return predicted, labeled
         # A far torso turned against the prediction is more likely a wrong head (a foot)
         # than a fast person: leave that to the filter's gate.
-        from .body import axis_angle_to_rotation
-
-        R_pred = axis_angle_to_rotation(predicted[3:6], predicted[6])
-        R_lab = axis_angle_to_rotation(labeled.state[3:6], labeled.state[6])
-        if np.dot(R_pred[:, 2], R_lab[:, 2]) < np.cos(np.deg2rad(45.0)):
-            return predicted
+        if not _upright_as(labeled.state, predicted):
+            if not self.config.tracking.recenter_relabel:
+                log.debug("re-centring refused: the labeled torso is turned")
+                return predicted, labeled
+            # ...or a head search that started too far from a fast person (the first
+            # tracked frame of a runner, the acquisition's state 690 mm behind): label again
+            # from the prediction moved to the labeled torso, and take that labeling's torso
+            # when it stands as the prediction does.
+            moved = predicted.copy()
+            moved[:3] = labeled.state[:3]
+            again = self._label(grid, moved, params)
+            if again.state is None or not _upright_as(again.state, predicted):
+                log.debug("re-centring refused: the torso labeled again is turned too")
+                return predicted, labeled
+            labeled = again
+            log.debug("labeled again from the prediction moved to the labeled torso")
         flt.reset(labeled.state, prior)
         log.debug("prediction re-centred on the labeled torso")
-        return flt.state
+        return flt.state, labeled
 
     def _search_limbs(self, voxels, labeled, update, fitted, prior_mean, prior):
         """A limb whose measured points the fit does not explain (missing, gated out, or
@@ -1295,6 +1305,16 @@ class _ArmJump:
         d_meas = np.linalg.norm(p - self.measured[rows], axis=1)
         d = np.fmin(d, d_meas)
         return self.weight * float(np.sum(np.maximum(d - self.allow[rows], 0.0)))
+
+
+def _upright_as(state: np.ndarray, reference: np.ndarray, max_angle: float = 45.0) -> bool:
+    """Whether the torso axis of ``state`` lies within ``max_angle`` degrees of that of
+    ``reference`` (both 23-parameter states)."""
+    from .body import axis_angle_to_rotation
+
+    a = axis_angle_to_rotation(state[3:6], state[6])[:, 2]
+    b = axis_angle_to_rotation(reference[3:6], reference[6])[:, 2]
+    return bool(np.dot(a, b) >= np.cos(np.deg2rad(max_angle)))
 
 
 def _limb_explained(update: Any, rows: list[int], residual: float) -> bool:
