@@ -1,7 +1,7 @@
 """Per frame, the acquisition-to-tracking handover on a synthetic sequence: the status, the
-torso centre's error and the torso's turn from the truth for the prediction, the labeled
-torso and the fit, whether the prediction was re-centred on the labeled torso, and the mean
-joint error of the frame.
+torso centre's error and the angle of the torso axis (torso to neck) from the true one for
+the prediction, the labeled torso and the fit, whether the prediction was re-centred on the
+labeled torso, and the mean joint error of the frame.
 
     PYTHONPATH=python python bench/handover_diag.py SEQ [--input images] [--frames 20]
         [--config FILE]
@@ -20,9 +20,12 @@ import numpy as np
 
 from voxmocap.body import POINT_NAMES, axis_angle_to_rotation
 from voxmocap.config import default_config, load_config
+from voxmocap.outputs import read_joints
 from voxmocap.runner import _Input
 from voxmocap.sequence import Sequence
 from voxmocap.tracker import Tracker
+
+_TORSO, _NECK = POINT_NAMES.index("torso"), POINT_NAMES.index("neck")
 
 
 def _up(x: np.ndarray) -> np.ndarray:
@@ -34,9 +37,12 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _cell(x: np.ndarray | None, truth: np.ndarray) -> str:
+    """Torso centre error mm / torso axis angle deg of state ``x`` against the true points."""
     if x is None:
         return "     -    "
-    return f"{np.linalg.norm(x[:3] - truth[:3]):5.0f}/{_angle(_up(x), _up(truth)):4.0f}"
+    up = truth[_NECK] - truth[_TORSO]
+    turn = _angle(_up(x), up / np.linalg.norm(up))
+    return f"{np.linalg.norm(x[:3] - truth[_TORSO]):5.0f}/{turn:4.0f}"
 
 
 def main() -> None:
@@ -47,8 +53,7 @@ def main() -> None:
     ap.add_argument("--config", help="a run configuration (TOML)")
     args = ap.parse_args()
     seq = Sequence(args.sequence)
-    gt_state = np.loadtxt(f"{args.sequence}/groundtruth/state.csv", delimiter=",", skiprows=1)
-    gt = np.genfromtxt(f"{args.sequence}/groundtruth/joints.csv", delimiter=",", names=True)
+    _, _, gt = read_joints(f"{args.sequence}/groundtruth/joints.csv")
     cfg = load_config(args.config) if args.config else default_config()
     source = _Input(seq, cfg, args.input)
     tracker = Tracker(seq.cameras, cfg, volume=seq.volume, background=source.background)
@@ -62,15 +67,14 @@ def main() -> None:
 
     Tracker._recenter = record
     print(" f status     pred mm/up  lab mm/up   fit mm/up  rc joints")
-    for f in range(min(args.frames, len(gt_state))):
+    for f in range(min(args.frames, len(gt))):
         seen.clear()
         r = tracker.process(source.read(source.frames[f]))
-        truth = gt_state[f, 2:25]
+        truth = gt[f]
 
         joints = "-"
         if r.joints is not None:
-            true_pts = np.array([[gt[f][f"{n}_{c}"] for c in "xyz"] for n in POINT_NAMES])
-            joints = f"{np.mean(np.linalg.norm(r.joints - true_pts, axis=1)):.0f}"
+            joints = f"{np.mean(np.linalg.norm(r.joints - truth, axis=1)):.0f}"
         rc = "  "
         if "predicted" in seen:
             moved = not np.array_equal(seen["out"], seen["predicted"])

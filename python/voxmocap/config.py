@@ -765,6 +765,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "handover_straight_legs",
+                False,
+                "bool",
+                "the first tracked frame after an acquisition that fell behind the person (the "
+                "labeled torso farther than recenter_distance from the handed-over pose): the "
+                "legs are predicted hanging straight and the frame labeled again (the handed-"
+                "over legs of a runner were swapped and folded)",
+            ),
+            Key(
                 "recenter_relabel",
                 True,
                 "bool",

@@ -254,6 +254,7 @@ class Tracker:
         self._velocity: tuple | None = None  # (translation, rotation, angles) per frame
         self._limb_fitter: Any = None  # a PoseFilter for _fit_limb_to
         self._previous: np.ndarray | None = None
+        self._handover = False  # the next tracked frame is the first after an acquisition
         # frames in a row each arm's fitted configuration scored below tracking.arm_lost_score
         self._arm_bad_frames = {"arm_l": 0, "arm_r": 0}
         self._roi_frames = None  # the next colour frame is segmented whole
@@ -513,6 +514,7 @@ class Tracker:
             self._arm_values = []
             self._acquirer = None
             self._phase = "track"
+            self._handover = True
             log.info("frame %d: body model acquired (%s)", result.frame, model)
             self._start_check()
 
@@ -627,6 +629,9 @@ class Tracker:
             grid = make_grid(voxels)  # built once for every labeling pass of the frame
             params = self._frame_labeling(predicted)
             labeled = self._label(grid, predicted, params)
+            if self._handover:
+                self._handover = False
+                predicted, labeled = self._handover_legs(flt, grid, labeled, params)
         with _Timer(t, "filter"):
             prior = flt.covariance
             prior_mean, labeled = self._recenter(flt, predicted, labeled, prior, grid, params)
@@ -672,6 +677,33 @@ class Tracker:
                 self._refine_arms(grid, labeled, result)
         self._remember(result)
         self._judge_model(voxels, result)
+
+    def _handover_legs(self, flt, grid, labeled, params) -> tuple[np.ndarray, Any]:
+        """The first tracked frame after an acquisition that fell behind the person (the
+        labeled torso farther than ``tracking.recenter_distance`` from the handed-over
+        state): with ``tracking.handover_straight_legs`` the legs are predicted hanging
+        straight and the frame labeled again. The acquisition's prediction has no motion
+        estimate, and a runner outran it: its last fit had the legs swapped and folded (studio
+        run seed 0: feet 1000 mm off, labeled and fitted so; the limb search starting from
+        there did not find them), while straight legs under the torso take each leg's voxels.
+        Returns the prediction and the labels."""
+        predicted = flt.state
+        if not self.config.tracking.handover_straight_legs or labeled.state is None:
+            return predicted, labeled
+        if (
+            np.linalg.norm(labeled.state[:3] - predicted[:3])
+            <= self.config.tracking.recenter_distance
+        ):
+            return predicted, labeled
+        from .limb_search import LIMB_ANGLES
+
+        moved = predicted.copy()
+        for limb, (*_, up_a, lo_a) in LIMB_ANGLES.items():
+            if limb.startswith("leg"):
+                moved[7 + np.array(up_a + lo_a)] = 0.0  # hip and knee angles: straight down
+        flt.reset(moved, flt.covariance)  # clamped to the joint limits
+        log.debug("handover behind the person: legs predicted straight")
+        return flt.state, self._label(grid, flt.state, params)
 
     def _refine_standing(self, grid: Any, labeled: Any, result: FrameResult) -> None:
         """After a crouched acquisition (``acquisition.crouch_margin``): in frames where the
