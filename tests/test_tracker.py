@@ -325,6 +325,106 @@ def test_a_torso_turned_again_after_labeling_again_is_not_recentred_on(walk_16, 
     np.testing.assert_allclose(calls[0][3:], predicted[3:])
 
 
+@pytest.mark.parametrize(
+    "key, turn, measure",
+    [
+        # upside down (180 degrees about the torso's x): the torso axis' world z
+        ("max_torso_tilt", np.diag([1.0, -1.0, -1.0]), lambda R, R_true: R[2, 2]),
+        # facing backwards (180 degrees about z): the forward axes' agreement
+        ("max_torso_turn", np.diag([-1.0, -1.0, 1.0]), lambda R, R_true: R[:, 0] @ R_true[:, 0]),
+    ],
+)
+def test_a_torso_fitted_upside_down_or_backwards_is_localised_again(walk_16, key, turn, measure):
+    # The walk's frame 6 predicted with the true torso turned: the fit follows it (measured:
+    # upside down, joints 854 mm off; backwards, 329 mm), the check localises the frame again
+    # with the learned body (9 mm both).
+    from voxmocap.body import axis_angle_to_rotation, make_state
+    from voxmocap.outputs import read_joints
+
+    seq, dims = walk_16
+    _, _, truth = read_joints(seq.path / "groundtruth" / "joints.csv")
+    states = np.loadtxt(seq.path / "groundtruth" / "state.csv", delimiter=",", skiprows=1)
+    x = states[6, 2:25]
+    R_true = axis_angle_to_rotation(x[3:6], x[6])
+    out = {}
+    for limit in (0.0, 60.0 if key == "max_torso_tilt" else 90.0):
+        cfg = default_config().replace(
+            tracking={"max_torso_tilt": 0.0, "max_torso_turn": 0.0, key: limit}
+        )
+        tracker = Tracker(seq.cameras, cfg, volume=seq.volume, dimensions=dims)
+        for k in range(6):
+            tracker.process(seq.masks(k))
+        tracker._filter.reset(make_state(x[:3], R_true @ turn, x[7:]), tracker._filter.covariance)
+        tracker._velocity = None  # predicted where it was put
+        r = tracker.process(seq.masks(6))
+        assert r.status == "tracking"
+        R = axis_angle_to_rotation(r.state[3:6], r.state[6])
+        out[limit] = (np.linalg.norm(r.joints - truth[6], axis=1).mean(), measure(R, R_true))
+    (off, (e_off, m_off)), (_, (e_on, m_on)) = out.items()
+    assert off == 0.0 and m_off < -0.9 and e_off > 200.0, out  # the turned fit
+    assert m_on > 0.9 and e_on < 40.0, out
+
+
+def test_the_torso_check_names_its_limit(walk_16):
+    from voxmocap.body import make_state
+
+    seq, dims = walk_16
+    cfg = default_config().replace(tracking={"max_torso_tilt": 60.0, "max_torso_turn": 90.0})
+    tracker = Tracker(seq.cameras, cfg, volume=seq.volume, dimensions=dims)
+    c = np.array([0.0, 0.0, 1000.0])
+    rz = lambda a: np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])  # noqa: E731
+    rx = lambda a: np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])  # noqa: E731
+    tracker._previous = None
+    assert tracker._torso_implausible(make_state(c, rx(np.deg2rad(59.0)))) == ""
+    assert "max_torso_tilt" in tracker._torso_implausible(make_state(c, rx(np.deg2rad(61.0))))
+    # no last tracked frame: no turn to judge
+    assert tracker._torso_implausible(make_state(c, rz(np.pi))) == ""
+    tracker._previous = make_state(c, rz(0.5))
+    assert tracker._torso_implausible(make_state(c, rz(0.5 + np.deg2rad(89.0)))) == ""
+    why = tracker._torso_implausible(make_state(c, rz(0.5 + np.deg2rad(91.0))))
+    assert "turned 91 deg" in why and "max_torso_turn" in why
+    # 0: off
+    tracker.config = cfg.replace(tracking={"max_torso_tilt": 0.0, "max_torso_turn": 0.0})
+    assert tracker._torso_implausible(make_state(c, rx(np.pi) @ rz(2.0))) == ""
+
+
+def test_a_handover_behind_a_runner_predicts_the_legs_straight(run_16, monkeypatch):
+    # tracking.handover_straight_legs (off by default): the run's frame 5 handed over 400 mm
+    # behind with the legs of the studio run seed 0's last acquisition frame (swapped and
+    # folded). Measured: joints 192 mm off as handed over, 13 with the legs straight (but
+    # frames 3 and 7 of this run came out worse: 45 -> 60, 105 -> 151 mm).
+
+    from voxmocap.limb_search import LIMB_ANGLES
+    from voxmocap.outputs import read_joints
+
+    seq, dims = run_16
+    _, _, truth = read_joints(seq.path / "groundtruth" / "joints.csv")
+    states = np.loadtxt(seq.path / "groundtruth" / "state.csv", delimiter=",", skiprows=1)
+    legs = 7 + np.concatenate([LIMB_ANGLES[g][5] + LIMB_ANGLES[g][6] for g in ("leg_l", "leg_r")])
+    label = Tracker._label
+    calls = []
+    monkeypatch.setattr(Tracker, "_label", lambda s, g, x, p: calls.append(x) or label(s, g, x, p))
+    errors = {}
+    for on, behind in ((False, 400.0), (True, 400.0), (True, 0.0)):
+        cfg = default_config().replace(tracking={"handover_straight_legs": on})
+        tracker = Tracker(seq.cameras, cfg, volume=seq.volume, dimensions=dims)
+        for k in range(5):
+            tracker.process(seq.masks(k))
+        x = states[4, 2:25].copy()
+        x[15:23] = [2.2, 1.07, 0.91, -0.52, -0.41, 0.29, 1.09, 0.02]
+        step = states[5, 2:5] - states[4, 2:5]
+        x[:3] = states[5, 2:5] - behind * step / np.linalg.norm(step)
+        tracker._filter.reset(x, tracker._filter.covariance)
+        tracker._velocity, tracker._handover = None, True  # as an acquisition hands over
+        calls.clear()
+        r = tracker.process(seq.masks(5))
+        errors[on, behind] = np.linalg.norm(r.joints - truth[5], axis=1).mean()
+        straight = [c for c in calls if np.all(c[legs] == 0.0)]
+        assert len(straight) == (1 if on and behind else 0), (on, behind)
+        assert not tracker._handover  # the first tracked frame only
+    assert errors[True, 400.0] < 30.0 and errors[False, 400.0] > 100.0, errors
+
+
 def test_a_part_one_camera_missed_is_kept_when_one_miss_is_allowed(walk):
     from voxmocap.carving import Carver
     from voxmocap.tracker import _max_misses

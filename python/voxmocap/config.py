@@ -765,6 +765,25 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "max_torso_tilt",
+                60.0,
+                "float",
+                "a tracked frame whose fitted torso axis leans more than this from the world's "
+                "up (z) is localised again (Sec. 7.1) with the learned body; the studio's and "
+                "the CMU clips' torsos lean at most 35 deg (0: off)",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "max_torso_turn",
+                90.0,
+                "float",
+                "the same for a fitted torso turned more than this from the last tracked "
+                "frame's (true torsos turn at most 31 deg a frame at 10 Hz; 0: off)",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
                 "handover_straight_legs",
                 False,
                 "bool",

@@ -568,8 +568,6 @@ class Tracker:
     def _reacquire(self, voxels: Any, result: FrameResult) -> None:
         """After a loss (or with known dimensions): Sec. 7.1 localisation for the pose, the
         model's own dimensions, both left/right assignments fitted (Sec. 7.3)."""
-        from .body import make_state
-
         try:
             from .acquisition import localize
         except ImportError:
@@ -580,19 +578,8 @@ class Tracker:
         if not found.ok:
             result.reason = f"re-acquisition: {found.status}"
             return
-        angles = np.zeros(16)
-        angles[2:4] = -np.pi / 2  # arms at the sides, as the Acquirer starts
-        x0 = make_state(found.torso_center, found.torso_rotation, angles)
-        z = np.where(found.valid[:, None], found.points, np.nan)
-        fits = {}
         with _Timer(result.timings_ms, "filter"):
-            for o in (1, -1):
-                flt = self._new_filter(self.model.with_orientation(o))
-                flt.reset(x0)
-                for _ in range(4):  # a wide prior, several updates: x0 is only rough
-                    flt.reset(flt.state)
-                    update = flt.update(z, found.valid)
-                fits[o] = (update.fit_error, flt, update)
+            fits = self._fit_localized(found)
         errors = sorted(f[0] for f in fits.values())
         best = min(fits, key=lambda o: fits[o][0])
         _, flt, update = fits[best]
@@ -603,6 +590,25 @@ class Tracker:
         self._accept(update, result, acquiring=True, state=self._filter.state)
         if result.status != "lost":
             self._phase = "track"
+
+    def _fit_localized(self, found: Any) -> dict[int, tuple[float, Any, Any]]:
+        """The learned model fitted to a Sec. 7.1 localisation ``found`` with both left/right
+        assignments (Sec. 7.3): orientation -> (fit error, filter, update)."""
+        from .body import make_state
+
+        angles = np.zeros(16)
+        angles[2:4] = -np.pi / 2  # arms at the sides, as the Acquirer starts
+        x0 = make_state(found.torso_center, found.torso_rotation, angles)
+        z = np.where(found.valid[:, None], found.points, np.nan)
+        fits = {}
+        for o in (1, -1):
+            flt = self._new_filter(self.model.with_orientation(o))
+            flt.reset(x0)
+            for _ in range(4):  # a wide prior, several updates: x0 is only rough
+                flt.reset(flt.state)
+                update = flt.update(z, found.valid)
+            fits[o] = (update.fit_error, flt, update)
+        return fits
 
     def _clearly_better(self, better: float, worse: float, n_valid: int) -> bool:
         """Sec. 7.3: a significant difference in fit error decides the orientation."""
@@ -659,6 +665,14 @@ class Tracker:
                 flt.reset(prior_mean, prior)
                 update = flt.update(labeled.points, labeled.valid)
             fitted = flt.state
+        why = self._torso_implausible(flt.state)
+        if why:
+            # a torso fitted upside down or turned round in a frame: the person's is not
+            # (gravity-up convention, Sec. 3); localised again as after a loss (Sec. 7.1)
+            with _Timer(t, "acquire"):
+                recovered = self._recover_torso(voxels, why)
+            if recovered is not None:
+                update, labeled = recovered
         result.labels = labeled
         self._learn_head_top(labeled, params)
         with _Timer(t, "filter"):
@@ -704,6 +718,69 @@ class Tracker:
         flt.reset(moved, flt.covariance)  # clamped to the joint limits
         log.debug("handover behind the person: legs predicted straight")
         return flt.state, self._label(grid, flt.state, params)
+
+    def _torso_implausible(self, state: np.ndarray) -> str:
+        """Why the torso of a fitted ``state`` cannot be the person's, or "": its axis more
+        than ``tracking.max_torso_tilt`` from the world's up (z), or turned more than
+        ``tracking.max_torso_turn`` from the last tracked frame's torso. The studio's and the
+        CMU clips' true torsos lean at most 35 degrees (the squat) and turn at most 31 a frame
+        at 10 Hz; a fit that followed a wrong head (the colour run's seed 3, frame 10: the
+        labeled torso upside down) leaned 74."""
+        from .body import axis_angle_to_rotation
+
+        t = self.config.tracking
+        R = axis_angle_to_rotation(state[3:6], state[6])
+        tilt = float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0))))
+        if 0 < t.max_torso_tilt < tilt:
+            return f"torso fitted {tilt:.0f} deg from upright, over tracking.max_torso_tilt"
+        p = self._previous
+        if t.max_torso_turn <= 0 or p is None:
+            return ""
+        dR = R @ axis_angle_to_rotation(p[3:6], p[6]).T
+        turn = float(np.degrees(np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))))
+        if turn > t.max_torso_turn:
+            return f"torso turned {turn:.0f} deg in a frame, over tracking.max_torso_turn"
+        return ""
+
+    def _recover_torso(self, voxels: Any, why: str) -> tuple[Any, Any] | None:
+        """A tracked frame whose fitted torso is implausible (``why``): the Sec. 7.1
+        localisation on this frame with the learned model, fitted with both left/right
+        assignments; the better fitting one whose torso passes the check, nearest the last
+        tracked torso's facing when both fit alike, replaces the filter. Returns its
+        (update, labels), or None (nothing localised or plausible: the fit is kept)."""
+        from .acquisition import localize
+        from .body import axis_angle_to_rotation
+
+        found = localize(voxels, self._acquisition_params())
+        if not found.ok:
+            log.debug("%s; not localised (%s)", why, found.status)
+            return None
+        fits = []
+        for err, flt, update in self._fit_localized(found).values():
+            flt = self._as_person_filter(flt)
+            if not self._torso_implausible(flt.state):
+                fits.append((err, flt, update))
+        if not fits:
+            log.debug("%s; localised, but fitted as implausibly", why)
+            return None
+        fits.sort(key=lambda f: f[0])
+        ref = self._previous if self._previous is not None else self._filter.state
+        if len(fits) == 2 and not self._clearly_better(
+            fits[0][0], fits[1][0], int(found.valid.sum())
+        ):
+            # alike: the one facing as the last tracked torso did
+            R_ref = axis_angle_to_rotation(ref[3:6], ref[6])
+            fits.sort(
+                key=lambda f: (
+                    -float(
+                        axis_angle_to_rotation(f[1].state[3:6], f[1].state[6])[:, 0] @ R_ref[:, 0]
+                    )
+                )
+            )
+        _, flt, update = fits[0]
+        self._filter = flt
+        log.debug("%s; localised again", why)
+        return update, found
 
     def _refine_standing(self, grid: Any, labeled: Any, result: FrameResult) -> None:
         """After a crouched acquisition (``acquisition.crouch_margin``): in frames where the
@@ -1146,6 +1223,7 @@ class Tracker:
             "last_status": self.status,
             "filter": None,
             "previous": None if self._previous is None else self._previous.tolist(),
+            "handover": self._handover,
             "arm_bad_frames": dict(self._arm_bad_frames),
             "head_top": list(self._head_top),
             "velocity": None
@@ -1193,6 +1271,7 @@ class Tracker:
                 )
             prev, vel = snap.get("previous"), snap.get("velocity")
             self._previous = None if prev is None else np.asarray(prev, dtype=float)
+            self._handover = bool(snap.get("handover", False))
             bad = snap.get("arm_bad_frames") or {}
             self._arm_bad_frames = {k: int(bad.get(k, 0)) for k in ("arm_l", "arm_r")}
             total, count = snap.get("head_top", (0.0, 0))
