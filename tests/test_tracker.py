@@ -389,7 +389,7 @@ def test_the_torso_check_names_its_limit(walk_16):
 
 
 def test_a_handover_behind_a_runner_predicts_the_legs_straight(run_16, monkeypatch):
-    # tracking.handover_straight_legs (off by default): the run's frame 5 handed over 400 mm
+    # tracking.handover_straight_legs: the run's frame 5 handed over 400 mm
     # behind with the legs of the studio run seed 0's last acquisition frame (swapped and
     # folded). Measured: joints 192 mm off as handed over, 13 with the legs straight (but
     # frames 3 and 7 of this run came out worse: 45 -> 60, 105 -> 151 mm).

@@ -785,7 +785,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "handover_straight_legs",
-                False,
+                True,
                 "bool",
                 "the first tracked frame after an acquisition that fell behind the person (the "
                 "labeled torso farther than recenter_distance from the handed-over pose): the "
