@@ -1077,6 +1077,34 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
         ),
     ),
+    "smooth": (
+        "Offline smoothing of a batch run (voxmocap run, demo; voxmocap.smooth): a Rauch-Tung-"
+        "Striebel smoother over the EKF's stored priors and posteriors, each tracked segment on "
+        "its own (acquisition, lost and flagged frames and restarts end a segment). On: "
+        "poses.csv, joint_angles.csv, joints.csv and motion.bvh hold the smoothed poses and "
+        "poses_filtered.csv, joint_angles_filtered.csv, joints_filtered.csv the filter's; the "
+        "streaming Tracker is not affected.",
+        (
+            Key("enabled", False, "bool", "smooth the poses of a run"),
+            Key(
+                "model",
+                "constant_velocity",
+                "str",
+                "the smoother's motion model: constant_velocity (white acceleration noise) or "
+                "random_walk (the filter's identity transition)",
+                choices=("constant_velocity", "random_walk"),
+            ),
+            Key(
+                "noise_scale",
+                1.0,
+                "float",
+                "the smoother's process noise per frame as a multiple of the filter's "
+                "(filter.process_noise_*): the std of the pose's change (random_walk) or of "
+                "the velocity's change (constant_velocity); smaller: smoother",
+                check=_positive,
+            ),
+        ),
+    ),
     "output": (
         "What a run writes besides poses.csv, joints.csv, joint_angles.csv, body_model.json.",
         (

@@ -41,8 +41,10 @@ __all__ = [
     "read_joint_angles",
     "read_joints",
     "read_poses",
+    "table_names",
     "write_body_model",
     "write_bvh",
+    "write_run_tables",
 ]
 
 # Eq. (15): x = [t0 (3), ω0 (3), θ0, θ1 … θ16].
@@ -63,6 +65,16 @@ JOINTS_CSV = "joints.csv"
 BODY_JSON = "body_model.json"
 BVH_FILE = "motion.bvh"
 RUN_STATE = "run_state.json"
+# With [smooth] enabled the filter's own poses go to these (the main names get the smoothed).
+FILTERED_SUFFIX = "_filtered"
+
+
+def table_names(suffix: str = "") -> tuple[str, str, str]:
+    """(poses, joint angles, joints) file names, e.g. ``poses_filtered.csv`` for the suffix
+    :data:`FILTERED_SUFFIX`."""
+    return tuple(
+        name.replace(".csv", f"{suffix}.csv") for name in (POSES_CSV, ANGLES_CSV, JOINTS_CSV)
+    )
 
 
 def atomic_write(path: str | Path, data: str | bytes) -> Path:
@@ -164,6 +176,8 @@ class RunWriter:
     resume_frames : int, optional
         Continue existing files, keeping their first ``resume_frames`` rows (rows after those
         are from frames whose checkpoint was not written and are dropped). None: start afresh.
+    suffix : str
+        Appended to the file names' stems (:func:`table_names`).
     """
 
     def __init__(
@@ -172,6 +186,7 @@ class RunWriter:
         point_names: Sequence[str] | None = None,
         angle_names: Sequence[str] | None = None,
         resume_frames: int | None = None,
+        suffix: str = "",
     ):
         if point_names is None or angle_names is None:
             default_points, default_angles = _default_names()
@@ -181,19 +196,11 @@ class RunWriter:
         self.angle_names = tuple(angle_names)
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
-        self._poses = _CsvStream(
-            self.out / POSES_CSV, ["frame", "time_s", "status", *STATE_NAMES], resume_frames
-        )
-        self._angles = _CsvStream(
-            self.out / ANGLES_CSV,
-            ["frame", "time_s", *angle_columns(self.angle_names)],
-            resume_frames,
-        )
-        self._joints = _CsvStream(
-            self.out / JOINTS_CSV,
-            ["frame", "time_s", *joint_columns(self.point_names)],
-            resume_frames,
-        )
+        poses, angles, joints = table_names(suffix)
+        headers = _table_headers(self.point_names, self.angle_names)
+        self._poses = _CsvStream(self.out / poses, headers[0], resume_frames)
+        self._angles = _CsvStream(self.out / angles, headers[1], resume_frames)
+        self._joints = _CsvStream(self.out / joints, headers[2], resume_frames)
 
     def write_frame(
         self,
@@ -213,23 +220,9 @@ class RunWriter:
         state : (23,) float64, Eq. (15) (mm, rad), or None when there is no pose
         joints : (23, 3) float64, mm, world frame, or None
         """
-        if status not in STATUSES:
-            raise ValueError(f"status: expected one of {STATUSES}, got {status!r}")
-        n_points = len(self.point_names)
-        if state is None:
-            state = np.full(23, np.nan)
-        if joints is None:
-            joints = np.full((n_points, 3), np.nan)
-        state = np.asarray(state, dtype=float)
-        joints = np.asarray(joints, dtype=float)
-        if state.shape != (23,):
-            raise ValueError(f"state: expected shape (23,), got {state.shape}")
-        if joints.shape != (n_points, 3):
-            raise ValueError(f"joints: expected shape ({n_points}, 3), got {joints.shape}")
-        head = [str(int(frame)), f"{time_s:.6f}"]
-        self._poses.write([*head, status, *(_fmt(v, 9) for v in state)])
-        self._angles.write([*head, *(_fmt(v, 6) for v in np.degrees(state[7:]))])
-        self._joints.write([*head, *(_fmt(v, 4) for v in joints.reshape(-1))])
+        rows = _frame_rows(frame, time_s, status, state, joints, len(self.point_names))
+        for stream, cells in zip((self._poses, self._angles, self._joints), rows, strict=True):
+            stream.write(cells)
 
     def close(self) -> None:
         for stream in (self._poses, self._angles, self._joints):
@@ -240,6 +233,81 @@ class RunWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _table_headers(point_names: Sequence[str], angle_names: Sequence[str]) -> list[list[str]]:
+    return [
+        ["frame", "time_s", "status", *STATE_NAMES],
+        ["frame", "time_s", *angle_columns(angle_names)],
+        ["frame", "time_s", *joint_columns(point_names)],
+    ]
+
+
+def _frame_rows(frame, time_s, status, state, joints, n_points: int) -> list[list[str]]:
+    """The cells of one frame's poses, joint angles and joints rows (see RunWriter)."""
+    if status not in STATUSES:
+        raise ValueError(f"status: expected one of {STATUSES}, got {status!r}")
+    if state is None:
+        state = np.full(23, np.nan)
+    if joints is None:
+        joints = np.full((n_points, 3), np.nan)
+    state = np.asarray(state, dtype=float)
+    joints = np.asarray(joints, dtype=float)
+    if state.shape != (23,):
+        raise ValueError(f"state: expected shape (23,), got {state.shape}")
+    if joints.shape != (n_points, 3):
+        raise ValueError(f"joints: expected shape ({n_points}, 3), got {joints.shape}")
+    head = [str(int(frame)), f"{time_s:.6f}"]
+    return [
+        [*head, status, *(_fmt(v, 9) for v in state)],
+        [*head, *(_fmt(v, 6) for v in np.degrees(state[7:]))],
+        [*head, *(_fmt(v, 4) for v in joints.reshape(-1))],
+    ]
+
+
+def write_run_tables(
+    out: str | Path,
+    frames: Sequence[int],
+    times: Sequence[float],
+    statuses: Sequence[str],
+    states: np.ndarray,
+    joints: np.ndarray,
+) -> list[Path]:
+    """Write poses.csv, joint_angles.csv and joints.csv whole (each atomically), in the
+    format of :class:`RunWriter`; rows whose state has NaN are written without a pose.
+
+    Parameters
+    ----------
+    frames, times, statuses : (N,) per frame
+    states : (N, 23) Eq. (15), mm and rad
+    joints : (N, 23, 3) mm, world frame
+    """
+    point_names, angle_names = _default_names()
+    states = np.asarray(states, dtype=float)
+    joints = np.asarray(joints, dtype=float)
+    n = len(frames)
+    if states.shape != (n, 23) or joints.shape != (n, len(point_names), 3):
+        raise ValueError(
+            f"states, joints: expected shapes ({n}, 23), ({n}, {len(point_names)}, 3), got "
+            f"{states.shape}, {joints.shape}"
+        )
+    lines = [[",".join(h)] for h in _table_headers(point_names, angle_names)]
+    for k in range(n):
+        has_pose = bool(np.isfinite(states[k]).all())
+        rows = _frame_rows(
+            frames[k],
+            times[k],
+            statuses[k],
+            states[k] if has_pose else None,
+            joints[k] if has_pose else None,
+            len(point_names),
+        )
+        for table, cells in zip(lines, rows, strict=True):
+            table.append(",".join(cells))
+    return [
+        atomic_write(Path(out) / name, "\n".join(table) + "\n")
+        for name, table in zip(table_names(), lines, strict=True)
+    ]
 
 
 @dataclass

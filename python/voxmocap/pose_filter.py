@@ -193,6 +193,7 @@ class PoseFilter:
             )
         cfg.finite_difference_jacobian = jacobian == "finite_difference"
         self._core = _core.PoseFilterCore(model.core, cfg)
+        self.last_prior: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def model(self) -> BodyModel:
@@ -232,6 +233,11 @@ class PoseFilter:
     def covariance(self) -> np.ndarray:
         """(22, 22) error-state covariance, order :data:`ERROR_STATE_NAMES`."""
         return self._core.covariance
+
+    @property
+    def process_std(self) -> np.ndarray:
+        """(22,) standard deviations added per :meth:`predict` (mm, rad)."""
+        return np.array(self._core.config.process_std)
 
     def reset(self, state, P=None) -> None:
         """Set the mean (clamped to the limits) and the error-state covariance.
@@ -285,6 +291,8 @@ class PoseFilter:
             if not np.all(np.isfinite(z[valid])):
                 raise ValueError("z: points marked valid contain NaN or infinite values")
         s = np.empty(0) if sigma is None else _point_sigma(sigma, "sigma")
+        # the prior this update starts from, for an offline smoother (voxmocap.smooth)
+        self.last_prior = (self._core.state, self._core.covariance)
         r = self._core.update(np.ascontiguousarray(z), np.ascontiguousarray(valid), s)
         return FilterUpdate(
             state=np.array(r.state),

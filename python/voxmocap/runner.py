@@ -7,6 +7,13 @@ run can be continued with ``resume=True``. With ``output.rerun`` it also logs ev
 ``recording.rrd`` (``voxmocap.recording``). At the end (also after an interruption or an error)
 it writes ``body_model.json`` and ``motion.bvh`` from what has been tracked, then the plots and
 the overlay.
+
+With ``smooth.enabled`` the per-frame rows go to ``poses_filtered.csv``,
+``joint_angles_filtered.csv`` and ``joints_filtered.csv`` (the streaming filter's poses) and each
+frame's filter record to ``filter_states.bin`` (voxmocap.smooth); at the end (also after an
+interruption) the smoothed poses are written whole to ``poses.csv``, ``joint_angles.csv`` and
+``joints.csv``, and ``motion.bvh`` and the plots follow them. ``--resume`` continues the
+filtered files and the records and smooths again at the end.
 """
 
 from __future__ import annotations
@@ -25,14 +32,18 @@ from .config import Config, default_config
 from .outputs import (
     BODY_JSON,
     BVH_FILE,
+    FILTERED_SUFFIX,
     POSES_CSV,
     RunWriter,
     _CsvStream,
+    read_joints,
     read_poses,
     read_run_state,
+    table_names,
     write_body_model,
     write_bvh,
     write_run_state,
+    write_run_tables,
 )
 
 log = logging.getLogger("voxmocap")
@@ -185,7 +196,10 @@ def run_sequence(
     checkpoint = read_run_state(out) if resume else None
     if resume and checkpoint is None:
         raise ValueError(f"--resume: {out} has no run_state.json to continue from")
-    if not resume and (out / POSES_CSV).exists() and not overwrite:
+    smooth = config.smooth.enabled
+    filtered = table_names(FILTERED_SUFFIX)
+    earlier = (out / POSES_CSV).exists() or (out / filtered[0]).exists()
+    if not resume and earlier and not overwrite:
         raise FileExistsError(
             f"{out} already holds a run; use --resume to continue it or --overwrite to replace it"
         )
@@ -229,7 +243,20 @@ def run_sequence(
             settled = (int(replay["done"]), replay["tracker"])
         tracker.restore(settled[1])
     fps = float(getattr(seq, "fps", None) or 10.0)
-    writer = RunWriter(out, resume_frames=done if resume else None)
+    if not resume:  # an earlier run's tables that this run would not write over
+        from .smooth import FILTER_LOG
+
+        stale = [*filtered, FILTER_LOG] if not smooth else [*table_names(), BVH_FILE]
+        for name in stale:
+            (out / name).unlink(missing_ok=True)
+    writer = RunWriter(
+        out, resume_frames=done if resume else None, suffix=FILTERED_SUFFIX if smooth else ""
+    )
+    records = None
+    if smooth:
+        from .smooth import FILTER_LOG, FilterLog
+
+        records = FilterLog(out / FILTER_LOG, resume_frames=done if resume else None)
     timings = _CsvStream(
         out / TIMINGS_CSV,
         ["frame", "time_s", *(f"{s}_ms" for s in tracker.STAGES), "total_ms"],
@@ -274,6 +301,8 @@ def run_sequence(
             result = tracker.process(images, frame=frame)
             time_s = frame / fps
             writer.write_frame(frame, time_s, result.status, result.state, result.joints)
+            if records is not None:
+                records.append(result.filter_record, frame)
             if config.output.voxels and result.voxels is not None:
                 _save_voxels(out, frame, result.voxels)
             row = [result.timings_ms.get(s, math.nan) for s in tracker.STAGES]
@@ -310,6 +339,8 @@ def run_sequence(
         if bar is not None:
             bar.close()
         writer.close()
+        if records is not None:
+            records.close()
         timings.close()
         overlay.close()
         source.close()
@@ -352,6 +383,8 @@ def _save_voxels(out: Path, frame: int, voxels: Any) -> None:
 def _finish(out: Path, tracker: Any, config: Config, fps: float, seq_path, interrupted: bool):
     """Whole-file outputs from what has been tracked (also after an interruption)."""
     files = []
+    if config.smooth.enabled:
+        files += _write_smoothed(out, config)
     if tracker.model is not None:
         files.append(
             write_body_model(
@@ -377,6 +410,43 @@ def _finish(out: Path, tracker: Any, config: Config, fps: float, seq_path, inter
         except Exception as exc:  # a plot must not lose the run's data files
             log.warning("plots not written: %s", exc)
     return files
+
+
+def _write_smoothed(out: Path, config: Config) -> list[Path]:
+    """poses.csv, joint_angles.csv, joints.csv from the filtered tables and the filter
+    records (voxmocap.smooth): smoothed rows where a chain was smoothed, the filter's rows
+    elsewhere; the joints of a smoothed row from its model's forward kinematics."""
+    from .smooth import (
+        FILTER_LOG,
+        params_from_config,
+        read_filter_log,
+        record_model,
+        smooth_states,
+    )
+
+    filtered = table_names(FILTERED_SUFFIX)
+    poses = read_poses(out / filtered[0])
+    _, _, joints = read_joints(out / filtered[2])
+    records = read_filter_log(out / FILTER_LOG)
+    n = min(len(poses), len(joints), len(records))  # an interruption between two writes
+    records = records[:n]
+    for k, rec in enumerate(records):
+        if rec is not None and rec.frame != poses.frame[k]:
+            raise ValueError(
+                f"{out / FILTER_LOG}: record {k} is of frame {rec.frame}, "
+                f"{filtered[0]} has frame {poses.frame[k]} there"
+            )
+    states, smoothed = smooth_states(records, params_from_config(config))
+    out_states = poses.values[:n].copy()
+    out_joints = joints[:n].copy()
+    models: dict = {}
+    for k in np.flatnonzero(smoothed):
+        out_states[k] = states[k]
+        out_joints[k] = record_model(records[k], models).points(states[k])
+    log.info("smoothed %d of %d frames", int(smoothed.sum()), n)
+    return write_run_tables(
+        out, poses.frame[:n], poses.time_s[:n], poses.status[:n], out_states, out_joints
+    )
 
 
 class _Overlay:

@@ -61,6 +61,8 @@ class FrameResult:
     n_voxels : number of voxels
     reason : why the frame is lost or bad ("" otherwise)
     ignored_cameras : cameras left out of this frame's carving (empty silhouette)
+    filter_record : the EKF's prior and posterior of a tracked frame
+        (:class:`voxmocap.smooth.FilterRecord`, for the offline smoother), or None
     """
 
     frame: int
@@ -74,6 +76,7 @@ class FrameResult:
     n_voxels: int = 0
     reason: str = ""
     ignored_cameras: list[str] = field(default_factory=list)
+    filter_record: Any = None
 
     @property
     def pose(self) -> np.ndarray | None:
@@ -257,6 +260,10 @@ class Tracker:
         # frames in a row each arm's fitted configuration scored below tracking.arm_lost_score
         self._arm_bad_frames = {"arm_l": 0, "arm_r": 0}
         self._roi_frames = None  # the next colour frame is segmented whole
+        # the tracked frame whose posterior the filter holds (and that posterior's state), for
+        # the smoother's chain (FrameResult.filter_record)
+        self._filter_frame: int | None = None
+        self._held: np.ndarray | None = None
 
     @property
     def acquiring_body(self) -> bool:
@@ -303,9 +310,41 @@ class Tracker:
         elif self._phase == "acquire":
             self._acquire(voxels, result)
         else:
-            self._track(voxels, result)
+            flt = self._filter
+            # the filter still holds the last tracked frame's posterior (reset() round-trips
+            # the rotation through exp/log: equal to rounding)
+            linked = self._filter_frame is not None and np.allclose(
+                flt.state, self._held, rtol=0.0, atol=1e-9
+            )
+            prior_from = self._filter_frame if linked else -1
+            self._track(voxels, result)  # may reset the tracker (a rejected model)
+            result.filter_record = self._filter_record(flt, result, prior_from)
+        self._filter_frame = None if result.filter_record is None else frame
+        self._held = None if result.filter_record is None else result.state
         self._last_status = result.status
         return result
+
+    def _filter_record(self, flt: Any, result: FrameResult, prior_from: int) -> Any:
+        """The EKF's prior and posterior of a tracked frame (voxmocap.smooth), None for a
+        frame the filter ``flt`` did not fit (lost, or the mirrored orientation taken)."""
+        if result.status != "tracking" or flt.last_prior is None:
+            return None
+        if not np.array_equal(result.state, flt.state):
+            return None  # _try_other_orientation swapped the filter: a new chain from here
+        from .smooth import FilterRecord
+
+        x_prior, P_prior = flt.last_prior
+        return FilterRecord(
+            frame=result.frame,
+            prior_from=int(prior_from),
+            good=not result.reason,
+            prior_state=x_prior,
+            prior_covariance=P_prior,
+            state=np.array(result.state),
+            covariance=flt.covariance,
+            process_std=flt.process_std,
+            dimensions=flt.model.dimensions,
+        )
 
     def _silhouettes(self, images: Sequence[np.ndarray], timings: dict[str, float]) -> list:
         if isinstance(images, np.ndarray) and images.ndim in (3, 4):
@@ -1109,6 +1148,7 @@ class Tracker:
             "velocity": None
             if self._velocity is None
             else [np.asarray(v).tolist() for v in self._velocity],
+            "filter_frame": self._filter_frame,
         }
         if self._filter is not None:
             snap["filter"] = {
@@ -1157,6 +1197,9 @@ class Tracker:
             self._head_top = [float(total), int(count)]
             self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
             self._roi_frames = None  # the next colour frame is segmented whole
+            held = snap.get("filter_frame")
+            self._filter_frame = None if held is None or self._filter is None else int(held)
+            self._held = None if self._filter_frame is None else self._filter.state
             # An acquisition in progress restarts at the next frame (its Bayesian network and
             # hypotheses are not part of the snapshot); the refinement of a crouched start's
             # lengths while standing (``_refine_standing``) does not go on.

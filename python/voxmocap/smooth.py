@@ -1,0 +1,452 @@
+"""Offline smoothing of a tracked sequence: a Rauch-Tung-Striebel smoother over the EKF's records.
+
+The streaming :class:`~voxmocap.tracker.Tracker` estimates each frame's pose from that frame and
+the past only (Sec. 6.1). A recorded sequence can use the future too. For every tracked frame
+the tracker keeps what its iterated EKF did (:class:`FilterRecord`: the prior the update started
+from and the posterior, means and 22x22 error-state covariances). The prior of a frame is not
+only the last posterior plus process noise: the tracker moves it (velocity extrapolation,
+re-centring on the labeled torso) and replaces limbs the limb search found (their variance
+widened); those moves help the labeling, they are not a motion model. So each frame's own
+evidence is taken out of the filter in information form,
+
+    J_k = P_k^-1 - P_prior,k^-1,    i_k = -P_prior,k^-1 (x_prior,k (-) x_k)
+
+(the information of the frame's measured points, linearised at the filter's final iterate,
+as a quadratic in the error state around the posterior x_k; the limb search's replaced angles
+count as evidence, as the tracker meant them), and one linear Gaussian forward pass and an RTS
+backward pass run over those with the smoother's own motion model: ``random_walk`` (the
+paper's identity transition; with the filter's process noise it is the RTS smoother of the
+filter itself) or ``constant_velocity`` (white acceleration noise, per frame). The torso
+rotation is handled in the filter's world-frame error coordinates, unwrapped along the segment
+(the increments log(R_k R_{k-1}^T) summed), so a turn through pi is no discontinuity.
+
+A chain is a segment of consecutive tracked frames, each predicted from the one before:
+acquisition frames, lost frames, bad frames (a fit the tracker flagged) and a restart of the
+filter (re-acquisition, a left/right swap) end it; each segment is smoothed on its own. The
+smoothed joint angles are clipped to the model's limits and the points come from the model's
+forward kinematics (Eq. 13), so every output agrees with the smoothed poses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .body import PART_NAMES, BodyModel, axis_angle_to_rotation, make_state
+
+__all__ = [
+    "FILTER_LOG",
+    "MODELS",
+    "FilterLog",
+    "FilterRecord",
+    "SmoothParams",
+    "read_filter_log",
+    "record_model",
+    "segments",
+    "smooth_states",
+]
+
+MODELS = ("random_walk", "constant_velocity")
+FILTER_LOG = "filter_states.bin"
+_N_ERR = 22
+_N_STATE = 23
+
+
+@dataclass(frozen=True)
+class FilterRecord:
+    """What the EKF did in one tracked frame.
+
+    Attributes
+    ----------
+    frame : frame number
+    prior_from : the frame whose posterior was predicted into this frame's prior (-1: the
+        filter was started afresh, e.g. by an acquisition)
+    good : False when the tracker flagged the fit (FrameResult.reason)
+    prior_state : (23,) Eq. (15), the mean the final update started from
+    prior_covariance : (22, 22) its error-state covariance (mm, rad)
+    state : (23,) the posterior (the frame's pose)
+    covariance : (22, 22) the posterior's error-state covariance
+    process_std : (22,) the filter's process noise per predict() (mm, rad)
+    dimensions : the body model's part dimensions (mm) in that frame
+    orientation : the model's Sec. 7.3 orientation (+1 for tracked frames)
+    """
+
+    frame: int
+    prior_from: int
+    good: bool
+    prior_state: np.ndarray
+    prior_covariance: np.ndarray
+    state: np.ndarray
+    covariance: np.ndarray
+    process_std: np.ndarray
+    dimensions: Mapping[str, Mapping[str, float]]
+    orientation: int = 1
+
+
+@dataclass(frozen=True)
+class SmoothParams:
+    """Settings of :func:`smooth_states` (``[smooth]`` in the configuration).
+
+    Attributes
+    ----------
+    model : "random_walk" or "constant_velocity"
+    noise : (22,) std per frame, mm / rad: of the pose's change (random walk) or of the
+        velocity's change (constant velocity); None: the filter's process noise
+    scale : factor on ``noise``
+    """
+
+    model: str = "constant_velocity"
+    noise: np.ndarray | None = None
+    scale: float = 1.0
+
+    def __post_init__(self):
+        if self.model not in MODELS:
+            raise ValueError(f"model: expected one of {MODELS}, got {self.model!r}")
+        if not (np.isfinite(self.scale) and self.scale > 0):
+            raise ValueError(f"scale: expected a positive number, got {self.scale!r}")
+        if self.noise is not None:
+            n = np.asarray(self.noise, dtype=float)
+            if n.shape != (_N_ERR,) or not np.all(np.isfinite(n)) or np.any(n <= 0):
+                raise ValueError(f"noise: expected 22 positive stds, got shape {n.shape}")
+
+
+# -- segments -------------------------------------------------------------------------------
+
+
+def segments(records: Sequence[FilterRecord | None]) -> list[list[int]]:
+    """Indices of ``records`` (frame order) grouped into chains that are smoothed together.
+
+    Record k continues the chain of record k-1 when both are good and k's prior was predicted
+    from k-1's posterior; a bad record (``good`` False) or None is in no chain. Chains of one
+    frame are returned too (smoothing leaves them as they are).
+    """
+    out: list[list[int]] = []
+    prev: FilterRecord | None = None
+    for k, rec in enumerate(records):
+        if rec is None or not rec.good:
+            prev = None
+            continue
+        if prev is not None and rec.prior_from == prev.frame and rec.prior_from >= 0:
+            out[-1].append(k)
+        else:
+            out.append([k])
+        prev = rec
+    return out
+
+
+# -- geometry -------------------------------------------------------------------------------
+
+
+def _rotation(x: np.ndarray) -> np.ndarray:
+    return axis_angle_to_rotation(x[3:6], x[6])
+
+
+def _log(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_rotvec()
+
+
+def _exp(phi: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(phi).as_matrix()
+
+
+def _minus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a (-) b in the filter's error state: translation, world-frame rotation log(R_a R_b^T),
+    angles (ekf.hpp)."""
+    d = np.empty(_N_ERR)
+    d[:3] = a[:3] - b[:3]
+    d[3:6] = _log(_rotation(a) @ _rotation(b).T)
+    d[6:] = a[7:] - b[7:]
+    return d
+
+
+def _sym(A: np.ndarray) -> np.ndarray:
+    return 0.5 * (A + A.T)
+
+
+def _inv(A: np.ndarray) -> np.ndarray:
+    return _sym(np.linalg.inv(_sym(A)))
+
+
+def _psd(A: np.ndarray) -> np.ndarray:
+    """The nearest positive semi-definite matrix (negative eigenvalues of rounding set to 0)."""
+    w, V = np.linalg.eigh(_sym(A))
+    return (V * np.clip(w, 0.0, None)) @ V.T
+
+
+def frame_evidence(
+    rec: FilterRecord, previous: FilterRecord | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The frame's own evidence as information (J (22, 22), i (22,)) in the error state
+    around its posterior: log-likelihood -1/2 d^T J d + i^T d.
+
+    Without ``previous`` (the first frame of a chain) the whole posterior is kept: the prior
+    came from frames outside the chain (the acquisition). An angle whose prior variance is not
+    the predicted one (the previous posterior's plus the process noise) was replaced by the
+    limb search from the voxels: that part of the prior is kept as evidence.
+    """
+    P = np.asarray(rec.covariance, dtype=float)
+    Pinv = _inv(P)
+    if previous is None:
+        return Pinv, np.zeros(_N_ERR)
+    Pp = _sym(np.asarray(rec.prior_covariance, dtype=float))
+    predicted = np.diag(previous.covariance) + np.asarray(rec.process_std, dtype=float) ** 2
+    kept = np.abs(np.diag(Pp) - predicted) <= 1e-6 * predicted
+    prior_info = np.zeros((_N_ERR, _N_ERR))
+    ix = np.ix_(kept, kept)
+    prior_info[ix] = _inv(Pp[ix])
+    d = _minus(np.asarray(rec.prior_state, float), np.asarray(rec.state, float))
+    return _psd(Pinv - prior_info), -prior_info @ d
+
+
+def record_model(rec: FilterRecord, cache: dict[tuple, BodyModel]) -> BodyModel:
+    """The body model of a record's frame (one per distinct dimensions in ``cache``)."""
+    key = (rec.orientation, *(float(rec.dimensions[p][k]) for p, k in _DIM_KEYS))
+    model = cache.get(key)
+    if model is None:
+        model = cache[key] = BodyModel(rec.dimensions, rec.orientation)
+    return model
+
+
+# -- the smoother ---------------------------------------------------------------------------
+
+
+def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray:
+    """(n, 22) smoothed error-state corrections around each record's posterior."""
+    n = len(chain)
+    q = np.asarray(chain[0].process_std if params.noise is None else params.noise, float)
+    q = params.scale * q
+    # The linearisation: the filtered trajectory, its rotation unwrapped along the chain.
+    ybar = np.empty((n, _N_ERR))
+    R_prev = None
+    for k, rec in enumerate(chain):
+        x = np.asarray(rec.state, dtype=float)
+        R = _rotation(x)
+        ybar[k, :3] = x[:3]
+        ybar[k, 3:6] = 0.0 if R_prev is None else ybar[k - 1, 3:6] + _log(R @ R_prev.T)
+        ybar[k, 6:] = x[7:]
+        R_prev = R
+    evidence = [frame_evidence(rec, chain[k - 1] if k else None) for k, rec in enumerate(chain)]
+
+    cv = params.model == "constant_velocity"
+    m = 2 * _N_ERR if cv else _N_ERR
+    Q = np.zeros((m, m))
+    F = np.eye(m)
+    if cv:
+        # discrete white noise acceleration, one frame: x += v + a/2, v += a
+        Qa = np.diag(q**2)
+        Q[:_N_ERR, :_N_ERR] = Qa / 4
+        Q[:_N_ERR, _N_ERR:] = Q[_N_ERR:, :_N_ERR] = Qa / 2
+        Q[_N_ERR:, _N_ERR:] = Qa
+        F[:_N_ERR, _N_ERR:] = np.eye(_N_ERR)
+    else:
+        Q[:] = np.diag(q**2)
+
+    means, covs, preds = [], [], []
+    mean = cov = None
+    for k in range(n):
+        J, i = evidence[k]
+        info_y, vec_y = J, J @ ybar[k] + i
+        if k == 0:
+            Lam = np.zeros((m, m))
+            eta = np.zeros(m)
+            if cv:  # the first velocity: about as large as a frame's motion allows
+                Lam[_N_ERR:, _N_ERR:] = np.diag(1.0 / np.asarray(chain[0].process_std) ** 2)
+            Pm = None
+        else:
+            mp = F @ mean
+            Pm = _sym(F @ cov @ F.T + Q)
+            Lam = _inv(Pm)
+            eta = Lam @ mp
+        Lam[:_N_ERR, :_N_ERR] += info_y
+        eta[:_N_ERR] += vec_y
+        cov = _inv(Lam)
+        mean = cov @ eta
+        means.append(mean)
+        covs.append(cov)
+        preds.append(Pm)
+    smoothed = [means[-1]]
+    for k in range(n - 2, -1, -1):
+        C = covs[k] @ F.T @ _inv(preds[k + 1])
+        smoothed.append(means[k] + C @ (smoothed[-1] - F @ means[k]))
+    ys = np.array(smoothed[::-1])[:, :_N_ERR]
+    return ys - ybar
+
+
+def smooth_states(
+    records: Sequence[FilterRecord | None], params: SmoothParams | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Smooth every chain of ``records`` (:func:`segments`).
+
+    Parameters
+    ----------
+    records : one per frame in frame order (None for a frame without a record)
+    params : SmoothParams (default: its defaults)
+
+    Returns
+    -------
+    states : (N, 23) Eq. (15): the smoothed pose of each frame in a chain of two or more, the
+        record's own state elsewhere, NaN for None; angles within the model's limits
+    smoothed : (N,) bool, which rows were smoothed
+    """
+    params = params or SmoothParams()
+    states = np.full((len(records), _N_STATE), np.nan)
+    done = np.zeros(len(records), bool)
+    models: dict[tuple, BodyModel] = {}
+    for k, rec in enumerate(records):
+        if rec is not None:
+            states[k] = rec.state
+    for idx in segments(records):
+        if len(idx) < 2:
+            continue
+        chain = [records[k] for k in idx]
+        delta = _smooth_chain(chain, params)
+        for k, rec, d in zip(idx, chain, delta, strict=True):
+            x = np.asarray(rec.state, dtype=float)
+            R = _exp(d[3:6]) @ _rotation(x)
+            model = record_model(rec, models)
+            angles = np.clip(x[7:] + d[6:], model.lower, model.upper)
+            states[k] = make_state(x[:3] + d[:3], R, angles)
+            done[k] = True
+    return states, done
+
+
+# -- the records of a run on disk (for --resume) ------------------------------------------------
+
+_MAGIC = b"VOXMOCAP-FILTER-RECORDS-1\n"
+_DIM_KEYS = [("torso", "length"), ("torso", "width"), ("torso", "depth")] + [
+    (p, k) for p in PART_NAMES[1:] for k in ("length", "radius")
+]
+_TRI = np.triu_indices(_N_ERR)
+_LAYOUT = (
+    ("head", 5),  # present, frame, prior_from, good, orientation
+    ("dims", len(_DIM_KEYS)),
+    ("q", _N_ERR),
+    ("prior_state", _N_STATE),
+    ("prior_cov", len(_TRI[0])),
+    ("state", _N_STATE),
+    ("cov", len(_TRI[0])),
+)
+_RECORD_SIZE = sum(n for _, n in _LAYOUT)
+_RECORD_BYTES = 8 * _RECORD_SIZE
+
+
+def _full(tri: np.ndarray) -> np.ndarray:
+    A = np.zeros((_N_ERR, _N_ERR))
+    A[_TRI] = tri
+    return A + np.triu(A, 1).T
+
+
+def _pack(rec: FilterRecord | None, frame: int) -> bytes:
+    v = np.zeros(_RECORD_SIZE)
+    if rec is not None:
+        parts = {
+            "head": [1.0, rec.frame, rec.prior_from, float(rec.good), rec.orientation],
+            "dims": [rec.dimensions[p][k] for p, k in _DIM_KEYS],
+            "q": rec.process_std,
+            "prior_state": rec.prior_state,
+            "prior_cov": np.asarray(rec.prior_covariance)[_TRI],
+            "state": rec.state,
+            "cov": np.asarray(rec.covariance)[_TRI],
+        }
+        o = 0
+        for name, n in _LAYOUT:
+            v[o : o + n] = parts[name]
+            o += n
+    else:
+        v[1] = frame
+    return v.astype("<f8").tobytes()
+
+
+def _unpack(buf: bytes) -> FilterRecord | None:
+    v = np.frombuffer(buf, dtype="<f8")
+    parts, o = {}, 0
+    for name, n in _LAYOUT:
+        parts[name] = v[o : o + n].copy()
+        o += n
+    head = parts["head"]
+    if head[0] == 0:
+        return None
+    dims: dict[str, dict[str, float]] = {}
+    for (p, k), value in zip(_DIM_KEYS, parts["dims"], strict=True):
+        dims.setdefault(p, {})[k] = float(value)
+    return FilterRecord(
+        frame=int(head[1]),
+        prior_from=int(head[2]),
+        good=bool(head[3]),
+        orientation=int(head[4]),
+        dimensions=dims,
+        process_std=parts["q"],
+        prior_state=parts["prior_state"],
+        prior_covariance=_full(parts["prior_cov"]),
+        state=parts["state"],
+        covariance=_full(parts["cov"]),
+    )
+
+
+class FilterLog:
+    """The filter records of a run, one fixed-size binary record per processed frame
+    (``OUT/filter_states.bin``, float64, 4.8 kB a frame), appended and flushed as the run goes
+    (before its checkpoint), so ``--resume`` keeps the first ``resume_frames`` and the smoothed
+    outputs of a resumed run are those of the uninterrupted one.
+
+    Parameters
+    ----------
+    path : the file
+    resume_frames : keep this many records of an existing file (None: start afresh)
+
+    Raises
+    ------
+    ValueError
+        Resuming a file that is not a record file or has fewer records than needed.
+    """
+
+    def __init__(self, path: str | Path, resume_frames: int | None = None):
+        self.path = Path(path)
+        if resume_frames is None or not self.path.exists():
+            if resume_frames:
+                raise ValueError(f"{self.path}: cannot resume, the filter records are missing")
+            with self.path.open("wb") as f:
+                f.write(_MAGIC)
+        else:
+            n = len(read_filter_log(self.path))
+            if n < resume_frames:
+                raise ValueError(
+                    f"{self.path}: cannot resume, it has {n} records but the checkpoint needs "
+                    f"{resume_frames}"
+                )
+            with self.path.open("r+b") as f:
+                f.truncate(len(_MAGIC) + resume_frames * _RECORD_BYTES)
+        self._f = self.path.open("ab")
+
+    def append(self, record: FilterRecord | None, frame: int) -> None:
+        """One frame's record (None for a frame the filter did not track)."""
+        self._f.write(_pack(record, frame))
+        self._f.flush()
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._f.close()
+
+
+def read_filter_log(path: str | Path) -> list[FilterRecord | None]:
+    """The records of a :class:`FilterLog` file, in frame order (a torn last one dropped)."""
+    data = Path(path).read_bytes()
+    if not data.startswith(_MAGIC):
+        raise ValueError(f"{path}: not a voxmocap filter record file")
+    body = data[len(_MAGIC) :]
+    n = len(body) // _RECORD_BYTES
+    return [_unpack(body[k * _RECORD_BYTES : (k + 1) * _RECORD_BYTES]) for k in range(n)]
+
+
+def params_from_config(config: Any) -> SmoothParams:
+    """:class:`SmoothParams` from a run configuration's ``[smooth]`` section."""
+    s = config.smooth
+    return SmoothParams(model=s.model, scale=s.noise_scale)
