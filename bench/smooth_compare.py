@@ -4,12 +4,13 @@ Run the accuracy bench with ``[smooth] enabled = true`` (its runs then keep the 
 tables, ``*_filtered.csv``, and the filter records, ``filter_states.bin``), then:
 
     PYTHONPATH=python python bench/smooth_compare.py --work /tmp/voxmocap-accuracy \
-        [--variants filtered,constant_velocity:1,random_walk:1]
+        [--variants filtered,random_walk:1.5:data,constant_velocity:1:filter]
 
 Each variant is evaluated from the same runs: ``filtered`` (the streaming filter's poses: what a
-run writes with the smoother off), ``MODEL:SCALE`` (voxmocap.smooth with that model and
-noise_scale, computed again from the records). Prints, per motion, the means over its seeds of
-MPJPE, the four limb groups, the elbow/knee flexion errors and the paper's precision (Sec. 8.2).
+run writes with the smoother off), ``MODEL:SCALE:NOISE`` (voxmocap.smooth with that
+smooth.model, smooth.noise_scale and smooth.noise, computed again from the records). Prints,
+per motion, the means over its seeds of MPJPE, the four limb groups, the elbow/knee flexion
+errors and the paper's precision (Sec. 8.2).
 """
 
 from __future__ import annotations
@@ -55,9 +56,9 @@ def _variant_dir(run: Path, variant: str, tmp: Path) -> Path:
         for filtered, main in zip(table_names(FILTERED_SUFFIX), table_names(), strict=True):
             shutil.copy(run / filtered, d / main)
         return d
-    model, scale = variant.split(":")
+    model, scale, noise = variant.split(":")
     config = default_config().replace(
-        smooth={"enabled": True, "model": model, "noise_scale": float(scale)}
+        smooth={"enabled": True, "model": model, "noise_scale": float(scale), "noise": noise}
     )
     _write_smoothed(d, config)
     return d
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--work", type=Path, required=True)
-    p.add_argument("--variants", default="filtered,constant_velocity:1,random_walk:1")
+    p.add_argument("--variants", default="filtered,random_walk:1.5:data")
     args = p.parse_args(argv)
     variants = args.variants.split(",")
     runs = sorted(args.work.glob("*/run"))

@@ -87,8 +87,9 @@ def test_smoothing_brings_the_filtered_trajectory_nearer_the_truth():
     filtered = np.array([r.state for r in records])
     e_filtered = _point_error(model, filtered, X)
     for params, ratio in (
-        (SmoothParams("constant_velocity"), 0.9),
-        (SmoothParams("random_walk"), 0.97),
+        (SmoothParams(), 0.9),  # the defaults: random walk, its noise from the data
+        (SmoothParams("constant_velocity", noise_from="filter", scale=1.0), 0.9),
+        (SmoothParams("random_walk", noise_from="filter", scale=1.0), 0.97),
     ):
         states, smoothed = smooth_states(records, params)
         assert smoothed.all()
@@ -105,7 +106,7 @@ def test_random_walk_with_the_filters_noise_is_the_filters_rts():
     model = BodyModel()
     X = _truth(model, 25)
     records = _filter_run(model, X, seed=2)
-    states, _ = smooth_states(records, SmoothParams("random_walk", scale=1.0))
+    states, _ = smooth_states(records, SmoothParams("random_walk", "filter", scale=1.0))
     np.testing.assert_allclose(states[-1], records[-1].state, atol=1e-6)
     moved = [np.abs(s - r.state).max() for s, r in zip(states[:-1], records[:-1], strict=True)]
     assert min(moved) > 1e-3
@@ -194,14 +195,14 @@ def test_filter_log_round_trip_and_resume(tmp_path):
         FilterLog(path, resume_frames=4)
     with pytest.raises(ValueError, match="model"):
         SmoothParams("spline")
+    with pytest.raises(ValueError, match="noise_from"):
+        SmoothParams(noise_from="guess")
 
 
 def _run_config(**smooth):
     from voxmocap.config import default_config
 
-    return default_config().replace(
-        output={"plots": False, "overlay": False}, smooth={"enabled": True, **smooth}
-    )
+    return default_config().replace(output={"plots": False, "overlay": False}, smooth=smooth)
 
 
 def test_run_with_smoothing_outputs_agree_and_resume(tmp_path):

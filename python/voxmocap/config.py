@@ -1085,22 +1085,30 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
         "poses_filtered.csv, joint_angles_filtered.csv, joints_filtered.csv the filter's; the "
         "streaming Tracker is not affected.",
         (
-            Key("enabled", False, "bool", "smooth the poses of a run"),
+            Key("enabled", True, "bool", "smooth the poses of a run"),
             Key(
                 "model",
-                "constant_velocity",
+                "random_walk",
                 "str",
-                "the smoother's motion model: constant_velocity (white acceleration noise) or "
-                "random_walk (the filter's identity transition)",
-                choices=("constant_velocity", "random_walk"),
+                "the smoother's motion model: random_walk (the filter's identity transition) or "
+                "constant_velocity (white acceleration noise)",
+                choices=("random_walk", "constant_velocity"),
+            ),
+            Key(
+                "noise",
+                "data",
+                "str",
+                "its process noise per frame and parameter: data (each segment's own filtered "
+                "poses: the RMS of their frame-to-frame changes, of the second differences for "
+                "constant_velocity) or filter (filter.process_noise_*)",
+                choices=("data", "filter"),
             ),
             Key(
                 "noise_scale",
-                1.0,
+                1.5,
                 "float",
-                "the smoother's process noise per frame as a multiple of the filter's "
-                "(filter.process_noise_*): the std of the pose's change (random_walk) or of "
-                "the velocity's change (constant_velocity); smaller: smoother",
+                "factor on that noise; smaller: smoother (seeds 0-3 of the nine accuracy "
+                "motions: 1.5 and 2 better than the filter on every measure, 1 not)",
                 check=_positive,
             ),
         ),

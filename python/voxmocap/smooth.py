@@ -16,7 +16,12 @@ as a quadratic in the error state around the posterior x_k; the limb search's re
 count as evidence, as the tracker meant them), and one linear Gaussian forward pass and an RTS
 backward pass run over those with the smoother's own motion model: ``random_walk`` (the
 paper's identity transition; with the filter's process noise it is the RTS smoother of the
-filter itself) or ``constant_velocity`` (white acceleration noise, per frame). The torso
+filter itself) or ``constant_velocity`` (white acceleration noise, per frame). The filter's
+process noise is wide on purpose (it must let the gate take a limb that moved fast); the
+default noise is each segment's own: per parameter, the RMS of its filtered frame-to-frame
+changes (the moment estimate of a random walk's increment) times ``scale`` (1.5: on seeds 0-3
+of the nine accuracy motions the smoothed poses beat the filtered ones on every measure with
+1.5 and 2, not with the filter's noise nor with constant velocity). The torso
 rotation is handled in the filter's world-frame error coordinates, unwrapped along the segment
 (the increments log(R_k R_{k-1}^T) summed), so a turn through pi is no discontinuity.
 
@@ -41,6 +46,7 @@ from .body import PART_NAMES, BodyModel, axis_angle_to_rotation, make_state
 __all__ = [
     "FILTER_LOG",
     "MODELS",
+    "NOISE_SOURCES",
     "FilterLog",
     "FilterRecord",
     "SmoothParams",
@@ -87,6 +93,9 @@ class FilterRecord:
     orientation: int = 1
 
 
+NOISE_SOURCES = ("data", "filter")
+
+
 @dataclass(frozen=True)
 class SmoothParams:
     """Settings of :func:`smooth_states` (``[smooth]`` in the configuration).
@@ -94,18 +103,26 @@ class SmoothParams:
     Attributes
     ----------
     model : "random_walk" or "constant_velocity"
-    noise : (22,) std per frame, mm / rad: of the pose's change (random walk) or of the
-        velocity's change (constant velocity); None: the filter's process noise
-    scale : factor on ``noise``
+    noise_from : where the process noise (per frame, per error-state parameter) comes from:
+        "data", each segment's own filtered poses (the RMS of their frame-to-frame changes for
+        the random walk, of the second differences for constant velocity; the moment estimate
+        of the model's increment), or "filter", the filter's process noise
+    scale : factor on that noise
+    noise : (22,) std per frame (mm, rad) given directly instead, or None
     """
 
-    model: str = "constant_velocity"
+    model: str = "random_walk"
+    noise_from: str = "data"
+    scale: float = 1.5
     noise: np.ndarray | None = None
-    scale: float = 1.0
 
     def __post_init__(self):
         if self.model not in MODELS:
             raise ValueError(f"model: expected one of {MODELS}, got {self.model!r}")
+        if self.noise_from not in NOISE_SOURCES:
+            raise ValueError(
+                f"noise_from: expected one of {NOISE_SOURCES}, got {self.noise_from!r}"
+            )
         if not (np.isfinite(self.scale) and self.scale > 0):
             raise ValueError(f"scale: expected a positive number, got {self.scale!r}")
         if self.noise is not None:
@@ -218,11 +235,23 @@ def record_model(rec: FilterRecord, cache: dict[tuple, BodyModel]) -> BodyModel:
 # -- the smoother ---------------------------------------------------------------------------
 
 
+def _process_std(chain: list[FilterRecord], ybar: np.ndarray, params: SmoothParams) -> np.ndarray:
+    """(22,) the smoother's process noise per frame before ``params.scale``."""
+    filter_q = np.asarray(chain[0].process_std, dtype=float)
+    if params.noise is not None:
+        return np.asarray(params.noise, dtype=float)
+    order = 2 if params.model == "constant_velocity" else 1
+    if params.noise_from == "filter" or len(ybar) <= order:
+        return filter_q
+    # The moment estimate of the model's increment from the segment's filtered poses; a
+    # parameter that stayed still (a held joint) keeps 5 % of the filter's noise.
+    rms = np.sqrt(np.mean(np.diff(ybar, n=order, axis=0) ** 2, axis=0))
+    return np.maximum(rms, 0.05 * filter_q)
+
+
 def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray:
     """(n, 22) smoothed error-state corrections around each record's posterior."""
     n = len(chain)
-    q = np.asarray(chain[0].process_std if params.noise is None else params.noise, float)
-    q = params.scale * q
     # The linearisation: the filtered trajectory, its rotation unwrapped along the chain.
     ybar = np.empty((n, _N_ERR))
     R_prev = None
@@ -234,6 +263,7 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
         ybar[k, 6:] = x[7:]
         R_prev = R
     evidence = [frame_evidence(rec, chain[k - 1] if k else None) for k, rec in enumerate(chain)]
+    q = params.scale * _process_std(chain, ybar, params)
 
     cv = params.model == "constant_velocity"
     m = 2 * _N_ERR if cv else _N_ERR
@@ -449,4 +479,4 @@ def read_filter_log(path: str | Path) -> list[FilterRecord | None]:
 def params_from_config(config: Any) -> SmoothParams:
     """:class:`SmoothParams` from a run configuration's ``[smooth]`` section."""
     s = config.smooth
-    return SmoothParams(model=s.model, scale=s.noise_scale)
+    return SmoothParams(model=s.model, noise_from=s.noise, scale=s.noise_scale)
