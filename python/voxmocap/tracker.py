@@ -343,7 +343,7 @@ class Tracker:
             state=np.array(result.state),
             covariance=flt.covariance,
             process_std=flt.process_std,
-            dimensions=flt.model.dimensions,
+            dimensions=flt.model.dimensions_view,  # the model never changes it
         )
 
     def _silhouettes(self, images: Sequence[np.ndarray], timings: dict[str, float]) -> list:

@@ -17,7 +17,10 @@ def add_parser(subparsers) -> None:
         help="track a sequence folder: body model, poses, joints, BVH, plots",
         description="Run the whole pipeline (segment, carve, acquire the body model, track) on "
         "a sequence folder and write body_model.json, poses.csv, joint_angles.csv, joints.csv, "
-        "motion.bvh, plots/, the overlay and, with --rerun, recording.rrd into OUT. Exit code "
+        "motion.bvh, plots/, the overlay and, with --rerun, recording.rrd into OUT (with "
+        "smooth.enabled, the default, the poses smoothed offline over each tracked segment; the "
+        "filter's own in poses_filtered.csv, joint_angles_filtered.csv, joints_filtered.csv). "
+        "Exit code "
         "0: done; 1: the run failed on its data (nobody was ever tracked); 2: bad usage or "
         "input; 130: interrupted (the outputs hold every finished frame; --resume continues).",
     )
