@@ -41,7 +41,14 @@ from typing import Any
 
 import numpy as np
 
-from .body import PART_NAMES, BodyModel, axis_angle_to_rotation, make_state
+from .body import (
+    PART_NAMES,
+    BodyModel,
+    _matrix_from_rotvec,
+    _rotvec_from_matrix,
+    axis_angle_to_rotation,
+    make_state,
+)
 
 __all__ = [
     "FILTER_LOG",
@@ -163,15 +170,11 @@ def _rotation(x: np.ndarray) -> np.ndarray:
 
 
 def _log(R: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(R).as_rotvec()
+    return _rotvec_from_matrix(R)
 
 
 def _exp(phi: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_rotvec(phi).as_matrix()
+    return _matrix_from_rotvec(phi)
 
 
 def _minus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
