@@ -37,6 +37,7 @@ def _filter_run(model, X, seed, prior_from_start=-1, first_frame=0, sigma=20.0):
     """The real iterated EKF over noisy points of X: one FilterRecord per frame."""
     rng = np.random.default_rng(seed)
     flt = PoseFilter(model)
+    flt.keep_prior = True
     flt.reset(X[0])
     records = []
     for k in range(len(X)):

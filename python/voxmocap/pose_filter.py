@@ -193,6 +193,9 @@ class PoseFilter:
             )
         cfg.finite_difference_jacobian = jacobian == "finite_difference"
         self._core = _core.PoseFilterCore(model.core, cfg)
+        # With keep_prior, update() keeps the (state, covariance) it started from in last_prior
+        # (the tracker's records for the offline smoother, voxmocap.smooth).
+        self.keep_prior = False
         self.last_prior: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
@@ -291,8 +294,8 @@ class PoseFilter:
             if not np.all(np.isfinite(z[valid])):
                 raise ValueError("z: points marked valid contain NaN or infinite values")
         s = np.empty(0) if sigma is None else _point_sigma(sigma, "sigma")
-        # the prior this update starts from, for an offline smoother (voxmocap.smooth)
-        self.last_prior = (self._core.state, self._core.covariance)
+        if self.keep_prior:
+            self.last_prior = (self._core.state, self._core.covariance)
         r = self._core.update(np.ascontiguousarray(z), np.ascontiguousarray(valid), s)
         return FilterUpdate(
             state=np.array(r.state),

@@ -317,6 +317,7 @@ class Tracker:
                 flt.state, self._held, rtol=0.0, atol=1e-9
             )
             prior_from = self._filter_frame if linked else -1
+            flt.keep_prior, flt.last_prior = True, None
             self._track(voxels, result)  # may reset the tracker (a rejected model)
             result.filter_record = self._filter_record(flt, result, prior_from)
         self._filter_frame = None if result.filter_record is None else frame
