@@ -345,6 +345,7 @@ class Tracker:
             covariance=flt.covariance,
             process_std=flt.process_std,
             dimensions=flt.model.dimensions_view,  # the model never changes it
+            orientation=flt.model.orientation,
         )
 
     def _silhouettes(self, images: Sequence[np.ndarray], timings: dict[str, float]) -> list:
