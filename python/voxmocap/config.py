@@ -1037,6 +1037,36 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_swap_distance",
+                0.0,
+                "float",
+                "when the limb search moved an arm so that its hand lies within this of the "
+                "other hand, the other arm is searched for again, anywhere, with the moved "
+                "forearm as an obstacle keeping its voxels (Tracker._untangle_arms; 0: off): "
+                "the crossed hands of CMU salsa part (frames 17-18) and one arm lies along the "
+                "other's forearm, explaining the same voxels",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_swap_margin",
+                20.0,
+                "float",
+                "the other arm of tracking.arm_swap_distance is replaced when the arm found "
+                "scores at least this many voxels higher, forearms not sharing voxels",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_swap_support",
+                0.1,
+                "float",
+                "... and its forearm alone explains voxels filling at least this fraction of "
+                "its volume (as tracking.arm_search_lower_support: a forearm the carving lost, "
+                "folded over the chest, had 0.05-0.09; the true one along the torso's front "
+                "0.14-0.21)",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search_sigma",
                 0.3,
                 "float",

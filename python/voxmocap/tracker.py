@@ -892,6 +892,7 @@ class Tracker:
         prior = np.array(prior, copy=True)
         prior_mean = np.array(prior_mean, copy=True)
         jump = _ArmJump.of(self, prior_mean, labeled)
+        moved_arms = []
         for limb, (upper, lower, _, middle, end, up_a, lo_a) in LIMB_ANGLES.items():
             rows = [upper, lower, middle, end]
             used = update.used[rows]
@@ -956,13 +957,50 @@ class Tracker:
             if arm and not self._forearm_supported(evidence, found, limb, arm_params):
                 continue
             fitted = found
-            prior_mean[idx] = found[idx]
-            e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
-            prior[e, :] = 0.0
-            prior[:, e] = 0.0
-            prior[e, e] = cfg.limb_search_sigma**2
+            _widen(prior_mean, prior, found, idx, cfg.limb_search_sigma)
+            if arm:
+                moved_arms.append(limb)
             log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
+        if cfg.arm_swap_distance > 0:
+            for limb in moved_arms:
+                fitted = self._untangle_arms(evidence, fitted, prior_mean, prior, limb)
         return fitted, prior_mean, prior
+
+    def _untangle_arms(self, evidence, fitted, prior_mean, prior, moved: str) -> np.ndarray:
+        """After the limb search moved the arm ``moved`` so that its hand lies within
+        ``tracking.arm_swap_distance`` of the other arm's hand, the other arm is searched
+        for again ignoring where it was (no stay weight) with the moved forearm as an
+        obstacle that keeps its voxels (``LimbSearchParams.forearms_cross`` off), and
+        replaced when what it finds, judged so, scores ``tracking.arm_swap_margin`` higher,
+        lies with its hand as far from the other one and has ``tracking.arm_swap_support``
+        of its forearm's voxels. CMU salsa frames 17-18: the crossed hands part, the
+        labeling measures each hand where the other one is, the search puts the left arm
+        right and the right one still lies along it, explaining the same voxels: with
+        forearms that may share voxels the true arm scored 58 / 84 against that one's
+        46 / 89, with the left forearm keeping them 58 / 84 against -19 / 40 (the true
+        forearm, along the torso's front, has 0.21 / 0.16 of its voxels of its own).
+        Updates ``prior_mean`` and ``prior`` in place like a search; returns the state."""
+        from .limb_search import LIMB_ANGLES, lower_part_support, search_limb
+
+        cfg = self.config.tracking
+        other = "arm_r" if moved == "arm_l" else "arm_l"
+        end_m = LIMB_ANGLES[moved][4]
+        *_, end, up_a, lo_a = LIMB_ANGLES[other]
+        P = np.asarray(self.model.points(fitted))
+        if np.linalg.norm(P[end] - P[end_m]) >= cfg.arm_swap_distance:
+            return fitted
+        params = dataclasses.replace(_arm_search_params(cfg), forearms_cross=False, stay_weight=0.0)
+        found, score, before = search_limb(evidence, self.model, fitted, other, params)
+        Q = np.asarray(self.model.points(found))
+        if (
+            score - before < cfg.arm_swap_margin
+            or np.linalg.norm(Q[end] - Q[end_m]) < cfg.arm_swap_distance
+            or lower_part_support(evidence, self.model, found, other, params) < cfg.arm_swap_support
+        ):
+            return fitted
+        _widen(prior_mean, prior, found, 7 + np.array(up_a + lo_a), cfg.limb_search_sigma)
+        log.debug("%s untangled from %s (score %.0f -> %.0f)", other, moved, before, score)
+        return found
 
     def _forearm_supported(self, evidence: Any, found: np.ndarray, limb: str, params) -> bool:
         """Whether the limb search's arm ``found`` has voxels of its own along its forearm:
@@ -1295,6 +1333,16 @@ class _ArmJump:
         d_meas = np.linalg.norm(p - self.measured[rows], axis=1)
         d = np.fmin(d, d_meas)
         return self.weight * float(np.sum(np.maximum(d - self.allow[rows], 0.0)))
+
+
+def _widen(prior_mean: np.ndarray, prior: np.ndarray, found: np.ndarray, idx, sigma: float):
+    """The prediction takes a searched limb's angles ``found[idx]`` (Eq. 15 indices), their
+    variance widened to ``sigma`` (rad) and decorrelated; in place."""
+    prior_mean[idx] = found[idx]
+    e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
+    prior[e, :] = 0.0
+    prior[:, e] = 0.0
+    prior[e, e] = sigma**2
 
 
 def _limb_explained(update: Any, rows: list[int], residual: float) -> bool:
