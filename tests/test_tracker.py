@@ -778,3 +778,172 @@ def test_arms_acquired_long_are_measured_again_from_the_tracked_pose(walk_16, mo
     on_acquired, on_final = arms(default_config().replace(acquisition={"track_arm_frames": 20}))
     assert on_acquired == pytest.approx(off_acquired)
     assert on_final == pytest.approx(true_arm, abs=25.0), (on_acquired, on_final, true_arm)
+
+
+@pytest.fixture(scope="module")
+def salsa_frames(shared_data):
+    """CMU salsa frames 18 (the crossed hands parted: 298 mm apart) and 22 (hands 68 mm
+    apart): exact body voxels (25 mm), the model, a state fitted to the true points, the
+    true points."""
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel, PoseFilter
+    from voxmocap.body import make_state
+
+    sm = synth.SubjectModel("adult_male")
+    clip = shared_data / "bvh" / "cmu_60_10_salsa_dance.bvh"
+    mo = synth.retarget(synth.read_bvh(clip), sm.spec, fps=10.0, frames=23)
+    model = BodyModel(sm.dimensions)
+    out = {}
+    for f in (18, 22):
+        truth = sm.points(mo)[f]
+        pf = PoseFilter(model)
+        pf.reset(make_state(truth[0], np.eye(3), np.zeros(16)), {"orientation": 1.5})
+        for _ in range(6):
+            pf.update(truth)
+            pf.reset(pf.state, {"translation": 100.0, "orientation": 0.5})
+        centers, _ = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
+        voxels = SimpleNamespace(
+            indices=np.round(centers / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
+        )
+        out[f] = (voxels, pf.state, truth)
+    return model, out
+
+
+def test_an_arm_along_the_forearm_the_search_moved_is_untangled(walk, salsa_frames):
+    # tracking.arm_swap_*: CMU salsa frame 18, the labeling measured each hand where the other
+    # one is; the search moves the (folded) left arm right, and the right arm, fitted along the
+    # left forearm, explains the same voxels. With the check, the right arm is searched for
+    # with the left forearm keeping its voxels and goes where the left hand was measured.
+    from voxmocap.limb_search import LIMB_ANGLES
+
+    model, frames = salsa_frames
+    voxels, x, truth = frames[18]
+    hand_l, hand_r = LIMB_ANGLES["arm_l"][4], LIMB_ANGLES["arm_r"][4]
+    assert np.linalg.norm(model.points(x)[[hand_l, hand_r]] - truth[[hand_l, hand_r]]) < 40.0
+    up, lo, _, elbow, _, ua, la = LIMB_ANGLES["arm_r"]
+    idx = 7 + np.array(ua + la)
+    # the right arm reaching along the left forearm to the left hand
+    along = truth.copy()
+    along[[lo, hand_r]] = truth[[LIMB_ANGLES["arm_l"][1], hand_l]]
+    tracker = Tracker(walk.cameras, default_config())
+    tracker.model = model
+    lab = SimpleNamespace(points=along, valid=np.ones(23, bool))
+    wrong = x.copy()
+    wrong[idx] = tracker._fit_limb_to(lab, x, [up, lo, elbow, hand_r], idx)[idx]
+    lo_l = LIMB_ANGLES["arm_l"][6]
+    wrong[7 + lo_l[1]] = model.upper[lo_l[1]]  # the left forearm folded: searched for
+    P = np.asarray(model.points(wrong))
+    assert np.linalg.norm(P[hand_r] - truth[hand_l]) < 80.0  # measured 58
+    assert np.linalg.norm(P[hand_l] - truth[hand_l]) > 150.0  # measured 186
+    used = np.ones(23, bool)
+    used[[2, 6, 15, hand_l]] = False  # the left arm's points: the fit does not explain it
+    update = SimpleNamespace(used=used, residual=np.zeros((23, 3)))
+    swapped = truth.copy()
+    swapped[hand_l] = truth[hand_r]  # the left hand measured where the right one is
+    valid = np.zeros(23, bool)
+    valid[hand_l] = True
+    beside = swapped.copy()
+    beside[hand_l] = truth[hand_r] + [0.0, 0.0, -150.0]  # measured 150 mm below the right hand
+    for measured, keys, untangled in (
+        (swapped, {"arm_swap_distance": 0.0}, False),
+        (swapped, {}, True),
+        (truth, {}, False),  # no sign of a swap: the left hand measured where it is
+        (beside, {}, False),  # the right arm found is not where the left hand was measured
+        (swapped, {"arm_swap_margin": 200.0}, False),  # not scoring that much better
+        (swapped, {"arm_swap_support": 0.9}, False),  # its forearm not that full of voxels
+    ):
+        cfg = default_config().replace(
+            tracking={
+                "arm_search_score": -1000.0,  # arms searched for only when not explained
+                "arm_jump_weight": 0.0,
+                "arm_swap_distance": 100.0,
+                **keys,
+            }
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        labeled = SimpleNamespace(valid=valid, points=measured)
+        found, _, cov = tracker._search_limbs(voxels, labeled, update, wrong, wrong, np.eye(22))
+        Q = np.asarray(model.points(found))
+        assert np.linalg.norm(Q[hand_l] - truth[hand_l]) < 40.0  # the search's own work
+        off = np.linalg.norm(Q[hand_r] - truth[hand_r])
+        if untangled:
+            assert off < 80.0, off
+            assert cov[idx[0] - 1, idx[0] - 1] != 1.0  # the prediction's variance widened
+        else:
+            np.testing.assert_array_equal(found[idx], wrong[idx])
+
+
+def test_hands_truly_close_are_not_untangled(walk, salsa_frames, monkeypatch):
+    # CMU salsa frame 22: the hands 68 mm apart; the search moves the folded left arm back
+    # next to the right hand, which stays where it is.
+    from voxmocap.limb_search import LIMB_ANGLES
+
+    model, frames = salsa_frames
+    voxels, x, truth = frames[22]
+    hand_l, hand_r = LIMB_ANGLES["arm_l"][4], LIMB_ANGLES["arm_r"][4]
+    assert np.linalg.norm(truth[hand_l] - truth[hand_r]) < 100.0
+    lo_l = LIMB_ANGLES["arm_l"][6]
+    wrong = x.copy()
+    wrong[7 + lo_l[1]] = model.upper[lo_l[1]]
+    used = np.ones(23, bool)
+    used[[2, 6, 15, hand_l]] = False
+    update = SimpleNamespace(used=used, residual=np.zeros((23, 3)))
+    cfg = default_config().replace(
+        tracking={"arm_search_score": -1000.0, "arm_jump_weight": 0.0, "arm_swap_distance": 100.0}
+    )
+    tracker = Tracker(walk.cameras, cfg)
+    tracker.model = model
+    valid = np.zeros(23, bool)
+    valid[[hand_l, hand_r]] = True
+    measured = truth.copy()
+    measured[hand_l] = truth[hand_r]  # the left hand measured on the right one, 68 mm away
+    labeled = SimpleNamespace(valid=valid, points=measured)
+    searches = []
+    search = Tracker._untangle_arms
+
+    def untangle(self, *args):
+        searches.append(args[-1])
+        return search(self, *args)
+
+    monkeypatch.setattr(Tracker, "_untangle_arms", untangle)
+    found, _, _ = tracker._search_limbs(voxels, labeled, update, wrong, wrong, np.eye(22))
+    Q = np.asarray(model.points(found))
+    assert searches == ["arm_l"]
+    assert np.linalg.norm(Q[hand_l] - truth[hand_l]) < 40.0
+    assert np.linalg.norm(Q[hand_r] - truth[hand_r]) < 40.0
+
+
+def test_an_arm_the_search_found_is_kept_when_the_fit_after_it_explains_the_voxels_worse(
+    walk, turn_frame
+):
+    # tracking.arm_keep_*: the labeling pass after a search can measure the found arm's hand
+    # on another part, and the fit follows it; when the fit's arm lies far from the found
+    # one and scores clearly lower, the found angles go back into the filter's state.
+    from voxmocap.limb_search import LIMB_ANGLES
+
+    voxels, model, truth, points = turn_frame
+    *_, hand, up, lo = LIMB_ANGLES["arm_r"]
+    idx = 7 + np.array(up + lo)
+    wrong = truth.copy()
+    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
+    assert np.linalg.norm(model.points(wrong)[hand] - points[hand]) > 400.0
+    other = truth.copy()
+    other[7 + 2] += 0.05  # the left shoulder a little off: the fit's, not the search's
+    for distance, searched_from, found, fitted, kept in (
+        (50.0, wrong, truth, wrong, True),  # the fit left the right arm found: it comes back
+        (0.0, wrong, truth, wrong, False),  # off
+        (50.0, truth, wrong, truth, False),  # the fit's arm explains the voxels better
+    ):
+        cfg = default_config().replace(tracking={"arm_keep_distance": distance})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        tracker._filter = tracker._new_filter(model)
+        state = fitted.copy()
+        state[7 + 2] = other[7 + 2]
+        tracker._filter.reset(state, np.eye(22))
+        tracker._keep_searched_arms(voxels, searched_from, found)
+        x = tracker._filter.state
+        assert x[7 + 2] == pytest.approx(other[7 + 2])  # the rest of the fit kept
+        np.testing.assert_allclose(x[idx], (found if kept else fitted)[idx], atol=1e-9)
+        np.testing.assert_allclose(tracker._filter.covariance, np.eye(22))

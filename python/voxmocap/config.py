@@ -1067,6 +1067,25 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_keep_distance",
+                0.0,
+                "float",
+                "after the labeling pass and fit that follow a limb search, an arm the search "
+                "replaced whose hand the fit moved more than this from the found one, onto a "
+                "configuration scoring tracking.arm_keep_margin less against the voxels, gets "
+                "the found angles back (Tracker._keep_searched_arms; 0: off): the labels from "
+                "the found arm can measure its hand on another part",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_keep_margin",
+                20.0,
+                "float",
+                "see tracking.arm_keep_distance (voxels of the limb search's score)",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search_sigma",
                 0.3,
                 "float",

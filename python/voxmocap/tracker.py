@@ -635,6 +635,7 @@ class Tracker:
         # The limb search acts through a labeling pass: with relabel = 0 it brings one along
         # when it replaced a limb.
         cfg = self.config.tracking
+        search = None  # (state searched from, state found) when the search replaced a limb
         for k in range(max(cfg.relabel, int(cfg.limb_search))):
             replaced = False
             if k == 0 and cfg.limb_search:
@@ -643,6 +644,8 @@ class Tracker:
                         voxels, labeled, update, fitted, prior_mean, prior
                     )
                 replaced = not np.array_equal(searched[0], fitted)
+                if replaced:
+                    search = (fitted, searched[0])
                 fitted, prior_mean, prior = searched
             if not replaced and (cfg.relabel == 0 or self._labels_hold(labeled, update, fitted)):
                 break
@@ -654,6 +657,9 @@ class Tracker:
                 flt.reset(prior_mean, prior)
                 update = flt.update(labeled.points, labeled.valid)
             fitted = flt.state
+        if search is not None:
+            with _Timer(t, "limb_search"):
+                self._keep_searched_arms(voxels, *search)
         result.labels = labeled
         self._learn_head_top(labeled, params)
         with _Timer(t, "filter"):
@@ -963,44 +969,94 @@ class Tracker:
             log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
         if cfg.arm_swap_distance > 0:
             for limb in moved_arms:
-                fitted = self._untangle_arms(evidence, fitted, prior_mean, prior, limb)
+                fitted = self._untangle_arms(evidence, labeled, fitted, prior_mean, prior, limb)
         return fitted, prior_mean, prior
 
-    def _untangle_arms(self, evidence, fitted, prior_mean, prior, moved: str) -> np.ndarray:
+    def _untangle_arms(self, evidence, labeled, fitted, prior_mean, prior, moved: str):
         """After the limb search moved the arm ``moved`` so that its hand lies within
-        ``tracking.arm_swap_distance`` of the other arm's hand, the other arm is searched
-        for again ignoring where it was (no stay weight) with the moved forearm as an
-        obstacle that keeps its voxels (``LimbSearchParams.forearms_cross`` off), and
-        replaced when what it finds, judged so, scores ``tracking.arm_swap_margin`` higher,
-        lies with its hand as far from the other one and has ``tracking.arm_swap_support``
-        of its forearm's voxels. CMU salsa frames 17-18: the crossed hands part, the
-        labeling measures each hand where the other one is, the search puts the left arm
-        right and the right one still lies along it, explaining the same voxels: with
-        forearms that may share voxels the true arm scored 58 / 84 against that one's
-        46 / 89, with the left forearm keeping them 58 / 84 against -19 / 40 (the true
-        forearm, along the torso's front, has 0.21 / 0.16 of its voxels of its own).
-        Updates ``prior_mean`` and ``prior`` in place like a search; returns the state."""
+        ``tracking.arm_swap_distance`` of the other arm's hand, while the labeling measured
+        the moved arm's hand at least that far from where it is now: the two hands may have
+        swapped, and the other arm is searched for again ignoring where it was (no stay
+        weight), with the moved forearm as an obstacle that keeps its voxels
+        (``LimbSearchParams.forearms_cross`` off). What it finds replaces it when, judged
+        so, it scores ``tracking.arm_swap_margin`` higher, its hand lies within
+        ``arm_swap_distance`` of the moved arm's measured hand (where the labeling found a
+        hand), and its forearm has ``arm_swap_support`` of its volume in voxels of its own.
+
+        CMU salsa frames 17-18: the crossed hands part, the labeling measures each hand
+        where the other one is, the search puts the left arm right and the right one still
+        lies along it: with forearms that may share voxels the true right arm scored 58 / 84
+        against that one's 46 / 89; with the left forearm keeping them, 58 / 84 against
+        -19 / 40 (along the torso's front the true forearm has 0.21 / 0.16 of its volume in
+        voxels of its own). Updates ``prior_mean`` and ``prior`` in place like a search;
+        returns the state."""
         from .limb_search import LIMB_ANGLES, lower_part_support, search_limb
 
         cfg = self.config.tracking
+        limit = cfg.arm_swap_distance
         other = "arm_r" if moved == "arm_l" else "arm_l"
         end_m = LIMB_ANGLES[moved][4]
         *_, end, up_a, lo_a = LIMB_ANGLES[other]
         P = np.asarray(self.model.points(fitted))
-        if np.linalg.norm(P[end] - P[end_m]) >= cfg.arm_swap_distance:
+        measured = np.asarray(labeled.points[end_m], dtype=float)
+        if (
+            not labeled.valid[end_m]
+            or np.linalg.norm(P[end] - P[end_m]) >= limit
+            or np.linalg.norm(measured - P[end_m]) < limit
+        ):
             return fitted
         params = dataclasses.replace(_arm_search_params(cfg), forearms_cross=False, stay_weight=0.0)
         found, score, before = search_limb(evidence, self.model, fitted, other, params)
-        Q = np.asarray(self.model.points(found))
+        hand = np.asarray(self.model.points(found))[end]
         if (
             score - before < cfg.arm_swap_margin
-            or np.linalg.norm(Q[end] - Q[end_m]) < cfg.arm_swap_distance
+            or np.linalg.norm(hand - measured) >= limit
             or lower_part_support(evidence, self.model, found, other, params) < cfg.arm_swap_support
         ):
             return fitted
         _widen(prior_mean, prior, found, 7 + np.array(up_a + lo_a), cfg.limb_search_sigma)
         log.debug("%s untangled from %s (score %.0f -> %.0f)", other, moved, before, score)
         return found
+
+    def _keep_searched_arms(self, voxels: Any, searched_from: np.ndarray, found: np.ndarray):
+        """After the labeling pass and the fit that follow a limb search: an arm the search
+        replaced (its angles in ``found`` differ from ``searched_from``) whose hand the fit
+        then moved more than ``tracking.arm_keep_distance`` away from the found one, onto a
+        configuration that scores ``tracking.arm_keep_margin`` less against the voxels, gets
+        the found angles back in the filter's state (the rest of the fit kept). The labels
+        from the found arm can measure its hand where another part is, and the fit follows
+        them: CMU salsa and jumps, seeds 0-3, 19 of 121 searched arms went from within 80 mm
+        of the true hand to 100-260 mm off so, each scoring 20-130 voxels below the found."""
+        from .limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+
+        cfg = self.config.tracking
+        if cfg.arm_keep_distance <= 0:
+            return
+        flt = self._filter
+        x = np.asarray(flt.state, dtype=float)
+        kept = x.copy()
+        evidence = None
+        params = _arm_search_params(cfg)
+        for limb in ("arm_l", "arm_r"):
+            *_, end, up_a, lo_a = LIMB_ANGLES[limb]
+            idx = 7 + np.array(up_a + lo_a)
+            if np.array_equal(found[idx], searched_from[idx]):
+                continue
+            y = x.copy()
+            y[idx] = found[idx]
+            if np.linalg.norm(self.model.points(y)[end] - self.model.points(x)[end]) <= (
+                cfg.arm_keep_distance
+            ):
+                continue
+            if evidence is None:
+                evidence = VoxelEvidence.of(voxels)
+            s_found = limb_score(evidence, self.model, y, limb, params)
+            s_fit = limb_score(evidence, self.model, x, limb, params)
+            if s_found - s_fit >= cfg.arm_keep_margin:
+                kept[idx] = found[idx]
+                log.debug("%s kept as searched (score %.0f, fitted %.0f)", limb, s_found, s_fit)
+        if not np.array_equal(kept, x):
+            flt.reset(kept, flt.covariance)
 
     def _forearm_supported(self, evidence: Any, found: np.ndarray, limb: str, params) -> bool:
         """Whether the limb search's arm ``found`` has voxels of its own along its forearm:
