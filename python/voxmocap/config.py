@@ -1067,6 +1067,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_predicted",
+                False,
+                "bool",
+                "the limb search of an arm also scores the arm where the filter predicted it "
+                "(from the second tracked frame on): the fit can follow labels that took it "
+                "away from there",
+            ),
+            Key(
                 "arm_keep_distance",
                 0.0,
                 "float",

@@ -925,6 +925,13 @@ class Tracker:
                 measured = fitted.copy()
                 measured[idx] = self._fit_limb_to(labeled, fitted, rows, idx)[idx]
                 candidates.append(measured)
+            if arm and cfg.arm_search_predicted and self._previous is not None:
+                # where the filter predicted the arm: the fit can follow labels that took it
+                # away from there (CMU jumps seed 3 frames 41-43: predicted right, fitted and
+                # searched 480-710 mm off, the true arm scoring 30-50 voxels better)
+                predicted = fitted.copy()
+                predicted[idx] = prior_mean[idx]
+                candidates.append(predicted)
             found, score, before = search_limb(
                 evidence,
                 self.model,
@@ -990,6 +997,8 @@ class Tracker:
         -19 / 40 (along the torso's front the true forearm has 0.21 / 0.16 of its volume in
         voxels of its own). Updates ``prior_mean`` and ``prior`` in place like a search;
         returns the state."""
+        from types import SimpleNamespace
+
         from .limb_search import LIMB_ANGLES, lower_part_support, search_limb
 
         cfg = self.config.tracking
@@ -1006,7 +1015,21 @@ class Tracker:
         ):
             return fitted
         params = dataclasses.replace(_arm_search_params(cfg), forearms_cross=False, stay_weight=0.0)
-        found, score, before = search_limb(evidence, self.model, fitted, other, params)
+        # besides the grid, the arm's angles fitted to its own elbow and that hand
+        upper, _, _, middle, *_ = LIMB_ANGLES[other]
+        points = np.array(labeled.points, dtype=float, copy=True)
+        points[end] = measured
+        valid = np.zeros(len(points), bool)
+        valid[[upper, middle, end]] = True
+        valid &= np.all(np.isfinite(points), axis=1)
+        idx = 7 + np.array(up_a + lo_a)
+        candidate = fitted.copy()
+        candidate[idx] = self._fit_limb_to(
+            SimpleNamespace(points=points, valid=valid), fitted, [upper, middle, end], idx
+        )[idx]
+        found, score, before = search_limb(
+            evidence, self.model, fitted, other, params, candidates=[candidate]
+        )
         hand = np.asarray(self.model.points(found))[end]
         if (
             score - before < cfg.arm_swap_margin
@@ -1014,7 +1037,7 @@ class Tracker:
             or lower_part_support(evidence, self.model, found, other, params) < cfg.arm_swap_support
         ):
             return fitted
-        _widen(prior_mean, prior, found, 7 + np.array(up_a + lo_a), cfg.limb_search_sigma)
+        _widen(prior_mean, prior, found, idx, cfg.limb_search_sigma)
         log.debug("%s untangled from %s (score %.0f -> %.0f)", other, moved, before, score)
         return found
 
