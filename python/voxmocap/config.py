@@ -1038,13 +1038,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_swap_distance",
-                0.0,
+                100.0,
                 "float",
                 "when the limb search moved an arm so that its hand lies within this of the "
-                "other hand, the other arm is searched for again, anywhere, with the moved "
-                "forearm as an obstacle keeping its voxels (Tracker._untangle_arms; 0: off): "
-                "the crossed hands of CMU salsa part (frames 17-18) and one arm lies along the "
-                "other's forearm, explaining the same voxels",
+                "other hand while the labeling measured the moved hand at least this far from "
+                "it, the other arm is searched for again, anywhere, with the moved forearm as "
+                "an obstacle keeping its voxels, and replaced by an arm whose hand lies within "
+                "this of that measured hand (Tracker._untangle_arms; 0: off): the crossed "
+                "hands of CMU salsa part (frames 17-18), the labeling measures each hand "
+                "where the other is and one arm lies along the other's forearm. Seeds 0-3 "
+                "with arm_keep_distance 50, hands 0 / 100: see bench/README.md",
                 unit="mm",
                 check=_non_negative,
             ),
@@ -1067,22 +1070,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
-                "arm_search_predicted",
-                False,
-                "bool",
-                "the limb search of an arm also scores the arm where the filter predicted it "
-                "(from the second tracked frame on): the fit can follow labels that took it "
-                "away from there",
-            ),
-            Key(
                 "arm_keep_distance",
-                0.0,
+                50.0,
                 "float",
                 "after the labeling pass and fit that follow a limb search, an arm the search "
                 "replaced whose hand the fit moved more than this from the found one, onto a "
                 "configuration scoring tracking.arm_keep_margin less against the voxels, gets "
                 "the found angles back (Tracker._keep_searched_arms; 0: off): the labels from "
-                "the found arm can measure its hand on another part",
+                "the found arm can measure its hand on another part (CMU salsa and jumps: 19 "
+                "of 121 searched arms went from within 80 mm of the true hand to 100-260 mm "
+                "off, each scoring 20-130 voxels below the found one). Seeds 0-3 with "
+                "arm_swap_distance 100, hands 0 / 50: see bench/README.md",
                 unit="mm",
                 check=_non_negative,
             ),

@@ -925,13 +925,6 @@ class Tracker:
                 measured = fitted.copy()
                 measured[idx] = self._fit_limb_to(labeled, fitted, rows, idx)[idx]
                 candidates.append(measured)
-            if arm and cfg.arm_search_predicted and self._previous is not None:
-                # where the filter predicted the arm: the fit can follow labels that took it
-                # away from there (CMU jumps seed 3 frames 41-43: predicted right, fitted and
-                # searched 480-710 mm off, the true arm scoring 30-50 voxels better)
-                predicted = fitted.copy()
-                predicted[idx] = prior_mean[idx]
-                candidates.append(predicted)
             found, score, before = search_limb(
                 evidence,
                 self.model,
@@ -1007,12 +1000,10 @@ class Tracker:
         end_m = LIMB_ANGLES[moved][4]
         *_, end, up_a, lo_a = LIMB_ANGLES[other]
         P = np.asarray(self.model.points(fitted))
+        if np.linalg.norm(P[end] - P[end_m]) >= limit or not labeled.valid[end_m]:
+            return fitted
         measured = np.asarray(labeled.points[end_m], dtype=float)
-        if (
-            not labeled.valid[end_m]
-            or np.linalg.norm(P[end] - P[end_m]) >= limit
-            or np.linalg.norm(measured - P[end_m]) < limit
-        ):
+        if np.linalg.norm(measured - P[end_m]) < limit:
             return fitted
         params = dataclasses.replace(_arm_search_params(cfg), forearms_cross=False, stay_weight=0.0)
         # besides the grid, the arm's angles fitted to its own elbow and that hand
