@@ -1046,8 +1046,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "an obstacle keeping its voxels, and replaced by an arm whose hand lies within "
                 "this of that measured hand (Tracker._untangle_arms; 0: off): the crossed "
                 "hands of CMU salsa part (frames 17-18), the labeling measures each hand "
-                "where the other is and one arm lies along the other's forearm. Seeds 0-3 "
-                "with arm_keep_distance 50, hands 0 / 100: see bench/README.md",
+                "where the other is and one arm lies along the other's forearm. Seeds 0-3, "
+                "0 / 100: CMU salsa hands 62.5 / 59.5 mm (knees 35.1 / 34.3, knee flexion "
+                "4.8 / 5.0 deg), the other eight motions identical",
                 unit="mm",
                 check=_non_negative,
             ),
@@ -1071,7 +1072,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_keep_distance",
-                50.0,
+                0.0,
                 "float",
                 "after the labeling pass and fit that follow a limb search, an arm the search "
                 "replaced whose hand the fit moved more than this from the found one, onto a "
@@ -1079,8 +1080,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "the found angles back (Tracker._keep_searched_arms; 0: off): the labels from "
                 "the found arm can measure its hand on another part (CMU salsa and jumps: 19 "
                 "of 121 searched arms went from within 80 mm of the true hand to 100-260 mm "
-                "off, each scoring 20-130 voxels below the found one). Seeds 0-3 with "
-                "arm_swap_distance 100, hands 0 / 50: see bench/README.md",
+                "off, each scoring 20-130 voxels below the found one). Seeds 0-3, hands with 0 "
+                "/ 50: CMU salsa 59.5 / 55.7, jumps 45.5 / 42.3, but CMU walk 77.3 / 80.4 mm "
+                "(its arms against the body score higher where they are wrong): off",
                 unit="mm",
                 check=_non_negative,
             ),
