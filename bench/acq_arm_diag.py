@@ -47,8 +47,8 @@ def main() -> None:
     state = {"frame": 0, "prims": None, "ends": [], "labels": None}
     arm_end, measure = acq_mod._arm_end, acq_mod.limb_measurements
 
-    def recording_end(centers, mask, start, vs):
-        e = arm_end(centers, mask, start, vs)
+    def recording_end(centers, mask, start, vs, *rest):
+        e = arm_end(centers, mask, start, vs, *rest)
         parts = None
         if state["prims"] is not None and mask.any():
             p = state["prims"]

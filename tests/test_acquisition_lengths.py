@@ -531,6 +531,44 @@ def test_an_arm_off_its_shoulder_is_not_measured():
     assert np.isfinite(z["arm"]).all()
 
 
+def test_an_arm_whose_labels_run_on_past_the_hand_gives_way_to_the_shorter_side():
+    # Walk frame 4 (exact voxels, true labels, true pose) with a column of voxels below the
+    # right hand labeled right lower arm, as the thigh's hull beside a hanging hand was on the
+    # CMU walk (seed 3: 20-114 thigh voxels in a lower arm, the arm measured 90-260 mm long).
+    sm, mo, grid, labels = _exact()
+    d = sm.dimensions
+    arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
+    model = BodyModel(d)
+    idx = np.round(grid.centers / VS).astype(np.int32)
+    tip = np.round(mo.points[4][18] / VS).astype(np.int32)  # the right fingertips' voxel
+    extra = np.array([tip - [0, 0, k] for k in range(1, 4)], np.int32)
+    extra = extra[~(extra[:, None, :] == idx[None]).all(axis=2).any(axis=1)]
+    assert len(extra) >= 2
+    idx = np.vstack([idx, extra])
+    labels = np.append(labels, [7] * len(extra))
+    lab_of = {tuple(i): int(v) for i, v in zip(idx, labels, strict=True)}
+    grid = make_grid((idx, np.zeros(3), VS))
+    gidx = np.round(grid.centers / VS).astype(int)
+    labels = np.array([lab_of[tuple(i)] for i in gidx], np.int32)
+    lab = SimpleNamespace(labels=labels, points=mo.points[4], valid=np.ones(23, bool))
+    lab.state = np.array(mo.states[4], float)
+    off = limb_measurements(grid, lab, model, np.deg2rad(30.0))
+    assert off["arm"][0] == pytest.approx(arm, abs=25.0)
+    assert off["arm"][1] > arm + 50.0  # run on past the hand (within side_tolerance)
+    shorter = AcquisitionParams().arm_side_shorter
+    assert 0 < shorter < off["arm"][1] - off["arm"][0]
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_side_shorter=shorter)
+    assert z["arm"] == (off["arm"][0], off["arm"][0])
+    assert z["calf"] == off["calf"]  # only the whole arms
+    # Sides within it, and a side not measured, are left as they are.
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_side_shorter=200.0)
+    assert z["arm"] == off["arm"]
+    lab.valid = np.ones(23, bool)
+    lab.valid[15] = False  # the left elbow: the left arm is not measured
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_side_shorter=shorter)
+    assert np.isnan(z["arm"][0]) and z["arm"][1] == off["arm"][1]
+
+
 def test_arm_measurement_keys_reach_the_acquirer():
     from voxmocap.config import default_config, load_config
     from voxmocap.tracker import Tracker
@@ -541,12 +579,18 @@ def test_arm_measurement_keys_reach_the_acquirer():
     p = Tracker._acquisition_params(SimpleNamespace(config=cfg, _labeling=None))
     assert p.arm_raised_angle == pytest.approx(np.pi)
     assert p.arm_shoulder_gap == 0.0
+    assert default_config().acquisition.arm_side_shorter == AcquisitionParams().arm_side_shorter
     on = {"acquisition": {"arm_raised_angle": 100.0, "arm_min_sigma": 150.0}}
     p = Tracker._acquisition_params(
         SimpleNamespace(config=load_config(overrides=on), _labeling=None)
     )
     assert p.arm_raised_angle == pytest.approx(np.deg2rad(100.0))
     assert p.arm_min_sigma == 150.0
+    off = {"acquisition": {"arm_side_shorter": 0.0}}
+    p = Tracker._acquisition_params(
+        SimpleNamespace(config=load_config(overrides=off), _labeling=None)
+    )
+    assert p.arm_side_shorter == 0.0
 
 
 def test_arm_min_sigma_weighs_the_arm_measurements_against_the_proportions():

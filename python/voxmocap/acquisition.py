@@ -174,6 +174,12 @@ class AcquisitionParams:
         jack seed 1, arms raised, torsos fitted 60-100 mm high and the arms 25-107 mm short).
         Off (pi) by default: at 100 degrees seed 1 was acquired right (-68 -> -1 mm) but its
         tracking broke in frames 15-18 (MPJPE 37.7 -> 48.1 mm).
+    arm_side_shorter : when a frame's two whole-arm measurements differ by more than this
+        (mm), the shorter one is both sides' (``side_tolerance`` then drops neither): a lower
+        arm's labels that take in the voxels beside it (the thigh's hull beside a hanging
+        hand, CMU walk seed 3: 20-114 thigh voxels, fingertips 150-300 mm low) only lengthen
+        the arm, and a long model labels more of them the next frame (seed 3 acquired +104
+        mm long; with 40: +3). 0: off.
     arm_min_sigma : floor (mm) of the accumulated whole-arm measurement's standard deviation
         in the network (above ``min_length_sigma``): the arms' errors are systematic, the
         model's shoulder at an acquisition frame's labeled pose (torsos 20-50 mm high on most
@@ -255,6 +261,7 @@ class AcquisitionParams:
     length_gate: float = 250.0
     arm_shoulder_gap: float = 100.0
     arm_raised_angle: float = np.pi
+    arm_side_shorter: float = 40.0
     arm_min_sigma: float = 0.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
@@ -503,6 +510,7 @@ def _limbs(grid, lab, model, params):
         params.split_min_bend,
         arm_shoulder_gap=params.arm_shoulder_gap,
         arm_raised_angle=params.arm_raised_angle,
+        arm_side_shorter=params.arm_side_shorter,
         **_leg_checks(params),
     )
 
@@ -530,6 +538,7 @@ def limb_measurements(
     side_tolerance=100.0,
     arm_shoulder_gap=0.0,
     arm_raised_angle=np.pi,
+    arm_side_shorter=0.0,
     knee_min_bend=None,
     calf_overrun=0.0,
     arm_extend=True,
@@ -566,7 +575,8 @@ def limb_measurements(
         degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
         the network's proportions split it better.
     side_tolerance : left and right values further apart than this (mm) are both dropped.
-    arm_shoulder_gap, arm_raised_angle : see ``AcquisitionParams`` (0 and pi: off).
+    arm_shoulder_gap, arm_raised_angle, arm_side_shorter : see ``AcquisitionParams`` (0, pi
+        and 0: off).
     arm_extend : a lower arm's fingertips go on along its voxels past its labels
         (``_arm_end``; for labels of a model whose arm may be short). Off for labels of a
         tracked pose (``acquisition.track_arm_frames``): with it the hanging arms of the
@@ -655,7 +665,12 @@ def limb_measurements(
         else:
             out["arm"][i] = float(np.linalg.norm(e - j))
     # The two sides are the same length (Sec. 7.2): sides that disagree by more than
-    # ``side_tolerance`` mean a labeling failure on one of them, and neither is used.
+    # ``side_tolerance`` mean a labeling failure on one of them, and neither is used. A whole
+    # arm's failure is its forearm's labels running on into the voxels beside the hand, which
+    # only lengthens it: the shorter side stands for both (``arm_side_shorter``).
+    left, right = out["arm"]
+    if arm_side_shorter > 0 and abs(left - right) > arm_side_shorter:  # False with a NaN
+        out["arm"] = [min(left, right)] * 2
     for k, (left, right) in out.items():
         if np.isfinite(left) and np.isfinite(right) and abs(left - right) > side_tolerance:
             out[k] = [np.nan, np.nan]

@@ -541,6 +541,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_side_shorter",
+                40.0,
+                "float",
+                "when an acquisition frame's two whole-arm measurements differ by more than "
+                "this, the shorter one stands for both (a forearm's labels that run on into the "
+                "thigh's hull beside a hanging hand only lengthen it; the longer model then "
+                "labels more of it: CMU walk seed 3 acquired 104 mm long, 3 with 40); 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_raised_angle",
                 180.0,
                 "float",
