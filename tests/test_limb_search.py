@@ -172,6 +172,7 @@ def _reference_score(args):
     (model, x, (joint, middle, end), _, _, radii, near, lo, corner, vs, pool, torso, half,
      head, head_r, others, empty_w, torso_w) = args[:18]  # fmt: skip
     torso_empty = args[23] if len(args) > 23 else 0.0
+    hand_empty = args[24] if len(args) > 24 else 1.0
     P = model.points(x)
     J, M, E = P[joint], P[middle], P[end]
 
@@ -184,7 +185,7 @@ def _reference_score(args):
     reach = radii + 0.5 * vs
     covered = (dist2(pool, J, M) <= reach[0] ** 2) | (dist2(pool, M, E) <= reach[1] ** 2)
 
-    def axis(a, b, start, by_torso):
+    def axis(a, b, start, by_torso, hand=1.0):
         L = np.linalg.norm(b - a)
         n = max(int(L / step), 1)
         s0 = min(start / max(L, 1e-9), 1.0)
@@ -202,11 +203,13 @@ def _reference_score(args):
         for o in others:
             inside |= dist2(p, o[:3], o[3:6]) <= 0.64 * o[6] ** 2
         per = (L / step) / n
-        empty = (value == 0).sum() + by_torso * (value == 2).sum()
+        w = np.where(t >= 1.0 - 0.4, hand, 1.0)  # the hand: C++ kHandFraction
+        empty = (w * (value == 0)).sum() + by_torso * (w * (value == 2)).sum()
         return empty * per, inside.sum() * per
 
     w = np.pi * radii**2 * step / vs**3
-    (e_up, o_up), (e_lo, o_lo) = axis(J, M, radii[0], 0.0), axis(M, E, 0.0, torso_empty)
+    (e_up, o_up) = axis(J, M, radii[0], 0.0)
+    (e_lo, o_lo) = axis(M, E, 0.0, torso_empty, hand_empty)
     score = covered.sum() - empty_w * (e_up * w[0] + e_lo * w[1])
     return score - torso_w * (o_up * w[0] + o_lo * w[1]), int(covered.sum())
 
@@ -518,3 +521,58 @@ def test_torso_empty_must_not_be_negative():
     evidence, model, truth, _ = _chest_scene()
     with pytest.raises(ValueError, match="torso_empty"):
         limb_score(evidence, model, truth, "arm_r", LimbSearchParams(torso_empty=-1.0))
+
+
+def test_a_forearm_whose_hand_the_carving_lost_is_found_with_hand_empty():
+    # tracking.arm_search_hand_empty: CMU walk frames 28-29, the true forearm raised in front
+    # with more of its thin hand carved away (55 % of the lower arm kept here) scores above
+    # the one across the chest, but the search finds another wrong arm 400 mm off: the true
+    # one's empty hand axis costs it too much. With the hand's empty samples at half weight
+    # the search finds the true arm.
+    evidence, model, truth, state = _chest_scene(hand_kept=0.45)
+    from voxmocap.body import POINT_NAMES
+
+    tip = POINT_NAMES.index("fingertips_r")
+    wrong = state([-np.pi / 2, 0.35, 0.98, 2.34])
+    base = dict(
+        torso_shrink=0.6, keep_start=True, forearms_cross=True, limb_margin=1.0, torso_empty=0.5
+    )
+    off, on = LimbSearchParams(**base), LimbSearchParams(**base, hand_empty=0.5)
+    for params, right in ((off, False), (on, True)):
+        found, _, _ = search_limb(evidence, model, wrong, "arm_r", params)
+        err = np.linalg.norm(model.points(found)[tip] - model.points(truth)[tip])
+        assert (err < 80.0) == right, (params.hand_empty, err)
+    # only empty hand samples are discounted: the true arm whose hand the carving kept
+    # scores the same
+    kept = _chest_scene(hand_kept=1.0)[0]
+    assert limb_score(kept, model, truth, "arm_r", on) == limb_score(kept, model, truth, "arm_r")
+    assert limb_score(evidence, model, truth, "arm_r", on) > limb_score(
+        evidence, model, truth, "arm_r", off
+    )
+
+
+def test_the_score_with_hand_empty_agrees_with_brute_force(core_calls):
+    # the lower part's samples in its last 0.4 count hand_empty times as empty (torso_empty
+    # and hand_empty together for a sample by the torso), the upper part's fully
+    evidence, model, truth, _ = _chest_scene(hand_kept=0.45)
+    rng = np.random.default_rng(5)
+    p = LimbSearchParams(torso_empty=0.5, hand_empty=0.3)
+    idx = 7 + np.array(LIMB_ANGLES["arm_r"][5] + LIMB_ANGLES["arm_r"][6])
+    n_changed = 0
+    for _ in range(80):
+        x = truth.copy()
+        x[idx] = rng.uniform(model.lower[idx - 7], model.upper[idx - 7])
+        got = limb_score(evidence, model, x, "arm_r", p)
+        assert core_calls[-1][24] == 0.3
+        want, _ = _reference_score(core_calls[-1])
+        assert got == pytest.approx(want, abs=1e-9)
+        n_changed += got != limb_score(
+            evidence, model, x, "arm_r", LimbSearchParams(torso_empty=0.5)
+        )
+    assert n_changed > 20  # configurations with empty samples on the hand
+
+
+def test_hand_empty_must_not_be_negative():
+    evidence, model, truth, _ = _chest_scene()
+    with pytest.raises(ValueError, match="hand_empty"):
+        limb_score(evidence, model, truth, "arm_r", LimbSearchParams(hand_empty=-0.5))

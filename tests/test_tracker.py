@@ -539,9 +539,11 @@ def test_the_arms_search_takes_the_torso_extension_from_the_configuration(
         assert [p.torso_margin for p in seen] == [value, value]
 
 
-def test_the_arms_search_takes_torso_empty_from_the_configuration(walk, turn_frame, monkeypatch):
-    # tracking.arm_search_torso_empty reaches the arms' search (and its trigger scores), the
-    # legs' search keeps 0
+def test_the_arms_search_takes_torso_and_hand_empty_from_the_configuration(
+    walk, turn_frame, monkeypatch
+):
+    # tracking.arm_search_torso_empty and arm_search_hand_empty reach the arms' search (and
+    # its trigger scores), the legs' search keeps 0 and 1
     import voxmocap.limb_search as ls
 
     voxels, model, truth, _ = turn_frame
@@ -556,7 +558,9 @@ def test_the_arms_search_takes_torso_empty_from_the_configuration(walk, turn_fra
     labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
     assert default_config().tracking.arm_search_torso_empty == 0.5
     for value in (0.5, 0.0):
-        cfg = default_config().replace(tracking={"arm_search_torso_empty": value})
+        cfg = default_config().replace(
+            tracking={"arm_search_torso_empty": value, "arm_search_hand_empty": 0.25 + value}
+        )
         tracker = Tracker(walk.cameras, cfg)
         tracker.model = model
         for update in (explained, missing):
@@ -565,6 +569,7 @@ def test_the_arms_search_takes_torso_empty_from_the_configuration(walk, turn_fra
             assert {limb for limb, _ in seen} >= ({"arm_l", "arm_r"})
             for limb, p in seen:
                 assert p.torso_empty == (value if limb.startswith("arm") else 0.0), limb
+                assert p.hand_empty == (0.25 + value if limb.startswith("arm") else 1.0), limb
 
 
 def test_the_thigh_check_of_the_lower_arms_follows_the_configuration(walk):

@@ -73,12 +73,14 @@ void bind_limb(py::module_& m) {
          const Eigen::Ref<const RowMatrixX3d>& pool, const Eigen::Matrix4d& torso,
          const Eigen::Vector3d& half, const Eigen::Vector3d& head, double head_radius,
          const Eigen::Ref<const RowMatrixXd>& others, double empty_weight, double torso_weight,
-         int grid, int keep, double stay_weight, bool search, bool keep_start, double torso_empty) {
+         int grid, int keep, double stay_weight, bool search, bool keep_start, double torso_empty,
+         double hand_empty) {
         Inputs in = make_inputs(points, upper_axes, lower_axes, radii, near, lo, origin, voxel_size,
                                 torso, half, head, head_radius, others, empty_weight, torso_weight,
                                 grid, keep, stay_weight);
         in.params.keep_start = keep_start;
         in.params.torso_empty = torso_empty;
+        in.params.hand_empty = hand_empty;
         const RowMatrixX3d pool_copy = pool;
         limbs::SearchResult r;
         {
@@ -100,10 +102,12 @@ void bind_limb(py::module_& m) {
       py::arg("head"), py::arg("head_radius"), py::arg("others"), py::arg("empty_weight"),
       py::arg("torso_weight"), py::arg("grid"), py::arg("keep"), py::arg("stay_weight"),
       py::arg("search") = true, py::arg("keep_start") = false, py::arg("torso_empty") = 0.0,
+      py::arg("hand_empty") = 1.0,
       "Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the "
       "given state only; keep_start also searches the lower part under the start's upper "
       "direction; torso_empty: how much a lower-part sample in a near cell of value 2 (next "
-      "to the torso's hull only) counts as empty. See voxmocap.limb_search.");
+      "to the torso's hull only) counts as empty; hand_empty: how much an empty sample on the "
+      "hand (the lower part's last 0.4) counts. See voxmocap.limb_search.");
 
   m.def(
       "near_grid",

@@ -62,12 +62,14 @@ namespace {
 
 // Samples along a -> b (from `start` mm past a): (empty, inside obstacles) weighted to the
 // part's length in half-voxel steps; a sample next to the torso's hull only (cell value 2)
-// counts `torso_empty` as empty. `near_limbs` (workspace) gets the obstacle limbs whose
+// counts `torso_empty` as empty, and an empty one at t >= `hand_from` (fraction of a -> b)
+// counts `hand_empty` times that. `near_limbs` (workspace) gets the obstacle limbs whose
 // bounding sphere meets the segment's: the others cannot hold a sample, so the answer is
 // Obstacles::inside's with fewer tests.
 void axis_terms(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double start, double step,
                 const Evidence& ev, const Obstacles& ob, std::vector<const Segment*>& near_limbs,
-                double torso_empty, double& empty, double& blocked) {
+                double torso_empty, double hand_from, double hand_empty, double& empty,
+                double& blocked) {
   const double L = (b - a).norm();
   const int n = std::max(static_cast<int>(L / step), 1);
   const double s0 = std::min(start / std::max(L, 1e-9), 1.0);
@@ -84,10 +86,11 @@ void axis_terms(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double start
     const double t = n == 1 ? 1.0 : s0 + (1.0 - s0) * i / (n - 1);
     const Eigen::Vector3d p = a + t * (b - a);
     const std::uint8_t v = ev.value_at(p);
+    const double w = t >= hand_from ? hand_empty : 1.0;
     if (v == 0)
-      e += 1.0;
+      e += w;
     else if (v == 2)
-      e += torso_empty;
+      e += w * torso_empty;
     if (ob.inside(p, near_limbs)) ++o;
   }
   empty = e * per;
@@ -179,8 +182,10 @@ struct Scorer {
     const Eigen::Vector3d M = data.points.row(limb.middle).transpose();
     const Eigen::Vector3d E = data.points.row(limb.end).transpose();
     double e_up, o_up, e_lo = 0.0, o_lo = 0.0;
-    axis_terms(J, M, limb.upper_radius, step, ev, ob, near_limbs, 0.0, e_up, o_up);
-    if (with_lower) axis_terms(M, E, 0.0, step, ev, ob, near_limbs, p.torso_empty, e_lo, o_lo);
+    axis_terms(J, M, limb.upper_radius, step, ev, ob, near_limbs, 0.0, 2.0, 1.0, e_up, o_up);
+    if (with_lower)
+      axis_terms(M, E, 0.0, step, ev, ob, near_limbs, p.torso_empty, 1.0 - kHandFraction,
+                 p.hand_empty, e_lo, o_lo);
     const Eigen::Vector3d ab_up = M - J, ab_lo = E - M;
     const double l2_up = ab_up.squaredNorm(), l2_lo = ab_lo.squaredNorm();
     const double r2_up = reach_up * reach_up, r2_lo = reach_lo * reach_lo;
@@ -246,6 +251,7 @@ void check(const body::Model& model, const Eigen::VectorXd& x, const LimbSpec& l
     throw std::invalid_argument("evidence: empty occupancy grid");
   if (!(ev.voxel_size > 0.0)) throw std::invalid_argument("evidence: voxel_size must be > 0");
   if (!(p.torso_empty >= 0.0)) throw std::invalid_argument("params: torso_empty must be >= 0");
+  if (!(p.hand_empty >= 0.0)) throw std::invalid_argument("params: hand_empty must be >= 0");
   if (!pool.allFinite()) throw std::invalid_argument("pool: voxel centres must be finite");
   if (p.grid < 2 || p.keep < 1) throw std::invalid_argument("params: grid >= 2 and keep >= 1");
 }

@@ -1187,9 +1187,10 @@ def search_limb(
     search: bool = True,
     keep_start: bool = False,
     torso_empty: typing.SupportsFloat | typing.SupportsIndex = 0.0,
+    hand_empty: typing.SupportsFloat | typing.SupportsIndex = 1.0,
 ) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], float, float]:
     """
-    Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the given state only; keep_start also searches the lower part under the start's upper direction; torso_empty: how much a lower-part sample in a near cell of value 2 (next to the torso's hull only) counts as empty. See voxmocap.limb_search.
+    Limb search (limb_search.hpp) -> (state, score, start score); search=False scores the given state only; keep_start also searches the lower part under the start's upper direction; torso_empty: how much a lower-part sample in a near cell of value 2 (next to the torso's hull only) counts as empty; hand_empty: how much an empty sample on the hand (the lower part's last 0.4) counts. See voxmocap.limb_search.
     """
 
 def segment_views(

@@ -946,6 +946,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_hand_empty",
+                1.0,
+                "float",
+                "for the limb search of an arm, how much an empty axis sample on the hand (the "
+                "forearm's last 0.4 to the fingertips) counts against one on the forearm (1: the "
+                "same): the hand is thinner than the model's forearm and bent at the wrist, and "
+                "the carving loses it first (CMU walk frames 28-29: the true arm raised in front "
+                "scored below one laid across the chest)",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_trigger_torso_margin",
                 1.0,
                 "float",

@@ -79,6 +79,10 @@ class LimbSearchParams:
         ``torso_margin``) counts as empty (0: not at all, 1: fully): a forearm laid along the
         chest's hull had no empty samples and outscored the true one, whose thin hand the
         carving had partly lost.
+    hand_empty : how much an empty axis sample on the hand (the lower part's last 0.4, C++
+        ``kHandFraction``: hand 0.108 and forearm 0.146 of the height) counts against one on
+        the forearm (1: the same). The hand is thinner than the forearm's cylinder and bent
+        at the wrist; the carving loses it first.
     """
 
     empty_weight: float = 2.0
@@ -93,6 +97,7 @@ class LimbSearchParams:
     limb_margin: float = 0.0
     torso_extend: float = 0.0
     torso_empty: float = 0.0
+    hand_empty: float = 1.0
 
 
 class VoxelEvidence:
@@ -240,7 +245,7 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
         raise ValueError(f"state: expected 23 finite values, got shape {x.shape}")
     args = _inputs(evidence, model, x, limb, p)
     found, score, start = _core.search_limb(
-        model.core, x, *args, search, p.keep_start, p.torso_empty
+        model.core, x, *args, search, p.keep_start, p.torso_empty, p.hand_empty
     )
     found, score = np.asarray(found), float(score)
     for cand in candidates:
@@ -251,7 +256,9 @@ def _call(evidence: VoxelEvidence, model: BodyModel, state, limb: str, p: LimbSe
         others_moved[7 + np.array(up_axes + lo_axes)] = False
         if not np.array_equal(y[others_moved], x[others_moved]):
             raise ValueError(f"candidates: may differ from state in the angles of {limb} only")
-        s_y = float(_core.search_limb(model.core, y, *args, False, False, p.torso_empty)[1])
+        s_y = float(
+            _core.search_limb(model.core, y, *args, False, False, p.torso_empty, p.hand_empty)[1]
+        )
         if s_y > score:
             found, score = y, s_y
     return found, score, float(start)

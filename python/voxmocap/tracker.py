@@ -1256,6 +1256,7 @@ def _arm_search_params(cfg: Any) -> Any:
         torso_extend=cfg.arm_search_torso_extend,
         torso_margin=cfg.arm_search_torso_margin,
         torso_empty=cfg.arm_search_torso_empty,
+        hand_empty=cfg.arm_search_hand_empty,
     )
 
 

@@ -71,7 +71,16 @@ struct SearchParams {
   // voxels no other part did without any empty sample (CMU walk), and outscored the true
   // forearm whose thin hand the carving had partly lost.
   double torso_empty = 0.0;
+  // An empty axis sample on the hand (the lower part's last kHandFraction of its length)
+  // counts this much of an empty one on the forearm: the hand is thinner than the model's
+  // forearm cylinder and bent at the wrist, and the carving loses it first (CMU walk frames
+  // 28-29: the true arm scored below one laid across the chest, its hand's axis empty).
+  double hand_empty = 1.0;
 };
+
+// The hand's share of a lower arm, elbow to fingertips (anthropometric tables: hand 0.108,
+// forearm 0.146 of the height).
+inline constexpr double kHandFraction = 0.4;
 
 struct SearchResult {
   Eigen::VectorXd state;
