@@ -531,10 +531,12 @@ def test_an_arm_off_its_shoulder_is_not_measured():
     assert np.isfinite(z["arm"]).all()
 
 
-def test_an_arm_whose_labels_run_on_past_the_hand_gives_way_to_the_shorter_side():
-    # Walk frame 4 (exact voxels, true labels, true pose) with a column of voxels below the
-    # right hand labeled right lower arm, as the thigh's hull beside a hanging hand was on the
-    # CMU walk (seed 3: 20-114 thigh voxels in a lower arm, the arm measured 90-260 mm long).
+def test_an_arm_whose_labels_run_on_by_the_thigh_gives_way_to_the_shorter_side():
+    # Walk frame 4 (exact voxels, true labels) with a column of voxels below the right hand
+    # labeled right lower arm, as the thigh's hull beside a hanging hand was on the CMU walk
+    # (seed 3: 20-114 thigh voxels in a lower arm, the arm measured 90-260 mm long). The
+    # walk's hand swings 240 mm clear of the thigh; labeled from a pose whose right thigh is
+    # swung forward by the hand (the arms' pose the same) it runs on by the thigh.
     sm, mo, grid, labels = _exact()
     d = sm.dimensions
     arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
@@ -551,15 +553,24 @@ def test_an_arm_whose_labels_run_on_past_the_hand_gives_way_to_the_shorter_side(
     gidx = np.round(grid.centers / VS).astype(int)
     labels = np.array([lab_of[tuple(i)] for i in gidx], np.int32)
     lab = SimpleNamespace(labels=labels, points=mo.points[4], valid=np.ones(23, bool))
-    lab.state = np.array(mo.states[4], float)
-    off = limb_measurements(grid, lab, model, np.deg2rad(30.0))
-    assert off["arm"][0] == pytest.approx(arm, abs=25.0)
-    assert off["arm"][1] > arm + 50.0  # run on past the hand (within side_tolerance)
+    true_state = np.array(mo.states[4], float)
+    by_thigh = true_state.copy()
+    by_thigh[7 + np.array([11, 13])] = (0.7, 0.67)  # the right hip flexed and turned out
     shorter = AcquisitionParams().arm_side_shorter
-    assert 0 < shorter < off["arm"][1] - off["arm"][0]
-    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_side_shorter=shorter)
-    assert z["arm"] == (off["arm"][0], off["arm"][0])
-    assert z["calf"] == off["calf"]  # only the whole arms
+    z = {}
+    for name, state in (("true", true_state), ("by_thigh", by_thigh)):
+        lab.state = state
+        off = limb_measurements(grid, lab, model, np.deg2rad(30.0))
+        on = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_side_shorter=shorter)
+        z[name] = off, on
+        assert off["arm"][0] == pytest.approx(arm, abs=25.0)
+        assert off["arm"][1] > arm + 50.0  # run on past the hand (within side_tolerance)
+        assert 0 < shorter < off["arm"][1] - off["arm"][0]
+        assert on["calf"] == off["calf"]  # only the whole arms
+    assert z["true"][0]["arm"] == z["by_thigh"][0]["arm"]  # the legs do not measure the arms
+    assert z["true"][1]["arm"] == z["true"][0]["arm"]  # the long hand is far from the thighs
+    off, on = z["by_thigh"]
+    assert on["arm"] == (off["arm"][0], off["arm"][0])
     # Sides within it, and a side not measured, are left as they are.
     z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_side_shorter=200.0)
     assert z["arm"] == off["arm"]

@@ -39,6 +39,7 @@ from .labeling import (
     TORSO,
     UNLABELED,
     LabelingParams,
+    _segment_distance,
     _shank_line,
     label_voxels,
     limb_end,
@@ -69,6 +70,9 @@ HEIGHT_POSE_PARTS = {
 
 _IGNORED = -3  # voxels of other blobs, left out of the acquisition
 _PART = PART_NAMES  # Fig. 17 order
+# arm_side_shorter: the longer arm's fingertips within this many voxel edges of a thigh's
+# surface (the model's, at the labeled pose) ran on into the thigh's hull
+_TIP_BY_THIGH = 3.0
 
 
 @dataclass(frozen=True)
@@ -175,11 +179,14 @@ class AcquisitionParams:
         Off (pi) by default: at 100 degrees seed 1 was acquired right (-68 -> -1 mm) but its
         tracking broke in frames 15-18 (MPJPE 37.7 -> 48.1 mm).
     arm_side_shorter : when a frame's two whole-arm measurements differ by more than this
-        (mm), the shorter one is both sides' (``side_tolerance`` then drops neither): a lower
-        arm's labels that take in the voxels beside it (the thigh's hull beside a hanging
-        hand, CMU walk seed 3: 20-114 thigh voxels, fingertips 150-300 mm low) only lengthen
-        the arm, and a long model labels more of them the next frame (seed 3 acquired +104
-        mm long; with 40: +3). 0: off.
+        (mm) and the longer one's fingertips lie within three voxels of a thigh's surface,
+        the shorter one is both sides' (``side_tolerance`` then drops neither): a lower arm's
+        labels that take in the thigh's hull beside a hanging hand (CMU walk seed 3: 20-114
+        thigh voxels, fingertips 150-300 mm low) only lengthen the arm, and a long model
+        labels more of them the next frame (seed 3 acquired +104 mm long; with 40: +3).
+        Without the thigh condition the reach and the salsa, whose sides differ by as much
+        with a raised or bent arm ending 400-950 mm from the thighs, were acquired worse.
+        0: off.
     arm_min_sigma : floor (mm) of the accumulated whole-arm measurement's standard deviation
         in the network (above ``min_length_sigma``): the arms' errors are systematic, the
         model's shoulder at an acquisition frame's labeled pose (torsos 20-50 mm high on most
@@ -601,6 +608,7 @@ def limb_measurements(
     else:
         up = np.asarray(model.part_poses(state))[0, :3, 2]
     out = {k: [np.nan, np.nan] for k in ("upper_arm", "lower_arm", "calf", "arm")}
+    tips = [None, None]  # the arms' measured fingertips
     for name, upper, lower, joint, middle, _ in LIMBS:
         kind, side = name.split("_")
         i = 0 if side == "l" else 1
@@ -626,7 +634,7 @@ def limb_measurements(
                 w = j - thigh[0]
                 if np.linalg.norm(w - (w @ thigh[1]) * thigh[1]) > arm_shoulder_gap:
                     continue
-            e = _arm_end(centers, labels == lower, m, vs, arm_extend)
+            e = tips[i] = _arm_end(centers, labels == lower, m, vs, arm_extend)
         else:
             # Walked from the shank's own centroid, which is inside the part. The calf ends
             # at the foot point, which is inside the foot (like every measurement point it is
@@ -670,7 +678,18 @@ def limb_measurements(
     # only lengthens it: the shorter side stands for both (``arm_side_shorter``).
     left, right = out["arm"]
     if arm_side_shorter > 0 and abs(left - right) > arm_side_shorter:  # False with a NaN
-        out["arm"] = [min(left, right)] * 2
+        # ... when the longer one ends by a thigh (CMU walk seed 3: its fingertips 18 mm
+        # inside and 42 mm outside the thigh's surface; the reach's and the salsa's sides that
+        # differ by as much, a raised or bent arm, end 400-950 mm from the thighs).
+        tip = tips[int(right > left)]
+        dims = model.dimensions_view
+        by_thigh = min(
+            float(_segment_distance(tip[None], joints[hip], joints[knee])[0])
+            - float(dims[_PART[thigh]]["radius"])
+            for _, thigh, _, hip, knee, _ in LIMBS[2:]
+        )
+        if by_thigh <= _TIP_BY_THIGH * vs:
+            out["arm"] = [min(left, right)] * 2
     for k, (left, right) in out.items():
         if np.isfinite(left) and np.isfinite(right) and abs(left - right) > side_tolerance:
             out[k] = [np.nan, np.nan]
