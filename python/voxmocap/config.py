@@ -545,9 +545,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 40.0,
                 "float",
                 "when an acquisition frame's two whole-arm measurements differ by more than "
-                "this, the shorter one stands for both (a forearm's labels that run on into the "
-                "thigh's hull beside a hanging hand only lengthen it; the longer model then "
-                "labels more of it: CMU walk seed 3 acquired 104 mm long, 3 with 40); 0: off",
+                "this and the longer one's fingertips lie within three voxels of a thigh's "
+                "surface, the shorter one stands for both (a forearm's labels that run on into "
+                "the thigh's hull beside a hanging hand only lengthen it, and the longer model "
+                "labels more of it: CMU walk seed 3 acquired 104 mm long, 3 with 40). Seeds 0-3 "
+                "with 0 / 40: CMU walk MPJPE 37.8 / 36.6, hands 77.3 / 68.1, elbows 44.8 / "
+                "40.2 mm, elbow flexion 10.9 / 9.3 deg (knees 39.6 / 40.5 mm); the other eight "
+                "motions the same. Without the thigh condition reach 17.0 -> 19.0 and salsa "
+                "32.3 -> 34.4 mm; 0: off",
                 unit="mm",
                 check=_non_negative,
             ),
@@ -952,8 +957,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "for the limb search of an arm, how much an empty axis sample on the hand (the "
                 "forearm's last 0.4 to the fingertips) counts against one on the forearm (1: the "
                 "same): the hand is thinner than the model's forearm and bent at the wrist, and "
-                "the carving loses it first (CMU walk frames 28-29: the true arm raised in front "
-                "scored below one laid across the chest)",
+                "the carving loses it first. Meant for CMU walk frames 28-29 (the true arm raised "
+                "in front scores below one laid across the chest); seeds 0-3 with 0.5: CMU walk "
+                "hands 68.1 -> 71.3 mm (frame 28 still wrong in every seed: seed 0's true "
+                "forearm has 0.13-0.24 of its volume in voxels in frames 28-29, below "
+                "arm_search_lower_support): 1",
                 check=_non_negative,
             ),
             Key(
