@@ -1107,6 +1107,42 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
         ),
     ),
+    "smooth": (
+        "Offline smoothing of a batch run (voxmocap run, demo; voxmocap.smooth): a Rauch-Tung-"
+        "Striebel smoother over the EKF's stored priors and posteriors, each tracked segment on "
+        "its own (acquisition, lost and flagged frames and restarts end a segment). On: "
+        "poses.csv, joint_angles.csv, joints.csv and motion.bvh hold the smoothed poses and "
+        "poses_filtered.csv, joint_angles_filtered.csv, joints_filtered.csv the filter's; the "
+        "streaming Tracker is not affected.",
+        (
+            Key("enabled", True, "bool", "smooth the poses of a run"),
+            Key(
+                "model",
+                "random_walk",
+                "str",
+                "the smoother's motion model: random_walk (the filter's identity transition) or "
+                "constant_velocity (white acceleration noise)",
+                choices=("random_walk", "constant_velocity"),
+            ),
+            Key(
+                "noise",
+                "data",
+                "str",
+                "its process noise per frame and parameter: data (each segment's own filtered "
+                "poses: the RMS of their frame-to-frame changes, of the second differences for "
+                "constant_velocity) or filter (filter.process_noise_*)",
+                choices=("data", "filter"),
+            ),
+            Key(
+                "noise_scale",
+                1.5,
+                "float",
+                "factor on that noise; smaller: smoother (seeds 0-3 of the nine accuracy "
+                "motions: 1.5 and 2 better than the filter on every measure, 1 not)",
+                check=_positive,
+            ),
+        ),
+    ),
     "output": (
         "What a run writes besides poses.csv, joints.csv, joint_angles.csv, body_model.json.",
         (
