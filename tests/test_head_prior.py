@@ -147,3 +147,73 @@ def test_tracker_passes_the_head_top_arm_distance():
     assert Tracker(default_rig(2), default_config())._labeling.head_top_arm_distance == 0.0
     with pytest.raises(ValueError, match="head_top_arm_distance"):
         default_config().replace(tracking={"head_top_arm_distance": -1.0})
+
+
+def test_top_margin_passes_over_a_crust_on_a_predicted_upper_arm():
+    # tracking.head_top_upper_arm_distance: at the top of a jumping jack the crust on an upper
+    # arm raised beside the head is as high as the head's; per segment limits (forearms 0).
+    head, arm = (0.0, 0.0, 1700.0), (0.0, 250.0, 1750.0)
+    grid = _balls(head, arm)
+    pred = (0.0, 125.0, 1700.0)  # half way: both near-best, the arm's crust higher
+    forearm = np.array([[0.0, 250.0, 1950.0], [0.0, 250.0, 2250.0]])  # elbow, fingertips
+    upper = np.array([[0.0, 230.0, 1450.0], [0.0, 250.0, 1950.0]])  # shoulder, elbow
+    segs = np.stack([forearm, upper])
+    kw = dict(above_weight=0.0, top_margin=0.1, arm_segments=segs)
+    assert np.linalg.norm(_search(grid, pred, **kw) - np.asarray(arm)) <= VS  # off
+    found = _search(grid, pred, arm_distance=[0.0, 100.0], **kw)
+    assert np.linalg.norm(found - np.asarray(head)) <= VS
+    # The forearm's limit alone does not reach the arm's crust (200 mm from the elbow).
+    assert np.linalg.norm(_search(grid, pred, arm_distance=[100.0, 0.0], **kw) - arm) <= VS
+    # An upper arm 150 mm from the crust's centre leaves it alone.
+    kw["arm_segments"] = segs + np.array([0.0, 150.0, 0.0])
+    assert np.linalg.norm(_search(grid, pred, arm_distance=[0.0, 100.0], **kw) - arm) <= VS
+    # The best is taken even on an upper arm: the prediction at the arm's crust.
+    kw["arm_segments"] = segs
+    found = _search(grid, (0.0, 250.0, 1750.0), arm_distance=[0.0, 100.0], **kw)
+    assert np.linalg.norm(found - np.asarray(arm)) <= VS
+    with pytest.raises(ValueError, match="arm_distance"):
+        _search(grid, pred, arm_distance=[0.0, 100.0, 5.0], **kw)
+
+
+def test_labeling_leaves_out_a_crust_on_the_predicted_raised_upper_arm():
+    # label_voxels checks the candidates against the prediction's own upper arms: the exact
+    # voxels of a jumping jack with the arms raised (frame 5) and a head-sized lump of hull
+    # on the right upper arm, 60 mm above the head's centre (the carved hull's crust beside
+    # the head at the jump's top); predicted at the true pose, highest of the near-best.
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel
+    from voxmocap.labeling import LabelingParams, label_voxels
+
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("jumping_jack", sm, fps=10.0)
+    f = 5
+    P = motion.points[f]
+    centers, _ = synth.body_voxels(sm.primitives(motion, f), sm.surface.part)
+    shoulder, elbow = P[12], P[16]
+    t = (P[1][2] + 60.0 - shoulder[2]) / (elbow[2] - shoulder[2])
+    assert 0.2 < t < 0.9  # on the upper arm itself
+    lump = shoulder + t * (elbow - shoulder)
+    balls = _balls(lump).centers
+    idx = np.unique(np.round(np.vstack([centers, balls]) / VS).astype(np.int32), axis=0)
+    grid = make_grid((idx, np.zeros(3), VS))
+    model = BodyModel(sm.dimensions)
+    heads = []
+    for distance in (0.0, 100.0):
+        p = LabelingParams(
+            head_prior_above=0.0, head_top_margin=0.1, head_top_upper_arm_distance=distance
+        )
+        heads.append(label_voxels(grid, model, motion.states[f], p).points[1])
+    assert np.linalg.norm(heads[0] - lump) < np.linalg.norm(heads[0] - P[1])  # off: the lump
+    assert np.linalg.norm(heads[1] - P[1]) <= 40.0
+
+
+def test_tracker_passes_the_head_top_upper_arm_distance():
+    from voxmocap.synth import default_rig
+    from voxmocap.tracker import Tracker
+
+    cfg = default_config().replace(tracking={"head_top_upper_arm_distance": 100.0})
+    assert Tracker(default_rig(2), cfg)._track_labeling.head_top_upper_arm_distance == 100.0
+    # The acquisition's labeling keeps the plain search.
+    assert Tracker(default_rig(2), cfg)._labeling.head_top_upper_arm_distance == 0.0
+    with pytest.raises(ValueError, match="head_top_upper_arm_distance"):
+        default_config().replace(tracking={"head_top_upper_arm_distance": -1.0})

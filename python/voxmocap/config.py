@@ -814,6 +814,19 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "head_top_upper_arm_distance",
+                0.0,
+                "float",
+                "with a head_top_margin in force, a head candidate whose centre is within this "
+                "of a predicted upper arm (shoulder to elbow) is not taken as the highest "
+                "unless it also scored best: at the top of a jumping jack the crust on an "
+                "upper arm raised beside the head is as high as the head's (seed 1 frame 38 "
+                "with acquisition.track_arm_frames: that crust 7-45 mm from the predicted "
+                "upper arm, the head's 135-180 mm; 0: off)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search",
                 True,
                 "bool",

@@ -56,8 +56,10 @@ LIMBS = (
 )
 NECK = 10
 N_POINTS = 23
-# The forearms as (elbow, fingertips) point pairs (the head search's arm check).
+# The forearms as (elbow, fingertips) and upper arms as (shoulder, elbow) point pairs (the
+# head search's arm checks).
 _FOREARMS = np.array([[limb[4], limb[5]] for limb in LIMBS[:2]])
+_UPPER_ARMS = np.array([[limb[3], limb[4]] for limb in LIMBS[:2]])
 _PART_NAMES = PART_NAMES  # Fig. 17 order
 # Temporary labels for the four limbs before upper/lower are told apart.
 _LIMB_LABEL0 = 100
@@ -124,6 +126,12 @@ class LabelingParams:
         the highest unless it is also the best: a hand raised over the head has a head-sized
         crust. 0: off; the tracker uses
         ``tracking.head_top_arm_distance``.
+    head_top_upper_arm_distance : the same check against the predicted upper arms (shoulder
+        to elbow): at the top of a jumping jack the crust on the upper arm raised beside the
+        head is as high as the head's and scores near it (jumping jack seed 1 frame 38 with
+        the arms measured from the tracked pose: that crust 7-45 mm from the predicted upper
+        arm, the head's 135-180 mm). 0: off; the tracker uses
+        ``tracking.head_top_upper_arm_distance``.
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.
@@ -187,6 +195,7 @@ class LabelingParams:
     head_prior_above: float = 1.0
     head_top_margin: float = 0.0
     head_top_arm_distance: float = 0.0
+    head_top_upper_arm_distance: float = 0.0
     joints_from_border: bool = True
     fixed_margin: float = 100.0
     knee_min_sin: float | None = 0.7
@@ -332,10 +341,26 @@ def find_head(
     ``up`` (3,) the part of the distance along it above the prediction counts
     ``above_weight`` times (``LabelingParams.head_prior_above``), and of the candidates
     within ``top_margin`` of the best the highest along ``up`` is taken, leaving out those
-    within ``arm_distance`` (mm) of one of ``arm_segments`` (K, 2, 3) mm, the predicted
-    forearms (``LabelingParams.head_top_arm_distance``). Returns (search result, head
-    centre (3,) or None, neck (3,) or None, ids).
+    (but the best) within ``arm_distance`` (mm; a scalar or one per segment, (K,), 0: that
+    segment unused) of one of ``arm_segments`` (K, 2, 3) mm, the predicted forearms and
+    upper arms (``LabelingParams.head_top_arm_distance``, ``head_top_upper_arm_distance``).
+    Returns (search result, head centre (3,) or None, neck (3,) or None, ids).
     """
+    arm_limits = None
+    if arm_segments is not None:
+        arm_segments = np.asarray(arm_segments, float).reshape(-1, 2, 3)
+        arm_limits = np.asarray(arm_distance, float).reshape(-1)
+        if arm_limits.size == 1:
+            arm_limits = np.full(len(arm_segments), float(arm_limits[0]))
+        if arm_limits.shape != (len(arm_segments),):
+            raise ValueError(
+                f"arm_distance: expected a scalar or {len(arm_segments)} values (one per "
+                f"arm segment), got shape {np.shape(arm_distance)}"
+            )
+        used = arm_limits > 0.0
+        arm_segments, arm_limits = arm_segments[used], arm_limits[used]
+        if not used.any():
+            arm_segments = arm_limits = None
     hp = HeadSearchParams()
     hp.radii = [float(crust_radius)]
     hp.band = float(band)
@@ -371,14 +396,13 @@ def find_head(
                 u = np.asarray(up, float)
                 best = max(scores)
                 near = [c for c, sc in zip(cands, scores, strict=True) if sc >= best - top_margin]
-                if arm_segments is not None and arm_distance > 0.0:
-                    # A raised hand's crust is head-sized and above the head: not the
-                    # highest unless it scored best too.
+                if arm_limits is not None:
+                    # A raised hand's crust is head-sized and above the head, a raised upper
+                    # arm's as high as the head: not the highest unless it scored best too.
                     near = [
                         c
                         for c in near
-                        if c is res
-                        or _segments_distance(np.asarray(c.center), arm_segments) > arm_distance
+                        if c is res or not _near_segments(c.center, arm_segments, arm_limits)
                     ]
                 res = max(near, key=lambda c: float(np.asarray(c.center) @ u))
     else:
@@ -393,11 +417,13 @@ def find_head(
     return res, head_c, neck, ids.astype(np.int64)
 
 
-def _segments_distance(p: np.ndarray, segments) -> float:
-    """The distance (mm) of point ``p`` (3,) from the nearest of ``segments`` (K, 2, 3)."""
+def _near_segments(p, segments: np.ndarray, limits: np.ndarray) -> bool:
+    """Whether point ``p`` (3,) mm lies within ``limits[k]`` (K,) of ``segments[k]`` (K, 2, 3)
+    for some k."""
     q = np.asarray(p, float).reshape(1, 3)
-    seg = np.asarray(segments, float).reshape(-1, 2, 3)
-    return float(min(_segment_distance(q, a, b)[0] for a, b in seg))
+    return any(
+        _segment_distance(q, a, b)[0] <= lim for (a, b), lim in zip(segments, limits, strict=True)
+    )
 
 
 def _head_vertex(grid, labels, center, up, radius):
@@ -515,8 +541,8 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
         poses_pred[TORSO][:3, 2],
         params.head_prior_above,
         params.head_top_margin,
-        P_pred[_FOREARMS],
-        params.head_top_arm_distance,
+        np.concatenate([P_pred[_FOREARMS], P_pred[_UPPER_ARMS]]),
+        [params.head_top_arm_distance] * 2 + [params.head_top_upper_arm_distance] * 2,
     )
     if head_c is None:
         return _empty_labels(m, "no_head")

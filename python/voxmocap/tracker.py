@@ -209,6 +209,7 @@ class Tracker:
             head_prior_above=cfg.tracking.head_prior_above,
             head_top_margin=cfg.tracking.head_top_margin,
             head_top_arm_distance=cfg.tracking.head_top_arm_distance,
+            head_top_upper_arm_distance=cfg.tracking.head_top_upper_arm_distance,
             lower_arm_axis=cfg.tracking.lower_arm_axis,
             shoulder_from_arm=cfg.tracking.shoulder_from_arm,
         )
