@@ -211,8 +211,9 @@ def test_tracker_passes_the_head_top_upper_arm_distance():
     from voxmocap.synth import default_rig
     from voxmocap.tracker import Tracker
 
-    cfg = default_config().replace(tracking={"head_top_upper_arm_distance": 100.0})
-    assert Tracker(default_rig(2), cfg)._track_labeling.head_top_upper_arm_distance == 100.0
+    assert default_config().tracking.head_top_upper_arm_distance == 100.0
+    cfg = default_config().replace(tracking={"head_top_upper_arm_distance": 60.0})
+    assert Tracker(default_rig(2), cfg)._track_labeling.head_top_upper_arm_distance == 60.0
     # The acquisition's labeling keeps the plain search.
     assert Tracker(default_rig(2), cfg)._labeling.head_top_upper_arm_distance == 0.0
     with pytest.raises(ValueError, match="head_top_upper_arm_distance"):

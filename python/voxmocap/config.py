@@ -418,7 +418,12 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "With tracking.head_top_margin_raised 0.1 as well (now the default), seeds "
                 "0-3, main de804d0: jumping jack 31.1 -> 28.0 (seed 1 loses frames 38-40), "
                 "walk 18.5 -> 18.7, run 20.8 -> 20.2, CMU walk 37.8 -> 38.3 (hands 77.3 -> "
-                "82.6), CMU salsa the same (bench/README.md); 0: off",
+                "82.6), CMU salsa the same (bench/README.md). With "
+                "tracking.head_top_upper_arm_distance 100 as well (now the default), main "
+                "60916d3: jumping jack 27.6 -> 25.6 (hands 43.6 -> 33.3 mm), run 20.8 -> 20.2, "
+                "but walk 18.5 -> 18.7 (seed 0's arms measured 13 mm short, acquired 3 mm long) and CMU walk "
+                "37.8 -> 38.3 (seed 1's right arms lost to the arm search in frames 30-33); "
+                "0: off",
                 check=_non_negative,
             ),
             Key(
@@ -815,14 +820,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "head_top_upper_arm_distance",
-                0.0,
+                100.0,
                 "float",
                 "with a head_top_margin in force, a head candidate whose centre is within this "
                 "of a predicted upper arm (shoulder to elbow) is not taken as the highest "
                 "unless it also scored best: at the top of a jumping jack the crust on an "
-                "upper arm raised beside the head is as high as the head's (seed 1 frame 38 "
-                "with acquisition.track_arm_frames: that crust 7-45 mm from the predicted "
-                "upper arm, the head's 135-180 mm; 0: off)",
+                "upper arm raised beside the head is as high as the head's (seed 1 frames "
+                "15/27/38: those crusts 7-71 mm from the predicted upper arm, the head's "
+                "135-180 mm). Seeds 0-3, 0 -> 100: jumping jack MPJPE 28.6 -> 27.6 (seed 1 "
+                "37.4 -> 33.5), elbows 31.2 -> 30.4, hands 47.7 -> 43.6 mm, elbow flexion "
+                "6.0 -> 5.6 deg; the other eight motions the same per seed; with "
+                "acquisition.track_arm_frames 20 the jumping jack 28.0 -> 25.6 (0: off)",
                 unit="mm",
                 check=_non_negative,
             ),

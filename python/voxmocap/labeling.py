@@ -131,7 +131,7 @@ class LabelingParams:
         head is as high as the head's and scores near it (jumping jack seed 1 frame 38 with
         the arms measured from the tracked pose: that crust 7-45 mm from the predicted upper
         arm, the head's 135-180 mm). 0: off; the tracker uses
-        ``tracking.head_top_upper_arm_distance``.
+        ``tracking.head_top_upper_arm_distance`` (100 mm).
     joints_from_border : measure shoulders and hips as the centroids of the voxels where
         each limb meets the torso (Sec. 7.1) rather than the fitted torso's joints.
     limb_radius_add : (arms, legs) mm added to the limb radii in the surface competition.

@@ -1181,7 +1181,9 @@ class Tracker:
         of the best (``LabelingParams.head_top_margin``; 0.1 by default): a prediction
         lagging the jump sits between the head above and the shoulder beside a raised arm,
         whose crust won (jumping jack seeds 0 and 1, frames 31 and 27: head 185-205 mm off,
-        the body after it)."""
+        the body after it); of those, crusts on a predicted upper arm are passed over
+        (``tracking.head_top_upper_arm_distance``): the upper arm raised beside the head is as
+        high as the head."""
         t = self.config.tracking
         total, n = self._head_top
         vertex = t.neck_from_vertex and n >= _HEAD_TOP_FRAMES
