@@ -768,13 +768,45 @@ def test_arms_acquired_long_are_measured_again_from_the_tracked_pose(walk_16, mo
 
     monkeypatch.setattr(acquisition, "_limbs", long_arms)
 
+    angles = []
+
     def arms(config):
-        acquired, final = _track_dimensions(Tracker(seq.cameras, config, volume=seq.volume), seq)
+        tracker = Tracker(seq.cameras, config, volume=seq.volume)
+        acquired, final = _track_dimensions(tracker, seq)
+        angles.append(tracker._acquired_arm_angle)
         assert final["upper_arm_l"] == final["upper_arm_r"]
         return [d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"] for d in (acquired, final)]
 
-    off_acquired, off_final = arms(default_config())
+    off_acquired, off_final = arms(default_config().replace(acquisition={"track_arm_frames": 0}))
     assert off_acquired - true_arm > 50.0 and off_final == off_acquired
-    on_acquired, on_final = arms(default_config().replace(acquisition={"track_arm_frames": 20}))
+    on = {"track_arm_frames": 20, "track_arm_raised": 0.0}
+    on_acquired, on_final = arms(default_config().replace(acquisition=on))
     assert on_acquired == pytest.approx(off_acquired)
     assert on_final == pytest.approx(true_arm, abs=25.0), (on_acquired, on_final, true_arm)
+    # acquisition.track_arm_raised: the walk's arms hang (within 15-50 degrees of the torso's
+    # downward axis in the acquisition's frames): measured again only below that angle.
+    assert np.deg2rad(15.0) < angles[0] < np.deg2rad(50.0)
+    for raised, remeasured in ((angles[0] - 0.05, True), (angles[0] + 0.05, False)):
+        a, final = arms(default_config().replace(acquisition={**on, "track_arm_raised": raised}))
+        assert a == pytest.approx(off_acquired)
+        assert (final == pytest.approx(on_final)) if remeasured else (final == a), raised
+
+
+def test_arm_angle_from_the_torso_down_axis():
+    # Tracker's acquisition gate (acquisition.track_arm_raised): the arms of a jumping jack
+    # hang at frame 0 and are overhead at frame 5; the torso's own rotation does not count.
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel
+    from voxmocap.tracker import _arm_angle
+
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("jumping_jack", sm, fps=10.0)
+    model = BodyModel(sm.dimensions)
+    down, up = _arm_angle(model, motion.states[0]), _arm_angle(model, motion.states[5])
+    assert down < np.deg2rad(30.0) and up > np.deg2rad(140.0), (down, up)
+    # The whole body tipped 90 degrees about x (the torso's rotation is the identity at
+    # frame 5): the same angle.
+    x = motion.states[5].copy()
+    assert x[6] == 0.0
+    x[3:6], x[6] = (1.0, 0.0, 0.0), np.pi / 2
+    assert _arm_angle(model, x) == pytest.approx(up, abs=1e-6)

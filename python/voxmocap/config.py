@@ -421,9 +421,21 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "82.6), CMU salsa the same (bench/README.md). With "
                 "tracking.head_top_upper_arm_distance 100 as well (now the default), main "
                 "60916d3: jumping jack 27.6 -> 25.6 (hands 43.6 -> 33.3 mm), run 20.8 -> 20.2, "
-                "but walk 18.5 -> 18.7 (seed 0's arms measured 13 mm short, acquired 3 mm long) and CMU walk "
-                "37.8 -> 38.3 (seed 1's right arms lost to the arm search in frames 30-33); "
+                "but walk 18.5 -> 18.7 (seed 0's arms measured 13 mm short, acquired 3 mm "
+                "long) and CMU walk 37.8 -> 38.3 (seed 1's right arm lost to the arm search in "
+                "frames 30-33); "
                 "0: off",
+                check=_non_negative,
+            ),
+            Key(
+                "track_arm_raised",
+                0.0,
+                "float",
+                "track_arm_frames acts only after an acquisition in whose frames an arm "
+                "(shoulder to fingertips) came at least this far from the torso's downward "
+                "axis: raised arms were measured short (the torso predicted high), hanging ones "
+                "as well as the tracked pose measures them (0: after every acquisition)",
+                unit="rad",
                 check=_non_negative,
             ),
             Key(

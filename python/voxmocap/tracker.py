@@ -44,6 +44,21 @@ _HEAD_TOP_FRAMES = 3
 _RAISED_SIN = 0.26
 
 
+def _arm_angle(model: Any, state: np.ndarray) -> float:
+    """The larger angle (rad) of the two arms (shoulder to fingertips) of ``state`` from the
+    torso's downward axis."""
+    from .labeling import LIMBS
+
+    P = np.asarray(model.points(state))
+    down = -np.asarray(model.part_poses(state))[_TORSO][:3, 2]
+    out = 0.0
+    for _, _, _, joint, _, end in LIMBS[:2]:
+        arm = P[end] - P[joint]
+        cos = float(arm @ down) / max(float(np.linalg.norm(arm)), 1e-9)
+        out = max(out, float(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return out
+
+
 @dataclass
 class FrameResult:
     """What the tracker made of one frame.
@@ -248,6 +263,9 @@ class Tracker:
             self._calf_refiner: Any = None  # Acquirer after one that measured no calf
         self._filter: Any = None
         self._arm_frames = 0  # tracking frames left to measure the arms in (_refine_arms)
+        # the largest angle (rad) of an arm (shoulder to fingertips) from the torso's downward
+        # axis in the acquisition's frames (acquisition.track_arm_raised)
+        self._acquired_arm_angle = 0.0
         self._arm_values: list[float] = []
         self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
@@ -481,6 +499,7 @@ class Tracker:
             self._acquirer = Acquirer(self._acquisition_params(), **self._filter_kwargs())
             # Acquiring again after a failed check: the first acquisition's Height node.
             self._acquirer.heights = self._kept_heights
+            self._acquired_arm_angle = 0.0
         with _Timer(result.timings_ms, "acquire"):
             r = self._acquirer.process(voxels)
         result.status = "acquiring"
@@ -500,6 +519,7 @@ class Tracker:
             return
         model, state = _person_frame(r.model, np.asarray(r.state, dtype=float))
         result.state, result.joints = state, model.points(state)
+        self._acquired_arm_angle = max(self._acquired_arm_angle, _arm_angle(model, state))
         result.fit_error = r.fit_error / max(_n_valid(r.labels), 1)
         if r.done:
             lead = self._acquirer.filters[self._acquirer.orientation]
@@ -510,7 +530,13 @@ class Tracker:
             crouched = self._acquirer.refines_standing
             self._standing_refiner = self._acquirer if crouched else None
             self._calf_refiner = self._acquirer if self._acquirer.refines_calf else None
-            self._arm_frames = self.config.acquisition.track_arm_frames
+            a = self.config.acquisition
+            # The arms measured again only after an acquisition that saw them raised
+            # (acquisition.track_arm_raised): there its torso sat high and the arms measured
+            # short (jumping jack seed 1: -69 mm); hanging arms were measured as well as the
+            # tracked pose measures them (walk seed 0: +3 against -13 mm).
+            raised = self._acquired_arm_angle >= a.track_arm_raised
+            self._arm_frames = a.track_arm_frames if raised else 0
             self._arm_values = []
             self._acquirer = None
             self._phase = "track"
