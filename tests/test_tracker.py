@@ -768,6 +768,8 @@ def test_arms_acquired_long_are_measured_again_from_the_tracked_pose(walk_16, mo
 
     monkeypatch.setattr(acquisition, "_limbs", long_arms)
 
+    a = default_config().acquisition
+    assert a.track_arm_frames == 20 and a.track_arm_raised == 2.09  # 120 degrees
     angles = []
 
     def arms(config):

@@ -402,7 +402,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "track_arm_frames",
-                0,
+                20,
                 "int",
                 "the first this many tracking frames after an acquisition measure the arms "
                 "again (shoulder at the fitted pose to the forearm voxels' fingertips) where "
@@ -423,18 +423,23 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "60916d3: jumping jack 27.6 -> 25.6 (hands 43.6 -> 33.3 mm), run 20.8 -> 20.2, "
                 "but walk 18.5 -> 18.7 (seed 0's arms measured 13 mm short, acquired 3 mm "
                 "long) and CMU walk 37.8 -> 38.3 (seed 1's right arm lost to the arm search in "
-                "frames 30-33); "
-                "0: off",
+                "frames 30-33); with track_arm_raised 2.09 (on): jumping jack 27.6 -> 25.8 "
+                "(seeds 1 and 2 measured again; elbows 30.4 -> 26.9, hands 43.6 -> 33.3 mm), "
+                "the other eight the same per seed; 0: off",
                 check=_non_negative,
             ),
             Key(
                 "track_arm_raised",
-                0.0,
+                2.09,
                 "float",
                 "track_arm_frames acts only after an acquisition in whose frames an arm "
                 "(shoulder to fingertips) came at least this far from the torso's downward "
-                "axis: raised arms were measured short (the torso predicted high), hanging ones "
-                "as well as the tracked pose measures them (0: after every acquisition)",
+                "axis (120 degrees: raised over the shoulder): raised arms were measured short "
+                "(the torso predicted high; jumping jack seed 1 -69 mm), hanging ones as well "
+                "as the tracked pose measures them (walk seed 0 +3 against -13 mm). The "
+                "acquisitions' largest arm angles over seeds 0-3: jumping jack 32-171 degrees "
+                "(seeds 1, 2: 171, 159), run 49-102, CMU jumps 85, salsa 80, reach 62, the "
+                "others 26-36 (0: after every acquisition)",
                 unit="rad",
                 check=_non_negative,
             ),
