@@ -110,3 +110,38 @@ def test_undecided_orientation_goes_to_the_better_fit_over_all_frames(tmp_path):
     true = truth[f][[names.index(POINT_NAMES[i]) for i in legs]]
     err = np.linalg.norm(r.joints[legs] - true, axis=1)
     assert err.max() < 150.0, err  # measured 20-56 mm
+
+
+@pytest.mark.parametrize("crouch_start_hip", [60.0, 0.0])
+def test_crouched_start_decides_from_the_upper_body(tmp_path, crouch_start_hip):
+    # The studio squat, seed 4, starts in a deep squat (hips flexed ~90 deg). The standing
+    # template (Sec. 7.1) labels its thighs as calves and puts the feet at the knees, so the
+    # legs bend forward; only the mirrored body's limits follow them, and it was taken:
+    # the whole run was tracked with left and right swapped (MPJPE 380 mm). With the key on,
+    # the upper body's fits decide on the first frame (arms forward: the mirrored shoulders'
+    # extension limit cannot reach them).
+    from voxmocap.body import POINT_NAMES
+    from voxmocap.config import default_config
+    from voxmocap.outputs import read_joints
+    from voxmocap.sequence import Sequence
+    from voxmocap.tracker import Tracker
+
+    path = synth.make_sequence(tmp_path / "seq", motion="squat", frames=2, noise="mild", seed=4)
+    seq = Sequence(path)
+    _, names, truth = read_joints(path / "groundtruth" / "joints.csv")
+    config = default_config().replace(acquisition={"crouch_start_hip": crouch_start_hip})
+    tracker = Tracker(seq.cameras, config, volume=seq.volume)
+    arms = [n for n in POINT_NAMES if n.startswith(("shoulder_", "elbow_", "fingertips_"))]
+    mirror = {n: n[:-1] + ("r" if n.endswith("l") else "l") for n in arms}
+    for f in range(seq.n_frames):
+        r = tracker.process(seq.masks(f), frame=f)
+        assert r.status == "acquiring"
+    est = r.joints[[POINT_NAMES.index(n) for n in arms]]
+    err = np.linalg.norm(est - truth[f][[names.index(n) for n in arms]], axis=1)
+    swapped = np.linalg.norm(est - truth[f][[names.index(mirror[n]) for n in arms]], axis=1)
+    if crouch_start_hip > 0:
+        assert tracker.acquisition_history[0]["orientation"] == 1
+        assert err.mean() < 150.0 < swapped.mean(), (err, swapped)  # measured 85 / 326 mm
+    else:  # the bug the key fixes: the mirrored body, decided on the second frame
+        assert tracker.acquisition_history[-1]["orientation"] == -1
+        assert swapped.mean() < err.mean(), (err, swapped)  # measured 109 / 320 mm

@@ -32,7 +32,7 @@ import numpy as np
 
 from ._core import GrowParams, HeadSearchParams, Template
 from .bayes import BodyLengthNetwork, BodyLengthParams
-from .body import KNEE_FLEXION, PART_NAMES
+from .body import ANGLE_NAMES, KNEE_FLEXION, PART_NAMES, POINT_NAMES
 from .labeling import (
     HEAD,
     LIMBS,
@@ -58,6 +58,9 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+# The leg points (thighs, calves, knees, feet) a crouched first frame's fit leaves out.
+_LEG_POINTS = np.array([n.startswith(("thigh", "calf", "knee", "foot")) for n in POINT_NAMES])
 
 # ``acquisition.height_pose_parts`` -> the lengths ``height_pose_final`` refines.
 HEIGHT_POSE_PARTS = {
@@ -156,6 +159,13 @@ class AcquisitionParams:
         every refinement frame; rad) decides once it exceeds this. It is checked before
         the fit errors: those favoured the mirrored body while the arms were raised (colour
         jumping jack, seed 2: 1062 against 2192). 0: off.
+    crouch_start_hip : a first frame fitted with a hip flexed at least this much (rad, in
+        either hypothesis' fit) is a crouch, whose leg labels the standing template of Sec.
+        7.1 gets wrong (studio squat seeds 4-5: calf labels on the thighs, knee points behind
+        the hips, feet at the knees, so the legs bend forward and only the mirrored body's
+        limits can follow them). Both hypotheses are fitted again without the leg points and
+        a clear difference of those upper-body fits (``orientation_margin``) decides Sec. 7.3
+        on the first frame. 0: off.
     length_gate : a length measurement farther than this (mm) from what the person's
         height and the network's proportions lead one to expect is a labeling failure (a
         hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
@@ -252,6 +262,7 @@ class AcquisitionParams:
     elbow_evidence_angle: float = np.deg2rad(45.0)
     orientation_frames: int = 3
     knee_evidence: float = np.deg2rad(30.0)
+    crouch_start_hip: float = np.deg2rad(60.0)
     length_gate: float = 250.0
     arm_shoulder_gap: float = 100.0
     arm_raised_angle: float = np.pi
@@ -1455,6 +1466,7 @@ class Acquirer:
             res = self._fit(f, np.where(est.valid[:, None], est.points, np.nan), est.valid)
             self.filters[o] = f
             self._errors[o] = res.fit_error
+        self._crouched_first_frame(est, x0)
         p = self.params
         if (p.height_pose_max > 0 or p.height_pose_final > 0) and len(self._heights) == 1:
             # The first frame's height, measured before any fit, corrected from its fit.
@@ -1466,6 +1478,26 @@ class Acquirer:
         # No decision on the first frame: its labels come from the template growing, whose
         # limbs are much less reliable than the tracking labels of the next frames.
         return self._result("refining", "", est, self._errors[self._best()])
+
+    def _crouched_first_frame(self, est, x0) -> None:
+        """``crouch_start_hip``: on a crouched first frame, decide the orientation from the
+        upper body's fits (the legs' template labels are not to be trusted), when clear."""
+        limit = self.params.crouch_start_hip
+        hips = [7 + i for i, n in enumerate(ANGLE_NAMES) if n.startswith("hip_flexion")]
+        if limit <= 0 or max(np.abs(f.state[hips]).max() for f in self.filters.values()) < limit:
+            return
+        valid = est.valid & ~_LEG_POINTS
+        z = np.where(valid[:, None], est.points, np.nan)
+        filters, errors = {}, {}
+        for o in (1, -1):
+            filters[o] = self._filter(self.dims, o, x0)
+            errors[o] = self._fit(filters[o], z, valid).fit_error
+        choice = self._clear(errors, int(valid.sum()))
+        if choice is not None:
+            log.info("crouched first frame: orientation %+d from the upper body %s", choice,
+                     {k: round(v) for k, v in errors.items()})  # fmt: skip
+            self.filters, self._errors, self.orientation = filters, errors, choice
+            self._keep_decided()
 
     def _keep_decided(self):
         if self.orientation is not None:

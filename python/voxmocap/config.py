@@ -574,6 +574,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "crouch_start_hip",
+                60.0,
+                "float",
+                "a first frame fitted with a hip flexed at least this much is a crouch, whose "
+                "legs the standing template labels wrongly (studio squat seeds 4-5: tracked "
+                "with left and right swapped, 379 mm): the orientation is then decided from "
+                "the upper body's fits when they differ by orientation_margin; 0: off",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
                 "orientation_margin_mm",
                 5.0,
                 "float",

@@ -482,6 +482,7 @@ class Tracker:
             elbow_evidence_angle=np.deg2rad(a.elbow_evidence_angle),
             orientation_frames=a.orientation_frames,
             knee_evidence=np.deg2rad(a.knee_evidence),
+            crouch_start_hip=np.deg2rad(a.crouch_start_hip),
             height_from_head=a.height_from_head,
             arm_shoulder_gap=a.arm_shoulder_gap,
             arm_raised_angle=np.deg2rad(a.arm_raised_angle),
