@@ -141,7 +141,7 @@ def test_crouched_start_decides_from_the_upper_body(tmp_path, crouch_start_hip):
     swapped = np.linalg.norm(est - truth[f][[names.index(mirror[n]) for n in arms]], axis=1)
     if crouch_start_hip > 0:
         assert tracker.acquisition_history[0]["orientation"] == 1
-        assert err.mean() < 150.0 < swapped.mean(), (err, swapped)  # measured 85 / 326 mm
+        assert err.mean() < 150.0 < swapped.mean(), (err, swapped)  # measured 74 / 312 mm
     else:  # the bug the key fixes: the mirrored body, decided on the second frame
         assert tracker.acquisition_history[-1]["orientation"] == -1
         assert swapped.mean() < err.mean(), (err, swapped)  # measured 109 / 320 mm

@@ -165,7 +165,9 @@ class AcquisitionParams:
         the hips, feet at the knees, so the legs bend forward and only the mirrored body's
         limits can follow them). Both hypotheses are fitted again without the leg points and
         a clear difference of those upper-body fits (``orientation_margin``) decides Sec. 7.3
-        on the first frame. 0: off.
+        on the first frame (else as without). Not below ~60 deg: fired on every first frame
+        of the nine studio motions (seeds 0-7), the upper body decided 50, two wrongly
+        (jumping jack seed 5, CMU walk seed 0). 0: off.
     length_gate : a length measurement farther than this (mm) from what the person's
         height and the network's proportions lead one to expect is a labeling failure (a
         hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
@@ -1481,22 +1483,21 @@ class Acquirer:
 
     def _crouched_first_frame(self, est, x0) -> None:
         """``crouch_start_hip``: on a crouched first frame, decide the orientation from the
-        upper body's fits (the legs' template labels are not to be trusted), when clear."""
+        upper body's fits (the legs' template labels are not to be trusted), when clear.
+        The chosen orientation keeps its whole-body fit (keeping the upper-body fit instead:
+        squat seed 4 35.5 -> 40.9 mm, seed 3 27.6 -> 32.3)."""
         limit = self.params.crouch_start_hip
         hips = [7 + i for i, n in enumerate(ANGLE_NAMES) if n.startswith("hip_flexion")]
         if limit <= 0 or max(np.abs(f.state[hips]).max() for f in self.filters.values()) < limit:
             return
         valid = est.valid & ~_LEG_POINTS
         z = np.where(valid[:, None], est.points, np.nan)
-        filters, errors = {}, {}
-        for o in (1, -1):
-            filters[o] = self._filter(self.dims, o, x0)
-            errors[o] = self._fit(filters[o], z, valid).fit_error
+        errors = {o: self._fit(self._filter(self.dims, o, x0), z, valid).fit_error for o in (1, -1)}
         choice = self._clear(errors, int(valid.sum()))
         if choice is not None:
             log.info("crouched first frame: orientation %+d from the upper body %s", choice,
                      {k: round(v) for k, v in errors.items()})  # fmt: skip
-            self.filters, self._errors, self.orientation = filters, errors, choice
+            self.orientation = choice
             self._keep_decided()
 
     def _keep_decided(self):
