@@ -486,6 +486,7 @@ class Tracker:
             height_from_head=a.height_from_head,
             arm_shoulder_gap=a.arm_shoulder_gap,
             arm_raised_angle=np.deg2rad(a.arm_raised_angle),
+            arm_side_shorter=a.arm_side_shorter,
             arm_min_sigma=a.arm_min_sigma,
             knee_min_bend=np.deg2rad(a.knee_min_bend),
             calf_frames=a.calf_frames,
@@ -1301,6 +1302,7 @@ def _arm_search_params(cfg: Any) -> Any:
         torso_extend=cfg.arm_search_torso_extend,
         torso_margin=cfg.arm_search_torso_margin,
         torso_empty=cfg.arm_search_torso_empty,
+        hand_empty=cfg.arm_search_hand_empty,
     )
 
 
