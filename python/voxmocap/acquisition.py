@@ -32,13 +32,14 @@ import numpy as np
 
 from ._core import GrowParams, HeadSearchParams, Template
 from .bayes import BodyLengthNetwork, BodyLengthParams
-from .body import KNEE_FLEXION, PART_NAMES
+from .body import ANGLE_NAMES, KNEE_FLEXION, PART_NAMES, POINT_NAMES
 from .labeling import (
     HEAD,
     LIMBS,
     TORSO,
     UNLABELED,
     LabelingParams,
+    _segment_distance,
     _shank_line,
     label_voxels,
     limb_end,
@@ -59,6 +60,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+# The leg points (thighs, calves, knees, feet) a crouched first frame's fit leaves out.
+_LEG_POINTS = np.array([n.startswith(("thigh", "calf", "knee", "foot")) for n in POINT_NAMES])
+
 # ``acquisition.height_pose_parts`` -> the lengths ``height_pose_final`` refines.
 HEIGHT_POSE_PARTS = {
     "legs": ("thigh", "calf"),
@@ -69,6 +73,9 @@ HEIGHT_POSE_PARTS = {
 
 _IGNORED = -3  # voxels of other blobs, left out of the acquisition
 _PART = PART_NAMES  # Fig. 17 order
+# arm_side_shorter: the longer arm's fingertips within this many voxel edges of a thigh's
+# surface (the model's, at the labeled pose) ran on into the thigh's hull
+_TIP_BY_THIGH = 3.0
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,15 @@ class AcquisitionParams:
         every refinement frame; rad) decides once it exceeds this. It is checked before
         the fit errors: those favoured the mirrored body while the arms were raised (colour
         jumping jack, seed 2: 1062 against 2192). 0: off.
+    crouch_start_hip : a first frame fitted with a hip flexed at least this much (rad, in
+        either hypothesis' fit) is a crouch, whose leg labels the standing template of Sec.
+        7.1 gets wrong (studio squat seeds 4-5: calf labels on the thighs, knee points behind
+        the hips, feet at the knees, so the legs bend forward and only the mirrored body's
+        limits can follow them). Both hypotheses are fitted again without the leg points and
+        a clear difference of those upper-body fits (``orientation_margin``) decides Sec. 7.3
+        on the first frame (else as without). Not below ~60 deg: fired on every first frame
+        of the nine studio motions (seeds 0-7), the upper body decided 50, two wrongly
+        (jumping jack seed 5, CMU walk seed 0). 0: off.
     length_gate : a length measurement farther than this (mm) from what the person's
         height and the network's proportions lead one to expect is a labeling failure (a
         hand labeled as torso, a knee found on the other leg), not evidence; it is left out.
@@ -174,6 +190,15 @@ class AcquisitionParams:
         jack seed 1, arms raised, torsos fitted 60-100 mm high and the arms 25-107 mm short).
         Off (pi) by default: at 100 degrees seed 1 was acquired right (-68 -> -1 mm) but its
         tracking broke in frames 15-18 (MPJPE 37.7 -> 48.1 mm).
+    arm_side_shorter : when a frame's two whole-arm measurements differ by more than this
+        (mm) and the longer one's fingertips lie within three voxels of a thigh's surface,
+        the shorter one is both sides' (``side_tolerance`` then drops neither): a lower arm's
+        labels that take in the thigh's hull beside a hanging hand (CMU walk seed 3: 20-114
+        thigh voxels, fingertips 150-300 mm low) only lengthen the arm, and a long model
+        labels more of them the next frame (seed 3 acquired +104 mm long; with 40: +3).
+        Without the thigh condition the reach and the salsa, whose sides differ by as much
+        with a raised or bent arm ending 400-950 mm from the thighs, were acquired worse.
+        0: off.
     arm_min_sigma : floor (mm) of the accumulated whole-arm measurement's standard deviation
         in the network (above ``min_length_sigma``): the arms' errors are systematic, the
         model's shoulder at an acquisition frame's labeled pose (torsos 20-50 mm high on most
@@ -252,9 +277,11 @@ class AcquisitionParams:
     elbow_evidence_angle: float = np.deg2rad(45.0)
     orientation_frames: int = 3
     knee_evidence: float = np.deg2rad(30.0)
+    crouch_start_hip: float = np.deg2rad(60.0)
     length_gate: float = 250.0
     arm_shoulder_gap: float = 100.0
     arm_raised_angle: float = np.pi
+    arm_side_shorter: float = 40.0
     arm_min_sigma: float = 0.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
@@ -503,6 +530,7 @@ def _limbs(grid, lab, model, params):
         params.split_min_bend,
         arm_shoulder_gap=params.arm_shoulder_gap,
         arm_raised_angle=params.arm_raised_angle,
+        arm_side_shorter=params.arm_side_shorter,
         **_leg_checks(params),
     )
 
@@ -530,6 +558,7 @@ def limb_measurements(
     side_tolerance=100.0,
     arm_shoulder_gap=0.0,
     arm_raised_angle=np.pi,
+    arm_side_shorter=0.0,
     knee_min_bend=None,
     calf_overrun=0.0,
     arm_extend=True,
@@ -566,7 +595,8 @@ def limb_measurements(
         degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
         the network's proportions split it better.
     side_tolerance : left and right values further apart than this (mm) are both dropped.
-    arm_shoulder_gap, arm_raised_angle : see ``AcquisitionParams`` (0 and pi: off).
+    arm_shoulder_gap, arm_raised_angle, arm_side_shorter : see ``AcquisitionParams`` (0, pi
+        and 0: off).
     arm_extend : a lower arm's fingertips go on along its voxels past its labels
         (``_arm_end``; for labels of a model whose arm may be short). Off for labels of a
         tracked pose (``acquisition.track_arm_frames``): with it the hanging arms of the
@@ -591,6 +621,7 @@ def limb_measurements(
     else:
         up = np.asarray(model.part_poses(state))[0, :3, 2]
     out = {k: [np.nan, np.nan] for k in ("upper_arm", "lower_arm", "calf", "arm")}
+    tips = [None, None]  # the arms' measured fingertips
     for name, upper, lower, joint, middle, _ in LIMBS:
         kind, side = name.split("_")
         i = 0 if side == "l" else 1
@@ -616,7 +647,7 @@ def limb_measurements(
                 w = j - thigh[0]
                 if np.linalg.norm(w - (w @ thigh[1]) * thigh[1]) > arm_shoulder_gap:
                     continue
-            e = _arm_end(centers, labels == lower, m, vs, arm_extend)
+            e = tips[i] = _arm_end(centers, labels == lower, m, vs, arm_extend)
         else:
             # Walked from the shank's own centroid, which is inside the part. The calf ends
             # at the foot point, which is inside the foot (like every measurement point it is
@@ -655,7 +686,23 @@ def limb_measurements(
         else:
             out["arm"][i] = float(np.linalg.norm(e - j))
     # The two sides are the same length (Sec. 7.2): sides that disagree by more than
-    # ``side_tolerance`` mean a labeling failure on one of them, and neither is used.
+    # ``side_tolerance`` mean a labeling failure on one of them, and neither is used. A whole
+    # arm's failure is its forearm's labels running on into the voxels beside the hand, which
+    # only lengthens it: the shorter side stands for both (``arm_side_shorter``).
+    left, right = out["arm"]
+    if arm_side_shorter > 0 and abs(left - right) > arm_side_shorter:  # False with a NaN
+        # ... when the longer one ends by a thigh (CMU walk seed 3: its fingertips 18 mm
+        # inside and 42 mm outside the thigh's surface; the reach's and the salsa's sides that
+        # differ by as much, a raised or bent arm, end 400-950 mm from the thighs).
+        tip = tips[int(right > left)]
+        dims = model.dimensions_view
+        by_thigh = min(
+            float(_segment_distance(tip[None], joints[hip], joints[knee])[0])
+            - float(dims[_PART[thigh]]["radius"])
+            for _, thigh, _, hip, knee, _ in LIMBS[2:]
+        )
+        if by_thigh <= _TIP_BY_THIGH * vs:
+            out["arm"] = [min(left, right)] * 2
     for k, (left, right) in out.items():
         if np.isfinite(left) and np.isfinite(right) and abs(left - right) > side_tolerance:
             out[k] = [np.nan, np.nan]
@@ -1455,6 +1502,7 @@ class Acquirer:
             res = self._fit(f, np.where(est.valid[:, None], est.points, np.nan), est.valid)
             self.filters[o] = f
             self._errors[o] = res.fit_error
+        self._crouched_first_frame(est, x0)
         p = self.params
         if (p.height_pose_max > 0 or p.height_pose_final > 0) and len(self._heights) == 1:
             # The first frame's height, measured before any fit, corrected from its fit.
@@ -1466,6 +1514,25 @@ class Acquirer:
         # No decision on the first frame: its labels come from the template growing, whose
         # limbs are much less reliable than the tracking labels of the next frames.
         return self._result("refining", "", est, self._errors[self._best()])
+
+    def _crouched_first_frame(self, est, x0) -> None:
+        """``crouch_start_hip``: on a crouched first frame, decide the orientation from the
+        upper body's fits (the legs' template labels are not to be trusted), when clear.
+        The chosen orientation keeps its whole-body fit (keeping the upper-body fit instead:
+        squat seed 4 35.5 -> 40.9 mm, seed 3 27.6 -> 32.3)."""
+        limit = self.params.crouch_start_hip
+        hips = [7 + i for i, n in enumerate(ANGLE_NAMES) if n.startswith("hip_flexion")]
+        if limit <= 0 or max(np.abs(f.state[hips]).max() for f in self.filters.values()) < limit:
+            return
+        valid = est.valid & ~_LEG_POINTS
+        z = np.where(valid[:, None], est.points, np.nan)
+        errors = {o: self._fit(self._filter(self.dims, o, x0), z, valid).fit_error for o in (1, -1)}
+        choice = self._clear(errors, int(valid.sum()))
+        if choice is not None:
+            log.info("crouched first frame: orientation %+d from the upper body %s", choice,
+                     {k: round(v) for k, v in errors.items()})  # fmt: skip
+            self.orientation = choice
+            self._keep_decided()
 
     def _keep_decided(self):
         if self.orientation is not None:

@@ -402,7 +402,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "track_arm_frames",
-                0,
+                20,
                 "int",
                 "the first this many tracking frames after an acquisition measure the arms "
                 "again (shoulder at the fitted pose to the forearm voxels' fingertips) where "
@@ -418,7 +418,29 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "With tracking.head_top_margin_raised 0.1 as well (now the default), seeds "
                 "0-3, main de804d0: jumping jack 31.1 -> 28.0 (seed 1 loses frames 38-40), "
                 "walk 18.5 -> 18.7, run 20.8 -> 20.2, CMU walk 37.8 -> 38.3 (hands 77.3 -> "
-                "82.6), CMU salsa the same (bench/README.md); 0: off",
+                "82.6), CMU salsa the same (bench/README.md). With "
+                "tracking.head_top_upper_arm_distance 100 as well (now the default), main "
+                "60916d3: jumping jack 27.6 -> 25.6 (hands 43.6 -> 33.3 mm), run 20.8 -> 20.2, "
+                "but walk 18.5 -> 18.7 (seed 0's arms measured 13 mm short, acquired 3 mm "
+                "long) and CMU walk 37.8 -> 38.3 (seed 1's right arm lost to the arm search in "
+                "frames 30-33); with track_arm_raised 2.09 (on): jumping jack 27.6 -> 25.8 "
+                "(seeds 1 and 2 measured again; elbows 30.4 -> 26.9, hands 43.6 -> 33.3 mm), "
+                "the other eight the same per seed; 0: off",
+                check=_non_negative,
+            ),
+            Key(
+                "track_arm_raised",
+                2.09,
+                "float",
+                "track_arm_frames acts only after an acquisition in whose frames an arm "
+                "(shoulder to fingertips) came at least this far from the torso's downward "
+                "axis (120 degrees: raised over the shoulder): raised arms were measured short "
+                "(the torso predicted high; jumping jack seed 1 -69 mm), hanging ones as well "
+                "as the tracked pose measures them (walk seed 0 +3 against -13 mm). The "
+                "acquisitions' largest arm angles over seeds 0-3: jumping jack 32-171 degrees "
+                "(seeds 1, 2: 171, 159), run 49-102, CMU jumps 85, salsa 80, reach 62, the "
+                "others 26-36 (0: after every acquisition)",
+                unit="rad",
                 check=_non_negative,
             ),
             Key(
@@ -541,6 +563,22 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_side_shorter",
+                40.0,
+                "float",
+                "when an acquisition frame's two whole-arm measurements differ by more than "
+                "this and the longer one's fingertips lie within three voxels of a thigh's "
+                "surface, the shorter one stands for both (a forearm's labels that run on into "
+                "the thigh's hull beside a hanging hand only lengthen it, and the longer model "
+                "labels more of it: CMU walk seed 3 acquired 104 mm long, 3 with 40). Seeds 0-3 "
+                "with 0 / 40: CMU walk MPJPE 37.8 / 36.6, hands 77.3 / 68.1, elbows 44.8 / "
+                "40.2 mm, elbow flexion 10.9 / 9.3 deg (knees 39.6 / 40.5 mm); the other eight "
+                "motions the same. Without the thigh condition reach 17.0 -> 19.0 and salsa "
+                "32.3 -> 34.4 mm; 0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_raised_angle",
                 180.0,
                 "float",
@@ -570,6 +608,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "first (Sec. 7.3: the wrong one's knee limits hold its knees straight while "
                 "the right one's bend): their flexions' difference, summed over both knees "
                 "and the refinement frames, decides once it exceeds this; 0: off",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "crouch_start_hip",
+                60.0,
+                "float",
+                "a first frame fitted with a hip flexed at least this much is a crouch, whose "
+                "legs the standing template labels wrongly (studio squat seeds 4-5: tracked "
+                "with left and right swapped, 379 mm): the orientation is then decided from "
+                "the upper body's fits when they differ by orientation_margin; 0: off",
                 unit="deg",
                 check=_non_negative,
             ),
@@ -851,6 +900,22 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "head_top_upper_arm_distance",
+                100.0,
+                "float",
+                "with a head_top_margin in force, a head candidate whose centre is within this "
+                "of a predicted upper arm (shoulder to elbow) is not taken as the highest "
+                "unless it also scored best: at the top of a jumping jack the crust on an "
+                "upper arm raised beside the head is as high as the head's (seed 1 frames "
+                "15/27/38: those crusts 7-71 mm from the predicted upper arm, the head's "
+                "135-180 mm). Seeds 0-3, 0 -> 100: jumping jack MPJPE 28.6 -> 27.6 (seed 1 "
+                "37.4 -> 33.5), elbows 31.2 -> 30.4, hands 47.7 -> 43.6 mm, elbow flexion "
+                "6.0 -> 5.6 deg; the other eight motions the same per seed; with "
+                "acquisition.track_arm_frames 20 the jumping jack 28.0 -> 25.6 (0: off)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "limb_search",
                 True,
                 "bool",
@@ -972,6 +1037,20 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_hand_empty",
+                1.0,
+                "float",
+                "for the limb search of an arm, how much an empty axis sample on the hand (the "
+                "forearm's last 0.4 to the fingertips) counts against one on the forearm (1: the "
+                "same): the hand is thinner than the model's forearm and bent at the wrist, and "
+                "the carving loses it first. Meant for CMU walk frames 28-29 (the true arm raised "
+                "in front scores below one laid across the chest); seeds 0-3 with 0.5: CMU walk "
+                "hands 68.1 -> 71.3 mm (frame 28 still wrong in every seed: seed 0's true "
+                "forearm has 0.13-0.24 of its volume in voxels in frames 28-29, below "
+                "arm_search_lower_support): 1",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_trigger_torso_margin",
                 1.0,
                 "float",
@@ -1071,6 +1150,63 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "80.9, 34.3 / 69.5, 32.6 / 59.6, 32.4 / 60.8, 40.4 / 85.9 mm; with 0.25 CMU walk "
                 "hands 88.9 -> 83.8, the other seven motions the same (0.2: CMU salsa elbows "
                 "40.7 -> 41.6). 0: no such check",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_swap_distance",
+                100.0,
+                "float",
+                "when the limb search moved an arm so that its hand lies within this of the "
+                "other hand while the labeling measured the moved hand at least this far from "
+                "it, the other arm is searched for again, anywhere, with the moved forearm as "
+                "an obstacle keeping its voxels, and replaced by an arm whose hand lies within "
+                "this of that measured hand (Tracker._untangle_arms; 0: off): the crossed "
+                "hands of CMU salsa part (frames 17-18), the labeling measures each hand "
+                "where the other is and one arm lies along the other's forearm. Seeds 0-3, "
+                "0 / 100: CMU salsa hands 62.5 / 59.5 mm (knees 35.1 / 34.3, knee flexion "
+                "4.8 / 5.0 deg), the other eight motions identical",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_swap_margin",
+                20.0,
+                "float",
+                "the other arm of tracking.arm_swap_distance is replaced when the arm found "
+                "scores at least this many voxels higher, forearms not sharing voxels",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_swap_support",
+                0.1,
+                "float",
+                "... and its forearm alone explains voxels filling at least this fraction of "
+                "its volume (as tracking.arm_search_lower_support: a forearm the carving lost, "
+                "folded over the chest, had 0.05-0.09; the true one along the torso's front "
+                "0.14-0.21)",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_keep_distance",
+                0.0,
+                "float",
+                "after the labeling pass and fit that follow a limb search, an arm the search "
+                "replaced whose hand the fit moved more than this from the found one, onto a "
+                "configuration scoring tracking.arm_keep_margin less against the voxels, gets "
+                "the found angles back (Tracker._keep_searched_arms; 0: off): the labels from "
+                "the found arm can measure its hand on another part (CMU salsa and jumps: 19 "
+                "of 121 searched arms went from within 80 mm of the true hand to 100-260 mm "
+                "off, each scoring 20-130 voxels below the found one). Seeds 0-3, hands with 0 "
+                "/ 50: CMU salsa 59.5 / 55.7, jumps 45.5 / 42.3, but CMU walk 77.3 / 80.4 mm "
+                "(its arms against the body score higher where they are wrong): off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_keep_margin",
+                20.0,
+                "float",
+                "see tracking.arm_keep_distance (voxels of the limb search's score)",
                 check=_non_negative,
             ),
             Key(

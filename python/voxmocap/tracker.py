@@ -44,6 +44,21 @@ _HEAD_TOP_FRAMES = 3
 _RAISED_SIN = 0.26
 
 
+def _arm_angle(model: Any, state: np.ndarray) -> float:
+    """The larger angle (rad) of the two arms (shoulder to fingertips) of ``state`` from the
+    torso's downward axis."""
+    from .labeling import LIMBS
+
+    P = np.asarray(model.points(state))
+    down = -np.asarray(model.part_poses(state))[_TORSO][:3, 2]
+    out = 0.0
+    for _, _, _, joint, _, end in LIMBS[:2]:
+        arm = P[end] - P[joint]
+        cos = float(arm @ down) / max(float(np.linalg.norm(arm)), 1e-9)
+        out = max(out, float(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return out
+
+
 @dataclass
 class FrameResult:
     """What the tracker made of one frame.
@@ -212,6 +227,7 @@ class Tracker:
             head_prior_above=cfg.tracking.head_prior_above,
             head_top_margin=cfg.tracking.head_top_margin,
             head_top_arm_distance=cfg.tracking.head_top_arm_distance,
+            head_top_upper_arm_distance=cfg.tracking.head_top_upper_arm_distance,
             lower_arm_axis=cfg.tracking.lower_arm_axis,
             shoulder_from_arm=cfg.tracking.shoulder_from_arm,
         )
@@ -250,6 +266,9 @@ class Tracker:
             self._calf_refiner: Any = None  # Acquirer after one that measured no calf
         self._filter: Any = None
         self._arm_frames = 0  # tracking frames left to measure the arms in (_refine_arms)
+        # the largest angle (rad) of an arm (shoulder to fingertips) from the torso's downward
+        # axis in the acquisition's frames (acquisition.track_arm_raised)
+        self._acquired_arm_angle = 0.0
         self._arm_values: list[float] = []
         self._phase = "acquire"  # acquire → track; lost → acquire
         self._bad_frames = 0
@@ -483,9 +502,11 @@ class Tracker:
             elbow_evidence_angle=np.deg2rad(a.elbow_evidence_angle),
             orientation_frames=a.orientation_frames,
             knee_evidence=np.deg2rad(a.knee_evidence),
+            crouch_start_hip=np.deg2rad(a.crouch_start_hip),
             height_from_head=a.height_from_head,
             arm_shoulder_gap=a.arm_shoulder_gap,
             arm_raised_angle=np.deg2rad(a.arm_raised_angle),
+            arm_side_shorter=a.arm_side_shorter,
             arm_min_sigma=a.arm_min_sigma,
             knee_min_bend=np.deg2rad(a.knee_min_bend),
             calf_frames=a.calf_frames,
@@ -522,6 +543,7 @@ class Tracker:
             self._acquirer = Acquirer(self._acquisition_params(), **self._filter_kwargs())
             # Acquiring again after a failed check: the first acquisition's Height node.
             self._acquirer.heights = self._kept_heights
+            self._acquired_arm_angle = 0.0
         with _Timer(result.timings_ms, "acquire"):
             r = self._acquirer.process(voxels)
         result.status = "acquiring"
@@ -541,6 +563,7 @@ class Tracker:
             return
         model, state = _person_frame(r.model, np.asarray(r.state, dtype=float))
         result.state, result.joints = state, model.points(state)
+        self._acquired_arm_angle = max(self._acquired_arm_angle, _arm_angle(model, state))
         result.fit_error = r.fit_error / max(_n_valid(r.labels), 1)
         if r.done:
             lead = self._acquirer.filters[self._acquirer.orientation]
@@ -551,7 +574,13 @@ class Tracker:
             crouched = self._acquirer.refines_standing
             self._standing_refiner = self._acquirer if crouched else None
             self._calf_refiner = self._acquirer if self._acquirer.refines_calf else None
-            self._arm_frames = self.config.acquisition.track_arm_frames
+            a = self.config.acquisition
+            # The arms measured again only after an acquisition that saw them raised
+            # (acquisition.track_arm_raised): there its torso sat high and the arms measured
+            # short (jumping jack seed 1: -69 mm); hanging arms were measured as well as the
+            # tracked pose measures them (walk seed 0: +3 against -13 mm).
+            raised = self._acquired_arm_angle >= a.track_arm_raised
+            self._arm_frames = a.track_arm_frames if raised else 0
             self._arm_values = []
             self._acquirer = None
             self._phase = "track"
@@ -687,6 +716,7 @@ class Tracker:
         # The limb search acts through a labeling pass: with relabel = 0 it brings one along
         # when it replaced a limb.
         cfg = self.config.tracking
+        search = None  # (state searched from, state found) when the search replaced a limb
         for k in range(max(cfg.relabel, int(cfg.limb_search))):
             replaced = False
             if k == 0 and cfg.limb_search:
@@ -695,6 +725,8 @@ class Tracker:
                         voxels, labeled, update, fitted, prior_mean, prior
                     )
                 replaced = not np.array_equal(searched[0], fitted)
+                if replaced:
+                    search = (fitted, searched[0])
                 fitted, prior_mean, prior = searched
             if not replaced and (cfg.relabel == 0 or self._labels_hold(labeled, update, fitted)):
                 break
@@ -706,6 +738,9 @@ class Tracker:
                 flt.reset(prior_mean, prior)
                 update = flt.update(labeled.points, labeled.valid)
             fitted = flt.state
+        if search is not None:
+            with _Timer(t, "limb_search"):
+                self._keep_searched_arms(voxels, *search)
         why = self._torso_implausible(flt.state)
         if why:
             # a torso fitted upside down or turned round in a frame: the person's is not
@@ -1052,6 +1087,7 @@ class Tracker:
         prior = np.array(prior, copy=True)
         prior_mean = np.array(prior_mean, copy=True)
         jump = _ArmJump.of(self, prior_mean, labeled)
+        moved_arms = []
         for limb, (upper, lower, _, middle, end, up_a, lo_a) in LIMB_ANGLES.items():
             rows = [upper, lower, middle, end]
             used = update.used[rows]
@@ -1116,13 +1152,114 @@ class Tracker:
             if arm and not self._forearm_supported(evidence, found, limb, arm_params):
                 continue
             fitted = found
-            prior_mean[idx] = found[idx]
-            e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
-            prior[e, :] = 0.0
-            prior[:, e] = 0.0
-            prior[e, e] = cfg.limb_search_sigma**2
+            _widen(prior_mean, prior, found, idx, cfg.limb_search_sigma)
+            if arm:
+                moved_arms.append(limb)
             log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
+        if cfg.arm_swap_distance > 0:
+            for limb in moved_arms:
+                fitted = self._untangle_arms(evidence, labeled, fitted, prior_mean, prior, limb)
         return fitted, prior_mean, prior
+
+    def _untangle_arms(self, evidence, labeled, fitted, prior_mean, prior, moved: str):
+        """After the limb search moved the arm ``moved`` so that its hand lies within
+        ``tracking.arm_swap_distance`` of the other arm's hand, while the labeling measured
+        the moved arm's hand at least that far from where it is now: the two hands may have
+        swapped, and the other arm is searched for again ignoring where it was (no stay
+        weight), with the moved forearm as an obstacle that keeps its voxels
+        (``LimbSearchParams.forearms_cross`` off). What it finds replaces it when, judged
+        so, it scores ``tracking.arm_swap_margin`` higher, its hand lies within
+        ``arm_swap_distance`` of the moved arm's measured hand (where the labeling found a
+        hand), and its forearm has ``arm_swap_support`` of its volume in voxels of its own.
+
+        CMU salsa frames 17-18: the crossed hands part, the labeling measures each hand
+        where the other one is, the search puts the left arm right and the right one still
+        lies along it: with forearms that may share voxels the true right arm scored 58 / 84
+        against that one's 46 / 89; with the left forearm keeping them, 58 / 84 against
+        -19 / 40 (along the torso's front the true forearm has 0.21 / 0.16 of its volume in
+        voxels of its own). Updates ``prior_mean`` and ``prior`` in place like a search;
+        returns the state."""
+        from types import SimpleNamespace
+
+        from .limb_search import LIMB_ANGLES, lower_part_support, search_limb
+
+        cfg = self.config.tracking
+        limit = cfg.arm_swap_distance
+        other = "arm_r" if moved == "arm_l" else "arm_l"
+        end_m = LIMB_ANGLES[moved][4]
+        *_, end, up_a, lo_a = LIMB_ANGLES[other]
+        P = np.asarray(self.model.points(fitted))
+        if np.linalg.norm(P[end] - P[end_m]) >= limit or not labeled.valid[end_m]:
+            return fitted
+        measured = np.asarray(labeled.points[end_m], dtype=float)
+        if np.linalg.norm(measured - P[end_m]) < limit:
+            return fitted
+        params = dataclasses.replace(_arm_search_params(cfg), forearms_cross=False, stay_weight=0.0)
+        # besides the grid, the arm's angles fitted to its own elbow and that hand
+        upper, _, _, middle, *_ = LIMB_ANGLES[other]
+        points = np.array(labeled.points, dtype=float, copy=True)
+        points[end] = measured
+        valid = np.zeros(len(points), bool)
+        valid[[upper, middle, end]] = True
+        valid &= np.all(np.isfinite(points), axis=1)
+        idx = 7 + np.array(up_a + lo_a)
+        candidate = fitted.copy()
+        candidate[idx] = self._fit_limb_to(
+            SimpleNamespace(points=points, valid=valid), fitted, [upper, middle, end], idx
+        )[idx]
+        found, score, before = search_limb(
+            evidence, self.model, fitted, other, params, candidates=[candidate]
+        )
+        hand = np.asarray(self.model.points(found))[end]
+        if (
+            score - before < cfg.arm_swap_margin
+            or np.linalg.norm(hand - measured) >= limit
+            or lower_part_support(evidence, self.model, found, other, params) < cfg.arm_swap_support
+        ):
+            return fitted
+        _widen(prior_mean, prior, found, idx, cfg.limb_search_sigma)
+        log.debug("%s untangled from %s (score %.0f -> %.0f)", other, moved, before, score)
+        return found
+
+    def _keep_searched_arms(self, voxels: Any, searched_from: np.ndarray, found: np.ndarray):
+        """After the labeling pass and the fit that follow a limb search: an arm the search
+        replaced (its angles in ``found`` differ from ``searched_from``) whose hand the fit
+        then moved more than ``tracking.arm_keep_distance`` away from the found one, onto a
+        configuration that scores ``tracking.arm_keep_margin`` less against the voxels, gets
+        the found angles back in the filter's state (the rest of the fit kept). The labels
+        from the found arm can measure its hand where another part is, and the fit follows
+        them: CMU salsa and jumps, seeds 0-3, 19 of 121 searched arms went from within 80 mm
+        of the true hand to 100-260 mm off so, each scoring 20-130 voxels below the found."""
+        from .limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+
+        cfg = self.config.tracking
+        if cfg.arm_keep_distance <= 0:
+            return
+        flt = self._filter
+        x = np.asarray(flt.state, dtype=float)
+        kept = x.copy()
+        evidence = None
+        params = _arm_search_params(cfg)
+        for limb in ("arm_l", "arm_r"):
+            *_, end, up_a, lo_a = LIMB_ANGLES[limb]
+            idx = 7 + np.array(up_a + lo_a)
+            if np.array_equal(found[idx], searched_from[idx]):
+                continue
+            y = x.copy()
+            y[idx] = found[idx]
+            if np.linalg.norm(self.model.points(y)[end] - self.model.points(x)[end]) <= (
+                cfg.arm_keep_distance
+            ):
+                continue
+            if evidence is None:
+                evidence = VoxelEvidence.of(voxels)
+            s_found = limb_score(evidence, self.model, y, limb, params)
+            s_fit = limb_score(evidence, self.model, x, limb, params)
+            if s_found - s_fit >= cfg.arm_keep_margin:
+                kept[idx] = found[idx]
+                log.debug("%s kept as searched (score %.0f, fitted %.0f)", limb, s_found, s_fit)
+        if not np.array_equal(kept, x):
+            flt.reset(kept, flt.covariance)
 
     def _forearm_supported(self, evidence: Any, found: np.ndarray, limb: str, params) -> bool:
         """Whether the limb search's arm ``found`` has voxels of its own along its forearm:
@@ -1346,7 +1483,9 @@ class Tracker:
         of the best (``LabelingParams.head_top_margin``; 0.1 by default): a prediction
         lagging the jump sits between the head above and the shoulder beside a raised arm,
         whose crust won (jumping jack seeds 0 and 1, frames 31 and 27: head 185-205 mm off,
-        the body after it)."""
+        the body after it); of those, crusts on a predicted upper arm are passed over
+        (``tracking.head_top_upper_arm_distance``): the upper arm raised beside the head is as
+        high as the head."""
         t = self.config.tracking
         total, n = self._head_top
         vertex = t.neck_from_vertex and n >= _HEAD_TOP_FRAMES
@@ -1421,6 +1560,7 @@ def _arm_search_params(cfg: Any) -> Any:
         torso_extend=cfg.arm_search_torso_extend,
         torso_margin=cfg.arm_search_torso_margin,
         torso_empty=cfg.arm_search_torso_empty,
+        hand_empty=cfg.arm_search_hand_empty,
     )
 
 
@@ -1471,6 +1611,16 @@ def _upright_as(state: np.ndarray, reference: np.ndarray, max_angle: float = 45.
     a = axis_angle_to_rotation(state[3:6], state[6])[:, 2]
     b = axis_angle_to_rotation(reference[3:6], reference[6])[:, 2]
     return bool(np.dot(a, b) >= np.cos(np.deg2rad(max_angle)))
+
+
+def _widen(prior_mean: np.ndarray, prior: np.ndarray, found: np.ndarray, idx, sigma: float):
+    """The prediction takes a searched limb's angles ``found[idx]`` (Eq. 15 indices), their
+    variance widened to ``sigma`` (rad) and decorrelated; in place."""
+    prior_mean[idx] = found[idx]
+    e = idx - 1  # error-state index of an angle (Eq. 15 without omega0's extra entry)
+    prior[e, :] = 0.0
+    prior[:, e] = 0.0
+    prior[e, e] = sigma**2
 
 
 def _limb_explained(update: Any, rows: list[int], residual: float) -> bool:
