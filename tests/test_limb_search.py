@@ -502,19 +502,29 @@ def test_the_score_with_torso_empty_agrees_with_brute_force(core_calls):
     # the lower part's samples in cells of value 2 count torso_empty as empty, the upper
     # part's not at all (near_torso_only's grid passed to the C++ scorer)
     evidence, model, truth, _ = _chest_scene()
-    rng = np.random.default_rng(3)
     p = LimbSearchParams(torso_empty=0.5)
+    n_by_torso = _agrees_with_brute_force(
+        core_calls, evidence, model, truth, p, LimbSearchParams(), seed=3, arg=(23, 0.5)
+    )
+    assert n_by_torso > 5  # configurations with samples by the torso only
+
+
+def _agrees_with_brute_force(core_calls, evidence, model, truth, p, baseline, seed, arg):
+    """Score 80 random forearm configurations with ``p``: each equals the reference scorer's
+    on the C++ call's arguments (``arg``: index and value that must reach it); returns how
+    many differ from the ``baseline`` parameters' score."""
+    rng = np.random.default_rng(seed)
     idx = 7 + np.array(LIMB_ANGLES["arm_r"][5] + LIMB_ANGLES["arm_r"][6])
-    n_by_torso = 0
+    n_changed = 0
     for _ in range(80):
         x = truth.copy()
         x[idx] = rng.uniform(model.lower[idx - 7], model.upper[idx - 7])
         got = limb_score(evidence, model, x, "arm_r", p)
-        assert core_calls[-1][23] == 0.5
+        assert core_calls[-1][arg[0]] == arg[1]
         want, _ = _reference_score(core_calls[-1])
         assert got == pytest.approx(want, abs=1e-9)
-        n_by_torso += got != limb_score(evidence, model, x, "arm_r")
-    assert n_by_torso > 5  # configurations with samples by the torso only
+        n_changed += got != limb_score(evidence, model, x, "arm_r", baseline)
+    return n_changed
 
 
 def test_torso_empty_must_not_be_negative():
@@ -555,20 +565,11 @@ def test_the_score_with_hand_empty_agrees_with_brute_force(core_calls):
     # the lower part's samples in its last 0.4 count hand_empty times as empty (torso_empty
     # and hand_empty together for a sample by the torso), the upper part's fully
     evidence, model, truth, _ = _chest_scene(hand_kept=0.45)
-    rng = np.random.default_rng(5)
     p = LimbSearchParams(torso_empty=0.5, hand_empty=0.3)
-    idx = 7 + np.array(LIMB_ANGLES["arm_r"][5] + LIMB_ANGLES["arm_r"][6])
-    n_changed = 0
-    for _ in range(80):
-        x = truth.copy()
-        x[idx] = rng.uniform(model.lower[idx - 7], model.upper[idx - 7])
-        got = limb_score(evidence, model, x, "arm_r", p)
-        assert core_calls[-1][24] == 0.3
-        want, _ = _reference_score(core_calls[-1])
-        assert got == pytest.approx(want, abs=1e-9)
-        n_changed += got != limb_score(
-            evidence, model, x, "arm_r", LimbSearchParams(torso_empty=0.5)
-        )
+    base = LimbSearchParams(torso_empty=0.5)
+    n_changed = _agrees_with_brute_force(
+        core_calls, evidence, model, truth, p, base, seed=5, arg=(24, 0.3)
+    )
     assert n_changed > 20  # configurations with empty samples on the hand
 
 
