@@ -144,7 +144,7 @@ def test_tracker_passes_the_head_top_arm_distance():
     assert default_config().tracking.head_top_arm_distance == 0.0
     cfg = default_config().replace(tracking={"head_top_arm_distance": 100.0})
     assert Tracker(default_rig(2), cfg)._track_labeling.head_top_arm_distance == 100.0
-    assert Tracker(default_rig(2), default_config())._labeling.head_top_arm_distance == 0.0
+    assert Tracker(default_rig(2), cfg)._labeling.head_top_arm_distance == 0.0
     with pytest.raises(ValueError, match="head_top_arm_distance"):
         default_config().replace(tracking={"head_top_arm_distance": -1.0})
 

@@ -166,8 +166,11 @@ def test_limb_search_replaced_angles_count_as_evidence():
     replaced = FilterRecord(**{**r.__dict__, "prior_covariance": Pp})
     J, _ = frame_evidence(replaced, records[1])
     J0, _ = frame_evidence(r, records[1])
-    # the replaced prior's information (1 / 0.3^2) is evidence now, on top of the points'
-    assert J[e, e] == pytest.approx(J0[e, e] + 1 / 0.3**2, rel=0.05)
+    # the replaced angle's prior is no longer taken out of the posterior's information: J
+    # keeps the prior's information on it (this record's posterior is the unreplaced one's,
+    # so that is the original prior's; in a run the posterior holds the replaced prior's)
+    kept_info = np.linalg.inv(r.prior_covariance)[e, e]
+    assert J[e, e] - J0[e, e] == pytest.approx(kept_info, rel=1e-6)
     assert np.all(np.linalg.eigvalsh(J) >= -1e-9)
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from ._core import GrowParams, HeadSearchParams, Template
 from .bayes import BodyLengthNetwork, BodyLengthParams
-from .body import ANGLE_NAMES, KNEE_FLEXION, PART_NAMES, POINT_NAMES
+from .body import HIP_FLEXION, KNEE_FLEXION, PART_NAMES, POINT_NAMES
 from .labeling import (
     HEAD,
     LIMBS,
@@ -511,7 +511,7 @@ def _arm_end(centers, mask, start, vs, extend=True):
     # While the model's arm is short, its labels give the hand to another part: the arm
     # goes on as long as any voxels continue along it (carved walks: the first frames' arms
     # 150-250 mm short, confirming the short model) ...
-    on = limb_end(centers, start, axis, vs, 1.5 * vs)
+    on = limb_end(centers, start, axis, vs, 1.5 * vs) if extend else None
     # ... to at most twice the labeled part (a hand is under half of a lower arm, 0.108
     # against 0.254 of the height in the anthropometric tables): farther, the line has run
     # into the body (an arm bent in front of it).
@@ -1521,7 +1521,7 @@ class Acquirer:
         The chosen orientation keeps its whole-body fit (keeping the upper-body fit instead:
         squat seed 4 35.5 -> 40.9 mm, seed 3 27.6 -> 32.3)."""
         limit = self.params.crouch_start_hip
-        hips = [7 + i for i, n in enumerate(ANGLE_NAMES) if n.startswith("hip_flexion")]
+        hips = list(HIP_FLEXION)
         if limit <= 0 or max(np.abs(f.state[hips]).max() for f in self.filters.values()) < limit:
             return
         valid = est.valid & ~_LEG_POINTS

@@ -55,6 +55,8 @@ STATE_NAMES: tuple[str, ...] = (
 ) + ANGLE_NAMES
 KNEE_FLEXION: tuple[int, ...] = tuple(STATE_NAMES.index(f"knee_flexion_{s}") for s in "lr")
 """State indices of the left and right knee flexion (theta15, theta16)."""
+HIP_FLEXION: tuple[int, ...] = tuple(STATE_NAMES.index(f"hip_flexion_{s}") for s in "lr")
+"""State indices of the left and right hip flexion."""
 
 _TORSO_KEYS = ("length", "width", "depth")
 _LIMB_KEYS = ("length", "radius")
@@ -434,6 +436,7 @@ __all__ = [
     "AXIS_LIMITS_DEG",
     "AXIS_OMEGA",
     "JOINT_NAMES",
+    "HIP_FLEXION",
     "KNEE_FLEXION",
     "PART_NAMES",
     "POINT_NAMES",

@@ -115,13 +115,11 @@ class SmoothParams:
         the random walk, of the second differences for constant velocity; the moment estimate
         of the model's increment), or "filter", the filter's process noise
     scale : factor on that noise
-    noise : (22,) std per frame (mm, rad) given directly instead, or None
     """
 
     model: str = "random_walk"
     noise_from: str = "data"
     scale: float = 1.5
-    noise: np.ndarray | None = None
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -132,10 +130,6 @@ class SmoothParams:
             )
         if not (np.isfinite(self.scale) and self.scale > 0):
             raise ValueError(f"scale: expected a positive number, got {self.scale!r}")
-        if self.noise is not None:
-            n = np.asarray(self.noise, dtype=float)
-            if n.shape != (_N_ERR,) or not np.all(np.isfinite(n)) or np.any(n <= 0):
-                raise ValueError(f"noise: expected 22 positive stds, got shape {n.shape}")
 
 
 # -- segments -------------------------------------------------------------------------------
@@ -169,20 +163,12 @@ def _rotation(x: np.ndarray) -> np.ndarray:
     return axis_angle_to_rotation(x[3:6], x[6])
 
 
-def _log(R: np.ndarray) -> np.ndarray:
-    return _rotvec_from_matrix(R)
-
-
-def _exp(phi: np.ndarray) -> np.ndarray:
-    return _matrix_from_rotvec(phi)
-
-
 def _minus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a (-) b in the filter's error state: translation, world-frame rotation log(R_a R_b^T),
     angles (ekf.hpp)."""
     d = np.empty(_N_ERR)
     d[:3] = a[:3] - b[:3]
-    d[3:6] = _log(_rotation(a) @ _rotation(b).T)
+    d[3:6] = _rotvec_from_matrix(_rotation(a) @ _rotation(b).T)
     d[6:] = a[7:] - b[7:]
     return d
 
@@ -241,8 +227,6 @@ def record_model(rec: FilterRecord, cache: dict[tuple, BodyModel]) -> BodyModel:
 def _process_std(chain: list[FilterRecord], ybar: np.ndarray, params: SmoothParams) -> np.ndarray:
     """(22,) the smoother's process noise per frame before ``params.scale``."""
     filter_q = np.asarray(chain[0].process_std, dtype=float)
-    if params.noise is not None:
-        return np.asarray(params.noise, dtype=float)
     order = 2 if params.model == "constant_velocity" else 1
     if params.noise_from == "filter" or len(ybar) <= order:
         return filter_q
@@ -262,7 +246,9 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
         x = np.asarray(rec.state, dtype=float)
         R = _rotation(x)
         ybar[k, :3] = x[:3]
-        ybar[k, 3:6] = 0.0 if R_prev is None else ybar[k - 1, 3:6] + _log(R @ R_prev.T)
+        ybar[k, 3:6] = (
+            0.0 if R_prev is None else ybar[k - 1, 3:6] + _rotvec_from_matrix(R @ R_prev.T)
+        )
         ybar[k, 6:] = x[7:]
         R_prev = R
     evidence = [frame_evidence(rec, chain[k - 1] if k else None) for k, rec in enumerate(chain)]
@@ -282,7 +268,7 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
     else:
         Q[:] = np.diag(q**2)
 
-    means, covs, preds = [], [], []
+    means, covs, pred_infos = [], [], []  # pred_infos: each prediction's inverse covariance
     mean = cov = None
     for k in range(n):
         J, i = evidence[k]
@@ -292,11 +278,11 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
             eta = np.zeros(m)
             if cv:  # the first velocity: about as large as a frame's motion allows
                 Lam[_N_ERR:, _N_ERR:] = np.diag(1.0 / np.asarray(chain[0].process_std) ** 2)
-            Pm = None
+            pred_info = None
         else:
             mp = F @ mean
-            Pm = _sym(F @ cov @ F.T + Q)
-            Lam = _inv(Pm)
+            pred_info = _inv(_sym(F @ cov @ F.T + Q))
+            Lam = pred_info.copy()
             eta = Lam @ mp
         Lam[:_N_ERR, :_N_ERR] += info_y
         eta[:_N_ERR] += vec_y
@@ -304,10 +290,10 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
         mean = cov @ eta
         means.append(mean)
         covs.append(cov)
-        preds.append(Pm)
+        pred_infos.append(pred_info)
     smoothed = [means[-1]]
     for k in range(n - 2, -1, -1):
-        C = covs[k] @ F.T @ _inv(preds[k + 1])
+        C = covs[k] @ F.T @ pred_infos[k + 1]
         smoothed.append(means[k] + C @ (smoothed[-1] - F @ means[k]))
     ys = np.array(smoothed[::-1])[:, :_N_ERR]
     return ys - ybar
@@ -343,7 +329,7 @@ def smooth_states(
         delta = _smooth_chain(chain, params)
         for k, rec, d in zip(idx, chain, delta, strict=True):
             x = np.asarray(rec.state, dtype=float)
-            R = _exp(d[3:6]) @ _rotation(x)
+            R = _matrix_from_rotvec(d[3:6]) @ _rotation(x)
             model = record_model(rec, models)
             angles = np.clip(x[7:] + d[6:], model.lower, model.upper)
             states[k] = make_state(x[:3] + d[:3], R, angles)

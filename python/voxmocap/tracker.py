@@ -44,19 +44,24 @@ _HEAD_TOP_FRAMES = 3
 _RAISED_SIN = 0.26
 
 
-def _arm_angle(model: Any, state: np.ndarray) -> float:
-    """The larger angle (rad) of the two arms (shoulder to fingertips) of ``state`` from the
-    torso's downward axis."""
+def _arm_angles(model: Any, state: np.ndarray) -> list[float]:
+    """The angles (rad) of the left and right arms (shoulder to fingertips) of ``state`` from
+    the torso's downward axis."""
     from .labeling import LIMBS
 
     P = np.asarray(model.points(state))
     down = -np.asarray(model.part_poses(state))[_TORSO][:3, 2]
-    out = 0.0
+    out = []
     for _, _, _, joint, _, end in LIMBS[:2]:
         arm = P[end] - P[joint]
         cos = float(arm @ down) / max(float(np.linalg.norm(arm)), 1e-9)
-        out = max(out, float(np.arccos(np.clip(cos, -1.0, 1.0))))
+        out.append(float(np.arccos(np.clip(cos, -1.0, 1.0))))
     return out
+
+
+def _arm_angle(model: Any, state: np.ndarray) -> float:
+    """The larger angle (rad) of the two arms of ``state`` from the torso's downward axis."""
+    return max(_arm_angles(model, state))
 
 
 @dataclass
@@ -921,17 +926,13 @@ class Tracker:
                 arm_extend=False,
             )["arm"]
             P = np.asarray(self.model.points(x))
-            down = -np.asarray(self.model.part_poses(x))[0, :3, 2]
             centers, vs = grid.centers, grid.voxel_size
             dims = self.model.dimensions
-            for (name, _, lower, joint, middle, end), value in zip(
-                LIMBS[:2], measured, strict=True
+            for (name, _, lower, _, middle, end), value, angle in zip(
+                LIMBS[:2], measured, _arm_angles(self.model, x), strict=True
             ):
                 pts = centers[labels == lower]
-                if not np.isfinite(value) or len(pts) == 0:
-                    continue
-                arm = P[end] - P[joint]
-                if np.arccos(np.clip(arm @ down / np.linalg.norm(arm), -1, 1)) > a.track_arm_angle:
+                if not np.isfinite(value) or len(pts) == 0 or angle > a.track_arm_angle:
                     continue
                 # The forearm voxels' distance from the fitted elbow-fingertip segment.
                 off = _segment_distance(pts, P[middle], P[end])
