@@ -145,3 +145,46 @@ def test_crouched_start_decides_from_the_upper_body(tmp_path, crouch_start_hip):
     else:  # the bug the key fixes: the mirrored body, decided on the second frame
         assert tracker.acquisition_history[-1]["orientation"] == -1
         assert swapped.mean() < err.mean(), (err, swapped)  # measured 109 / 320 mm
+
+
+@pytest.fixture(scope="module")
+def jumps_seed3(shared_data, tmp_path_factory):
+    # The studio's CMU jumps, seed 3, mild noise, 60 frames (the clip's placement in the
+    # volume follows the frame count): a T-pose first frame, then the arms down at once.
+    bvh = shared_data / "bvh" / "cmu_01_01_forward_jumps.bvh"
+    out = tmp_path_factory.mktemp("jumps") / "seq"
+    return synth.make_sequence(out, motion=bvh, frames=60, noise="mild", seed=3)
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_a_first_frame_forearm_without_its_joints_is_not_fitted(jumps_seed3, on):
+    # Frame 0's carved T-pose: the average model started arms down reaches the left forearm,
+    # not the right one, whose labels are thigh voxels beside the hanging model forearm (its
+    # elbow and fingertips not measured). Fitted to that lower-arm point the right arm bent
+    # into the thigh, the first refinement frame labeled it there and measured the arm 129 mm
+    # long, and the body was acquired with arms 110 mm long (the model check caught it).
+    import json
+
+    from voxmocap.config import default_config
+    from voxmocap.sequence import Sequence
+    from voxmocap.tracker import Tracker
+
+    seq = Sequence(jumps_seed3)
+    body = json.loads((jumps_seed3 / "groundtruth" / "body.json").read_text())["parts"]
+    true_arm = body["upper_arm_l"]["length"] + body["lower_arm_l"]["length"]
+    config = default_config().replace(acquisition={"first_forearm_joints": on})
+    tracker = Tracker(seq.cameras, config, volume=seq.volume)
+    r = tracker.process(seq.masks(0), frame=0)
+    est = r.labels
+    assert est.ok and not (est.valid[16] or est.valid[18])  # right elbow, fingertips
+    assert est.valid[17] and est.valid[6]  # the left arm was reached
+    assert est.valid[7] != on  # the right lower arm's point
+    for f in range(1, seq.n_frames):
+        if tracker.process(seq.masks(f), frame=f).status == "tracking":
+            break
+    d = tracker.model.dimensions
+    arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
+    if on:
+        assert abs(arm - true_arm) < 40.0, (arm, true_arm)  # measured -15 mm
+    else:
+        assert arm - true_arm > 80.0, (arm, true_arm)  # measured +110 mm

@@ -199,6 +199,13 @@ class AcquisitionParams:
         Without the thigh condition the reach and the salsa, whose sides differ by as much
         with a raised or bent arm ending 400-950 mm from the thighs, were acquired worse.
         0: off.
+    first_forearm_joints : the first frame's (``_localize_by_model``'s) lower-arm point is
+        kept only when its elbow or its fingertips were measured: without them the average
+        model, started arms down, did not reach the forearm, and its labels are voxels beside
+        the model's forearm (CMU jumps seed 3's T-pose: the right forearm's labels on the
+        thigh; fitted to them the arm bent into the thigh, the first refinement frame labeled
+        it there and measured it 129 mm long, acquired +110 mm; without the point the arm
+        hangs straight, as it does from the next frame on: acquired -15 mm).
     arm_min_sigma : floor (mm) of the accumulated whole-arm measurement's standard deviation
         in the network (above ``min_length_sigma``): the arms' errors are systematic, the
         model's shoulder at an acquisition frame's labeled pose (torsos 20-50 mm high on most
@@ -282,6 +289,7 @@ class AcquisitionParams:
     arm_shoulder_gap: float = 100.0
     arm_raised_angle: float = np.pi
     arm_side_shorter: float = 40.0
+    first_forearm_joints: bool = True
     arm_min_sigma: float = 0.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
@@ -769,6 +777,11 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             message="model labeling failed too",
         )  # fmt: skip
     pts, valid = lab.points, lab.valid
+    if params.first_forearm_joints:
+        # A forearm the model did not reach: its labels are beside it (first_forearm_joints).
+        for _, _, lower, _, middle, end in LIMBS[:2]:
+            if not (valid[middle] or valid[end]):
+                valid[lower] = False
     lengths = {}
     for name, upper, lower, *_ in LIMBS:
         b = lab.bend.get(name, np.nan)

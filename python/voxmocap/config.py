@@ -579,6 +579,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "first_forearm_joints",
+                True,
+                "bool",
+                "a first frame's (Sec. 7.1 localisation's) lower-arm point is fitted only when "
+                "its elbow or its fingertips were measured too: without them its labels are "
+                "voxels the average model's forearm took beside a forearm it did not reach "
+                "(CMU jumps seed 3's T-pose: the right forearm labeled on the thigh, the fit "
+                "bent into it, and the first refinement frame measured that arm 129 mm long)",
+            ),
+            Key(
                 "arm_raised_angle",
                 180.0,
                 "float",
