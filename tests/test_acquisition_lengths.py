@@ -376,11 +376,12 @@ def test_pose_corrected_height_after_the_acquisition_lengthens_torso_and_legs_on
     assert on.dims["thigh_l"]["length"] == pytest.approx(b["thigh"])
     assert on.history[-1].model.dimensions_view["torso"]["length"] == pytest.approx(b["torso"])
     # A frame whose pose shortens the body by more than height_pose_final is left out, not
-    # taken uncorrected: with 50 mm the node is the median of the frames within it.
-    half = acquire(height_pose_final=50.0)
+    # taken uncorrected: with 60 mm the node is the median of the frames within it (the
+    # frames' shortenings: 51, 51, 68, 72 mm).
+    half = acquire(height_pose_final=60.0)
     shorts, heights = np.asarray(half._shorts), np.asarray(half._heights)
     within = np.isfinite(shorts)
-    assert 0 < within.sum() < len(shorts) and np.all(shorts[within] <= 50.0)
+    assert 0 < within.sum() < len(shorts) and np.all(shorts[within] <= 60.0)
     expected = np.median(heights[within] + shorts[within])
     assert half.network.height == pytest.approx(expected)
     # Only the thighs and calves with "legs"; the torso too is as acquired.
