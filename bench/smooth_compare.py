@@ -8,7 +8,8 @@ tables, ``*_filtered.csv``, and the filter records, ``filter_states.bin``), then
 
 Each variant is evaluated from the same runs: ``filtered`` (the streaming filter's poses: what a
 run writes with the smoother off), ``MODEL:SCALE:NOISE`` (voxmocap.smooth with that
-smooth.model, smooth.noise_scale and smooth.noise, computed again from the records). Prints,
+smooth.model, smooth.noise_scale and smooth.noise, then any other ``[smooth]`` key as
+``:KEY=VALUE``, e.g. ``random_walk:1.5:data:outlier=3``, computed again from the records). Prints,
 per motion, the means over its seeds of MPJPE, the four limb groups, the elbow/knee flexion
 errors and the paper's precision (Sec. 8.2).
 """
@@ -56,10 +57,12 @@ def _variant_dir(run: Path, variant: str, tmp: Path) -> Path:
         for filtered, main in zip(table_names(FILTERED_SUFFIX), table_names(), strict=True):
             shutil.copy(run / filtered, d / main)
         return d
-    model, scale, noise = variant.split(":")
-    config = default_config().replace(
-        smooth={"enabled": True, "model": model, "noise_scale": float(scale), "noise": noise}
-    )
+    model, scale, noise, *more = variant.split(":")
+    smooth = {"enabled": True, "model": model, "noise_scale": float(scale), "noise": noise}
+    for item in more:  # KEY=VALUE of another [smooth] key, e.g. outlier=3
+        key, value = item.split("=")
+        smooth[key] = float(value)
+    config = default_config().replace(smooth=smooth)
     _write_smoothed(d, config)
     return d
 

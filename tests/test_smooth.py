@@ -271,3 +271,69 @@ def test_run_with_smoothing_outputs_agree_and_resume(tmp_path):
     run_sequence(seq, on, cfg_off, progress=False, overwrite=True)
     assert not (on / "poses_filtered.csv").exists() and not (on / "filter_states.bin").exists()
     assert (on / "poses.csv").read_text() == (off / "poses.csv").read_text()
+
+
+def test_outlier_test_bridges_a_mislabeled_arm_and_leaves_clean_chains():
+    """A frame whose left-arm points the labeling put 250 mm off (an arm overhead taken for
+    the head's side): with ``outlier`` the chain bridges that limb; elsewhere nothing moves."""
+    model = BodyModel()
+    X = _truth(model, 30)
+    arm = [POINT_NAMES.index(n) for n in ("lower_arm_l", "elbow_l", "fingertips_l")]
+    off = np.zeros((30, 23, 3))
+    off[15, arm] = [0.0, 0.0, 250.0]
+    rng = np.random.default_rng(5)
+    flt = PoseFilter(model)
+    flt.keep_prior = True
+    flt.reset(X[0])
+    records = []
+    for k in range(30):
+        if k:
+            flt.predict()
+        flt.update(model.points(X[k]) + off[k] + rng.normal(0.0, 20.0, (23, 3)))
+        prior_state, prior_cov = flt.last_prior
+        records.append(
+            FilterRecord(k, k - 1, True, prior_state, prior_cov, flt.state, flt.covariance,
+                         flt.process_std, model.dimensions)
+        )  # fmt: skip
+    plain, _ = smooth_states(records)
+    robust, _ = smooth_states(records, SmoothParams(outlier=3.0))
+
+    def arm_error(states, k):
+        return float(
+            np.linalg.norm(model.points(states[k])[arm] - model.points(X[k])[arm], axis=1).mean()
+        )
+
+    assert arm_error(robust, 15) < 0.6 * arm_error(plain, 15)
+    # the legs of that frame and the frames away from it keep their smoothed poses
+    legs = [POINT_NAMES.index(n) for n in ("knee_l", "knee_r", "foot_l", "foot_r")]
+    np.testing.assert_allclose(
+        model.points(robust[15])[legs], model.points(plain[15])[legs], atol=15.0
+    )
+    assert _point_error(model, robust[:8], X[:8]) < 1.05 * _point_error(model, plain[:8], X[:8])
+    # a clean chain: the weights are ~1, the smoothing nearly unchanged
+    clean = _filter_run(model, X, seed=6)
+    a, _ = smooth_states(clean)
+    b, _ = smooth_states(clean, SmoothParams(outlier=3.0))
+    assert _point_error(model, b, X) < 1.05 * _point_error(model, a, X)
+
+
+def test_local_level_noise_takes_the_jitter_out_of_a_held_angle():
+    """A held elbow seen with 3° of jitter and a swinging knee: the local-level estimate of
+    the elbow's noise is a fraction of the plain one, the knee's stays as it was."""
+    from voxmocap.smooth import _process_std
+
+    model = BodyModel()
+    rng = np.random.default_rng(7)
+    X = _truth(model, 40)
+    X[:, 7 + 8] = 0.6 + rng.normal(0.0, np.radians(3.0), 40)  # θ9 held, jittering
+    records = _filter_run(model, X, seed=8)
+    ybar = X[:, 1:].copy()  # the angles sit at 6: in the error state, as in a chain
+    ybar[:, :6] = 0.0
+    plain = _process_std(records, ybar, SmoothParams())
+    local = _process_std(records, ybar, SmoothParams(noise_from="local_level"))
+    assert local[6 + 8] < 0.3 * plain[6 + 8]
+    assert local[6 + 14] == pytest.approx(plain[6 + 14], rel=0.05)  # θ15 swings: kept
+    with pytest.raises(ValueError, match="local_level"):
+        SmoothParams("constant_velocity", noise_from="local_level")
+    with pytest.raises(ValueError, match="outlier"):
+        SmoothParams(outlier=-1.0)

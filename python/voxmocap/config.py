@@ -1273,8 +1273,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "str",
                 "its process noise per frame and parameter: data (each segment's own filtered "
                 "poses: the RMS of their frame-to-frame changes, of the second differences for "
-                "constant_velocity) or filter (filter.process_noise_*)",
-                choices=("data", "filter"),
+                "constant_velocity), filter (filter.process_noise_*) or local_level "
+                "(random_walk only: data less the jitter, Var + 2 Cov of the changes)",
+                choices=("data", "filter", "local_level"),
             ),
             Key(
                 "noise_scale",
@@ -1283,6 +1284,15 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "factor on that noise; smaller: smoother (seeds 0-3 of the nine accuracy "
                 "motions: 1.5 and 2 better than the filter on every measure, 1 not)",
                 check=_positive,
+            ),
+            Key(
+                "outlier",
+                0.0,
+                "float",
+                "0 (off) or the threshold k of the smoother's outlier test: a limb's evidence "
+                "in a frame that disagrees with the rest of its segment more than k^2 times "
+                "the segment's median gets the weight k^2 / (that ratio)",
+                check=_non_negative,
             ),
         ),
     ),

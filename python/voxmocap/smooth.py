@@ -100,7 +100,7 @@ class FilterRecord:
     orientation: int = 1
 
 
-NOISE_SOURCES = ("data", "filter")
+NOISE_SOURCES = ("data", "filter", "local_level")
 
 
 @dataclass(frozen=True)
@@ -113,13 +113,20 @@ class SmoothParams:
     noise_from : where the process noise (per frame, per error-state parameter) comes from:
         "data", each segment's own filtered poses (the RMS of their frame-to-frame changes for
         the random walk, of the second differences for constant velocity; the moment estimate
-        of the model's increment), or "filter", the filter's process noise
+        of the model's increment), "filter", the filter's process noise, or "local_level"
+        (random walk only): "data" with the filter's own jitter taken out (:func:`_process_std`)
     scale : factor on that noise
+    outlier : 0 (off) or the threshold k of the outlier test: a limb's evidence in a frame
+        whose disagreement with the rest of the chain (the leave-one-out test of
+        :func:`_outlier_weights`) is t > k^2 times the chain's median gets the weight k^2 / t
+    outlier_passes : how many times the weights are computed again from the smoothed chain
     """
 
     model: str = "random_walk"
     noise_from: str = "data"
     scale: float = 1.5
+    outlier: float = 0.0
+    outlier_passes: int = 6
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -130,6 +137,16 @@ class SmoothParams:
             )
         if not (np.isfinite(self.scale) and self.scale > 0):
             raise ValueError(f"scale: expected a positive number, got {self.scale!r}")
+        if self.noise_from == "local_level" and self.model != "random_walk":
+            raise ValueError(
+                f"noise_from: 'local_level' needs model 'random_walk', got {self.model!r}"
+            )
+        if not (np.isfinite(self.outlier) and self.outlier >= 0):
+            raise ValueError(f"outlier: expected a number >= 0, got {self.outlier!r}")
+        if int(self.outlier_passes) != self.outlier_passes or self.outlier_passes < 1:
+            raise ValueError(
+                f"outlier_passes: expected an integer >= 1, got {self.outlier_passes!r}"
+            )
 
 
 # -- segments -------------------------------------------------------------------------------
@@ -224,37 +241,39 @@ def record_model(rec: FilterRecord, cache: dict[tuple, BodyModel]) -> BodyModel:
 # -- the smoother ---------------------------------------------------------------------------
 
 
-def _process_std(chain: list[FilterRecord], ybar: np.ndarray, params: SmoothParams) -> np.ndarray:
-    """(22,) the smoother's process noise per frame before ``params.scale``."""
+def _process_std(
+    chain: list[FilterRecord],
+    ybar: np.ndarray,
+    params: SmoothParams,
+    inlier: np.ndarray | None = None,
+) -> np.ndarray:
+    """(22,) the smoother's process noise per frame before ``params.scale``; ``inlier`` (n, 22)
+    bool: the frames' parameters a change may be taken from (default: all)."""
     filter_q = np.asarray(chain[0].process_std, dtype=float)
     order = 2 if params.model == "constant_velocity" else 1
     if params.noise_from == "filter" or len(ybar) <= order:
         return filter_q
     # The moment estimate of the model's increment from the segment's filtered poses; a
     # parameter that stayed still (a held joint) keeps 5 % of the filter's noise.
-    rms = np.sqrt(np.mean(np.diff(ybar, n=order, axis=0) ** 2, axis=0))
-    return np.maximum(rms, 0.05 * filter_q)
+    d = np.diff(ybar, n=order, axis=0)
+    if inlier is None:
+        use = np.ones(d.shape, bool)
+    else:
+        use = np.logical_and.reduce([inlier[j : j + len(d)] for j in range(order + 1)])
+    q2 = np.sum(d**2 * use, axis=0) / np.maximum(use.sum(axis=0), 1)
+    if params.noise_from == "local_level" and len(d) >= 3:
+        # A random walk seen through white jitter r (the local level model): the changes
+        # have variance q^2 + 2 r^2 and lag-one covariance -r^2, so q^2 = Var + 2 Cov. A
+        # held angle that jitters (a straight arm's twist) gets ~0, a swinging one (its
+        # changes positively correlated) keeps the plain estimate (q^2 is capped at it).
+        pair = use[1:] & use[:-1]
+        cov = np.sum(d[1:] * d[:-1] * pair, axis=0) / np.maximum(pair.sum(axis=0), 1)
+        q2 = np.clip(q2 + 2.0 * cov, 0.0, q2)
+    return np.maximum(np.sqrt(q2), 0.05 * filter_q)
 
 
-def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray:
-    """(n, 22) smoothed error-state corrections around each record's posterior."""
-    n = len(chain)
-    # The linearisation: the filtered trajectory, its rotation unwrapped along the chain.
-    ybar = np.empty((n, _N_ERR))
-    R_prev = None
-    for k, rec in enumerate(chain):
-        x = np.asarray(rec.state, dtype=float)
-        R = _rotation(x)
-        ybar[k, :3] = x[:3]
-        ybar[k, 3:6] = (
-            0.0 if R_prev is None else ybar[k - 1, 3:6] + _rotvec_from_matrix(R @ R_prev.T)
-        )
-        ybar[k, 6:] = x[7:]
-        R_prev = R
-    evidence = [frame_evidence(rec, chain[k - 1] if k else None) for k, rec in enumerate(chain)]
-    q = params.scale * _process_std(chain, ybar, params)
-
-    cv = params.model == "constant_velocity"
+def _motion_model(q: np.ndarray, cv: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Q): the smoother's transition and process noise for the per-frame noise q (22,)."""
     m = 2 * _N_ERR if cv else _N_ERR
     Q = np.zeros((m, m))
     F = np.eye(m)
@@ -267,23 +286,64 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
         F[:_N_ERR, _N_ERR:] = np.eye(_N_ERR)
     else:
         Q[:] = np.diag(q**2)
+    return F, Q
 
+
+# Error-state indices of the limbs whose evidence the outlier test weighs on its own (Table 1:
+# θ1, θ2 neck; θ3, θ5, θ7, θ9 left arm; θ11, θ13, θ15 left leg; the torso is never down-weighted).
+_BLOCKS = tuple(
+    np.array([5 + t for t in thetas])
+    for thetas in ((1, 2), (3, 5, 7, 9), (4, 6, 8, 10), (11, 13, 15), (12, 14, 16))
+)
+# Regularisation of an evidence without information in some direction (a straight arm's
+# twist): 1 / (10 m)^2 on translations, 1 / (10 rad)^2 on rotations and angles.
+_EPS = np.diag(np.r_[np.full(3, 1e-8), np.full(_N_ERR - 3, 1e-2)])
+_OUTLIER_MIN_FRAMES = 5
+
+
+def _linearisation(chain: list[FilterRecord]) -> np.ndarray:
+    """(n, 22) the filtered trajectory, its rotation unwrapped along the chain."""
+    ybar = np.empty((len(chain), _N_ERR))
+    R_prev = None
+    for k, rec in enumerate(chain):
+        x = np.asarray(rec.state, dtype=float)
+        R = _rotation(x)
+        ybar[k, :3] = x[:3]
+        ybar[k, 3:6] = (
+            0.0 if R_prev is None else ybar[k - 1, 3:6] + _rotvec_from_matrix(R @ R_prev.T)
+        )
+        ybar[k, 6:] = x[7:]
+        R_prev = R
+    return ybar
+
+
+def _rts(
+    infos: list[np.ndarray],
+    vecs: list[np.ndarray],
+    F: np.ndarray,
+    Q: np.ndarray,
+    first: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Information-form forward pass and RTS backward pass of a linear Gaussian chain.
+
+    infos, vecs : per frame the evidence (22, 22) and its information vector (22,) on the
+        first 22 state components; F, Q : (m, m) transition and process noise; first : (m, m)
+        the information of the first frame's prior (zeros but for a velocity's).
+    Returns the smoothed means (n, m), the smoothed covariances of the first 22 components
+    (n, 22, 22) and their lag-one cross covariances Cov(y_k+1, y_k) (n - 1, 22, 22).
+    """
     means, covs, pred_infos = [], [], []  # pred_infos: each prediction's inverse covariance
     mean = cov = None
-    for k in range(n):
-        J, i = evidence[k]
-        info_y, vec_y = J, J @ ybar[k] + i
+    m = len(F)
+    for k, (info_y, vec_y) in enumerate(zip(infos, vecs, strict=True)):
         if k == 0:
-            Lam = np.zeros((m, m))
+            Lam = first.copy()
             eta = np.zeros(m)
-            if cv:  # the first velocity: about as large as a frame's motion allows
-                Lam[_N_ERR:, _N_ERR:] = np.diag(1.0 / np.asarray(chain[0].process_std) ** 2)
             pred_info = None
         else:
-            mp = F @ mean
             pred_info = _inv(_sym(F @ cov @ F.T + Q))
             Lam = pred_info.copy()
-            eta = Lam @ mp
+            eta = Lam @ (F @ mean)
         Lam[:_N_ERR, :_N_ERR] += info_y
         eta[:_N_ERR] += vec_y
         cov = _inv(Lam)
@@ -291,12 +351,95 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
         means.append(mean)
         covs.append(cov)
         pred_infos.append(pred_info)
-    smoothed = [means[-1]]
-    for k in range(n - 2, -1, -1):
+    smoothed, smoothed_cov, cross = [means[-1]], [covs[-1]], []
+    for k in range(len(infos) - 2, -1, -1):
         C = covs[k] @ F.T @ pred_infos[k + 1]
         smoothed.append(means[k] + C @ (smoothed[-1] - F @ means[k]))
-    ys = np.array(smoothed[::-1])[:, :_N_ERR]
-    return ys - ybar
+        pred_cov = _inv(pred_infos[k + 1])
+        cross.append(smoothed_cov[-1] @ C.T)  # Cov(y_k+1, y_k | all frames)
+        smoothed_cov.append(covs[k] + C @ (smoothed_cov[-1] - pred_cov) @ C.T)
+    ys = np.array(smoothed[::-1])
+    Ps = np.array(smoothed_cov[::-1])[:, :_N_ERR, :_N_ERR]
+    cr = np.array(cross[::-1]).reshape(-1, m, m)[:, :_N_ERR, :_N_ERR]
+    return ys, Ps, cr
+
+
+def _outlier_weights(
+    ys: np.ndarray,
+    Ps: np.ndarray,
+    infos: list[np.ndarray],
+    weighted: list[np.ndarray],
+    yhat: np.ndarray,
+    k: float,
+) -> np.ndarray:
+    """(n, len(_BLOCKS)) the weight of each limb's evidence in each frame.
+
+    The leave-one-out test: the smoothed marginal of a frame (ys, Ps) without that frame's
+    (weighted) evidence is what the other frames say; its difference from the frame's own
+    evidence (mean ``yhat``, information ``infos``), in the Mahalanobis metric of the two
+    covariances, per limb and per degree of freedom. The filter's evidence is overconfident
+    by an unknown factor (its point noise is not the labeling's error), so each limb's value
+    is taken relative to its median over the chain: t > k^2 times the median gets k^2 / t.
+    """
+    n = len(ys)
+    tests = np.zeros((n, len(_BLOCKS)))
+    for f in range(n):
+        Ls = _inv(Ps[f])
+        Lc = _psd(Ls - weighted[f]) + _EPS
+        r = yhat[f] - np.linalg.solve(Lc, Ls @ ys[f, :_N_ERR] - weighted[f] @ yhat[f])
+        S = _inv(Lc) + _inv(infos[f] + _EPS)
+        for b, idx in enumerate(_BLOCKS):
+            rb = r[idx]
+            tests[f, b] = rb @ np.linalg.solve(S[np.ix_(idx, idx)], rb) / len(idx)
+    median = np.median(tests, axis=0)
+    t = tests / np.maximum(median, 1e-12)
+    return np.minimum(1.0, k**2 / np.maximum(t, 1e-12)) ** 2
+
+
+def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray:
+    """(n, 22) smoothed error-state corrections around each record's posterior."""
+    n = len(chain)
+    ybar = _linearisation(chain)
+    evidence = [frame_evidence(rec, chain[k - 1] if k else None) for k, rec in enumerate(chain)]
+    q = params.scale * _process_std(chain, ybar, params)
+
+    cv = params.model == "constant_velocity"
+    F, Q = _motion_model(q, cv)
+    first = np.zeros_like(F)
+    if cv:  # the first velocity: about as large as a frame's motion allows
+        first[_N_ERR:, _N_ERR:] = np.diag(1.0 / np.asarray(chain[0].process_std) ** 2)
+
+    infos = [J for J, _ in evidence]
+    vecs = [J @ ybar[k] + i for k, (J, i) in enumerate(evidence)]
+    ys, Ps, _ = _rts(infos, vecs, F, Q, first)
+    if params.outlier > 0 and n >= _OUTLIER_MIN_FRAMES:
+        # Sec. 8.2's precision counts a frame whose limb the labeling got wrong (an arm
+        # overhead taken for the head's side) as jitter, and MPJPE as error: such a limb's
+        # evidence disagrees with both neighbours at once, so it is down-weighted (iteratively
+        # reweighted least squares) and the chain bridges it. yhat: the evidence's own
+        # estimate (its information may be zero in some direction).
+        yhat = np.array(
+            [ybar[k] + np.linalg.solve(J + _EPS, i) for k, (J, i) in enumerate(evidence)]
+        )
+        weighted = infos
+        for _ in range(int(params.outlier_passes)):
+            w = _outlier_weights(ys, Ps, infos, weighted, yhat, params.outlier)
+            weighted, vecs = [], []
+            for f, J in enumerate(infos):
+                s = np.ones(_N_ERR)
+                for b, idx in enumerate(_BLOCKS):
+                    s[idx] = np.sqrt(w[f, b])
+                Jw = J * np.outer(s, s)
+                weighted.append(Jw)
+                vecs.append(Jw @ yhat[f])
+            # The noise again without the changes into and out of the down-weighted limbs:
+            # their jumps inflated it, and a wide noise lets the chain follow them.
+            inlier = np.ones((n, _N_ERR), bool)
+            for b, idx in enumerate(_BLOCKS):
+                inlier[:, idx] = (w[:, b] >= 1.0)[:, None]
+            _, Q = _motion_model(params.scale * _process_std(chain, ybar, params, inlier), cv)
+            ys, Ps, _ = _rts(weighted, vecs, F, Q, first)
+    return ys[:, :_N_ERR] - ybar
 
 
 def smooth_states(
@@ -468,4 +611,4 @@ def read_filter_log(path: str | Path) -> list[FilterRecord | None]:
 def params_from_config(config: Any) -> SmoothParams:
     """:class:`SmoothParams` from a run configuration's ``[smooth]`` section."""
     s = config.smooth
-    return SmoothParams(model=s.model, noise_from=s.noise, scale=s.noise_scale)
+    return SmoothParams(model=s.model, noise_from=s.noise, scale=s.noise_scale, outlier=s.outlier)
