@@ -17,9 +17,9 @@ tables and the colour run's excess over the paired silhouettes per measure (the 
 "within 10 %"), in half the time of the two separate commands (rendering the colour frames is
 most of it).
 ``--seeds`` runs each sequence with several noise seeds and prints the first seed's table and
-then the MPJPE of each seed, their mean and the
-joint groups' means (single seeds swing by 10-40 mm on the walks: compare settings over
-several).
+then the MPJPE of each seed, their mean, the joint groups' and flexions' means and the mean
+precision (Sec. 8.2) with the true angles' own on the same frames (single seeds swing by
+10-40 mm on the walks: compare settings over several).
 """
 
 from __future__ import annotations
@@ -200,13 +200,20 @@ def _spread_row(name: str, runs: list[tuple[dict, object]]) -> tuple[str, dict]:
                 ]
             )
         )
+    # The paper's precision (Sec. 8.2) and the true angles' score on the same frames (NaN for
+    # a BVH clip: no true θ): what a perfect tracker would score.
+    mean["precision"] = float(np.mean([r["precision"]["mean"] for r in reports]))
+    mean["truth precision"] = float(
+        np.mean([r.get("precision_truth", {}).get("mean", math.nan) for r in reports])
+    )
     lost = sum(r["frames"]["lost_after_acquisition"] for r in reports)
     # Runs whose body model failed the check against the voxels (voxmocap.model_check).
     failed = sum(1 for _, s in runs if s.warnings)
     row = (
         f"| {name} | {' | '.join(_f(v) for v in mpjpe)} | {_f(mean['MPJPE'])} | "
         + " | ".join(_f(mean[g]) for g in GROUPS)
-        + f" | {_f(mean['elbow flex'])} | {_f(mean['knee flex'])} | {lost} | {failed} |"
+        + f" | {_f(mean['elbow flex'])} | {_f(mean['knee flex'])} | {_f(mean['precision'])}"
+        f" | {_f(mean['truth precision'])} | {lost} | {failed} |"
     )
     return row, mean
 
@@ -223,13 +230,15 @@ def _excess(colour: dict, paired: dict) -> str:
 
 def _spread(args, motions: dict, config, seeds: list[int]) -> int:
     """MPJPE per seed and the means over the seeds of the MPJPE, the joint groups, the
-    flexion errors and the frames lost after acquisition (summed); with ``--pair`` the same
+    flexion errors, the precision (and the true angles' own) and the frames lost after
+    acquisition (summed); with ``--pair`` the same
     for the paired silhouettes and the colour runs' excess over them."""
     cols = [f"seed {s}" for s in seeds]
     header = (
         f"| sequence | {' | '.join(cols)} | MPJPE mean | "
         + " | ".join(f"{g} mm" for g in GROUPS)
-        + " | elbow flex ° | knee flex ° | lost | model check failed |"
+        + " | elbow flex ° | knee flex ° | precision ° | truth's precision ° | lost"
+        " | model check failed |"
     )
     rule = "|" + "|".join("---" for _ in range(header.count("|") - 1)) + "|"
     rows, paired_rows = [header, rule], [header, rule]

@@ -329,8 +329,8 @@ def _rts(
     infos, vecs : per frame the evidence (22, 22) and its information vector (22,) on the
         first 22 state components; F, Q : (m, m) transition and process noise; first : (m, m)
         the information of the first frame's prior (zeros but for a velocity's).
-    Returns the smoothed means (n, m), the smoothed covariances of the first 22 components
-    (n, 22, 22) and their lag-one cross covariances Cov(y_k+1, y_k) (n - 1, 22, 22).
+    Returns the smoothed means (n, m) and the smoothed covariances of the first 22 components
+    (n, 22, 22).
     """
     means, covs, pred_infos = [], [], []  # pred_infos: each prediction's inverse covariance
     mean = cov = None
@@ -351,17 +351,15 @@ def _rts(
         means.append(mean)
         covs.append(cov)
         pred_infos.append(pred_info)
-    smoothed, smoothed_cov, cross = [means[-1]], [covs[-1]], []
+    smoothed, smoothed_cov = [means[-1]], [covs[-1]]
     for k in range(len(infos) - 2, -1, -1):
         C = covs[k] @ F.T @ pred_infos[k + 1]
         smoothed.append(means[k] + C @ (smoothed[-1] - F @ means[k]))
         pred_cov = _inv(pred_infos[k + 1])
-        cross.append(smoothed_cov[-1] @ C.T)  # Cov(y_k+1, y_k | all frames)
         smoothed_cov.append(covs[k] + C @ (smoothed_cov[-1] - pred_cov) @ C.T)
     ys = np.array(smoothed[::-1])
     Ps = np.array(smoothed_cov[::-1])[:, :_N_ERR, :_N_ERR]
-    cr = np.array(cross[::-1]).reshape(-1, m, m)[:, :_N_ERR, :_N_ERR]
-    return ys, Ps, cr
+    return ys, Ps
 
 
 def _outlier_weights(
@@ -379,7 +377,8 @@ def _outlier_weights(
     evidence (mean ``yhat``, information ``infos``), in the Mahalanobis metric of the two
     covariances, per limb and per degree of freedom. The filter's evidence is overconfident
     by an unknown factor (its point noise is not the labeling's error), so each limb's value
-    is taken relative to its median over the chain: t > k^2 times the median gets k^2 / t.
+    is taken relative to its median over the chain: t > k^2 times the median gets
+    (k^2 / t)^2 (descending faster than Huber's k^2 / t, which left half of a 250 mm spike).
     """
     n = len(ys)
     tests = np.zeros((n, len(_BLOCKS)))
@@ -411,7 +410,7 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
 
     infos = [J for J, _ in evidence]
     vecs = [J @ ybar[k] + i for k, (J, i) in enumerate(evidence)]
-    ys, Ps, _ = _rts(infos, vecs, F, Q, first)
+    ys, Ps = _rts(infos, vecs, F, Q, first)
     if params.outlier > 0 and n >= _OUTLIER_MIN_FRAMES:
         # Sec. 8.2's precision counts a frame whose limb the labeling got wrong (an arm
         # overhead taken for the head's side) as jitter, and MPJPE as error: such a limb's
@@ -438,7 +437,7 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
             for b, idx in enumerate(_BLOCKS):
                 inlier[:, idx] = (w[:, b] >= 1.0)[:, None]
             _, Q = _motion_model(params.scale * _process_std(chain, ybar, params, inlier), cv)
-            ys, Ps, _ = _rts(weighted, vecs, F, Q, first)
+            ys, Ps = _rts(weighted, vecs, F, Q, first)
     return ys[:, :_N_ERR] - ybar
 
 
