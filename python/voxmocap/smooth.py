@@ -25,6 +25,11 @@ of the nine accuracy motions the smoothed poses beat the filtered ones on every 
 rotation is handled in the filter's world-frame error coordinates, unwrapped along the segment
 (the increments log(R_k R_{k-1}^T) summed), so a turn through pi is no discontinuity.
 
+Two options, off by default (bench/README.md "Session 10: jjprec"): ``outlier`` down-weights a
+limb's evidence in a frame that disagrees with the rest of its chain (a raised arm labeled
+wrong; at 10 Hz a fast reach looks the same, so it costs the reach's hands), and the noise
+``local_level`` takes the filter's jitter out of the data noise.
+
 A chain is a segment of consecutive tracked frames, each predicted from the one before:
 acquisition frames, lost frames, bad frames (a fit the tracker flagged) and a restart of the
 filter (re-acquisition, a left/right swap) end it; each segment is smoothed on its own. The
