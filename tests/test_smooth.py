@@ -333,6 +333,13 @@ def test_local_level_noise_takes_the_jitter_out_of_a_held_angle():
     local = _process_std(records, ybar, SmoothParams(noise_from="local_level"))
     assert local[6 + 8] < 0.3 * plain[6 + 8]
     assert local[6 + 14] == pytest.approx(plain[6 + 14], rel=0.05)  # θ15 swings: kept
+    from voxmocap.config import default_config
+    from voxmocap.smooth import params_from_config
+
+    params = params_from_config(
+        default_config().replace(smooth={"outlier": 3.0, "noise": "local_level"})
+    )
+    assert (params.outlier, params.noise_from) == (3.0, "local_level")
     with pytest.raises(ValueError, match="local_level"):
         SmoothParams("constant_velocity", noise_from="local_level")
     with pytest.raises(ValueError, match="outlier"):

@@ -1291,7 +1291,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "float",
                 "0 (off) or the threshold k of the smoother's outlier test: a limb's evidence "
                 "in a frame that disagrees with the rest of its segment more than k^2 times "
-                "the segment's median gets the weight k^2 / (that ratio)",
+                "the segment's median gets the weight (k^2 / that ratio)^2 (off: it costs the "
+                "reach's hands 2 mm, bench/README.md Session 10: jjprec)",
                 check=_non_negative,
             ),
         ),

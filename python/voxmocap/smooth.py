@@ -123,7 +123,8 @@ class SmoothParams:
     scale : factor on that noise
     outlier : 0 (off) or the threshold k of the outlier test: a limb's evidence in a frame
         whose disagreement with the rest of the chain (the leave-one-out test of
-        :func:`_outlier_weights`) is t > k^2 times the chain's median gets the weight k^2 / t
+        :func:`_outlier_weights`) is t > k^2 times the chain's median gets the weight
+        (k^2 / t)^2
     outlier_passes : how many times the weights are computed again from the smoothed chain
     """
 
