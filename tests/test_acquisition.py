@@ -147,22 +147,29 @@ def test_crouched_start_decides_from_the_upper_body(tmp_path, crouch_start_hip):
         assert swapped.mean() < err.mean(), (err, swapped)  # measured 109 / 320 mm
 
 
-@pytest.fixture(scope="module")
-def jumps_seed3(shared_data, tmp_path_factory):
-    # The studio's CMU jumps, seed 3, mild noise, 60 frames (the clip's placement in the
-    # volume follows the frame count): a T-pose first frame, then the arms down at once.
+def _jumps(shared_data, tmp_path_factory, seed, skip_reference_pose=False):
+    # The studio's CMU jumps, mild noise, 60 frames (the clip's placement in the volume
+    # follows the frame count).
     bvh = shared_data / "bvh" / "cmu_01_01_forward_jumps.bvh"
     out = tmp_path_factory.mktemp("jumps") / "seq"
-    return synth.make_sequence(out, motion=bvh, frames=60, noise="mild", seed=3)
+    return synth.make_sequence(out, motion=bvh, frames=60, noise="mild", seed=seed,
+                               skip_reference_pose=skip_reference_pose)  # fmt: skip
 
 
-@pytest.mark.parametrize("on", [True, False])
-def test_a_first_frame_forearm_without_its_joints_is_not_fitted(jumps_seed3, on):
+@pytest.fixture(scope="module")
+def jumps_seed3(shared_data, tmp_path_factory):
+    # A T-pose first frame, then the arms down at once.
+    return _jumps(shared_data, tmp_path_factory, 3)
+
+
+@pytest.mark.parametrize("unlabeled", [20, 0, 1000])
+def test_a_first_frame_forearm_not_reached_is_not_fitted(jumps_seed3, unlabeled):
     # Frame 0's carved T-pose: the average model started arms down reaches the left forearm,
-    # not the right one, whose labels are thigh voxels beside the hanging model forearm (its
-    # elbow and fingertips not measured). Fitted to that lower-arm point the right arm bent
-    # into the thigh, the first refinement frame labeled it there and measured the arm 129 mm
-    # long, and the body was acquired with arms 110 mm long (the model check caught it).
+    # not the right one, whose 58 voxels stay unlabeled while its labels are thigh voxels
+    # beside the model's hanging forearm (its elbow and fingertips not measured). Fitted to
+    # that lower-arm point the right arm bent into the thigh, the first refinement frame
+    # labeled it there and measured the arm 129 mm long, and the body was acquired with arms
+    # 110 mm long (the model check caught it). 1000: more unlabeled voxels than there are.
     import json
 
     from voxmocap.config import default_config
@@ -172,12 +179,13 @@ def test_a_first_frame_forearm_without_its_joints_is_not_fitted(jumps_seed3, on)
     seq = Sequence(jumps_seed3)
     body = json.loads((jumps_seed3 / "groundtruth" / "body.json").read_text())["parts"]
     true_arm = body["upper_arm_l"]["length"] + body["lower_arm_l"]["length"]
-    config = default_config().replace(acquisition={"first_forearm_joints": on})
+    config = default_config().replace(acquisition={"first_forearm_unlabeled": unlabeled})
     tracker = Tracker(seq.cameras, config, volume=seq.volume)
     r = tracker.process(seq.masks(0), frame=0)
     est = r.labels
     assert est.ok and not (est.valid[16] or est.valid[18])  # right elbow, fingertips
     assert est.valid[17] and est.valid[6]  # the left arm was reached
+    on = unlabeled == 20
     assert est.valid[7] != on  # the right lower arm's point
     for f in range(1, seq.n_frames):
         if tracker.process(seq.masks(f), frame=f).status == "tracking":
@@ -188,3 +196,28 @@ def test_a_first_frame_forearm_without_its_joints_is_not_fitted(jumps_seed3, on)
         assert abs(arm - true_arm) < 40.0, (arm, true_arm)  # measured -15 mm
     else:
         assert arm - true_arm > 80.0, (arm, true_arm)  # measured +110 mm
+
+
+def test_a_first_frame_forearm_by_the_thigh_keeps_its_point(shared_data, tmp_path_factory):
+    # CMU jumps from its real start, seed 2, frame 1 (frame 0 is not localised): the right
+    # forearm hangs by the thigh and is labeled right, but its elbow and fingertips are not
+    # measured; only 3 voxels stay unlabeled. Its point is fitted (without it the arms were
+    # acquired long and the model check fired: 25.4 -> 41.8 mm).
+    from voxmocap.body import POINT_NAMES
+    from voxmocap.outputs import read_joints
+    from voxmocap.sequence import Sequence
+    from voxmocap.tracker import Tracker
+
+    path = _jumps(shared_data, tmp_path_factory, 2, skip_reference_pose=True)
+    seq = Sequence(path)
+    _, names, truth = read_joints(path / "groundtruth" / "joints.csv")
+    tracker = Tracker(seq.cameras, volume=seq.volume)
+    est = None
+    for f in range(3):
+        est = tracker.process(seq.masks(f), frame=f).labels
+        if getattr(est, "dimensions", None) is not None:
+            break
+    assert est is not None and est.ok and f == 1
+    assert not (est.valid[16] or est.valid[18]) and est.valid[7]
+    true = truth[f][names.index(POINT_NAMES[7])]
+    assert np.linalg.norm(est.points[7] - true) < 50.0  # measured 11 mm

@@ -199,13 +199,17 @@ class AcquisitionParams:
         Without the thigh condition the reach and the salsa, whose sides differ by as much
         with a raised or bent arm ending 400-950 mm from the thighs, were acquired worse.
         0: off.
-    first_forearm_joints : the first frame's (``_localize_by_model``'s) lower-arm point is
-        kept only when its elbow or its fingertips were measured: without them the average
-        model, started arms down, did not reach the forearm, and its labels are voxels beside
-        the model's forearm (CMU jumps seed 3's T-pose: the right forearm's labels on the
-        thigh; fitted to them the arm bent into the thigh, the first refinement frame labeled
-        it there and measured it 129 mm long, acquired +110 mm; without the point the arm
-        hangs straight, as it does from the next frame on: acquired -15 mm).
+    first_forearm_unlabeled : the first frame's (``_localize_by_model``'s) lower-arm point
+        is not fitted when neither its elbow nor its fingertips were measured and at least
+        this many voxels within the arm's length of its shoulder stayed unlabeled: the
+        average model, started arms down, did not reach the forearm, and its labels are
+        voxels beside the model's forearm (CMU jumps seed 3's T-pose: 90 unlabeled, the right
+        forearm's labels on the thigh; fitted to them the arm bent into the thigh, the first
+        refinement frame labeled it there and measured it 129 mm long, acquired +110 mm;
+        without the point the arm hangs straight, as it does from the next frame on:
+        acquired -15 mm). Without the unlabeled condition it also dropped the right point of
+        a forearm hanging by the thigh whose elbow was not found (CMU jumps from its real
+        start, seed 2: 3 unlabeled; 25.4 -> 41.8 mm). 0: off.
     arm_min_sigma : floor (mm) of the accumulated whole-arm measurement's standard deviation
         in the network (above ``min_length_sigma``): the arms' errors are systematic, the
         model's shoulder at an acquisition frame's labeled pose (torsos 20-50 mm high on most
@@ -289,7 +293,7 @@ class AcquisitionParams:
     arm_shoulder_gap: float = 100.0
     arm_raised_angle: float = np.pi
     arm_side_shorter: float = 40.0
-    first_forearm_joints: bool = True
+    first_forearm_unlabeled: int = 20
     arm_min_sigma: float = 0.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
@@ -777,10 +781,16 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
             message="model labeling failed too",
         )  # fmt: skip
     pts, valid = lab.points, lab.valid
-    if params.first_forearm_joints:
-        # A forearm the model did not reach: its labels are beside it (first_forearm_joints).
-        for _, _, lower, _, middle, end in LIMBS[:2]:
-            if not (valid[middle] or valid[end]):
+    if params.first_forearm_unlabeled > 0:
+        # A forearm the model did not reach: its labels are beside it, its voxels unlabeled
+        # (first_forearm_unlabeled).
+        free = grid.centers[lab.labels == UNLABELED]
+        for _, upper, lower, joint, middle, end in LIMBS[:2]:
+            if valid[middle] or valid[end] or not valid[joint]:
+                continue
+            reach = dims[_PART[upper]]["length"] + dims[_PART[lower]]["length"]
+            near = np.linalg.norm(free - pts[joint], axis=1) <= reach
+            if near.sum() >= params.first_forearm_unlabeled:
                 valid[lower] = False
     lengths = {}
     for name, upper, lower, *_ in LIMBS:

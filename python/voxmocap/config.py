@@ -579,14 +579,19 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
-                "first_forearm_joints",
-                True,
-                "bool",
-                "a first frame's (Sec. 7.1 localisation's) lower-arm point is fitted only when "
-                "its elbow or its fingertips were measured too: without them its labels are "
-                "voxels the average model's forearm took beside a forearm it did not reach "
-                "(CMU jumps seed 3's T-pose: the right forearm labeled on the thigh, the fit "
-                "bent into it, and the first refinement frame measured that arm 129 mm long)",
+                "first_forearm_unlabeled",
+                20,
+                "int",
+                "a first frame's (Sec. 7.1 localisation's) lower-arm point is not fitted when "
+                "neither its elbow nor its fingertips were measured and at least this many "
+                "voxels within the arm's length of its shoulder stayed unlabeled: the average "
+                "model did not reach the forearm and its labels lie beside it (CMU jumps seed "
+                "3's T-pose: the right forearm labeled on the thigh, the fit bent into it, the "
+                "first refinement frame measured that arm 129 mm long and the arms were "
+                "acquired 110 mm long; with 20: -15 mm, seeds 0-3 MPJPE 27.8 -> 25.3, hands "
+                "44.8 -> 32.8 mm, the other eight motions identical); 0: off",
+                unit="voxels",
+                check=_non_negative,
             ),
             Key(
                 "arm_raised_angle",

@@ -512,7 +512,7 @@ class Tracker:
             arm_shoulder_gap=a.arm_shoulder_gap,
             arm_raised_angle=np.deg2rad(a.arm_raised_angle),
             arm_side_shorter=a.arm_side_shorter,
-            first_forearm_joints=a.first_forearm_joints,
+            first_forearm_unlabeled=a.first_forearm_unlabeled,
             arm_min_sigma=a.arm_min_sigma,
             knee_min_bend=np.deg2rad(a.knee_min_bend),
             calf_frames=a.calf_frames,
