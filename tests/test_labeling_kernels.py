@@ -72,6 +72,27 @@ def test_label_by_chains_matches_numpy(bodies, turn):
         assert (got[part != HEAD] >= 0).mean() > 0.8  # most voxels near some part
 
 
+def test_label_by_chains_holds_the_parts_of_its_mask(bodies):
+    # hold_mask (LabelingParams.hold_lower_arms: parts 1 and 3): the lower arms keep their
+    # predicted directions and move with their re-aimed elbows; the other parts re-aim.
+    rng = np.random.default_rng(6)
+    for grid, part, model, state in bodies:
+        x = np.array(state, float)
+        x[7:] += rng.uniform(-0.6, 0.6, 16)
+        args = _chain_parts(model, x, grid)
+        free = np.where(part == HEAD, HEAD, UNLABELED).astype(np.int32)
+        held = free.copy()
+        s0, e0 = grid.label_by_chains(free, HEAD, *args, UNLABELED, 3, 0.0, 3, 100.0, 150.0)
+        s, e = grid.label_by_chains(held, HEAD, *args, UNLABELED, 3, 0.0, 3, 100.0, 150.0, 0b1010)
+        d0 = args[1] - args[0]
+        for q in (1, 3):
+            np.testing.assert_allclose(e[q] - s[q], d0[q], rtol=0, atol=1e-6)
+            np.testing.assert_allclose(s[q], e[q - 1], rtol=0, atol=1e-9)  # at the elbow
+        moved = [q for q in (1, 3) if not np.allclose(e0[q] - s0[q], d0[q], atol=1.0)]
+        assert moved  # without the mask the lower arms re-aim
+        assert not np.allclose(e[[0, 2, 4, 5, 6, 7]], args[1][[0, 2, 4, 5, 6, 7]])
+
+
 def _compare_points(grid, labels, neck, joints, knee):
     got = measure_points(grid, labels, neck, joints, 3, knee)
     want = ref.measure_points(grid, labels, neck, joints, 3, knee)

@@ -1145,3 +1145,59 @@ def test_an_arm_the_search_found_is_kept_when_the_fit_after_it_explains_the_voxe
         assert x[7 + 2] == pytest.approx(other[7 + 2])  # the rest of the fit kept
         np.testing.assert_allclose(x[idx], (found if kept else fitted)[idx], atol=1e-9)
         np.testing.assert_allclose(tracker._filter.covariance, np.eye(22))
+
+
+def test_a_search_does_not_part_hands_clasped_in_the_fit(walk, salsa_frames):
+    # tracking.arm_clasp_distance: with the fitted hands together, an arm search that puts
+    # one hand farther than that from the other is not taken (CMU salsa seed 2 frame 11: the
+    # left hand searched to 457 mm off for 9 frames). Frame 18: the true hands 298 mm apart;
+    # the left arm fitted to reach the right hand: the search finds the true left arm.
+    from voxmocap.limb_search import LIMB_ANGLES
+
+    model, frames = salsa_frames
+    voxels, x, truth = frames[18]
+    up, lo, _, elbow, hand_l, ua, la = LIMB_ANGLES["arm_l"]
+    hand_r = LIMB_ANGLES["arm_r"][4]
+    idx = 7 + np.array(ua + la)
+    reach = truth.copy()
+    reach[hand_l] = truth[hand_r]
+    reach[lo] = 0.5 * (truth[elbow] + truth[hand_r])
+    tracker = Tracker(walk.cameras, default_config())
+    tracker.model = model
+    lab = SimpleNamespace(points=reach, valid=np.ones(23, bool))
+    wrong = x.copy()
+    wrong[idx] = tracker._fit_limb_to(lab, x, [up, lo, elbow, hand_l], idx)[idx]
+    P = np.asarray(model.points(wrong))
+    assert np.linalg.norm(P[hand_l] - P[hand_r]) < 100.0  # measured 12
+    used = np.ones(23, bool)
+    used[[up, lo, elbow, hand_l]] = False  # the left arm's points: the fit does not explain it
+    update = SimpleNamespace(used=used, residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=truth.copy())
+    for clasp, taken in ((0.0, True), (200.0, False), (400.0, True)):
+        cfg = default_config().replace(
+            tracking={
+                "arm_search_score": -1000.0,  # arms searched for only when not explained
+                "arm_jump_weight": 0.0,
+                "arm_clasp_distance": clasp,
+            }
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        found, _, _ = tracker._search_limbs(voxels, labeled, update, wrong, wrong, np.eye(22))
+        off = np.linalg.norm(np.asarray(model.points(found))[hand_l] - truth[hand_l])
+        if taken:
+            assert off < 60.0, (clasp, off)
+        else:
+            np.testing.assert_array_equal(found[idx], wrong[idx])
+
+
+def test_clasped_hands_hold_the_lower_arms_in_the_labeling(walk, salsa_frames):
+    # tracking.arm_clasp_distance: a prediction with the hands within it labels with the
+    # lower arms held (LabelingParams.hold_lower_arms); frame 22 has them 68 mm apart,
+    # frame 18 298 mm.
+    model, frames = salsa_frames
+    for clasp, frame, held in ((0.0, 22, False), (150.0, 22, True), (150.0, 18, False)):
+        cfg = default_config().replace(tracking={"arm_clasp_distance": clasp})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        assert tracker._frame_labeling(frames[frame][1]).hold_lower_arms is held

@@ -420,7 +420,7 @@ void bind_label(py::module_& m) {
              const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded,
              const std::vector<double>& lengths, const std::vector<int>& part_labels, int unlabeled,
              int iterations, double cos_max_turn, int min_part_voxels, double fixed_margin,
-             double max_distance) {
+             double max_distance, unsigned hold_mask) {
             Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
             std::vector<PartShape> parts = part_shapes(starts, ends, width_axes, radii, rounded);
             ChainParams cp;
@@ -429,6 +429,7 @@ void bind_label(py::module_& m) {
             cp.min_part_voxels = min_part_voxels;
             cp.fixed_margin = fixed_margin;
             cp.max_distance = max_distance;
+            cp.hold_mask = hold_mask;
             {
               py::gil_scoped_release release;
               label_by_chains(g, lab, keep, parts, lengths, part_labels, unlabeled, cp);
@@ -446,9 +447,11 @@ void bind_label(py::module_& m) {
           py::arg("cos_max_turn") = 0.0, py::arg("min_part_voxels") = 3,
           py::arg("fixed_margin") = 100.0,
           py::arg("max_distance") = std::numeric_limits<double>::infinity(),
+          py::arg("hold_mask") = 0u,
           "Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels "
           "(labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows "
-          "(upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,). "
+          "(upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,); "
+          "hold_mask: bit q set keeps limb part q's direction (moved with its chain). "
           "Writes the labels of every voxel not labeled `keep` in place (labels: writable "
           "(M,) int32). Returns the re-aimed (starts, ends) (K,3).")
       .def(

@@ -1146,7 +1146,9 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
         const Eigen::Vector3d new_dir = unit_or_zero(mean - s.start);
         const double c =
             old_dir.x() * new_dir.x() + old_dir.y() * new_dir.y() + old_dir.z() * new_dir.z();
-        if (count[static_cast<size_t>(q)] >= params.min_part_voxels && c >= params.cos_max_turn) {
+        const bool held = q < 32 && ((params.hold_mask >> q) & 1u) != 0;
+        if (!held && count[static_cast<size_t>(q)] >= params.min_part_voxels &&
+            c >= params.cos_max_turn) {
           const double l = lengths[static_cast<size_t>(q)];
           s.end = Eigen::Vector3d(s.start.x() + l * new_dir.x(), s.start.y() + l * new_dir.y(),
                                   s.start.z() + l * new_dir.z());

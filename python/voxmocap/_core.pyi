@@ -934,12 +934,13 @@ class OccupancyGrid:
         min_part_voxels: typing.SupportsInt | typing.SupportsIndex = 3,
         fixed_margin: typing.SupportsFloat | typing.SupportsIndex = 100.0,
         max_distance: typing.SupportsFloat | typing.SupportsIndex = ...,
+        hold_mask: typing.SupportsInt | typing.SupportsIndex = 0,
     ) -> tuple[
         typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"],
         typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"],
     ]:
         """
-        Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels (labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows (upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,). Writes the labels of every voxel not labeled `keep` in place (labels: writable (M,) int32). Returns the re-aimed (starts, ends) (K,3).
+        Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels (labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows (upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,); hold_mask: bit q set keeps limb part q's direction (moved with its chain). Writes the labels of every voxel not labeled `keep` in place (labels: writable (M,) int32). Returns the re-aimed (starts, ends) (K,3).
         """
     def label_sphere(
         self,

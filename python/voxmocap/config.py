@@ -1187,6 +1187,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_clasp_distance",
+                0.0,
+                "float",
+                "in a frame whose prediction has the two hands (fingertips) within this of "
+                "each other, the labeling does not re-aim the limb chains at their voxels "
+                "(LabelingParams.chain_iter 0; 0: off): the clasped hands' voxels merge, and "
+                "a forearm re-aimed at the centroid of its voxels turns toward the other hand",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_keep_distance",
                 0.0,
                 "float",

@@ -141,6 +141,11 @@ class LabelingParams:
         arms' extra radius is for the torso (hands held against it); against a thigh it gave
         the forearm hanging beside it the thigh's hull (CMU walk: 30-160 thigh voxels in a
         lower arm, the hand measured 150-250 mm low). 0: off.
+    hold_lower_arms : the surface assignment's re-aiming passes leave both lower arms in
+        their predicted directions (moved with their re-aimed elbows): clasped hands' voxels
+        merge, and a forearm re-aimed at the centroid of its voxels turned 80-130 mm toward
+        the other hand (CMU salsa frames 4-16, even from the true pose). The tracker sets it
+        in frames whose prediction has the hands together (``tracking.arm_clasp_distance``).
     fixed_margin : torso voxels whose nearest limb surface is this much (mm) farther than
         the torso's skip the later re-aiming passes.
     knee_min_sin : knees bent by more than asin(this) are measured where the thigh and calf
@@ -233,6 +238,7 @@ class LabelingParams:
     surface_max_distance: float = 150.0
     limb_radius_add: tuple[float, float] = (20.0, 0.0)
     thigh_radius_add: float = 20.0
+    hold_lower_arms: bool = False
 
 
 @dataclass
@@ -752,6 +758,8 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
         params.min_part_voxels,
         params.fixed_margin,
         params.surface_max_distance,
+        # the lower arms: parts 1 and 3 of the chains (arm_l, arm_r upper part first)
+        0b1010 if params.hold_lower_arms else 0,
     )
     if params.thigh_radius_add > 0:
         _thigh_voxels_from_lower_arms(

@@ -738,6 +738,9 @@ class Tracker:
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
             with _Timer(t, "label"):
+                if self._clasped(fitted) != params.hold_lower_arms:
+                    # the pose labeled from now has the hands together or apart
+                    params = dataclasses.replace(params, hold_lower_arms=not params.hold_lower_arms)
                 labeled = self._label(grid, fitted, params)
             with _Timer(t, "filter"):
                 flt.reset(prior_mean, prior)
@@ -1088,6 +1091,7 @@ class Tracker:
         prior = np.array(prior, copy=True)
         prior_mean = np.array(prior_mean, copy=True)
         jump = _ArmJump.of(self, prior_mean, labeled)
+        clasped = self._clasped(fitted)
         moved_arms = []
         for limb, (upper, lower, _, middle, end, up_a, lo_a) in LIMB_ANGLES.items():
             rows = [upper, lower, middle, end]
@@ -1151,6 +1155,11 @@ class Tracker:
             if gain < margin:
                 continue
             if arm and not self._forearm_supported(evidence, found, limb, arm_params):
+                continue
+            if arm and clasped and not self._clasped(found):
+                # hands held together stay so: a search that parts them took a wrong arm
+                # (CMU salsa seed 2 frame 11: the left hand to 457 mm off, 9 frames)
+                log.debug("limb search: %s found parting the clasped hands, not taken", limb)
                 continue
             fitted = found
             _widen(prior_mean, prior, found, idx, cfg.limb_search_sigma)
@@ -1486,19 +1495,32 @@ class Tracker:
         whose crust won (jumping jack seeds 0 and 1, frames 31 and 27: head 185-205 mm off,
         the body after it); of those, crusts on a predicted upper arm are passed over
         (``tracking.head_top_upper_arm_distance``): the upper arm raised beside the head is as
-        high as the head."""
+        high as the head. With the prediction's hands within ``tracking.arm_clasp_distance``
+        the lower arms keep their predicted directions in the labeling's re-aiming passes
+        (``LabelingParams.hold_lower_arms``)."""
         t = self.config.tracking
         total, n = self._head_top
         vertex = t.neck_from_vertex and n >= _HEAD_TOP_FRAMES
         raised_margin = t.head_top_margin_raised > 0.0
-        if not (vertex or raised_margin) or not self._arm_raised(predicted):
+        changes: dict[str, Any] = {}
+        if self._clasped(predicted):
+            changes["hold_lower_arms"] = True
+        if (vertex or raised_margin) and self._arm_raised(predicted):
+            if vertex:
+                changes["vertex_neck_length"] = total / n
+            if raised_margin:
+                changes["head_top_margin"] = t.head_top_margin_raised
+        if not changes:
             return self._track_labeling
-        changes: dict[str, float] = {}
-        if vertex:
-            changes["vertex_neck_length"] = total / n
-        if raised_margin:
-            changes["head_top_margin"] = t.head_top_margin_raised
         return dataclasses.replace(self._track_labeling, **changes)
+
+    def _clasped(self, state: np.ndarray) -> bool:
+        """Whether the two fingertips of ``state`` lie within ``tracking.arm_clasp_distance``."""
+        limit = self.config.tracking.arm_clasp_distance
+        if limit <= 0.0:
+            return False
+        P = np.asarray(self.model.points(state))
+        return bool(np.linalg.norm(P[17] - P[18]) < limit)
 
     def _arm_elevations(self, state: np.ndarray) -> list[tuple[float, float]]:
         """Per arm of ``state``: the sines of its upper arm's elevation above the horizontal

@@ -306,6 +306,8 @@ struct ChainParams {
   double fixed_margin = 100.0;  // mm: torso voxels this much nearer the torso than any limb
                                 // stay torso after the first pass
   double max_distance = 150.0;  // mm: voxels farther outside every part stay unlabeled
+  unsigned hold_mask = 0;       // bit q set: limb part q keeps its direction (moved with its
+                                // chain only): clasped hands, whose voxels merge
 };
 
 // Sec. 6.2 limb labeling by the nearest predicted part surface, the arm and leg chains
