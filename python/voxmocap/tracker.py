@@ -1515,12 +1515,22 @@ class Tracker:
         return dataclasses.replace(self._track_labeling, **changes)
 
     def _clasped(self, state: np.ndarray) -> bool:
-        """Whether the two fingertips of ``state`` lie within ``tracking.arm_clasp_distance``."""
+        """Whether ``state`` holds the hands together: its two fingertips within
+        ``tracking.arm_clasp_distance``, and so were those of the last tracked frame's pose,
+        neither hand farther than that from where it was then. A prediction that moved the
+        hands on fast (CMU salsa seed 0 frame 30: 300 mm) needs the labeling's re-aiming."""
         limit = self.config.tracking.arm_clasp_distance
         if limit <= 0.0:
             return False
-        P = np.asarray(self.model.points(state))
-        return bool(np.linalg.norm(P[17] - P[18]) < limit)
+        P = np.asarray(self.model.points(state))[[17, 18]]
+        if np.linalg.norm(P[0] - P[1]) >= limit:
+            return False
+        if self._previous is None:
+            return True
+        Q = np.asarray(self.model.points(self._previous))[[17, 18]]
+        return bool(
+            np.linalg.norm(Q[0] - Q[1]) < limit and np.linalg.norm(P - Q, axis=1).max() < limit
+        )
 
     def _arm_elevations(self, state: np.ndarray) -> list[tuple[float, float]]:
         """Per arm of ``state``: the sines of its upper arm's elevation above the horizontal
