@@ -1517,8 +1517,9 @@ class Tracker:
     def _clasped(self, state: np.ndarray) -> bool:
         """Whether ``state`` holds the hands together: its two fingertips within
         ``tracking.arm_clasp_distance``, and so were those of the last tracked frame's pose,
-        neither hand farther than that from where it was then. A prediction that moved the
-        hands on fast (CMU salsa seed 0 frame 30: 300 mm) needs the labeling's re-aiming."""
+        neither hand farther than ``_CLASP_MOVE`` of that from where it was then. Clasped
+        hands move slowly (CMU salsa frames 2-16: 12-50 mm a frame); a prediction that moved
+        them on fast (seed 0 frame 30: 300 mm) needs the labeling's re-aiming."""
         limit = self.config.tracking.arm_clasp_distance
         if limit <= 0.0:
             return False
@@ -1529,7 +1530,8 @@ class Tracker:
             return True
         Q = np.asarray(self.model.points(self._previous))[[17, 18]]
         return bool(
-            np.linalg.norm(Q[0] - Q[1]) < limit and np.linalg.norm(P - Q, axis=1).max() < limit
+            np.linalg.norm(Q[0] - Q[1]) < limit
+            and np.linalg.norm(P - Q, axis=1).max() < _CLASP_MOVE * limit
         )
 
     def _arm_elevations(self, state: np.ndarray) -> list[tuple[float, float]]:
@@ -1578,6 +1580,11 @@ class Tracker:
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
+
+
+# Clasped hands move slowly: a pose whose hands moved more than this fraction of
+# tracking.arm_clasp_distance since the last tracked frame is not held as clasped.
+_CLASP_MOVE = 0.25
 
 
 def _arm_search_params(cfg: Any) -> Any:
