@@ -1517,14 +1517,21 @@ class Tracker:
     def _clasped(self, state: np.ndarray) -> bool:
         """Whether ``state`` holds the hands together: its two fingertips within
         ``tracking.arm_clasp_distance``, and so were those of the last tracked frame's pose,
-        neither hand farther than ``_CLASP_MOVE`` of that from where it was then. Clasped
+        neither hand farther than ``_CLASP_MOVE`` of that from where it was then, both above
+        the hips. Clasped
         hands move slowly (CMU salsa frames 2-16: 12-50 mm a frame); a prediction that moved
         them on fast (seed 0 frame 30: 300 mm) needs the labeling's re-aiming."""
         limit = self.config.tracking.arm_clasp_distance
         if limit <= 0.0:
             return False
-        P = np.asarray(self.model.points(state))[[17, 18]]
+        points = np.asarray(self.model.points(state))
+        P = points[[17, 18]]
         if np.linalg.norm(P[0] - P[1]) >= limit:
+            return False
+        # held in front of the body, above the hips: hands together below them lie against
+        # the thighs (CMU walk seed 3 frames 3-5: both forearms fitted across the hip)
+        up = np.asarray(self.model.part_poses(state))[0, :3, 2]
+        if ((P - points[[13, 14]].mean(axis=0)) @ up).min() <= 0.0:
             return False
         if self._previous is None:
             return True
