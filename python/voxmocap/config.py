@@ -1192,13 +1192,13 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "float",
                 "hands held together: with the fingertips within this of each other in the "
                 "prediction and in the last tracked pose, neither moved a quarter of this "
-                "since, the labeling keeps both lower arms in their predicted directions "
+                "since, both above the hips, the labeling keeps both lower arms in their predicted directions "
                 "(LabelingParams.hold_lower_arms) and an arm search that parts the hands is "
                 "not taken (Tracker._clasped; 0: off). The clasped hands' hull merges, and a "
                 "forearm re-aimed at the centroid of its voxels turned 80-130 mm toward the "
                 "other hand (CMU salsa frames 4-16, even from the true pose). Seeds 0-3, "
                 "0 / 170 / 200: CMU salsa hands 58.3 / 54.2 / 56.9 mm, elbow flexion 5.6 / "
-                "4.9 / 4.9 deg",
+                "4.9 / 4.9 deg; the other eight motions identical with 170",
                 unit="mm",
                 check=_non_negative,
             ),
