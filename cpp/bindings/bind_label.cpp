@@ -6,6 +6,7 @@
 #include <optional>
 #include <sstream>
 
+#include "array_args.hpp"
 #include "common.hpp"
 #include "voxmocap/labeling.hpp"
 
@@ -504,6 +505,30 @@ void bind_label(py::module_& m) {
           "hips from the torso border); knee_min_sin NaN: knees from the border only. Returns "
           "(points (23,3) NaN where invalid, valid (23,), counts (10,) int64, lengths (10,) mm "
           "per part NaN unmeasured, bend_cos (L,) NaN unknown). The neck is the caller's.");
+
+  m.def(
+      "mean_rows",
+      [](const py::array& a) {
+        // Only C order: numpy sums an F-ordered or strided array's columns pairwise.
+        if (!py::isinstance<py::array_t<double>>(a) || a.ndim() != 2 || a.shape(1) != 3 ||
+            !(a.flags() & py::array::c_style))
+          throw py::value_error("points: expected a C-contiguous (N, 3) float64 array, got " +
+                                std::string(py::str(a.dtype())) + " " + shape_str(a) +
+                                ((a.flags() & py::array::c_style) ? "" : " (not C-ordered)"));
+        // numpy's p.mean(axis=0) bit for bit: on C-ordered rows an axis-0 reduction is not
+        // pairwise, each column is summed from 0.0 in row order, then divided by the count;
+        // numpy spends ~15 ns a row on it (its inner loop runs over the 3 columns), this 1.
+        const double* p = static_cast<const double*>(a.data());
+        const py::ssize_t n = a.shape(0);
+        double s[3] = {0.0, 0.0, 0.0};
+        for (py::ssize_t i = 0; i < n; ++i)
+          for (int d = 0; d < 3; ++d) s[d] += p[3 * i + d];
+        const double count = static_cast<double>(n);
+        return Eigen::Vector3d(s[0] / count, s[1] / count, s[2] / count);
+      },
+      py::arg("points"),
+      "Column means (3,) of C-contiguous (N, 3) float64 points, equal to "
+      "points.mean(axis=0) bit for bit (NaN for N = 0).");
 }
 
 }  // namespace voxmocap::bindings

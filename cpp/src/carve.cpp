@@ -57,8 +57,8 @@ struct Carver::CameraFrame {
   double base[3], ax[3], ay[3], az[3];
   const double* off = nullptr;  // K×3 sample offsets in the camera frame
   const NormalizedLut* lut = nullptr;
-  const std::uint8_t* mask = nullptr;
-  std::ptrdiff_t stride = 0;
+  const std::uint8_t* bits = nullptr;  // Silhouette::bits
+  int bits_stride = 0;                 // bytes per row of bits
   int w = 0, h = 0;
   const Silhouette* sil = nullptr;
 };
@@ -125,6 +125,7 @@ void Carver::analyse(const MaskView& m, Silhouette& s) const {
   const std::size_t nt = static_cast<std::size_t>(s.tiles_x) * s.tiles_y;
   s.any.assign(nt, 0);
   s.full.assign(nt, 1);
+  s.bits.resize(static_cast<std::size_t>(h) * s.tiles_x);
   s.count = 0;
   s.sum_u = s.sum_v = 0;
   s.umin = w;
@@ -135,6 +136,7 @@ void Carver::analyse(const MaskView& m, Silhouette& s) const {
     const std::uint8_t* row = m.data + v * m.stride;
     std::uint8_t* any = s.any.data() + static_cast<std::size_t>(v / kTile) * s.tiles_x;
     std::uint8_t* full = s.full.data() + static_cast<std::size_t>(v / kTile) * s.tiles_x;
+    std::uint8_t* bits = s.bits.data() + static_cast<std::size_t>(v) * s.tiles_x;
     long row_count = 0;
     for (int tx = 0; tx < s.tiles_x; ++tx) {
       const int u0 = tx * kTile, n = std::min(kTile, w - u0);
@@ -143,10 +145,12 @@ void Carver::analyse(const MaskView& m, Silhouette& s) const {
       if (n < kTile) pad = ~0ull << (8 * n);  // little-endian: bytes beyond the image
       if (word == 0) {
         full[tx] = 0;
+        bits[tx] = 0;
         continue;
       }
       any[tx] = 1;
       if (!has_zero_byte(word | pad)) {  // all n pixels foreground
+        bits[tx] = static_cast<std::uint8_t>((1u << n) - 1);
         row_count += n;
         s.sum_u += n * u0 + 0.5 * n * (n - 1);
         s.umin = std::min(s.umin, u0);
@@ -154,13 +158,16 @@ void Carver::analyse(const MaskView& m, Silhouette& s) const {
         continue;
       }
       full[tx] = 0;
+      unsigned tile_bits = 0;
       for (int b = 0; b < n; ++b)
         if (row[u0 + b]) {
+          tile_bits |= 1u << b;
           ++row_count;
           s.sum_u += u0 + b;
           s.umin = std::min(s.umin, u0 + b);
           s.umax = std::max(s.umax, u0 + b);
         }
+      bits[tx] = static_cast<std::uint8_t>(tile_bits);
     }
     if (row_count) {
       s.count += row_count;
@@ -438,8 +445,8 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
     }
     f.off = offsets_.data() + c * K * 3;
     f.lut = &cam.lut();
-    f.mask = masks[c].data;
-    f.stride = masks[c].stride;
+    f.bits = sil_[c].bits.data();
+    f.bits_stride = sil_[c].tiles_x;
     f.w = cam.width();
     f.h = cam.height();
     f.sil = &sil_[c];
@@ -619,7 +626,7 @@ CarveResult Carver::carve(const std::vector<MaskView>& masks) {
         if (mapped && u >= -0.5 && v >= -0.5) {
           // Pixel i covers [i - 0.5, i + 0.5): truncation is floor here (u + 0.5 >= 0).
           const int iu = static_cast<int>(u + 0.5), iv = static_cast<int>(v + 0.5);
-          if (iu < f.w && iv < f.h) r = f.mask[iv * f.stride + iu] != 0;
+          if (iu < f.w && iv < f.h) r = (f.bits[iv * f.bits_stride + (iu >> 3)] >> (iu & 7)) & 1;
         }
         if (r == 1) {
           ++views;

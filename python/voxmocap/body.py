@@ -121,6 +121,17 @@ def _dims_to_arrays(dimensions: Mapping) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def _as_array(a, shape: tuple[int | None, ...], name: str) -> np.ndarray:
+    if (
+        type(a) is np.ndarray
+        and a.shape == shape
+        and a.dtype == np.float64
+        and a.flags.c_contiguous
+    ):
+        # A state or rotation as the tracker passes them (~30 a frame): the same array the
+        # general path returns, without its conversions.
+        if not np.isfinite(a).all():
+            raise ValueError(f"{name}: contains NaN or infinite values")
+        return a
     arr = np.asarray(a, dtype=np.float64)
     if arr.ndim != len(shape) or any(
         s is not None and s != n for s, n in zip(shape, arr.shape, strict=True)

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._core import HeadSearchParams, OccupancyGrid, Template
+from ._core import HeadSearchParams, OccupancyGrid, Template, mean_rows
 from .body import PART_NAMES, _matrix_from_rotvec, _rotvec_from_matrix
 
 __all__ = [
@@ -484,7 +484,7 @@ def _twist_from_voxels(
     if ids.size < 10:
         return R_new
     z = R_new[:, 2]
-    d = grid.centers[ids] - grid.centers[ids].mean(axis=0)
+    d = grid.centers[ids] - mean_rows(grid.centers[ids])
     d -= np.outer(d @ z, z)
     u, w = R_new[:, 1], R_new[:, 0]
     q = np.stack([d @ u, d @ w], axis=1)
@@ -563,7 +563,7 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     rest = labels == UNLABELED
     if not rest.any():
         return _finish(grid, labels, model, x_pred, neck, None, None, params, "no_torso", res)
-    axis0 = grid.centers[rest].mean(axis=0) - neck
+    axis0 = mean_rows(grid.centers[rest]) - neck
     if np.linalg.norm(axis0) < 1e-6:
         axis0 = P_pred[TORSO] - P_pred[NECK]
     R_pred = poses_pred[TORSO][:3, :3]
@@ -855,7 +855,7 @@ def _shoulders_from_arms(grid, labels, pts, valid, min_voxels=6) -> None:
         arm = centers[labels == upper]
         if len(arm) < min_voxels:
             continue
-        c = arm.mean(axis=0)
+        c = mean_rows(arm)
         _, v = np.linalg.eigh(np.cov((arm - c).T))
         d = v[:, -1] if v[:, -1] @ (pts[middle] - c) >= 0 else -v[:, -1]
         pts[joint] = c + float(np.percentile((arm - c) @ d, 2.0)) * d
@@ -971,7 +971,7 @@ def _axis_points(grid, labels, pts, valid, neck, R_new, t_new, r_head, params):
         # sphere's voxels reach from the vertex down into the neck only to the sphere's cut
         # (their centroid sat 38 mm high, carved studio frames).
         head = centers[labels == HEAD]
-        a = _unit(head.mean(axis=0) - neck)
+        a = _unit(mean_rows(head) - neck)
         # Only the voxels within the head's radius of its axis: hands raised beside the head
         # fall inside the head sphere (jumping jack: the vertex at the hands).
         rel = head - neck
@@ -1025,7 +1025,7 @@ def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), m
     pts = centers if labels is None else centers[labels == lower]
     if len(pts) < min_voxels:
         return None
-    axis = _unit(pts.mean(axis=0) - middle)
+    axis = _unit(mean_rows(pts) - middle)
     d = (pts - middle) @ axis
     if d.max() <= 0:
         return None
@@ -1033,7 +1033,7 @@ def _shank_line(centers, labels, lower, middle, min_voxels=6, near=(0.1, 0.3), m
     b = pts[(d >= mid[0] * d.max()) & (d <= mid[1] * d.max())]
     if len(a) < 2 or len(b) < 2:
         return None
-    c0, c1 = a.mean(axis=0), b.mean(axis=0)
+    c0, c1 = mean_rows(a), mean_rows(b)
     return c0, _unit(c1 - c0)
 
 

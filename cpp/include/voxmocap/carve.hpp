@@ -101,6 +101,9 @@ class Carver {
     int tiles_x = 0, tiles_y = 0;
     std::vector<int> any_sat, full_sat;  // summed-area tables over 8×8 tiles, (ty+1)×(tx+1)
     std::vector<std::uint8_t> any, full;
+    // The mask as bits, one byte per tile row (bit b: pixel 8 tx + b), tiles_x bytes per row:
+    // the voxel samples' lookups read 38 KB per VGA camera instead of 300 KB.
+    std::vector<std::uint8_t> bits;
   };
 
   void analyse(const MaskView& m, Silhouette& s) const;
