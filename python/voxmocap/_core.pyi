@@ -1129,6 +1129,11 @@ def limb_pool(
     The voxel centres (N, 3) mm a limb may explain, in their order: within reach of the joint, outside the torso's elliptic cylinder (semi-axes torso_a, torso_b in its part frame x, y; |z| <= torso_half_length), the head's sphere (head_reach) and the other limbs' parts (others: (K, 7) rows a, b, radius). See voxmocap.limb_search.
     """
 
+def mean_rows(points: numpy.ndarray) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Column means (3,) of C-contiguous (N, 3) float64 points, equal to points.mean(axis=0) bit for bit (NaN for N = 0).
+    """
+
 def near_grid(
     indices: typing.Annotated[numpy.typing.NDArray[numpy.int64], "[m, 3]", "flags.c_contiguous"],
 ) -> tuple[

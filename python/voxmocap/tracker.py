@@ -15,6 +15,7 @@ enough voxels is acquired again, keeping the body dimensions already learned.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import logging
 import time
 from collections.abc import Mapping, Sequence
@@ -243,6 +244,15 @@ class Tracker:
         # since the last whole-frame pass; None: the workspace holds no previous masks.
         self._roi_frames: int | None = None
         self.reset(forget_body=True)
+        # The modules the first frames import, imported here: the acquisition's (with
+        # scipy.linalg for its Bayesian network), the limb search's, the model check's and the
+        # smoother's took 35-55 ms of CPU inside frames 0-3, which a live loop saw as late
+        # frames (a stage that is not built fails at its frame, as before).
+        for name in ("acquisition", "limb_search", "model_check", "smooth"):
+            try:
+                importlib.import_module(f".{name}", __package__)
+            except ImportError:
+                pass
 
     # -- state -----------------------------------------------------------------------------
     def reset(self, forget_body: bool = False) -> None:
