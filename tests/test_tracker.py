@@ -605,6 +605,38 @@ def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher
             assert np.linalg.norm(model.points(found)[hand] - points[hand]) < 80.0
 
 
+def test_a_found_arm_where_it_was_the_frame_before_the_last_pays_no_jump(walk, turn_frame):
+    # tracking.arm_jump_earlier: the last frame's arm (the prediction) was the wrong one; the
+    # frame before it had the arm where the search finds it now: no jump penalty from there.
+    from voxmocap.limb_search import LIMB_ANGLES
+
+    voxels, model, truth, points = turn_frame
+    *_, hand, _, lo = LIMB_ANGLES["arm_r"]
+    wrong = truth.copy()
+    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    # (frame before the last: the true arm; the last: the folded one; the torso still)
+    velocity = (np.zeros(3), np.eye(3), wrong[7:] - truth[7:])
+    for earlier, motion, moved in ((True, velocity, True), (False, velocity, False),
+                                   (True, None, False)):  # fmt: skip
+        cfg = default_config().replace(
+            tracking={
+                "arm_search_score": 1000.0,
+                "arm_jump_weight": 0.5,
+                "arm_jump_earlier": earlier,
+            }  # fmt: skip
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        tracker._previous, tracker._velocity = wrong, motion
+        found, _, _ = tracker._search_limbs(voxels, labeled, explained, wrong, wrong, np.eye(22))
+        if moved:
+            assert np.linalg.norm(model.points(found)[hand] - points[hand]) < 80.0
+        else:
+            np.testing.assert_array_equal(found, wrong)
+
+
 def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(
     walk, turn_frame, monkeypatch
 ):
@@ -899,6 +931,50 @@ def test_a_forearm_the_carving_lost_is_not_folded_over_the_chest(walk, jack_fram
             assert off > 300.0, off
         else:
             assert off < 40.0, (support, off)
+
+
+def test_a_thin_forearm_replaces_a_fitted_one_with_less_support(walk, jack_frame):
+    # tracking.arm_search_weak_support: the right forearm carved thin (a fifth of its voxels
+    # left: 0.22 of its volume, below arm_search_lower_support) is found by the search; it
+    # replaces a fitted forearm folded up into empty space (no voxels of its own) only with
+    # the weak support on and at most the found one's, and the fitted forearm's support lower.
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, lower_part_support
+    from voxmocap.tracker import _arm_search_params
+
+    full, lost, model, truth, points = jack_frame
+    *_, hand, _, lo = LIMB_ANGLES["arm_r"]
+    forearm = np.array(sorted(set(map(tuple, full.indices)) - set(map(tuple, lost.indices))))
+    kept = forearm[np.random.default_rng(0).random(len(forearm)) < 0.2]
+    voxels = SimpleNamespace(
+        indices=np.vstack([lost.indices, kept]), origin=np.zeros(3), voxel_size=25.0
+    )
+    evidence = VoxelEvidence.of(voxels)
+    support = lower_part_support(evidence, model, truth, "arm_r")
+    assert 0.1 < support < 0.25, support  # measured: 0.22
+    folded = truth.copy()
+    folded[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
+    assert lower_part_support(evidence, model, folded, "arm_r") < 0.05
+    assert np.linalg.norm(model.points(folded)[hand] - points[hand]) > 400.0
+    unexplained = SimpleNamespace(used=np.zeros(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    for weak, taken in ((0.0, False), (0.1, True), (0.25, False)):
+        cfg = default_config().replace(
+            tracking={"arm_jump_weight": 0.0, "arm_search_weak_support": weak}
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        found, _, _ = tracker._search_limbs(
+            voxels, labeled, unexplained, folded, folded, np.eye(22)
+        )
+        if taken:
+            assert np.linalg.norm(model.points(found)[hand] - points[hand]) < 80.0
+        else:
+            np.testing.assert_array_equal(found, folded)
+    params = _arm_search_params(tracker.config.tracking)
+    tracker.config = cfg.replace(tracking={"arm_search_weak_support": 0.1})
+    assert tracker._forearm_supported(evidence, truth, folded, "arm_r", params)
+    # a fitted forearm with as much support of its own keeps the check
+    assert not tracker._forearm_supported(evidence, truth, truth, "arm_r", params)
 
 
 def test_lower_part_support_checks_its_arguments(jack_frame):

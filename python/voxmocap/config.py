@@ -1100,6 +1100,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_jump_earlier",
+                True,
+                "bool",
+                "tracking.arm_jump_weight also measures from where the arm was the frame before "
+                "the last (its angles then, on the predicted torso): the last frame's arm can "
+                "be the wrong one (CMU walk frame 28, a forearm swung up in front read across "
+                "the chest; frame 29 the search found it again, 64-84 mm off, and the penalty "
+                "kept the wrong one)",
+            ),
+            Key(
                 "arm_lost_score",
                 60.0,
                 "float",
@@ -1150,6 +1160,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "80.9, 34.3 / 69.5, 32.6 / 59.6, 32.4 / 60.8, 40.4 / 85.9 mm; with 0.25 CMU walk "
                 "hands 88.9 -> 83.8, the other seven motions the same (0.2: CMU salsa elbows "
                 "40.7 -> 41.6). 0: no such check",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_search_weak_support",
+                0.1,
+                "float",
+                "an arm the limb search found whose forearm support is below "
+                "tracking.arm_search_lower_support is still taken when it is at least this and "
+                "the fitted arm's forearm has less support still (the check would keep an arm "
+                "no better founded: CMU walk, a thin forearm hanging by the thigh or raised in "
+                "front, 0.12-0.2, against a fitted one through the hip or chest, 0-0.05). 0: off",
                 check=_non_negative,
             ),
             Key(

@@ -1150,7 +1150,7 @@ class Tracker:
                     gain = score - before
             if gain < margin:
                 continue
-            if arm and not self._forearm_supported(evidence, found, limb, arm_params):
+            if arm and not self._forearm_supported(evidence, found, fitted, limb, arm_params):
                 continue
             fitted = found
             _widen(prior_mean, prior, found, idx, cfg.limb_search_sigma)
@@ -1262,14 +1262,19 @@ class Tracker:
         if not np.array_equal(kept, x):
             flt.reset(kept, flt.covariance)
 
-    def _forearm_supported(self, evidence: Any, found: np.ndarray, limb: str, params) -> bool:
+    def _forearm_supported(self, evidence, found, fitted, limb: str, params) -> bool:
         """Whether the limb search's arm ``found`` has voxels of its own along its forearm:
         at least ``tracking.arm_search_lower_support`` of the forearm's volume
         (voxmocap.limb_search.lower_part_support). A forearm the carving lost scores badly
         anywhere but folded over voxels the torso or its upper arm explain (studio jumping
         jack, seed 3: a forearm folded across the chest for 12 frames, hand 800-980 mm off);
-        the fit's arm is kept then."""
-        limit = self.config.tracking.arm_search_lower_support
+        the fit's arm is kept then. A found forearm with less, but at least
+        ``tracking.arm_search_weak_support``, is taken when the fitted one has less still:
+        then the fit's arm is no better founded (CMU walk: a thin forearm hanging by the
+        thigh or raised in front, 0.12-0.2 of it in voxels of its own, against a fitted one
+        through the hip or the chest with 0-0.05)."""
+        cfg = self.config.tracking
+        limit = cfg.arm_search_lower_support
         if limit <= 0:
             return True
         from .limb_search import lower_part_support
@@ -1277,6 +1282,17 @@ class Tracker:
         support = lower_part_support(evidence, self.model, found, limb, params)
         if support >= limit:
             return True
+        weak = cfg.arm_search_weak_support
+        if 0 < weak <= support:
+            fitted_support = lower_part_support(evidence, self.model, fitted, limb, params)
+            if fitted_support < support:
+                log.debug(
+                    "limb search: %s found with forearm support %.2f, the fit's %.2f: taken",
+                    limb,
+                    support,
+                    fitted_support,
+                )
+                return True
         log.debug("limb search: %s found with forearm support %.2f, not taken", limb, support)
         return False
 
@@ -1580,6 +1596,9 @@ class _ArmJump:
     measured: np.ndarray  # (23, 3) mm, NaN where the labeling measured nothing
     allow: np.ndarray  # (23,) mm
     weight: float
+    # (23, 3) mm: the limbs' angles of the frame before the last on the predicted torso
+    # (tracking.arm_jump_earlier), or None
+    earlier: np.ndarray | None = None
 
     @classmethod
     def of(cls, tracker: Any, predicted_state: np.ndarray, labeled: Any) -> _ArmJump | None:
@@ -1591,7 +1610,15 @@ class _ArmJump:
         moved = np.linalg.norm(P - tracker.model.points(tracker._previous), axis=1)
         allow = cfg.arm_jump_allow + cfg.arm_jump_speed * moved
         measured = np.where(labeled.valid[:, None], labeled.points, np.nan)
-        return cls(P, measured, allow, cfg.arm_jump_weight)
+        earlier = None
+        if cfg.arm_jump_earlier and tracker._velocity is not None:
+            # the last frame's arm can be the wrong one (CMU walk frame 28: a forearm swung up
+            # in front read across the chest): where the arm was a frame before it is a place
+            # to keep to as well, on this frame's predicted torso
+            x = np.array(predicted_state, dtype=float, copy=True)
+            x[7:] = tracker._previous[7:] - tracker._velocity[2]
+            earlier = np.asarray(tracker.model.points(x))
+        return cls(P, measured, allow, cfg.arm_jump_weight, earlier)
 
     def penalty(self, points: np.ndarray, limb: str) -> float:
         from .limb_search import LIMB_ANGLES
@@ -1601,6 +1628,8 @@ class _ArmJump:
         d = np.linalg.norm(p - self.predicted[rows], axis=1)
         d_meas = np.linalg.norm(p - self.measured[rows], axis=1)
         d = np.fmin(d, d_meas)
+        if self.earlier is not None:
+            d = np.fmin(d, np.linalg.norm(p - self.earlier[rows], axis=1))
         return self.weight * float(np.sum(np.maximum(d - self.allow[rows], 0.0)))
 
 
