@@ -1104,7 +1104,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 True,
                 "bool",
                 "tracking.arm_jump_weight also measures from where the arm was the frame before "
-                "the last (its angles then, on the predicted torso): the last frame's arm can "
+                "the last (its angles then, on the predicted torso; the allowance with two "
+                "frames' arm_jump_speed motion): the last frame's arm can "
                 "be the wrong one (CMU walk frame 28, a forearm swung up in front read across "
                 "the chest; frame 29 the search found it again, 64-84 mm off, and the penalty "
                 "kept the wrong one)",
@@ -1146,6 +1147,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "limb_search_margin more than the one found near the fitted arm; either found "
                 "arm scoring at least this pays no arm_jump_weight (the CMU walk's true arms "
                 "against the body score below 0 too: a free search alone preferred wrong ones)",
+            ),
+            Key(
+                "arm_lost_near",
+                True,
+                "bool",
+                "the arm the search of a lost arm found ignoring where it was is also taken "
+                "below tracking.arm_lost_accept when it pays no arm_jump_weight (it lies where "
+                "the arm was predicted, measured or, with arm_jump_earlier, a frame before) "
+                "and scores limb_search_margin more than the one found near the fitted arm "
+                "(CMU walk frame 29: the true arm found again 64 mm off, scoring 61)",
             ),
             Key(
                 "arm_search_lower_support",

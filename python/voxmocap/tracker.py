@@ -1141,11 +1141,20 @@ class Tracker:
                 # ... and by limb_search_margin more than the arm found near the fitted one
                 # (CMU salsa: that one right, a free one 500 mm off 4 voxels better); either
                 # pays no jump penalty then
+                # (tracking.arm_lost_near: or, scoring less, it lies where the arm was
+                # predicted, measured or a frame earlier, paying no jump penalty: CMU walk frame
+                # 29, the true arm found again 64 mm off, scoring 61)
+                near = (
+                    cfg.arm_lost_near
+                    and jump is not None
+                    and jump.penalty(self.model.points(free), limb) == 0.0
+                )
                 if (
-                    free_score >= cfg.arm_lost_accept
-                    and free_score - score >= cfg.limb_search_margin
-                ):
+                    free_score >= cfg.arm_lost_accept or near
+                ) and free_score - score >= cfg.limb_search_margin:
                     found, score = free, free_score
+                    if jump is not None:
+                        gain = score - before + jump.penalty(self.model.points(fitted), limb)
                 if score >= cfg.arm_lost_accept:
                     gain = score - before
             if gain < margin:
@@ -1597,8 +1606,9 @@ class _ArmJump:
     allow: np.ndarray  # (23,) mm
     weight: float
     # (23, 3) mm: the limbs' angles of the frame before the last on the predicted torso
-    # (tracking.arm_jump_earlier), or None
+    # (tracking.arm_jump_earlier), or None; its allowance has two frames' motion, (23,) mm
     earlier: np.ndarray | None = None
+    allow_earlier: np.ndarray | None = None
 
     @classmethod
     def of(cls, tracker: Any, predicted_state: np.ndarray, labeled: Any) -> _ArmJump | None:
@@ -1618,7 +1628,8 @@ class _ArmJump:
             x = np.array(predicted_state, dtype=float, copy=True)
             x[7:] = tracker._previous[7:] - tracker._velocity[2]
             earlier = np.asarray(tracker.model.points(x))
-        return cls(P, measured, allow, cfg.arm_jump_weight, earlier)
+        allow_earlier = allow + cfg.arm_jump_speed * moved
+        return cls(P, measured, allow, cfg.arm_jump_weight, earlier, allow_earlier)
 
     def penalty(self, points: np.ndarray, limb: str) -> float:
         from .limb_search import LIMB_ANGLES
@@ -1627,10 +1638,11 @@ class _ArmJump:
         p = np.asarray(points)[rows]
         d = np.linalg.norm(p - self.predicted[rows], axis=1)
         d_meas = np.linalg.norm(p - self.measured[rows], axis=1)
-        d = np.fmin(d, d_meas)
+        excess = np.maximum(np.fmin(d, d_meas) - self.allow[rows], 0.0)
         if self.earlier is not None:
-            d = np.fmin(d, np.linalg.norm(p - self.earlier[rows], axis=1))
-        return self.weight * float(np.sum(np.maximum(d - self.allow[rows], 0.0)))
+            d_early = np.linalg.norm(p - self.earlier[rows], axis=1)
+            excess = np.fmin(excess, np.maximum(d_early - self.allow_earlier[rows], 0.0))
+        return self.weight * float(np.sum(excess))
 
 
 def _upright_as(state: np.ndarray, reference: np.ndarray, max_angle: float = 45.0) -> bool:
