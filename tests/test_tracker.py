@@ -637,6 +637,44 @@ def test_a_found_arm_where_it_was_the_frame_before_the_last_pays_no_jump(walk, t
             np.testing.assert_array_equal(found, wrong)
 
 
+def test_a_lost_arms_free_search_is_taken_where_it_pays_no_jump(walk, turn_frame):
+    # tracking.arm_lost_near: a lost arm's free search (no stay weight) finds the true arm,
+    # scoring below arm_lost_accept; it replaces the wrong one when it lies where the arm
+    # was measured (no jump penalty), not when it lies far from every place it was.
+    from voxmocap.limb_search import LIMB_ANGLES
+
+    voxels, model, truth, points = turn_frame
+    _, _, _, elbow, hand, _, lo = LIMB_ANGLES["arm_r"]
+    wrong = truth.copy()
+    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    nowhere = np.full((23, 3), np.nan)
+    measured_right = np.where(np.isin(np.arange(23), [elbow, hand])[:, None], points, np.nan)
+    for near, measured, moved in ((True, measured_right, True), (False, measured_right, False),
+                                  (True, nowhere, False)):  # fmt: skip
+        cfg = default_config().replace(
+            tracking={
+                "arm_search_score": 1000.0,
+                "arm_search_stay_weight": 1000.0,  # the search near the wrong arm stays there
+                "arm_lost_score": 1000.0,  # lost from the second frame
+                "arm_lost_accept": 1000.0,  # the free search's arm never scores enough
+                "arm_lost_near": near,
+            }
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        tracker._previous = wrong  # tracked there the frame before, standing still
+        labeled = SimpleNamespace(valid=~np.isnan(measured[:, 0]), points=measured)
+        for _ in range(2):
+            found, _, _ = tracker._search_limbs(
+                voxels, labeled, explained, wrong, wrong, np.eye(22)
+            )
+        if moved:
+            assert np.linalg.norm(model.points(found)[hand] - points[hand]) < 80.0
+        else:
+            np.testing.assert_array_equal(found, wrong)
+
+
 def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(
     walk, turn_frame, monkeypatch
 ):
@@ -937,7 +975,8 @@ def test_a_thin_forearm_replaces_a_fitted_one_with_less_support(walk, jack_frame
     # tracking.arm_search_weak_support: the right forearm carved thin (a fifth of its voxels
     # left: 0.22 of its volume, below arm_search_lower_support) is found by the search; it
     # replaces a fitted forearm folded up into empty space (no voxels of its own) only with
-    # the weak support on and at most the found one's, and the fitted forearm's support lower.
+    # the weak support on and at most the found one's, and the fitted forearm with at most half
+    # of its support.
     from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, lower_part_support
     from voxmocap.tracker import _arm_search_params
 

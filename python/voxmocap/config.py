@@ -1175,13 +1175,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_search_weak_support",
-                0.1,
+                0.0,
                 "float",
                 "an arm the limb search found whose forearm support is below "
                 "tracking.arm_search_lower_support is still taken when it is at least this and "
-                "the fitted arm's forearm has less support still (the check would keep an arm "
-                "no better founded: CMU walk, a thin forearm hanging by the thigh or raised in "
-                "front, 0.12-0.2, against a fitted one through the hip or chest, 0-0.05). 0: off",
+                "the fitted arm's forearm has at most half of it (CMU walk: a thin forearm "
+                "hanging by the thigh or raised in front, 0.12-0.2, against a fitted one through "
+                "the hip or chest, 0-0.05). Seeds 0-3 with 0.1: CMU walk MPJPE 36.2 -> 35.8, "
+                "hands 67.2 -> 63.9 mm, but jumping jack 24.5 -> 24.7, elbows 24.5 -> 25.7 mm, "
+                "elbow flexion 4.8 -> 5.5 deg (a forearm folded over the chest taken again; "
+                "without the half: 25.4, 6.8 deg; 0.15 without it: 24.8, 5.5 deg). 0: off",
                 check=_non_negative,
             ),
             Key(

@@ -1278,10 +1278,10 @@ class Tracker:
         anywhere but folded over voxels the torso or its upper arm explain (studio jumping
         jack, seed 3: a forearm folded across the chest for 12 frames, hand 800-980 mm off);
         the fit's arm is kept then. A found forearm with less, but at least
-        ``tracking.arm_search_weak_support``, is taken when the fitted one has less still:
-        then the fit's arm is no better founded (CMU walk: a thin forearm hanging by the
-        thigh or raised in front, 0.12-0.2 of it in voxels of its own, against a fitted one
-        through the hip or the chest with 0-0.05)."""
+        ``tracking.arm_search_weak_support``, is taken when the fitted one has at most half
+        of it: then the fit's arm is no better founded (CMU walk: a thin forearm hanging by
+        the thigh or raised in front, 0.12-0.2 of it in voxels of its own, against a fitted
+        one through the hip or the chest with 0-0.05)."""
         cfg = self.config.tracking
         limit = cfg.arm_search_lower_support
         if limit <= 0:
@@ -1294,7 +1294,7 @@ class Tracker:
         weak = cfg.arm_search_weak_support
         if 0 < weak <= support:
             fitted_support = lower_part_support(evidence, self.model, fitted, limb, params)
-            if fitted_support < support:
+            if fitted_support <= 0.5 * support:
                 log.debug(
                     "limb search: %s found with forearm support %.2f, the fit's %.2f: taken",
                     limb,
