@@ -1181,9 +1181,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "tracking.arm_search_lower_support is still taken when it is at least this and "
                 "the fitted arm's forearm has at most half of it (CMU walk: a thin forearm "
                 "hanging by the thigh or raised in front, 0.12-0.2, against a fitted one through "
-                "the hip or chest, 0-0.05). Seeds 0-3 with 0.1 (and arm_jump_earlier, arm_lost_near "
-                "on): CMU walk MPJPE 35.8, hands 63.9 mm (main 36.2, 67.2), but jumping jack "
-                "24.5 -> 24.7, elbows 24.5 -> 25.7 mm, "
+                "the hip or chest, 0-0.05). Seeds 0-3 with 0.1 (and arm_jump_earlier, "
+                "arm_lost_near on): CMU walk MPJPE 35.8, hands 63.9 mm (main 36.2, 67.2), but "
+                "jumping jack 24.5 -> 24.7, elbows 24.5 -> 25.7 mm, "
                 "elbow flexion 4.8 -> 5.5 deg (a forearm folded over the chest taken again; "
                 "without the half: 25.4, 6.8 deg; 0.15 without it: 24.8, 5.5 deg). 0: off",
                 check=_non_negative,
