@@ -748,6 +748,9 @@ class Tracker:
             # Label again from the fitted pose (closer to this frame than the prediction), and
             # fit again from the same prediction, so the frame's data count once.
             with _Timer(t, "label"):
+                if self._clasped(fitted) != params.hold_lower_arms:
+                    # the pose labeled from now has the hands together or apart
+                    params = dataclasses.replace(params, hold_lower_arms=not params.hold_lower_arms)
                 labeled = self._label(grid, fitted, params)
             with _Timer(t, "filter"):
                 flt.reset(prior_mean, prior)
@@ -1098,6 +1101,7 @@ class Tracker:
         prior = np.array(prior, copy=True)
         prior_mean = np.array(prior_mean, copy=True)
         jump = _ArmJump.of(self, prior_mean, labeled)
+        clasped = self._clasped(fitted)
         moved_arms = []
         for limb, (upper, lower, _, middle, end, up_a, lo_a) in LIMB_ANGLES.items():
             rows = [upper, lower, middle, end]
@@ -1170,6 +1174,11 @@ class Tracker:
             if gain < margin:
                 continue
             if arm and not self._forearm_supported(evidence, found, fitted, limb, arm_params):
+                continue
+            if arm and clasped and not self._clasped(found):
+                # hands held together stay so: a search that parts them took a wrong arm
+                # (CMU salsa seed 2 frame 11: the left hand to 457 mm off, 9 frames)
+                log.debug("limb search: %s found parting the clasped hands, not taken", limb)
                 continue
             fitted = found
             _widen(prior_mean, prior, found, idx, cfg.limb_search_sigma)
@@ -1521,19 +1530,51 @@ class Tracker:
         whose crust won (jumping jack seeds 0 and 1, frames 31 and 27: head 185-205 mm off,
         the body after it); of those, crusts on a predicted upper arm are passed over
         (``tracking.head_top_upper_arm_distance``): the upper arm raised beside the head is as
-        high as the head."""
+        high as the head. With the prediction's hands within ``tracking.arm_clasp_distance``
+        the lower arms keep their predicted directions in the labeling's re-aiming passes
+        (``LabelingParams.hold_lower_arms``)."""
         t = self.config.tracking
         total, n = self._head_top
         vertex = t.neck_from_vertex and n >= _HEAD_TOP_FRAMES
         raised_margin = t.head_top_margin_raised > 0.0
-        if not (vertex or raised_margin) or not self._arm_raised(predicted):
+        changes: dict[str, Any] = {}
+        if self._clasped(predicted):
+            changes["hold_lower_arms"] = True
+        if (vertex or raised_margin) and self._arm_raised(predicted):
+            if vertex:
+                changes["vertex_neck_length"] = total / n
+            if raised_margin:
+                changes["head_top_margin"] = t.head_top_margin_raised
+        if not changes:
             return self._track_labeling
-        changes: dict[str, float] = {}
-        if vertex:
-            changes["vertex_neck_length"] = total / n
-        if raised_margin:
-            changes["head_top_margin"] = t.head_top_margin_raised
         return dataclasses.replace(self._track_labeling, **changes)
+
+    def _clasped(self, state: np.ndarray) -> bool:
+        """Whether ``state`` holds the hands together: its two fingertips within
+        ``tracking.arm_clasp_distance``, and so were those of the last tracked frame's pose,
+        neither hand farther than ``_CLASP_MOVE`` of that from where it was then, both above
+        the hips. Clasped
+        hands move slowly (CMU salsa frames 2-16: 12-50 mm a frame); a prediction that moved
+        them on fast (seed 0 frame 30: 300 mm) needs the labeling's re-aiming."""
+        limit = self.config.tracking.arm_clasp_distance
+        if limit <= 0.0:
+            return False
+        points = np.asarray(self.model.points(state))
+        P = points[[17, 18]]
+        if np.linalg.norm(P[0] - P[1]) >= limit:
+            return False
+        # held in front of the body, above the hips: hands together below them lie against
+        # the thighs (CMU walk seed 3 frames 3-5: both forearms fitted across the hip)
+        up = np.asarray(self.model.part_poses(state))[0, :3, 2]
+        if ((P - points[[13, 14]].mean(axis=0)) @ up).min() <= 0.0:
+            return False
+        if self._previous is None:
+            return True
+        Q = np.asarray(self.model.points(self._previous))[[17, 18]]
+        return bool(
+            np.linalg.norm(Q[0] - Q[1]) < limit
+            and np.linalg.norm(P - Q, axis=1).max() < _CLASP_MOVE * limit
+        )
 
     def _arm_elevations(self, state: np.ndarray) -> list[tuple[float, float]]:
         """Per arm of ``state``: the sines of its upper arm's elevation above the horizontal
@@ -1581,6 +1622,11 @@ class Tracker:
         if not np.all(np.isfinite(labels.points[labels.valid])):
             raise AssertionError("labeling marked a non-finite point valid")
         return labels
+
+
+# Clasped hands move slowly: a pose whose hands moved more than this fraction of
+# tracking.arm_clasp_distance since the last tracked frame is not held as clasped.
+_CLASP_MOVE = 0.25
 
 
 def _arm_search_params(cfg: Any) -> Any:
