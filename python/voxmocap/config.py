@@ -1115,6 +1115,17 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_jump_earlier",
+                True,
+                "bool",
+                "tracking.arm_jump_weight also measures from where the arm was the frame before "
+                "the last (its angles then, on the predicted torso; the allowance with two "
+                "frames' arm_jump_speed motion): the last frame's arm can "
+                "be the wrong one (CMU walk frame 28, a forearm swung up in front read across "
+                "the chest; frame 29 the search found it again, 64-84 mm off, and the penalty "
+                "kept the wrong one)",
+            ),
+            Key(
                 "arm_lost_score",
                 60.0,
                 "float",
@@ -1153,6 +1164,16 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "against the body score below 0 too: a free search alone preferred wrong ones)",
             ),
             Key(
+                "arm_lost_near",
+                True,
+                "bool",
+                "the arm the search of a lost arm found ignoring where it was is also taken "
+                "below tracking.arm_lost_accept when it pays no arm_jump_weight (it lies where "
+                "the arm was predicted, measured or, with arm_jump_earlier, a frame before) "
+                "and scores limb_search_margin more than the one found near the fitted arm "
+                "(CMU walk frame 29: the true arm found again 64 mm off, scoring 61)",
+            ),
+            Key(
                 "arm_search_lower_support",
                 0.25,
                 "float",
@@ -1165,6 +1186,21 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "80.9, 34.3 / 69.5, 32.6 / 59.6, 32.4 / 60.8, 40.4 / 85.9 mm; with 0.25 CMU walk "
                 "hands 88.9 -> 83.8, the other seven motions the same (0.2: CMU salsa elbows "
                 "40.7 -> 41.6). 0: no such check",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_search_weak_support",
+                0.0,
+                "float",
+                "an arm the limb search found whose forearm support is below "
+                "tracking.arm_search_lower_support is still taken when it is at least this and "
+                "the fitted arm's forearm has at most half of it (CMU walk: a thin forearm "
+                "hanging by the thigh or raised in front, 0.12-0.2, against a fitted one through "
+                "the hip or chest, 0-0.05). Seeds 0-3 with 0.1 (and arm_jump_earlier, "
+                "arm_lost_near on): CMU walk MPJPE 35.8, hands 63.9 mm (main 36.2, 67.2), but "
+                "jumping jack 24.5 -> 24.7, elbows 24.5 -> 25.7 mm, "
+                "elbow flexion 4.8 -> 5.5 deg (a forearm folded over the chest taken again; "
+                "without the half: 25.4, 6.8 deg; 0.15 without it: 24.8, 5.5 deg). 0: off",
                 check=_non_negative,
             ),
             Key(
