@@ -1,6 +1,7 @@
 """Per acquisition frame, where a synthetic sequence's whole-arm measurements go wrong.
 
     PYTHONPATH=python python bench/acq_arm_diag.py SEQ [--config FILE] [--frames 20]
+        [--input images]
 
 For each refinement frame (``limb_measurements`` on the labels of the filter's prediction):
 the torso centre's error (``torso``, mm, x y z) and the measurements (``arm``, left and
@@ -8,10 +9,12 @@ right); for each arm measured to its fingertips (an arm dropped by ``arm_shoulde
 first is not shown), the model shoulder to the measured fingertips against the true
 shoulder to fingertips (``chord``), the model shoulder's error along the true arm and off
 it (``sh``), the fingertips' the same way (``tip``) and the model shoulder's distance from
-its upper arm's voxel axis (``gap``, ``acquisition.arm_shoulder_gap``). Then the acquired
-arm against the truth's. Arms are named by the model (L, R) and matched to the person's
-side (l, r) by the nearer true shoulder. With ``groundtruth/labels`` (``make_sequence(...,
-labels=True)``): the true parts (Fig. 17 indices) of the voxels labeled lower arm.
+its upper arm's voxel axis (``gap``, ``acquisition.arm_shoulder_gap``), the fingertips'
+distance from the nearer thigh's surface (``thigh``, ``acquisition.arm_side_shorter``,
+``arm_thigh_longer``). Then the acquired arm against the truth's. Arms are named by the
+model (L, R) and matched to the person's side (l, r) by the nearer true shoulder. With
+``groundtruth/labels`` (``make_sequence(..., labels=True)``): the true parts (Fig. 17
+indices) of the voxels labeled lower arm.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import numpy as np
 
 from voxmocap import acquisition as acq_mod
 from voxmocap.config import default_config, load_config
+from voxmocap.runner import _Input
 from voxmocap.sequence import Sequence
 from voxmocap.synth import label_points
 from voxmocap.tracker import Tracker
@@ -34,6 +38,7 @@ def main() -> None:
     ap.add_argument("sequence")
     ap.add_argument("--config", help="a run configuration (TOML)")
     ap.add_argument("--frames", type=int, default=20, help="at most this many frames")
+    ap.add_argument("--input", default="auto", help="as voxmocap run's (images: colour frames)")
     args = ap.parse_args()
     seq = Sequence(args.sequence)
     gt = np.genfromtxt(f"{args.sequence}/groundtruth/joints.csv", delimiter=",", names=True)
@@ -84,10 +89,17 @@ def main() -> None:
                 w = sh - upper[0]
                 gap = np.linalg.norm(w - (w @ upper[1]) * upper[1])
             chord = np.linalg.norm(e - sh) - np.linalg.norm(ttip - tsh)
+            # the fingertips' distance from the nearer thigh's surface at the labeled pose
+            by_thigh = min(
+                float(acq_mod._segment_distance(e[None], joints[hip], joints[knee])[0])
+                - float(model.dimensions_view[acq_mod._PART[thigh]]["radius"])
+                for _, thigh, _, hip, knee, _ in acq_mod.LIMBS[2:]
+            )
             line += (
                 f" | {'LR'[k_arm]}={side} chord {chord:+4.0f}"
                 f" sh {ds @ u:+4.0f}/{np.linalg.norm(ds - (ds @ u) * u):3.0f}"
                 f" tip {de @ u:+4.0f}/{np.linalg.norm(de - (de @ u) * u):3.0f} gap {gap:3.0f}"
+                f" thigh {by_thigh:+4.0f}"
             )
             if parts is not None:
                 line += " lower arm " + ",".join(f"{i}:{n}" for i, n in enumerate(parts) if n)
@@ -95,12 +107,13 @@ def main() -> None:
         return z
 
     acq_mod._arm_end, acq_mod.limb_measurements = recording_end, recording_measure
-    tracker = Tracker(seq.cameras, cfg, volume=seq.volume)
+    source = _Input(seq, cfg, args.input)
+    tracker = Tracker(seq.cameras, cfg, volume=seq.volume, background=source.background)
     for f in range(min(len(gt), args.frames)):
         state["frame"] = f
         path = f"{args.sequence}/groundtruth/labels/{f:06d}.npz"
         state["prims"] = np.load(path) if os.path.exists(path) else None
-        r = tracker.process(seq.masks(f))
+        r = tracker.process(source.read(f))
         if r.status == "tracking":
             d = tracker.model.dimensions
             arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]

@@ -531,16 +531,10 @@ def test_an_arm_off_its_shoulder_is_not_measured():
     assert np.isfinite(z["arm"]).all()
 
 
-def test_an_arm_whose_labels_run_on_by_the_thigh_gives_way_to_the_shorter_side():
-    # Walk frame 4 (exact voxels, true labels) with a column of voxels below the right hand
-    # labeled right lower arm, as the thigh's hull beside a hanging hand was on the CMU walk
-    # (seed 3: 20-114 thigh voxels in a lower arm, the arm measured 90-260 mm long). The
-    # walk's hand swings 240 mm clear of the thigh; labeled from a pose whose right thigh is
-    # swung forward by the hand (the arms' pose the same) it runs on by the thigh.
+def _walk_with_right_hand_run_on():
+    """Walk frame 4 (exact voxels, true labels) with a column of voxels below the right hand
+    labeled right lower arm: the grid, a Labels stand-in (no state), the true state."""
     sm, mo, grid, labels = _exact()
-    d = sm.dimensions
-    arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
-    model = BodyModel(d)
     idx = np.round(grid.centers / VS).astype(np.int32)
     tip = np.round(mo.points[4][18] / VS).astype(np.int32)  # the right fingertips' voxel
     extra = np.array([tip - [0, 0, k] for k in range(1, 4)], np.int32)
@@ -553,7 +547,18 @@ def test_an_arm_whose_labels_run_on_by_the_thigh_gives_way_to_the_shorter_side()
     gidx = np.round(grid.centers / VS).astype(int)
     labels = np.array([lab_of[tuple(i)] for i in gidx], np.int32)
     lab = SimpleNamespace(labels=labels, points=mo.points[4], valid=np.ones(23, bool))
-    true_state = np.array(mo.states[4], float)
+    return sm.dimensions, grid, lab, np.array(mo.states[4], float)
+
+
+def test_an_arm_whose_labels_run_on_by_the_thigh_gives_way_to_the_shorter_side():
+    # Walk frame 4 (exact voxels, true labels) with a column of voxels below the right hand
+    # labeled right lower arm, as the thigh's hull beside a hanging hand was on the CMU walk
+    # (seed 3: 20-114 thigh voxels in a lower arm, the arm measured 90-260 mm long). The
+    # walk's hand swings 240 mm clear of the thigh; labeled from a pose whose right thigh is
+    # swung forward by the hand (the arms' pose the same) it runs on by the thigh.
+    d, grid, lab, true_state = _walk_with_right_hand_run_on()
+    arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
+    model = BodyModel(d)
     by_thigh = true_state.copy()
     by_thigh[7 + np.array([11, 13])] = (0.7, 0.67)  # the right hip flexed and turned out
     shorter = AcquisitionParams().arm_side_shorter
@@ -580,6 +585,42 @@ def test_an_arm_whose_labels_run_on_by_the_thigh_gives_way_to_the_shorter_side()
     assert np.isnan(z["arm"][0]) and z["arm"][1] == off["arm"][1]
 
 
+def test_an_arm_run_on_by_the_thigh_far_over_the_model_is_not_measured():
+    # The same run-on right hand, labeled by a model whose arms are 80 mm short (a refinement
+    # frame after the first: the left arm measures 80 over it, the right 130 or more). With
+    # the right thigh swung forward by the hand the right arm is dropped and the left kept;
+    # from the true pose (the hand 240 mm clear of the thighs) both are measured.
+    d, grid, lab, true_state = _walk_with_right_hand_run_on()
+    arm = d["upper_arm_l"]["length"] + d["lower_arm_l"]["length"]
+    short = {k: dict(v) for k, v in d.items()}
+    for side in "lr":
+        short[f"upper_arm_{side}"]["length"] -= 40.0
+        short[f"lower_arm_{side}"]["length"] -= 40.0
+    model = BodyModel(short)
+    longer = AcquisitionParams().arm_thigh_longer
+    assert 80.0 < longer < 130.0
+    by_thigh = true_state.copy()
+    by_thigh[7 + np.array([11, 13])] = (0.7, 0.67)  # the right hip flexed and turned out
+    lab.state = by_thigh
+    off = limb_measurements(grid, lab, model, np.deg2rad(30.0))
+    assert off["arm"][0] == pytest.approx(arm, abs=25.0)
+    assert off["arm"][1] > arm - 80.0 + longer
+    on = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_thigh_longer=longer)
+    assert on["arm"][0] == off["arm"][0] and np.isnan(on["arm"][1])
+    assert on["calf"] == off["calf"]
+    # after arm_side_shorter: the shorter side stands for both and is kept
+    both = limb_measurements(
+        grid, lab, model, np.deg2rad(30.0), arm_side_shorter=40.0, arm_thigh_longer=longer
+    )
+    assert both["arm"] == (off["arm"][0], off["arm"][0])
+    # a model as long as the arms: within it
+    z = limb_measurements(grid, lab, BodyModel(d), np.deg2rad(30.0), arm_thigh_longer=longer)
+    assert np.isfinite(z["arm"]).all()
+    lab.state = true_state
+    z = limb_measurements(grid, lab, model, np.deg2rad(30.0), arm_thigh_longer=longer)
+    assert np.isfinite(z["arm"]).all() and z["arm"][1] > arm - 80.0 + longer
+
+
 def test_arm_measurement_keys_reach_the_acquirer():
     from voxmocap.config import default_config, load_config
     from voxmocap.tracker import Tracker
@@ -602,6 +643,14 @@ def test_arm_measurement_keys_reach_the_acquirer():
         SimpleNamespace(config=load_config(overrides=off), _labeling=None)
     )
     assert p.arm_side_shorter == 0.0
+    assert default_config().acquisition.arm_thigh_longer == AcquisitionParams().arm_thigh_longer
+    p = Tracker._acquisition_params(
+        SimpleNamespace(
+            config=load_config(overrides={"acquisition": {"arm_thigh_longer": 0.0}}),
+            _labeling=None,
+        )
+    )
+    assert p.arm_thigh_longer == 0.0
 
 
 def test_arm_min_sigma_weighs_the_arm_measurements_against_the_proportions():

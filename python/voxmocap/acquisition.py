@@ -76,6 +76,8 @@ _PART = PART_NAMES  # Fig. 17 order
 # arm_side_shorter: the longer arm's fingertips within this many voxel edges of a thigh's
 # surface (the model's, at the labeled pose) ran on into the thigh's hull
 _TIP_BY_THIGH = 3.0
+# arm_thigh_longer: fingertips within this many voxel edges of a thigh's surface
+_TIP_NEAR_THIGH = 5.0
 
 
 @dataclass(frozen=True)
@@ -199,6 +201,13 @@ class AcquisitionParams:
         Without the thigh condition the reach and the salsa, whose sides differ by as much
         with a raised or bent arm ending 400-950 mm from the thighs, were acquired worse.
         0: off.
+    arm_thigh_longer : in a refinement frame (the model's arms measured, not the first
+        frame's average), an arm whose fingertips lie within five voxels of a thigh's surface
+        and that measures more than this (mm) over the model's whole arm is not measured:
+        both forearms' labels can run into the thighs alike, where ``arm_side_shorter`` sees
+        no side to prefer (colour CMU walk seed 3: frames 2-7 both 70-150 mm over the model,
+        acquired +125 mm; silhouette seed 5 +96 mm; with 100: -26 and +17). Applied after
+        ``arm_side_shorter``. 0: off.
     arm_min_sigma : floor (mm) of the accumulated whole-arm measurement's standard deviation
         in the network (above ``min_length_sigma``): the arms' errors are systematic, the
         model's shoulder at an acquisition frame's labeled pose (torsos 20-50 mm high on most
@@ -282,6 +291,7 @@ class AcquisitionParams:
     arm_shoulder_gap: float = 100.0
     arm_raised_angle: float = np.pi
     arm_side_shorter: float = 40.0
+    arm_thigh_longer: float = 100.0
     arm_min_sigma: float = 0.0
     accumulate: bool = True
     frame_length_sigma: float = 50.0
@@ -521,8 +531,9 @@ def _arm_end(centers, mask, start, vs, extend=True):
     return e
 
 
-def _limbs(grid, lab, model, params):
-    """``limb_measurements`` with the ``AcquisitionParams``' settings."""
+def _limbs(grid, lab, model, params, refining=False):
+    """``limb_measurements`` with the ``AcquisitionParams``' settings (``refining``: the
+    model's arms are measured ones, not the first frame's average)."""
     return limb_measurements(
         grid,
         lab,
@@ -531,6 +542,7 @@ def _limbs(grid, lab, model, params):
         arm_shoulder_gap=params.arm_shoulder_gap,
         arm_raised_angle=params.arm_raised_angle,
         arm_side_shorter=params.arm_side_shorter,
+        arm_thigh_longer=params.arm_thigh_longer if refining else 0.0,
         **_leg_checks(params),
     )
 
@@ -559,6 +571,7 @@ def limb_measurements(
     arm_shoulder_gap=0.0,
     arm_raised_angle=np.pi,
     arm_side_shorter=0.0,
+    arm_thigh_longer=0.0,
     knee_min_bend=None,
     calf_overrun=0.0,
     arm_extend=True,
@@ -595,8 +608,8 @@ def limb_measurements(
         degrees inside loose sleeves, with lower arms 100-300 mm short; the whole arm and
         the network's proportions split it better.
     side_tolerance : left and right values further apart than this (mm) are both dropped.
-    arm_shoulder_gap, arm_raised_angle, arm_side_shorter : see ``AcquisitionParams`` (0, pi
-        and 0: off).
+    arm_shoulder_gap, arm_raised_angle, arm_side_shorter, arm_thigh_longer : see
+        ``AcquisitionParams`` (0, pi, 0 and 0: off).
     arm_extend : a lower arm's fingertips go on along its voxels past its labels
         (``_arm_end``; for labels of a model whose arm may be short). Off for labels of a
         tracked pose (``acquisition.track_arm_frames``): with it the hanging arms of the
@@ -685,24 +698,36 @@ def limb_measurements(
             out["arm"][i] = float(np.linalg.norm(m - j) + np.linalg.norm(e - m))
         else:
             out["arm"][i] = float(np.linalg.norm(e - j))
+
     # The two sides are the same length (Sec. 7.2): sides that disagree by more than
     # ``side_tolerance`` mean a labeling failure on one of them, and neither is used. A whole
     # arm's failure is its forearm's labels running on into the voxels beside the hand, which
     # only lengthens it: the shorter side stands for both (``arm_side_shorter``).
+    def by_thigh(tip):  # the fingertips' distance from the nearer thigh's surface
+        dims = model.dimensions_view
+        return min(
+            float(_segment_distance(tip[None], joints[hip], joints[knee])[0])
+            - float(dims[_PART[thigh]]["radius"])
+            for _, thigh, _, hip, knee, _ in LIMBS[2:]
+        )
+
     left, right = out["arm"]
     if arm_side_shorter > 0 and abs(left - right) > arm_side_shorter:  # False with a NaN
         # ... when the longer one ends by a thigh (CMU walk seed 3: its fingertips 18 mm
         # inside and 42 mm outside the thigh's surface; the reach's and the salsa's sides that
         # differ by as much, a raised or bent arm, end 400-950 mm from the thighs).
-        tip = tips[int(right > left)]
-        dims = model.dimensions_view
-        by_thigh = min(
-            float(_segment_distance(tip[None], joints[hip], joints[knee])[0])
-            - float(dims[_PART[thigh]]["radius"])
-            for _, thigh, _, hip, knee, _ in LIMBS[2:]
-        )
-        if by_thigh <= _TIP_BY_THIGH * vs:
+        if by_thigh(tips[int(right > left)]) <= _TIP_BY_THIGH * vs:
             out["arm"] = [min(left, right)] * 2
+    if arm_thigh_longer > 0:
+        # Both forearms may run into the thighs alike (colour CMU walk seed 3, acquisition
+        # frames 2-7: both 70-150 mm over the model, fingertips 4-98 mm from a thigh and
+        # 150-290 mm from the true ones): neither lengthens the model by more than this.
+        dims = model.dimensions_view
+        model_arm = float(dims["upper_arm_l"]["length"] + dims["lower_arm_l"]["length"])
+        for i in (0, 1):
+            if out["arm"][i] > model_arm + arm_thigh_longer:  # False with a NaN
+                if by_thigh(tips[i]) <= _TIP_NEAR_THIGH * vs:
+                    out["arm"][i] = np.nan
     for k, (left, right) in out.items():
         if np.isfinite(left) and np.isfinite(right) and abs(left - right) > side_tolerance:
             out[k] = [np.nan, np.nan]
@@ -1547,7 +1572,7 @@ class Acquirer:
         if not lab.ok:
             return self._result("refining", lab.status, lab)
         if not self.network.converged:
-            z = _limbs(grid, lab, lead.model, self.params)
+            z = _limbs(grid, lab, lead.model, self.params, refining=True)
             self._weak_calf |= _weak_calf(grid, lab, lead.model, self.params, z)
             neck_cut = self.params.height_head == "neck_cut"
             b = self._update_lengths(z, (grid, lab.labels, lead.state) if neck_cut else None)

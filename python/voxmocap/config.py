@@ -579,6 +579,19 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_thigh_longer",
+                100.0,
+                "float",
+                "after the first acquisition frame, an arm whose fingertips lie within five "
+                "voxels of a thigh's surface and that measures more than this over the model's "
+                "whole arm is not measured: both forearms' labels can run into the thighs "
+                "alike, which arm_side_shorter does not see (colour CMU walk seed 3 acquired "
+                "+125 mm, 100: -26; silhouette seed 5 +96, 100: +17; seeds 0-4 the same); "
+                "0: off",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_raised_angle",
                 180.0,
                 "float",

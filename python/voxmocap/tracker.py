@@ -512,6 +512,7 @@ class Tracker:
             arm_shoulder_gap=a.arm_shoulder_gap,
             arm_raised_angle=np.deg2rad(a.arm_raised_angle),
             arm_side_shorter=a.arm_side_shorter,
+            arm_thigh_longer=a.arm_thigh_longer,
             arm_min_sigma=a.arm_min_sigma,
             knee_min_bend=np.deg2rad(a.knee_min_bend),
             calf_frames=a.calf_frames,
