@@ -925,8 +925,8 @@ def test_arms_acquired_long_are_measured_again_from_the_tracked_pose(walk_16, mo
     true_arm = dims["upper_arm_l"]["length"] + dims["lower_arm_l"]["length"]
     limbs = acquisition._limbs
 
-    def long_arms(*args):
-        out = dict(limbs(*args))
+    def long_arms(*args, **kwargs):
+        out = dict(limbs(*args, **kwargs))
         out["arm"] = tuple(v + 100.0 for v in out["arm"])
         return out
 
