@@ -6,6 +6,7 @@
 #include <optional>
 #include <sstream>
 
+#include "array_args.hpp"
 #include "common.hpp"
 #include "voxmocap/labeling.hpp"
 
@@ -420,7 +421,7 @@ void bind_label(py::module_& m) {
              const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded,
              const std::vector<double>& lengths, const std::vector<int>& part_labels, int unlabeled,
              int iterations, double cos_max_turn, int min_part_voxels, double fixed_margin,
-             double max_distance) {
+             double max_distance, unsigned hold_mask) {
             Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
             std::vector<PartShape> parts = part_shapes(starts, ends, width_axes, radii, rounded);
             ChainParams cp;
@@ -429,6 +430,7 @@ void bind_label(py::module_& m) {
             cp.min_part_voxels = min_part_voxels;
             cp.fixed_margin = fixed_margin;
             cp.max_distance = max_distance;
+            cp.hold_mask = hold_mask;
             {
               py::gil_scoped_release release;
               label_by_chains(g, lab, keep, parts, lengths, part_labels, unlabeled, cp);
@@ -446,9 +448,11 @@ void bind_label(py::module_& m) {
           py::arg("cos_max_turn") = 0.0, py::arg("min_part_voxels") = 3,
           py::arg("fixed_margin") = 100.0,
           py::arg("max_distance") = std::numeric_limits<double>::infinity(),
+          py::arg("hold_mask") = 0u,
           "Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels "
           "(labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows "
-          "(upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,). "
+          "(upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,); "
+          "hold_mask: bit q set keeps limb part q's direction (moved with its chain). "
           "Writes the labels of every voxel not labeled `keep` in place (labels: writable "
           "(M,) int32). Returns the re-aimed (starts, ends) (K,3).")
       .def(
@@ -504,6 +508,30 @@ void bind_label(py::module_& m) {
           "hips from the torso border); knee_min_sin NaN: knees from the border only. Returns "
           "(points (23,3) NaN where invalid, valid (23,), counts (10,) int64, lengths (10,) mm "
           "per part NaN unmeasured, bend_cos (L,) NaN unknown). The neck is the caller's.");
+
+  m.def(
+      "mean_rows",
+      [](const py::array& a) {
+        // Only C order: numpy sums an F-ordered or strided array's columns pairwise.
+        if (!py::isinstance<py::array_t<double>>(a) || a.ndim() != 2 || a.shape(1) != 3 ||
+            !(a.flags() & py::array::c_style))
+          throw py::value_error("points: expected a C-contiguous (N, 3) float64 array, got " +
+                                std::string(py::str(a.dtype())) + " " + shape_str(a) +
+                                ((a.flags() & py::array::c_style) ? "" : " (not C-ordered)"));
+        // numpy's p.mean(axis=0) bit for bit: on C-ordered rows an axis-0 reduction is not
+        // pairwise, each column is summed from 0.0 in row order, then divided by the count;
+        // numpy spends ~15 ns a row on it (its inner loop runs over the 3 columns), this 1.
+        const double* p = static_cast<const double*>(a.data());
+        const py::ssize_t n = a.shape(0);
+        double s[3] = {0.0, 0.0, 0.0};
+        for (py::ssize_t i = 0; i < n; ++i)
+          for (int d = 0; d < 3; ++d) s[d] += p[3 * i + d];
+        const double count = static_cast<double>(n);
+        return Eigen::Vector3d(s[0] / count, s[1] / count, s[2] / count);
+      },
+      py::arg("points"),
+      "Column means (3,) of C-contiguous (N, 3) float64 points, equal to "
+      "points.mean(axis=0) bit for bit (NaN for N = 0).");
 }
 
 }  // namespace voxmocap::bindings
