@@ -179,7 +179,11 @@ def test_a_first_frame_forearm_not_reached_is_not_fitted(jumps_seed3, unlabeled)
     seq = Sequence(jumps_seed3)
     body = json.loads((jumps_seed3 / "groundtruth" / "body.json").read_text())["parts"]
     true_arm = body["upper_arm_l"]["length"] + body["lower_arm_l"]["length"]
-    config = default_config().replace(acquisition={"first_forearm_unlabeled": unlabeled})
+    # acquisition.arm_thigh_longer (the refinement frames' guard against arms run into the
+    # thighs) also catches this frame-1 measurement: off, to see this rule alone.
+    config = default_config().replace(
+        acquisition={"first_forearm_unlabeled": unlabeled, "arm_thigh_longer": 0.0}
+    )
     tracker = Tracker(seq.cameras, config, volume=seq.volume)
     r = tracker.process(seq.masks(0), frame=0)
     est = r.labels

@@ -1256,7 +1256,8 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "float",
                 "hands held together: with the fingertips within this of each other in the "
                 "prediction and in the last tracked pose, neither moved a quarter of this "
-                "since, both above the hips, the labeling keeps both lower arms in their predicted directions "
+                "since, both above the hips, the labeling keeps both lower arms in their "
+                "predicted directions "
                 "(LabelingParams.hold_lower_arms) and an arm search that parts the hands is "
                 "not taken (Tracker._clasped; 0: off). The clasped hands' hull merges, and a "
                 "forearm re-aimed at the centroid of its voxels turned 80-130 mm toward the "
