@@ -1555,9 +1555,9 @@ class Tracker:
         """Whether ``state`` holds the hands together: its two fingertips within
         ``tracking.arm_clasp_distance``, and so were those of the last tracked frame's pose,
         neither hand farther than ``_CLASP_MOVE`` of that from where it was then, both above
-        the hips. Clasped
-        hands move slowly (CMU salsa frames 2-16: 12-50 mm a frame); a prediction that moved
-        them on fast (seed 0 frame 30: 300 mm) needs the labeling's re-aiming."""
+        the hips. Clasped hands move slowly (CMU salsa frames 2-16: 12-50 mm a frame); a
+        prediction that moved them on fast (seed 0 frame 30: 300 mm) needs the labeling's
+        re-aiming."""
         limit = self.config.tracking.arm_clasp_distance
         if limit <= 0.0:
             return False
