@@ -565,18 +565,26 @@ def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for
             np.testing.assert_array_equal(cov, prior)
 
 
-def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher(walk, turn_frame):
-    # tracking.arm_jump_*: the elbow and hand of an arm the search found are compared with
-    # the prediction's and with the measured ones; far from both, the arm needs that much
-    # more score to replace the fitted one (not in the first frame after an acquisition).
+def _folded_right_arm(turn_frame):
+    """The turn frame with the true pose's right forearm folded up to its upper limit (the
+    hand 500+ mm off), the right elbow's and hand's point indices, and a fit that explained
+    every point: the arms' search tests' wrong fitted arm."""
     from voxmocap.limb_search import LIMB_ANGLES
 
     voxels, model, truth, points = turn_frame
     _, _, _, elbow, hand, _, lo = LIMB_ANGLES["arm_r"]
     wrong = truth.copy()
-    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
-    assert np.linalg.norm(model.points(wrong)[hand] - points[hand]) > 400.0
+    wrong[7 + lo[1]] = model.upper[lo[1]]
     explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    return voxels, model, truth, points, wrong, elbow, hand, explained
+
+
+def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher(walk, turn_frame):
+    # tracking.arm_jump_*: the elbow and hand of an arm the search found are compared with
+    # the prediction's and with the measured ones; far from both, the arm needs that much
+    # more score to replace the fitted one (not in the first frame after an acquisition).
+    voxels, model, truth, points, wrong, elbow, hand, explained = _folded_right_arm(turn_frame)
+    assert np.linalg.norm(model.points(wrong)[hand] - points[hand]) > 400.0
     nowhere = np.full((23, 3), np.nan)
     measured_right = np.where(np.isin(np.arange(23), [elbow, hand])[:, None], points, np.nan)
     cases = (
@@ -608,13 +616,7 @@ def test_a_found_arm_far_from_its_predicted_and_measured_place_must_score_higher
 def test_a_found_arm_where_it_was_the_frame_before_the_last_pays_no_jump(walk, turn_frame):
     # tracking.arm_jump_earlier: the last frame's arm (the prediction) was the wrong one; the
     # frame before it had the arm where the search finds it now: no jump penalty from there.
-    from voxmocap.limb_search import LIMB_ANGLES
-
-    voxels, model, truth, points = turn_frame
-    *_, hand, _, lo = LIMB_ANGLES["arm_r"]
-    wrong = truth.copy()
-    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
-    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    voxels, model, truth, points, wrong, elbow, hand, explained = _folded_right_arm(turn_frame)
     labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
     # (frame before the last: the true arm; the last: the folded one; the torso still)
     velocity = (np.zeros(3), np.eye(3), wrong[7:] - truth[7:])
@@ -641,13 +643,7 @@ def test_a_lost_arms_free_search_is_taken_where_it_pays_no_jump(walk, turn_frame
     # tracking.arm_lost_near: a lost arm's free search (no stay weight) finds the true arm,
     # scoring below arm_lost_accept; it replaces the wrong one when it lies where the arm
     # was measured (no jump penalty), not when it lies far from every place it was.
-    from voxmocap.limb_search import LIMB_ANGLES
-
-    voxels, model, truth, points = turn_frame
-    _, _, _, elbow, hand, _, lo = LIMB_ANGLES["arm_r"]
-    wrong = truth.copy()
-    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
-    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    voxels, model, truth, points, wrong, elbow, hand, explained = _folded_right_arm(turn_frame)
     nowhere = np.full((23, 3), np.nan)
     measured_right = np.where(np.isin(np.arange(23), [elbow, hand])[:, None], points, np.nan)
     for near, measured, moved in ((True, measured_right, True), (False, measured_right, False),
