@@ -329,25 +329,30 @@ def _rts(
     F: np.ndarray,
     Q: np.ndarray,
     first: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
+    covariances: bool = False,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Information-form forward pass and RTS backward pass of a linear Gaussian chain.
 
     infos, vecs : per frame the evidence (22, 22) and its information vector (22,) on the
         first 22 state components; F, Q : (m, m) transition and process noise; first : (m, m)
-        the information of the first frame's prior (zeros but for a velocity's).
-    Returns the smoothed means (n, m) and the smoothed covariances of the first 22 components
-    (n, 22, 22).
+        the information of the first frame's prior (zeros but for a velocity's);
+        covariances : also return the smoothed covariances (the outlier test's; the means
+        do not need them).
+    Returns the smoothed means (n, m) and, with ``covariances``, the smoothed covariances of
+    the first 22 components (n, 22, 22), else None.
     """
-    means, covs, pred_infos = [], [], []  # pred_infos: each prediction's inverse covariance
+    # pred_covs, pred_infos: each prediction's covariance and its inverse
+    means, covs, pred_covs, pred_infos = [], [], [], []
     mean = cov = None
     m = len(F)
     for k, (info_y, vec_y) in enumerate(zip(infos, vecs, strict=True)):
         if k == 0:
             Lam = first.copy()
             eta = np.zeros(m)
-            pred_info = None
+            pred_cov = pred_info = None
         else:
-            pred_info = _inv(_sym(F @ cov @ F.T + Q))
+            pred_cov = _sym(F @ cov @ F.T + Q)
+            pred_info = _inv(pred_cov)
             Lam = pred_info.copy()
             eta = Lam @ (F @ mean)
         Lam[:_N_ERR, :_N_ERR] += info_y
@@ -356,16 +361,18 @@ def _rts(
         mean = cov @ eta
         means.append(mean)
         covs.append(cov)
+        pred_covs.append(pred_cov)
         pred_infos.append(pred_info)
     smoothed, smoothed_cov = [means[-1]], [covs[-1]]
     for k in range(len(infos) - 2, -1, -1):
         C = covs[k] @ F.T @ pred_infos[k + 1]
         smoothed.append(means[k] + C @ (smoothed[-1] - F @ means[k]))
-        pred_cov = _inv(pred_infos[k + 1])
-        smoothed_cov.append(covs[k] + C @ (smoothed_cov[-1] - pred_cov) @ C.T)
+        if covariances:
+            smoothed_cov.append(covs[k] + C @ (smoothed_cov[-1] - pred_covs[k + 1]) @ C.T)
     ys = np.array(smoothed[::-1])
-    Ps = np.array(smoothed_cov[::-1])[:, :_N_ERR, :_N_ERR]
-    return ys, Ps
+    if not covariances:
+        return ys, None
+    return ys, np.array(smoothed_cov[::-1])[:, :_N_ERR, :_N_ERR]
 
 
 def _outlier_weights(
@@ -416,8 +423,9 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
 
     infos = [J for J, _ in evidence]
     vecs = [J @ ybar[k] + i for k, (J, i) in enumerate(evidence)]
-    ys, Ps = _rts(infos, vecs, F, Q, first)
-    if params.outlier > 0 and n >= _OUTLIER_MIN_FRAMES:
+    outliers = params.outlier > 0 and n >= _OUTLIER_MIN_FRAMES
+    ys, Ps = _rts(infos, vecs, F, Q, first, covariances=outliers)
+    if outliers:
         # Sec. 8.2's precision counts a frame whose limb the labeling got wrong (an arm
         # overhead taken for the head's side) as jitter, and MPJPE as error: such a limb's
         # evidence disagrees with both neighbours at once, so it is down-weighted (iteratively
@@ -443,7 +451,7 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
             for b, idx in enumerate(_BLOCKS):
                 inlier[:, idx] = (w[:, b] >= 1.0)[:, None]
             _, Q = _motion_model(params.scale * _process_std(chain, ybar, params, inlier), cv)
-            ys, Ps = _rts(weighted, vecs, F, Q, first)
+            ys, Ps = _rts(weighted, vecs, F, Q, first, covariances=True)
     return ys[:, :_N_ERR] - ybar
 
 
