@@ -20,6 +20,11 @@ most of it).
 then the MPJPE of each seed, their mean, the joint groups' and flexions' means and the mean
 precision (Sec. 8.2) with the true angles' own on the same frames (single seeds swing by
 10-40 mm on the walks: compare settings over several).
+
+"hands" are the fingertips (Table 2); "wrists" the lower arm's axis point at
+``voxmocap.evaluate.WRIST_FRACTION`` (anthropometric) against the studio's true wrists
+(``groundtruth/wrists.csv``); the notes give the wrists' floor, the same rule on the true
+elbows and fingertips. The acceptance (issue 7) names elbows, knees, wrists and feet.
 """
 
 from __future__ import annotations
@@ -107,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _table_header() -> list[str]:
     header = (
-        "| sequence | frames | lost after acq. | elbows mm | knees mm | hands mm | feet mm "
+        "| sequence | frames | lost after acq. | elbows mm | knees mm | hands mm | wrists mm "
+        "| feet mm "
         "| MPJPE mm | elbow flex ° | knee flex ° | precision ° | truth's precision ° | jitter ° "
         "| lengths mm | frames/s |"
     )
@@ -120,7 +126,7 @@ def _table_row(name: str, r: dict, summary) -> str:
     return (
         f"| {name} | {r['frames']['total']} | {r['frames']['lost_after_acquisition']} "
         f"| {_f(g.get('elbows'))} | {_f(g.get('knees'))} | {_f(g.get('hands'))} "
-        f"| {_f(g.get('feet'))} | {_f(r.get('joints', {}).get('mpjpe'))} "
+        f"| {_f(g.get('wrists'))} | {_f(g.get('feet'))} | {_f(r.get('joints', {}).get('mpjpe'))} "
         f"| {_f(fl.get('elbows'))} | {_f(fl.get('knees'))} "
         f"| {_f(r['precision']['mean'])} "
         f"| {_f(r.get('precision_truth', {}).get('mean'))} "
@@ -131,13 +137,20 @@ def _table_row(name: str, r: dict, summary) -> str:
 
 
 def _table_notes(name: str, r: dict) -> list[str]:
-    if "precision_flexion" not in r:
-        return []
-    pf = r["precision_flexion"]  # no true angles: flexion measured from the joints
-    return [
-        f"{name}: flexion from the joints; precision of the four flexion angles "
-        f"tracked {_f(pf['tracked'])}°, the true motion's own {_f(pf['truth'])}°"
-    ]
+    notes = []
+    if "wrists" in r:
+        w = r["wrists"]
+        notes.append(
+            f"{name}: wrists {_f(w['mpjpe'])} mm at {w['fraction']:.3f} of elbow -> fingertips; "
+            f"the rule's floor on the true elbows and fingertips {_f(w['floor'])} mm"
+        )
+    if "precision_flexion" in r:
+        pf = r["precision_flexion"]  # no true angles: flexion measured from the joints
+        notes.append(
+            f"{name}: flexion from the joints; precision of the four flexion angles "
+            f"tracked {_f(pf['tracked'])}°, the true motion's own {_f(pf['truth'])}°"
+        )
+    return notes
 
 
 def _run(args, name: str, motion: str, seed: int, config) -> list[tuple[dict, object]]:
@@ -177,7 +190,7 @@ def _run(args, name: str, motion: str, seed: int, config) -> list[tuple[dict, ob
     return results
 
 
-GROUPS = ("elbows", "knees", "hands", "feet")
+GROUPS = ("elbows", "knees", "hands", "wrists", "feet")
 
 
 def _spread_row(name: str, runs: list[tuple[dict, object]]) -> tuple[str, dict]:
@@ -246,7 +259,7 @@ def _spread(args, motions: dict, config, seeds: list[int]) -> int:
         "| sequence | MPJPE mm | "
         + " | ".join(f"{g} mm" for g in GROUPS)
         + " | elbow flex ° | knee flex ° |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---" * (4 + len(GROUPS)) + "|",
     ]
     first, notes = _table_header(), []  # the whole table of the first seed, too
     for name, motion in motions.items():

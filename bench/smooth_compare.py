@@ -10,8 +10,9 @@ Each variant is evaluated from the same runs: ``filtered`` (the streaming filter
 run writes with the smoother off), ``MODEL:SCALE:NOISE`` (voxmocap.smooth with that
 smooth.model, smooth.noise_scale and smooth.noise, then any other ``[smooth]`` key as
 ``:KEY=VALUE``, e.g. ``random_walk:1.5:data:outlier=3``, computed again from the records). Prints,
-per motion, the means over its seeds of MPJPE, the four limb groups, the elbow/knee flexion
-errors and the paper's precision (Sec. 8.2).
+per motion, the means over its seeds of MPJPE, the five limb groups, the elbow/knee flexion
+errors and the paper's precision (Sec. 8.2); the wrists are NaN for sequences made before
+``groundtruth/wrists.csv`` existed.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-GROUPS = ("elbows", "knees", "hands", "feet")
+GROUPS = ("elbows", "knees", "hands", "wrists", "feet")  # wrists: with groundtruth/wrists.csv
 MEASURES = ("MPJPE", *GROUPS, "elbow flex", "knee flex", "precision")
 
 

@@ -126,12 +126,24 @@ def test_body_size_errors():
     assert math.isclose(result["mean"], 70.0 / 5)
 
 
-def _make_run(tmp_path, offset_mm=10.0, lost=(), noise_deg=0.0):
-    """A run and a sequence whose ground truth differs from it by known amounts."""
+# A crafted arm (left; the right mirrors it in y): elbow, fingertips 450 mm further along y and
+# the true wrist 270 mm along and 30 mm below, a hand bent at the wrist.
+_ELBOW, _TIPS, _WRIST = np.array([0.0, 300, 1000]), np.array([0.0, 750, 1000]), [0.0, 570, 970]
+
+
+def _make_run(tmp_path, offset_mm=10.0, lost=(), noise_deg=0.0, wrists=False):
+    """A run and a sequence whose ground truth differs from it by known amounts (``wrists``:
+    with the crafted arms and ``groundtruth/wrists.csv``)."""
     rng = np.random.default_rng(6)
     n = 30
     t = np.arange(n) * 0.1
     gt_pts = rng.normal(scale=500, size=(n, 23, 3))
+    if wrists:
+        shift = np.arange(n)[:, None] * [20.0, 0.0, 0.0]  # the arms move from frame to frame
+        mirror = np.array([1.0, -1.0, 1.0])
+        for side, m in (("l", 1.0), ("r", mirror)):
+            gt_pts[:, POINTS.index(f"elbow_{side}")] = _ELBOW * m + shift
+            gt_pts[:, POINTS.index(f"fingertips_{side}")] = _TIPS * m + shift
     gt_state = np.zeros((n, 23))
     gt_state[:, 7:] = np.sin(t)[:, None] * np.linspace(0.2, 1.0, 16)
     seq = tmp_path / "seq"
@@ -139,6 +151,11 @@ def _make_run(tmp_path, offset_mm=10.0, lost=(), noise_deg=0.0):
     header = "frame,time_s," + ",".join(f"{p}_{a}" for p in POINTS for a in "xyz")
     rows = [f"{k},{t[k]}," + ",".join(f"{v:.6f}" for v in gt_pts[k].ravel()) for k in range(n)]
     (seq / "groundtruth" / "joints.csv").write_text(header + "\n" + "\n".join(rows) + "\n")
+    if wrists:
+        w = np.stack([_WRIST + shift, _WRIST * mirror + shift], axis=1)
+        header = "frame,time_s," + ",".join(f"wrist_{s}_{a}" for s in "lr" for a in "xyz")
+        rows = [f"{k},{t[k]}," + ",".join(f"{v:.6f}" for v in w[k].ravel()) for k in range(n)]
+        (seq / "groundtruth" / "wrists.csv").write_text(header + "\n" + "\n".join(rows) + "\n")
     header = "frame,time_s," + ",".join(
         ["t0_x", "t0_y", "t0_z", "omega0_x", "omega0_y", "omega0_z"]
         + [f"theta{i}" for i in range(17)]
@@ -186,6 +203,47 @@ def test_evaluate_run_against_groundtruth(tmp_path):
     acc = report["acceptance"]
     assert acc["knees_mm"]["pass"] and not acc["lost_after_acquisition"]["pass"]
     assert "MPJPE" in format_report(report)
+
+
+def test_wrists_on_the_lower_arm_axis_against_the_true_wrists(tmp_path):
+    # The tracked wrist: 0.146 / (0.146 + 0.108) of the way from the elbow to the fingertips
+    # (Drillis & Contini's forearm and hand). On the true arm that is 258.7 mm along, 11.3 mm
+    # short of the true wrist and 30 mm above it (the floor); the run is off by 10 mm in x.
+    out, seq = _make_run(tmp_path, offset_mm=10.0, lost=(20,), wrists=True)
+    report = evaluate_run(out, seq)
+    along = 0.146 / 0.254 * 450.0 - 270.0
+    w = report["wrists"]
+    assert w["fraction"] == pytest.approx(0.146 / 0.254)
+    assert w["frames"] == 26  # tracked frames only, as the joints
+    assert w["floor"] == pytest.approx(math.hypot(along, 30.0), rel=1e-6)
+    assert w["per_joint"]["wrist_r"] == pytest.approx(math.hypot(10.0, along, 30.0), rel=1e-6)
+    assert report["joints"]["groups"]["wrists"] == pytest.approx(w["mpjpe"])
+    assert list(report["joints"]["groups"]) == ["elbows", "knees", "hands", "wrists", "feet"]
+    assert report["joints"]["mpjpe"] == pytest.approx(10.0, rel=1e-6)  # the 23 points only
+    # The acceptance names wrists: they replace the hands (still reported) as a criterion.
+    acc = report["acceptance"]
+    assert "wrists_mm" in acc and "hands_mm" not in acc and acc["wrists_mm"]["pass"]
+    limbs = [k for k in acc if k.endswith("_mm")]
+    assert limbs == ["elbows_mm", "knees_mm", "wrists_mm", "feet_mm"]
+    text = format_report(report)
+    assert "wrists (the lower arm's axis at 0.575" in text and "hands" in text
+    # Without groundtruth/wrists.csv: no wrists group, no error, the hands stand in.
+    (seq / "groundtruth" / "wrists.csv").unlink()
+    report = evaluate_run(out, seq)
+    assert "wrists" not in report and "wrists" not in report["joints"]["groups"]
+    assert "hands_mm" in report["acceptance"] and "wrists_mm" not in report["acceptance"]
+    assert "wrists" not in format_report(report)
+
+
+def test_wrists_from_points_needs_the_elbows_and_fingertips():
+    from voxmocap.evaluate import wrists_from_points
+
+    pts = np.zeros((2, 23, 3))
+    pts[:, POINTS.index("fingertips_l"), 1] = 100.0
+    w = wrists_from_points(pts, POINTS, fraction=0.25)
+    assert w.shape == (2, 2, 3) and w[0, 0] == pytest.approx([0.0, 25.0, 0.0])
+    with pytest.raises(ValueError, match="elbow_r"):
+        wrists_from_points(pts[:, :16], POINTS[:16])
 
 
 def test_truth_precision_and_jitter_separate_motion_from_tracking_noise(tmp_path):

@@ -461,6 +461,31 @@ def test_bvh_clips_retarget_onto_subject_bone_lengths(shared_data, clip_name):
     assert np.allclose(subject.points(fast)[::2], subject.points(slow), atol=1e-6)
 
 
+def test_true_wrists_of_a_bvh_clip_are_the_hand_pivots_where_the_hand_bends(shared_data):
+    # CMU 131_01 walks with the hands bent at the wrist: the fingertips leave the forearm's
+    # line, the wrist stays forearm_length from the elbow and hand_length - 12 mm (the
+    # fingertip point's inset) from the fingertips, at the hand segment's pivot.
+    spec = get_subject("adult_male")
+    subject = SubjectModel(spec)
+    mot = retarget(read_bvh(shared_data / "bvh" / CLIPS[0]), spec, fps=10.0, frames=30)
+    pts, wrists = subject.points(mot), subject.wrists(mot)
+    assert wrists.shape == (30, 2, 3)
+    piv = motion_pivots(subject.skeleton, mot)
+    bends = []
+    for k, side in enumerate("lr"):
+        assert np.allclose(wrists[:, k], piv[:, SEGMENT_INDEX[f"hand_{side}"]])
+        elbow = pts[:, POINT_NAMES.index(f"elbow_{side}")]
+        tips = pts[:, POINT_NAMES.index(f"fingertips_{side}")]
+        assert np.allclose(np.linalg.norm(wrists[:, k] - elbow, axis=1), spec.forearm_length)
+        assert np.allclose(np.linalg.norm(tips - wrists[:, k], axis=1), spec.hand_length - 12.0)
+        fore, hand = wrists[:, k] - elbow, tips - wrists[:, k]
+        cos = np.sum(fore * hand, axis=1) / (
+            np.linalg.norm(fore, axis=1) * np.linalg.norm(hand, axis=1)
+        )
+        bends.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    assert np.max(bends) > 20.0  # bent hands: the wrist is not on the elbow-fingertips line
+
+
 @pytest.mark.parametrize("clip_name", CLIPS)
 def test_bvh_sequence_points_inside_silhouettes(shared_data, clip_name):
     cams = default_rig()
@@ -514,6 +539,26 @@ def test_make_sequence_layout_and_ground_truth(tmp_path):
         assert np.allclose(model.points(np.array(state)), joints, atol=1e-2)
     with open(out / "groundtruth" / "joint_angles.csv") as fh:
         assert len(list(csv.reader(fh))) == 4
+    # The true wrists in their own file (joints.csv keeps the tracker's 23 points): the child's
+    # hands are rigid with her forearms in a procedural motion, so each wrist lies on the
+    # elbow-fingertips line, forearm_length from the elbow.
+    assert len(list(rows[0])) == 2 + 3 * 23
+    with open(out / "groundtruth" / "wrists.csv") as fh:
+        wrist_rows = list(csv.DictReader(fh))
+    assert list(wrist_rows[0]) == ["frame", "time_s"] + [
+        f"wrist_{s}_{a}" for s in "lr" for a in "xyz"
+    ]
+    assert [r["frame"] for r in wrist_rows] == [r["frame"] for r in rows]
+    assert [r["time_s"] for r in wrist_rows] == [r["time_s"] for r in rows]
+    spec = get_subject("child")
+    for row, wrow in zip(rows, wrist_rows, strict=True):
+        joints = np.array([float(row[k]) for k in list(row)[2:]]).reshape(23, 3)
+        wrists = np.array([float(wrow[k]) for k in list(wrow)[2:]]).reshape(2, 3)
+        for k, side in enumerate("lr"):
+            elbow = joints[POINT_NAMES.index(f"elbow_{side}")]
+            tips = joints[POINT_NAMES.index(f"fingertips_{side}")]
+            axis = (tips - elbow) / np.linalg.norm(tips - elbow)
+            assert np.allclose(wrists[k], elbow + spec.forearm_length * axis, atol=5e-3)
     from voxmocap.sequence import Sequence
 
     seq = Sequence(out)

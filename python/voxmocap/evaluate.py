@@ -9,6 +9,14 @@ With ``SEQ/groundtruth``: the error of every measurement point (MPJPE per joint,
 joint-angle error when ``groundtruth/state.csv`` exists (else the elbow and knee flexion
 measured between the segments the true joints define), the body-part size error against
 ``groundtruth/body.json`` and the frames lost.
+
+Wrists: the paper's model has no wrist (its lower arm runs from the elbow to the fingertips,
+Table 2), but the acceptance of issue 7 names wrists. With ``groundtruth/wrists.csv`` (the true
+wrist joints; the synthetic studio writes it) the tracked wrist is the point of the lower arm's
+axis at ``WRIST_FRACTION`` of the elbow-fingertips distance, a published anthropometric ratio
+(not fitted to any truth), and its error is the ``wrists`` group. The same rule applied to the
+true elbows and fingertips gives the rule's own floor: not zero where the hand bends at the
+wrist (the CMU clips), which the one-segment lower arm cannot follow.
 """
 
 from __future__ import annotations
@@ -26,6 +34,10 @@ from .outputs import ANGLES_CSV, BODY_JSON, JOINTS_CSV, POSES_CSV, read_csv, rea
 
 __all__ = [
     "ACCEPTANCE",
+    "ACCEPTANCE_GROUPS",
+    "WRIST_FRACTION",
+    "WRIST_POINTS",
+    "WRISTS_CSV",
     "angle_errors",
     "body_size_errors",
     "evaluate_run",
@@ -33,6 +45,8 @@ __all__ = [
     "format_report",
     "joint_errors",
     "precision",
+    "wrist_errors",
+    "wrists_from_points",
 ]
 
 # The point groups and angles of the acceptance criteria (issue 7), by Table 2 / Table 1 names.
@@ -40,6 +54,7 @@ POINT_GROUPS = {
     "elbows": ("elbow_l", "elbow_r"),
     "knees": ("knee_l", "knee_r"),
     "hands": ("fingertips_l", "fingertips_r"),
+    "wrists": ("wrist_l", "wrist_r"),  # from groundtruth/wrists.csv, see wrist_errors
     "feet": ("foot_l", "foot_r"),
 }
 FLEXION_ANGLES = {"elbows": (9, 10), "knees": (15, 16)}  # θ9/θ10 elbows, θ15/θ16 knees
@@ -51,6 +66,24 @@ FLEXION_POINTS = {
     "knees": (("hip_l", "knee_l", "calf_l"), ("hip_r", "knee_r", "calf_r")),
 }
 ACCEPTANCE = {"limb_mm": 40.0, "flexion_deg": 5.0, "precision_deg": 4.0}
+# The groups the issue's acceptance names ("elbows, knees, wrists and feet <= 40 mm"). Without
+# true wrists (no groundtruth/wrists.csv) the hands (fingertips) stand in for the wrists, as
+# before the wrists were measured; with them the hands are reported but not a criterion.
+ACCEPTANCE_GROUPS = ("elbows", "knees", "wrists", "feet")
+_STAND_IN = {"wrists": "hands"}
+
+# The true wrists of a sequence: groundtruth/wrists.csv, the columns of joints.csv for
+# WRIST_POINTS (frame, time_s, wrist_l_x, ..., wrist_r_z; mm, world frame).
+WRISTS_CSV = "wrists.csv"
+WRIST_POINTS = ("wrist_l", "wrist_r")
+# The tracked wrist: the lower arm's axis point at this fraction of the elbow-fingertips
+# distance. Segment lengths as fractions of stature H from Drillis & Contini (1966), as given
+# in Winter, "Biomechanics and Motor Control of Human Movement" (4th ed. 2009, Fig. 4.1):
+# forearm (elbow-wrist) 0.146 H, hand (wrist-fingertip) 0.108 H, so 0.146 / 0.254 = 0.575.
+# A published ratio, not fitted to the synthetic truth (whose adult male has 270 / 450 = 0.600
+# on the tracker's lower arm, which ends 12 mm inside the fingertips).
+WRIST_FRACTION = 0.146 / (0.146 + 0.108)
+_WRIST_FROM = {"wrist_l": ("elbow_l", "fingertips_l"), "wrist_r": ("elbow_r", "fingertips_r")}
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -189,6 +222,72 @@ def joint_errors(
     }
 
 
+def wrists_from_points(
+    points: np.ndarray, names: Sequence[str], fraction: float = WRIST_FRACTION
+) -> np.ndarray:
+    """The wrists on the lower arms' axes: elbow + ``fraction`` (fingertips - elbow).
+
+    Parameters
+    ----------
+    points : (N, P, 3) float, mm, with the elbow and fingertips points among ``names``
+    names : P point names (Table 2)
+    fraction : where the wrist lies from the elbow (0) to the fingertips (1)
+
+    Returns
+    -------
+    (N, 2, 3) float, mm: left then right (``WRIST_POINTS``)
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 3 or points.shape[2] != 3:
+        raise ValueError(f"points: expected shape (N, P, 3), got {points.shape}")
+    index = {n: i for i, n in enumerate(names)}
+    missing = [p for pts in _WRIST_FROM.values() for p in pts if p not in index]
+    if missing:
+        raise ValueError(f"names: the wrists need {', '.join(missing)}")
+    out = []
+    for wrist in WRIST_POINTS:
+        elbow, tips = (points[:, index[p]] for p in _WRIST_FROM[wrist])
+        out.append(elbow + fraction * (tips - elbow))
+    return np.stack(out, axis=1)
+
+
+def wrist_errors(
+    est: np.ndarray,
+    gt: np.ndarray,
+    gt_wrists: np.ndarray,
+    names: Sequence[str],
+    fraction: float = WRIST_FRACTION,
+) -> dict[str, Any]:
+    """Error of the tracked wrists (:func:`wrists_from_points`) against the true wrists.
+
+    Parameters
+    ----------
+    est, gt : (N, P, 3) float, mm, the tracked and true Table 2 points (frames matched)
+    gt_wrists : (N, 2, 3) float, mm, the true wrists (``WRIST_POINTS`` order)
+    names : P point names
+    fraction : see :func:`wrists_from_points`
+
+    Returns
+    -------
+    :func:`joint_errors` of the two wrists (``groups`` {"wrists": mm}), plus ``floor`` (the same
+    rule on the true elbows and fingertips against the true wrists, mean mm, over the same
+    frames: what a tracker with every Table 2 point exact would score), ``floor_per_joint``
+    and ``fraction``.
+    """
+    est_w = wrists_from_points(est, names, fraction)
+    gt_w = np.asarray(gt_wrists, dtype=float)
+    if gt_w.shape != est_w.shape:
+        raise ValueError(f"gt_wrists: expected shape {est_w.shape}, got {gt_w.shape}")
+    result = joint_errors(est_w, gt_w, WRIST_POINTS)
+    # The floor on the frames the tracked wrists are measured on (both finite).
+    keep = np.isfinite(est_w - gt_w).all(axis=(1, 2))
+    floor = joint_errors(wrists_from_points(gt[keep], names, fraction), gt_w[keep], WRIST_POINTS)
+    result["floor"] = floor["mpjpe"]
+    result["floor_per_joint"] = floor["per_joint"]
+    result["fraction"] = float(fraction)
+    return result
+
+
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2 * np.pi) - np.pi
 
@@ -302,11 +401,14 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
     Returns a JSON-able dict: ``frames`` (counts per status, lost after acquisition),
     ``precision`` (see :func:`precision`, degrees), and when there is ground truth
     ``joints`` (:func:`joint_errors` on tracked frames), ``joints_all`` (every frame with a
-    pose), ``angles`` (:func:`angle_errors`), ``precision_truth`` (the precision measure of
-    the true angles on the same frames: what a perfect tracker scores), ``jitter`` (the
-    measure applied to the angle error, tracked − true: the tracker's own frame-to-frame
-    noise), ``body`` (:func:`body_size_errors`) and
-    ``acceptance`` (each criterion with its value, threshold and whether it passes).
+    pose), ``wrists`` (:func:`wrist_errors` on tracked frames, when ``groundtruth/wrists.csv``
+    exists; its mean is also ``joints["groups"]["wrists"]``), ``angles``
+    (:func:`angle_errors`), ``precision_truth`` (the precision measure of the true angles on
+    the same frames: what a perfect tracker scores), ``jitter`` (the measure applied to the
+    angle error, tracked − true: the tracker's own frame-to-frame noise), ``body``
+    (:func:`body_size_errors`) and ``acceptance`` (each criterion with its value, threshold
+    and whether it passes; the groups of ``ACCEPTANCE_GROUPS``, the hands standing in for the
+    wrists without true wrists).
     """
     out = Path(out)
     for name in (POSES_CSV, ANGLES_CSV, JOINTS_CSV):
@@ -347,12 +449,31 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
             est_sel[est_status == "tracking"], gt_sel[est_status == "tracking"], common
         )
         report["joints_all"] = joint_errors(est_sel, gt_sel, common)
+        if (gt_dir / WRISTS_CSV).is_file() and all(
+            p in common for pts in _WRIST_FROM.values() for p in pts
+        ):
+            w_table, w_names, w_pts = read_joints(gt_dir / WRISTS_CSV)
+            if sorted(w_names) != sorted(WRIST_POINTS):
+                raise ValueError(
+                    f"{gt_dir / WRISTS_CSV}: expected the points {', '.join(WRIST_POINTS)}, "
+                    f"got {', '.join(w_names)}"
+                )
+            w_pts = w_pts[:, [w_names.index(n) for n in WRIST_POINTS]]
+            frames = est_table.frame[ie]
+            iw, jw = _match_frames(frames, w_table.frame)
+            on = est_status[iw] == "tracking"
+            report["wrists"] = wrist_errors(est_sel[iw][on], gt_sel[iw][on], w_pts[jw][on], common)
+            groups = {**report["joints"]["groups"], **report["wrists"]["groups"]}
+            report["joints"]["groups"] = {g: groups[g] for g in POINT_GROUPS if g in groups}
         report["frames"]["groundtruth"] = int(len(gt_table))
         report["frames"]["without_pose"] = int(
             len(gt_table) - np.sum(np.isfinite(est_sel).all(axis=(1, 2)))
         )
-        for group, value in report["joints"]["groups"].items():
-            acceptance[f"{group}_mm"] = (value, ACCEPTANCE["limb_mm"])
+        groups = report["joints"]["groups"]
+        for group in ACCEPTANCE_GROUPS:
+            key = group if group in groups else _STAND_IN.get(group)
+            if key in groups:
+                acceptance[f"{key}_mm"] = (groups[key], ACCEPTANCE["limb_mm"])
         if not (gt_dir / "state.csv").is_file():
             # No true angles (a BVH clip): the flexion criterion on the segments' angles.
             on = est_status == "tracking"
@@ -430,6 +551,20 @@ def format_report(report: dict[str, Any]) -> str:
         )
         for name, value in j["per_joint"].items():
             lines.append(f"  {name:<14} {_f(value)} mm   (max {_f(j['max_per_joint'][name])})")
+        txt = ", ".join(f"{g} {_f(v).strip()}" for g, v in j["groups"].items())
+        lines.append(f"  groups: {txt} mm")
+    if "wrists" in report:
+        w = report["wrists"]
+        lines.append(
+            f"wrists (the lower arm's axis at {w['fraction']:.3f} of elbow -> fingertips, "
+            f"anthropometric; {w['frames']} frames): {_f(w['mpjpe']).strip()} mm; the rule on "
+            f"the true elbows and fingertips (its floor) {_f(w['floor']).strip()} mm"
+        )
+        for name, value in w["per_joint"].items():
+            lines.append(
+                f"  {name:<14} {_f(value)} mm   (max {_f(w['max_per_joint'][name])}; "
+                f"floor {_f(w['floor_per_joint'][name]).strip()})"
+            )
     if "precision_truth" in report:
         lines.append(
             f"  the true angles score {_f(report['precision_truth']['mean']).strip()} deg on the "

@@ -117,6 +117,7 @@ def demo_summary(report: dict, summary, synth_seconds: float) -> str:
             f"  joint error (mm, tracked frames): MPJPE {_fmt(j['mpjpe'])}; elbows "
             f"{_fmt(g.get('elbows'))}, knees {_fmt(g.get('knees'))}, hands "
             f"{_fmt(g.get('hands'))}, feet {_fmt(g.get('feet'))}"
+            + (f", wrists {_fmt(g['wrists'])}" if "wrists" in g else "")
         )
     if "angles" in report:
         fl = report["angles"]["flexion"]

@@ -5,7 +5,7 @@ camera, optionally renders colour frames and corrupts the silhouettes, and write
 
     calibration.toml, sequence.toml, silhouettes/<cam>/<frame>.png,
     [images/<cam>/<frame>.png, background/<cam>/<k>.png]                  (rgb=True)
-    groundtruth/joints.csv, body.json, subject.json, [state.csv, joint_angles.csv]
+    groundtruth/joints.csv, wrists.csv, body.json, subject.json, [state.csv, joint_angles.csv]
     [groundtruth/labels/<frame>.npz]                                        (labels=True)
     [groundtruth/calibration_true.toml, noise.json]                         (noise)
 """
@@ -20,12 +20,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..evaluate import WRIST_POINTS as WRIST_NAMES
+from ..evaluate import WRISTS_CSV
 from . import motions as motions_mod
 from .bvh import read_bvh, retarget
 from .noise import corrupt_mask, get_level, perturb_pose
 from .render import Renderer
 from .rig import VOLUME, default_rig
-from .skeleton import Motion, motion_pivots, pose_points, pose_surface
+from .skeleton import SEGMENT_INDEX, Motion, motion_pivots, pose_points, pose_surface
 from .subjects import (
     POINT_NAMES,
     SEGMENT_PART,
@@ -71,6 +73,13 @@ class SubjectModel:
         return np.stack(
             [pose_points(self.skeleton, motion.rotations[f], piv[f]) for f in range(len(piv))]
         )
+
+    def wrists(self, motion: Motion) -> np.ndarray:
+        """(F, 2, 3) world wrist joints (mm), left then right (``WRIST_NAMES``): the pivot of
+        each hand segment, ``forearm_length`` from the elbow along the forearm; where a BVH
+        clip bends the hand, the fingertips leave the elbow-wrist line, the wrist does not."""
+        piv = motion_pivots(self.skeleton, motion)
+        return piv[:, [SEGMENT_INDEX["hand_l"], SEGMENT_INDEX["hand_r"]]].copy()
 
 
 def load_motion(
@@ -308,6 +317,14 @@ def _write_groundtruth(gt: Path, model: SubjectModel, mot: Motion) -> None:
         w.writerow(["frame", "time_s"] + [f"{n}_{a}" for n in POINT_NAMES for a in "xyz"])
         for f in range(mot.n_frames):
             w.writerow([f, f"{mot.times[f]:.6f}"] + [f"{v:.3f}" for v in points[f].ravel()])
+    # The true wrists, in a file of their own (joints.csv keeps exactly the tracker's columns,
+    # DESIGN.md): same frame, time_s and <name>_x/_y/_z conventions.
+    wrists = model.wrists(mot)
+    with open(gt / WRISTS_CSV, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["frame", "time_s"] + [f"{n}_{a}" for n in WRIST_NAMES for a in "xyz"])
+        for f in range(mot.n_frames):
+            w.writerow([f, f"{mot.times[f]:.6f}"] + [f"{v:.3f}" for v in wrists[f].ravel()])
     body = {"height": float(model.spec.height), "parts": model.dimensions}
     (gt / "body.json").write_text(json.dumps(body, indent=1))
     subject = {
