@@ -733,3 +733,110 @@ def test_weak_calf_is_a_knee_bent_less_than_calf_frame_bend():
     grid, lab = _bent_leg(60.0, arm=70.0)
     z = limb_measurements(grid, lab, None, params.split_min_bend)
     assert np.isfinite(z["calf"][0]) and not _weak_calf(grid, lab, None, params, z)
+
+
+def _acquire_short_height(params, sm, mo, short=50.0):
+    """The Sec. 7 loop on exact voxels of ``mo`` until acquired, then the Height node set
+    ``short`` mm lower and the lengths refined with it (as the acquisition's poses left the
+    CMU walk's, seeds 4-5: 19-43 mm short): (acquirer, the next frame)."""
+    from voxmocap.acquisition import Acquirer, _dims_with_lengths
+
+    acq = Acquirer(params)
+    f = 0
+    while not acq.process(_squat_voxels(sm, mo, f)[0]).done:
+        f += 1
+    acq.network.set_height(acq.network.height - short)
+    measured, sigmas = acq._network_evidence(("height",))
+    for _ in range(15):
+        if acq.network.update(measured, sigmas).converged:
+            break
+    acq.dims = _dims_with_lengths(acq.dims, acq.network.lengths)
+    return acq, f + 1
+
+
+def test_tracked_heights_raise_the_torso_and_legs_of_a_height_node_measured_short():
+    # track_height_frames: the first tracking frames' heights, each raised by the tracked
+    # pose's shortening (a walk's stride and bent knees), refine the torso and legs of an
+    # acquisition whose Height node was short; the arms stay.
+    from voxmocap.labeling import label_voxels
+
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("walk", sm, fps=10.0, frames=30, seed=2)
+    d = sm.dimensions
+    truth = d["torso"]["length"] + d["thigh_l"]["length"] + d["calf_l"]["length"]
+    results = {}
+    for n in (0, 6):
+        acq, f0 = _acquire_short_height(AcquisitionParams(track_height_frames=n), sm, mo)
+        before = dict(acq.network.lengths)
+        assert before["torso"] + before["thigh"] + before["calf"] < truth - 15.0
+        assert acq.refines_height == (n > 0)
+        model = BodyModel(acq.dims)
+        out = None
+        for f in range(f0, f0 + 6):
+            voxels, _ = _squat_voxels(sm, mo, f)
+            lab = label_voxels(make_grid(voxels), model, mo.states[f])
+            assert lab.ok
+            out = acq.height_update(voxels, lab, model, mo.states[f]) or out
+        assert not acq.refines_height
+        results[n] = (before, out, dict(acq.network.lengths))
+    before, out, after = results[0]
+    assert out is None and after == before  # off: nothing changes
+    before, out, after = results[6]
+    assert out is not None and set(out) == {"torso", "thigh", "calf"}
+    assert after["torso"] + after["thigh"] + after["calf"] == pytest.approx(truth, abs=25.0)
+    for k in ("torso", "thigh"):
+        assert after[k] > before[k] + 5.0
+    assert after["calf"] > before["calf"]
+    for k in ("upper_arm", "lower_arm"):
+        assert after[k] == before[k]
+    # Only a raise: the acquisition's poses under-correct (their fits of a short model
+    # straighten); a tracked median below the node is left alone.
+    acq, f0 = _acquire_short_height(AcquisitionParams(track_height_frames=6), sm, mo, -50.0)
+    before = dict(acq.network.lengths)
+    model = BodyModel(acq.dims)
+    for f in range(f0, f0 + 6):
+        voxels, _ = _squat_voxels(sm, mo, f)
+        lab = label_voxels(make_grid(voxels), model, mo.states[f])
+        assert acq.height_update(voxels, lab, model, mo.states[f]) is None
+    assert not acq.refines_height and acq.network.lengths == before
+
+
+def test_the_tracker_takes_the_tracked_heights_torso_and_legs_and_keeps_its_arms(tmp_path):
+    # Tracker._refine_height (acquisition.track_height_frames): the torso and legs of the
+    # refinement replace the tracked model's, whose arms (perhaps measured again while
+    # tracking, _refine_arms) stay; the filter keeps its state.
+    from voxmocap.config import default_config
+    from voxmocap.labeling import label_voxels
+    from voxmocap.sequence import Sequence
+    from voxmocap.tracker import FrameResult, Tracker
+
+    synth.make_sequence(tmp_path / "seq", motion="walk", frames=1, noise="none")
+    cams = Sequence(tmp_path / "seq").cameras
+    config = default_config().replace(acquisition={"track_height_frames": 4})
+    tracker = Tracker(cams, config)
+    params = tracker._acquisition_params()
+    assert params.track_height_frames == 4 and params.track_height_gain == 15.0
+    assert Tracker(cams)._acquisition_params().track_height_frames == 10
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("walk", sm, fps=10.0, frames=30, seed=2)
+    acq, f0 = _acquire_short_height(params, sm, mo)
+    dims = acq.dims
+    for s in "lr":
+        dims[f"upper_arm_{s}"]["length"] += 40.0  # the arms measured again while tracking
+    tracker.model = BodyModel(dims)
+    tracker._filter = tracker._new_filter(tracker.model)
+    tracker._filter.reset(mo.states[f0])
+    tracker._height_refiner = acq
+    for f in range(f0, f0 + 4):
+        voxels, _ = _squat_voxels(sm, mo, f)
+        grid = make_grid(voxels)
+        lab = label_voxels(grid, tracker.model, mo.states[f])
+        tracker._refine_height(voxels, lab, FrameResult(f, "tracking", state=mo.states[f]))
+    assert tracker._height_refiner is None
+    new = tracker.model.dimensions
+    for part in ("torso", "thigh_l", "thigh_r", "calf_l", "calf_r"):
+        key = part.split("_")[0] if part != "torso" else "torso"
+        assert new[part]["length"] == pytest.approx(acq.network.lengths[key])
+    assert new["torso"]["length"] > dims["torso"]["length"] + 5.0
+    for part in ("upper_arm_l", "upper_arm_r", "lower_arm_l"):
+        assert new[part]["length"] == pytest.approx(dims[part]["length"])

@@ -263,6 +263,22 @@ class AcquisitionParams:
         arms, keep their acquired lengths). The refinement frames' labels, and with them the
         arms they measure, are those of the uncorrected model; 0: off.
     height_pose_parts : see ``height_pose_final``.
+    track_height_frames : after an acquisition not seen crouched, the first this many
+        tracking frames measure the Height node again (``height_measurement`` of the tracking
+        labels, each raised by the tracked pose's shortening, ``_pose_shortening``, frames
+        shortened more than ``height_pose_final`` left out), and their median, when it is
+        more than ``track_height_gain`` (mm) above the acquisition's Height node, refines the
+        parts ``height_pose_parts`` (``height_update``). The acquisition's own correction
+        (``height_pose_final``) comes from its frames' poses, fitted with the loose
+        acquisition filter to the labels of a model still short, which straighten to reach
+        the voxels: CMU walk seeds 4-5, shortenings of 16-31 mm for a true 54 mm, Height
+        nodes 19 and 43 mm short, torsos and thighs 9-22 mm short (the arms, acquired -7 and
+        +17 mm, were not what pulled them down: the network moves the torso ~3 mm per 20 mm
+        of arm); the tracked poses lower the neck 43-44 mm. Only a raise: moved down
+        (studio run seeds 0-1, jumping jack seed 2, reach seed 3) the node came nearer the
+        truth but the tracking got worse (15.7 -> 16.8, 21.2 -> 25.3, 19.9 -> 22.5, 14.6 ->
+        17.3 mm). 0: off.
+    track_height_gain : see ``track_height_frames``.
     standing_frames : frames measured standing, during tracking, before their Height
         (the median) is used after a crouched acquisition.
     standing_gain : after an acquisition not seen crouched, the standing frames' Height
@@ -317,6 +333,8 @@ class AcquisitionParams:
     height_pose_parts: tuple[str, ...] = ("torso", "thigh", "calf")
     standing_frames: int = 3
     standing_gain: float = 40.0
+    track_height_frames: int = 10
+    track_height_gain: float = 15.0
     model_iterations: int = 3
     limbs_by_model: bool = True
     min_height: float = 1000.0
@@ -1141,6 +1159,8 @@ class Acquirer:
         self._calf_pending = False  # ``calf_update`` has work (see ``calf_frames``)
         self._weak_calf = False  # a calf measured from a knee bent under ``calf_frame_bend``
         self._tracked_calves = 0
+        self._tracked_heights: list[float] = []  # ``track_height_frames``' values
+        self._tracked_height_frames = 0
         self.flipped = False
         self.frames = 0
         self.history: list[AcquisitionResult] = []
@@ -1410,6 +1430,64 @@ class Acquirer:
         self._standing_converged = est.converged
         self.dims = _dims_with_lengths(self.dims, est.lengths)
         return dict(est.lengths)
+
+    @property
+    def refines_height(self) -> bool:
+        """True after an acquisition not seen crouched while ``height_update`` has work (the
+        first ``track_height_frames`` tracking frames)."""
+        p = self.params
+        return (
+            self.done
+            and not self._crouch_seen
+            and self.network.lengths is not None
+            and self.network.height is not None
+            and self._tracked_height_frames < p.track_height_frames
+        )
+
+    def height_update(self, voxels, labels, model, state) -> dict | None:
+        """One tracking frame of ``track_height_frames``: its Height measurement
+        (``height_measurement`` of the tracking labels) raised by how much the tracked pose
+        ``state`` of ``model`` lowers the neck above the feet (``_pose_shortening``; a frame
+        lowered more than ``height_pose_final`` is left out). After the last of those frames,
+        when their median is more than ``track_height_gain`` above the Height node, the node
+        takes it and the network's steps with the acquisition's measurements refine the
+        parts ``height_pose_parts``. Returns those parts' new lengths (mm) after that step,
+        else None; ``refines_height`` is then False.
+
+        Parameters
+        ----------
+        voxels : the frame's voxels (as ``make_grid`` takes them)
+        labels : the frame's ``Labels`` (or its (M,) part per voxel, in ``make_grid(voxels)``
+            order)
+        model, state : the tracked BodyModel and its fitted pose
+        """
+        if not self.refines_height:
+            return None
+        p = self.params
+        self._tracked_height_frames += 1
+        grid = make_grid(voxels)
+        lab = np.asarray(getattr(labels, "labels", labels))
+        h, _ = height_measurement(grid, lab, p.neck_fraction)
+        short = _pose_shortening(model, np.asarray(state, float))
+        if np.isfinite(h) and short <= p.height_pose_final:
+            self._tracked_heights.append(float(h + short))
+        if self._tracked_height_frames < p.track_height_frames or not self._tracked_heights:
+            return None
+        h = float(np.median(self._tracked_heights))
+        log.debug("tracked Height %.0f mm, node %.0f", h, self.network.height)
+        if h - self.network.height <= p.track_height_gain:
+            return None
+        before = dict(self.network.lengths)
+        self.network.set_height(h)
+        measured, sigmas = self._network_evidence(("height", "standing_height"))
+        for _ in range(p.max_frames):
+            if self.network.update(measured, sigmas).converged:
+                break
+        parts = p.height_pose_parts
+        lengths = {k: (v if k in parts else before[k]) for k, v in self.network.lengths.items()}
+        self.network.lengths = lengths
+        self.dims = _dims_with_lengths(self.dims, lengths)
+        return {k: lengths[k] for k in parts}
 
     @property
     def refines_calf(self) -> bool:

@@ -486,6 +486,30 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "track_height_frames",
+                10,
+                "int",
+                "after an acquisition not seen crouched, the first this many tracking frames "
+                "measure the height again, each raised by how much the tracked pose lowers the "
+                "neck above the feet (frames lowered more than height_pose_final left out); "
+                "their median, when more than track_height_gain above the acquisition's, "
+                "refines the parts height_pose_parts (the acquisition's poses, fitted loosely to "
+                "a short model's labels, corrected CMU walk seeds 4-5 by 16-31 mm of 54: their "
+                "torsos and thighs 9-22 mm short); 0: off",
+                unit="frames",
+                check=_non_negative,
+            ),
+            Key(
+                "track_height_gain",
+                15.0,
+                "float",
+                "track_height_frames' median height refines the lengths only when it is more "
+                "than this above the acquisition's Height node (only raised: moved down, the "
+                "studio run and reach tracked worse)",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "height_pose_max",
                 0.0,
                 "float",

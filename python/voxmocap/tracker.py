@@ -279,6 +279,7 @@ class Tracker:
         if forget_body:
             self._standing_refiner: Any = None  # Acquirer after a crouched acquisition
             self._calf_refiner: Any = None  # Acquirer after one that measured no calf
+            self._height_refiner: Any = None  # acquisition.track_height_frames' Acquirer
         self._filter: Any = None
         self._arm_frames = 0  # tracking frames left to measure the arms in (_refine_arms)
         # the largest angle (rad) of an arm (shoulder to fingertips) from the torso's downward
@@ -510,6 +511,8 @@ class Tracker:
             max_frames=a.max_frames,
             crouch_margin=a.crouch_margin,
             standing_gain=a.standing_gain,
+            track_height_frames=a.track_height_frames,
+            track_height_gain=a.track_height_gain,
             height_pose_max=a.height_pose_max,
             height_pose_final=a.height_pose_final,
             height_pose_parts=HEIGHT_POSE_PARTS[a.height_pose_parts],
@@ -591,6 +594,7 @@ class Tracker:
             crouched = self._acquirer.refines_standing
             self._standing_refiner = self._acquirer if crouched else None
             self._calf_refiner = self._acquirer if self._acquirer.refines_calf else None
+            self._height_refiner = self._acquirer if self._acquirer.refines_height else None
             a = self.config.acquisition
             # The arms measured again only after an acquisition that saw them raised
             # (acquisition.track_arm_raised): there its torso sat high and the arms measured
@@ -783,6 +787,8 @@ class Tracker:
                 self._refine_standing(grid, labeled, result)
             if self._calf_refiner is not None and not result.reason:
                 self._refine_calf(grid, labeled, result)
+            if self._height_refiner is not None and not result.reason:
+                self._refine_height(grid, labeled, result)
             if self._arm_frames > 0:
                 self._refine_arms(grid, labeled, result)
         self._remember(result)
@@ -994,6 +1000,26 @@ class Tracker:
             log.info("frame %d: calves measured tracking (%s)", result.frame, lengths)
         if not refiner.refines_calf:
             self._calf_refiner = None
+
+    def _refine_height(self, grid: Any, labeled: Any, result: FrameResult) -> None:
+        """In the first ``acquisition.track_height_frames`` tracking frames: the Height node
+        measured again, raised by the tracked pose's shortening (``Acquirer.height_update``);
+        new torso and leg lengths replace the model's from the next frame on, the arms
+        (perhaps measured again, ``_refine_arms``) kept (CMU walk seeds 4-5: the acquisition's
+        poses corrected 16-31 mm of a 54 mm shortening, torsos and thighs 9-22 mm short)."""
+        refiner = self._height_refiner
+        with _Timer(result.timings_ms, "acquire"):
+            lengths = refiner.height_update(grid, labeled, self.model, result.state)
+        if lengths is not None:
+            dims = self.model.dimensions
+            for part, length in lengths.items():
+                for name in (part,) if part == "torso" else (f"{part}_l", f"{part}_r"):
+                    dims[name]["length"] = length
+            self._replace_model(dims)
+            log.info("frame %d: lengths refined with the tracked height (%s)", result.frame,
+                     lengths)  # fmt: skip
+        if not refiner.refines_height:
+            self._height_refiner = None
 
     def _labels_hold(self, labeled: Any, update: Any, fitted: np.ndarray) -> bool:
         """Whether labeling again from the fitted pose would start where this labeling ended:
@@ -1513,6 +1539,7 @@ class Tracker:
             self._acquirer = None
             self._standing_refiner = None
             self._calf_refiner = None
+            self._height_refiner = None
             self._arm_frames, self._arm_values = 0, []  # nor the arms' (``_refine_arms``)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"snapshot: not a Tracker snapshot ({exc!r})") from None
