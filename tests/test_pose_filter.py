@@ -362,3 +362,21 @@ def test_update_does_not_allocate():
     assert int(re.search(r"self-check: (\d+)", out).group(1)) >= 1
     counts = [int(c) for c in re.findall(r"iterations: (\d+) \(last", out)]
     assert len(counts) == 3 and counts == [0, 0, 0], out
+
+
+def test_process_noise_can_be_set_per_prediction():
+    """PoseFilter.process_std's setter (the tracker's filter.twist_hold): the next predict()
+    adds the new noise; a wrong shape or a negative std is refused."""
+    model = BodyModel()
+    flt = PoseFilter(model)
+    flt.reset(make_state([0.0, 0.0, 1000.0], None, np.zeros(16)))
+    q = flt.process_std
+    q[12] *= 0.1
+    flt.process_std = q
+    P0 = flt.covariance
+    flt.predict()
+    np.testing.assert_allclose(np.diag(flt.covariance - P0), q**2)
+    with pytest.raises(ValueError, match="process_std"):
+        flt.process_std = q[:5]
+    with pytest.raises(ValueError, match="process_std"):
+        flt.process_std = -q

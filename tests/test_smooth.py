@@ -344,3 +344,58 @@ def test_local_level_noise_takes_the_jitter_out_of_a_held_angle():
         SmoothParams("constant_velocity", noise_from="local_level")
     with pytest.raises(ValueError, match="outlier"):
         SmoothParams(outlier=-1.0)
+
+
+def test_twist_hold_keeps_a_straight_arms_twist_and_leaves_a_bent_one():
+    """θ7 of a near-straight left arm (elbow 12°) is hardly observable: the filtered twist
+    wanders with the points' noise, and with ``twist_hold`` the smoothed one stays (the
+    points as near the truth as without). The bent right arm (elbow 60°) and an arm raised
+    forward (shoulder flexion 85°, the gimbal lock) keep their twists' noise."""
+    from scipy.signal import savgol_filter
+
+    from voxmocap.config import default_config
+    from voxmocap.smooth import params_from_config
+
+    model = BodyModel()
+    X = _truth(model, 40)
+    X[:, 7 + 8] = np.radians(12.0)  # θ9: left elbow nearly straight
+    X[:, 7 + 9] = np.radians(60.0)  # θ10: right elbow bent
+    X[:, 7 + 2] = X[:, 7 + 3] = np.radians(-70.0)  # arms down a little out
+    X[:, 7 + 7] = 0.3 * np.sin(0.2 * np.arange(40))  # θ8: the bent arm's twist moves
+    records = _filter_run(model, X, seed=11, sigma=25.0)
+    plain, _ = smooth_states(records)
+    held, _ = smooth_states(records, SmoothParams(twist_hold=30.0, twist_hold_flexion=45.0))
+
+    def wander(states, i):  # the paper's precision measure of one angle, degrees
+        a = np.degrees(states[:, 7 + i])
+        return float(np.mean(np.abs(a - savgol_filter(a, 15, 3))))
+
+    filtered = np.array([r.state for r in records])
+    assert wander(filtered, 6) > 1.0
+    assert wander(held, 6) < 0.3 * wander(plain, 6)
+    assert _point_error(model, held, X) < 1.02 * _point_error(model, plain, X)
+    # the bent arm's twist: moved only through its coupling with the other angles
+    np.testing.assert_allclose(held[:, 7 + 7], plain[:, 7 + 7], atol=np.radians(1.5))
+    e_held, e_plain = (float(np.abs(s[:, 7 + 7] - X[:, 7 + 7]).mean()) for s in (held, plain))
+    assert e_held < 1.05 * e_plain
+    # the same arm raised forward: its twist and abduction turn it about one axis, not held
+    Y = X.copy()
+    Y[:, 7 + 4] = np.radians(85.0)  # θ5
+    records = _filter_run(model, Y, seed=11, sigma=25.0)
+    plain, _ = smooth_states(records)
+    held, _ = smooth_states(records, SmoothParams(twist_hold=30.0, twist_hold_flexion=45.0))
+    np.testing.assert_allclose(held[:, 7 + 6], plain[:, 7 + 6], atol=1e-9)
+    params = params_from_config(
+        default_config().replace(smooth={"twist_hold": 40.0, "twist_hold_factor": 0.0})
+    )
+    assert (params.twist_hold, params.twist_hold_factor, params.twist_hold_flexion) == (
+        40.0,
+        0.0,
+        45.0,
+    )
+    assert params_from_config(default_config()).twist_hold == 25.0  # the runs' default
+    assert SmoothParams().twist_hold == 0.0  # the plain smoother
+    with pytest.raises(ValueError, match="twist_hold"):
+        SmoothParams(twist_hold=-1.0)
+    with pytest.raises(ValueError, match="twist_hold_factor"):
+        SmoothParams(twist_hold_factor=2.0)

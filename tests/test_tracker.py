@@ -1312,3 +1312,28 @@ def test_clasped_hands_hold_the_lower_arms_in_the_labeling(walk, salsa_frames):
         tracker = Tracker(walk.cameras, cfg)
         tracker.model = model
         assert tracker._frame_labeling(frames[frame][1]).hold_lower_arms is held
+
+
+def test_a_straight_arms_twist_is_held_in_the_prediction(tmp_path_factory):
+    """filter.twist_hold: where the last pose's elbow is nearly straight (the jumping jack's
+    12°) the prediction gives the upper-arm twist a tenth of its process noise, so the
+    twist, which moves no point of a straight arm, wanders less from frame to frame."""
+    seq, dims = _true_sequence(tmp_path_factory, "jumping_jack", frames=20)
+    changes, qs = {}, {}
+    for hold in (0.0, 25.0):
+        cfg = default_config().replace(filter={"twist_hold": hold})
+        tracker = Tracker(seq.cameras, cfg, volume=seq.volume, dimensions=dims)
+        twists, q = [], []
+        for k in seq.frames:
+            r = tracker.process(seq.masks(k))
+            assert r.status != "lost", (k, r.reason)
+            if r.filter_record is not None and r.filter_record.prior_from >= 0:
+                twists.append(r.state[[13, 14]])
+                q.append(r.filter_record.process_std[[12, 13]])
+        changes[hold] = np.abs(np.diff(np.array(twists), axis=0)).mean()
+        qs[hold] = np.array(q)
+    shoulder = default_config().filter.process_noise_shoulder
+    np.testing.assert_allclose(qs[0.0], shoulder)
+    held = np.isclose(qs[25.0], 0.1 * shoulder)
+    assert held.sum() > 0.5 * held.size and np.all(held | np.isclose(qs[25.0], shoulder))
+    assert changes[25.0] < 0.7 * changes[0.0], changes

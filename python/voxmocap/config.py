@@ -302,6 +302,36 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_fraction,
             ),
             Key(
+                "twist_hold",
+                25.0,
+                "float",
+                "0 (off) or an elbow flexion: where the filter's last pose has an arm's elbow "
+                "bent less than this (and its shoulder flexion within twist_hold_flexion of "
+                "zero), that arm's upper-arm twist (θ7 / θ8), which then moves no measured "
+                "point, gets twist_hold_factor of its process noise in the next prediction. "
+                "Seeds 0-3, 0 -> 25: jumping jack MPJPE 24.5 -> 24.4, elbows 24.5 -> 23.3, "
+                "hands 31.7 -> 32.5 mm, elbow flexion 4.8 -> 4.4, precision 4.7 -> 4.4 deg; "
+                "CMU walk 36.0 -> 35.9 (hands 65.8 -> 64.5); the other seven the same",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "twist_hold_factor",
+                0.1,
+                "float",
+                "see filter.twist_hold",
+                check=_fraction,
+            ),
+            Key(
+                "twist_hold_flexion",
+                45.0,
+                "float",
+                "see filter.twist_hold (the shoulder's gimbal lock at ±90°: there the twist "
+                "and the abduction turn the arm about the same axis)",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
                 "process_noise_translation",
                 40.0,
                 "float",
@@ -1374,6 +1404,37 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "in a frame that disagrees with the rest of its segment more than k^2 times "
                 "the segment's median gets the weight (k^2 / that ratio)^2 (off: it costs the "
                 "reach's hands 2 mm, bench/README.md Session 10: jjprec)",
+                check=_non_negative,
+            ),
+            Key(
+                "twist_hold",
+                25.0,
+                "float",
+                "0 (off) or an elbow flexion: from one frame to the next where an arm's elbow "
+                "(smoothed) is bent less than this in both and its shoulder flexion within "
+                "twist_hold_flexion of zero, its upper-arm twist (θ7 / θ8, unobservable with the "
+                "elbow straight) keeps twist_hold_factor of its process noise. Seeds 0-3 with "
+                "filter.twist_hold 25, 0 -> 25: jumping jack precision 4.45 -> 4.27 deg, the "
+                "other eight within 0.1 mm; 40: 4.21 deg but the turn's hands 25.4 -> 25.6 mm",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "twist_hold_factor",
+                0.1,
+                "float",
+                "the factor on a held twist's process noise (0: not allowed to change; 0.05 "
+                "and 0.1 the same to 0.01 deg)",
+                check=_fraction,
+            ),
+            Key(
+                "twist_hold_flexion",
+                45.0,
+                "float",
+                "see smooth.twist_hold (at ±90°, the arm pointing forward, the twist and the "
+                "abduction turn the arm about the same axis: held anywhere, the squat's hands "
+                "18.8 -> 22.2 mm); 90: anywhere",
+                unit="deg",
                 check=_non_negative,
             ),
         ),

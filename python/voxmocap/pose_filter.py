@@ -242,6 +242,17 @@ class PoseFilter:
         """(22,) standard deviations added per :meth:`predict` (mm, rad)."""
         return np.array(self._core.config.process_std)
 
+    @process_std.setter
+    def process_std(self, std) -> None:
+        std = np.asarray(std, dtype=np.float64)
+        if std.shape != (ERROR_STATE_SIZE,):
+            raise ValueError(f"process_std: expected shape (22,), got {std.shape}")
+        if not np.all(np.isfinite(std)) or np.any(std < 0):
+            raise ValueError("process_std: expected finite non-negative standard deviations")
+        cfg = self._core.config
+        cfg.process_std = std
+        self._core.config = cfg
+
     def reset(self, state, P=None) -> None:
         """Set the mean (clamped to the limits) and the error-state covariance.
 

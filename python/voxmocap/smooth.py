@@ -126,6 +126,12 @@ class SmoothParams:
         :func:`_outlier_weights`) is t > k^2 times the chain's median gets the weight
         (k^2 / t)^2
     outlier_passes : how many times the weights are computed again from the smoothed chain
+    twist_hold : 0 (off) or an elbow flexion in degrees: from a frame to the next where an
+        arm's elbow (smoothed without the hold) is bent less than this in both, its upper-arm
+        twist (θ7 / θ8) gets ``twist_hold_factor`` times its process noise (:func:`_hold_q`)
+    twist_hold_factor : that factor (0: the twist is not allowed to change at all)
+    twist_hold_flexion : and only where the arm's shoulder flexion (θ5 / θ6) is within this
+        many degrees of zero in both frames (90: anywhere)
     """
 
     model: str = "random_walk"
@@ -133,6 +139,9 @@ class SmoothParams:
     scale: float = 1.5
     outlier: float = 0.0
     outlier_passes: int = 6
+    twist_hold: float = 0.0
+    twist_hold_factor: float = 0.1
+    twist_hold_flexion: float = 90.0
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -152,6 +161,16 @@ class SmoothParams:
         if int(self.outlier_passes) != self.outlier_passes or self.outlier_passes < 1:
             raise ValueError(
                 f"outlier_passes: expected an integer >= 1, got {self.outlier_passes!r}"
+            )
+        if not (np.isfinite(self.twist_hold) and 0 <= self.twist_hold < 180):
+            raise ValueError(f"twist_hold: expected degrees in [0, 180), got {self.twist_hold!r}")
+        if not (np.isfinite(self.twist_hold_factor) and 0 <= self.twist_hold_factor <= 1):
+            raise ValueError(
+                f"twist_hold_factor: expected a number in [0, 1], got {self.twist_hold_factor!r}"
+            )
+        if not (np.isfinite(self.twist_hold_flexion) and 0 <= self.twist_hold_flexion <= 90):
+            raise ValueError(
+                f"twist_hold_flexion: expected degrees in [0, 90], got {self.twist_hold_flexion!r}"
             )
 
 
@@ -279,8 +298,12 @@ def _process_std(
 
 
 def _motion_model(q: np.ndarray, cv: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(F, Q): the smoother's transition and process noise for the per-frame noise q (22,)."""
+    """(F, Q): the smoother's transition and process noise for the per-frame noise q (22,),
+    or (n, 22) per frame: then Q is (n, m, m), Q[k] the noise from frame k - 1 to frame k."""
     m = 2 * _N_ERR if cv else _N_ERR
+    if np.ndim(q) == 2:
+        F = _motion_model(q[0], cv)[0]
+        return F, np.array([_motion_model(qk, cv)[1] for qk in q])
     Q = np.zeros((m, m))
     F = np.eye(m)
     if cv:
@@ -293,6 +316,36 @@ def _motion_model(q: np.ndarray, cv: bool) -> tuple[np.ndarray, np.ndarray]:
     else:
         Q[:] = np.diag(q**2)
     return F, Q
+
+
+# Error-state indices of the upper-arm twists θ7, θ8, the elbows θ9, θ10 and the shoulder
+# flexions θ5, θ6 (left, right each).
+_TWISTS, _ELBOWS, _FLEXIONS = (12, 13), (14, 15), (10, 11)
+
+
+def _hold_q(q: np.ndarray, arms: np.ndarray, params: SmoothParams) -> np.ndarray:
+    """(n, 22) the per-frame process noise q (22,) with the upper-arm twists held.
+
+    The twist of the upper arm about its own axis moves the forearm only through the elbow's
+    bend: with the elbow straight it is unobservable (the paper leaves θ7, θ8 out of its
+    precision figure for that reason) and the filter's twist wanders with the labeling's
+    noise. ``arms`` (n, 4), radians: θ9, θ10, θ5, θ6 of each frame (the elbows, the shoulder
+    flexions). From frame k - 1 to frame k, where an arm's elbow is below
+    ``params.twist_hold`` degrees and its shoulder flexion within ``params.twist_hold_flexion``
+    of zero in both, its twist keeps ``params.twist_hold_factor`` of its noise. At the
+    shoulder's gimbal lock (θ5 / θ6 = ±90°, the arm pointing forward) the twist and the
+    abduction turn the arm about the same axis and the filter carries the arm's roll in
+    either (the squat's arms forward: abduction -50°, twist 40°): not held there.
+    """
+    qs = np.tile(q, (len(arms), 1))
+    straight = np.abs(arms[:, :2]) < np.radians(params.twist_hold)
+    if params.twist_hold_flexion < 90.0:
+        straight &= np.abs(np.sin(arms[:, 2:])) < np.sin(np.radians(params.twist_hold_flexion))
+    both = np.zeros_like(straight)
+    both[1:] = straight[1:] & straight[:-1]
+    for a, t in enumerate(_TWISTS):
+        qs[both[:, a], t] *= params.twist_hold_factor
+    return qs
 
 
 # Error-state indices of the limbs whose evidence the outlier test weighs on its own (Table 1:
@@ -334,7 +387,8 @@ def _rts(
     """Information-form forward pass and RTS backward pass of a linear Gaussian chain.
 
     infos, vecs : per frame the evidence (22, 22) and its information vector (22,) on the
-        first 22 state components; F, Q : (m, m) transition and process noise; first : (m, m)
+        first 22 state components; F, Q : (m, m) transition and process noise (Q (n, m, m):
+        Q[k] from frame k - 1 to frame k); first : (m, m)
         the information of the first frame's prior (zeros but for a velocity's);
         covariances : also return the smoothed covariances (the outlier test's; the means
         do not need them).
@@ -351,7 +405,7 @@ def _rts(
             eta = np.zeros(m)
             pred_cov = pred_info = None
         else:
-            pred_cov = _sym(F @ cov @ F.T + Q)
+            pred_cov = _sym(F @ cov @ F.T + (Q if Q.ndim == 2 else Q[k]))
             pred_info = _inv(pred_cov)
             Lam = pred_info.copy()
             eta = Lam @ (F @ mean)
@@ -425,6 +479,13 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
     vecs = [J @ ybar[k] + i for k, (J, i) in enumerate(evidence)]
     outliers = params.outlier > 0 and n >= _OUTLIER_MIN_FRAMES
     ys, Ps = _rts(infos, vecs, F, Q, first, covariances=outliers)
+    arms = None
+    if params.twist_hold > 0:
+        # Where the elbows are straight (smoothed: a wrong frame's bent elbow does not end the
+        # hold), the twists' noise is taken down and the chain smoothed again.
+        arms = ys[:, list(_ELBOWS) + list(_FLEXIONS)]
+        _, Q = _motion_model(_hold_q(q, arms, params), cv)
+        ys, Ps = _rts(infos, vecs, F, Q, first, covariances=outliers)
     if outliers:
         # Sec. 8.2's precision counts a frame whose limb the labeling got wrong (an arm
         # overhead taken for the head's side) as jitter, and MPJPE as error: such a limb's
@@ -450,7 +511,8 @@ def _smooth_chain(chain: list[FilterRecord], params: SmoothParams) -> np.ndarray
             inlier = np.ones((n, _N_ERR), bool)
             for b, idx in enumerate(_BLOCKS):
                 inlier[:, idx] = (w[:, b] >= 1.0)[:, None]
-            _, Q = _motion_model(params.scale * _process_std(chain, ybar, params, inlier), cv)
+            q = params.scale * _process_std(chain, ybar, params, inlier)
+            _, Q = _motion_model(q if arms is None else _hold_q(q, arms, params), cv)
             ys, Ps = _rts(weighted, vecs, F, Q, first, covariances=True)
     return ys[:, :_N_ERR] - ybar
 
@@ -624,4 +686,12 @@ def read_filter_log(path: str | Path) -> list[FilterRecord | None]:
 def params_from_config(config: Any) -> SmoothParams:
     """:class:`SmoothParams` from a run configuration's ``[smooth]`` section."""
     s = config.smooth
-    return SmoothParams(model=s.model, noise_from=s.noise, scale=s.noise_scale, outlier=s.outlier)
+    return SmoothParams(
+        model=s.model,
+        noise_from=s.noise,
+        scale=s.noise_scale,
+        outlier=s.outlier,
+        twist_hold=s.twist_hold,
+        twist_hold_factor=s.twist_hold_factor,
+        twist_hold_flexion=s.twist_hold_flexion,
+    )

@@ -713,6 +713,7 @@ class Tracker:
         t = result.timings_ms
         flt = self._filter
         with _Timer(t, "filter"):
+            self._hold_twists(flt)
             flt.predict()
             self._extrapolate(flt)
         predicted = flt.state
@@ -1350,6 +1351,27 @@ class Tracker:
         valid[rows] = labeled.valid[rows]
         flt.update(labeled.points, valid)
         return flt.state
+
+    def _hold_twists(self, flt: Any) -> None:
+        """``filter.twist_hold``: the upper-arm twists' process noise for this frame's
+        prediction, ``filter.twist_hold_factor`` of the configured one where the arm's elbow
+        is bent less than ``filter.twist_hold`` degrees and the shoulder flexion is within
+        ``filter.twist_hold_flexion`` of zero in the filter's state (the last frame's pose):
+        with the elbow straight the twist moves no measured point and wandered with the
+        labeling's noise, and a wrong twist turns the next frame's bent forearm."""
+        f = self.config.filter
+        if f.twist_hold <= 0.0:
+            return
+        from .pose_filter import DEFAULT_PROCESS_NOISE, group_std
+
+        q = group_std(self._filter_kwargs()["process_noise"], DEFAULT_PROCESS_NOISE)
+        x = flt.state
+        for twist, elbow, flexion in ((12, 14, 10), (13, 15, 11)):  # error-state indices
+            if abs(x[elbow + 1]) < np.radians(f.twist_hold) and abs(
+                np.sin(x[flexion + 1])
+            ) < np.sin(np.radians(f.twist_hold_flexion)):
+                q[twist] *= f.twist_hold_factor
+        flt.process_std = q
 
     def _extrapolate(self, flt: Any) -> None:
         """Move the prediction on by a fraction of the last frame-to-frame motion
