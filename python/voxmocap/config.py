@@ -70,6 +70,10 @@ def _non_negative(value: Any) -> str | None:
     return None if value >= 0 else "must be >= 0"
 
 
+def _right_angle(value: Any) -> str | None:
+    return None if 0.0 <= value <= 90.0 else "must be between 0 and 90 (degrees)"
+
+
 def _fraction(value: Any) -> str | None:
     return None if 0.0 <= value <= 1.0 else "must be between 0 and 1"
 
@@ -329,7 +333,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "see filter.twist_hold (the shoulder's gimbal lock at ±90°: there the twist "
                 "and the abduction turn the arm about the same axis)",
                 unit="deg",
-                check=_non_negative,
+                check=_right_angle,
             ),
             Key(
                 "process_noise_translation",
@@ -1435,7 +1439,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "abduction turn the arm about the same axis: held anywhere, the squat's hands "
                 "18.8 -> 22.2 mm); 90: anywhere",
                 unit="deg",
-                check=_non_negative,
+                check=_right_angle,
             ),
         ),
     ),
