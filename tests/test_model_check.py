@@ -87,6 +87,62 @@ def test_the_check_judges_the_median_not_one_bad_frame():
         ModelCheck(frames=0)
     with pytest.raises(ValueError, match="max_outside"):
         ModelCheck(max_outside=1.5)
+    with pytest.raises(ValueError, match="other_side"):
+        ModelCheck(other_side=-0.1)
+
+
+def test_one_limb_lost_by_the_tracking_does_not_condemn_the_model():
+    # CMU jumps from its real start, seed 3: the right forearm lost in frames 7-17 (31 %
+    # outside the voxels in the median, the left 4 %) failed a model within 45 mm of the
+    # person's. The model has one length per left/right pair: a wrong one shows on both sides.
+    true = BodyModel(default_dimensions(1700.0))
+    state = _pose()
+    centers = _voxels_of(true, state)
+    lost = state.copy()
+    lost[7 + 9] += 1.2  # the right elbow's flexion: the forearm fitted off its voxels
+    checks = {side: ModelCheck(frames=5, other_side=side) for side in (0.1, 0.0)}
+    for k in range(5):
+        for check in checks.values():
+            check.add(centers, VS, true.points(lost if k != 1 else state))
+    for side, check in checks.items():
+        verdict = check.result()
+        assert verdict.worst == "lower_arm_r" and verdict.outside["lower_arm_r"] > 0.5, verdict
+        assert verdict.outside["lower_arm_l"] == 0.0, verdict
+        assert verdict.ok == (side > 0), (side, verdict)  # 0: one side is enough (session 10)
+    # Both forearms sticking out (the arms 150 mm too long) fail it, and so does a body 17 %
+    # too large (its calves through the floor, the forearms 11 % out).
+    dims = default_dimensions(1700.0)
+    for s in "lr":
+        dims[f"upper_arm_{s}"]["length"] += 150.0
+    for model, worst in (
+        (BodyModel(dims), "lower_arm"),
+        (BodyModel(default_dimensions(1.17 * 1700.0)), "calf"),
+    ):
+        check = ModelCheck(frames=3)
+        for _ in range(3):
+            check.add(centers, VS, model.points(state))
+        verdict = check.result()
+        assert not verdict.ok and verdict.worst.startswith(worst), verdict
+        assert "and" in verdict.message and "other side" in verdict.message, verdict.message
+    # One side's forearm 22 % out with the other's 4 %: a limb, not the model (the lost
+    # forearm's other side in the tracked runs: 0-5 %).
+    check = ModelCheck(frames=1)
+    check.restore([[0.0, 0.04, 0.0, 0.22, 0.0, 0.0, 0.0, 0.0]])
+    assert check.result().ok
+    check.restore([[0.0, 0.11, 0.0, 0.22, 0.0, 0.0, 0.0, 0.0]])
+    assert not check.result().ok and check.result().worst == "lower_arm_r"
+
+
+def test_the_tracker_checks_with_the_configured_other_side(jumping_jack5):
+    from voxmocap.config import default_config
+    from voxmocap.tracker import Tracker
+
+    assert default_config().acquisition.check_other_side == 0.1
+    for side in (0.1, 0.0):
+        config = default_config().replace(acquisition={"check_other_side": side})
+        tracker = Tracker(jumping_jack5.cameras, config, volume=jumping_jack5.volume)
+        tracker._start_check()  # what an acquisition's end does
+        assert tracker._check.other_side == side
 
 
 @pytest.fixture(scope="module")

@@ -726,6 +726,18 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=lambda v: None if 0.0 < v < 1.0 else "must be between 0 and 1 (exclusive)",
             ),
             Key(
+                "check_other_side",
+                0.1,
+                "float",
+                "a limb part over check_outside fails the check only when the other side's part "
+                "lies outside the voxels for more than this fraction too (the model has one "
+                "length per left/right pair, so a wrong length shows on both sides; one limb "
+                "lost by the tracking sticks out on its own: CMU jumps from its real start, "
+                "seed 3, the right forearm lost in frames 7-17, 31 % outside, the left 4 %); "
+                "0: one side is enough",
+                check=lambda v: None if 0.0 <= v < 1.0 else "must be in [0, 1)",
+            ),
+            Key(
                 "check_action",
                 "reacquire",
                 "str",

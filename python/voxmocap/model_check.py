@@ -10,7 +10,14 @@ out of them (the fitted calves of jumping jack seed 5 were 33-35 % outside the v
 feet 220 mm from the nearest voxel; a right model's limb parts 0-3 %).
 
 ``limb_outside`` measures one frame, ``ModelCheck`` takes the median of each limb part over
-the first tracked frames and judges it. Units: mm.
+the first tracked frames and judges it. The acquired model has one length per left/right pair
+(Sec. 7.2's network measures the mean of both sides), so a wrong length shows on both sides,
+while a limb the tracking lost sticks out on its own: with ``other_side`` a part fails only
+when its mirror part lies outside too (CMU jumps from its real start, seed 3: the right forearm
+lost in frames 7-17, 31 % outside, the left 4 %, a model within 45 mm of the truth; tracked
+with the true model, 42 and 4 %; the jumping jack's body 17 % too large: forearms 55 / 44 %,
+calves 38 / 35 %; CMU jumps' arms 154 mm too long, tracked from the first frame, seeds 0-3:
+28-38 % and 11-26 %). Units: mm.
 """
 
 from __future__ import annotations
@@ -24,12 +31,15 @@ from .labeling import LIMBS
 
 __all__ = ["ModelCheck", "ModelCheckResult", "limb_outside"]
 
+
 # The eight limb parts with the points that bound them: (part, start point, end point).
 _SEGMENTS = tuple(
     (part, a, b)
     for _, upper, lower, joint, middle, end in LIMBS
     for part, a, b in ((upper, joint, middle), (lower, middle, end))
 )
+# Each entry of _SEGMENTS' mirror part's entry (left arm <-> right arm, left leg <-> right leg).
+_MIRROR = (2, 3, 0, 1, 6, 7, 4, 5)
 
 
 def limb_outside(centers: np.ndarray, voxel_size: float, points: np.ndarray) -> np.ndarray:
@@ -88,7 +98,8 @@ class ModelCheckResult:
     ok : the model is consistent with the voxels.
     frames : tracked frames it looked at.
     outside : part name -> median fraction of its axis outside the voxels over those frames.
-    worst : the part with the largest fraction; message : a sentence for the user.
+    worst : the part with the largest fraction (of those that fail the check, when some do);
+        message : a sentence for the user.
     """
 
     ok: bool
@@ -116,15 +127,21 @@ class ModelCheck:
         with a limb mislabeled must not condemn the model).
     max_outside : a limb part whose median fraction outside the voxels exceeds this means the
         model is inconsistent with the person.
+    other_side : a part over ``max_outside`` fails only when its mirror part's (the other
+        side's) median exceeds this fraction too: one limb lost by the tracking does not
+        condemn the model; 0: one side is enough.
     """
 
-    def __init__(self, frames: int = 10, max_outside: float = 0.2):
+    def __init__(self, frames: int = 10, max_outside: float = 0.2, other_side: float = 0.1):
         if int(frames) < 1:
             raise ValueError(f"frames: expected >= 1, got {frames}")
         if not 0.0 < max_outside < 1.0:
             raise ValueError(f"max_outside: expected in (0, 1), got {max_outside}")
+        if not 0.0 <= other_side < 1.0:
+            raise ValueError(f"other_side: expected in [0, 1), got {other_side}")
         self.frames = int(frames)
         self.max_outside = float(max_outside)
+        self.other_side = float(other_side)
         self._values: list[np.ndarray] = []
 
     @property
@@ -152,16 +169,30 @@ class ModelCheck:
         if not self._values:
             return ModelCheckResult(True, 0, message="no tracked frame checked")
         med = np.median(np.asarray(self._values), axis=0)
-        outside = {
-            PART_NAMES[p]: round(float(v), 3) for (p, _, _), v in zip(_SEGMENTS, med, strict=True)
-        }
-        worst = max(outside, key=outside.get)
-        ok = outside[worst] <= self.max_outside
+        names = [PART_NAMES[p] for p, _, _ in _SEGMENTS]
+        outside = {name: round(float(v), 3) for name, v in zip(names, med, strict=True)}
+        mirror = med[list(_MIRROR)]
+        fails = med > self.max_outside
+        if self.other_side > 0:
+            fails &= mirror > self.other_side
+        ok = not fails.any()
+        # the worst part: the one farthest outside (of those that fail the check, if any)
+        k = int(np.argmax(np.where(fails, med, -1.0) if not ok else med))
+        worst = names[k]
         n = len(self._values)
-        message = (
-            f"body model consistent with the voxels over {n} frames"
-            if ok
-            else f"body model inconsistent with the voxels: {worst} {100 * outside[worst]:.0f} % "
-            f"outside them (median over {n} frames, at most {100 * self.max_outside:.0f} %)"
-        )
+        if ok:
+            message = f"body model consistent with the voxels over {n} frames"
+        elif self.other_side > 0:
+            other = names[_MIRROR[k]]
+            message = (
+                f"body model inconsistent with the voxels: {worst} {100 * outside[worst]:.0f} % "
+                f"and {other} {100 * outside[other]:.0f} % outside them (medians over {n} "
+                f"frames; at most {100 * self.max_outside:.0f} % where the other side's is over "
+                f"{100 * self.other_side:.0f} %)"
+            )
+        else:
+            message = (
+                f"body model inconsistent with the voxels: {worst} {100 * outside[worst]:.0f} % "
+                f"outside them (median over {n} frames, at most {100 * self.max_outside:.0f} %)"
+            )
         return ModelCheckResult(ok, n, outside, worst, message)

@@ -612,7 +612,7 @@ class Tracker:
         if a.check_frames > 0:
             from .model_check import ModelCheck
 
-            self._check = ModelCheck(a.check_frames, a.check_outside)
+            self._check = ModelCheck(a.check_frames, a.check_outside, a.check_other_side)
 
     def _judge_model(self, voxels: Any, result: FrameResult) -> None:
         """Add a tracked frame to the check of a newly acquired model; when it has seen
