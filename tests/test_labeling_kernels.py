@@ -93,6 +93,36 @@ def test_label_by_chains_holds_the_parts_of_its_mask(bodies):
         assert not np.allclose(e[[0, 2, 4, 5, 6, 7]], args[1][[0, 2, 4, 5, 6, 7]])
 
 
+def test_label_by_chains_holds_only_a_part_turned_toward_the_other(bodies):
+    # hold_toward (LabelingParams.hold_toward, tracking.arm_clasp_toward): in a pass, a lower
+    # arm of the mask is held only when its re-aiming would bring its end nearer the other
+    # held lower arm's end (as the chain moved it); else it re-aims as without the mask. One
+    # pass: the assignment and the upper arms' re-aiming are those of the run without it.
+    rng = np.random.default_rng(7)
+    seen = set()
+    for _ in range(4):
+        for grid, part, model, state in bodies:
+            x = np.array(state, float)
+            x[7:] += rng.uniform(-0.6, 0.6, 16)
+            args = _chain_parts(model, x, grid)
+            free = np.where(part == HEAD, HEAD, UNLABELED).astype(np.int32)
+            toward = free.copy()
+            s0, e0 = grid.label_by_chains(free, HEAD, *args, UNLABELED, 1, 0.0, 3, 100.0, 150.0)
+            s, e = grid.label_by_chains(toward, HEAD, *args, UNLABELED, 1, 0.0, 3, 100.0, 150.0,
+                                        0b1010, True)  # fmt: skip
+            d0 = args[1] - args[0]
+            np.testing.assert_allclose(s, s0, rtol=0, atol=1e-9)
+            kept = s + d0  # each part's end held in its predicted direction
+            for q, o in ((1, 3), (3, 1)):
+                if np.allclose(e0[q], kept[q], atol=1e-6):
+                    continue  # the part did not re-aim
+                held = np.linalg.norm(e0[q] - kept[o]) < np.linalg.norm(kept[q] - kept[o])
+                want = kept[q] if held else e0[q]
+                np.testing.assert_allclose(e[q], want, rtol=0, atol=1e-6)
+                seen.add(held)
+    assert seen == {True, False}  # both cases occurred
+
+
 def _compare_points(grid, labels, neck, joints, knee):
     got = measure_points(grid, labels, neck, joints, 3, knee)
     want = ref.measure_points(grid, labels, neck, joints, 3, knee)

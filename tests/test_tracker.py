@@ -1183,6 +1183,59 @@ def test_an_arm_along_the_forearm_the_search_moved_is_untangled(walk, salsa_fram
             np.testing.assert_array_equal(found[idx], wrong[idx])
 
 
+def test_an_arm_the_search_put_on_the_other_hand_is_searched_again(walk, salsa_frames):
+    # tracking.arm_swap_moved: CMU salsa frame 18 (the crossed hands parted), the search left
+    # the left arm right and moved the right one onto the left hand. The labeling measured no
+    # right hand, so the other arm is not untangled; the right arm searched for again beside
+    # the left one (forearms keeping their voxels) finds the right hand, within reach of its
+    # predicted place.
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence
+    from voxmocap.tracker import _ArmJump
+
+    model, frames = salsa_frames
+    voxels, x, truth = frames[18]
+    hand_l, hand_r = LIMB_ANGLES["arm_l"][4], LIMB_ANGLES["arm_r"][4]
+    up, lo, _, elbow, _, ua, la = LIMB_ANGLES["arm_r"]
+    idx = 7 + np.array(ua + la)
+    along = truth.copy()
+    along[[lo, hand_r]] = truth[[LIMB_ANGLES["arm_l"][1], hand_l]]
+    probe = Tracker(walk.cameras, default_config())
+    probe.model = model
+    wrong = x.copy()
+    wrong[idx] = probe._fit_limb_to(
+        SimpleNamespace(points=along, valid=np.ones(23, bool)), x, [up, lo, elbow, hand_r], idx
+    )[idx]
+    P = np.asarray(model.points(wrong))
+    assert np.linalg.norm(P[hand_r] - P[hand_l]) < 100.0  # the hands put together
+    assert np.linalg.norm(P[hand_r] - truth[hand_r]) > 200.0
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    evidence = VoxelEvidence.of(voxels)
+    near = _ArmJump(truth + [0.0, 0.0, 150.0], np.full((23, 3), np.nan), np.full(23, 200.0), 0.5)
+    far = _ArmJump(truth + [0.0, 0.0, 400.0], np.full((23, 3), np.nan), np.full(23, 200.0), 0.5)
+    for keys, jump, searched in (
+        ({"arm_swap_moved": False}, None, False),
+        ({}, None, True),
+        ({}, near, True),  # the right hand found 150 mm from its predicted place
+        ({"arm_swap_reach": 100.0}, near, False),  # ... farther than that
+        ({}, far, False),  # 400 mm from it
+        ({"arm_swap_margin": 500.0}, None, False),  # not scoring that much better
+        ({"arm_swap_support": 0.9}, None, False),  # its forearm not that full of voxels
+    ):
+        cfg = default_config().replace(tracking={"arm_swap_distance": 100.0, **keys})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        mean, cov = wrong.copy(), np.eye(22)
+        found = tracker._untangle_arms(evidence, labeled, wrong, mean, cov, jump, "arm_r")
+        Q = np.asarray(model.points(found))
+        np.testing.assert_array_equal(found[:7], wrong[:7])
+        np.testing.assert_array_equal(Q[hand_l], P[hand_l])  # the left arm kept
+        if searched:
+            assert np.linalg.norm(Q[hand_r] - truth[hand_r]) < 80.0, keys
+            assert cov[idx[0] - 1, idx[0] - 1] != 1.0  # the prediction's variance widened
+        else:
+            np.testing.assert_array_equal(found, wrong)
+
+
 def test_hands_truly_close_are_not_untangled(walk, salsa_frames, monkeypatch):
     # CMU salsa frame 22: the hands 68 mm apart; the search moves the folded left arm back
     # next to the right hand, which stays where it is.
@@ -1312,3 +1365,9 @@ def test_clasped_hands_hold_the_lower_arms_in_the_labeling(walk, salsa_frames):
         tracker = Tracker(walk.cameras, cfg)
         tracker.model = model
         assert tracker._frame_labeling(frames[frame][1]).hold_lower_arms is held
+    # tracking.arm_clasp_toward: only the lower arm turned toward the other hand is held
+    for toward in (False, True):
+        cfg = default_config().replace(tracking={"arm_clasp_toward": toward})
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        assert tracker._frame_labeling(frames[22][1]).hold_toward is toward

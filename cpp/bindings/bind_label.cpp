@@ -421,7 +421,7 @@ void bind_label(py::module_& m) {
              const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded,
              const std::vector<double>& lengths, const std::vector<int>& part_labels, int unlabeled,
              int iterations, double cos_max_turn, int min_part_voxels, double fixed_margin,
-             double max_distance, unsigned hold_mask) {
+             double max_distance, unsigned hold_mask, bool hold_toward) {
             Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
             std::vector<PartShape> parts = part_shapes(starts, ends, width_axes, radii, rounded);
             ChainParams cp;
@@ -431,6 +431,7 @@ void bind_label(py::module_& m) {
             cp.fixed_margin = fixed_margin;
             cp.max_distance = max_distance;
             cp.hold_mask = hold_mask;
+            cp.hold_toward = hold_toward;
             {
               py::gil_scoped_release release;
               label_by_chains(g, lab, keep, parts, lengths, part_labels, unlabeled, cp);
@@ -448,11 +449,13 @@ void bind_label(py::module_& m) {
           py::arg("cos_max_turn") = 0.0, py::arg("min_part_voxels") = 3,
           py::arg("fixed_margin") = 100.0,
           py::arg("max_distance") = std::numeric_limits<double>::infinity(),
-          py::arg("hold_mask") = 0u,
+          py::arg("hold_mask") = 0u, py::arg("hold_toward") = false,
           "Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels "
           "(labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows "
           "(upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,); "
-          "hold_mask: bit q set keeps limb part q's direction (moved with its chain). "
+          "hold_mask: bit q set keeps limb part q's direction (moved with its chain); "
+          "hold_toward: a lower part of the mask only in a pass whose re-aiming would bring its "
+          "end nearer the nearest end of the mask's other lower parts. "
           "Writes the labels of every voxel not labeled `keep` in place (labels: writable "
           "(M,) int32). Returns the re-aimed (starts, ends) (K,3).")
       .def(

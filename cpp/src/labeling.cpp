@@ -1092,6 +1092,7 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
   frames.reserve(static_cast<size_t>(k));
   std::vector<long> count(static_cast<size_t>(k));
   std::vector<Eigen::Vector3d> sum(static_cast<size_t>(k));
+  std::vector<Eigen::Vector3d> moved_end(static_cast<size_t>(k), Eigen::Vector3d::Zero());
   for (int it = 0; it <= params.iterations; ++it) {
     frames.clear();
     for (const PartShape& q : parts) frames.emplace_back(q);
@@ -1131,7 +1132,16 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
     }
     // Upper parts turn about their fixed joint, then the lower parts start at the re-aimed
     // middle joint of their chain and turn about it (Fig. 7's re-centring, one part at a time).
-    for (int j = 0; j < 2; ++j)
+    for (int j = 0; j < 2; ++j) {
+      if (j == 1 && params.hold_toward) {
+        // the held parts' ends as their chains moved them this pass, before any re-aims
+        for (int q = 1; q < n_limb && q < 32; q += 2)
+          if ((params.hold_mask >> q) & 1u) {
+            const PartShape& s = parts[static_cast<size_t>(q)];
+            moved_end[static_cast<size_t>(q)] = s.end + (parts[static_cast<size_t>(q - 1)].end -
+                                                         s.start);
+          }
+      }
       for (int q = j; q < n_limb; q += 2) {
         PartShape& s = parts[static_cast<size_t>(q)];
         if (j == 1) {
@@ -1146,14 +1156,29 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
         const Eigen::Vector3d new_dir = unit_or_zero(mean - s.start);
         const double c =
             old_dir.x() * new_dir.x() + old_dir.y() * new_dir.y() + old_dir.z() * new_dir.z();
-        const bool held = q < 32 && ((params.hold_mask >> q) & 1u) != 0;
-        if (!held && count[static_cast<size_t>(q)] >= params.min_part_voxels &&
-            c >= params.cos_max_turn) {
-          const double l = lengths[static_cast<size_t>(q)];
-          s.end = Eigen::Vector3d(s.start.x() + l * new_dir.x(), s.start.y() + l * new_dir.y(),
-                                  s.start.z() + l * new_dir.z());
+        bool held = q < 32 && ((params.hold_mask >> q) & 1u) != 0;
+        const double l = lengths[static_cast<size_t>(q)];
+        const Eigen::Vector3d aimed(s.start.x() + l * new_dir.x(), s.start.y() + l * new_dir.y(),
+                                    s.start.z() + l * new_dir.z());
+        if (held && params.hold_toward && j == 1) {
+          // held only when the re-aiming turns the part toward another held part's end
+          double from = std::numeric_limits<double>::infinity(), to = from;
+          for (int o = 1; o < n_limb && o < 32; o += 2) {
+            if (o == q || ((params.hold_mask >> o) & 1u) == 0) continue;
+            const Eigen::Vector3d& other = moved_end[static_cast<size_t>(o)];
+            const double d_from = (s.end - other).norm();
+            if (d_from < from) {
+              from = d_from;
+              to = (aimed - other).norm();
+            }
+          }
+          held = to < from;
         }
+        if (!held && count[static_cast<size_t>(q)] >= params.min_part_voxels &&
+            c >= params.cos_max_turn)
+          s.end = aimed;
       }
+    }
   }
   for (int v = 0; v < m; ++v) {
     if (labels[v] == keep) continue;

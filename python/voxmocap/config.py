@@ -1251,6 +1251,30 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_swap_moved",
+                True,
+                "bool",
+                "with tracking.arm_swap_distance, the other reading of the hands the search put "
+                "together is tried too: the other arm right, the moved one searched for again "
+                "anywhere beside it (forearms keeping their voxels); taken when both arms "
+                "score tracking.arm_swap_margin higher together than the searched state and "
+                "than the other arm untangled, its hand ends arm_swap_distance from the other "
+                "one's and its forearm has arm_swap_support (Tracker._untangle_moved). CMU salsa "
+                "frame 17 (seeds 2, 3): the search moved the right arm onto the left hand, and "
+                "the left arm, untangled from it, went to the right hand's place",
+            ),
+            Key(
+                "arm_swap_reach",
+                250.0,
+                "float",
+                "the moved arm of tracking.arm_swap_moved is taken only with its hand within "
+                "this of its predicted or measured place: searched for anywhere, forearms "
+                "430-550 mm off scored 80-120 voxels higher (CMU salsa seed 1 frames 25, 36); "
+                "the true one of frame 17 lay 140 mm from the measured hand",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_clasp_distance",
                 170.0,
                 "float",
@@ -1266,6 +1290,18 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "4.9 / 4.9 deg; the other eight motions identical with 170",
                 unit="mm",
                 check=_non_negative,
+            ),
+            Key(
+                "arm_clasp_toward",
+                False,
+                "bool",
+                "with tracking.arm_clasp_distance, a lower arm is held in a labeling re-aiming "
+                "pass only when the re-aiming would bring its fingertips nearer the other "
+                "lower arm's (the one the clasped hands' merged hull drags); the other is "
+                "re-aimed as usual (LabelingParams.hold_toward; off: both held). Holding both, "
+                "the left forearm held where the prediction had it took 20-38 torso voxels "
+                "(CMU salsa frames 4-16) and the right one stayed with the left hand as the "
+                "hands parted (frame 17)",
             ),
             Key(
                 "arm_keep_distance",

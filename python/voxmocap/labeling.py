@@ -146,6 +146,12 @@ class LabelingParams:
         merge, and a forearm re-aimed at the centroid of its voxels turned 80-130 mm toward
         the other hand (CMU salsa frames 4-16, even from the true pose). The tracker sets it
         in frames whose prediction has the hands together (``tracking.arm_clasp_distance``).
+    hold_toward : with ``hold_lower_arms``, a lower arm is held in a re-aiming pass only when
+        the re-aiming would bring its fingertips nearer the other (held) lower arm's: the one
+        the merged hull of the clasped hands drags; the other re-aims as usual
+        (``tracking.arm_clasp_toward``). Holding both, the left forearm held where the
+        prediction had it took 20-38 torso voxels (CMU salsa frames 4-16), and the right one
+        stayed with the left hand as the hands parted (frame 17).
     fixed_margin : torso voxels whose nearest limb surface is this much (mm) farther than
         the torso's skip the later re-aiming passes.
     knee_min_sin : knees bent by more than asin(this) are measured where the thigh and calf
@@ -239,6 +245,7 @@ class LabelingParams:
     limb_radius_add: tuple[float, float] = (20.0, 0.0)
     thigh_radius_add: float = 20.0
     hold_lower_arms: bool = False
+    hold_toward: bool = False
 
 
 @dataclass
@@ -760,6 +767,7 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
         params.surface_max_distance,
         # the lower arms: parts 1 and 3 of the chains (arm_l, arm_r upper part first)
         0b1010 if params.hold_lower_arms else 0,
+        params.hold_toward,
     )
     if params.thigh_radius_add > 0:
         _thigh_voxels_from_lower_arms(

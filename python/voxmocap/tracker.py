@@ -236,6 +236,7 @@ class Tracker:
             head_top_upper_arm_distance=cfg.tracking.head_top_upper_arm_distance,
             lower_arm_axis=cfg.tracking.lower_arm_axis,
             shoulder_from_arm=cfg.tracking.shoulder_from_arm,
+            hold_toward=cfg.tracking.arm_clasp_toward,
         )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None
@@ -1189,10 +1190,12 @@ class Tracker:
             log.debug("limb search moved %s (score %.0f -> %.0f)", limb, before, score)
         if cfg.arm_swap_distance > 0:
             for limb in moved_arms:
-                fitted = self._untangle_arms(evidence, labeled, fitted, prior_mean, prior, limb)
+                fitted = self._untangle_arms(
+                    evidence, labeled, fitted, prior_mean, prior, jump, limb
+                )
         return fitted, prior_mean, prior
 
-    def _untangle_arms(self, evidence, labeled, fitted, prior_mean, prior, moved: str):
+    def _untangle_arms(self, evidence, labeled, fitted, prior_mean, prior, jump, moved: str):
         """After the limb search moved the arm ``moved`` so that its hand lies within
         ``tracking.arm_swap_distance`` of the other arm's hand, while the labeling measured
         the moved arm's hand at least that far from where it is now: the two hands may have
@@ -1220,36 +1223,98 @@ class Tracker:
         end_m = LIMB_ANGLES[moved][4]
         *_, end, up_a, lo_a = LIMB_ANGLES[other]
         P = np.asarray(self.model.points(fitted))
-        if np.linalg.norm(P[end] - P[end_m]) >= limit or not labeled.valid[end_m]:
-            return fitted
-        measured = np.asarray(labeled.points[end_m], dtype=float)
-        if np.linalg.norm(measured - P[end_m]) < limit:
+        if np.linalg.norm(P[end] - P[end_m]) >= limit:
             return fitted
         params = dataclasses.replace(_arm_search_params(cfg), forearms_cross=False, stay_weight=0.0)
-        # besides the grid, the arm's angles fitted to its own elbow and that hand
-        upper, _, _, middle, *_ = LIMB_ANGLES[other]
-        points = np.array(labeled.points, dtype=float, copy=True)
-        points[end] = measured
-        valid = np.zeros(len(points), bool)
-        valid[[upper, middle, end]] = True
-        valid &= np.all(np.isfinite(points), axis=1)
         idx = 7 + np.array(up_a + lo_a)
-        candidate = fitted.copy()
-        candidate[idx] = self._fit_limb_to(
-            SimpleNamespace(points=points, valid=valid), fitted, [upper, middle, end], idx
-        )[idx]
-        found, score, before = search_limb(
-            evidence, self.model, fitted, other, params, candidates=[candidate]
-        )
-        hand = np.asarray(self.model.points(found))[end]
-        if (
-            score - before < cfg.arm_swap_margin
-            or np.linalg.norm(hand - measured) >= limit
-            or lower_part_support(evidence, self.model, found, other, params) < cfg.arm_swap_support
-        ):
+        found, untangled = fitted, False
+        measured = np.asarray(labeled.points[end_m], dtype=float)
+        if labeled.valid[end_m] and np.linalg.norm(measured - P[end_m]) >= limit:
+            # besides the grid, the arm's angles fitted to its own elbow and that hand
+            upper, _, _, middle, *_ = LIMB_ANGLES[other]
+            points = np.array(labeled.points, dtype=float, copy=True)
+            points[end] = measured
+            valid = np.zeros(len(points), bool)
+            valid[[upper, middle, end]] = True
+            valid &= np.all(np.isfinite(points), axis=1)
+            candidate = fitted.copy()
+            candidate[idx] = self._fit_limb_to(
+                SimpleNamespace(points=points, valid=valid), fitted, [upper, middle, end], idx
+            )[idx]
+            found, score, before = search_limb(
+                evidence, self.model, fitted, other, params, candidates=[candidate]
+            )
+            hand = np.asarray(self.model.points(found))[end]
+            untangled = not (
+                score - before < cfg.arm_swap_margin
+                or np.linalg.norm(hand - measured) >= limit
+                or lower_part_support(evidence, self.model, found, other, params)
+                < cfg.arm_swap_support
+            )
+        if cfg.arm_swap_moved:
+            moved_found = self._untangle_moved(evidence, fitted, moved, other, params, jump)
+            if moved_found is not None:
+                pair = self._arm_pair_score
+                if not untangled or pair(evidence, moved_found, params) > pair(
+                    evidence, found, params
+                ):
+                    *_, up_m, lo_m = LIMB_ANGLES[moved]
+                    idx_m = 7 + np.array(up_m + lo_m)
+                    _widen(prior_mean, prior, moved_found, idx_m, cfg.limb_search_sigma)
+                    log.debug("%s searched again beside %s", moved, other)
+                    return moved_found
+        if not untangled:
             return fitted
         _widen(prior_mean, prior, found, idx, cfg.limb_search_sigma)
         log.debug("%s untangled from %s (score %.0f -> %.0f)", other, moved, before, score)
+        return found
+
+    def _arm_pair_score(self, evidence, state, params) -> float:
+        """Both arms' scores of ``state`` against the voxels (``params``: the forearms
+        keeping their voxels from each other)."""
+        from .limb_search import limb_score
+
+        return sum(limb_score(evidence, self.model, state, a, params) for a in ("arm_l", "arm_r"))
+
+    def _untangle_moved(self, evidence, fitted, moved: str, other: str, params, jump):
+        """``tracking.arm_swap_moved``: the other reading of hands the search put together
+        (``_untangle_arms``): the other arm is right and the search put the moved one on its
+        hand. The moved arm searched for again anywhere (``params``: no stay weight, the other
+        forearm an obstacle keeping its voxels); the state with it, when both arms then score
+        ``tracking.arm_swap_margin`` higher together, its hand lies within
+        ``arm_swap_reach`` of its predicted or measured place (``jump``, the search's
+        ``_ArmJump``, when there is one: anywhere, a forearm 430-550 mm off scored 80-120
+        higher, CMU salsa seed 1 frames 25, 36; the true one at frame 17 lay 140 mm from the
+        measured hand), its hand ends at least
+        ``arm_swap_distance`` from the other's, and its forearm has ``arm_swap_support`` of
+        its volume in voxels of its own; else None. CMU salsa frame 17 (seeds 2, 3): the
+        crossed hands part, the search finds the left arm right and moves the right one onto
+        the left hand; taking that right arm as the true one searched the left arm to the
+        right hand's place: both hands 200 mm off."""
+        from .limb_search import LIMB_ANGLES, lower_part_support, search_limb
+
+        cfg = self.config.tracking
+        found, _, _ = search_limb(evidence, self.model, fitted, moved, params)
+        P = np.asarray(self.model.points(found))
+        if np.linalg.norm(P[LIMB_ANGLES[moved][4]] - P[LIMB_ANGLES[other][4]]) < (
+            cfg.arm_swap_distance
+        ):
+            return None
+        gain = self._arm_pair_score(evidence, found, params) - self._arm_pair_score(
+            evidence, fitted, params
+        )
+        if jump is not None:
+            hand = LIMB_ANGLES[moved][4]
+            d = np.fmin(
+                np.linalg.norm(P[hand] - jump.predicted[hand]),
+                np.linalg.norm(P[hand] - jump.measured[hand]),
+            )
+            if not d <= cfg.arm_swap_reach:
+                return None
+        if gain < cfg.arm_swap_margin:
+            return None
+        if lower_part_support(evidence, self.model, found, moved, params) < cfg.arm_swap_support:
+            return None
         return found
 
     def _keep_searched_arms(self, voxels: Any, searched_from: np.ndarray, found: np.ndarray):

@@ -308,6 +308,10 @@ struct ChainParams {
   double max_distance = 150.0;  // mm: voxels farther outside every part stay unlabeled
   unsigned hold_mask = 0;       // bit q set: limb part q keeps its direction (moved with its
                                 // chain only): clasped hands, whose voxels merge
+  bool hold_toward = false;     // a part of hold_mask is held in a pass only when its
+                                // re-aiming would bring its end nearer the nearest end of the
+                                // mask's other parts (the hand the merged hull drags it to);
+                                // else it re-aims as any part
 };
 
 // Sec. 6.2 limb labeling by the nearest predicted part surface, the arm and leg chains
