@@ -1236,6 +1236,50 @@ def test_an_arm_the_search_put_on_the_other_hand_is_searched_again(walk, salsa_f
             np.testing.assert_array_equal(found, wrong)
 
 
+def test_an_arm_found_far_off_is_searched_for_again_near_its_prediction(walk, salsa_frames):
+    # tracking.arm_jump_stay: an arm found far from its predicted place (paying a jump
+    # penalty) is searched for again from the predicted angles with a stay weight, and that
+    # arm taken when it scores more, each less its penalty.
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+    from voxmocap.tracker import _arm_search_params, _ArmJump
+
+    model, frames = salsa_frames
+    voxels, x, truth = frames[18]
+    *_, hand, ua, la = LIMB_ANGLES["arm_l"]
+    idx = 7 + np.array(ua + la)
+    predicted = x.copy()
+    predicted[idx] += 0.15  # the prediction a little off the true arm
+    found = x.copy()
+    found[idx] = np.clip(x[idx] + [1.2, -1.0, 0.8, 1.0], model.lower[idx - 7], model.upper[idx - 7])
+    assert np.linalg.norm(model.points(found)[hand] - truth[hand]) > 200.0
+    evidence = VoxelEvidence.of(voxels)
+    jump = _ArmJump(np.asarray(model.points(predicted)), np.full((23, 3), np.nan),
+                    np.full(23, 100.0), 0.5)  # fmt: skip
+    cfg = default_config().replace(tracking={"arm_jump_stay": 100.0})
+    tracker = Tracker(walk.cameras, cfg)
+    tracker.model = model
+    params = _arm_search_params(cfg.tracking)
+    score = limb_score(evidence, model, found, "arm_l", params)
+    near = tracker._search_near_prediction(
+        evidence, x, predicted, "arm_l", params, jump, found, score
+    )
+    assert near is not None
+    assert np.linalg.norm(model.points(near[0])[hand] - truth[hand]) < 40.0
+    np.testing.assert_array_equal(near[0][:7], x[:7])
+    # a found arm that pays no penalty, or scores far more, stands
+    free = _ArmJump(jump.predicted, jump.measured, np.full(23, 2000.0), 0.5)
+    assert (
+        tracker._search_near_prediction(evidence, x, predicted, "arm_l", params, free, found, score)
+        is None
+    )
+    assert (
+        tracker._search_near_prediction(
+            evidence, x, predicted, "arm_l", params, jump, found, score + 2000.0
+        )
+        is None
+    )
+
+
 def test_hands_truly_close_are_not_untangled(walk, salsa_frames, monkeypatch):
     # CMU salsa frame 22: the hands 68 mm apart; the search moves the folded left arm back
     # next to the right hand, which stays where it is.

@@ -1217,6 +1217,27 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_jump_stay",
+                0.0,
+                "float",
+                "when the arm the limb search found pays a jump penalty "
+                "(tracking.arm_jump_weight), the arm is searched for again from its predicted "
+                "angles with this stay weight "
+                "(score per radian away from them), and that arm taken when it scores more, "
+                "each less its jump penalty (Tracker._search_near_prediction; 0: off). The "
+                "grid search's best is the voxels' alone: CMU salsa seed 5 frame 36, a lost "
+                "arm found 491 mm off scoring 190 (penalty 69, forgiven above arm_lost_accept), "
+                "the true one 143; from the prediction with 100: 139, 49 mm off. Seeds 0-3 with "
+                "0 / 100: CMU salsa hands 51.2 / 48.2 mm, MPJPE 29.9 / 29.5; CMU walk hands "
+                "65.8 / 65.0 (seeds 4-5 identical); salsa seeds 4-5 hands 60.9 / 55.0; but "
+                "jumping jack seed 2 MPJPE 19.9 / 22.3, elbow flexion 4.8 / 5.4 deg over the "
+                "seeds (frames 6-7: the right arm's prediction 970 mm off, searched near it). "
+                "Only with the arm found near scoring arm_lost_accept: salsa hands 49.6, CMU "
+                "walk 36.1 (hands 66.4, seed 2 worse); only for a lost arm: salsa hands 51.1, "
+                "the jumping jack as with 100: off",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_swap_distance",
                 100.0,
                 "float",

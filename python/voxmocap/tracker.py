@@ -1174,6 +1174,18 @@ class Tracker:
                         gain = score - before + jump.penalty(self.model.points(fitted), limb)
                 if score >= cfg.arm_lost_accept:
                     gain = score - before
+            if arm and jump is not None and cfg.arm_jump_stay > 0:
+                near = self._search_near_prediction(
+                    evidence, fitted, prior_mean, limb, arm_params, jump, found, score
+                )
+                if near is not None:
+                    found, score = near
+                    gain = (
+                        score
+                        - before
+                        - jump.penalty(self.model.points(found), limb)
+                        + jump.penalty(self.model.points(fitted), limb)
+                    )
             if gain < margin:
                 continue
             if arm and not self._forearm_supported(evidence, found, fitted, limb, arm_params):
@@ -1194,6 +1206,36 @@ class Tracker:
                     evidence, labeled, fitted, prior_mean, prior, jump, limb
                 )
         return fitted, prior_mean, prior
+
+    def _search_near_prediction(
+        self, evidence, fitted, predicted, limb: str, params, jump, found, score: float
+    ):
+        """``tracking.arm_jump_stay``: when the arm the search ``found`` (scoring ``score``)
+        pays a jump penalty (``jump``, an ``_ArmJump``: far from its predicted, measured and
+        earlier places), the arm searched for again from its predicted angles (``predicted``,
+        the prediction's state) with that stay weight per radian. Returns (state, score) of
+        the one found so when, less its jump penalty, it scores higher than ``found`` less
+        its own; else None. The grid search's best is the voxels' alone, and a wrong arm
+        far off can score more than the true one near the prediction (CMU salsa seed 5
+        frame 36: 190 with the hand 491 mm off, the jump penalty 69, and forgiven above
+        ``arm_lost_accept`` for an arm lost; searched from the predicted arm with a stay
+        weight of 100: 139 with it 49 mm off). Off by default: the prediction can be the
+        wrong place (jumping jack seed 2 frames 6-7: a right arm predicted 970 mm off)."""
+        from .limb_search import LIMB_ANGLES, search_limb
+
+        penalty = jump.penalty(self.model.points(found), limb)
+        if penalty <= 0.0:
+            return None
+        *_, up_a, lo_a = LIMB_ANGLES[limb]
+        idx = 7 + np.array(up_a + lo_a)
+        start = np.array(fitted, dtype=float, copy=True)
+        start[idx] = predicted[idx]
+        stay = dataclasses.replace(params, stay_weight=self.config.tracking.arm_jump_stay)
+        near, near_score, _ = search_limb(evidence, self.model, start, limb, stay)
+        if near_score - jump.penalty(self.model.points(near), limb) <= score - penalty:
+            return None
+        log.debug("limb search: %s searched near its prediction (score %.0f)", limb, near_score)
+        return near, near_score
 
     def _untangle_arms(self, evidence, labeled, fitted, prior_mean, prior, jump, moved: str):
         """After the limb search moved the arm ``moved`` so that its hand lies within
