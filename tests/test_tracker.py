@@ -1312,3 +1312,114 @@ def test_clasped_hands_hold_the_lower_arms_in_the_labeling(walk, salsa_frames):
         tracker = Tracker(walk.cameras, cfg)
         tracker.model = model
         assert tracker._frame_labeling(frames[frame][1]).hold_lower_arms is held
+
+
+@pytest.fixture(scope="module")
+def hanging_arm_frame():
+    """Frame 3 of the true walk's body voxels (25 mm), the right arm hanging, and the same
+    voxels with four fifths of the right forearm's left (a thin forearm the carving lost in
+    pieces); its body model, true state and points."""
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel
+
+    sm = synth.SubjectModel("adult_male")
+    motion = synth.make_motion("walk", sm, fps=10.0)
+    centers, parts = synth.body_voxels(sm.primitives(motion, 3), sm.surface.part)
+
+    def voxels(c):
+        return SimpleNamespace(
+            indices=np.round(c / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
+        )
+
+    lower_arm_r = 7  # Fig. 17
+    forearm = parts == lower_arm_r
+    kept = ~forearm | (np.random.default_rng(0).random(len(parts)) < 0.2)
+    model = BodyModel(sm.dimensions)
+    return voxels(centers), voxels(centers[kept]), model, motion.states[3], motion.points[3]
+
+
+def test_a_thin_hanging_forearm_is_supported_in_the_looser_carve(walk, hanging_arm_frame):
+    # tracking.arm_search_support_misses: the search finds the true hanging right forearm, of
+    # which the frame's voxels hold a fifth (support below arm_search_lower_support), against
+    # a fitted one folded up into empty space; its support counted in the looser carve (here
+    # the whole forearm: a carve that one camera's missed silhouette did not cut) lets it
+    # replace the fit, only when the arm hangs (arm_search_support_below) and lies near where
+    # it was (arm_search_support_near).
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, lower_part_support
+
+    full, thin, model, truth, points = hanging_arm_frame
+    *_, shoulder, _, hand, _, lo = LIMB_ANGLES["arm_r"]
+    assert points[hand][2] < points[shoulder][2] - 500.0  # the arm hangs
+    assert lower_part_support(VoxelEvidence.of(thin), model, truth, "arm_r") < 0.25
+    assert lower_part_support(VoxelEvidence.of(full), model, truth, "arm_r") > 0.6
+    folded = truth.copy()
+    folded[7 + lo[1]] = model.upper[lo[1]]  # the hand 500+ mm off
+    assert np.linalg.norm(model.points(folded)[hand] - points[hand]) > 400.0
+    unexplained = SimpleNamespace(used=np.zeros(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+
+    class Loose:  # the looser carve of the frame's masks
+        def carve(self, masks):
+            assert masks == ["frame's masks"]
+            return full
+
+    def search(misses, below=0.0, jump_weight=0.0):
+        cfg = default_config().replace(
+            tracking={
+                "arm_jump_weight": jump_weight,
+                "arm_search_support_misses": misses,
+                "arm_search_support_below": below,
+            }
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        if misses:
+            tracker._loose_carver = Loose()
+        tracker._frame_masks = ["frame's masks"]
+        if jump_weight:
+            tracker._previous = folded  # tracked folded the frame before, standing still
+        found, _, _ = tracker._search_limbs(thin, labeled, unexplained, folded, folded, np.eye(22))
+        return np.linalg.norm(model.points(found)[hand] - points[hand])
+
+    assert search(0) > 400.0  # the frame's voxels alone: refused, the fit kept
+    assert search(1) < 80.0
+    assert search(1, below=800.0) > 400.0  # a hand "not hanging low enough"
+    # found 500+ mm beyond the jump penalty's allowance: the frame's voxels decide
+    assert search(1, jump_weight=0.01) > 400.0
+
+
+def test_the_looser_carve_keeps_a_forearm_one_view_missed(walk):
+    # tracking.arm_search_support_misses: the right forearm and hand erased from one camera's
+    # silhouette are carved away from the frame's voxels but kept in the looser carve that
+    # lets a sample off one more camera count (measured: support 0.00 and 1.05).
+    import json
+
+    import cv2
+
+    from voxmocap import BodyModel
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, lower_part_support
+
+    dims = json.loads((walk.path / "groundtruth" / "body.json").read_text())["parts"]
+    model = BodyModel(dims)
+    state = np.genfromtxt(walk.path / "groundtruth" / "state.csv", delimiter=",", skip_header=1)
+    truth = state[1, 2:]
+    *_, elbow, hand, _, _ = LIMB_ANGLES["arm_r"]
+    P = np.asarray(model.points(truth))
+    masks = [m.copy() for m in walk.masks(1)]
+    camera = walk.cameras[0]
+    ends = np.round(np.asarray(camera.project(P[[elbow, hand]]))).astype(int)
+    mid = P[[elbow, hand]].mean(axis=0)
+    width = np.asarray(camera.project(np.array([mid, mid + [0.0, 0.0, 120.0]])))
+    thickness = int(np.ceil(np.linalg.norm(width[1] - width[0])))
+    cv2.line(masks[0], tuple(map(int, ends[0])), tuple(map(int, ends[1])), 0, thickness)
+    supports = []
+    for misses in (0, 1):
+        cfg = default_config().replace(tracking={"arm_search_support_misses": misses})
+        tracker = Tracker(walk.cameras, cfg, volume=walk.volume)
+        evidence = VoxelEvidence.of(tracker.process(masks).voxels)
+        if misses:
+            evidence = tracker._loose_evidence(evidence)
+        else:
+            assert tracker._loose_carver is None
+        supports.append(lower_part_support(evidence, model, truth, "arm_r"))
+    assert supports[0] < 0.1 and supports[1] > 0.6, supports

@@ -1217,6 +1217,48 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_search_support_misses",
+                1,
+                "int",
+                "the forearm support of an arm the limb search found "
+                "(tracking.arm_search_lower_support, arm_search_weak_support) is counted in a "
+                "second carve of the frame, made only then, in which a sample off this many "
+                "more cameras' silhouettes than carve.max_misses allows still counts as inside: "
+                "calibration error and a 1-pixel erosion carve a thin forearm or hand away at "
+                "25 mm (CMU walk: true forearms with 0.02-0.2 of their volume in voxels of "
+                "their own have 0.2-0.45 in that carve; found arms 40-200 mm closer to the "
+                "truth were refused). The search and its scores keep the frame's voxels (the "
+                "looser carve's ghosts drew arms 300-700 mm off). 0: the frame's voxels",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_search_support_near",
+                120.0,
+                "float",
+                "tracking.arm_search_support_misses counts only for a found arm whose elbow "
+                "and hand lie together at most this far beyond the allowances of "
+                "tracking.arm_jump_weight (the mm it pays for; no limit in a frame without a "
+                "jump penalty); a farther one's support is counted in the frame's voxels. The "
+                "looser carve's fattened chest gave a forearm folded across it (studio "
+                "jumping jack seed 3 frames 11 and 35: hand 830-920 mm off, 300 and 520 mm "
+                "beyond) 0.6-0.8 of its volume, against 0.08-0.19 in the frame's voxels",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "arm_search_support_below",
+                0.0,
+                "float",
+                "tracking.arm_search_support_misses counts only for a found arm whose hand "
+                "lies more than this below its shoulder along the torso's axis (0: below the "
+                "shoulder). Raised over the head the looser carve gave the studio jumping "
+                "jack's arms 0.4-0.56 where the frame's voxels had 0.12-0.23, and its found "
+                "arms were no better: seeds 0-3 elbow flexion 4.8 -> 5.4 deg counting every "
+                "arm there, 4.8 with this (CMU walk hands 61.3 / 62.3 mm); the CMU walk's thin "
+                "forearms hang",
+                unit="mm",
+            ),
+            Key(
                 "arm_swap_distance",
                 100.0,
                 "float",

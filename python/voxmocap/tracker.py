@@ -216,6 +216,21 @@ class Tracker:
             min_views=cfg.carve.min_views,
             max_misses=_max_misses(cfg.carve.max_misses),
         )
+        # tracking.arm_search_support_misses: a second carve of the frame, made only when the
+        # arms' search found an arm, that lets a sample off more cameras' silhouettes count
+        self._loose_carver = None
+        if cfg.tracking.arm_search_support_misses > 0:
+            self._loose_carver = Carver(
+                self.cameras,
+                cfg.carve.voxel_size,
+                self.volume,
+                samples=cfg.carve.samples,
+                outside=cfg.carve.outside,
+                min_views=cfg.carve.min_views,
+                max_misses=_max_misses(cfg.carve.max_misses)
+                + cfg.tracking.arm_search_support_misses,
+            )
+        self._frame_masks: list | None = None
         self._cleanup = None
         if cfg.segment.cleanup:
             from .segment import Cleanup
@@ -334,6 +349,7 @@ class Tracker:
         with _Timer(timings, "carve"):
             masks, ignored = self._drop_empty_views(masks)
             voxels = self._carver.carve(masks)
+        self._frame_masks = masks
         result = FrameResult(
             frame=frame, status="lost", voxels=voxels, timings_ms=timings, n_voxels=len(voxels)
         )
@@ -1100,6 +1116,7 @@ class Tracker:
         lost_params = dataclasses.replace(arm_params, stay_weight=0.0, grid=cfg.arm_lost_grid)
         leg_params = LimbSearchParams(keep_start=cfg.limb_search_keep_start)
         evidence = None
+        loose = None  # the found forearms' support evidence (tracking.arm_search_support_misses)
         prior = np.array(prior, copy=True)
         prior_mean = np.array(prior_mean, copy=True)
         jump = _ArmJump.of(self, prior_mean, labeled)
@@ -1175,7 +1192,14 @@ class Tracker:
                     gain = score - before
             if gain < margin:
                 continue
-            if arm and not self._forearm_supported(evidence, found, fitted, limb, arm_params):
+            supported_in = evidence
+            if arm and self._loose_support_applies(found, limb, jump):
+                # tracking.arm_search_support_misses: the found forearm's own voxels counted
+                # in a carve that keeps thin parts (made once a frame, when needed)
+                if loose is None:
+                    loose = self._loose_evidence(evidence)
+                supported_in = loose
+            if arm and not self._forearm_supported(supported_in, found, fitted, limb, arm_params):
                 continue
             if arm and clasped and not self._clasped(found):
                 # hands held together stay so: a search that parts them took a wrong arm
@@ -1191,6 +1215,37 @@ class Tracker:
             for limb in moved_arms:
                 fitted = self._untangle_arms(evidence, labeled, fitted, prior_mean, prior, limb)
         return fitted, prior_mean, prior
+
+    def _loose_support_applies(self, found: np.ndarray, limb: str, jump: Any) -> bool:
+        """Whether the forearm support of the arm ``found`` by the limb search is counted in
+        the looser carve of ``tracking.arm_search_support_misses``: its hand lies below its
+        shoulder along the torso's axis by more than ``arm_search_support_below`` and its
+        elbow and hand lie at most ``arm_search_support_near`` beyond the allowances of
+        the jump penalty ``jump`` (when there is one)."""
+        from .limb_search import LIMB_ANGLES
+
+        cfg = self.config.tracking
+        if self._loose_carver is None:
+            return False
+        _, _, shoulder, _, end, *_ = LIMB_ANGLES[limb]
+        P = np.asarray(self.model.points(found))
+        R = np.asarray(self.model.part_poses(found)[_TORSO])[:3, :3]
+        if float((R.T @ (P[end] - P[shoulder]))[2]) >= -cfg.arm_search_support_below:
+            return False
+        return jump is None or jump.excess(P, limb) <= cfg.arm_search_support_near
+
+    def _loose_evidence(self, evidence: Any) -> Any:
+        """The evidence of tracking.arm_search_support_misses: the frame's silhouettes carved
+        again letting a sample off that many more cameras count; the frame's own ``evidence``
+        when there are no masks to carve."""
+        from .limb_search import VoxelEvidence
+
+        if self._frame_masks is None:
+            return evidence
+        voxels = self._loose_carver.carve(self._frame_masks)
+        if len(voxels.indices) == 0:
+            return evidence
+        return VoxelEvidence.of(voxels)
 
     def _untangle_arms(self, evidence, labeled, fitted, prior_mean, prior, moved: str):
         """After the limb search moved the arm ``moved`` so that its hand lies within
@@ -1690,6 +1745,11 @@ class _ArmJump:
         return cls(P, measured, allow, cfg.arm_jump_weight, earlier, allow_earlier)
 
     def penalty(self, points: np.ndarray, limb: str) -> float:
+        return self.weight * self.excess(points, limb)
+
+    def excess(self, points: np.ndarray, limb: str) -> float:
+        """The mm by which the limb's elbow and hand in ``points`` lie beyond their
+        allowances (summed): what :meth:`penalty` charges per ``weight``."""
         from .limb_search import LIMB_ANGLES
 
         rows = list(LIMB_ANGLES[limb][3:5])  # middle (elbow), end (hand)
@@ -1700,7 +1760,7 @@ class _ArmJump:
         if self.earlier is not None:
             d_early = np.linalg.norm(p - self.earlier[rows], axis=1)
             excess = np.fmin(excess, np.maximum(d_early - self.allow_earlier[rows], 0.0))
-        return self.weight * float(np.sum(excess))
+        return float(np.sum(excess))
 
 
 def _upright_as(state: np.ndarray, reference: np.ndarray, max_angle: float = 45.0) -> bool:
