@@ -1241,7 +1241,9 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "jump penalty); a farther one's support is counted in the frame's voxels. The "
                 "looser carve's fattened chest gave a forearm folded across it (studio "
                 "jumping jack seed 3 frames 11 and 35: hand 830-920 mm off, 300 and 520 mm "
-                "beyond) 0.6-0.8 of its volume, against 0.08-0.19 in the frame's voxels",
+                "beyond) 0.6-0.8 of its volume, against 0.08-0.19 in the frame's voxels "
+                "(with arm_search_support_below at 0, 60-250 mm the same there; no limit: "
+                "its unsmoothed hands 32 -> 89 mm)",
                 unit="mm",
                 check=_non_negative,
             ),
@@ -1255,7 +1257,11 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "jack's arms 0.4-0.56 where the frame's voxels had 0.12-0.23, and its found "
                 "arms were no better: seeds 0-3 elbow flexion 4.8 -> 5.4 deg counting every "
                 "arm there, 4.8 with this (CMU walk hands 61.3 / 62.3 mm); the CMU walk's thin "
-                "forearms hang",
+                "forearms hang. Seeds 0-3 with the three keys' defaults against "
+                "arm_search_support_misses 0: CMU walk MPJPE 36.0 -> 35.4, hands 65.8 -> 62.3 "
+                "mm; jumping jack 24.5 -> 24.0, hands 31.7 -> 28.2; salsa 30.2 -> 30.1; CMU "
+                "jumps 25.3 -> 25.2; the other five the same (bench/README.md, Session 11: "
+                "cmuwalk3)",
                 unit="mm",
             ),
             Key(
