@@ -207,29 +207,23 @@ class Tracker:
             from . import set_num_threads
 
             set_num_threads(cfg.runtime.threads)
-        self._carver = Carver(
-            self.cameras,
-            cfg.carve.voxel_size,
-            self.volume,
-            samples=cfg.carve.samples,
-            outside=cfg.carve.outside,
-            min_views=cfg.carve.min_views,
-            max_misses=_max_misses(cfg.carve.max_misses),
-        )
-        # tracking.arm_search_support_misses: a second carve of the frame, made only when the
-        # arms' search found an arm, that lets a sample off more cameras' silhouettes count
-        self._loose_carver = None
-        if cfg.tracking.arm_search_support_misses > 0:
-            self._loose_carver = Carver(
+
+        def carver(more_misses: int = 0) -> Carver:
+            return Carver(
                 self.cameras,
                 cfg.carve.voxel_size,
                 self.volume,
                 samples=cfg.carve.samples,
                 outside=cfg.carve.outside,
                 min_views=cfg.carve.min_views,
-                max_misses=_max_misses(cfg.carve.max_misses)
-                + cfg.tracking.arm_search_support_misses,
+                max_misses=_max_misses(cfg.carve.max_misses) + more_misses,
             )
+
+        self._carver = carver()
+        # tracking.arm_search_support_misses: a second carve of the frame, made only when the
+        # arms' search found an arm, that lets a sample off more cameras' silhouettes count
+        misses = cfg.tracking.arm_search_support_misses
+        self._loose_carver = carver(misses) if misses > 0 else None
         self._frame_masks: list | None = None
         self._cleanup = None
         if cfg.segment.cleanup:
@@ -1544,7 +1538,8 @@ class Tracker:
         """``filter.twist_hold``: the upper-arm twists' process noise for this frame's
         prediction, ``filter.twist_hold_factor`` of the configured one where the arm's elbow
         is bent less than ``filter.twist_hold`` degrees and the shoulder flexion is within
-        ``filter.twist_hold_flexion`` of zero in the filter's state (the last frame's pose):
+        ``filter.twist_hold_flexion`` of zero (or of 180°: |sin| below the limit's, away from
+        the gimbal lock at ±90°) in the filter's state (the last frame's pose):
         with the elbow straight the twist moves no measured point and wandered with the
         labeling's noise, and a wrong twist turns the next frame's bent forearm."""
         f = self.config.filter
