@@ -38,8 +38,10 @@ _SEGMENTS = tuple(
     for _, upper, lower, joint, middle, end in LIMBS
     for part, a, b in ((upper, joint, middle), (lower, middle, end))
 )
-# Each entry of _SEGMENTS' mirror part's entry (left arm <-> right arm, left leg <-> right leg).
-_MIRROR = (2, 3, 0, 1, 6, 7, 4, 5)
+# Each entry of _SEGMENTS' mirror part's entry (left arm <-> right arm, left leg <-> right leg),
+# by name, so it follows LIMBS' order.
+_SEGMENT_NAMES = [PART_NAMES[p] for p, _, _ in _SEGMENTS]
+_MIRROR = tuple(_SEGMENT_NAMES.index(n[:-1] + {"l": "r", "r": "l"}[n[-1]]) for n in _SEGMENT_NAMES)
 
 
 def limb_outside(centers: np.ndarray, voxel_size: float, points: np.ndarray) -> np.ndarray:
