@@ -393,7 +393,7 @@ def test_twist_hold_keeps_a_straight_arms_twist_and_leaves_a_bent_one():
         0.0,
         45.0,
     )
-    assert params_from_config(default_config()).twist_hold == 25.0  # the runs' default
+    assert params_from_config(default_config()).twist_hold == 35.0  # the runs' default
     assert SmoothParams().twist_hold == 0.0  # the plain smoother
     with pytest.raises(ValueError, match="twist_hold"):
         SmoothParams(twist_hold=-1.0)

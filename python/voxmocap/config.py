@@ -1535,32 +1535,39 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "noise_scale",
-                1.5,
+                1.3,
                 "float",
                 "factor on that noise; smaller: smoother (seeds 0-3 of the nine accuracy "
-                "motions: 1.5 and 2 better than the filter on every measure, 1 not)",
+                "motions: 1.5 and 2 better than the filter on every measure, 1 not; 1.3 with "
+                "outlier 5.5 and twist_hold 35 against 1.5 / 0 / 25: precision lower on all "
+                "nine, jumping jack 4.28 -> 3.99 deg (seeds 4-5 4.17 -> 3.94, colour 3.78 -> "
+                "3.68), the turn's knee flexion 2.34 -> 2.43 deg; bench/README.md Session 11: "
+                "smooth11)",
                 check=_positive,
             ),
             Key(
                 "outlier",
-                0.0,
+                5.5,
                 "float",
                 "0 (off) or the threshold k of the smoother's outlier test: a limb's evidence "
                 "in a frame that disagrees with the rest of its segment more than k^2 times "
-                "the segment's median gets the weight (k^2 / that ratio)^2 (off: it costs the "
-                "reach's hands 2 mm, bench/README.md Session 10: jjprec)",
+                "the segment's median gets the weight (k^2 / that ratio)^2 (3 costs the "
+                "reach's hands 2 mm, bench/README.md Session 10: jjprec; 5 and below cost them "
+                "0.7-1.4 mm, 6 and above leave them; 5.5 with noise_scale 1.3, Session 11: "
+                "smooth11)",
                 check=_non_negative,
             ),
             Key(
                 "twist_hold",
-                25.0,
+                35.0,
                 "float",
                 "0 (off) or an elbow flexion: from one frame to the next where an arm's elbow "
                 "(smoothed) is bent less than this in both and its shoulder flexion within "
                 "twist_hold_flexion of zero, its upper-arm twist (θ7 / θ8, unobservable with the "
                 "elbow straight) keeps twist_hold_factor of its process noise. Seeds 0-3 with "
                 "filter.twist_hold 25, 0 -> 25: jumping jack precision 4.45 -> 4.27 deg, the "
-                "other eight within 0.1 mm; 40: 4.21 deg but the turn's hands 25.4 -> 25.6 mm",
+                "other eight within 0.1 mm; 40: 4.21 deg but the turn's hands 25.4 -> 25.6 mm; 35 "
+                "with noise_scale 1.3 and outlier 5.5 (Session 11: smooth11)",
                 unit="deg",
                 check=_non_negative,
             ),
