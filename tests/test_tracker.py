@@ -725,7 +725,7 @@ def test_an_arm_that_scored_badly_for_frames_in_a_row_is_searched_for_anywhere(
     search = ls.search_limb
     with monkeypatch.context() as m:
         m.setattr(ls, "search_limb", lambda *a, **k: grids.append(a[4].grid) or search(*a, **k))
-        run(2, **lost, arm_lost_grid=9)
+        run(2, **lost, arm_lost_grid=9, arm_jump_stay=0.0)  # no search near the prediction
     # both arms searched each frame; the lost right arm's second search on its own grid
     assert grids == [13, 13, 13, 13, 9]
     offs, _ = run(3, **{**lost, "arm_lost_accept": good + 1.0})  # found, but not good enough
@@ -1255,7 +1255,11 @@ def test_an_arm_found_far_off_is_searched_for_again_near_its_prediction(walk, sa
     evidence = VoxelEvidence.of(voxels)
     jump = _ArmJump(np.asarray(model.points(predicted)), np.full((23, 3), np.nan),
                     np.full(23, 100.0), 0.5)  # fmt: skip
-    cfg = default_config().replace(tracking={"arm_jump_stay": 100.0})
+    # (the true arm scores 35 against these exact 25 mm voxels: below the default
+    # tracking.arm_jump_stay_score, set for the bench's carved ones; unguarded here)
+    cfg = default_config().replace(
+        tracking={"arm_jump_stay": 100.0, "arm_jump_stay_score": -1000.0}
+    )
     tracker = Tracker(walk.cameras, cfg)
     tracker.model = model
     params = _arm_search_params(cfg.tracking)
@@ -1278,6 +1282,47 @@ def test_an_arm_found_far_off_is_searched_for_again_near_its_prediction(walk, sa
         )
         is None
     )
+
+
+def test_an_arm_near_a_wrong_prediction_is_not_taken(walk, salsa_frames):
+    # tracking.arm_jump_stay_score: the prediction can be the wrong place (jumping jack seed 2
+    # frames 6-7: a right arm predicted 970 mm off); the true arm found far from it pays a
+    # large jump penalty, and the arm searched for near the prediction, explaining few
+    # voxels, is not taken for it.
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+    from voxmocap.tracker import _arm_search_params, _ArmJump
+
+    model, frames = salsa_frames
+    voxels, x, truth = frames[18]
+    *_, hand, ua, la = LIMB_ANGLES["arm_l"]
+    idx = 7 + np.array(ua + la)
+    predicted = x.copy()
+    predicted[idx] = np.clip(x[idx] + [1.2, -1.0, 0.8, 1.0], model.lower[idx - 7],
+                             model.upper[idx - 7])  # fmt: skip
+    P = np.asarray(model.points(predicted))
+    assert np.linalg.norm(P[hand] - truth[hand]) > 200.0
+    evidence = VoxelEvidence.of(voxels)
+    jump = _ArmJump(P, np.full((23, 3), np.nan), np.full(23, 100.0), 2.0)
+    found = x.copy()  # the true arm, far from the prediction
+    found_pays = jump.penalty(model.points(found), "arm_l")
+    assert found_pays > 0.0
+    results = {}
+    for guard in (-1000.0, 60.0):
+        cfg = default_config().replace(
+            tracking={"arm_jump_stay": 100.0, "arm_jump_stay_score": guard}
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        params = _arm_search_params(cfg.tracking)
+        score = limb_score(evidence, model, found, "arm_l", params)
+        results[guard] = tracker._search_near_prediction(
+            evidence, x, predicted, "arm_l", params, jump, found, score
+        )
+    near = results[-1000.0]
+    assert near is not None  # without the guard, the arm near the wrong prediction is taken
+    assert near[1] < 0.0
+    assert np.linalg.norm(model.points(near[0])[hand] - truth[hand]) > 200.0
+    assert results[60.0] is None
 
 
 def test_hands_truly_close_are_not_untangled(walk, salsa_frames, monkeypatch):

@@ -1288,7 +1288,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
             Key(
                 "arm_jump_stay",
-                0.0,
+                100.0,
                 "float",
                 "when the arm the limb search found pays a jump penalty "
                 "(tracking.arm_jump_weight), the arm is searched for again from its predicted "
@@ -1304,8 +1304,21 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "seeds (frames 6-7: the right arm's prediction 970 mm off, searched near it). "
                 "Only with the arm found near scoring arm_lost_accept: salsa hands 49.6, CMU "
                 "walk 36.1 (hands 66.4, seed 2 worse); only for a lost arm: salsa hands 51.1, "
-                "the jumping jack as with 100: off",
+                "the jumping jack as with 100. With tracking.arm_jump_stay_score (60) the "
+                "jumping jack is main's; see there",
                 check=_non_negative,
+            ),
+            Key(
+                "arm_jump_stay_score",
+                60.0,
+                "float",
+                "the arm tracking.arm_jump_stay found near the prediction is taken only when it "
+                "scores at least this against the voxels (the prediction can be the wrong "
+                "place: jumping jack seed 2 frames 6-7, the right arm predicted 970 mm off, the "
+                "arm near it scoring 30 and 44 against the true one's 100 and 150). Seeds 0-3, "
+                "arm_jump_stay 100 with -1000 (no guard) / 60: jumping jack MPJPE 25.2 / 24.0 "
+                "(main 24.0), hands 35.8 / 29.7, elbow flexion 5.3 / 4.4 deg; CMU salsa hands "
+                "46.7 / 46.8 (main 50.1); 40 measured as 60)",
             ),
             Key(
                 "arm_search_support_misses",

@@ -1264,8 +1264,9 @@ class Tracker:
         far off can score more than the true one near the prediction (CMU salsa seed 5
         frame 36: 190 with the hand 491 mm off, the jump penalty 69, and forgiven above
         ``arm_lost_accept`` for an arm lost; searched from the predicted arm with a stay
-        weight of 100: 139 with it 49 mm off). Off by default: the prediction can be the
-        wrong place (jumping jack seed 2 frames 6-7: a right arm predicted 970 mm off)."""
+        weight of 100: 139 with it 49 mm off). The prediction can be the wrong place
+        (jumping jack seed 2 frames 6-7: a right arm predicted 970 mm off): the arm found near
+        it is taken only when it scores ``tracking.arm_jump_stay_score``."""
         from .limb_search import LIMB_ANGLES, search_limb
 
         penalty = jump.penalty(self.model.points(found), limb)
@@ -1275,8 +1276,15 @@ class Tracker:
         idx = 7 + np.array(up_a + lo_a)
         start = np.array(fitted, dtype=float, copy=True)
         start[idx] = predicted[idx]
-        stay = dataclasses.replace(params, stay_weight=self.config.tracking.arm_jump_stay)
+        cfg = self.config.tracking
+        stay = dataclasses.replace(params, stay_weight=cfg.arm_jump_stay)
         near, near_score, _ = search_limb(evidence, self.model, start, limb, stay)
+        if near_score < cfg.arm_jump_stay_score:
+            # the prediction can be the wrong place (jumping jack seed 2 frames 6-7: a right
+            # arm predicted 970 mm off, the one found near it scoring 30 and 44 against the
+            # true one far off scoring 100 and 150): an arm near it must explain the voxels
+            log.debug("limb search: %s near its prediction scores %.0f", limb, near_score)
+            return None
         if near_score - jump.penalty(self.model.points(near), limb) <= score - penalty:
             return None
         log.debug("limb search: %s searched near its prediction (score %.0f)", limb, near_score)
