@@ -225,6 +225,7 @@ class Tracker:
         misses = cfg.tracking.arm_search_support_misses
         self._loose_carver = carver(misses) if misses > 0 else None
         self._frame_masks: list | None = None
+        self._process_std: tuple | None = None  # ([filter] section, (22,) std): _hold_twists
         self._cleanup = None
         if cfg.segment.cleanup:
             from .segment import Cleanup
@@ -1378,12 +1379,10 @@ class Tracker:
                 < cfg.arm_swap_support
             )
         if cfg.arm_swap_moved:
-            moved_found = self._untangle_moved(evidence, fitted, moved, other, params, jump)
-            if moved_found is not None:
-                pair = self._arm_pair_score
-                if not untangled or pair(evidence, moved_found, params) > pair(
-                    evidence, found, params
-                ):
+            searched = self._untangle_moved(evidence, fitted, moved, other, params, jump)
+            if searched is not None:
+                moved_found, moved_score = searched
+                if not untangled or moved_score > self._arm_pair_score(evidence, found, params):
                     *_, up_m, lo_m = LIMB_ANGLES[moved]
                     idx_m = 7 + np.array(up_m + lo_m)
                     _widen(prior_mean, prior, moved_found, idx_m, cfg.limb_search_sigma)
@@ -1413,10 +1412,10 @@ class Tracker:
         higher, CMU salsa seed 1 frames 25, 36; the true one at frame 17 lay 140 mm from the
         measured hand), its hand ends at least
         ``arm_swap_distance`` from the other's, and its forearm has ``arm_swap_support`` of
-        its volume in voxels of its own; else None. CMU salsa frame 17 (seeds 2, 3): the
-        crossed hands part, the search finds the left arm right and moves the right one onto
-        the left hand; taking that right arm as the true one searched the left arm to the
-        right hand's place: both hands 200 mm off."""
+        its volume in voxels of its own: (that state, both arms' score); else None. CMU
+        salsa frame 17 (seeds 2, 3): the crossed hands part, the search finds the left arm
+        right and moves the right one onto the left hand; taking that right arm as the true
+        one searched the left arm to the right hand's place: both hands 200 mm off."""
         from .limb_search import LIMB_ANGLES, lower_part_support, search_limb
 
         cfg = self.config.tracking
@@ -1426,9 +1425,6 @@ class Tracker:
             cfg.arm_swap_distance
         ):
             return None
-        gain = self._arm_pair_score(evidence, found, params) - self._arm_pair_score(
-            evidence, fitted, params
-        )
         if jump is not None:
             hand = LIMB_ANGLES[moved][4]
             d = np.fmin(
@@ -1437,11 +1433,12 @@ class Tracker:
             )
             if not d <= cfg.arm_swap_reach:
                 return None
-        if gain < cfg.arm_swap_margin:
+        score = self._arm_pair_score(evidence, found, params)
+        if score - self._arm_pair_score(evidence, fitted, params) < cfg.arm_swap_margin:
             return None
         if lower_part_support(evidence, self.model, found, moved, params) < cfg.arm_swap_support:
             return None
-        return found
+        return found, score
 
     def _keep_searched_arms(self, voxels: Any, searched_from: np.ndarray, found: np.ndarray):
         """After the labeling pass and the fit that follow a limb search: an arm the search
@@ -1553,9 +1550,13 @@ class Tracker:
         f = self.config.filter
         if f.twist_hold <= 0.0:
             return
-        from .pose_filter import DEFAULT_PROCESS_NOISE, group_std
+        if self._process_std is None or self._process_std[0] is not f:
+            from .pose_filter import DEFAULT_PROCESS_NOISE, group_std
 
-        q = group_std(self._filter_kwargs()["process_noise"], DEFAULT_PROCESS_NOISE)
+            # the configured noise, once per [filter] section (the per-frame copy is held)
+            base = group_std(self._filter_kwargs()["process_noise"], DEFAULT_PROCESS_NOISE)
+            self._process_std = (f, base)
+        q = self._process_std[1].copy()
         x = flt.state
         for twist, elbow, flexion in ((12, 14, 10), (13, 15, 11)):  # error-state indices
             if abs(x[elbow + 1]) < np.radians(f.twist_hold) and abs(
