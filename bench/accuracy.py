@@ -140,15 +140,21 @@ def _table_notes(name: str, r: dict) -> list[str]:
     notes = []
     if "wrists" in r:
         w = r["wrists"]
+        how = (
+            "measured from the voxels (OUT/wrists.csv)"
+            if w.get("source") == "run"
+            else f"at {w['fraction']:.3f} of elbow -> fingertips"
+        )
         notes.append(
-            f"{name}: wrists {_f(w['mpjpe'])} mm at {w['fraction']:.3f} of elbow -> fingertips; "
+            f"{name}: wrists {_f(w['mpjpe'])} mm {how}; "
             f"the rule's floor on the true elbows and fingertips {_f(w['floor'])} mm"
         )
     if "precision_flexion" in r:
         pf = r["precision_flexion"]  # no true angles: flexion measured from the joints
+        axis = "forearm to the wrist" if r.get("flexion_elbow_axis") == "forearm" else "centroid"
         notes.append(
-            f"{name}: flexion from the joints; precision of the four flexion angles "
-            f"tracked {_f(pf['tracked'])}°, the true motion's own {_f(pf['truth'])}°"
+            f"{name}: flexion from the joints (elbows: {axis}); precision of the four flexion "
+            f"angles tracked {_f(pf['tracked'])}°, the true motion's own {_f(pf['truth'])}°"
         )
     return notes
 

@@ -1604,6 +1604,68 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
             ),
         ),
     ),
+    "wrist": (
+        "The wrists measured from the voxels (beyond the paper, voxmocap.wrist): after a frame "
+        "is tracked and labeled, a two-segment chain (forearm, hand) hung from the tracked "
+        "elbow is fitted to each lower arm's voxels; the wrist goes to OUT/wrists.csv (the "
+        "columns of groundtruth/wrists.csv), what was used to OUT/wrist_fit.csv. The model, "
+        "poses.csv and joints.csv are not affected; voxmocap evaluate scores the run's own "
+        "wrists when the file exists.",
+        (
+            Key("enabled", True, "bool", "measure the wrists and write wrists.csv"),
+            Key(
+                "forearm_fraction",
+                0.146 / (0.146 + 0.108),
+                "float",
+                "the forearm's length (elbow to wrist) as a fraction of the model's lower arm "
+                "(elbow to fingertips): anthropometric, as voxmocap.evaluate.WRIST_FRACTION",
+                check=_fraction,
+            ),
+            Key(
+                "min_evidence",
+                0.3,
+                "float",
+                "a forearm with fewer of its voxels than this fraction of a full forearm's is "
+                "too thin to measure: the wrist on the model's straight lower arm (source thin)",
+                check=_non_negative,
+            ),
+            Key(
+                "min_bend",
+                15.0,
+                "float",
+                "the measured wrist is used only where the hand bends at least this much from "
+                "the measured forearm; else the wrist on the model's straight lower arm (source "
+                "straight)",
+                unit="deg",
+                check=_non_negative,
+            ),
+            Key(
+                "min_gain",
+                0.1,
+                "float",
+                "... and only where the chain (forearm, hand) has this fraction more of the lower "
+                "arm's voxels within a radius and half a voxel of it than the model's straight "
+                "lower arm: a bend measured from stray voxels keeps the model (source straight; "
+                "CMU salsa seed 0: wrists 35.4 -> 32.4 mm, the rule 32.6; 0 = off)",
+                check=_non_negative,
+            ),
+            Key(
+                "cone",
+                40.0,
+                "float",
+                "the measured forearm turns at most this far from the model's lower arm",
+                unit="deg",
+                check=_positive,
+            ),
+            Key(
+                "iterations",
+                3,
+                "int",
+                "forearm line fits, each on the voxels about the last one's axis",
+                check=_positive,
+            ),
+        ),
+    ),
     "output": (
         "What a run writes besides poses.csv, joints.csv, joint_angles.csv, body_model.json.",
         (

@@ -16,7 +16,12 @@ wrist joints; the synthetic studio writes it) the tracked wrist is the point of 
 axis at ``WRIST_FRACTION`` of the elbow-fingertips distance, a published anthropometric ratio
 (not fitted to any truth), and its error is the ``wrists`` group. The same rule applied to the
 true elbows and fingertips gives the rule's own floor: not zero where the hand bends at the
-wrist (the CMU clips), which the one-segment lower arm cannot follow.
+wrist (the CMU clips), which the one-segment lower arm cannot follow. A run that measured its
+wrists from the voxels (``[wrist]``, :mod:`voxmocap.wrist`) has ``OUT/wrists.csv``: then those
+are the tracked wrists (``report["wrists"]["source"]`` is ``"run"``, else ``"rule"``), and on
+a clip without ``state.csv`` the elbow flexion from the joints is the angle between the upper
+arm (shoulder, elbow) and the forearm (elbow, wrist: the run's wrist, the true one for the
+truth) instead of the lower arm's centroid.
 """
 
 from __future__ import annotations
@@ -257,8 +262,10 @@ def wrist_errors(
     gt_wrists: np.ndarray,
     names: Sequence[str],
     fraction: float = WRIST_FRACTION,
+    est_wrists: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """Error of the tracked wrists (:func:`wrists_from_points`) against the true wrists.
+    """Error of the tracked wrists (:func:`wrists_from_points`, or the run's own
+    ``est_wrists``) against the true wrists.
 
     Parameters
     ----------
@@ -266,15 +273,20 @@ def wrist_errors(
     gt_wrists : (N, 2, 3) float, mm, the true wrists (``WRIST_POINTS`` order)
     names : P point names
     fraction : see :func:`wrists_from_points`
+    est_wrists : (N, 2, 3) float, mm, optional: the run's measured wrists (``OUT/wrists.csv``)
+        instead of the rule on ``est``
 
     Returns
     -------
     :func:`joint_errors` of the two wrists (``groups`` {"wrists": mm}), plus ``floor`` (the same
     rule on the true elbows and fingertips against the true wrists, mean mm, over the same
-    frames: what a tracker with every Table 2 point exact would score), ``floor_per_joint``
-    and ``fraction``.
+    frames: what a tracker with every Table 2 point exact would score), ``floor_per_joint``,
+    ``fraction`` and ``source`` ("run" or "rule").
     """
-    est_w = wrists_from_points(est, names, fraction)
+    if est_wrists is None:
+        est_w = wrists_from_points(est, names, fraction)
+    else:
+        est_w = np.asarray(est_wrists, dtype=float)
     gt_w = np.asarray(gt_wrists, dtype=float)
     if gt_w.shape != est_w.shape:
         raise ValueError(f"gt_wrists: expected shape {est_w.shape}, got {gt_w.shape}")
@@ -285,6 +297,7 @@ def wrist_errors(
     result["floor"] = floor["mpjpe"]
     result["floor_per_joint"] = floor["per_joint"]
     result["fraction"] = float(fraction)
+    result["source"] = "rule" if est_wrists is None else "run"
     return result
 
 
@@ -325,13 +338,17 @@ def angle_errors(est: np.ndarray, gt: np.ndarray, names: Sequence[str] | None = 
     }
 
 
-def flexion_from_points(points: np.ndarray, names: Sequence[str]) -> dict[str, np.ndarray]:
+def flexion_from_points(
+    points: np.ndarray, names: Sequence[str], wrists: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """Elbow and knee flexion from joint positions: the angle between a hinge's two segments.
 
     Parameters
     ----------
     points : (N, P, 3) float, mm
     names : P point names (Table 2); groups whose points are missing are left out
+    wrists : (N, 2, 3) float, mm, optional (``WRIST_POINTS`` order): the elbows' lower segment
+        runs to the wrist (the forearm's axis) instead of the lower arm's centroid
 
     Returns
     -------
@@ -348,9 +365,12 @@ def flexion_from_points(points: np.ndarray, names: Sequence[str]) -> dict[str, n
         if not all(p in index for hinge in hinges for p in hinge):
             continue
         cols = []
-        for above, hinge, below in hinges:
+        for k, (above, hinge, below) in enumerate(hinges):
             upper = points[:, index[hinge]] - points[:, index[above]]
-            lower = points[:, index[below]] - points[:, index[hinge]]
+            end = points[:, index[below]]
+            if wrists is not None and group == "elbows":
+                end = np.asarray(wrists, dtype=float)[:, k]
+            lower = end - points[:, index[hinge]]
             cos = np.sum(upper * lower, axis=1) / (
                 np.linalg.norm(upper, axis=1) * np.linalg.norm(lower, axis=1)
             )
@@ -449,6 +469,9 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
             est_sel[est_status == "tracking"], gt_sel[est_status == "tracking"], common
         )
         report["joints_all"] = joint_errors(est_sel, gt_sel, common)
+        # the run's own wrists (voxmocap.wrist), on the frames of joints.csv matched above
+        run_wrists = _run_wrists(out / WRISTS_CSV, est_table.frame[ie])
+        gt_wrists = None
         if (gt_dir / WRISTS_CSV).is_file() and all(
             p in common for pts in _WRIST_FROM.values() for p in pts
         ):
@@ -462,7 +485,15 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
             frames = est_table.frame[ie]
             iw, jw = _match_frames(frames, w_table.frame)
             on = est_status[iw] == "tracking"
-            report["wrists"] = wrist_errors(est_sel[iw][on], gt_sel[iw][on], w_pts[jw][on], common)
+            gt_wrists = np.full((len(frames), 2, 3), np.nan)
+            gt_wrists[iw] = w_pts[jw]
+            report["wrists"] = wrist_errors(
+                est_sel[iw][on],
+                gt_sel[iw][on],
+                w_pts[jw][on],
+                common,
+                est_wrists=None if run_wrists is None else run_wrists[iw][on],
+            )
             groups = {**report["joints"]["groups"], **report["wrists"]["groups"]}
             report["joints"]["groups"] = {g: groups[g] for g in POINT_GROUPS if g in groups}
         report["frames"]["groundtruth"] = int(len(gt_table))
@@ -477,8 +508,11 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
         if not (gt_dir / "state.csv").is_file():
             # No true angles (a BVH clip): the flexion criterion on the segments' angles.
             on = est_status == "tracking"
-            est_flex = flexion_from_points(est_sel, common)
-            gt_flex = flexion_from_points(gt_sel, common)
+            # with the run's wrists and the true ones: the forearms' axes (elbow -> wrist)
+            forearms = run_wrists is not None and gt_wrists is not None
+            est_flex = flexion_from_points(est_sel, common, run_wrists if forearms else None)
+            gt_flex = flexion_from_points(gt_sel, common, gt_wrists if forearms else None)
+            report["flexion_elbow_axis"] = "forearm" if forearms else "lower_arm"
             flexion = {}
             for group in est_flex:
                 err = np.abs(est_flex[group] - gt_flex[group])[on]
@@ -526,6 +560,21 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
     return report
 
 
+def _run_wrists(path: Path, frames: np.ndarray) -> np.ndarray | None:
+    """(len(frames), 2, 3) the run's wrists.csv on those frames (NaN where it has none), or
+    None without the file."""
+    if not path.is_file():
+        return None
+    table, names, pts = read_joints(path)
+    if sorted(names) != sorted(WRIST_POINTS):
+        raise ValueError(f"{path}: expected the points {', '.join(WRIST_POINTS)}")
+    pts = pts[:, [names.index(n) for n in WRIST_POINTS]]
+    out = np.full((len(frames), 2, 3), np.nan)
+    i, j = _match_frames(np.asarray(frames), table.frame)
+    out[i] = pts[j]
+    return out
+
+
 def _f(value: float, unit: str = "") -> str:
     return "   n/a" if value is None or not math.isfinite(value) else f"{value:6.1f}{unit}"
 
@@ -555,9 +604,14 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(f"  groups: {txt} mm")
     if "wrists" in report:
         w = report["wrists"]
+        how = (
+            "measured from the voxels by the run, OUT/wrists.csv"
+            if w.get("source") == "run"
+            else f"the lower arm's axis at {w['fraction']:.3f} of elbow -> fingertips, "
+            "anthropometric"
+        )
         lines.append(
-            f"wrists (the lower arm's axis at {w['fraction']:.3f} of elbow -> fingertips, "
-            f"anthropometric; {w['frames']} frames): {_f(w['mpjpe']).strip()} mm; the rule on "
+            f"wrists ({how}; {w['frames']} frames): {_f(w['mpjpe']).strip()} mm; the rule on "
             f"the true elbows and fingertips (its floor) {_f(w['floor']).strip()} mm"
         )
         for name, value in w["per_joint"].items():
@@ -573,7 +627,12 @@ def format_report(report: dict[str, Any]) -> str:
         )
     if report.get("flexion_from_joints"):
         txt = ", ".join(f"{g} {_f(v).strip()}" for g, v in report["flexion_from_joints"].items())
-        lines.append(f"flexion error from the joints (no true angles): {txt} deg")
+        axis = (
+            "elbows: the forearm to the wrist"
+            if report.get("flexion_elbow_axis") == "forearm"
+            else "elbows: the lower arm's centroid"
+        )
+        lines.append(f"flexion error from the joints (no true angles; {axis}): {txt} deg")
         pf = report["precision_flexion"]
         lines.append(
             f"  precision of the four flexion angles: tracked {_f(pf['tracked']).strip()} deg, "

@@ -247,6 +247,7 @@ def run_sequence(
         from .smooth import FILTER_LOG
 
         stale = [*filtered, FILTER_LOG] if not smooth else [*table_names(), BVH_FILE]
+        stale += _stale_wrist_files(config)
         for name in stale:
             (out / name).unlink(missing_ok=True)
     writer = RunWriter(
@@ -257,6 +258,7 @@ def run_sequence(
         from .smooth import FILTER_LOG, FilterLog
 
         records = FilterLog(out / FILTER_LOG, resume_frames=done if resume else None)
+    wrists = _WristWriter(out, config, done if resume else None)
     timings = _CsvStream(
         out / TIMINGS_CSV,
         ["frame", "time_s", *(f"{s}_ms" for s in tracker.STAGES), "total_ms"],
@@ -301,6 +303,10 @@ def run_sequence(
             result = tracker.process(images, frame=frame)
             time_s = frame / fps
             writer.write_frame(frame, time_s, result.status, result.state, result.joints)
+            if wrists.enabled:
+                t_wrist = time.perf_counter()
+                wrists.write_frame(frame, time_s, result, tracker.model)
+                totals["wrist"] = totals.get("wrist", 0.0) + 1e3 * (time.perf_counter() - t_wrist)
             if records is not None:
                 records.append(result.filter_record, frame)
             if config.output.voxels and result.voxels is not None:
@@ -339,6 +345,7 @@ def run_sequence(
         if bar is not None:
             bar.close()
         writer.close()
+        wrists.close()
         if records is not None:
             records.close()
         timings.close()
@@ -444,9 +451,110 @@ def _write_smoothed(out: Path, config: Config) -> list[Path]:
         out_states[k] = states[k]
         out_joints[k] = record_model(records[k], models).points(states[k])
     log.info("smoothed %d of %d frames", int(smoothed.sum()), n)
-    return write_run_tables(
+    files = write_run_tables(
         out, poses.frame[:n], poses.time_s[:n], poses.status[:n], out_states, out_joints
     )
+    wrists_filtered = out / _wrists_name(FILTERED_SUFFIX)
+    if config.wrist.enabled and wrists_filtered.is_file():
+        files.append(_write_smoothed_wrists(out, poses, records, states, smoothed, models, n))
+    return files
+
+
+def _wrists_name(suffix: str = "") -> str:
+    from .evaluate import WRISTS_CSV
+
+    return WRISTS_CSV.replace(".csv", f"{suffix}.csv")
+
+
+def _stale_wrist_files(config: Config) -> list[str]:
+    """The wrist files an earlier run left that this run would not write over."""
+    from .wrist import WRIST_FIT_CSV
+
+    if not config.wrist.enabled:
+        return [_wrists_name(), _wrists_name(FILTERED_SUFFIX), WRIST_FIT_CSV]
+    return [_wrists_name(FILTERED_SUFFIX)] if not config.smooth.enabled else []
+
+
+class _WristWriter:
+    """wrists.csv (wrists_filtered.csv with [smooth]) and wrist_fit.csv, a row per frame
+    (voxmocap.wrist), continued like the other per-frame tables on --resume."""
+
+    def __init__(self, out: Path, config: Config, resume_frames: int | None):
+        self.enabled = bool(config.wrist.enabled)
+        if not self.enabled:
+            return
+        from .wrist import WRIST_FIT_CSV, WristParams, wrist_columns, wrist_fit_columns
+
+        self.params = WristParams.from_config(config)
+        suffix = FILTERED_SUFFIX if config.smooth.enabled else ""
+        head = ["frame", "time_s"]
+        self._wrists = _CsvStream(
+            out / _wrists_name(suffix), [*head, *wrist_columns()], resume_frames
+        )
+        self._fit = _CsvStream(out / WRIST_FIT_CSV, [*head, *wrist_fit_columns()], resume_frames)
+
+    def write_frame(self, frame: int, time_s: float, result: Any, model: Any) -> None:
+        from .body import POINT_NAMES
+        from .evaluate import WRIST_POINTS, wrists_from_points
+        from .wrist import fit_wrists
+
+        points = np.full((len(WRIST_POINTS), 3), np.nan)
+        sources = [math.nan] * len(WRIST_POINTS)
+        bends = [math.nan] * len(WRIST_POINTS)
+        if result.joints is not None:
+            have_voxels = (
+                model is not None and result.labels is not None and result.voxels is not None
+            )
+            if have_voxels:
+                fits = fit_wrists(
+                    model,
+                    result.joints,
+                    result.voxels.centers,
+                    result.labels.labels,
+                    result.voxels.voxel_size,
+                    self.params,
+                )
+                points = np.stack([f.point for f in fits])
+                sources = [f.source for f in fits]
+                bends = [f.bend for f in fits]
+            else:  # no labels: the rule on the model's straight lower arm
+                fraction = self.params.forearm_fraction
+                points = wrists_from_points(result.joints[None], POINT_NAMES, fraction)[0]
+                sources = [0] * len(WRIST_POINTS)
+        head = [str(int(frame)), f"{time_s:.6f}"]
+        self._wrists.write([*head, *(_cell(v, 4) for v in points.reshape(-1))])
+        self._fit.write([*head, *(_cell(v, 0) for v in sources), *(_cell(v, 2) for v in bends)])
+
+    def close(self) -> None:
+        if self.enabled:
+            self._wrists.close()
+            self._fit.close()
+
+
+def _cell(value: float, digits: int) -> str:
+    return "" if not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def _write_smoothed_wrists(out, poses, records, states, smoothed, models, n: int) -> Path:
+    """wrists.csv from wrists_filtered.csv: a smoothed frame's wrists carried from the filter's
+    pose to the smoothed one in their lower arms' frames (voxmocap.wrist.wrists_on_pose)."""
+    from .outputs import atomic_write
+    from .smooth import record_model
+    from .wrist import wrist_columns, wrists_on_pose
+
+    table, _, points = read_joints(out / _wrists_name(FILTERED_SUFFIX))
+    frames = list(poses.frame[:n])
+    index = {int(f): k for k, f in enumerate(frames)}
+    lines = [",".join(["frame", "time_s", *wrist_columns()])]
+    for j, frame in enumerate(table.frame):
+        w = points[j]
+        k = index.get(int(frame))
+        if k is not None and smoothed[k] and np.isfinite(w).all():
+            model = record_model(records[k], models)
+            w = wrists_on_pose(model, poses.values[k], states[k], w)
+        cells = [str(int(frame)), f"{table.time_s[j]:.6f}", *(_cell(v, 4) for v in w.reshape(-1))]
+        lines.append(",".join(cells))
+    return atomic_write(out / _wrists_name(), "\n".join(lines) + "\n")
 
 
 class _Overlay:
