@@ -142,19 +142,21 @@ def fit_wrist(
     if not np.isfinite(rule).all() or np.linalg.norm(d0) == 0:
         return WristFit(rule, 0, float("nan"), 0)
     q = pts - elbow
-    r = np.linalg.norm(q, axis=1)
+    r2 = np.einsum("ij,ij->i", q, q)
     # a full forearm's voxels in the selected stretch (0.25 .. 1 of its length)
     expected = np.pi * radius**2 * 0.75 * lf / voxel_size**3
+    near = r2 < (lf + 0.3 * radius) ** 2  # within the forearm's reach of the elbow
+    qn, r2n = q[near], r2[near]
+    perp_max2 = (1.5 * radius + voxel_size / 2) ** 2
     d = d0
     n = 0
     for _ in range(max(1, params.iterations)):
-        along = q @ d
-        perp = np.linalg.norm(q - np.outer(along, d), axis=1)
-        sel = (along > 0.25 * lf) & (r < lf + 0.3 * radius) & (perp < 1.5 * radius + voxel_size / 2)
-        n = int(sel.sum())
+        along = qn @ d
+        sel = (along > 0.25 * lf) & (r2n - along**2 < perp_max2)
+        n = int(np.count_nonzero(sel))
         if n < max(params.min_evidence * expected, 3):
             return WristFit(rule, 0, float("nan"), n)
-        m = q[sel]
+        m = qn[sel]
         c = m.mean(axis=0)
         _, vecs = np.linalg.eigh((m - c).T @ (m - c))
         a = vecs[:, -1] * (1.0 if vecs[:, -1] @ d >= 0 else -1.0)
@@ -166,11 +168,11 @@ def fit_wrist(
     lh = float(length) - lf
     to_wrist = pts - wrist
     hand = (
-        (r > lf + 0.5 * radius)
+        (r2 > (lf + 0.5 * radius) ** 2)
         & (to_wrist @ d > 0)
-        & (np.linalg.norm(to_wrist, axis=1) < lh + radius)
+        & (np.einsum("ij,ij->i", to_wrist, to_wrist) < (lh + radius) ** 2)
     )
-    if hand.sum() < 3:
+    if np.count_nonzero(hand) < 3:
         return WristFit(rule, 1, 0.0, n)
     d2 = _unit(to_wrist[hand].mean(axis=0))
     bend = float(np.degrees(np.arccos(np.clip(d @ d2, -1.0, 1.0))))
@@ -179,18 +181,20 @@ def fit_wrist(
     if params.min_gain > 0:
         # the chain must explain more of the lower arm's voxels than the model's straight axis
         tips = wrist + lh * d2
-        near = radius + voxel_size / 2
-        chain = np.minimum(_seg_dist(pts, elbow, wrist), _seg_dist(pts, wrist, tips)) < near
-        straight = _seg_dist(pts, elbow, elbow + float(length) * d0) < near
-        if chain.sum() < (1.0 + params.min_gain) * straight.sum():
+        near2 = (radius + voxel_size / 2) ** 2
+        chain = np.minimum(_seg_dist2(pts, elbow, wrist), _seg_dist2(pts, wrist, tips)) < near2
+        straight = _seg_dist2(pts, elbow, elbow + float(length) * d0) < near2
+        if np.count_nonzero(chain) < (1.0 + params.min_gain) * np.count_nonzero(straight):
             return WristFit(rule, 1, bend, n)
     return WristFit(wrist, 2, bend, n)
 
 
-def _seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _seg_dist2(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances of the points p (M, 3) to the segment a-b."""
     ab = b - a
     t = np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+    e = p - (a + t[:, None] * ab)
+    return np.einsum("ij,ij->i", e, e)
 
 
 def fit_wrists(
@@ -220,7 +224,7 @@ def fit_wrists(
     for side, part in _SIDES:
         e = joints[POINT_NAMES.index(f"elbow_{side}")]
         t = joints[POINT_NAMES.index(f"fingertips_{side}")]
-        pts = centers[labels == PART_NAMES.index(part)]
+        pts = centers[np.flatnonzero(labels == PART_NAMES.index(part))]
         out.append(
             fit_wrist(e, t, dims[part]["length"], dims[part]["radius"], pts, voxel_size, params)
         )
