@@ -127,6 +127,11 @@ def test_run_writes_the_wrists_and_resumes_to_the_same_files(tmp_path):
     for name in ("wrists_filtered.csv", "wrist_fit.csv"):
         assert (cut / name).read_text() == (full / name).read_text(), name
     np.testing.assert_allclose(read_joints(cut / "wrists.csv")[2], wrists, atol=1e-6)
+    # without the smoother: the per-frame wrists are wrists.csv itself, the filter's poses'
+    raw = cfg.replace(smooth={"enabled": False})
+    run_sequence(seq, cut, raw, progress=False, overwrite=True)
+    assert not (cut / "wrists_filtered.csv").exists()
+    assert (cut / "wrists.csv").read_text() == (full / "wrists_filtered.csv").read_text()
     # [wrist] off: no wrist files, and an earlier run's are not left behind for evaluate
     off = cfg.replace(wrist={"enabled": False})
     run_sequence(seq, full, off, progress=False, overwrite=True)
