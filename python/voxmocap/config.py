@@ -1612,7 +1612,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
         "poses.csv and joints.csv are not affected; voxmocap evaluate scores the run's own "
         "wrists when the file exists.",
         (
-            Key("enabled", True, "bool", "measure the wrists and write wrists.csv"),
+            Key(
+                "enabled",
+                True,
+                "bool",
+                "measure the wrists and write wrists.csv, wrist_fit.csv (CMU walk seeds 0-3: "
+                "wrists 62.8 -> 47.7 mm, elbow flexion 9.0 -> 7.9 deg; bench/README.md "
+                "Session 12: wristfit)",
+            ),
             Key(
                 "forearm_fraction",
                 0.146 / (0.146 + 0.108),
