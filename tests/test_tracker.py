@@ -1256,10 +1256,8 @@ def test_an_arm_found_far_off_is_searched_for_again_near_its_prediction(walk, sa
     jump = _ArmJump(np.asarray(model.points(predicted)), np.full((23, 3), np.nan),
                     np.full(23, 100.0), 0.5)  # fmt: skip
     # (the true arm scores 35 against these exact 25 mm voxels: below the default
-    # tracking.arm_jump_stay_score, set for the bench's carved ones; unguarded here)
-    cfg = default_config().replace(
-        tracking={"arm_jump_stay": 100.0, "arm_jump_stay_score": -1000.0}
-    )
+    # tracking.arm_jump_stay_volume, set for the bench's carved ones; unguarded here)
+    cfg = default_config().replace(tracking={"arm_jump_stay": 100.0, "arm_jump_stay_volume": -1e6})
     tracker = Tracker(walk.cameras, cfg)
     tracker.model = model
     params = _arm_search_params(cfg.tracking)
@@ -1285,7 +1283,7 @@ def test_an_arm_found_far_off_is_searched_for_again_near_its_prediction(walk, sa
 
 
 def test_an_arm_near_a_wrong_prediction_is_not_taken(walk, salsa_frames):
-    # tracking.arm_jump_stay_score: the prediction can be the wrong place (jumping jack seed 2
+    # tracking.arm_jump_stay_volume: the prediction can be the wrong place (jumping jack seed 2
     # frames 6-7: a right arm predicted 970 mm off); the true arm found far from it pays a
     # large jump penalty, and the arm searched for near the prediction, explaining few
     # voxels, is not taken for it.
@@ -1307,9 +1305,9 @@ def test_an_arm_near_a_wrong_prediction_is_not_taken(walk, salsa_frames):
     found_pays = jump.penalty(model.points(found), "arm_l")
     assert found_pays > 0.0
     results = {}
-    for guard in (-1000.0, 60.0):
+    for guard in (-1e6, 937.5):
         cfg = default_config().replace(
-            tracking={"arm_jump_stay": 100.0, "arm_jump_stay_score": guard}
+            tracking={"arm_jump_stay": 100.0, "arm_jump_stay_volume": guard}
         )
         tracker = Tracker(walk.cameras, cfg)
         tracker.model = model
@@ -1318,11 +1316,71 @@ def test_an_arm_near_a_wrong_prediction_is_not_taken(walk, salsa_frames):
         results[guard] = tracker._search_near_prediction(
             evidence, x, predicted, "arm_l", params, jump, found, score
         )
-    near = results[-1000.0]
+    near = results[-1e6]
     assert near is not None  # without the guard, the arm near the wrong prediction is taken
     assert near[1] < 0.0
     assert np.linalg.norm(model.points(near[0])[hand] - truth[hand]) > 200.0
-    assert results[60.0] is None
+    assert results[937.5] is None
+
+
+def test_the_arm_near_the_prediction_is_judged_alike_at_every_voxel_size(walk, shared_data):
+    # tracking.arm_jump_stay_volume: the score counts voxels, (s / size)^3 times as many at
+    # a grid of size mm as at one of s. The threshold is a volume: the true arm near its
+    # prediction (CMU salsa frame 18, exact body voxels) scores 570 voxels of 12.5 mm
+    # (1113 cm^3) and 1095 of 10 mm (1095 cm^3); it is taken at both sizes below that volume
+    # and refused at both above it (a count set at 12.5 mm, 1300 cm^3 = 666 voxels, took it at
+    # 10 mm). At 25 mm the exact voxels lose most of the thin forearm and hand: 25 voxels
+    # (384 cm^3), below the default's 937.5 (60 voxels).
+    import voxmocap.synth as synth
+    from voxmocap import BodyModel, PoseFilter
+    from voxmocap.body import make_state
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
+    from voxmocap.tracker import _arm_search_params, _ArmJump
+
+    sm = synth.SubjectModel("adult_male")
+    clip = shared_data / "bvh" / "cmu_60_10_salsa_dance.bvh"
+    mo = synth.retarget(synth.read_bvh(clip), sm.spec, fps=10.0, frames=19)
+    model = BodyModel(sm.dimensions)
+    truth = sm.points(mo)[18]
+    pf = PoseFilter(model)
+    pf.reset(make_state(truth[0], np.eye(3), np.zeros(16)), {"orientation": 1.5})
+    for _ in range(6):
+        pf.update(truth)
+        pf.reset(pf.state, {"translation": 100.0, "orientation": 0.5})
+    x = pf.state
+    *_, hand, ua, la = LIMB_ANGLES["arm_l"]
+    idx = 7 + np.array(ua + la)
+    predicted = x.copy()
+    predicted[idx] += 0.15  # the prediction a little off the true arm
+    found = x.copy()
+    found[idx] = np.clip(x[idx] + [1.2, -1.0, 0.8, 1.0], model.lower[idx - 7], model.upper[idx - 7])
+    jump = _ArmJump(np.asarray(model.points(predicted)), np.full((23, 3), np.nan),
+                    np.full(23, 100.0), 0.5)  # fmt: skip
+    taken = {}
+    scores = {}
+    for size in (12.5, 10.0):
+        centers, _ = synth.body_voxels(sm.primitives(mo, 18), sm.surface.part, voxel_size=size)
+        voxels = SimpleNamespace(
+            indices=np.round(centers / size).astype(np.int64), origin=np.zeros(3), voxel_size=size
+        )
+        evidence = VoxelEvidence.of(voxels)
+        for volume in (900.0, 1300.0):
+            cfg = default_config().replace(
+                tracking={"arm_jump_stay": 100.0, "arm_jump_stay_volume": volume}
+            )
+            tracker = Tracker(walk.cameras, cfg)
+            tracker.model = model
+            params = _arm_search_params(cfg.tracking)
+            score = limb_score(evidence, model, found, "arm_l", params)
+            near = tracker._search_near_prediction(
+                evidence, x, predicted, "arm_l", params, jump, found, score
+            )
+            taken[size, volume] = near is not None
+            if near is not None:
+                scores[size] = near[1] * size**3 / 1000.0  # cm^3
+                assert np.linalg.norm(model.points(near[0])[hand] - truth[hand]) < 60.0
+    assert taken == {(12.5, 900.0): True, (12.5, 1300.0): False,
+                     (10.0, 900.0): True, (10.0, 1300.0): False}, scores  # fmt: skip
 
 
 def test_hands_truly_close_are_not_untangled(walk, salsa_frames, monkeypatch):

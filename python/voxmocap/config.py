@@ -1309,16 +1309,19 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
-                "arm_jump_stay_score",
-                60.0,
+                "arm_jump_stay_volume",
+                937.5,
                 "float",
                 "the arm tracking.arm_jump_stay found near the prediction is taken only when it "
-                "scores at least this against the voxels (the prediction can be the wrong "
-                "place: jumping jack seed 2 frames 6-7, the right arm predicted 970 mm off, the "
-                "arm near it scoring 30 and 44 against the true one's 100 and 150). Seeds 0-3, "
-                "arm_jump_stay 100 with -1000 (no guard) / 60: jumping jack MPJPE 25.2 / 24.0 "
-                "(main 24.0), hands 35.8 / 29.7, elbow flexion 5.3 / 4.4 deg; CMU salsa hands "
-                "46.7 / 46.8 (main 50.1); 40 measured as 60)",
+                "scores at least this volume against the voxels, cm^3 (the score counts voxels, "
+                "less its empty samples' voxel volumes: the threshold is this over "
+                "carve.voxel_size^3, the same for every voxel size; 937.5 = 60 voxels of 25 mm; "
+                "session 11's arm_jump_stay_score 60, modelcheck2). The prediction can be the "
+                "wrong place: jumping jack seed 2 frames 6-7, the right arm predicted 970 mm "
+                "off, the arm near it scoring 30 and 44 voxels against the true one's 100 and "
+                "150. Seeds 0-3, arm_jump_stay 100 with no guard / 60 voxels: jumping jack "
+                "MPJPE 25.2 / 24.0 (main 24.0), hands 35.8 / 29.7, elbow flexion 5.3 / 4.4 deg; "
+                "CMU salsa hands 46.7 / 46.8 (main 50.1); 40 voxels measured as 60)",
             ),
             Key(
                 "arm_search_support_misses",

@@ -1267,7 +1267,8 @@ class Tracker:
         ``arm_lost_accept`` for an arm lost; searched from the predicted arm with a stay
         weight of 100: 139 with it 49 mm off). The prediction can be the wrong place
         (jumping jack seed 2 frames 6-7: a right arm predicted 970 mm off): the arm found near
-        it is taken only when it scores ``tracking.arm_jump_stay_score``."""
+        it is taken only when it scores ``tracking.arm_jump_stay_volume`` (in voxels of
+        ``evidence``)."""
         from .limb_search import LIMB_ANGLES, search_limb
 
         penalty = jump.penalty(self.model.points(found), limb)
@@ -1280,7 +1281,9 @@ class Tracker:
         cfg = self.config.tracking
         stay = dataclasses.replace(params, stay_weight=cfg.arm_jump_stay)
         near, near_score, _ = search_limb(evidence, self.model, start, limb, stay)
-        if near_score < cfg.arm_jump_stay_score:
+        # the score counts voxels (less its empty samples' voxel volumes): the volume over
+        # the voxel's (tracking.arm_jump_stay_volume, cm^3)
+        if near_score < 1000.0 * cfg.arm_jump_stay_volume / evidence.voxel_size**3:
             # the prediction can be the wrong place (jumping jack seed 2 frames 6-7: a right
             # arm predicted 970 mm off, the one found near it scoring 30 and 44 against the
             # true one far off scoring 100 and 150): an arm near it must explain the voxels
