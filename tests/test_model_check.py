@@ -133,16 +133,87 @@ def test_one_limb_lost_by_the_tracking_does_not_condemn_the_model():
     assert not check.result().ok and check.result().worst == "lower_arm_r"
 
 
+def test_a_length_hidden_on_one_side_fails_when_it_sticks_out_in_every_frame():
+    # acquisition.check_one_side: a wrong length can show on one side only, the other side's
+    # arm hiding its excess in the voxels (here the left forearm folded onto the upper arm,
+    # the forearms 200 mm too long: the right one 23-26 % outside, the left 0 %). Outside in
+    # every frame, it fails on its own; a forearm lost by the tracking for a while does not.
+    true = BodyModel(default_dimensions(1700.0))
+    dims = default_dimensions(1700.0)
+    for s in "lr":
+        dims[f"lower_arm_{s}"]["length"] += 200.0
+    long_forearms = BodyModel(dims)
+    frames = []
+    for k in range(5):
+        state = _pose()
+        state[7 + np.array([2, 4, 6, 8])] = [-0.57, -0.52, 1.54, 2.41]  # the left arm folded
+        state[7 + 9] = 0.2 * k  # the right elbow bending frame by frame
+        frames.append((_voxels_of(true, state), state))
+    verdicts = {}
+    for one_side in (0.2, 0.0):
+        for name, model in (("long", long_forearms), ("true", true)):
+            check = ModelCheck(frames=5, one_side=one_side, one_side_frames=1.0)
+            for k, (centers, state) in enumerate(frames):
+                lost = state.copy()
+                if name == "true" and k != 2:
+                    lost[7 + 9] += 1.2  # the right forearm fitted off its voxels
+                check.add(centers, VS, model.points(lost))
+            verdicts[name, one_side] = check.result()
+    v = verdicts["long", 0.2]
+    assert v.outside["lower_arm_r"] > 0.2 and v.outside["lower_arm_l"] < 0.05, v
+    assert not v.ok and v.worst == "lower_arm_r", v
+    assert "in 5 of the 5 frames" in v.message, v.message
+    assert verdicts["long", 0.0].ok  # session 11's check: the other side is inside
+    v = verdicts["true", 0.2]
+    assert v.outside["lower_arm_r"] > 0.5 and v.ok, v  # lost in 4 of the 5 frames
+    # The measured fractions (fixed bodies tracked from the first frame, first 10 frames, in
+    # Fig. 17 order): CMU jumps with upper arms 80 mm long, the left forearm over 30 % in 9
+    # of them, the right 0-28 %: caught by the defaults (over 30 % in 0.9 of the frames) ...
+    jumps = [
+        [0.06, 0.31, 0.84, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.09, 0.47, 0.59, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.09, 0.37, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.09, 0.31, 0.0, 0.0, 0.0, 0.0, 0.06, 0.0],
+        [0.12, 0.51, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.16, 0.47, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.12, 0.46, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.09, 0.75, 0.03, 0.28, 0.0, 0.0, 0.0, 0.0],
+        [0.09, 1.0, 0.03, 0.17, 0.0, 0.0, 0.0, 0.0],
+        [0.06, 0.26, 0.06, 0.25, 0.0, 0.0, 0.0, 0.0],
+    ]
+    # ... and not the true bodies' one-sided parts: jumping jack seed 5's right upper arm
+    # (over 30 % in 6 frames) and CMU jumps seed 3's right forearm lost from its real start (7)
+    jj5 = [0.19, 0.27, 0.31, 0.46, 0.42, 0.31, 0.12, 0.04, 0.54, 0.50]
+    lost = [0.63, 0.60, 0.58, 0.47, 0.29, 0.19, 0.36, 0.67, 0.54, 0.22]
+    truths = [[[0.0, 0.0, u, 0.0, 0.0, 0.0, 0.0, 0.0] for u in jj5]]
+    truths += [[[0.0, 0.0, 0.0, u, 0.0, 0.0, 0.0, 0.0] for u in lost]]
+    for values, ok in ((jumps, False), *((t, True) for t in truths)):
+        for one_side in (0.3, 0.0):
+            check = ModelCheck(one_side=one_side)
+            check.restore(values)
+            assert check.result().ok == (ok or one_side == 0.0), (values, one_side)
+    with pytest.raises(ValueError, match="one_side"):
+        ModelCheck(one_side=1.0)
+    with pytest.raises(ValueError, match="one_side_frames"):
+        ModelCheck(one_side_frames=0.0)
+
+
 def test_the_tracker_checks_with_the_configured_other_side(jumping_jack5):
     from voxmocap.config import default_config
     from voxmocap.tracker import Tracker
 
-    assert default_config().acquisition.check_other_side == 0.1
+    a = default_config().acquisition
+    assert (a.check_other_side, a.check_one_side, a.check_one_side_frames) == (0.1, 0.3, 0.9)
     for side in (0.1, 0.0):
-        config = default_config().replace(acquisition={"check_other_side": side})
+        config = default_config().replace(
+            acquisition={"check_other_side": side, "check_one_side": side / 2,
+                         "check_one_side_frames": 0.5 + side}
+        )  # fmt: skip
         tracker = Tracker(jumping_jack5.cameras, config, volume=jumping_jack5.volume)
         tracker._start_check()  # what an acquisition's end does
         assert tracker._check.other_side == side
+        assert tracker._check.one_side == side / 2
+        assert tracker._check.one_side_frames == 0.5 + side
 
 
 @pytest.fixture(scope="module")

@@ -796,6 +796,29 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=lambda v: None if 0.0 <= v < 1.0 else "must be in [0, 1)",
             ),
             Key(
+                "check_one_side",
+                0.3,
+                "float",
+                "... or on its own (the other side's part inside) when it lies outside the "
+                "voxels for more than this fraction in check_one_side_frames of the frames: "
+                "a wrong length can hide on one side (an arm folded or against the body), a "
+                "limb lost by the tracking comes and goes (fixed bodies tracked from the "
+                "first frame, 15 sequences: the true bodies' worst one-sided part over 30 % in "
+                "at most 7 of 10 frames; of 150 wrong bodies 3 more fail, 50 for 47: CMU jumps "
+                "upper arms +80 mm, the left forearm over 30 % in 9 frames, the right's median "
+                "2 %); 0: off (session 11's check; bench/README.md Session 12: modelcheck2)",
+                check=lambda v: None if 0.0 <= v < 1.0 else "must be in [0, 1)",
+            ),
+            Key(
+                "check_one_side_frames",
+                0.9,
+                "float",
+                "the fraction of check_frames in which a part must lie outside by more than "
+                "check_one_side to fail on its own (0.9: 9 of 10; 0.8 failed 2 more of the "
+                "wrong bodies, but a true body's lost forearm was over 30 % in 7 of 10)",
+                check=lambda v: None if 0.0 < v <= 1.0 else "must be in (0, 1]",
+            ),
+            Key(
                 "check_action",
                 "reacquire",
                 "str",
@@ -1313,7 +1336,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 937.5,
                 "float",
                 "the arm tracking.arm_jump_stay found near the prediction is taken only when it "
-                "scores at least this volume against the voxels, cm^3 (the score counts voxels, "
+                "scores at least this volume against the voxels (the score counts voxels, "
                 "less its empty samples' voxel volumes: the threshold is this over "
                 "carve.voxel_size^3, the same for every voxel size; 937.5 = 60 voxels of 25 mm; "
                 "session 11's arm_jump_stay_score 60, modelcheck2). The prediction can be the "
@@ -1322,6 +1345,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "150. Seeds 0-3, arm_jump_stay 100 with no guard / 60 voxels: jumping jack "
                 "MPJPE 25.2 / 24.0 (main 24.0), hands 35.8 / 29.7, elbow flexion 5.3 / 4.4 deg; "
                 "CMU salsa hands 46.7 / 46.8 (main 50.1); 40 voxels measured as 60)",
+                unit="cm^3",
             ),
             Key(
                 "arm_search_support_misses",

@@ -17,11 +17,18 @@ when its mirror part lies outside too (CMU jumps from its real start, seed 3: th
 lost in frames 7-17, 31 % outside, the left 4 %, a model within 45 mm of the truth; tracked
 with the true model, 42 and 4 %; the jumping jack's body 17 % too large: forearms 55 / 44 %,
 calves 38 / 35 %; CMU jumps' arms 154 mm too long, tracked from the first frame, seeds 0-3:
-28-38 % and 11-26 %). Units: mm.
+28-38 % and 11-26 %). A wrong length can still show on one side only: the other side's arm,
+folded or against the body, hides its excess in the voxels (fixed bodies tracked from the first
+frame: CMU jumps, upper arms 80 mm long, the left forearm 26-100 % outside in every frame, the
+right 0-28 %). With ``one_side`` a part fails on its own when it lies outside by more than that
+in ``one_side_frames`` of the frames: a limb lost by the tracking comes and goes (the true
+bodies' worst one-sided parts: over 30 % in at most 7 of 10 frames), a wrong length stays.
+Units: mm.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -132,18 +139,34 @@ class ModelCheck:
     other_side : a part over ``max_outside`` fails only when its mirror part's (the other
         side's) median exceeds this fraction too: one limb lost by the tracking does not
         condemn the model; 0: one side is enough.
+    one_side, one_side_frames : ... or, on its own, when its fraction exceeds ``one_side`` in
+        at least ``one_side_frames`` of the frames (a fraction of them): a lost limb comes and
+        goes, a wrong length stays; ``one_side`` 0: off.
     """
 
-    def __init__(self, frames: int = 10, max_outside: float = 0.2, other_side: float = 0.1):
+    def __init__(
+        self,
+        frames: int = 10,
+        max_outside: float = 0.2,
+        other_side: float = 0.1,
+        one_side: float = 0.3,
+        one_side_frames: float = 0.9,
+    ):
         if int(frames) < 1:
             raise ValueError(f"frames: expected >= 1, got {frames}")
         if not 0.0 < max_outside < 1.0:
             raise ValueError(f"max_outside: expected in (0, 1), got {max_outside}")
         if not 0.0 <= other_side < 1.0:
             raise ValueError(f"other_side: expected in [0, 1), got {other_side}")
+        if not 0.0 <= one_side < 1.0:
+            raise ValueError(f"one_side: expected in [0, 1), got {one_side}")
+        if not 0.0 < one_side_frames <= 1.0:
+            raise ValueError(f"one_side_frames: expected in (0, 1], got {one_side_frames}")
         self.frames = int(frames)
         self.max_outside = float(max_outside)
         self.other_side = float(other_side)
+        self.one_side = float(one_side)
+        self.one_side_frames = float(one_side_frames)
         self._values: list[np.ndarray] = []
 
     @property
@@ -170,20 +193,33 @@ class ModelCheck:
         """The verdict over the frames added so far (ok when none were)."""
         if not self._values:
             return ModelCheckResult(True, 0, message="no tracked frame checked")
-        med = np.median(np.asarray(self._values), axis=0)
+        values = np.asarray(self._values)
+        med = np.median(values, axis=0)
         names = [PART_NAMES[p] for p, _, _ in _SEGMENTS]
         outside = {name: round(float(v), 3) for name, v in zip(names, med, strict=True)}
         mirror = med[list(_MIRROR)]
+        n = len(self._values)
         fails = med > self.max_outside
+        alone = np.zeros_like(fails)
         if self.other_side > 0:
-            fails &= mirror > self.other_side
+            if self.one_side > 0:
+                # a part outside in (nearly) every frame: not a limb lost for a while
+                need = math.ceil(self.one_side_frames * n - 1e-9)
+                alone = fails & ((values > self.one_side).sum(axis=0) >= need)
+            fails &= (mirror > self.other_side) | alone
         ok = not fails.any()
         # the worst part: the one farthest outside (of those that fail the check, if any)
         k = int(np.argmax(np.where(fails, med, -1.0) if not ok else med))
         worst = names[k]
-        n = len(self._values)
         if ok:
             message = f"body model consistent with the voxels over {n} frames"
+        elif alone[k] and mirror[k] <= self.other_side:
+            count = int((values[:, k] > self.one_side).sum())
+            message = (
+                f"body model inconsistent with the voxels: {worst} {100 * outside[worst]:.0f} % "
+                f"outside them (median over {n} frames), over {100 * self.one_side:.0f} % in "
+                f"{count} of the {n} frames (not a limb lost for a while)"
+            )
         elif self.other_side > 0:
             other = names[_MIRROR[k]]
             message = (

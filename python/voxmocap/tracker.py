@@ -628,7 +628,13 @@ class Tracker:
         if a.check_frames > 0:
             from .model_check import ModelCheck
 
-            self._check = ModelCheck(a.check_frames, a.check_outside, a.check_other_side)
+            self._check = ModelCheck(
+                a.check_frames,
+                a.check_outside,
+                a.check_other_side,
+                a.check_one_side,
+                a.check_one_side_frames,
+            )
 
     def _judge_model(self, voxels: Any, result: FrameResult) -> None:
         """Add a tracked frame to the check of a newly acquired model; when it has seen
