@@ -19,6 +19,25 @@ from pathlib import Path
 import numpy as np
 
 
+def fixed_dimensions(sequence: Path, spec: str) -> dict:
+    """The body of ``--model`` ``spec``: 'truth' (the sequence's groundtruth/body.json),
+    'truth*F' (every size times F) or 'truth,PART+MM,...' (both PARTs' lengths changed)."""
+    import json
+
+    what, *changes = spec.split(",")
+    what, _, factor = what.partition("*")
+    if what != "truth":
+        raise ValueError("--model: 'truth[*FACTOR]' or 'truth,PART+MM,...'")
+    dims = json.loads((sequence / "groundtruth" / "body.json").read_text())["parts"]
+    if factor:  # every size scaled (a body acquired that much too large or small)
+        dims = {k: {q: v * float(factor) for q, v in d.items()} for k, d in dims.items()}
+    for change in changes:
+        part, mm = change.replace("-", "+-").split("+", 1)
+        for s in ("_l", "_r") if part not in dims else ("",):
+            dims[part + s]["length"] += float(mm)
+    return dims
+
+
 def main(argv: list[str] | None = None) -> int:
     from voxmocap.body import PART_NAMES, POINT_NAMES
     from voxmocap.config import default_config, load_config
@@ -50,19 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     ends = [POINT_NAMES.index(n) for n in ("fingertips_l", "fingertips_r", "foot_l", "foot_r")]
     dims = None
     if args.model:
-        import json
-
-        what, *changes = args.model.split(",")
-        what, _, factor = what.partition("*")
-        if what != "truth":
-            p.error("--model: 'truth[*FACTOR]' or 'truth,PART+MM,...'")
-        dims = json.loads((args.sequence / "groundtruth" / "body.json").read_text())["parts"]
-        if factor:  # every size scaled (a body acquired that much too large or small)
-            dims = {k: {q: v * float(factor) for q, v in d.items()} for k, d in dims.items()}
-        for change in changes:
-            part, mm = change.replace("-", "+-").split("+", 1)
-            for s in ("_l", "_r") if part not in dims else ("",):
-                dims[part + s]["length"] += float(mm)
+        try:
+            dims = fixed_dimensions(args.sequence, args.model)
+        except ValueError as e:
+            p.error(str(e))
     tracker = Tracker(
         seq.cameras, config, volume=config.carve.volume or seq.volume, dimensions=dims
     )
@@ -110,6 +120,17 @@ def main(argv: list[str] | None = None) -> int:
             f"{med.max():.3f} ({names[int(med.argmax())]}), worst of both sides "
             f"{both.max():.3f}"
         )
+        # the verdict with the configuration's check, and with session 11's (check_one_side 0)
+        from voxmocap.model_check import ModelCheck
+
+        a = config.acquisition
+        for label, one_side in (("configured", a.check_one_side), ("one_side 0", 0.0)):
+            check = ModelCheck(
+                args.check_frames, a.check_outside, a.check_other_side, one_side,
+                a.check_one_side_frames,
+            )  # fmt: skip
+            check.restore([v.tolist() for v in tracked[: args.check_frames]])
+            print(f"check ({label}): {check.result().message}")
     return 0
 
 
