@@ -1596,3 +1596,47 @@ def test_the_looser_carve_keeps_a_forearm_one_view_missed(walk):
             assert tracker._loose_carver is None
         supports.append(lower_part_support(evidence, model, truth, "arm_r"))
     assert supports[0] < 0.1 and supports[1] > 0.6, supports
+
+
+def test_an_arm_whose_score_falls_from_good_to_bad_is_lost_at_once(walk, turn_frame):
+    # tracking.arm_lost_drop: an arm that scored at least arm_search_score the frame before
+    # and now scores below arm_lost_score by that much less is lost in this frame (searched
+    # for anywhere), not only after arm_lost_frames bad frames (CMU walk frame 29).
+    from voxmocap.limb_search import LIMB_ANGLES, LimbSearchParams, VoxelEvidence, limb_score
+
+    voxels, model, truth, points = turn_frame
+    _, _, _, _, hand, _, lo = LIMB_ANGLES["arm_r"]
+    wrong = truth.copy()
+    wrong[7 + lo[1]] = model.upper[lo[1]]  # the forearm folded up: the hand 500+ mm off
+    p = LimbSearchParams(torso_margin=default_config().tracking.arm_trigger_torso_margin)
+    evidence = VoxelEvidence.of(voxels)
+    bad = limb_score(evidence, model, wrong, "arm_r", p)
+    good = limb_score(evidence, model, truth, "arm_r", p)
+    assert bad < good
+    explained = SimpleNamespace(used=np.ones(23, bool), residual=np.zeros((23, 3)))
+    labeled = SimpleNamespace(valid=np.zeros(23, bool), points=np.full((23, 3), np.nan))
+    for drop, moved in ((0.0, False), (0.5 * (good - bad), True), (2.0 * (good - bad), False)):
+        cfg = default_config().replace(
+            tracking={
+                "arm_search_score": good - 1.0,  # the true arm is not searched for
+                "arm_jump_weight": 0.5,
+                "arm_lost_score": 0.5 * (bad + good),
+                "arm_lost_frames": 2,
+                "arm_lost_accept": 0.0,
+                "arm_lost_drop": drop,
+            }
+        )
+        tracker = Tracker(walk.cameras, cfg)
+        tracker.model = model
+        tracker._search_limbs(voxels, labeled, explained, truth, truth, np.eye(22))
+        assert tracker._arm_bad_frames["arm_r"] == 0
+        tracker._previous = wrong  # the arm tracked wrong the frame before: it stays there
+        found, _, _ = tracker._search_limbs(voxels, labeled, explained, wrong, wrong, np.eye(22))
+        off = np.linalg.norm(model.points(found)[hand] - points[hand])
+        if moved:
+            assert off < 80.0, (drop, off)
+        else:
+            assert off > 400.0, (drop, off)
+        restored = Tracker(walk.cameras, tracker.config)
+        restored.restore(tracker.snapshot())
+        assert restored._arm_last_score == tracker._arm_last_score

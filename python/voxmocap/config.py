@@ -1228,6 +1228,18 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_positive,
             ),
             Key(
+                "arm_lost_drop",
+                0.0,
+                "float",
+                "an arm whose fitted configuration scored at least tracking.arm_search_score "
+                "the frame before and now scores below tracking.arm_lost_score, by this many "
+                "voxels less, is lost at once (not after arm_lost_frames). Seeds 0-3 with 120: "
+                "CMU walk MPJPE 34.5 -> 34.6, hands 61.8 -> 61.6 (seed 2 frame 29's right hand "
+                "391 -> 81 mm, its left 54 -> 267 at frame 23), salsa 29.2 -> 29.3, hands "
+                "46.7 -> 47.3; jumping jack and seeds 4-5 the same. 0: off",
+                check=_non_negative,
+            ),
+            Key(
                 "arm_lost_grid",
                 13,
                 "int",

@@ -306,6 +306,8 @@ class Tracker:
         self._handover = False  # the next tracked frame is the first after an acquisition
         # frames in a row each arm's fitted configuration scored below tracking.arm_lost_score
         self._arm_bad_frames = {"arm_l": 0, "arm_r": 0}
+        # each arm's score the frame before (tracking.arm_lost_drop)
+        self._arm_last_score: dict = {"arm_l": None, "arm_r": None}
         self._roi_frames = None  # the next colour frame is segmented whole
         # the tracked frame whose posterior the filter holds (and that posterior's state), for
         # the smoother's chain (FrameResult.filter_record)
@@ -487,6 +489,7 @@ class Tracker:
         # the volume does not pass through _remember).
         self._velocity, self._previous = None, None
         self._arm_bad_frames = {"arm_l": 0, "arm_r": 0}
+        self._arm_last_score = {"arm_l": None, "arm_r": None}
 
     # -- acquisition (Sec. 7) ----------------------------------------------------------------
     def _filter_kwargs(self) -> dict[str, Any]:
@@ -1517,10 +1520,23 @@ class Tracker:
     def _arm_lost(self, limb: str, score: float) -> bool:
         """Count the frames in a row the arm's fitted configuration scored below
         ``tracking.arm_lost_score`` (with this frame's ``score``); whether it is lost (that
-        for ``tracking.arm_lost_frames`` frames)."""
+        for ``tracking.arm_lost_frames`` frames, or, with ``tracking.arm_lost_drop``, this
+        frame's score that much below a last frame's of at least ``arm_search_score``)."""
         cfg = self.config.tracking
         bad = score < cfg.arm_lost_score
         self._arm_bad_frames[limb] = self._arm_bad_frames[limb] + 1 if bad else 0
+        last, self._arm_last_score[limb] = self._arm_last_score[limb], float(score)
+        if (
+            bad
+            and cfg.arm_lost_drop > 0
+            and last is not None
+            and last >= cfg.arm_search_score
+            and last - score >= cfg.arm_lost_drop
+        ):
+            # tracking.arm_lost_drop: an arm that scored well the frame before and fell this
+            # far is lost at once (CMU walk frame 29: a fast hand labeled across the chest)
+            log.debug("%s lost: its score fell %.0f -> %.0f", limb, last, score)
+            return True
         return self._arm_bad_frames[limb] >= cfg.arm_lost_frames
 
     def _fit_limb_to(self, labeled, state, rows, idx) -> np.ndarray:
@@ -1664,6 +1680,7 @@ class Tracker:
             "previous": None if self._previous is None else self._previous.tolist(),
             "handover": self._handover,
             "arm_bad_frames": dict(self._arm_bad_frames),
+            "arm_last_score": dict(self._arm_last_score),
             "head_top": list(self._head_top),
             "velocity": None
             if self._velocity is None
@@ -1714,6 +1731,10 @@ class Tracker:
             self._handover = bool(snap.get("handover", False))
             bad = snap.get("arm_bad_frames") or {}
             self._arm_bad_frames = {k: int(bad.get(k, 0)) for k in ("arm_l", "arm_r")}
+            last = snap.get("arm_last_score") or {}
+            self._arm_last_score = {
+                k: None if last.get(k) is None else float(last[k]) for k in ("arm_l", "arm_r")
+            }
             total, count = snap.get("head_top", (0.0, 0))
             self._head_top = [float(total), int(count)]
             self._velocity = None if vel is None else tuple(np.asarray(v, float) for v in vel)
