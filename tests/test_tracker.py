@@ -863,6 +863,57 @@ def test_the_legs_of_a_crouched_start_come_right_once_the_person_stands(tmp_path
     assert final["calf_r"] == final["calf_l"] and final["thigh_r"] == final["thigh_l"]
 
 
+def test_the_legs_of_a_crouched_start_lengthen_while_the_person_rises(tmp_path):
+    # acquisition.rising_angle: a squat that starts deep (seed 4) is acquired by frame 8 with
+    # legs 886 mm for 950, and rises until frame 13: without the key the legs stay short
+    # until the person stands straight (the frames' knees and feet 110-150 mm off at full
+    # size); with it, the first tracked frame's height raised by the fitted pose's lowering
+    # (at most what the arms predict) lengthens them to 931.
+    import json
+
+    path = tmp_path / "seq"
+    make_sequence(path, motion="squat", frames=12, size=(320, 240), seed=4)
+    seq = Sequence(path)
+    d = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    leg = d["thigh_l"]["length"] + d["calf_l"]["length"]
+    got = {}
+    for rising in (0.0, default_config().acquisition.rising_angle):
+        config = default_config().replace(acquisition={"rising_angle": rising})
+        acquired, final = _track_dimensions(Tracker(seq.cameras, config, volume=seq.volume), seq)
+        assert acquired is not None
+        got[rising] = final["thigh_l"]["length"] + final["calf_l"]["length"]
+    off, on = got[0.0], got[default_config().acquisition.rising_angle]
+    assert off < leg - 50.0  # the failure: short until standing
+    assert on == pytest.approx(leg, abs=30.0)
+    assert on > off + 30.0
+
+
+def test_a_crouched_starts_widths_come_with_its_refined_lengths(tmp_path):
+    # acquisition.crouch_sizes: the deep squat's first frame (seed 4) is labeled with an
+    # average body of its crouched height, whose torso width and depth and radii the model
+    # kept for good (torso 285 mm wide for 364: the hips placed inward). Refined with the
+    # lengths, they are the average body's of the new height.
+    import json
+
+    path = tmp_path / "seq"
+    make_sequence(path, motion="squat", frames=12, size=(320, 240), seed=4)
+    seq = Sequence(path)
+    d = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    got = {}
+    for sizes in (False, True):
+        config = default_config().replace(acquisition={"crouch_sizes": sizes})
+        acquired, final = _track_dimensions(Tracker(seq.cameras, config, volume=seq.volume), seq)
+        assert final["torso"]["length"] > acquired["torso"]["length"] + 10.0  # refined
+        got[sizes] = (acquired, final)
+    (acq_off, off), (_, on) = got[False], got[True]
+    width = d["torso"]["width"]
+    assert off["torso"]["width"] == acq_off["torso"]["width"] < width - 60.0  # the failure
+    assert on["torso"]["width"] == pytest.approx(width, abs=25.0)
+    assert on["torso"]["depth"] == pytest.approx(d["torso"]["depth"], abs=25.0)
+    assert on["thigh_l"]["radius"] > off["thigh_l"]["radius"] + 10.0
+    assert on["head"] == off["head"]  # measured, kept
+
+
 def test_whether_an_arm_is_searched_for_is_judged_with_the_trigger_margin(
     walk, turn_frame, monkeypatch
 ):

@@ -285,6 +285,17 @@ class AcquisitionParams:
         (their median, as above) is used only if it is more than this (mm) above the
         acquisition's Height node (a half-crouched start, below ``crouch_margin``); 0: not
         at all.
+    rising_angle, rising_gain : after an acquisition that saw a crouch, until the first
+        standing frame: a tracked frame with hips and knees flexed at most ``rising_angle``
+        (rad) gives a provisional Height, its measurement raised by how much the fitted pose
+        lowers the neck above the feet (``rising_update``); one more than ``rising_gain``
+        (mm) above the model's torso + thigh + calf lengthens them at once (studio squat
+        seed 4: legs 95 mm short in the 5 frames of rising before the person stood
+        straight). 0: off.
+    crouch_sizes : when the lengths are refined after such a start (``standing_update``,
+        ``rising_update``) and the first frame's widths and radii were an average body's of
+        its crouched height, they become those of the average body as tall as the new
+        lengths (``_resized``).
     """
 
     head_radii: tuple[float, ...] = (70.0, 82.5, 95.0, 107.5, 120.0)
@@ -333,6 +344,9 @@ class AcquisitionParams:
     height_pose_parts: tuple[str, ...] = ("torso", "thigh", "calf")
     standing_frames: int = 3
     standing_gain: float = 40.0
+    rising_angle: float = 0.0
+    rising_gain: float = 20.0
+    crouch_sizes: bool = False
     track_height_frames: int = 10
     track_height_gain: float = 15.0
     model_iterations: int = 3
@@ -360,6 +374,8 @@ class InitialEstimate:
     height : standing height measured from the voxels (mm).
     torso_rotation (3, 3), torso_center (3,) : torso frame found (y = width axis, sign
         arbitrary: Sec. 7.3 decides it).
+    sized_by_height : the torso's width and depth and the limbs' radii are an average
+        body's of ``height`` (``_localize_by_model``), not measured.
     """
 
     status: str
@@ -376,6 +392,7 @@ class InitialEstimate:
     torso_rotation: np.ndarray | None = None
     torso_center: np.ndarray | None = None
     message: str = ""
+    sized_by_height: bool = False
 
     @property
     def ok(self) -> bool:
@@ -847,7 +864,8 @@ def _localize_by_model(grid, labels, head_c, neck, R_torso, height, params, vs, 
     return InitialEstimate("ok", lab.labels, pts, valid, dims, lengths, height, limbs, weak,
                            head_center=head_c, neck=neck, torso_rotation=R,
                            torso_center=np.asarray(state[:3], float),
-                           message=f"limbs labeled with an average model ({why})")  # fmt: skip
+                           message=f"limbs labeled with an average model ({why})",
+                           sized_by_height=True)  # fmt: skip
 
 
 def localize(voxels, params: AcquisitionParams | None = None) -> InitialEstimate:
@@ -1428,8 +1446,89 @@ class Acquirer:
             {k: v[0] for k, v in used.items()}, {k: v[1] for k, v in used.items()}
         )
         self._standing_converged = est.converged
-        self.dims = _dims_with_lengths(self.dims, est.lengths)
+        self.dims = self._resized(_dims_with_lengths(self.dims, est.lengths))
         return dict(est.lengths)
+
+    def rising_update(self, voxels, labels, model, state) -> dict | None:
+        """One tracking frame, after an acquisition that saw a crouch and before the person
+        was measured standing (``standing_update``), of a person rising (hips and knees
+        within ``rising_angle``, judged by the caller): its Height measurement raised by how
+        much the fitted pose ``state`` of ``model`` lowers the neck above the feet
+        (``_pose_shortening``). The crouched acquisition's legs are short, so the pose fitted
+        with them is straighter than the person's: the raised height is still at most the
+        person's. When it is more than ``rising_gain`` above the model's torso + thigh +
+        calf, the network takes it as its Height node and its steps (to convergence) with
+        the acquisition's measurements but the legs' give the new lengths; the standing
+        frames' Height refines them further. Returns the new lengths (mm), else None.
+
+        Parameters
+        ----------
+        voxels : the frame's voxels (as ``make_grid`` takes them)
+        labels : (M,) int part per voxel, in ``make_grid(voxels)`` order
+        model, state : the tracked BodyModel and its fitted pose
+        """
+        p = self.params
+        if (
+            p.rising_angle <= 0
+            or not self.refines_standing
+            or not self._crouched_start
+            or self._measured.get("standing_height")
+        ):
+            return None
+        grid = make_grid(voxels)
+        h, _ = height_measurement(grid, np.asarray(labels), p.neck_fraction)
+        if not np.isfinite(h):
+            return None
+        h += _pose_shortening(model, np.asarray(state, float))
+        arm = self._used.get("arm")
+        if arm is not None:
+            # at most what the arms predict through the proportions
+            predicted = self.network.height_given({"arm": arm[0]}, {"arm": arm[1]})
+            log.debug("rising: raised Height %.0f mm, the arms predict %s", h, predicted)
+            if predicted is not None:
+                h = min(h, float(predicted))
+        dims = model.dimensions
+        current = dims["torso"]["length"] + sum(
+            0.5 * (dims[f"{part}_l"]["length"] + dims[f"{part}_r"]["length"])
+            for part in ("thigh", "calf")
+        )
+        log.debug("rising: Height %.0f mm, the model's %.0f", h, current)
+        if h <= current + p.rising_gain:
+            return None
+        self.network.set_height(h)
+        measured, sigmas = self._network_evidence(
+            ("height", "standing_height", "calf", "thigh", "leg")
+        )
+        for _ in range(p.max_frames):
+            if self.network.update(measured, sigmas).converged:
+                break
+        self.dims = self._resized(_dims_with_lengths(self.dims, self.network.lengths))
+        return dict(self.network.lengths)
+
+    def _resized(self, dims: dict) -> dict:
+        """``crouch_sizes``: when the first frame's widths and radii were an average body's
+        of its measured height (``_localize_by_model``, a crouched first frame: squat seed 4,
+        1300 mm, torso 265 mm wide for 364, every radius 25 % small, the hips 26 mm inward),
+        those of the average body as tall as ``dims``' lengths now make the person (the
+        head as measured). ``dims`` otherwise."""
+        from .body import default_dimensions
+
+        h0 = getattr(self, "_sized_height", float("nan"))
+        if not self.params.crouch_sizes or not np.isfinite(h0):
+            return dims
+
+        def body(d):
+            return d["torso"]["length"] + d["thigh_l"]["length"] + d["calf_l"]["length"]
+
+        height = h0 * body(dims) / body(default_dimensions(h0))
+        average = default_dimensions(height)
+        out = {p: dict(v) for p, v in dims.items()}
+        for key in ("width", "depth"):
+            out["torso"][key] = average["torso"][key]
+        for part, sizes in out.items():
+            if part not in ("torso", "head"):
+                sizes["radius"] = average[part]["radius"]
+        return out
 
     @property
     def refines_height(self) -> bool:
@@ -1596,6 +1695,8 @@ class Acquirer:
         head = dims["head"]["length"]
         self._measured, self._used, self._heights, self._deep = {}, {}, [], []
         self._weak_calf, self._tracked_calves = est.weak_calf, 0
+        # the height the widths and radii are an average body's of (``crouch_sizes``)
+        self._sized_height = est.height if est.sized_by_height else float("nan")
         self._shorts = []
         if self.params.height_head == "neck_cut":
             h = self._height_of(grid, est.labels)

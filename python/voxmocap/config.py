@@ -434,6 +434,37 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 unit="rad",
                 check=_positive,
             ),
+            # Session 12 (legs45): the legs of a crouched acquisition lengthened while rising.
+            Key(
+                "rising_angle",
+                0.6,
+                "float",
+                "after an acquisition that saw a crouch and before the person is seen standing "
+                "(standing_angle), a tracked person with hips and knees flexed at most this "
+                "and the torso within it of vertical gives a height raised by the fitted pose's "
+                "lowering of the neck; more than rising_gain above the model's torso + legs, it "
+                "lengthens them at once (the crouched acquisition's legs are short: squat "
+                "seed 4, 95 mm for 5 frames); 0: off",
+                unit="rad",
+                check=_non_negative,
+            ),
+            Key(
+                "rising_gain",
+                20.0,
+                "float",
+                "see rising_angle",
+                unit="mm",
+                check=_non_negative,
+            ),
+            Key(
+                "crouch_sizes",
+                True,
+                "bool",
+                "when the lengths are refined after a crouched start (standing_angle, "
+                "rising_angle) and the first frame's torso width and depth and limb radii were "
+                "an average body's of its crouched height (squat seed 4: torso 265 mm wide for "
+                "364, the hips 26 mm inward), they become the average body's of the new height",
+            ),
             Key(
                 "track_arm_frames",
                 20,

@@ -523,6 +523,9 @@ class Tracker:
             max_frames=a.max_frames,
             crouch_margin=a.crouch_margin,
             standing_gain=a.standing_gain,
+            rising_angle=a.rising_angle,
+            rising_gain=a.rising_gain,
+            crouch_sizes=a.crouch_sizes,
             track_height_frames=a.track_height_frames,
             track_height_gain=a.track_height_gain,
             height_pose_max=a.height_pose_max,
@@ -911,6 +914,13 @@ class Tracker:
         legs = np.abs(x[7 + np.array([10, 11, 14, 15])])  # hip flexion, knee (Table 1)
         up = axis_angle_to_rotation(x[3:6], x[6])[2, 2]
         if legs.max() > limit or up < np.cos(limit):
+            rising = self.config.acquisition.rising_angle
+            if rising > 0 and legs.max() <= rising and up >= np.cos(rising):
+                with _Timer(result.timings_ms, "acquire"):
+                    lengths = refiner.rising_update(grid, labeled.labels, self.model, x)
+                if lengths is not None:
+                    self._replace_model(refiner.dims)
+                    log.info("frame %d: lengths refined rising (%s)", result.frame, lengths)
             return
         with _Timer(result.timings_ms, "acquire"):
             lengths = refiner.standing_update(grid, labeled.labels)
