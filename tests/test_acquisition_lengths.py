@@ -840,3 +840,28 @@ def test_the_tracker_takes_the_tracked_heights_torso_and_legs_and_keeps_its_arms
     assert new["torso"]["length"] > dims["torso"]["length"] + 5.0
     for part in ("upper_arm_l", "upper_arm_r", "lower_arm_l"):
         assert new[part]["length"] == pytest.approx(dims[part]["length"])
+
+
+@pytest.mark.parametrize("frames", [0, 1])
+def test_a_crouched_start_uses_its_first_standing_frame(frames):
+    # acquisition.crouch_standing_frames: acquired in a deep squat (seed 4, exact voxels, the
+    # crouch seen), the legs are short until the standing height refines them; that waited
+    # for 3 standing frames (0: standing_frames), 2 frames of short legs after the person
+    # stood (squat seed 4: knees 56 and 82 mm off). With 1, the first standing frame's
+    # height is used at once.
+    from voxmocap.acquisition import Acquirer
+
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("squat", sm, fps=10.0, frames=16, seed=4)
+    acq = Acquirer(AcquisitionParams(crouch_standing_frames=frames))
+    steps, done = [], False
+    for f in range(16):
+        voxels, labels = _squat_voxels(sm, mo, f)
+        if not done:
+            done = acq.process(voxels).done
+            continue
+        legs = np.abs(mo.states[f][7 + np.array([10, 11, 14, 15])])
+        if legs.max() < np.deg2rad(12.0):
+            steps.append(acq.standing_update(voxels, labels) is not None)
+    assert done and acq._crouched_start and len(steps) >= 3
+    assert steps[:3] == ([True, True, True] if frames == 1 else [False, False, True])

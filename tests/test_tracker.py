@@ -868,11 +868,11 @@ def test_the_legs_of_a_crouched_start_lengthen_while_the_person_rises(tmp_path):
     # legs 886 mm for 950, and rises until frame 13: without the key the legs stay short
     # until the person stands straight (the frames' knees and feet 110-150 mm off at full
     # size); with it, the first tracked frame's height raised by the fitted pose's lowering
-    # (at most what the arms predict) lengthens them to 931.
+    # (at most what the arms predict) lengthens them to 931. (10 frames: none standing.)
     import json
 
     path = tmp_path / "seq"
-    make_sequence(path, motion="squat", frames=12, size=(320, 240), seed=4)
+    make_sequence(path, motion="squat", frames=10, size=(320, 240), seed=4)
     seq = Sequence(path)
     d = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
     leg = d["thigh_l"]["length"] + d["calf_l"]["length"]

@@ -296,6 +296,8 @@ class AcquisitionParams:
         ``rising_update``) and the first frame's widths and radii were an average body's of
         its crouched height, they become those of the average body as tall as the new
         lengths (``_resized``).
+    crouch_standing_frames : after an acquisition that saw a crouch, this many standing
+        frames (not ``standing_frames``) before their Height is used; 0: ``standing_frames``.
     """
 
     head_radii: tuple[float, ...] = (70.0, 82.5, 95.0, 107.5, 120.0)
@@ -347,6 +349,7 @@ class AcquisitionParams:
     rising_angle: float = 0.0
     rising_gain: float = 20.0
     crouch_sizes: bool = False
+    crouch_standing_frames: int = 0
     track_height_frames: int = 10
     track_height_gain: float = 15.0
     model_iterations: int = 3
@@ -1426,7 +1429,10 @@ class Acquirer:
             if predicted is not None and h < predicted - self.params.crouch_margin:
                 return None
         used = self._accumulate("standing_height", h)
-        if used is None or len(self._measured["standing_height"]) < self.params.standing_frames:
+        need = self.params.standing_frames
+        if self._crouched_start and self.params.crouch_standing_frames > 0:
+            need = self.params.crouch_standing_frames
+        if used is None or len(self._measured["standing_height"]) < need:
             return None
         if not (self._crouched_start or self._standing_started):
             # Measured standing in the acquisition too: only a clearly taller body (one

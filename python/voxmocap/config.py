@@ -466,6 +466,14 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "364, the hips 26 mm inward), they become the average body's of the new height",
             ),
             Key(
+                "crouch_standing_frames",
+                1,
+                "int",
+                "after an acquisition that saw a crouch, the standing frames measured before "
+                "their height refines the lengths (the others wait for 3); 0: as the others",
+                check=_non_negative,
+            ),
+            Key(
                 "track_arm_frames",
                 20,
                 "int",

@@ -526,6 +526,7 @@ class Tracker:
             rising_angle=a.rising_angle,
             rising_gain=a.rising_gain,
             crouch_sizes=a.crouch_sizes,
+            crouch_standing_frames=a.crouch_standing_frames,
             track_height_frames=a.track_height_frames,
             track_height_gain=a.track_height_gain,
             height_pose_max=a.height_pose_max,
