@@ -143,6 +143,26 @@ class AcquisitionParams:
         ``bench/calibrate_acquisition.py`` on nine scaled variants of the presets in the other
         clothing, turning in place (sd 0.007 over 54 frames): not the subjects or the motion
         that ``bench/acquisition_sweep.py`` evaluates.
+    height_neck : where ``height_measurement`` puts the top of the Height node: "cut" (the
+        head's labelled border with the body less ``neck_fraction`` of the height) or
+        "width" (``neck_base``: where the cross-section below the neck first reaches the
+        head's, the shoulders; no calibrated constant). Over the studio's 54 baseline
+        sequences (acquisition and first tracking frames) the cut stood 38-97 mm above the
+        true neck per sequence (the raised arms of the jumping jack: 140-160), the width's
+        base 7 mm above it (sd 7 mm).
+    height_sole : the bottom of the Height node: "lowest" (the lowest voxel) or "foot" (the
+        sole under the lower of the labels' measured foot points): a walk's rolled stance foot
+        puts the lowest voxel 26-53 mm under its foot point. With both ("width", "foot") a
+        frame's measurement against the true neck above the lower foot: per sequence 19.3 ->
+        10.6 mm (mean absolute, sd 24.6 -> 17.5), the acquired Height node 12.2 -> 9.6 mm
+        (reach 28 -> 6, turn 11 -> 6, walk 9 -> 6; CMU jumps 7 -> 14), but the tracking
+        got worse where the network's anthropometric proportions (calf 0.919 of the torso,
+        this subject's 0.88) then shorten the thigh and torso (reach knees 17.7 -> 23.7 mm)
+        and on the run and the CMU jumps (the acquisition frames' foot points of a model
+        still being learned: the run's seed 0 acquired its thigh 27 mm short, 15.6 -> 28.5
+        mm): seeds 0-3 MPJPE walk 17.6 -> 17.9, run 17.7 -> 23.4, jumping jack 23.6 -> 25.4,
+        CMU jumps 23.4 -> 26.0, turn 24.9 -> 21.9. Both off by default (bench/README.md,
+        "Session 12: height").
     orientation_margin : (mm per valid point, fraction): one orientation wins when its fit
         error is lower by more than both.
     bend_evidence : accumulated knee/elbow bend evidence that decides the orientation.
@@ -341,6 +361,8 @@ class AcquisitionParams:
     height_head: str = "neck_cut"
     height_from_head: bool = True
     neck_fraction: float = 0.0475
+    height_neck: str = "cut"
+    height_sole: str = "lowest"
     fit_updates: int = 4
     bayes: BodyLengthParams = field(default_factory=BodyLengthParams)
     labeling: LabelingParams = field(default_factory=LabelingParams)
@@ -484,15 +506,120 @@ def _standing_height(centers, body, head_ids, vs, height):
     return top + 0.5 * vs - (float(z.min()) - 0.5 * vs)
 
 
-def height_measurement(grid, labels, neck_fraction):
+# Ankle height over standing height, 0.039 (Drillis & Contini as tabulated in Winter,
+# "Biomechanics and Motor Control of Human Movement", Fig. 4.1; as labeling.py and bayes.py).
+_ANKLE_HEIGHT = 0.039
+
+
+def _sole_under(centers, foot, vs):
+    """The centre z (mm) of the lowest voxel of the column of voxels under the foot point
+    ``foot`` (within a voxel of its vertical line, contiguous down from it): the sole under
+    the ankle. The shank's axis leaves the voxels a voxel early as often as not where it
+    meets a level sole at a slant (the studio turn: feet measured 36 mm for 12)."""
+    d = centers[:, :2] - foot[:2]
+    z = np.sort(
+        centers[(np.einsum("ij,ij->i", d, d) <= vs * vs) & (centers[:, 2] <= foot[2] + 0.5 * vs), 2]
+    )[::-1]
+    if z.size == 0 or z[0] < foot[2] - 1.5 * vs:
+        return float(foot[2])
+    gaps = np.flatnonzero(-np.diff(z) > 1.5 * vs)
+    return float(z[gaps[0]] if gaps.size else z[-1])
+
+
+def _slice_areas(centers, vs, origin, axis, start, stop):
+    """Cross-section areas (voxels) along ``axis`` from ``start`` down to ``stop`` (mm along
+    the axis, from the world origin: along z the slices are the voxel layers), one slice a
+    voxel thick each; in each slice only the voxels connected (in the slice, 8-neighbourhood)
+    to the one nearest the axis line through ``origin`` count, so that a raised arm beside
+    the head or a hand by the neck does not widen it. Returns (levels (K,) mm along the
+    axis, areas (K,) voxel counts)."""
+    from scipy import ndimage
+
+    axis = _unit(axis)
+    a = np.cross(axis, [1.0, 0.0, 0.0])
+    if np.linalg.norm(a) < 0.3:
+        a = np.cross(axis, [0.0, 1.0, 0.0])
+    a = _unit(a)
+    b = np.cross(axis, a)
+    d = centers - origin
+    ks = np.round((centers @ axis) / vs).astype(int)
+    kx, ky = np.round((d @ a) / vs).astype(int), np.round((d @ b) / vs).astype(int)
+    ox, oy = int(kx.min()) - 1, int(ky.min()) - 1
+    shape = (int(kx.max()) - ox + 2, int(ky.max()) - oy + 2)
+    levels, areas = [], []
+    for k in range(int(np.round(start / vs)), int(np.round(stop / vs)) - 1, -1):
+        m = ks == k
+        levels.append(k * vs)
+        if not m.any():
+            areas.append(0)
+            continue
+        img = np.zeros(shape, bool)
+        img[kx[m] - ox, ky[m] - oy] = True
+        comp, _ = ndimage.label(img, structure=np.ones((3, 3), bool))
+        on = np.argwhere(comp > 0)
+        near = on[np.argmin(((on - [-ox, -oy]) ** 2).sum(axis=1))]
+        areas.append(int((comp == comp[tuple(near)]).sum()))
+    return np.asarray(levels, float), np.asarray(areas, int)
+
+
+def neck_base(grid, labels, max_drop=250.0):
+    """The base of the neck (mm, world z) from the voxels' cross-sections: where the body
+    below the head first becomes as wide as the head again.
+
+    Slices a voxel thick across the axis from the torso's voxels' centroid to the head's
+    (``_slice_areas``) are walked down from the head's centroid: the head's largest
+    cross-section is the largest of the slices down to its lowest labelled voxel; below it
+    the neck is the narrowest slice within ``max_drop`` (mm), and the neck's base is the
+    first slice below that whose cross-section reaches the head's largest (the shoulders:
+    the trunk is wider than the head, the neck narrower). The level is that slice's centre.
+    Unlike the head's labelled border (the neck cut, ``height_measurement``'s "cut") it does
+    not depend on how far down the head's labels reach, which repeats the model's head
+    sphere (47-92 mm above the true neck on the studio sequences; this one 7 mm, sd 7 over
+    them). None when there is no head or torso, or no such slice.
+    """
+    c, vs = grid.centers, grid.voxel_size
+    head, torso = labels == HEAD, labels == TORSO
+    if head.sum() < 3 or torso.sum() < 10:
+        return None
+    hc, tc = c[head].mean(axis=0), c[torso].mean(axis=0)
+    axis = _unit(hc - tc)
+    body = labels != _IGNORED
+    low_head = float((c[head] @ axis).min())
+    levels, areas = _slice_areas(c[body], vs, hc, axis, float(hc @ axis), float(tc @ axis))
+    n_head = max(int(np.sum(levels >= low_head)), 1)
+    i0 = int(np.argmax(areas[:n_head]))
+    width = areas[i0]
+    span = int(np.ceil(max_drop / vs))
+    i_neck = i0 + int(np.argmin(areas[i0 : i0 + span + 1]))
+    reach = np.flatnonzero(areas[i_neck:] >= width)
+    if width <= 0 or reach.size == 0:
+        return None
+    return float((hc + axis * (levels[i_neck + reach[0]] - hc @ axis))[2])
+
+
+def height_measurement(
+    grid, labels, neck_fraction, points=None, valid=None, neck="cut", sole="lowest"
+):
     """The Height node's measurement of one frame (Sec. 7.2): torso + thigh + calf (mm).
 
-    The paper's height minus the head length: here the height above the lowest voxel of the
-    border where the head voxels meet the body (the neck cut, Fig. 6), less the length of
-    the neck above the model's neck joint (the base of the neck), ``neck_fraction`` of the
-    person's height. The top of the head drops out of the difference, and with it the hair,
-    the visual hull above the head and the quantisation of the top voxel; the cut is a mean
-    over many voxels.
+    The paper's height minus the head length: the height of the model's neck joint (the
+    base of the neck) above the model's foot point, the end of the calf.
+
+    ``neck`` "cut": the height of the border where the head voxels meet the body (the neck
+    cut, Fig. 6) less the length of the neck above the model's neck joint,
+    ``neck_fraction`` of the person's height. The top of the head drops out of the
+    difference, and with it the hair, the visual hull above the head and the quantisation of
+    the top voxel; the cut is a mean over many voxels. "width": the base of the neck where
+    the cross-section below the neck reaches the head's (``neck_base``; the cut where that
+    finds none).
+
+    ``sole`` "lowest": the bottom of the lowest voxel. "foot": the model's sole (the calf
+    ends at the sole under the ankle, as the network's anthropometric proportions have it):
+    under the lower of the labels' measured foot points ``points[21]``, ``points[22]``
+    (those ``valid``), the bottom of the column of voxels under it (``_sole_under``); the
+    lowest voxel's bottom without them or when that sole stands higher above it than an
+    ankle above the floor (0.039 of the height, anthropometric). A rolled foot (a walk's
+    heel or toes) puts the lowest voxel 26-53 mm under its foot point.
 
     Returns
     -------
@@ -505,11 +632,27 @@ def height_measurement(grid, labels, neck_fraction):
         return float("nan"), float("nan")
     vs = grid.voxel_size
     z = c[body, 2]
-    sole = float(z.min()) - 0.5 * vs
-    height = float(z.max()) + 0.5 * vs - sole
+    bottom = float(z.min()) - 0.5 * vs
+    height = float(z.max()) + 0.5 * vs - bottom
     height = _standing_height(c, body, np.flatnonzero(labels == HEAD), vs, height)
+    foot = bottom
+    if sole == "foot" and points is not None:
+        feet = np.asarray(points, float)[[21, 22]]
+        ok = np.isfinite(feet).all(axis=1)
+        if valid is not None:
+            ok &= np.asarray(valid, bool)[[21, 22]]
+        # The sole under each foot point (the bottom of its column of voxels); one higher
+        # above the lowest voxel than the ankle stands above the sole is not the lower
+        # foot's (the labels missed the stance leg: the studio run's acquisition frames,
+        # 100-200 mm high); a rolled foot's is 26-53 mm.
+        lows = [_sole_under(c[body], f, vs) - 0.5 * vs for f in feet[ok]]
+        if lows and min(lows) - bottom <= _ANKLE_HEIGHT * height:
+            foot = float(min(lows))
+    base = neck_base(grid, labels) if neck == "width" else None
+    if base is not None:
+        return base - foot, height
     cut = float(c[ids, 2].mean())
-    return cut - sole - neck_fraction * height, height
+    return cut - foot - neck_fraction * height, height
 
 
 def _part_line(centers, labels, part, toward=None, min_voxels=6):
@@ -1274,11 +1417,27 @@ class Acquirer:
             self._used[key] = used = (med, max(se, floor))
         return used
 
+    def _measure_height(self, grid, labels) -> float:
+        """``height_measurement`` of one frame with the configured neck and sole
+        (``height_neck``, ``height_sole``); ``labels``: a ``Labels`` or an ``InitialEstimate``
+        (their measured foot points) or (M,) part labels."""
+        p = self.params
+        h, _ = height_measurement(
+            grid,
+            np.asarray(getattr(labels, "labels", labels)),
+            p.neck_fraction,
+            getattr(labels, "points", None),
+            getattr(labels, "valid", None),
+            neck=p.height_neck,
+            sole=p.height_sole,
+        )
+        return h
+
     def _height_of(self, grid, labels, state=None) -> float:
-        """The Height node's value after this frame's measurement (``height_measurement``);
-        ``state``: the pose the labels come from (its hips judge a crouch), None on the
-        first frame (judged by the next frame's)."""
-        h, _ = height_measurement(grid, labels, self.params.neck_fraction)
+        """The Height node's value after this frame's measurement (``height_measurement``
+        of ``labels``, see ``_measure_height``); ``state``: the pose the labels come from
+        (its hips judge a crouch), None on the first frame (judged by the next frame's)."""
+        h = self._measure_height(grid, labels)
         if self.heights:  # an earlier acquisition's standing ones (see the class docstring)
             self._heights = [float(x) for x in self.heights]
             self._deep = [False] * len(self._heights)
@@ -1393,12 +1552,13 @@ class Acquirer:
         Parameters
         ----------
         voxels : the frame's voxels (as ``make_grid`` takes them)
-        labels : (M,) int part per voxel, in ``make_grid(voxels)`` order
+        labels : the frame's ``Labels`` (their foot points, ``height_sole``) or its (M,) part
+            per voxel, in ``make_grid(voxels)`` order
         """
         if not self.refines_standing:
             return None
         grid = make_grid(voxels)
-        h, _ = height_measurement(grid, np.asarray(labels), self.params.neck_fraction)
+        h = self._measure_height(grid, labels)
         if not np.isfinite(h):
             return None
         # Only these frames' heights: the acquisition's last ones can be of a body rising.
@@ -1466,8 +1626,7 @@ class Acquirer:
         p = self.params
         self._tracked_height_frames += 1
         grid = make_grid(voxels)
-        lab = np.asarray(getattr(labels, "labels", labels))
-        h, _ = height_measurement(grid, lab, p.neck_fraction)
+        h = self._measure_height(grid, labels)
         short = _pose_shortening(model, np.asarray(state, float))
         if np.isfinite(h) and short <= p.height_pose_final:
             self._tracked_heights.append(float(h + short))
@@ -1598,7 +1757,7 @@ class Acquirer:
         self._weak_calf, self._tracked_calves = est.weak_calf, 0
         self._shorts = []
         if self.params.height_head == "neck_cut":
-            h = self._height_of(grid, est.labels)
+            h = self._height_of(grid, est)
             head = est.height - h if np.isfinite(h) else head
         elif self.params.height_head == "average":
             # The head voxels stop at the chin, the model's head reaches the neck joint: the
@@ -1676,7 +1835,7 @@ class Acquirer:
             z = _limbs(grid, lab, lead.model, self.params, refining=True)
             self._weak_calf |= _weak_calf(grid, lab, lead.model, self.params, z)
             neck_cut = self.params.height_head == "neck_cut"
-            b = self._update_lengths(z, (grid, lab.labels, lead.state) if neck_cut else None)
+            b = self._update_lengths(z, (grid, lab, lead.state) if neck_cut else None)
             self.dims = _dims_with_lengths(self.dims, b)
             for o, f in list(self.filters.items()):
                 self.filters[o] = self._filter(self.dims, o, f.state, f.covariance)

@@ -724,6 +724,28 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "of the voxels, when voxels reach more than two voxels above the head (arms "
                 "raised: without it a jumping jack's start gave a body 17 % too large)",
             ),
+            # Session 12 (height): the Height node's neck and sole from the voxels' shape.
+            Key(
+                "height_neck",
+                "cut",
+                "str",
+                "top of the Height node (height minus head): 'cut' (the head's labelled border "
+                "with the body less a calibrated neck length, 0.0475 of the height) or 'width' "
+                "(the base of the neck where the cross-section below the neck first reaches "
+                "the head's: the shoulders; 7 mm above the true neck against the cut's 38-97, "
+                "but with height_sole = 'foot' the studio run 17.7 -> 23.4, CMU jumps 23.4 -> "
+                "26.0, turn 24.9 -> 21.9 mm, seeds 0-3: off, bench/README.md Session 12: height)",
+                choices=("cut", "width"),
+            ),
+            Key(
+                "height_sole",
+                "lowest",
+                "str",
+                "bottom of the Height node: 'lowest' (the lowest voxel) or 'foot' (the lower of "
+                "the labels' measured foot points, where the calf measurements end; a rolled "
+                "stance foot puts the lowest voxel 26-53 mm under it)",
+                choices=("lowest", "foot"),
+            ),
             Key(
                 "knee_min_bend",
                 30.0,

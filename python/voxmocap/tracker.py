@@ -534,6 +534,8 @@ class Tracker:
             knee_evidence=np.deg2rad(a.knee_evidence),
             crouch_start_hip=np.deg2rad(a.crouch_start_hip),
             height_from_head=a.height_from_head,
+            height_neck=a.height_neck,
+            height_sole=a.height_sole,
             arm_shoulder_gap=a.arm_shoulder_gap,
             arm_raised_angle=np.deg2rad(a.arm_raised_angle),
             arm_side_shorter=a.arm_side_shorter,
@@ -913,7 +915,7 @@ class Tracker:
         if legs.max() > limit or up < np.cos(limit):
             return
         with _Timer(result.timings_ms, "acquire"):
-            lengths = refiner.standing_update(grid, labeled.labels)
+            lengths = refiner.standing_update(grid, labeled)
         if lengths is not None:
             self._replace_model(refiner.dims)
             log.info("frame %d: lengths refined standing (%s)", result.frame, lengths)
