@@ -149,7 +149,7 @@ class AcquisitionParams:
         head's, the shoulders; no calibrated constant). Over the studio's 54 baseline
         sequences (acquisition and first tracking frames) the cut stood 38-97 mm above the
         true neck per sequence (the raised arms of the jumping jack: 140-160), the width's
-        base 7 mm above it (sd 7 mm).
+        base 3 mm above it (median; sd 8.5 mm).
     height_sole : the bottom of the Height node: "lowest" (the lowest voxel) or "foot" (the
         sole under the lower of the labels' measured foot points): a walk's rolled stance foot
         puts the lowest voxel 26-53 mm under its foot point. With both ("width", "foot") a
@@ -574,7 +574,7 @@ def neck_base(grid, labels, max_drop=250.0):
     the trunk is wider than the head, the neck narrower). The level is that slice's centre.
     Unlike the head's labelled border (the neck cut, ``height_measurement``'s "cut") it does
     not depend on how far down the head's labels reach, which repeats the model's head
-    sphere (47-92 mm above the true neck on the studio sequences; this one 7 mm, sd 7 over
+    sphere (38-97 mm above the true neck on the studio sequences; this one 3 mm, sd 8.5 over
     them). None when there is no head or torso, or no such slice.
     """
     c, vs = grid.centers, grid.voxel_size

@@ -732,7 +732,7 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 "top of the Height node (height minus head): 'cut' (the head's labelled border "
                 "with the body less a calibrated neck length, 0.0475 of the height) or 'width' "
                 "(the base of the neck where the cross-section below the neck first reaches "
-                "the head's: the shoulders; 7 mm above the true neck against the cut's 38-97, "
+                "the head's: the shoulders; 3 mm above the true neck against the cut's 38-97, "
                 "but with height_sole = 'foot' the studio run 17.7 -> 23.4, CMU jumps 23.4 -> "
                 "26.0, turn 24.9 -> 21.9 mm, seeds 0-3: off, bench/README.md Session 12: height)",
                 choices=("cut", "width"),
