@@ -23,8 +23,8 @@ a voxel) of it than the model's straight lower arm; ``straight`` (1) where the v
 such bend (or no hand, or the chain explains them no better: a bend measured from stray voxels,
 as the salsa's arms beside the body): the rule on the tracked model; ``thin`` (0) where the
 forearm has fewer voxels than ``min_evidence`` of a full forearm's (the carve can keep as little
-as a tenth of a thin hanging forearm): the rule too. The chain is measured in numpy: 0.5 ms a
-frame (median; 0.3-1.1) on the CMU walk.
+as a tenth of a thin hanging forearm): the rule too. The chain is measured in numpy: 0.5-0.8 ms
+a frame (median) on the CMU walk, ``bench/wrist_time.py``.
 
 Outputs (``voxmocap.runner``): ``OUT/wrists.csv`` in the columns of ``groundtruth/wrists.csv``
 (``frame, time_s, wrist_l_x … wrist_r_z``, mm, world frame; NaN without a pose) and
