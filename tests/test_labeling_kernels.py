@@ -376,3 +376,57 @@ def test_label_by_chains_fine_grid_in_parallel(bodies):
         voxmocap.set_num_threads(threads)
     np.testing.assert_array_equal(got, want)
     np.testing.assert_allclose(e, e_ref, rtol=0, atol=1e-9)
+
+
+def test_label_by_chains_head_competes_for_the_hull_beside_a_raised_arm():
+    # A jumping jack's arms raised beside the head, predicted from the frame before (lagging
+    # the arms by 12 deg), with the visual hull between the left upper arm and the head added
+    # (carving's ghost volume: beside both, above the shoulder). Without the head among the
+    # parts the hull went to the upper arm and the re-aiming turned it toward the head
+    # (measured: 150 of 192 hull voxels upper arm, its end 178 mm from the elbow); with the
+    # head sphere competing with the upper arms 81 and 128 mm.
+    sm = synth.SubjectModel("adult_male")
+    mo = synth.make_motion("jumping_jack", sm, fps=10.0, frames=13, seed=2)
+    P = mo.points[12]
+    centers, part = synth.body_voxels(sm.primitives(mo, 12), sm.surface.part)
+    idx = np.round(centers / 25.0).astype(np.int32)
+    r_arm, r_head = sm.dimensions["upper_arm_l"]["radius"], sm.dimensions["head"]["radius"]
+    lo, hi = np.floor((P[1] - 400) / 25), np.ceil((P[1] + 400) / 25)
+    cells = np.stack(np.meshgrid(*map(np.arange, lo, hi + 1), indexing="ij"), -1).reshape(-1, 3)
+    p = cells * 25.0
+    shoulder, elbow = P[11], P[15]
+    along = (p - shoulder) @ (elbow - shoulder) / np.sum((elbow - shoulder) ** 2)
+    t = np.clip(along, 0, 1)
+    d_arm = np.linalg.norm(p - (shoulder + t[:, None] * (elbow - shoulder)), axis=1)
+    hull = ((d_arm > r_arm + 40) & (np.linalg.norm(p - P[1], axis=1) < r_head + 90)
+            & (np.abs(p[:, 0] - P[1][0]) <= 50) & (p[:, 1] > P[1][1]) & (p[:, 2] > shoulder[2])
+            & (along > 0) & (along < 1))  # fmt: skip
+    body = set(map(tuple, idx))
+    ghost = np.array([c for c in map(tuple, cells[hull].astype(np.int32)) if c not in body])
+    grid = make_grid((np.vstack([idx, ghost]).astype(np.int32), np.zeros(3), 25.0))
+    truth = np.concatenate([part, np.full(len(ghost), -5)])
+    args = _chain_parts(BodyModel(sm.dimensions), mo.states[11], grid)
+    got = {}
+    for mask in (0, 0b0101):  # the upper arms: parts 0 and 2
+        labels = np.where(truth == HEAD, HEAD, UNLABELED).astype(np.int32)
+        _, e = grid.label_by_chains(labels, HEAD, *args, UNLABELED, 3, 0.0, 3, 100.0, 150.0, 0,
+                                    False, mask, P[1], r_head + 25.0)  # fmt: skip
+        got[mask] = (int(np.sum(labels[truth == -5] == 2)), float(np.linalg.norm(e[0] - elbow)),
+                     int(np.sum((labels == 2) & (truth == 2))))  # fmt: skip
+    (hull_off, end_off, arm_off), (hull_on, end_on, arm_on) = got[0], got[0b0101]
+    assert len(ghost) > 150 and hull_off > 120 and end_off > 150, got  # the failure
+    assert hull_on < 0.6 * hull_off and end_on < end_off - 40.0, got
+    assert arm_on >= arm_off, got  # the arm's own voxels stay its own
+    # without a mask the head's sphere changes nothing
+    labels = np.where(truth == HEAD, HEAD, UNLABELED).astype(np.int32)
+    plain = labels.copy()
+    grid.label_by_chains(plain, HEAD, *args, UNLABELED, 3, 0.0, 3, 100.0, 150.0)
+    grid.label_by_chains(labels, HEAD, *args, UNLABELED, 3, 0.0, 3, 100.0, 150.0, 0, False, 0,
+                         P[1], r_head + 25.0)  # fmt: skip
+    assert np.array_equal(labels, plain)
+    # nor does a head the arms point away from (an arm hanging or swung in front of the chest)
+    labels = np.where(truth == HEAD, HEAD, UNLABELED).astype(np.int32)
+    below = 2.0 * shoulder - P[1]
+    grid.label_by_chains(labels, HEAD, *args, UNLABELED, 3, 0.0, 3, 100.0, 150.0, 0, False,
+                         0b0101, below, r_head + 25.0)  # fmt: skip
+    assert np.array_equal(labels, plain)

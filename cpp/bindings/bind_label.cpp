@@ -421,7 +421,8 @@ void bind_label(py::module_& m) {
              const py::array_t<bool, py::array::c_style | py::array::forcecast>& rounded,
              const std::vector<double>& lengths, const std::vector<int>& part_labels, int unlabeled,
              int iterations, double cos_max_turn, int min_part_voxels, double fixed_margin,
-             double max_distance, unsigned hold_mask, bool hold_toward) {
+             double max_distance, unsigned hold_mask, bool hold_toward, unsigned head_mask,
+             const Eigen::Vector3d& head_center, double head_radius) {
             Eigen::Map<LabelVector> lab = writable_labels(labels, g.size());
             std::vector<PartShape> parts = part_shapes(starts, ends, width_axes, radii, rounded);
             ChainParams cp;
@@ -432,6 +433,9 @@ void bind_label(py::module_& m) {
             cp.max_distance = max_distance;
             cp.hold_mask = hold_mask;
             cp.hold_toward = hold_toward;
+            cp.head_mask = head_mask;
+            cp.head_center = head_center;
+            cp.head_radius = head_radius;
             {
               py::gil_scoped_release release;
               label_by_chains(g, lab, keep, parts, lengths, part_labels, unlabeled, cp);
@@ -449,13 +453,17 @@ void bind_label(py::module_& m) {
           py::arg("cos_max_turn") = 0.0, py::arg("min_part_voxels") = 3,
           py::arg("fixed_margin") = 100.0,
           py::arg("max_distance") = std::numeric_limits<double>::infinity(),
-          py::arg("hold_mask") = 0u, py::arg("hold_toward") = false,
+          py::arg("hold_mask") = 0u, py::arg("hold_toward") = false, py::arg("head_mask") = 0u,
+          py::arg("head_center") = Eigen::Vector3d::Zero(), py::arg("head_radius") = 0.0,
           "Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels "
           "(labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows "
           "(upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,); "
           "hold_mask: bit q set keeps limb part q's direction (moved with its chain); "
           "hold_toward: a lower part of the mask only in a pass whose re-aiming would bring its "
-          "end nearer the nearest end of the mask's other lower parts. "
+          "end nearer the nearest end of the mask's other lower parts; head_mask: bit q set "
+          "lets the head sphere (head_center (3,) mm, head_radius mm) compete with limb part q "
+          "while it points to the head's side of its start (a voxel outside the part and "
+          "nearer the sphere's surface is unlabeled). "
           "Writes the labels of every voxel not labeled `keep` in place (labels: writable "
           "(M,) int32). Returns the re-aimed (starts, ends) (K,3).")
       .def(

@@ -1093,9 +1093,18 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
   std::vector<long> count(static_cast<size_t>(k));
   std::vector<Eigen::Vector3d> sum(static_cast<size_t>(k));
   std::vector<Eigen::Vector3d> moved_end(static_cast<size_t>(k), Eigen::Vector3d::Zero());
+  std::vector<std::uint8_t> head_competes(static_cast<size_t>(k), 0);
   for (int it = 0; it <= params.iterations; ++it) {
     frames.clear();
     for (const PartShape& q : parts) frames.emplace_back(q);
+    // The head competes with a part of head_mask only while the part points to the head's
+    // side of its joint (an arm raised beside the head, not one hanging or swung in front).
+    for (int q = 0; q < k; ++q) {
+      const PartShape& s = parts[static_cast<size_t>(q)];
+      head_competes[static_cast<size_t>(q)] =
+          q < n_limb && q < 32 && ((params.head_mask >> q) & 1u) &&
+          (s.end - s.start).dot(params.head_center - s.start) > 0.0;
+    }
     // Parallel only for fine grids: at 25 mm (~4000 voxels) a pass is ~0.1 ms, less than
     // waking a second thread costs on a loaded machine.
 #pragma omp parallel for schedule(static) if (m > 20000)
@@ -1113,6 +1122,11 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
       double& dt = torso_distance[static_cast<size_t>(v)];
       double best = 0.0;
       pv = nearest_one(frames, p, params.max_distance, it == 0 ? n_limb : pv, dt, &best, &dt);
+      // A voxel outside a raised part of head_mask and nearer the head sphere: the hull
+      // between them.
+      if (pv >= 0 && head_competes[static_cast<size_t>(pv)] && best > 0.0 &&
+          (p - params.head_center).norm() - params.head_radius < best)
+        pv = -1;
       // Torso voxels with every limb surface far away stay torso in the later passes.
       if (it == 0 && pv == n_limb && runner_up_beyond(frames, p, pv, best, params.fixed_margin))
         fixed[static_cast<size_t>(v)] = 1;

@@ -936,12 +936,15 @@ class OccupancyGrid:
         max_distance: typing.SupportsFloat | typing.SupportsIndex = ...,
         hold_mask: typing.SupportsInt | typing.SupportsIndex = 0,
         hold_toward: bool = False,
+        head_mask: typing.SupportsInt | typing.SupportsIndex = 0,
+        head_center: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ...,
+        head_radius: typing.SupportsFloat | typing.SupportsIndex = 0.0,
     ) -> tuple[
         typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"],
         typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"],
     ]:
         """
-        Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels (labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows (upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,); hold_mask: bit q set keeps limb part q's direction (moved with its chain); hold_toward: a lower part of the mask only in a pass whose re-aiming would bring its end nearer the nearest end of the mask's other lower parts. Writes the labels of every voxel not labeled `keep` in place (labels: writable (M,) int32). Returns the re-aimed (starts, ends) (K,3).
+        Sec. 6.2 limbs by the nearest part surface with the chains re-aimed at their voxels (labeling.hpp label_by_chains). Parts as in assign_nearest_surface, K = 2C + 1 rows (upper, lower of each chain, then the torso); lengths (2C,) mm; part_labels (K,); hold_mask: bit q set keeps limb part q's direction (moved with its chain); hold_toward: a lower part of the mask only in a pass whose re-aiming would bring its end nearer the nearest end of the mask's other lower parts; head_mask: bit q set lets the head sphere (head_center (3,) mm, head_radius mm) compete with limb part q while it points to the head's side of its start (a voxel outside the part and nearer the sphere's surface is unlabeled). Writes the labels of every voxel not labeled `keep` in place (labels: writable (M,) int32). Returns the re-aimed (starts, ends) (K,3).
         """
     def label_sphere(
         self,

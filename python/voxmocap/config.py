@@ -902,6 +902,19 @@ SCHEMA: dict[str, tuple[str, tuple[Key, ...]]] = {
                 check=_non_negative,
             ),
             Key(
+                "arm_head_margin",
+                25.0,
+                "float",
+                "the head competes with the upper arms in the tracking's labeling as the sphere "
+                "of the head's radius plus this around the head crust's centre: a voxel of an "
+                "upper arm raised to the head's side of its shoulder, outside the arm's surface "
+                "and nearer that sphere, is left unlabeled (the "
+                "hull between an arm raised beside the head and the head pulled the arm's "
+                "re-aiming and its elbow; jumping jack seed 3: elbows measured 150-240 mm off). "
+                "Negative: off",
+                unit="mm",
+            ),
+            Key(
                 "recenter_distance",
                 150.0,
                 "float",

@@ -146,6 +146,16 @@ class LabelingParams:
         merge, and a forearm re-aimed at the centroid of its voxels turned 80-130 mm toward
         the other hand (CMU salsa frames 4-16, even from the true pose). The tracker sets it
         in frames whose prediction has the hands together (``tracking.arm_clasp_distance``).
+    arm_head_margin : when >= 0 (mm), the head competes with the upper arms in the surface
+        assignment (every re-aiming pass and the final one) as the sphere of the head's smaller
+        dimension plus this around the head crust's centre: while an upper arm points to the
+        head's side of its shoulder (raised beside the head), a voxel of it outside its
+        surface and nearer that sphere's surface than the arm's is left unlabeled. With
+        an arm raised beside the head the visual hull fills between them (carving's ghost
+        volume, 45-90 voxels beyond the head sphere), and as upper arm it pulled the arm's
+        re-aiming toward the head (jumping jack seed 3: elbows measured 150-240 mm off in
+        frames 30, 44, 54). The tracker sets it from ``tracking.arm_head_margin`` (25); the
+        acquisition's labeling keeps it off (negative).
     hold_toward : with ``hold_lower_arms``, a lower arm is held in a re-aiming pass only when
         the re-aiming would bring its fingertips nearer the other (held) lower arm's: the one
         the merged hull of the clasped hands drags; the other re-aims as usual
@@ -246,6 +256,7 @@ class LabelingParams:
     thigh_radius_add: float = 20.0
     hold_lower_arms: bool = False
     hold_toward: bool = False
+    arm_head_margin: float = -1.0
 
 
 @dataclass
@@ -627,7 +638,10 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     poses = np.asarray(model.part_poses(x_new))
     P_new = np.asarray(model.points(x_new))
     if params.limb_assignment == "surface":
-        chains = _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params)
+        head = None
+        if params.arm_head_margin >= 0.0:
+            head = (np.asarray(res.center, float), inner + params.arm_head_margin)
+        chains = _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params, head)
         if params.torso_from_centroid:
             neck = P_new[NECK]
         out = _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
@@ -702,7 +716,7 @@ def label_voxels(voxels, model, predicted_state, params: LabelingParams | None =
     return _finish(grid, labels, model, x_new, neck, R_new, t_new, params, "ok", res, P_new)
 
 
-def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> None:
+def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params, head=None) -> None:
     """Limb voxels by the nearest predicted part surface, the arm and leg chains re-aimed at
     their voxels first.
 
@@ -715,6 +729,8 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
     then the lower part's from the new elbow/knee through the centroid of its voxels
     (``chain_iter`` times, each turn at most ``chain_max_turn``), so that a forearm that
     swung since the prediction is found where it is rather than taken by the torso.
+    With ``head`` (centre (3,) mm, radius mm) the head sphere competes with the upper arms
+    (``LabelingParams.arm_head_margin``): the voxels it wins from them stay unlabeled.
     Writes part indices into ``labels`` in place; returns the re-aimed limb parts, (8, 2, 3)
     mm (start, end of each, in LIMBS order, upper part first).
     """
@@ -768,6 +784,10 @@ def _label_limbs_by_surface(grid, labels, dims, P_new, t_new, R_new, params) -> 
         # the lower arms: parts 1 and 3 of the chains (arm_l, arm_r upper part first)
         0b1010 if params.hold_lower_arms else 0,
         params.hold_toward,
+        # the upper arms: parts 0 and 2 of the chains
+        0b0101 if head is not None else 0,
+        head[0] if head is not None else np.zeros(3),
+        head[1] if head is not None else 0.0,
     )
     if params.thigh_radius_add > 0:
         _thigh_voxels_from_lower_arms(

@@ -247,6 +247,7 @@ class Tracker:
             lower_arm_axis=cfg.tracking.lower_arm_axis,
             shoulder_from_arm=cfg.tracking.shoulder_from_arm,
             hold_toward=cfg.tracking.arm_clasp_toward,
+            arm_head_margin=cfg.tracking.arm_head_margin,
         )
         self._fixed_dimensions = None if dimensions is None else dict(dimensions)
         self._mask_buffers: list[np.ndarray] | None = None

@@ -312,6 +312,15 @@ struct ChainParams {
                                 // re-aiming would bring its end nearer the nearest end of the
                                 // mask's other parts (the hand the merged hull drags it to);
                                 // else it re-aims as any part
+  // The head competes with the limb parts of head_mask (bit q: limb part q; 0: off) as the
+  // sphere |x - head_center| <= head_radius: in every pass a voxel whose nearest part is one
+  // of them, pointing to the head's side of its joint ((end - start)·(head_center - start) >
+  // 0: raised), outside that part's surface and nearer the sphere's surface than the part's
+  // is left out of the part (unlabeled): the visual hull between an arm raised beside the
+  // head and the head (carving's ghost volume) pulled the upper arm's re-aiming and elbow.
+  unsigned head_mask = 0;
+  Eigen::Vector3d head_center = Eigen::Vector3d::Zero();
+  double head_radius = 0.0;
 };
 
 // Sec. 6.2 limb labeling by the nearest predicted part surface, the arm and leg chains
@@ -322,7 +331,8 @@ struct ChainParams {
 // assign_nearest_surface), then turns each upper part about its joint towards the centroid
 // of its voxels, moves the lower part's start to the new end of the upper part and turns it
 // the same way (at most acos(cos_max_turn) per pass, lengths[q] kept). After the first pass
-// the torso voxels whose nearest limb is more than fixed_margin farther stay torso. The final
+// the torso voxels whose nearest limb is more than fixed_margin farther stay torso. With a
+// head_mask, the voxels the head sphere wins from those parts are unlabeled in every pass. The final
 // assignment writes part_labels[part] (or `unlabeled`) into labels for every voxel not `keep`;
 // parts receives the re-aimed shapes. Throws std::invalid_argument on size mismatch.
 void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, int keep,
