@@ -1596,3 +1596,16 @@ def test_the_looser_carve_keeps_a_forearm_one_view_missed(walk):
             assert tracker._loose_carver is None
         supports.append(lower_part_support(evidence, model, truth, "arm_r"))
     assert supports[0] < 0.1 and supports[1] > 0.6, supports
+
+
+def test_the_head_competes_with_raised_arms_only_while_tracking(walk):
+    # tracking.arm_head_margin reaches the tracking's labeling, not the acquisition's
+    on = Tracker(walk.cameras, volume=walk.volume)
+    off = Tracker(
+        walk.cameras,
+        default_config().replace(tracking={"arm_head_margin": -1.0}),
+        volume=walk.volume,
+    )
+    assert on._track_labeling.arm_head_margin == 25.0
+    assert off._track_labeling.arm_head_margin == -1.0
+    assert on._labeling.arm_head_margin < 0.0  # the acquisition's labeling keeps it off
