@@ -1749,3 +1749,15 @@ def test_an_arm_whose_score_falls_from_good_to_bad_is_lost_at_once(walk, turn_fr
         restored = Tracker(walk.cameras, tracker.config)
         restored.restore(tracker.snapshot())
         assert restored._arm_last_score == tracker._arm_last_score
+
+def test_the_head_competes_with_raised_arms_only_while_tracking(walk):
+    # tracking.arm_head_margin reaches the tracking's labeling, not the acquisition's
+    on = Tracker(walk.cameras, volume=walk.volume)
+    off = Tracker(
+        walk.cameras,
+        default_config().replace(tracking={"arm_head_margin": -1.0}),
+        volume=walk.volume,
+    )
+    assert on._track_labeling.arm_head_margin == 25.0
+    assert off._track_labeling.arm_head_margin == -1.0
+    assert on._labeling.arm_head_margin < 0.0  # the acquisition's labeling keeps it off
