@@ -206,3 +206,64 @@ def test_evaluate_scores_the_runs_own_wrists_and_the_forearms_flexion(tmp_path):
     (seq / "groundtruth" / "state.csv").write_text(state + "\n" + "\n".join(rows) + "\n")
     report = evaluate_run(out, seq)
     assert "flexion_from_joints" not in report and report["wrists"]["source"] == "run"
+
+
+def test_the_streaming_tracker_gives_the_runs_wrists(tmp_path):
+    # Tracker.wrists: what a live loop gets for a frame is what `voxmocap run` writes into
+    # wrists.csv (without the smoother) for it; NaN-free on tracked frames, the rule on the
+    # acquisition's frames (no labels), and a measured wrist differs from the rule
+    from voxmocap import Tracker
+    from voxmocap.body import PART_NAMES, POINT_NAMES
+    from voxmocap.config import default_config
+    from voxmocap.evaluate import wrists_from_points
+    from voxmocap.runner import run_sequence
+    from voxmocap.sequence import Sequence
+    from voxmocap.synth import make_sequence
+
+    path = make_sequence(tmp_path / "walk", motion="walk", frames=6, size=(320, 240), noise="mild")
+    cfg = default_config().replace(
+        output={"plots": False, "overlay": False, "bvh": False}, smooth={"enabled": False}
+    )
+    run_sequence(path, tmp_path / "out", cfg, progress=False)
+    _, _, written = read_joints(tmp_path / "out" / "wrists.csv")
+    seq = Sequence(path)
+    tracker = Tracker(seq.cameras, cfg, volume=seq.volume)
+    tracked = 0
+    for i in range(seq.n_frames):
+        r = tracker.process(seq.masks(i), frame=i)
+        live = tracker.wrists(r)
+        np.testing.assert_allclose(live, written[i], atol=1e-3)
+        if r.status == "tracking":
+            tracked += 1
+            assert np.isfinite(live).all()
+    assert tracked >= 2
+    # with a hand bent in the frame's voxels, the tracker's wrist is the measured one
+    elbow = r.joint("elbow_l")
+    tips = r.joint("fingertips_l")
+    length = float(tracker.model.dimensions_view["lower_arm_l"]["length"])
+    down = (tips - elbow) / np.linalg.norm(tips - elbow)
+    side = np.cross(down, [0.0, 0.0, 1.0])
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 0 else np.array([1.0, 0, 0])
+    # the forearm 20° off the model's straight lower arm, the hand bent 70° the other way
+    forearm = np.cos(np.radians(20)) * down - np.sin(np.radians(20)) * side
+    wrist = elbow + WRIST_FRACTION * length * forearm
+    hand_dir = np.cos(np.radians(50)) * down + np.sin(np.radians(50)) * side
+    hand = wrist + (1 - WRIST_FRACTION) * length * hand_dir
+    arm = np.vstack([_cylinder(elbow, wrist, 35.0), _cylinder(wrist, hand, 30.0)])
+    keep = r.labels.labels != PART_NAMES.index("lower_arm_l")
+    centers = np.vstack([r.voxels.centers[keep], arm])
+    labels = np.concatenate(
+        [r.labels.labels[keep], np.full(len(arm), PART_NAMES.index("lower_arm_l"))]
+    )
+    bent = type(r)(
+        frame=r.frame,
+        status=r.status,
+        state=r.state,
+        joints=r.joints,
+        labels=type("L", (), {"labels": labels})(),
+        voxels=type("V", (), {"centers": centers, "voxel_size": r.voxels.voxel_size})(),
+    )
+    measured = tracker.wrists(bent)[0]
+    rule = wrists_from_points(r.joints[None], POINT_NAMES)[0][0]
+    assert np.linalg.norm(rule - wrist) > 60.0, np.linalg.norm(rule - wrist)
+    assert np.linalg.norm(measured - wrist) < 30.0, np.linalg.norm(measured - wrist)

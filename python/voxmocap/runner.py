@@ -494,33 +494,9 @@ class _WristWriter:
         self._fit = _CsvStream(out / WRIST_FIT_CSV, [*head, *wrist_fit_columns()], resume_frames)
 
     def write_frame(self, frame: int, time_s: float, result: Any, model: Any) -> None:
-        from .body import POINT_NAMES
-        from .evaluate import WRIST_POINTS, wrists_from_points
-        from .wrist import fit_wrists
+        from .wrist import frame_wrists
 
-        points = np.full((len(WRIST_POINTS), 3), np.nan)
-        sources = [math.nan] * len(WRIST_POINTS)
-        bends = [math.nan] * len(WRIST_POINTS)
-        if result.joints is not None:
-            have_voxels = (
-                model is not None and result.labels is not None and result.voxels is not None
-            )
-            if have_voxels:
-                fits = fit_wrists(
-                    model,
-                    result.joints,
-                    result.voxels.centers,
-                    result.labels.labels,
-                    result.voxels.voxel_size,
-                    self.params,
-                )
-                points = np.stack([f.point for f in fits])
-                sources = [f.source for f in fits]
-                bends = [f.bend for f in fits]
-            else:  # no labels: the rule on the model's straight lower arm
-                fraction = self.params.forearm_fraction
-                points = wrists_from_points(result.joints[None], POINT_NAMES, fraction)[0]
-                sources = [0] * len(WRIST_POINTS)
+        points, sources, bends = frame_wrists(result, model, self.params)
         head = [str(int(frame)), f"{time_s:.6f}"]
         self._wrists.write([*head, *(_cell(v, 4) for v in points.reshape(-1))])
         self._fit.write([*head, *(_cell(v, 0) for v in sources), *(_cell(v, 2) for v in bends)])

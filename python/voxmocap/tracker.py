@@ -1680,6 +1680,18 @@ class Tracker:
             self._bad_frames = 0
 
     # -- checkpoint ----------------------------------------------------------------------------
+    def wrists(self, result: FrameResult) -> np.ndarray:
+        """(2, 3) mm, left then right: the wrists of the frame just processed, measured from its
+        lower arms' voxels (``[wrist]``, :mod:`voxmocap.wrist`; beyond the paper, whose lower
+        arm is rigid from the elbow to the fingertips); NaN without a pose. Not part of
+        ``process`` (0.5-0.8 ms a frame): call it for the frames that need wrists, before the
+        next frame (it measures with the current body model). ``voxmocap run`` writes the same
+        into ``wrists.csv``; :func:`voxmocap.wrist.frame_wrists` also returns which wrist
+        (measured or the straight arm's) and the measured bend."""
+        from .wrist import WristParams, frame_wrists
+
+        return frame_wrists(result, self.model, WristParams.from_config(self.config))[0]
+
     def snapshot(self) -> dict:
         """Everything needed to continue tracking later, as plain JSON-able values (except a
         body acquisition in progress, see :attr:`acquiring_body`)."""

@@ -52,6 +52,7 @@ __all__ = [
     "WristParams",
     "fit_wrist",
     "fit_wrists",
+    "frame_wrists",
     "wrist_fit_columns",
     "wrists_on_pose",
 ]
@@ -229,6 +230,51 @@ def fit_wrists(
             fit_wrist(e, t, dims[part]["length"], dims[part]["radius"], pts, voxel_size, params)
         )
     return out
+
+
+def frame_wrists(
+    result: Any, model: Any, params: WristParams | None = None
+) -> tuple[np.ndarray, list[float], list[float]]:
+    """The wrists of one tracked frame, as ``wrists.csv`` and ``wrist_fit.csv`` hold them.
+
+    Parameters
+    ----------
+    result : a :class:`voxmocap.tracker.FrameResult` (its joints, voxels and labels)
+    model : the BodyModel the frame was tracked with (``Tracker.model``)
+    params : the ``[wrist]`` keys (default: their defaults)
+
+    Returns
+    -------
+    points : (2, 3) mm, left then right (``WRIST_POINTS``); NaN without a pose
+    sources : the two ``SOURCES`` codes (NaN without a pose; 0 without labels: an acquisition
+        frame, the rule on the model's straight lower arm)
+    bends : the two measured bends, degrees (NaN where not measured)
+    """
+    from .body import POINT_NAMES
+    from .evaluate import wrists_from_points
+
+    params = params or WristParams()
+    points = np.full((len(WRIST_POINTS), 3), np.nan)
+    sources = [float("nan")] * len(WRIST_POINTS)
+    bends = [float("nan")] * len(WRIST_POINTS)
+    if result.joints is None:
+        return points, sources, bends
+    if model is not None and result.labels is not None and result.voxels is not None:
+        fits = fit_wrists(
+            model,
+            result.joints,
+            result.voxels.centers,
+            result.labels.labels,
+            result.voxels.voxel_size,
+            params,
+        )
+        return (
+            np.stack([f.point for f in fits]),
+            [float(f.source) for f in fits],
+            [f.bend for f in fits],
+        )
+    points = wrists_from_points(result.joints[None], POINT_NAMES, params.forearm_fraction)[0]
+    return points, [0.0] * len(WRIST_POINTS), bends
 
 
 def wrists_on_pose(
