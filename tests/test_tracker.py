@@ -842,17 +842,21 @@ def _track_dimensions(tracker, seq):
     return acquired, tracker.model.dimensions
 
 
+def _squat(tmp_path, seed, frames):
+    """A studio squat sequence and its true body parts (groundtruth/body.json)."""
+    import json
+
+    path = tmp_path / "seq"
+    make_sequence(path, motion="squat", frames=frames, size=(320, 240), seed=seed)
+    return Sequence(path), json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+
+
 def test_the_legs_of_a_crouched_start_come_right_once_the_person_stands(tmp_path):
     # A squat that starts 84 % of the way down (seed 3) stands straight at frames 17-21:
     # acquired crouched, the legs were 180 mm short for the whole run; now the acquisition
     # sees the crouch and the standing frames' height refines the lengths in the tracking.
     # Measured legs 870 mm for 950 (without, crouch_margin = 0 and standing_gain = 0: 761).
-    import json
-
-    path = tmp_path / "seq"
-    make_sequence(path, motion="squat", frames=24, size=(320, 240), seed=3)
-    seq = Sequence(path)
-    d = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    seq, d = _squat(tmp_path, seed=3, frames=24)
     leg = d["thigh_l"]["length"] + d["calf_l"]["length"]
     acquired, final = _track_dimensions(Tracker(seq.cameras, volume=seq.volume), seq)
     assert acquired is not None
@@ -869,12 +873,7 @@ def test_the_legs_of_a_crouched_start_lengthen_while_the_person_rises(tmp_path):
     # until the person stands straight (the frames' knees and feet 110-150 mm off at full
     # size); with it, the first tracked frame's height raised by the fitted pose's lowering
     # (at most what the arms predict) lengthens them to 931. (10 frames: none standing.)
-    import json
-
-    path = tmp_path / "seq"
-    make_sequence(path, motion="squat", frames=10, size=(320, 240), seed=4)
-    seq = Sequence(path)
-    d = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    seq, d = _squat(tmp_path, seed=4, frames=10)
     leg = d["thigh_l"]["length"] + d["calf_l"]["length"]
     got = {}
     for rising in (0.0, default_config().acquisition.rising_angle):
@@ -893,12 +892,7 @@ def test_a_crouched_starts_widths_come_with_its_refined_lengths(tmp_path):
     # average body of its crouched height, whose torso width and depth and radii the model
     # kept for good (torso 285 mm wide for 364: the hips placed inward). Refined with the
     # lengths, they are the average body's of the new height.
-    import json
-
-    path = tmp_path / "seq"
-    make_sequence(path, motion="squat", frames=12, size=(320, 240), seed=4)
-    seq = Sequence(path)
-    d = json.loads((path / "groundtruth" / "body.json").read_text())["parts"]
+    seq, d = _squat(tmp_path, seed=4, frames=12)
     got = {}
     for sizes in (False, True):
         config = default_config().replace(acquisition={"crouch_sizes": sizes})
@@ -1749,6 +1743,7 @@ def test_an_arm_whose_score_falls_from_good_to_bad_is_lost_at_once(walk, turn_fr
         restored = Tracker(walk.cameras, tracker.config)
         restored.restore(tracker.snapshot())
         assert restored._arm_last_score == tracker._arm_last_score
+
 
 def test_the_head_competes_with_raised_arms_only_while_tracking(walk):
     # tracking.arm_head_margin reaches the tracking's labeling, not the acquisition's
