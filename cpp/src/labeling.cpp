@@ -1152,8 +1152,8 @@ void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, 
         for (int q = 1; q < n_limb && q < 32; q += 2)
           if ((params.hold_mask >> q) & 1u) {
             const PartShape& s = parts[static_cast<size_t>(q)];
-            moved_end[static_cast<size_t>(q)] = s.end + (parts[static_cast<size_t>(q - 1)].end -
-                                                         s.start);
+            moved_end[static_cast<size_t>(q)] =
+                s.end + (parts[static_cast<size_t>(q - 1)].end - s.start);
           }
       }
       for (int q = j; q < n_limb; q += 2) {

@@ -332,9 +332,9 @@ struct ChainParams {
 // of its voxels, moves the lower part's start to the new end of the upper part and turns it
 // the same way (at most acos(cos_max_turn) per pass, lengths[q] kept). After the first pass
 // the torso voxels whose nearest limb is more than fixed_margin farther stay torso. With a
-// head_mask, the voxels the head sphere wins from those parts are unlabeled in every pass. The final
-// assignment writes part_labels[part] (or `unlabeled`) into labels for every voxel not `keep`;
-// parts receives the re-aimed shapes. Throws std::invalid_argument on size mismatch.
+// head_mask, the voxels the head sphere wins from those parts are unlabeled in every pass. The
+// final assignment writes part_labels[part] (or `unlabeled`) into labels for every voxel not
+// `keep`; parts receives the re-aimed shapes. Throws std::invalid_argument on size mismatch.
 void label_by_chains(const OccupancyGrid& grid, Eigen::Ref<LabelVector> labels, int keep,
                      std::vector<PartShape>& parts, const std::vector<double>& lengths,
                      const std::vector<int>& part_labels, int unlabeled, const ChainParams& params);
