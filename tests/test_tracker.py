@@ -1756,3 +1756,27 @@ def test_the_head_competes_with_raised_arms_only_while_tracking(walk):
     assert on._track_labeling.arm_head_margin == 25.0
     assert off._track_labeling.arm_head_margin == -1.0
     assert on._labeling.arm_head_margin < 0.0  # the acquisition's labeling keeps it off
+
+
+def test_the_acquirers_own_defaults_are_the_configured_ones(walk):
+    # voxmocap.Acquirer() (the Python API's acquisition without a Tracker) runs with what the
+    # default configuration gives the tracker: a key tuned in config.py and not in
+    # AcquisitionParams would make the two differ (session 12: the crouched start's keys).
+    # Its nested labeling is LabelingParams' own (the tracker passes its [tracking] labeling:
+    # foot_under_ankle), not compared here.
+    import dataclasses
+
+    from voxmocap.acquisition import AcquisitionParams
+
+    configured = Tracker(walk.cameras)._acquisition_params()
+    own = AcquisitionParams()
+    differ = [
+        f.name
+        for f in dataclasses.fields(own)
+        if f.name != "labeling"
+        and not np.array_equal(
+            np.asarray(getattr(own, f.name), dtype=object),
+            np.asarray(getattr(configured, f.name), dtype=object),
+        )
+    ]
+    assert differ == []

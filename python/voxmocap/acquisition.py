@@ -366,10 +366,10 @@ class AcquisitionParams:
     height_pose_parts: tuple[str, ...] = ("torso", "thigh", "calf")
     standing_frames: int = 3
     standing_gain: float = 40.0
-    rising_angle: float = 0.0
+    rising_angle: float = 0.6
     rising_gain: float = 20.0
-    crouch_sizes: bool = False
-    crouch_standing_frames: int = 0
+    crouch_sizes: bool = True
+    crouch_standing_frames: int = 1
     track_height_frames: int = 10
     track_height_gain: float = 15.0
     model_iterations: int = 3
