@@ -1327,13 +1327,31 @@ def test_an_arm_found_far_off_is_searched_for_again_near_its_prediction(walk, sa
     )
 
 
+def _near_prediction(walk, model, volume, evidence, x, predicted, jump, found):
+    """The left arm searched for again near its prediction (tracking.arm_jump_stay 100) with
+    ``arm_jump_stay_volume`` = volume: the taken (state, score) or None."""
+    from voxmocap.limb_search import limb_score
+    from voxmocap.tracker import _arm_search_params
+
+    cfg = default_config().replace(
+        tracking={"arm_jump_stay": 100.0, "arm_jump_stay_volume": volume}
+    )
+    tracker = Tracker(walk.cameras, cfg)
+    tracker.model = model
+    params = _arm_search_params(cfg.tracking)
+    score = limb_score(evidence, model, found, "arm_l", params)
+    return tracker._search_near_prediction(
+        evidence, x, predicted, "arm_l", params, jump, found, score
+    )
+
+
 def test_an_arm_near_a_wrong_prediction_is_not_taken(walk, salsa_frames):
     # tracking.arm_jump_stay_volume: the prediction can be the wrong place (jumping jack seed 2
     # frames 6-7: a right arm predicted 970 mm off); the true arm found far from it pays a
     # large jump penalty, and the arm searched for near the prediction, explaining few
     # voxels, is not taken for it.
-    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
-    from voxmocap.tracker import _arm_search_params, _ArmJump
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence
+    from voxmocap.tracker import _ArmJump
 
     model, frames = salsa_frames
     voxels, x, truth = frames[18]
@@ -1351,16 +1369,7 @@ def test_an_arm_near_a_wrong_prediction_is_not_taken(walk, salsa_frames):
     assert found_pays > 0.0
     results = {}
     for guard in (-1e6, 937.5):
-        cfg = default_config().replace(
-            tracking={"arm_jump_stay": 100.0, "arm_jump_stay_volume": guard}
-        )
-        tracker = Tracker(walk.cameras, cfg)
-        tracker.model = model
-        params = _arm_search_params(cfg.tracking)
-        score = limb_score(evidence, model, found, "arm_l", params)
-        results[guard] = tracker._search_near_prediction(
-            evidence, x, predicted, "arm_l", params, jump, found, score
-        )
+        results[guard] = _near_prediction(walk, model, guard, evidence, x, predicted, jump, found)
     near = results[-1e6]
     assert near is not None  # without the guard, the arm near the wrong prediction is taken
     assert near[1] < 0.0
@@ -1379,8 +1388,8 @@ def test_the_arm_near_the_prediction_is_judged_alike_at_every_voxel_size(walk, s
     import voxmocap.synth as synth
     from voxmocap import BodyModel, PoseFilter
     from voxmocap.body import make_state
-    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence, limb_score
-    from voxmocap.tracker import _arm_search_params, _ArmJump
+    from voxmocap.limb_search import LIMB_ANGLES, VoxelEvidence
+    from voxmocap.tracker import _ArmJump
 
     sm = synth.SubjectModel("adult_male")
     clip = shared_data / "bvh" / "cmu_60_10_salsa_dance.bvh"
@@ -1410,16 +1419,7 @@ def test_the_arm_near_the_prediction_is_judged_alike_at_every_voxel_size(walk, s
         )
         evidence = VoxelEvidence.of(voxels)
         for volume in (900.0, 1300.0):
-            cfg = default_config().replace(
-                tracking={"arm_jump_stay": 100.0, "arm_jump_stay_volume": volume}
-            )
-            tracker = Tracker(walk.cameras, cfg)
-            tracker.model = model
-            params = _arm_search_params(cfg.tracking)
-            score = limb_score(evidence, model, found, "arm_l", params)
-            near = tracker._search_near_prediction(
-                evidence, x, predicted, "arm_l", params, jump, found, score
-            )
+            near = _near_prediction(walk, model, volume, evidence, x, predicted, jump, found)
             taken[size, volume] = near is not None
             if near is not None:
                 scores[size] = near[1] * size**3 / 1000.0  # cm^3
