@@ -513,6 +513,13 @@ def test_skipped_relabeling_passes_keep_the_walk_tracked(walk_16, monkeypatch):
     assert gated[1:].mean() < every[1:].mean() + 2.0, (gated.mean(), every.mean())
 
 
+def _grid_voxels(centers, size=25.0):
+    """A VoxelSet-like view of voxel centres on the grid of ``size`` mm (origin at zero)."""
+    return SimpleNamespace(
+        indices=np.round(centers / size).astype(np.int64), origin=np.zeros(3), voxel_size=size
+    )
+
+
 @pytest.fixture(scope="module")
 def turn_frame():
     """Frame 3 of the true turn's body voxels (25 mm), its body model, true state and points."""
@@ -522,10 +529,7 @@ def turn_frame():
     sm = synth.SubjectModel("adult_male")
     motion = synth.make_motion("turn", sm, fps=10.0)
     centers, _ = synth.body_voxels(sm.primitives(motion, 3), sm.surface.part)
-    voxels = SimpleNamespace(
-        indices=np.round(centers / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
-    )
-    return voxels, BodyModel(sm.dimensions), motion.states[3], motion.points[3]
+    return _grid_voxels(centers), BodyModel(sm.dimensions), motion.states[3], motion.points[3]
 
 
 def test_an_arm_the_fit_explains_but_that_runs_through_the_torso_is_searched_for(walk, turn_frame):
@@ -965,14 +969,9 @@ def jack_frame():
     motion = synth.make_motion("jumping_jack", sm, fps=10.0)
     centers, parts = synth.body_voxels(sm.primitives(motion, 11), sm.surface.part)
 
-    def voxels(c):
-        return SimpleNamespace(
-            indices=np.round(c / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
-        )
-
     lower_arm_r = 7  # Fig. 17
-    lost = voxels(centers[parts != lower_arm_r])
-    return voxels(centers), lost, BodyModel(sm.dimensions), motion.states[11], motion.points[11]
+    full, lost = _grid_voxels(centers), _grid_voxels(centers[parts != lower_arm_r])
+    return full, lost, BodyModel(sm.dimensions), motion.states[11], motion.points[11]
 
 
 def test_a_forearm_the_carving_lost_is_not_folded_over_the_chest(walk, jack_frame):
@@ -1156,10 +1155,7 @@ def salsa_frames(shared_data):
             pf.update(truth)
             pf.reset(pf.state, {"translation": 100.0, "orientation": 0.5})
         centers, _ = synth.body_voxels(sm.primitives(mo, f), sm.surface.part)
-        voxels = SimpleNamespace(
-            indices=np.round(centers / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
-        )
-        out[f] = (voxels, pf.state, truth)
+        out[f] = (_grid_voxels(centers), pf.state, truth)
     return model, out
 
 
@@ -1414,10 +1410,7 @@ def test_the_arm_near_the_prediction_is_judged_alike_at_every_voxel_size(walk, s
     scores = {}
     for size in (12.5, 10.0):
         centers, _ = synth.body_voxels(sm.primitives(mo, 18), sm.surface.part, voxel_size=size)
-        voxels = SimpleNamespace(
-            indices=np.round(centers / size).astype(np.int64), origin=np.zeros(3), voxel_size=size
-        )
-        evidence = VoxelEvidence.of(voxels)
+        evidence = VoxelEvidence.of(_grid_voxels(centers, size))
         for volume in (900.0, 1300.0):
             near = _near_prediction(walk, model, volume, evidence, x, predicted, jump, found)
             taken[size, volume] = near is not None
@@ -1602,16 +1595,12 @@ def hanging_arm_frame():
     motion = synth.make_motion("walk", sm, fps=10.0)
     centers, parts = synth.body_voxels(sm.primitives(motion, 3), sm.surface.part)
 
-    def voxels(c):
-        return SimpleNamespace(
-            indices=np.round(c / 25.0).astype(np.int64), origin=np.zeros(3), voxel_size=25.0
-        )
-
     lower_arm_r = 7  # Fig. 17
     forearm = parts == lower_arm_r
     kept = ~forearm | (np.random.default_rng(0).random(len(parts)) < 0.2)
     model = BodyModel(sm.dimensions)
-    return voxels(centers), voxels(centers[kept]), model, motion.states[3], motion.points[3]
+    full, thin = _grid_voxels(centers), _grid_voxels(centers[kept])
+    return full, thin, model, motion.states[3], motion.points[3]
 
 
 def test_a_thin_hanging_forearm_is_supported_in_the_looser_carve(walk, hanging_arm_frame):
