@@ -470,27 +470,19 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
         )
         report["joints_all"] = joint_errors(est_sel, gt_sel, common)
         # the run's own wrists (voxmocap.wrist), on the frames of joints.csv matched above
-        run_wrists = _run_wrists(out / WRISTS_CSV, est_table.frame[ie])
+        run_wrists = None
+        if (out / WRISTS_CSV).is_file():
+            run_wrists, _ = _read_wrists(out / WRISTS_CSV, est_table.frame[ie])
         gt_wrists = None
         if (gt_dir / WRISTS_CSV).is_file() and all(
             p in common for pts in _WRIST_FROM.values() for p in pts
         ):
-            w_table, w_names, w_pts = read_joints(gt_dir / WRISTS_CSV)
-            if sorted(w_names) != sorted(WRIST_POINTS):
-                raise ValueError(
-                    f"{gt_dir / WRISTS_CSV}: expected the points {', '.join(WRIST_POINTS)}, "
-                    f"got {', '.join(w_names)}"
-                )
-            w_pts = w_pts[:, [w_names.index(n) for n in WRIST_POINTS]]
-            frames = est_table.frame[ie]
-            iw, jw = _match_frames(frames, w_table.frame)
+            gt_wrists, iw = _read_wrists(gt_dir / WRISTS_CSV, est_table.frame[ie])
             on = est_status[iw] == "tracking"
-            gt_wrists = np.full((len(frames), 2, 3), np.nan)
-            gt_wrists[iw] = w_pts[jw]
             report["wrists"] = wrist_errors(
                 est_sel[iw][on],
                 gt_sel[iw][on],
-                w_pts[jw][on],
+                gt_wrists[iw][on],
                 common,
                 est_wrists=None if run_wrists is None else run_wrists[iw][on],
             )
@@ -560,19 +552,20 @@ def evaluate_run(out: str | Path, seq: str | Path | None = None) -> dict[str, An
     return report
 
 
-def _run_wrists(path: Path, frames: np.ndarray) -> np.ndarray | None:
-    """(len(frames), 2, 3) the run's wrists.csv on those frames (NaN where it has none), or
-    None without the file."""
-    if not path.is_file():
-        return None
+def _read_wrists(path: Path, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A wrists.csv (the truth's or a run's) on ``frames``: (len(frames), 2, 3) mm in
+    ``WRIST_POINTS`` order, NaN on frames the file does not have, and the indices of the
+    frames it has."""
     table, names, pts = read_joints(path)
     if sorted(names) != sorted(WRIST_POINTS):
-        raise ValueError(f"{path}: expected the points {', '.join(WRIST_POINTS)}")
+        raise ValueError(
+            f"{path}: expected the points {', '.join(WRIST_POINTS)}, got {', '.join(names)}"
+        )
     pts = pts[:, [names.index(n) for n in WRIST_POINTS]]
     out = np.full((len(frames), 2, 3), np.nan)
     i, j = _match_frames(np.asarray(frames), table.frame)
     out[i] = pts[j]
-    return out
+    return out, i
 
 
 def _f(value: float, unit: str = "") -> str:
